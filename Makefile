@@ -1,0 +1,41 @@
+# gonio: two commands for users (make demo, make test), a few for developers.
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+PIP := $(VENV)/bin/pip
+MATURIN := $(VENV)/bin/maturin
+export VIRTUAL_ENV := $(abspath $(VENV))
+export PATH := $(abspath $(VENV))/bin:$(PATH)
+
+.PHONY: demo test dev build rust-test py-test bench clean
+
+# The virtual environment with the build and test dependencies.
+$(VENV)/.deps: pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PIP) install -q --upgrade pip
+	$(PIP) install -q "maturin>=1.7,<2" "numpy>=1.24" "scipy>=1.10" "matplotlib>=3.7" "tqdm>=4.60" \
+		"pytest>=8" "hypothesis>=6" "mitsuba==3.9.1"
+	touch $@
+
+# Release build of the Rust core into the venv.
+build: $(VENV)/.deps
+	$(MATURIN) develop --release -q
+
+# Editable debug install for developers.
+dev: $(VENV)/.deps
+	$(MATURIN) develop -q
+
+demo: build
+	$(VENV)/bin/gonio demo
+
+test: build
+	cargo test --release --workspace --exclude gonio-py -q
+	$(PY) -m pytest -q
+
+bench: build
+	$(PY) benchmarks/run.py
+
+clean:
+	cargo clean
+	rm -rf $(VENV)

@@ -1,0 +1,370 @@
+//! Thin PyO3 layer over the `gonio` crate: numpy in, numpy out, the GIL
+//! released during batch work, every error a Python exception that names its
+//! parameter or file, and no Rust panic crossing into Python.
+
+use gonio::batch::{self, SampleOut};
+use gonio::bsdf::{Context, Loaded, TransportMode};
+use gonio::params::{Default as PDefault, Dict, Kind, Value};
+use gonio::{fresnel, materials, Error};
+use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
+use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
+use std::panic::{catch_unwind, AssertUnwindSafe};
+
+pub fn to_py_err(e: Error) -> PyErr {
+    match e {
+        Error::ParameterType { .. } => PyTypeError::new_err(e.to_string()),
+        _ => PyValueError::new_err(e.to_string()),
+    }
+}
+
+/// Run `f`, turning a Rust panic into a RuntimeError (a bug report, never a crash).
+pub fn guard<T>(what: &str, f: impl FnOnce() -> PyResult<T>) -> PyResult<T> {
+    match catch_unwind(AssertUnwindSafe(f)) {
+        Ok(r) => r,
+        Err(p) => {
+            let msg = p.downcast_ref::<String>().cloned().or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string())).unwrap_or_default();
+            Err(PyRuntimeError::new_err(format!("internal error in {what} (please report): {msg}")))
+        }
+    }
+}
+
+/// Convert a Python object (dict, list, tuple, numpy array, number, string) to a dictionary value.
+pub fn to_value(obj: &Bound<'_, PyAny>, path: &str) -> PyResult<Value> {
+    if obj.is_instance_of::<PyBool>() {
+        return Ok(Value::Bool(obj.extract()?));
+    }
+    if obj.is_instance_of::<PyInt>() {
+        return Ok(Value::Int(obj.extract()?));
+    }
+    if obj.is_instance_of::<PyFloat>() {
+        return Ok(Value::Float(obj.extract()?));
+    }
+    if obj.is_instance_of::<PyString>() {
+        return Ok(Value::Str(obj.extract()?));
+    }
+    if let Ok(d) = obj.cast::<PyDict>() {
+        return Ok(Value::Dict(to_dict(d, path)?));
+    }
+    if obj.is_instance_of::<PyList>() || obj.is_instance_of::<PyTuple>() {
+        let mut out = vec![];
+        for (i, item) in obj.try_iter()?.enumerate() {
+            out.push(to_value(&item?, &format!("{path}[{i}]"))?);
+        }
+        return Ok(Value::List(out));
+    }
+    // numpy scalars and arrays: go through tolist().
+    if obj.hasattr("tolist")? {
+        let l = obj.call_method0("tolist")?;
+        if !l.is(obj) {
+            return to_value(&l, path);
+        }
+    }
+    if let Ok(x) = obj.extract::<f64>() {
+        return Ok(Value::Float(x));
+    }
+    Err(PyTypeError::new_err(format!("'{path}': cannot use a value of type {} in a BSDF dictionary", obj.get_type().name()?)))
+}
+
+pub fn to_dict(d: &Bound<'_, PyDict>, path: &str) -> PyResult<Dict> {
+    let mut out = Dict::new();
+    for (k, v) in d.iter() {
+        let key: String = k.extract().map_err(|_| PyTypeError::new_err(format!("'{path}': dictionary keys must be strings")))?;
+        let sub = if path.is_empty() { key.clone() } else { format!("{path}.{key}") };
+        out.set(key, to_value(&v, &sub)?);
+    }
+    Ok(out)
+}
+
+pub fn value_to_py<'py>(py: Python<'py>, v: &Value) -> PyResult<Bound<'py, PyAny>> {
+    Ok(match v {
+        Value::Bool(b) => PyBool::new(py, *b).to_owned().into_any(),
+        Value::Int(i) => i.into_pyobject(py)?.into_any(),
+        Value::Float(x) => x.into_pyobject(py)?.into_any(),
+        Value::Str(s) => s.into_pyobject(py)?.into_any(),
+        Value::List(l) => {
+            let items: PyResult<Vec<_>> = l.iter().map(|x| value_to_py(py, x)).collect();
+            PyList::new(py, items?)?.into_any()
+        }
+        Value::Dict(d) => dict_to_py(py, d)?.into_any(),
+    })
+}
+
+pub fn dict_to_py<'py>(py: Python<'py>, d: &Dict) -> PyResult<Bound<'py, PyDict>> {
+    let out = PyDict::new(py);
+    for (k, v) in &d.0 {
+        out.set_item(k, value_to_py(py, v)?)?;
+    }
+    Ok(out)
+}
+
+fn as_vec3s(a: &[f32]) -> &[[f32; 3]] {
+    // SAFETY: [f32; 3] has the layout of three consecutive f32, alignment 4.
+    unsafe { std::slice::from_raw_parts(a.as_ptr() as *const [f32; 3], a.len() / 3) }
+}
+fn as_vec3s_mut(a: &mut [f32]) -> &mut [[f32; 3]] {
+    // SAFETY: as above.
+    unsafe { std::slice::from_raw_parts_mut(a.as_mut_ptr() as *mut [f32; 3], a.len() / 3) }
+}
+
+fn check_n3(a: &PyReadonlyArray2<'_, f32>, name: &str) -> PyResult<usize> {
+    let s = a.shape();
+    if s[1] != 3 {
+        return Err(PyValueError::new_err(format!("'{name}' must have shape (..., 3), got last dimension {}", s[1])));
+    }
+    Ok(s[0])
+}
+
+/// A BSDF loaded from a dictionary. Use `gonio.load`; this is the raw core object.
+#[pyclass(module = "gonio._core", name = "CoreBsdf", frozen)]
+pub struct CoreBsdf {
+    pub inner: Loaded,
+}
+
+#[pymethods]
+impl CoreBsdf {
+    /// The model's `type` name.
+    #[getter]
+    fn r#type(&self) -> &'static str {
+        self.inner.model.name
+    }
+
+    /// The lobe flags of the BSDF (bitwise OR of gonio.Lobe values).
+    #[getter]
+    fn flags(&self) -> u32 {
+        self.inner.bsdf.flags().0
+    }
+
+    /// The dictionary the BSDF was loaded from.
+    fn dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        dict_to_py(py, &self.inner.dict)
+    }
+
+    /// f(wi, wo) for (N, 3) float32 arrays; returns (N, 3) float32.
+    #[pyo3(signature = (wi, wo, importance=false))]
+    fn eval<'py>(&self, py: Python<'py>, wi: PyReadonlyArray2<'py, f32>, wo: PyReadonlyArray2<'py, f32>, importance: bool) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        let n = check_n3(&wi, "wi")?;
+        if check_n3(&wo, "wo")? != n {
+            return Err(PyValueError::new_err("'wi' and 'wo' must have the same number of directions"));
+        }
+        let out = PyArray2::<f32>::zeros(py, [n, 3], false);
+        let (a, b) = (wi.as_slice()?, wo.as_slice()?);
+        // SAFETY: `out` is new, contiguous and not shared yet.
+        let o = unsafe { out.as_slice_mut()? };
+        let bsdf = &*self.inner.bsdf;
+        let ctx = context(importance);
+        py.detach(|| guard("eval", || {
+            batch::eval(bsdf, &ctx, as_vec3s(a), as_vec3s(b), as_vec3s_mut(o));
+            Ok(())
+        }))?;
+        Ok(out)
+    }
+
+    /// pdf(wi, wo) for (N, 3) float32 arrays; returns (N,) float32.
+    #[pyo3(signature = (wi, wo, importance=false))]
+    fn pdf<'py>(&self, py: Python<'py>, wi: PyReadonlyArray2<'py, f32>, wo: PyReadonlyArray2<'py, f32>, importance: bool) -> PyResult<Bound<'py, PyArray1<f32>>> {
+        let n = check_n3(&wi, "wi")?;
+        if check_n3(&wo, "wo")? != n {
+            return Err(PyValueError::new_err("'wi' and 'wo' must have the same number of directions"));
+        }
+        let out = PyArray1::<f32>::zeros(py, [n], false);
+        let (a, b) = (wi.as_slice()?, wo.as_slice()?);
+        let o = unsafe { out.as_slice_mut()? };
+        let bsdf = &*self.inner.bsdf;
+        let ctx = context(importance);
+        py.detach(|| guard("pdf", || {
+            batch::pdf(bsdf, &ctx, as_vec3s(a), as_vec3s(b), o);
+            Ok(())
+        }))?;
+        Ok(out)
+    }
+
+    /// Sample wi for (N, 3) `wo` and (N, 3) uniforms `u`. Returns
+    /// (wi (N,3), weight (N,3), pdf (N,), lobe (N,) uint32, eta (N,)).
+    #[pyo3(signature = (wo, u, importance=false))]
+    #[allow(clippy::type_complexity)]
+    fn sample<'py>(
+        &self,
+        py: Python<'py>,
+        wo: PyReadonlyArray2<'py, f32>,
+        u: PyReadonlyArray2<'py, f32>,
+        importance: bool,
+    ) -> PyResult<(Bound<'py, PyArray2<f32>>, Bound<'py, PyArray2<f32>>, Bound<'py, PyArray1<f32>>, Bound<'py, PyArray1<u32>>, Bound<'py, PyArray1<f32>>)> {
+        let n = check_n3(&wo, "wo")?;
+        if check_n3(&u, "u")? != n {
+            return Err(PyValueError::new_err("'wo' and 'u' must have the same number of rows"));
+        }
+        let (a, b) = (wo.as_slice()?, u.as_slice()?);
+        let bsdf = &*self.inner.bsdf;
+        let ctx = context(importance);
+        let mut rec = vec![SampleOut::default(); n];
+        py.detach(|| guard("sample", || {
+            batch::sample(bsdf, &ctx, as_vec3s(a), as_vec3s(b), &mut rec);
+            Ok(())
+        }))?;
+        let wi = PyArray2::<f32>::zeros(py, [n, 3], false);
+        let weight = PyArray2::<f32>::zeros(py, [n, 3], false);
+        let pdf = PyArray1::<f32>::zeros(py, [n], false);
+        let lobe = PyArray1::<u32>::zeros(py, [n], false);
+        let eta = PyArray1::<f32>::zeros(py, [n], false);
+        unsafe {
+            let (w, g, p, l, e) = (as_vec3s_mut(wi.as_slice_mut()?), as_vec3s_mut(weight.as_slice_mut()?), pdf.as_slice_mut()?, lobe.as_slice_mut()?, eta.as_slice_mut()?);
+            for (i, r) in rec.iter().enumerate() {
+                w[i] = r.wi;
+                g[i] = r.weight;
+                p[i] = r.pdf;
+                l[i] = r.lobe;
+                e[i] = r.eta;
+            }
+        }
+        Ok((wi, weight, pdf, lobe, eta))
+    }
+}
+
+fn context(importance: bool) -> Context {
+    Context { mode: if importance { TransportMode::Importance } else { TransportMode::Radiance }, ..Default::default() }
+}
+
+/// Load a BSDF from a Mitsuba-style dictionary.
+#[pyfunction]
+fn load(py: Python<'_>, d: &Bound<'_, PyAny>) -> PyResult<CoreBsdf> {
+    let d = d.cast::<PyDict>().map_err(|_| PyTypeError::new_err("gonio.load takes a dictionary such as {'type': 'diffuse'}"))?;
+    let dict = to_dict(d, "")?;
+    let loaded = py.detach(|| guard("load", || gonio::bsdf::registry::load(&dict).map_err(to_py_err)))?;
+    Ok(CoreBsdf { inner: loaded })
+}
+
+fn default_to_py<'py>(py: Python<'py>, d: &PDefault) -> PyResult<Bound<'py, PyAny>> {
+    Ok(match d {
+        PDefault::None => py.None().into_bound(py),
+        PDefault::Float(x) => x.into_pyobject(py)?.into_any(),
+        PDefault::Int(i) => i.into_pyobject(py)?.into_any(),
+        PDefault::Bool(b) => PyBool::new(py, *b).to_owned().into_any(),
+        PDefault::Rgb(c) => PyList::new(py, c.iter())?.into_any(),
+        PDefault::Str(s) => s.into_pyobject(py)?.into_any(),
+    })
+}
+
+/// Every registered model and its parameter declarations, as plain data.
+#[pyfunction]
+fn models(py: Python<'_>) -> PyResult<Bound<'_, PyList>> {
+    let out = PyList::empty(py);
+    for m in gonio::bsdf::registry::models() {
+        let d = PyDict::new(py);
+        d.set_item("name", m.name)?;
+        d.set_item("summary", m.summary)?;
+        d.set_item("paper", m.paper)?;
+        d.set_item("anisotropic", m.anisotropic)?;
+        d.set_item("plausible", m.plausible)?;
+        d.set_item("mitsuba", m.mitsuba)?;
+        d.set_item("nested", m.nested)?;
+        let params = PyList::empty(py);
+        for p in m.params {
+            let pd = PyDict::new(py);
+            pd.set_item("name", p.name)?;
+            pd.set_item("kind", p.kind.name())?;
+            if let Kind::Enum(opts) = p.kind {
+                pd.set_item("options", PyList::new(py, opts.iter())?)?;
+            }
+            pd.set_item("default", default_to_py(py, &p.default)?)?;
+            pd.set_item("min", p.min)?;
+            pd.set_item("max", p.max)?;
+            pd.set_item("ui_min", p.ui_min)?;
+            pd.set_item("ui_max", p.ui_max)?;
+            pd.set_item("texture", p.texture)?;
+            pd.set_item("doc", p.doc)?;
+            params.append(pd)?;
+        }
+        d.set_item("params", params)?;
+        out.append(d)?;
+    }
+    Ok(out)
+}
+
+fn map1(a: &[f64], f: impl Fn(f64) -> f64) -> Vec<f64> {
+    a.iter().map(|&x| f(x)).collect()
+}
+
+/// Unpolarized dielectric reflectance R(cos θi, η) (η = η_int/η_ext; cos θi < 0: from inside).
+#[pyfunction]
+fn fresnel_dielectric<'py>(py: Python<'py>, cos_theta_i: PyReadonlyArray1<'py, f64>, eta: f64) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let v = map1(cos_theta_i.as_slice()?, |c| fresnel::dielectric(c as f32, eta as f32).0 as f64);
+    Ok(PyArray1::from_vec(py, v))
+}
+
+/// (Rs, Rp) of a dielectric interface.
+#[pyfunction]
+fn fresnel_dielectric_polarized<'py>(py: Python<'py>, cos_theta_i: PyReadonlyArray1<'py, f64>, eta: f64) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
+    let c = cos_theta_i.as_slice()?;
+    let (rs, rp): (Vec<f64>, Vec<f64>) = c.iter().map(|&x| {
+        let (a, b) = fresnel::dielectric_polarized(x as f32, eta as f32);
+        (a as f64, b as f64)
+    }).unzip();
+    Ok((PyArray1::from_vec(py, rs), PyArray1::from_vec(py, rp)))
+}
+
+/// Signed cosine of the refracted direction (0 under total internal reflection).
+#[pyfunction]
+fn fresnel_cos_theta_t<'py>(py: Python<'py>, cos_theta_i: PyReadonlyArray1<'py, f64>, eta: f64) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let v = map1(cos_theta_i.as_slice()?, |c| fresnel::dielectric(c as f32, eta as f32).1 as f64);
+    Ok(PyArray1::from_vec(py, v))
+}
+
+/// (Rs, Rp) of a conductor with complex IOR η + i k.
+#[pyfunction]
+fn fresnel_conductor_polarized<'py>(py: Python<'py>, cos_theta_i: PyReadonlyArray1<'py, f64>, eta: f64, k: f64) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
+    let c = cos_theta_i.as_slice()?;
+    let (rs, rp): (Vec<f64>, Vec<f64>) = c.iter().map(|&x| {
+        let (a, b) = fresnel::conductor_polarized(x as f32, eta as f32, k as f32);
+        (a as f64, b as f64)
+    }).unzip();
+    Ok((PyArray1::from_vec(py, rs), PyArray1::from_vec(py, rp)))
+}
+
+/// Schlick's approximation.
+#[pyfunction]
+fn fresnel_schlick<'py>(py: Python<'py>, cos_theta_i: PyReadonlyArray1<'py, f64>, f0: f64) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let v = map1(cos_theta_i.as_slice()?, |c| fresnel::schlick(c as f32, f0 as f32) as f64);
+    Ok(PyArray1::from_vec(py, v))
+}
+
+/// Named tables: IORs, metals, albedo presets.
+#[pyfunction]
+fn material_tables(py: Python<'_>) -> PyResult<(Bound<'_, PyDict>, Bound<'_, PyDict>, Bound<'_, PyDict>)> {
+    let iors = PyDict::new(py);
+    for (n, v) in materials::IORS {
+        iors.set_item(*n, *v as f64)?;
+    }
+    let metals = PyDict::new(py);
+    for m in materials::METALS {
+        let d = PyDict::new(py);
+        d.set_item("description", m.description)?;
+        d.set_item("eta", m.eta.iter().map(|&x| x as f64).collect::<Vec<_>>())?;
+        d.set_item("k", m.k.iter().map(|&x| x as f64).collect::<Vec<_>>())?;
+        metals.set_item(m.name, d)?;
+    }
+    let albedo = PyDict::new(py);
+    for p in materials::ALBEDO_PRESETS {
+        let d = PyDict::new(py);
+        d.set_item("lo", p.lo.iter().map(|&x| x as f64).collect::<Vec<_>>())?;
+        d.set_item("hi", p.hi.iter().map(|&x| x as f64).collect::<Vec<_>>())?;
+        albedo.set_item(p.name, d)?;
+    }
+    Ok((iors, metals, albedo))
+}
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<CoreBsdf>()?;
+    m.add_function(wrap_pyfunction!(load, m)?)?;
+    m.add_function(wrap_pyfunction!(models, m)?)?;
+    m.add_function(wrap_pyfunction!(fresnel_dielectric, m)?)?;
+    m.add_function(wrap_pyfunction!(fresnel_dielectric_polarized, m)?)?;
+    m.add_function(wrap_pyfunction!(fresnel_cos_theta_t, m)?)?;
+    m.add_function(wrap_pyfunction!(fresnel_conductor_polarized, m)?)?;
+    m.add_function(wrap_pyfunction!(fresnel_schlick, m)?)?;
+    m.add_function(wrap_pyfunction!(material_tables, m)?)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}

@@ -1,0 +1,83 @@
+//! # `diffuse`: the ideal diffuse (Lambertian) reflector
+//!
+//! Light is scattered equally into every direction of the upper hemisphere:
+//! f = ρd / π, where ρd (`reflectance`) is the fraction of incident power
+//! reflected (the albedo). One-sided: zero when either direction is below
+//! the surface. Sampled by cosine-weighted hemisphere sampling (Malley's
+//! method on Shirley & Chiu's concentric disk), so `weight` = ρd exactly.
+//!
+//! Parameters (Mitsuba 3's `diffuse`): `reflectance` (rgb or texture, 0.5).
+//!
+//! Reference: J. H. Lambert, *Photometria*, 1760; pbrt-v4 §9.2.
+
+use super::{weighted, Bsdf, Context, Lobe, Model, Sample};
+use crate::color::Rgb;
+use crate::error::Result;
+use crate::geometry::{Vec2, Vec3};
+use crate::params::{ParamDecl, Params};
+use crate::sampling::{square_to_cosine_hemisphere, square_to_cosine_hemisphere_pdf};
+use crate::texture::Tex;
+use std::f32::consts::FRAC_1_PI;
+use std::sync::Arc;
+
+pub static PARAMS: &[ParamDecl] = &[ParamDecl::rgb("reflectance", 0.5, 0.0, 1.0, "diffuse albedo ρd (fraction of incident power reflected)")];
+
+pub static MODEL: Model = Model {
+    name: "diffuse",
+    summary: "Lambertian (ideal diffuse) reflection, f = ρd/π",
+    paper: "Lambert 1760; pbrt-v4 §9.2",
+    params: PARAMS,
+    anisotropic: false,
+    plausible: true,
+    mitsuba: true,
+    nested: 0,
+    build,
+};
+
+fn build(p: &Params) -> Result<Arc<dyn Bsdf>> {
+    Ok(Arc::new(Diffuse { reflectance: p.tex("reflectance")? }))
+}
+
+#[derive(Debug, Clone)]
+pub struct Diffuse {
+    pub reflectance: Tex,
+}
+
+impl Diffuse {
+    pub fn new(reflectance: Rgb) -> Diffuse {
+        Diffuse { reflectance: Tex::Const(reflectance) }
+    }
+}
+
+impl Bsdf for Diffuse {
+    fn flags(&self) -> Lobe {
+        Lobe::DIFFUSE_REFLECTION
+    }
+
+    fn eval(&self, ctx: &Context, wi: Vec3, wo: Vec3) -> Rgb {
+        if wi.z <= 0.0 || wo.z <= 0.0 {
+            return Rgb::ZERO;
+        }
+        self.reflectance.eval(ctx.uv) * FRAC_1_PI
+    }
+
+    fn pdf(&self, _ctx: &Context, wi: Vec3, wo: Vec3) -> f32 {
+        if wi.z <= 0.0 || wo.z <= 0.0 {
+            return 0.0;
+        }
+        square_to_cosine_hemisphere_pdf(wi)
+    }
+
+    fn sample(&self, ctx: &Context, wo: Vec3, u: Vec3) -> Option<Sample> {
+        if wo.z <= 0.0 {
+            return None;
+        }
+        let wi = square_to_cosine_hemisphere(Vec2::new(u.y, u.z));
+        let pdf = square_to_cosine_hemisphere_pdf(wi);
+        weighted(wi, self.reflectance.eval(ctx.uv) * FRAC_1_PI, pdf, Lobe::DIFFUSE_REFLECTION, 1.0)
+    }
+
+    fn is_spatially_varying(&self) -> bool {
+        !self.reflectance.is_const()
+    }
+}

@@ -1,0 +1,157 @@
+//! The BSDF interface, the sample record, lobe flags, and the registry of models.
+//!
+//! Conventions (DESIGN.md): local frame with z = N; `wi` points toward the
+//! light, `wo` toward the viewer, both away from the surface; `eval` returns
+//! f(wi, wo) in sr⁻¹ without the cosine; `sample(wo, u)` draws `wi` and
+//! returns `weight = f·|cos θi| / pdf`. Delta lobes evaluate to 0 and are
+//! only reached through `sample`, whose `pdf` is then the discrete
+//! probability of the chosen lobe.
+
+use crate::color::Rgb;
+use crate::geometry::{Vec2, Vec3};
+use std::fmt::Debug;
+
+pub mod registry;
+
+pub mod conductor;
+pub mod dielectric;
+pub mod diffuse;
+
+pub use registry::{load, model, models, Loaded, Model};
+
+/// Lobe flags (pbrt-v4's BxDFFlags): a lobe is reflection or transmission,
+/// and diffuse, glossy or delta (specular).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
+pub struct Lobe(pub u32);
+
+impl Lobe {
+    pub const NONE: Lobe = Lobe(0);
+    pub const REFLECTION: Lobe = Lobe(1);
+    pub const TRANSMISSION: Lobe = Lobe(2);
+    pub const DIFFUSE: Lobe = Lobe(4);
+    pub const GLOSSY: Lobe = Lobe(8);
+    pub const DELTA: Lobe = Lobe(16);
+
+    pub const DIFFUSE_REFLECTION: Lobe = Lobe(1 | 4);
+    pub const DIFFUSE_TRANSMISSION: Lobe = Lobe(2 | 4);
+    pub const GLOSSY_REFLECTION: Lobe = Lobe(1 | 8);
+    pub const GLOSSY_TRANSMISSION: Lobe = Lobe(2 | 8);
+    pub const DELTA_REFLECTION: Lobe = Lobe(1 | 16);
+    pub const DELTA_TRANSMISSION: Lobe = Lobe(2 | 16);
+
+    #[inline]
+    pub fn contains(self, other: Lobe) -> bool {
+        self.0 & other.0 == other.0 && other.0 != 0
+    }
+    #[inline]
+    pub fn intersects(self, other: Lobe) -> bool {
+        self.0 & other.0 != 0
+    }
+    pub fn is_delta(self) -> bool {
+        self.intersects(Lobe::DELTA)
+    }
+    /// Every lobe of this set is delta (nothing to evaluate).
+    pub fn is_pure_delta(self) -> bool {
+        self.is_delta() && !self.intersects(Lobe(Lobe::DIFFUSE.0 | Lobe::GLOSSY.0))
+    }
+    pub fn has_transmission(self) -> bool {
+        self.intersects(Lobe::TRANSMISSION)
+    }
+    pub fn name(self) -> String {
+        let mut parts = vec![];
+        for (f, n) in [(Lobe::DIFFUSE, "diffuse"), (Lobe::GLOSSY, "glossy"), (Lobe::DELTA, "delta")] {
+            if self.intersects(f) {
+                parts.push(n);
+            }
+        }
+        for (f, n) in [(Lobe::REFLECTION, "reflection"), (Lobe::TRANSMISSION, "transmission")] {
+            if self.intersects(f) {
+                parts.push(n);
+            }
+        }
+        if parts.is_empty() {
+            "none".into()
+        } else {
+            parts.join(" ")
+        }
+    }
+}
+
+impl std::ops::BitOr for Lobe {
+    type Output = Lobe;
+    fn bitor(self, o: Lobe) -> Lobe {
+        Lobe(self.0 | o.0)
+    }
+}
+
+/// Radiance (camera paths; the default) or importance (light paths): only
+/// refraction's η² scaling depends on it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum TransportMode {
+    #[default]
+    Radiance,
+    Importance,
+}
+
+/// What a BSDF query knows about the surface point.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct Context {
+    pub mode: TransportMode,
+    /// Surface (u, v), for textured parameters.
+    pub uv: Vec2,
+}
+
+/// The result of `sample` (pbrt-v4's BSDFSample).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sample {
+    /// Sampled direction toward the light, unit length, local frame.
+    pub wi: Vec3,
+    /// f·|cos θi| / pdf (for delta lobes: Fresnel and tint over the lobe probability).
+    pub weight: Rgb,
+    /// Solid-angle density of `wi`, or the discrete probability for a delta lobe.
+    pub pdf: f32,
+    /// The lobe that was sampled.
+    pub lobe: Lobe,
+    /// Relative IOR η_t/η_i along the sampled path (1 for reflection).
+    pub eta: f32,
+}
+
+/// A bidirectional scattering distribution function in its local frame.
+pub trait Bsdf: Send + Sync + Debug {
+    /// The lobes this BSDF may sample.
+    fn flags(&self) -> Lobe;
+
+    /// f(wi, wo) in sr⁻¹, without the cosine; 0 for delta lobes.
+    fn eval(&self, ctx: &Context, wi: Vec3, wo: Vec3) -> Rgb;
+
+    /// Solid-angle density with which `sample(wo, ·)` returns `wi`; 0 for delta lobes.
+    fn pdf(&self, ctx: &Context, wi: Vec3, wo: Vec3) -> f32;
+
+    /// Draw `wi` for the given `wo`. `u.x` chooses a lobe and `(u.y, u.z)`
+    /// places the direction, as Mitsuba 3's `sample1` and `sample2`.
+    /// `None` where no direction can be drawn (e.g. `wo` below a one-sided surface).
+    fn sample(&self, ctx: &Context, wo: Vec3, u: Vec3) -> Option<Sample>;
+
+    /// `eval` and `pdf` together (models override this where they share work).
+    fn eval_pdf(&self, ctx: &Context, wi: Vec3, wo: Vec3) -> (Rgb, f32) {
+        (self.eval(ctx, wi, wo), self.pdf(ctx, wi, wo))
+    }
+
+    /// Whether evaluation depends on (u, v).
+    fn is_spatially_varying(&self) -> bool {
+        false
+    }
+}
+
+/// Shared sample-record constructor for non-delta lobes: weight = f·|cos θi|/pdf.
+#[inline]
+pub fn weighted(wi: Vec3, f: Rgb, pdf: f32, lobe: Lobe, eta: f32) -> Option<Sample> {
+    if !(pdf > 0.0) || !pdf.is_finite() {
+        return None;
+    }
+    let weight = f * (wi.z.abs() / pdf);
+    if !weight.is_finite() {
+        return None;
+    }
+    Some(Sample { wi, weight, pdf, lobe, eta })
+}

@@ -1,0 +1,232 @@
+//! Fresnel's equations: dielectric (s, p and unpolarized, from either side),
+//! conductors with an exact complex index of refraction, and Schlick's
+//! approximation.
+//!
+//! `eta` is always the relative IOR η_int / η_ext of the interface, and the
+//! sign of `cos_theta_i` says on which side the light arrives (> 0: outside),
+//! as in Mitsuba 3's `fresnel()` (Hecht, *Optics*, §4.6; pbrt-v4 §9.3).
+
+use crate::color::Rgb;
+
+/// Unpolarized dielectric reflectance. Returns (R, cos θt, η_it, η_ti):
+/// the signed cosine of the transmitted direction (opposite side to the
+/// incident one), and the relative IORs incident/transmitted and back.
+/// Under total internal reflection R = 1 and cos θt = 0.
+#[inline]
+pub fn dielectric(cos_theta_i: f32, eta: f32) -> (f32, f32, f32, f32) {
+    let outside = cos_theta_i >= 0.0;
+    let (eta_it, eta_ti) = if outside { (eta, 1.0 / eta) } else { (1.0 / eta, eta) };
+    let cos_t2 = 1.0 - (1.0 - cos_theta_i * cos_theta_i) * eta_ti * eta_ti;
+    let ci = cos_theta_i.abs();
+    let ct = cos_t2.max(0.0).sqrt();
+    let r = if eta == 1.0 {
+        0.0
+    } else if ci == 0.0 {
+        1.0
+    } else {
+        let a_s = (ci - eta_it * ct) / (ci + eta_it * ct);
+        let a_p = (ct - eta_it * ci) / (ct + eta_it * ci);
+        0.5 * (a_s * a_s + a_p * a_p)
+    };
+    let cos_t = if cos_theta_i >= 0.0 { -ct } else { ct };
+    (r, cos_t, eta_it, eta_ti)
+}
+
+/// Dielectric reflectances of s- and p-polarized light (Rs, Rp).
+pub fn dielectric_polarized(cos_theta_i: f32, eta: f32) -> (f32, f32) {
+    let eta_it = if cos_theta_i >= 0.0 { eta } else { 1.0 / eta };
+    let ci = cos_theta_i.abs().min(1.0);
+    let cos_t2 = 1.0 - (1.0 - ci * ci) / (eta_it * eta_it);
+    if eta == 1.0 {
+        return (0.0, 0.0);
+    }
+    if cos_t2 <= 0.0 || ci == 0.0 {
+        return (1.0, 1.0);
+    }
+    let ct = cos_t2.sqrt();
+    let a_s = (ci - eta_it * ct) / (ci + eta_it * ct);
+    let a_p = (eta_it * ci - ct) / (eta_it * ci + ct);
+    (a_s * a_s, a_p * a_p)
+}
+
+/// Unpolarized reflectance of a conductor with complex IOR η + i k relative
+/// to the outside medium, for cos θi in [0, 1] (exact; Born & Wolf).
+#[inline]
+pub fn conductor(cos_theta_i: f32, eta: f32, k: f32) -> f32 {
+    let (rs, rp) = conductor_polarized(cos_theta_i, eta, k);
+    0.5 * (rs + rp)
+}
+
+/// Conductor reflectances (Rs, Rp) for s- and p-polarized light.
+pub fn conductor_polarized(cos_theta_i: f32, eta: f32, k: f32) -> (f32, f32) {
+    let c = cos_theta_i.clamp(0.0, 1.0);
+    let c2 = c * c;
+    let s2 = 1.0 - c2;
+    let s4 = s2 * s2;
+    let t1 = eta * eta - k * k - s2;
+    let a2pb2 = (t1 * t1 + 4.0 * k * k * eta * eta).max(0.0).sqrt();
+    let a = (0.5 * (a2pb2 + t1)).max(0.0).sqrt();
+    let term1 = a2pb2 + c2;
+    let term2 = 2.0 * c * a;
+    let rs = (term1 - term2) / (term1 + term2);
+    let term3 = a2pb2 * c2 + s4;
+    let term4 = term2 * s2;
+    let rp = rs * (term3 - term4) / (term3 + term4);
+    let fix = |x: f32| if x.is_finite() { x.clamp(0.0, 1.0) } else { 1.0 };
+    (fix(rs), fix(rp))
+}
+
+/// RGB conductor reflectance.
+#[inline]
+pub fn conductor_rgb(cos_theta_i: f32, eta: Rgb, k: Rgb) -> Rgb {
+    Rgb::new(
+        conductor(cos_theta_i, eta.x, k.x),
+        conductor(cos_theta_i, eta.y, k.y),
+        conductor(cos_theta_i, eta.z, k.z),
+    )
+}
+
+/// Schlick's approximation F0 + (1 − F0)(1 − cos θ)⁵ (Schlick 1994).
+#[inline]
+pub fn schlick(cos_theta: f32, f0: f32) -> f32 {
+    let m = (1.0 - cos_theta.abs()).clamp(0.0, 1.0);
+    let m2 = m * m;
+    f0 + (1.0 - f0) * m2 * m2 * m
+}
+
+#[inline]
+pub fn schlick_rgb(cos_theta: f32, f0: Rgb) -> Rgb {
+    let m = (1.0 - cos_theta.abs()).clamp(0.0, 1.0);
+    let m2 = m * m;
+    f0 + (Rgb::ONE - f0) * (m2 * m2 * m)
+}
+
+/// Normal-incidence reflectance ((η − 1)/(η + 1))² of a dielectric.
+#[inline]
+pub fn f0_from_ior(eta: f32) -> f32 {
+    let r = (eta - 1.0) / (eta + 1.0);
+    r * r
+}
+
+/// Critical angle arcsin(η_t / η_i) for light going from η_i to η_t; `None`
+/// when η_t ≥ η_i (no total internal reflection).
+pub fn critical_angle(eta_i: f32, eta_t: f32) -> Option<f32> {
+    if eta_t >= eta_i {
+        None
+    } else {
+        Some((eta_t / eta_i).asin())
+    }
+}
+
+/// Brewster's angle arctan(η_t / η_i), where Rp = 0.
+pub fn brewster_angle(eta_i: f32, eta_t: f32) -> f32 {
+    (eta_t / eta_i).atan()
+}
+
+/// Average dielectric reflectance over the hemisphere weighted by cos θ
+/// (2 ∫ F cos θ sin θ dθ), by Gauss-Legendre quadrature. Used for the
+/// internal reflection of `plastic` and for closed-form albedo tests.
+pub fn dielectric_diffuse_reflectance(eta: f32) -> f32 {
+    // Substitute x = cos θ ∈ [0,1]: F̄ = 2 ∫ F(x) x dx.
+    let (nodes, weights) = gauss_legendre_32();
+    let mut acc = 0.0f64;
+    for (x, w) in nodes.iter().zip(weights.iter()) {
+        let c = 0.5 * (x + 1.0);
+        let (f, _, _, _) = dielectric(c as f32, eta);
+        acc += 0.5 * w * 2.0 * f as f64 * c;
+    }
+    acc as f32
+}
+
+/// 32-point Gauss-Legendre nodes and weights on [-1, 1], computed by Newton
+/// iteration on the Legendre polynomial.
+pub fn gauss_legendre_32() -> ([f64; 32], [f64; 32]) {
+    gauss_legendre::<32>()
+}
+
+pub fn gauss_legendre<const N: usize>() -> ([f64; N], [f64; N]) {
+    let mut x = [0.0; N];
+    let mut w = [0.0; N];
+    let n = N as f64;
+    for i in 0..N {
+        let mut z = (std::f64::consts::PI * (i as f64 + 0.75) / (n + 0.5)).cos();
+        let mut dp = 0.0;
+        for _ in 0..100 {
+            let (mut p0, mut p1) = (1.0, z);
+            for k in 2..=N {
+                let kf = k as f64;
+                let p2 = ((2.0 * kf - 1.0) * z * p1 - (kf - 1.0) * p0) / kf;
+                p0 = p1;
+                p1 = p2;
+            }
+            dp = n * (z * p1 - p0) / (z * z - 1.0);
+            let dz = p1 / dp;
+            z -= dz;
+            if dz.abs() < 1e-15 {
+                break;
+            }
+        }
+        x[N - 1 - i] = z;
+        w[N - 1 - i] = 2.0 / ((1.0 - z * z) * dp * dp);
+    }
+    (x, w)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn water_normal_and_grazing() {
+        let (r, _, _, _) = dielectric(1.0, 1.333);
+        assert!((r - 0.0204).abs() < 1e-3, "{r}");
+        let (r, _, _, _) = dielectric(1e-4, 1.333);
+        assert!(r > 0.99, "{r}");
+    }
+
+    #[test]
+    fn brewster_zeroes_rp() {
+        let eta = 1.5;
+        let tb = brewster_angle(1.0, eta);
+        let (rs, rp) = dielectric_polarized(tb.cos(), eta);
+        assert!(rp < 1e-8 && rs > 0.1, "{rs} {rp}");
+    }
+
+    #[test]
+    fn total_internal_reflection_past_critical_angle() {
+        let eta = 1.333;
+        let tc = critical_angle(eta, 1.0).unwrap();
+        let (r, ct, _, _) = dielectric(-(tc + 0.01).cos(), eta);
+        assert_eq!(r, 1.0);
+        assert_eq!(ct, 0.0);
+        let (r, _, _, _) = dielectric(-(tc - 0.01).cos(), eta);
+        assert!(r < 1.0);
+    }
+
+    #[test]
+    fn polarized_average_is_unpolarized() {
+        for i in 0..50 {
+            let c = -1.0 + 2.0 * i as f32 / 49.0;
+            let (rs, rp) = dielectric_polarized(c, 1.5);
+            let (r, _, _, _) = dielectric(c, 1.5);
+            assert!((0.5 * (rs + rp) - r).abs() < 1e-5, "{c}");
+        }
+    }
+
+    #[test]
+    fn conductor_with_zero_k_is_dielectric() {
+        for i in 1..20 {
+            let c = i as f32 / 19.0;
+            let a = conductor(c, 1.5, 0.0);
+            let (b, _, _, _) = dielectric(c, 1.5);
+            assert!((a - b).abs() < 1e-4, "{c}: {a} vs {b}");
+        }
+    }
+
+    #[test]
+    fn gauss_legendre_integrates_polynomials() {
+        let (x, w) = gauss_legendre_32();
+        let i: f64 = x.iter().zip(w.iter()).map(|(x, w)| w * x.powi(6)).sum();
+        assert!((i - 2.0 / 7.0).abs() < 1e-12);
+    }
+}

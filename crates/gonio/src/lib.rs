@@ -1,0 +1,23 @@
+//! gonio: a physically based reflectance toolkit.
+//!
+//! BSDF models with evaluation, importance sampling and densities in one
+//! local-frame convention (see [`bsdf`]), Fresnel's equations, warps, and
+//! named materials. Pure Rust, usable from any renderer; the Python package
+//! `gonio` is a thin layer over it.
+
+pub mod batch;
+pub mod bsdf;
+pub mod color;
+pub mod error;
+pub mod fresnel;
+pub mod geometry;
+pub mod materials;
+pub mod params;
+pub mod sampling;
+pub mod texture;
+
+pub use bsdf::{load, models, Bsdf, Context, Lobe, Loaded, Model, Sample, TransportMode};
+pub use color::Rgb;
+pub use error::{Error, Result};
+pub use geometry::{Frame, Vec2, Vec3};
+pub use params::{Dict, ParamDecl, Params, Value};

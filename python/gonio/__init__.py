@@ -1,0 +1,15 @@
+"""gonio: a virtual gonio-reflectometer.
+
+Evaluate, importance-sample, verify, fit, plot and render BSDF models.
+
+>>> import gonio, numpy as np
+>>> b = gonio.load({"type": "diffuse", "reflectance": 0.5})
+>>> b.eval([0, 0, 1], [0, 0, 1])   # ρ/π
+array([0.15915494, 0.15915494, 0.15915494], dtype=float32)
+"""
+
+from ._core import __version__
+from ._bsdf import BSDF, Lobe, SampleRecord, describe, load, model, models
+from . import fresnel, geometry, materials
+
+__all__ = ["BSDF", "Lobe", "SampleRecord", "load", "models", "model", "describe", "fresnel", "geometry", "materials", "__version__"]

@@ -1,0 +1,210 @@
+"""The BSDF object of the Python API: numpy in, numpy out."""
+
+from __future__ import annotations
+
+import enum
+import json
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+import numpy as np
+
+from . import _core
+
+
+class Lobe(enum.IntFlag):
+    """Lobe flags of a sample or a BSDF (pbrt-v4's BxDFFlags)."""
+
+    NONE = 0
+    REFLECTION = 1
+    TRANSMISSION = 2
+    DIFFUSE = 4
+    GLOSSY = 8
+    DELTA = 16
+    DIFFUSE_REFLECTION = 1 | 4
+    DIFFUSE_TRANSMISSION = 2 | 4
+    GLOSSY_REFLECTION = 1 | 8
+    GLOSSY_TRANSMISSION = 2 | 8
+    DELTA_REFLECTION = 1 | 16
+    DELTA_TRANSMISSION = 2 | 16
+
+
+def as_directions(x: Any, name: str) -> np.ndarray:
+    """`x` as a float32 array of shape (..., 3); TypeError / ValueError name `name`."""
+    a = np.asarray(x)
+    if a.dtype == object or not (np.issubdtype(a.dtype, np.floating) or np.issubdtype(a.dtype, np.integer)):
+        raise TypeError(f"'{name}' must be a float32 or float64 array of shape (..., 3), got dtype {a.dtype}")
+    if a.ndim == 0 or a.shape[-1] != 3:
+        raise ValueError(f"'{name}' must have shape (..., 3), got shape {a.shape}")
+    return np.ascontiguousarray(a, dtype=np.float32)
+
+
+def _pair(a: np.ndarray, b: np.ndarray, na: str, nb: str):
+    try:
+        shape = np.broadcast_shapes(a.shape, b.shape)
+    except ValueError:
+        raise ValueError(f"'{na}' of shape {a.shape} and '{nb}' of shape {b.shape} do not broadcast") from None
+    a = np.ascontiguousarray(np.broadcast_to(a, shape)).reshape(-1, 3)
+    b = np.ascontiguousarray(np.broadcast_to(b, shape)).reshape(-1, 3)
+    return a, b, shape[:-1]
+
+
+@dataclass(frozen=True)
+class SampleRecord:
+    """What `BSDF.sample` returns (pbrt-v4's BSDFSample), one entry per input.
+
+    wi: sampled direction toward the light (..., 3); weight: f·|cos θi|/pdf (..., 3);
+    pdf: solid-angle density, or the discrete lobe probability for delta lobes (...);
+    lobe: the sampled `Lobe` flags (..., uint32; 0 where no sample was drawn);
+    eta: relative IOR along the path (1 for reflection).
+    """
+
+    wi: np.ndarray
+    weight: np.ndarray
+    pdf: np.ndarray
+    lobe: np.ndarray
+    eta: np.ndarray
+
+    @property
+    def valid(self) -> np.ndarray:
+        """True where a direction was drawn."""
+        return self.lobe != 0
+
+    @property
+    def is_delta(self) -> np.ndarray:
+        """True where a delta lobe was sampled (its pdf is a discrete probability)."""
+        return (self.lobe & int(Lobe.DELTA)) != 0
+
+
+class BSDF:
+    """A BSDF in its local frame (z = normal, x = tangent U, y = bitangent V).
+
+    Directions point away from the surface; `wi` toward the light, `wo` toward
+    the viewer. Build one with `gonio.load({...})`.
+    """
+
+    __slots__ = ("_core", "_dict")
+
+    def __init__(self, core: _core.CoreBsdf, dict_: Mapping[str, Any]):
+        self._core = core
+        self._dict = dict(dict_)
+
+    @property
+    def type(self) -> str:
+        """The model's `type` name."""
+        return self._core.type
+
+    @property
+    def params(self) -> dict:
+        """The parameters given at load time (a dictionary `gonio.load` accepts, with 'type')."""
+        return dict(self._dict)
+
+    @property
+    def flags(self) -> Lobe:
+        """The lobes this BSDF has."""
+        return Lobe(self._core.flags)
+
+    @property
+    def model(self) -> dict:
+        """The model's declaration (see `gonio.models()`)."""
+        return model(self.type)
+
+    def eval(self, wi, wo, *, importance: bool = False) -> np.ndarray:
+        """f(wi, wo) in sr⁻¹ without the cosine, RGB, shape (..., 3), float32."""
+        a, b, lead = _pair(as_directions(wi, "wi"), as_directions(wo, "wo"), "wi", "wo")
+        return self._core.eval(a, b, importance).reshape(lead + (3,))
+
+    def pdf(self, wi, wo, *, importance: bool = False) -> np.ndarray:
+        """Solid-angle density with which `sample(wo)` draws `wi`, shape (...)."""
+        a, b, lead = _pair(as_directions(wi, "wi"), as_directions(wo, "wo"), "wi", "wo")
+        return self._core.pdf(a, b, importance).reshape(lead)
+
+    def sample(self, wo, u, *, importance: bool = False) -> SampleRecord:
+        """Draw `wi` for each `wo` from uniforms `u` (..., 3) in [0, 1).
+
+        u[..., 0] chooses a lobe, u[..., 1:] place the direction (Mitsuba 3's
+        sample1 and sample2), so the same uniforms give the same directions as Mitsuba.
+        """
+        a, b, lead = _pair(as_directions(wo, "wo"), as_directions(u, "u"), "wo", "u")
+        wi, weight, pdf, lobe, eta = self._core.sample(a, b, importance)
+        return SampleRecord(wi.reshape(lead + (3,)), weight.reshape(lead + (3,)), pdf.reshape(lead), lobe.reshape(lead), eta.reshape(lead))
+
+    def __repr__(self) -> str:
+        rest = ", ".join(f"{k}={_short(v)}" for k, v in self._dict.items() if k != "type")
+        return f"BSDF({self.type}{', ' if rest else ''}{rest})"
+
+    def __eq__(self, other) -> bool:
+        return isinstance(other, BSDF) and json.dumps(self._dict, sort_keys=True, default=str) == json.dumps(other._dict, sort_keys=True, default=str)
+
+    def __hash__(self) -> int:
+        return hash(json.dumps(self._dict, sort_keys=True, default=str))
+
+
+def _short(v: Any) -> str:
+    if isinstance(v, dict):
+        return "{" + str(v.get("type", "...")) + "}"
+    if isinstance(v, float):
+        return f"{v:g}"
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_short(x) for x in v) + "]"
+    return repr(v)
+
+
+def load(d: Mapping[str, Any] | str) -> BSDF:
+    """Build a BSDF from a Mitsuba-3-style dictionary (or its JSON text).
+
+    >>> b = load({"type": "diffuse", "reflectance": 0.3})
+    Raises ValueError (unknown type or parameter, value out of range) or
+    TypeError (a value of the wrong kind), each naming the parameter.
+    """
+    if isinstance(d, str):
+        try:
+            d = json.loads(d)
+        except json.JSONDecodeError as e:
+            raise ValueError(f"not a JSON dictionary: {e}") from None
+    if not isinstance(d, Mapping):
+        raise TypeError(f"gonio.load takes a dictionary such as {{'type': 'diffuse'}}, got {type(d).__name__}")
+    d = dict(d)
+    return BSDF(_core.load(d), d)
+
+
+_MODELS: list | None = None
+
+
+def models() -> list[dict]:
+    """Every model: name, summary, paper, flags, and its parameter declarations."""
+    global _MODELS
+    if _MODELS is None:
+        _MODELS = _core.models()
+    import copy
+
+    return copy.deepcopy(_MODELS)
+
+
+def model(name: str) -> dict:
+    """One model's declaration; ValueError with suggestions for an unknown name."""
+    for m in models():
+        if m["name"] == name:
+            return m
+    import difflib
+
+    close = difflib.get_close_matches(name, [m["name"] for m in models()], n=3)
+    hint = f" (did you mean {' or '.join(repr(c) for c in close)}?)" if close else ""
+    raise ValueError(f"unknown BSDF type '{name}'{hint}")
+
+
+def describe(name: str) -> str:
+    """A model's declaration as text (what `gonio models NAME` prints)."""
+    m = model(name)
+    lines = [f"{m['name']}: {m['summary']}", f"  paper: {m['paper']}",
+             f"  {'anisotropic' if m['anisotropic'] else 'isotropic'}, {'physically plausible' if m['plausible'] else 'NOT physically plausible'}"
+             + (", Mitsuba 3 compatible" if m["mitsuba"] else "")]
+    for p in m["params"]:
+        rng = ""
+        if p["kind"] in ("float", "rgb", "int"):
+            rng = f" in [{p['min']:g}, {p['max']:g}]"
+        elif p["kind"] == "enum":
+            rng = " one of " + "|".join(p["options"])
+        default = "" if p["default"] is None else f" = {p['default']}"
+        lines.append(f"  {p['name']} ({p['kind']}{rng}){default}: {p['doc']}")
+    return "\n".join(lines)
