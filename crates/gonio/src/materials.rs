@@ -45,12 +45,14 @@ pub struct Metal {
     pub k: [f32; 3],
 }
 
+/// Values to f32 precision (DESIGN.md's table rounds them to 4 decimals); the
+/// same RGB reduction of the Palik/Luxpop spectra that Mitsuba 3's RGB variants load.
 pub const METALS: &[Metal] = &[
-    Metal { name: "Au", description: "gold", eta: [0.1430, 0.3753, 1.4420], k: [3.9830, 2.3856, 1.6034] },
-    Metal { name: "Ag", description: "silver", eta: [0.1553, 0.1167, 0.1384], k: [4.8284, 3.1222, 2.1469] },
-    Metal { name: "Cu", description: "copper", eta: [0.2010, 0.9237, 1.1022], k: [3.9133, 2.4530, 2.1421] },
-    Metal { name: "Al", description: "aluminium", eta: [1.6575, 0.8804, 0.5212], k: [9.2238, 6.2695, 4.8370] },
-    Metal { name: "Cr", description: "chromium", eta: [4.3697, 2.9165, 1.6549], k: [5.2065, 4.2313, 3.7547] },
+    Metal { name: "Au", description: "gold", eta: [0.143036, 0.375307, 1.442045], k: [3.982997, 2.385556, 1.603359] },
+    Metal { name: "Ag", description: "silver", eta: [0.155276, 0.116728, 0.138388], k: [4.828354, 3.122222, 2.146901] },
+    Metal { name: "Cu", description: "copper", eta: [0.201005, 0.923750, 1.102215], k: [3.913262, 2.453045, 2.142090] },
+    Metal { name: "Al", description: "aluminium", eta: [1.657501, 0.880405, 0.521244], k: [9.223811, 6.269502, 4.837004] },
+    Metal { name: "Cr", description: "chromium", eta: [4.369668, 2.916505, 1.654905], k: [5.206547, 4.231306, 3.754699] },
 ];
 
 pub fn metal(name: &str) -> Option<&'static Metal> {
