@@ -33,8 +33,10 @@ test: build
 	cargo test --release --workspace --exclude gonio-py -q
 	$(PY) -m pytest -q
 
+# Side-by-side benchmarks against Mitsuba 3 (needs Debian's libllvm19 for llvm_ad_rgb).
 bench: build
-	$(PY) benchmarks/run.py
+	@dpkg -s libllvm19 >/dev/null 2>&1 || (apt-get update -qq && apt-get install -y -qq libllvm19)
+	$(PY) benchmarks/run.py $(BENCH_ARGS)
 
 clean:
 	cargo clean

@@ -1,0 +1,135 @@
+"""One benchmark worker process: measures one system at one thread count and
+prints JSON. `run.py` alternates workers of gonio and Mitsuba 3 so both see
+the same machine state; each worker reports its own peak memory."""
+
+from __future__ import annotations
+
+import json
+import os
+import resource
+import sys
+import time
+
+import numpy as np
+
+# Model dictionaries, identical for both systems (same dict, same BSDF).
+MODELS = {
+    "diffuse": {"type": "diffuse", "reflectance": {"type": "rgb", "value": [0.2, 0.5, 0.8]}},
+    "roughconductor": {"type": "roughconductor", "distribution": "ggx", "alpha_u": 0.1, "alpha_v": 0.3, "material": "Au"},
+    "roughdielectric": {"type": "roughdielectric", "distribution": "ggx", "alpha": 0.2, "int_ior": "bk7", "ext_ior": "air"},
+    "principled": {"type": "principled", "base_color": {"type": "rgb", "value": [0.8, 0.3, 0.2]}, "roughness": 0.4, "metallic": 0.3, "spec_trans": 0.2},
+}
+
+
+def directions(n: int, seed: int):
+    rng = np.random.default_rng(seed)
+    def hemi(k):
+        w = rng.normal(size=(k, 3)).astype(np.float32)
+        w[:, 2] = np.abs(w[:, 2])
+        return w / np.linalg.norm(w, axis=1, keepdims=True)
+    return hemi(n), hemi(n), rng.random((n, 3), dtype=np.float32)
+
+
+def timed(fn, min_time=0.2, max_reps=50):
+    """Median seconds of fn() over repetitions lasting about min_time, and the first call."""
+    t0 = time.perf_counter()
+    fn()
+    first = time.perf_counter() - t0
+    times = []
+    start = time.perf_counter()
+    while len(times) < 3 or (time.perf_counter() - start < min_time and len(times) < max_reps):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times)), first
+
+
+def bench_gonio(models, sizes):
+    import gonio
+
+    names = {m["name"] for m in gonio.models()}
+    out = []
+    for name, d in models.items():
+        if d["type"] not in names:
+            continue
+        b = gonio.load(d)
+        for n in sizes:
+            wi, wo, u = directions(n, n)
+            t_eval, first_eval = timed(lambda: b.eval(wi, wo))
+            t_sample, first_sample = timed(lambda: b.sample(wo, u))
+            out.append({"model": name, "n": n, "eval_s": t_eval, "sample_s": t_sample, "eval_first_s": first_eval, "sample_first_s": first_sample})
+    return out
+
+
+def bench_mitsuba(models, sizes, variant):
+    import drjit as dr
+    import mitsuba as mi
+
+    mi.set_variant(variant)
+    if os.environ.get("GONIO_BENCH_THREADS"):
+        dr.set_thread_count(int(os.environ["GONIO_BENCH_THREADS"]))
+    out = []
+    ctx = mi.BSDFContext()
+    for name, d in models.items():
+        try:
+            b = mi.load_dict(d)
+        except Exception as e:  # a model Mitsuba lacks
+            print(f"mitsuba: {name}: {e}", file=sys.stderr)
+            continue
+        for n in sizes:
+            wi, wo, u = directions(n, n)
+            if variant.startswith("scalar"):
+                # One call per pair from Python: the way scalar_rgb is used from Python.
+                k = min(n, 2048)
+                si = mi.SurfaceInteraction3f()
+                si.sh_frame = mi.Frame3f(mi.Vector3f(0, 0, 1))
+                pairs = [(mi.Vector3f(*map(float, wo[i])), mi.Vector3f(*map(float, wi[i])), float(u[i, 0]), mi.Point2f(float(u[i, 1]), float(u[i, 2]))) for i in range(k)]
+                def ev():
+                    for a, c, _, _ in pairs:
+                        si.wi = a
+                        b.eval(ctx, si, c)
+                def sa():
+                    for a, _, s1, s2 in pairs:
+                        si.wi = a
+                        b.sample(ctx, si, s1, s2)
+                te, fe = timed(ev)
+                ts, fs = timed(sa)
+                scale = n / k
+                out.append({"model": name, "n": n, "eval_s": te * scale, "sample_s": ts * scale, "eval_first_s": fe * scale, "sample_first_s": fs * scale, "extrapolated_from": k})
+                continue
+            si = dr.zeros(mi.SurfaceInteraction3f, n)
+            si.wi = mi.Vector3f(wo[:, 0], wo[:, 1], wo[:, 2])
+            si.sh_frame = mi.Frame3f(mi.Vector3f(0, 0, 1))
+            v = mi.Vector3f(wi[:, 0], wi[:, 1], wi[:, 2])
+            s1 = mi.Float(u[:, 0])
+            s2 = mi.Point2f(u[:, 1], u[:, 2])
+            dr.eval(si, v, s1, s2)
+            dr.sync_thread()
+            def ev():
+                r = b.eval(ctx, si, v)
+                dr.eval(r)
+                dr.sync_thread()
+            def sa():
+                bs, w = b.sample(ctx, si, s1, s2)
+                dr.eval(bs, w)
+                dr.sync_thread()
+            te, fe = timed(ev)
+            ts, fs = timed(sa)
+            out.append({"model": name, "n": n, "eval_s": te, "sample_s": ts, "eval_first_s": fe, "sample_first_s": fs})
+    return out
+
+
+def main():
+    cfg = json.loads(sys.argv[1])
+    system, sizes = cfg["system"], cfg["sizes"]
+    models = {k: v for k, v in MODELS.items() if k in cfg.get("models", MODELS)}
+    if system == "gonio":
+        rows = bench_gonio(models, sizes)
+    else:
+        rows = bench_mitsuba(models, sizes, system)
+    peak_mib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(json.dumps({"system": system, "threads": os.environ.get("GONIO_BENCH_THREADS"), "rows": rows, "peak_mib": peak_mib}))
+
+
+if __name__ == "__main__":
+    main()
