@@ -198,26 +198,19 @@ impl CoreBsdf {
         let (a, b) = (wo.as_slice()?, u.as_slice()?);
         let bsdf = &*self.inner.bsdf;
         let ctx = context(importance);
-        let mut rec = vec![SampleOut::default(); n];
-        py.detach(|| guard("sample", || {
-            batch::sample(bsdf, &ctx, as_vec3s(a), as_vec3s(b), &mut rec);
-            Ok(())
-        }))?;
         let wi = PyArray2::<f32>::zeros(py, [n, 3], false);
         let weight = PyArray2::<f32>::zeros(py, [n, 3], false);
         let pdf = PyArray1::<f32>::zeros(py, [n], false);
         let lobe = PyArray1::<u32>::zeros(py, [n], false);
         let eta = PyArray1::<f32>::zeros(py, [n], false);
-        unsafe {
-            let (w, g, p, l, e) = (as_vec3s_mut(wi.as_slice_mut()?), as_vec3s_mut(weight.as_slice_mut()?), pdf.as_slice_mut()?, lobe.as_slice_mut()?, eta.as_slice_mut()?);
-            for (i, r) in rec.iter().enumerate() {
-                w[i] = r.wi;
-                g[i] = r.weight;
-                p[i] = r.pdf;
-                l[i] = r.lobe;
-                e[i] = r.eta;
-            }
-        }
+        // SAFETY: the five arrays are new, contiguous and not shared yet.
+        let out = unsafe {
+            SampleOut { wi: as_vec3s_mut(wi.as_slice_mut()?), weight: as_vec3s_mut(weight.as_slice_mut()?), pdf: pdf.as_slice_mut()?, lobe: lobe.as_slice_mut()?, eta: eta.as_slice_mut()? }
+        };
+        py.detach(|| guard("sample", || {
+            batch::sample(bsdf, &ctx, as_vec3s(a), as_vec3s(b), out);
+            Ok(())
+        }))?;
         Ok((wi, weight, pdf, lobe, eta))
     }
 }

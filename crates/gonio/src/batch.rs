@@ -4,6 +4,7 @@
 //! across threads with rayon above a size threshold.
 
 use crate::bsdf::{Bsdf, Context, Lobe};
+use crate::simd::{Dirs, Mask, Rgbs, LANES};
 use crate::geometry::{is_finite3, Vec3};
 use rayon::prelude::*;
 
@@ -25,28 +26,54 @@ pub fn sanitize(v: [f32; 3]) -> Option<Vec3> {
     Some(if (l2 - 1.0).abs() < 1e-6 { v } else { v / l2.sqrt() })
 }
 
-fn for_chunks<I: Sync, O: Send>(n: usize, out: &mut [O], f: impl Fn(usize, &mut [O]) + Sync + Send) {
+fn for_chunks<O: Send>(n: usize, out: &mut [O], f: impl Fn(usize, &mut [O]) + Sync + Send) {
     if n < PARALLEL_THRESHOLD {
         f(0, out);
     } else {
         out.par_chunks_mut(CHUNK).enumerate().for_each(|(ci, chunk)| f(ci * CHUNK, chunk));
     }
-    let _ = std::marker::PhantomData::<I>;
+}
+
+/// Load up to LANES directions into SoA form, normalizing them; `valid` marks usable lanes.
+#[inline(always)]
+fn load_dirs(src: &[[f32; 3]], d: &mut Dirs, valid: &mut Mask) {
+    let n = src.len();
+    for i in 0..n {
+        d.x[i] = src[i][0];
+        d.y[i] = src[i][1];
+        d.z[i] = src[i][2];
+    }
+    for i in 0..LANES {
+        let (x, y, z) = (d.x[i], d.y[i], d.z[i]);
+        let l2 = x * x + y * y + z * z;
+        let ok = l2 > 1e-20 && l2 < f32::INFINITY && i < n;
+        let inv = if (l2 - 1.0).abs() < 1e-6 { 1.0 } else { 1.0 / l2.sqrt() };
+        let s = if ok { inv } else { 0.0 };
+        d.x[i] = x * s;
+        d.y[i] = y * s;
+        d.z[i] = z * s;
+        valid[i] = if ok { valid[i] } else { 0.0 };
+    }
 }
 
 /// f(wi, wo) for each pair.
 pub fn eval(b: &dyn Bsdf, ctx: &Context, wi: &[[f32; 3]], wo: &[[f32; 3]], out: &mut [[f32; 3]]) {
     assert!(wi.len() == wo.len() && out.len() == wi.len());
-    for_chunks::<(), _>(wi.len(), out, |start, chunk| {
-        for (j, o) in chunk.iter_mut().enumerate() {
-            let i = start + j;
-            *o = match (sanitize(wi[i]), sanitize(wo[i])) {
-                (Some(a), Some(b2)) => {
-                    let f = b.eval(ctx, a, b2);
-                    if f.is_finite() { f.to_array() } else { [0.0; 3] }
-                }
-                _ => [0.0; 3],
-            };
+    for_chunks(wi.len(), out, |start, chunk| {
+        let (mut a, mut c, mut f) = (Dirs::default(), Dirs::default(), Rgbs::default());
+        let mut valid: Mask = [1.0; LANES];
+        for (k, o) in chunk.chunks_mut(LANES).enumerate() {
+            let s = start + k * LANES;
+            let n = o.len();
+            valid.fill(1.0);
+            load_dirs(&wi[s..s + n], &mut a, &mut valid);
+            load_dirs(&wo[s..s + n], &mut c, &mut valid);
+            b.eval_chunk(ctx, &a, &c, &valid, n, &mut f);
+            for i in 0..n {
+                let v = [f.x[i], f.y[i], f.z[i]];
+                let ok = valid[i] != 0.0 && v.iter().all(|x| x.is_finite());
+                o[i] = if ok { v } else { [0.0; 3] };
+            }
         }
     });
 }
@@ -54,44 +81,81 @@ pub fn eval(b: &dyn Bsdf, ctx: &Context, wi: &[[f32; 3]], wo: &[[f32; 3]], out: 
 /// pdf(wi, wo) for each pair.
 pub fn pdf(b: &dyn Bsdf, ctx: &Context, wi: &[[f32; 3]], wo: &[[f32; 3]], out: &mut [f32]) {
     assert!(wi.len() == wo.len() && out.len() == wi.len());
-    for_chunks::<(), _>(wi.len(), out, |start, chunk| {
-        for (j, o) in chunk.iter_mut().enumerate() {
-            let i = start + j;
-            *o = match (sanitize(wi[i]), sanitize(wo[i])) {
-                (Some(a), Some(b2)) => {
-                    let p = b.pdf(ctx, a, b2);
-                    if p.is_finite() && p > 0.0 { p } else { 0.0 }
-                }
-                _ => 0.0,
-            };
-        }
-    });
-}
-
-/// Output record of a batch `sample`, one entry per input (structure of arrays).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct SampleOut {
-    pub wi: [f32; 3],
-    pub weight: [f32; 3],
-    pub pdf: f32,
-    pub lobe: u32,
-    pub eta: f32,
-}
-
-/// Sample `wi` for each `wo`; failed samples have zero weight, pdf and lobe.
-pub fn sample(b: &dyn Bsdf, ctx: &Context, wo: &[[f32; 3]], u: &[[f32; 3]], out: &mut [SampleOut]) {
-    assert!(wo.len() == u.len() && out.len() == wo.len());
-    for_chunks::<(), _>(wo.len(), out, |start, chunk| {
-        for (j, o) in chunk.iter_mut().enumerate() {
-            let i = start + j;
-            let uu = Vec3::from_array(u[i]).clamp(Vec3::ZERO, Vec3::splat(1.0 - f32::EPSILON / 2.0));
-            *o = SampleOut::default();
-            let (Some(w), true) = (sanitize(wo[i]), is_finite3(uu)) else { continue };
-            if let Some(s) = b.sample(ctx, w, uu) {
-                if is_finite3(s.wi) && s.weight.is_finite() && s.pdf.is_finite() && s.pdf > 0.0 && s.lobe != Lobe::NONE {
-                    *o = SampleOut { wi: s.wi.to_array(), weight: s.weight.to_array(), pdf: s.pdf, lobe: s.lobe.0, eta: s.eta };
-                }
+    for_chunks(wi.len(), out, |start, chunk| {
+        let (mut a, mut c) = (Dirs::default(), Dirs::default());
+        let mut p = [0.0f32; LANES];
+        let mut valid: Mask = [1.0; LANES];
+        for (k, o) in chunk.chunks_mut(LANES).enumerate() {
+            let s = start + k * LANES;
+            let n = o.len();
+            valid.fill(1.0);
+            load_dirs(&wi[s..s + n], &mut a, &mut valid);
+            load_dirs(&wo[s..s + n], &mut c, &mut valid);
+            b.pdf_chunk(ctx, &a, &c, &valid, n, &mut p);
+            for i in 0..n {
+                o[i] = if valid[i] != 0.0 && p[i].is_finite() && p[i] > 0.0 { p[i] } else { 0.0 };
             }
         }
     });
+}
+
+/// Outputs of a batch `sample`, one entry per input (structure of arrays).
+pub struct SampleOut<'a> {
+    pub wi: &'a mut [[f32; 3]],
+    pub weight: &'a mut [[f32; 3]],
+    pub pdf: &'a mut [f32],
+    pub lobe: &'a mut [u32],
+    pub eta: &'a mut [f32],
+}
+
+fn sample_range(b: &dyn Bsdf, ctx: &Context, wo: &[[f32; 3]], u: &[[f32; 3]], o: SampleOut<'_>) {
+    let one = Vec3::splat(1.0 - f32::EPSILON / 2.0);
+    for i in 0..wo.len() {
+        let uu = Vec3::from_array(u[i]).clamp(Vec3::ZERO, one);
+        let mut rec = None;
+        if let (Some(w), true) = (sanitize(wo[i]), is_finite3(uu)) {
+            if let Some(s) = b.sample(ctx, w, uu) {
+                if is_finite3(s.wi) && s.weight.is_finite() && s.pdf.is_finite() && s.pdf > 0.0 && s.lobe != Lobe::NONE {
+                    rec = Some(s);
+                }
+            }
+        }
+        match rec {
+            Some(s) => {
+                o.wi[i] = s.wi.to_array();
+                o.weight[i] = s.weight.to_array();
+                o.pdf[i] = s.pdf;
+                o.lobe[i] = s.lobe.0;
+                o.eta[i] = s.eta;
+            }
+            None => {
+                o.wi[i] = [0.0; 3];
+                o.weight[i] = [0.0; 3];
+                o.pdf[i] = 0.0;
+                o.lobe[i] = 0;
+                o.eta[i] = 1.0;
+            }
+        }
+    }
+}
+
+/// Sample `wi` for each `wo`; failed samples have zero wi, weight, pdf and lobe.
+pub fn sample(b: &dyn Bsdf, ctx: &Context, wo: &[[f32; 3]], u: &[[f32; 3]], out: SampleOut<'_>) {
+    let n = wo.len();
+    assert!(u.len() == n && out.wi.len() == n && out.weight.len() == n && out.pdf.len() == n && out.lobe.len() == n && out.eta.len() == n);
+    if n < PARALLEL_THRESHOLD {
+        return sample_range(b, ctx, wo, u, out);
+    }
+    out.wi
+        .par_chunks_mut(CHUNK)
+        .zip(out.weight.par_chunks_mut(CHUNK))
+        .zip(out.pdf.par_chunks_mut(CHUNK))
+        .zip(out.lobe.par_chunks_mut(CHUNK))
+        .zip(out.eta.par_chunks_mut(CHUNK))
+        .enumerate()
+        .for_each(|(ci, ((((wi, weight), pdf), lobe), eta))| {
+            let s = ci * CHUNK;
+            let e = s + wi.len();
+            sample_range(b, ctx, &wo[s..e], &u[s..e], SampleOut { wi, weight, pdf, lobe, eta });
+        });
 }

@@ -14,6 +14,7 @@ pub mod geometry;
 pub mod materials;
 pub mod params;
 pub mod sampling;
+pub mod simd;
 pub mod texture;
 
 pub use bsdf::{load, models, Bsdf, Context, Lobe, Loaded, Model, Sample, TransportMode};

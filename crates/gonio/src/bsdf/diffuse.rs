@@ -16,6 +16,7 @@ use crate::error::Result;
 use crate::geometry::{Vec2, Vec3};
 use crate::params::{ParamDecl, Params};
 use crate::sampling::{square_to_cosine_hemisphere, square_to_cosine_hemisphere_pdf};
+use crate::simd::{self, Dirs, Mask, Rgbs, LANES};
 use crate::texture::Tex;
 use std::f32::consts::FRAC_1_PI;
 use std::sync::Arc;
@@ -79,5 +80,26 @@ impl Bsdf for Diffuse {
 
     fn is_spatially_varying(&self) -> bool {
         !self.reflectance.is_const()
+    }
+
+    fn eval_chunk(&self, ctx: &Context, wi: &Dirs, wo: &Dirs, valid: &Mask, _n: usize, out: &mut Rgbs) {
+        let c = self.reflectance.eval(ctx.uv) * FRAC_1_PI;
+        simd::dispatch(|| {
+            for i in 0..LANES {
+                let m = if wi.z[i] > 0.0 && wo.z[i] > 0.0 { valid[i] } else { 0.0 };
+                out.x[i] = c.x * m;
+                out.y[i] = c.y * m;
+                out.z[i] = c.z * m;
+            }
+        })
+    }
+
+    fn pdf_chunk(&self, _ctx: &Context, wi: &Dirs, wo: &Dirs, valid: &Mask, _n: usize, out: &mut [f32; LANES]) {
+        simd::dispatch(|| {
+            for i in 0..LANES {
+                let m = if wi.z[i] > 0.0 && wo.z[i] > 0.0 { valid[i] } else { 0.0 };
+                out[i] = wi.z[i] * FRAC_1_PI * m;
+            }
+        })
     }
 }

@@ -9,6 +9,7 @@
 
 use crate::color::Rgb;
 use crate::geometry::{Vec2, Vec3};
+use crate::simd::{Dirs, Mask, Rgbs, LANES};
 use std::fmt::Debug;
 
 pub mod registry;
@@ -140,6 +141,24 @@ pub trait Bsdf: Send + Sync + Debug {
     /// Whether evaluation depends on (u, v).
     fn is_spatially_varying(&self) -> bool {
         false
+    }
+
+    /// `eval` for `n ≤ LANES` pairs in structure-of-arrays form; lanes with
+    /// `valid[i] == 0` hold no usable directions and must give 0. Hot models
+    /// override this with a straight-line kernel run under `simd::dispatch`;
+    /// the default calls `eval` per lane.
+    fn eval_chunk(&self, ctx: &Context, wi: &Dirs, wo: &Dirs, valid: &Mask, n: usize, out: &mut Rgbs) {
+        for i in 0..n {
+            let f = if valid[i] != 0.0 { self.eval(ctx, wi.get(i), wo.get(i)) } else { Rgb::ZERO };
+            out.set(i, f);
+        }
+    }
+
+    /// `pdf` for a chunk, as `eval_chunk`.
+    fn pdf_chunk(&self, ctx: &Context, wi: &Dirs, wo: &Dirs, valid: &Mask, n: usize, out: &mut [f32; LANES]) {
+        for i in 0..n {
+            out[i] = if valid[i] != 0.0 { self.pdf(ctx, wi.get(i), wo.get(i)) } else { 0.0 };
+        }
     }
 }
 

@@ -1,0 +1,55 @@
+//! Core batch throughput without Python: `cargo run --release --example batch_throughput -- '{"type":"diffuse"}'`.
+//! The dictionary is a flat JSON object of numbers and strings.
+
+use gonio::bsdf::Context;
+use gonio::params::{Dict, Value};
+use gonio::sampling::Pcg32;
+use std::time::Instant;
+
+fn parse_flat_json(s: &str) -> Dict {
+    let mut d = Dict::new();
+    let body = s.trim().trim_start_matches('{').trim_end_matches('}');
+    for kv in body.split(',').filter(|x| !x.trim().is_empty()) {
+        let (k, v) = kv.split_once(':').expect("key: value");
+        let k = k.trim().trim_matches('"');
+        let v = v.trim();
+        let val = if v.starts_with('"') { Value::Str(v.trim_matches('"').into()) } else { Value::Float(v.parse().expect("number")) };
+        d.set(k, val);
+    }
+    d
+}
+
+fn main() {
+    let arg = std::env::args().nth(1).unwrap_or_else(|| r#"{"type":"diffuse"}"#.into());
+    let b = gonio::load(&parse_flat_json(&arg)).expect("load").bsdf;
+    let ctx = Context::default();
+    let mut rng = Pcg32::new(1, 1);
+    for n in [1usize << 10, 1 << 16, 1 << 20] {
+        let dir = |rng: &mut Pcg32| gonio::sampling::square_to_cosine_hemisphere(rng.next_vec2()).to_array();
+        let wi: Vec<[f32; 3]> = (0..n).map(|_| dir(&mut rng)).collect();
+        let wo: Vec<[f32; 3]> = (0..n).map(|_| dir(&mut rng)).collect();
+        let u: Vec<[f32; 3]> = (0..n).map(|_| rng.next_vec3().to_array()).collect();
+        let mut f = vec![[0f32; 3]; n];
+        let (mut a, mut g, mut p, mut l, mut e) = (vec![[0f32; 3]; n], vec![[0f32; 3]; n], vec![0f32; n], vec![0u32; n], vec![0f32; n]);
+        let reps = (1 << 24) / n;
+        let t = Instant::now();
+        for _ in 0..reps {
+            gonio::batch::eval(&*b, &ctx, &wi, &wo, &mut f);
+        }
+        let te = t.elapsed().as_secs_f64() / reps as f64;
+        let t = Instant::now();
+        for _ in 0..reps {
+            gonio::batch::sample(&*b, &ctx, &wo, &u, gonio::batch::SampleOut { wi: &mut a, weight: &mut g, pdf: &mut p, lobe: &mut l, eta: &mut e });
+        }
+        let ts = t.elapsed().as_secs_f64() / reps as f64;
+        let t = Instant::now();
+        let mut acc = 0.0f32;
+        for _ in 0..reps {
+            for i in 0..n {
+                acc += b.eval(&ctx, gonio::Vec3::from_array(wi[i]), gonio::Vec3::from_array(wo[i])).x;
+            }
+        }
+        let tscalar = t.elapsed().as_secs_f64() / reps as f64;
+        println!("n = 2^{:<2}  eval {:7.1} Mpairs/s   sample {:7.1} Msamples/s   scalar eval loop (1 thread) {:7.1} Mpairs/s  [{}] {acc:.0}", n.trailing_zeros(), n as f64 / te / 1e6, n as f64 / ts / 1e6, n as f64 / tscalar / 1e6, gonio::simd::variant());
+    }
+}
