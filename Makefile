@@ -8,7 +8,7 @@ MATURIN := $(VENV)/bin/maturin
 export VIRTUAL_ENV := $(abspath $(VENV))
 export PATH := $(abspath $(VENV))/bin:$(PATH)
 
-.PHONY: demo test dev build rust-test py-test bench clean
+.PHONY: demo test dev build bench adversarial clean
 
 # The virtual environment with the build and test dependencies.
 $(VENV)/.deps: pyproject.toml
@@ -37,6 +37,10 @@ test: build
 bench: build
 	@dpkg -s libllvm19 >/dev/null 2>&1 || (apt-get update -qq && apt-get install -y -qq libllvm19)
 	$(PY) benchmarks/run.py $(BENCH_ARGS)
+
+# Long adversarial run: 10^7 random evaluations per model configuration family.
+adversarial:
+	GONIO_ADVERSARIAL_N=200000 cargo test --release -p gonio --test adversarial -- --nocapture
 
 clean:
 	cargo clean

@@ -1,0 +1,128 @@
+//! Adversarial numerics for every registered model: grazing, exactly
+//! horizontal and below-the-surface directions, mirror and back-to-back
+//! pairs, and every parameter at the ends of its declared range. For finite
+//! input nothing may come out NaN or infinite, `pdf` is never negative, and
+//! `sample` returns a unit direction with a finite weight or no sample.
+//!
+//! `GONIO_ADVERSARIAL_N` sets the number of random pairs per configuration
+//! (default 2,000; `make adversarial` runs 10⁷ evaluations per model).
+
+use gonio::bsdf::{registry, Context, TransportMode};
+use gonio::params::{Default as D, Dict, Kind, ParamDecl, Value};
+use gonio::sampling::Pcg32;
+use gonio::Vec3;
+
+fn random_pairs() -> usize {
+    std::env::var("GONIO_ADVERSARIAL_N").ok().and_then(|s| s.parse().ok()).unwrap_or(2000)
+}
+
+/// Directions that break naive code.
+fn special_dirs() -> Vec<Vec3> {
+    let mut v = vec![
+        Vec3::Z,
+        -Vec3::Z,
+        Vec3::X,
+        Vec3::Y,
+        -Vec3::X,
+        Vec3::new(1.0, 0.0, 1e-7).normalize(),
+        Vec3::new(1.0, 0.0, -1e-7).normalize(),
+        Vec3::new(0.0, 1.0, 1e-20).normalize(),
+        Vec3::new(1e-8, 0.0, 1.0).normalize(),
+        Vec3::new(0.6, 0.8, 0.0),
+        Vec3::new(0.0, 0.0, 1.0 - 1e-7).normalize(),
+    ];
+    for t in [1e-4f32, 0.3, 1.2, 1.5, 1.57, 1.5707963, 1.5708, 1.6, 3.0, 3.14159] {
+        v.push(gonio::geometry::spherical_direction(t, 0.7));
+    }
+    v
+}
+
+fn base_dict(m: &registry::Model) -> Dict {
+    let mut d = Dict::new().with("type", Value::Str(m.name.into()));
+    // Nested models get diffuse children.
+    for i in 0..m.nested.min(2) {
+        d.set(format!("bsdf_{i}"), Value::Dict(Dict::new().with("type", Value::Str("diffuse".into()))));
+    }
+    d
+}
+
+fn extremes(p: &ParamDecl) -> Vec<Value> {
+    match p.kind {
+        Kind::Float | Kind::Ior => {
+            let mut v = vec![p.min, p.max, p.ui_min, p.ui_max];
+            v.retain(|x| x.is_finite());
+            v.into_iter().map(Value::Float).collect()
+        }
+        Kind::Rgb => [p.min, p.max, p.ui_min, p.ui_max]
+            .into_iter()
+            .filter(|x| x.is_finite())
+            .map(|x| Value::List(vec![Value::Float(x), Value::Float(p.ui_min.max(p.min)), Value::Float(x)]))
+            .collect(),
+        Kind::Int => vec![Value::Int(p.min as i64), Value::Int(p.max as i64)],
+        Kind::Bool => vec![Value::Bool(true), Value::Bool(false)],
+        Kind::Enum(opts) => opts.iter().map(|o| Value::Str(o.to_string())).collect(),
+        Kind::Str | Kind::File | Kind::Bsdf => vec![],
+    }
+}
+
+fn configurations() -> Vec<(String, Dict)> {
+    let mut out = vec![];
+    for m in registry::models() {
+        if m.params.iter().any(|p| p.kind == Kind::File && p.default == D::None) {
+            continue; // needs a data file: covered by the format's own tests
+        }
+        out.push((format!("{} defaults", m.name), base_dict(m)));
+        for p in m.params {
+            for v in extremes(p) {
+                let mut d = base_dict(m);
+                d.set(p.name, v.clone());
+                out.push((format!("{} {}={:?}", m.name, p.name, v), d));
+            }
+        }
+    }
+    out
+}
+
+fn check_one(label: &str, b: &dyn gonio::Bsdf, ctx: &Context, wi: Vec3, wo: Vec3, u: Vec3) {
+    let f = b.eval(ctx, wi, wo);
+    assert!(f.is_finite() && f.min_element() >= 0.0, "{label}: eval({wi:?}, {wo:?}) = {f:?}");
+    let p = b.pdf(ctx, wi, wo);
+    assert!(p.is_finite() && p >= 0.0, "{label}: pdf({wi:?}, {wo:?}) = {p}");
+    if let Some(s) = b.sample(ctx, wo, u) {
+        assert!(s.wi.is_finite() && (s.wi.length() - 1.0).abs() < 1e-3, "{label}: sample({wo:?}, {u:?}).wi = {:?}", s.wi);
+        assert!(s.weight.is_finite() && s.weight.min_element() >= 0.0, "{label}: sample({wo:?}, {u:?}).weight = {:?}", s.weight);
+        assert!(s.pdf.is_finite() && s.pdf > 0.0, "{label}: sample({wo:?}, {u:?}).pdf = {}", s.pdf);
+        assert!(s.eta.is_finite() && s.eta > 0.0, "{label}: sample eta = {}", s.eta);
+    }
+}
+
+#[test]
+fn every_model_survives_adversarial_inputs() {
+    let n = random_pairs();
+    let special = special_dirs();
+    let us = [Vec3::ZERO, Vec3::splat(0.5), Vec3::splat(1.0 - f32::EPSILON / 2.0), Vec3::new(0.0, 1.0 - 1e-7, 0.0), Vec3::new(0.999_999, 0.0, 1e-7)];
+    let mut evaluated = 0usize;
+    for (label, d) in configurations() {
+        let loaded = registry::load(&d).unwrap_or_else(|e| panic!("{label}: a value inside its declared range must load, got: {e}"));
+        let b = &*loaded.bsdf;
+        for mode in [TransportMode::Radiance, TransportMode::Importance] {
+            let ctx = Context { mode, ..Default::default() };
+            for &wi in &special {
+                for &wo in &special {
+                    for &u in &us {
+                        check_one(&label, b, &ctx, wi, wo, u);
+                    }
+                    check_one(&label, b, &ctx, wi, -wi, Vec3::splat(0.3));
+                }
+            }
+            let mut rng = Pcg32::new(evaluated as u64, 7);
+            for _ in 0..n {
+                let wi = gonio::sampling::square_to_uniform_sphere(rng.next_vec2());
+                let wo = gonio::sampling::square_to_uniform_sphere(rng.next_vec2());
+                check_one(&label, b, &ctx, wi, wo, rng.next_vec3());
+                evaluated += 1;
+            }
+        }
+    }
+    assert!(evaluated > 0);
+}
