@@ -86,11 +86,13 @@ impl Bsdf for Dielectric {
     }
     fn sample(&self, ctx: &Context, wo: Vec3, u: Vec3) -> Option<Sample> {
         let (r, cos_t, eta_it, eta_ti) = fresnel::dielectric(wo.z, self.eta);
-        if u.x <= r {
+        // Strict: with r = 0 (index-matched) u.x = 0 must not pick a zero-probability lobe.
+        if u.x < r {
             let w = self.specular_reflectance.eval(ctx.uv);
             Some(Sample { wi: reflect(wo), weight: w, pdf: r, lobe: Lobe::DELTA_REFLECTION, eta: 1.0 })
         } else {
-            let wi = Vec3::new(-eta_ti * wo.x, -eta_ti * wo.y, cos_t);
+            // Normalized: for extreme η, 1 − cos² loses the tiny sin² that x, y keep.
+            let wi = Vec3::new(-eta_ti * wo.x, -eta_ti * wo.y, cos_t).normalize();
             let mut w = self.specular_transmittance.eval(ctx.uv);
             if ctx.mode == TransportMode::Radiance {
                 w *= eta_ti * eta_ti;
