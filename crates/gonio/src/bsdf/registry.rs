@@ -37,6 +37,15 @@ static MODELS: &[&Model] = &[
     &super::diffuse::MODEL,
     &super::conductor::MODEL,
     &super::dielectric::MODEL,
+//TMP    &super::principled::MODEL,
+//TMP    &super::cook_torrance::MODEL,
+    &super::phong_original::MODEL,
+    &super::phong::MODEL,
+    &super::blinn_phong::MODEL,
+    &super::ward::MODEL,
+    &super::lafortune::MODEL,
+    &super::ashikhmin_shirley::MODEL,
+    &super::oren_nayar::MODEL,
 ];
 
 /// Every registered model.
