@@ -20,13 +20,13 @@ pub mod diffuse;
 // The lecture's empirical models and Disney's principled BRDF.
 pub mod ashikhmin_shirley;
 pub mod blinn_phong;
-//TMP pub mod cook_torrance;
+pub mod cook_torrance;
 pub mod lafortune;
 pub mod lobes;
 pub mod oren_nayar;
 pub mod phong;
 pub mod phong_original;
-//TMP pub mod principled;
+pub mod principled;
 pub mod ward;
 
 pub use registry::{load, model, models, Loaded, Model};

@@ -1,0 +1,244 @@
+//! # `cook_torrance`: the Cook-Torrance model as the lecture writes it
+//!
+//!   f(wi, wo) = ρd/π + ks · F(wi·h) · G · D(h) / (4 cos θi cos θo)
+//!
+//! with h the half vector, D the Beckmann distribution of RMS slope m =
+//! `alpha`, D(h) = exp(−tan²θh/m²)/(π m² cos⁴θh) (normalized: ∫ D cos θh dω = 1),
+//! and the V-cavity masking-shadowing term of Torrance & Sparrow (1967):
+//!
+//!   G = min(1, 2(n·h)(n·wo)/(wo·h), 2(n·h)(n·wi)/(wo·h)).
+//!
+//! F is the exact unpolarized Fresnel reflectance: of a dielectric with
+//! relative IOR `int_ior`/`ext_ior` (the default, a plastic), or of a
+//! conductor when `material` or `eta`/`k` are given (then `material` =
+//! "none" is a perfect mirror, F = 1). The 1982 paper writes the
+//! denominator as π cos θi cos θo with Beckmann's D lacking the 1/π; the two
+//! forms are the same function. Reciprocal. The V-cavity model with a
+//! normalized D reflects at most F·ks, so the model conserves energy when
+//! ρd + ks ≤ 1 (the defaults); the diffuse term is not reduced by the
+//! Fresnel reflection (as in the lecture). Isotropic. One-sided.
+//!
+//! Sampling: the first uniform picks the glossy lobe with probability
+//! lum(ks·F(wo·n))/(lum(ρd) + lum(ks·F(wo·n))); it draws h from D(h) cos θh
+//! (Beckmann, `microfacet::Microfacet` without visible normals: the
+//! V-cavity G is not Smith's) and reflects `wo`, pdf(wi) = D cos θh/(4 wo·h);
+//! else a cosine hemisphere sample.
+//!
+//! Parameters: `diffuse_reflectance` ρd (rgb or texture, 0.5),
+//! `specular_reflectance` ks (rgb or texture, 0.5), `alpha` m (0.2),
+//! `int_ior` ("polypropylene" = 1.49), `ext_ior` ("air"), or `material` /
+//! `eta`, `k` for a metal.
+//!
+//! Reference: R. L. Cook and K. E. Torrance, "A reflectance model for
+//! computer graphics", ACM Transactions on Graphics 1(1), 7–24, 1982;
+//! K. E. Torrance and E. M. Sparrow, "Theory for off-specular reflection
+//! from roughened surfaces", JOSA 57(9), 1967.
+
+use super::conductor::METAL_NAMES;
+use super::{weighted, Bsdf, Context, Lobe, Model, Sample};
+use crate::color::Rgb;
+use crate::error::{Error, Result};
+use crate::fresnel;
+use crate::geometry::{reflect_about, Vec2, Vec3};
+use crate::materials;
+use crate::microfacet::{Distribution, Microfacet};
+use crate::params::{ParamDecl, Params};
+use crate::sampling::{square_to_cosine_hemisphere, square_to_cosine_hemisphere_pdf};
+use crate::texture::Tex;
+use std::f32::consts::FRAC_1_PI;
+use std::sync::Arc;
+
+pub static PARAMS: &[ParamDecl] = &[
+    ParamDecl::rgb("diffuse_reflectance", 0.5, 0.0, 1.0, "diffuse albedo ρd"),
+    ParamDecl::rgb("specular_reflectance", 0.5, 0.0, 1.0, "weight ks of the microfacet term"),
+    ParamDecl::float("alpha", 0.2, 1e-3, 2.0, "RMS slope m of the Beckmann distribution").ui(0.01, 0.7),
+    ParamDecl::ior("int_ior", "polypropylene", "interior IOR of a dielectric (number or name)"),
+    ParamDecl::ior("ext_ior", "air", "exterior IOR (number or name)"),
+    ParamDecl::choice("material", METAL_NAMES, "none", "a named metal: conductor Fresnel instead of the dielectric one ('none' = F = 1)").optional(),
+    ParamDecl::rgb("eta", 0.0, 0.0, 100.0, "real part η of a conductor's complex IOR (instead of material)").optional().no_texture().ui(0.0, 5.0),
+    ParamDecl::rgb("k", 1.0, 0.0, 100.0, "imaginary part k of a conductor's complex IOR").optional().no_texture().ui(0.0, 10.0),
+];
+
+pub static MODEL: Model = Model {
+    name: "cook_torrance",
+    summary: "Cook-Torrance: ρd/π + ks·F·G·D/(4 cos θi cos θo), Beckmann D, V-cavity G",
+    paper: "Cook & Torrance 1982, ACM TOG 1(1); Torrance & Sparrow 1967",
+    params: PARAMS,
+    anisotropic: false,
+    plausible: true,
+    mitsuba: false,
+    nested: 0,
+    build,
+};
+
+/// Which Fresnel term the glossy lobe uses.
+#[derive(Debug, Clone, Copy)]
+pub enum CtFresnel {
+    /// Relative IOR int_ior / ext_ior.
+    Dielectric(f32),
+    /// Complex IOR η + i k (per channel).
+    Conductor(Rgb, Rgb),
+}
+
+impl CtFresnel {
+    fn eval(&self, cos: f32) -> Rgb {
+        match *self {
+            CtFresnel::Dielectric(eta) => Rgb::splat(fresnel::dielectric(cos, eta).0),
+            CtFresnel::Conductor(eta, k) => fresnel::conductor_rgb(cos, eta, k),
+        }
+    }
+}
+
+fn build(p: &Params) -> Result<Arc<dyn Bsdf>> {
+    let conductor = p.has("material") || p.has("eta") || p.has("k");
+    let fresnel = if conductor {
+        if p.has("int_ior") || p.has("ext_ior") {
+            return Err(Error::value(p.model, "int_ior", "give either a dielectric ('int_ior'/'ext_ior') or a conductor ('material' or 'eta'/'k'), not both"));
+        }
+        let material = p.opt_string("material").unwrap_or_else(|| "none".into());
+        if material != "none" && (p.has("eta") || p.has("k")) {
+            return Err(Error::value(p.model, "material", "give either 'material' or 'eta' and 'k', not both"));
+        }
+        if material == "none" {
+            CtFresnel::Conductor(p.opt_rgb("eta")?.unwrap_or(Rgb::ZERO), p.opt_rgb("k")?.unwrap_or(Rgb::ONE))
+        } else {
+            let m = materials::metal(&material).expect("declared metal names are in the table");
+            CtFresnel::Conductor(m.eta_rgb(), m.k_rgb())
+        }
+    } else {
+        CtFresnel::Dielectric(p.float("int_ior")? / p.float("ext_ior")?)
+    };
+    Ok(Arc::new(CookTorrance {
+        diffuse_reflectance: p.tex("diffuse_reflectance")?,
+        specular_reflectance: p.tex("specular_reflectance")?,
+        distribution: Microfacet::isotropic(Distribution::Beckmann, p.float("alpha")?, false),
+        fresnel,
+    }))
+}
+
+#[derive(Debug, Clone)]
+pub struct CookTorrance {
+    pub diffuse_reflectance: Tex,
+    pub specular_reflectance: Tex,
+    pub distribution: Microfacet,
+    pub fresnel: CtFresnel,
+}
+
+/// The V-cavity masking-shadowing term (Torrance & Sparrow 1967).
+#[inline]
+pub fn v_cavity_g(wi: Vec3, wo: Vec3, h: Vec3) -> f32 {
+    let d = wo.dot(h);
+    if d <= 0.0 {
+        return 0.0;
+    }
+    (2.0 * h.z * wo.z / d).min(2.0 * h.z * wi.z / d).min(1.0)
+}
+
+impl CookTorrance {
+    fn f(&self, kd: Rgb, ks: Rgb, wi: Vec3, wo: Vec3) -> Rgb {
+        let h = (wi + wo).normalize_or_zero();
+        let diffuse = kd * FRAC_1_PI;
+        if h.z <= 0.0 {
+            return diffuse;
+        }
+        let d = self.distribution.d(h);
+        let g = v_cavity_g(wi, wo, h);
+        diffuse + ks * self.fresnel.eval(wi.dot(h)) * (d * g / (4.0 * wi.z * wo.z))
+    }
+    fn glossy_probability(&self, kd: Rgb, ks: Rgb, wo: Vec3) -> f32 {
+        super::lobes::glossy_probability(kd, ks * self.fresnel.eval(wo.z))
+    }
+    fn pdf_with(&self, kd: Rgb, ks: Rgb, wi: Vec3, wo: Vec3) -> f32 {
+        let pg = self.glossy_probability(kd, ks, wo);
+        let h = (wi + wo).normalize_or_zero();
+        let d = wo.dot(h);
+        let glossy = if h.z > 0.0 && d > 0.0 { self.distribution.pdf(wo, h) / (4.0 * d) } else { 0.0 };
+        pg * glossy + (1.0 - pg) * square_to_cosine_hemisphere_pdf(wi)
+    }
+}
+
+impl Bsdf for CookTorrance {
+    fn flags(&self) -> Lobe {
+        Lobe::DIFFUSE_REFLECTION | Lobe::GLOSSY_REFLECTION
+    }
+
+    fn eval(&self, ctx: &Context, wi: Vec3, wo: Vec3) -> Rgb {
+        if wi.z <= 0.0 || wo.z <= 0.0 {
+            return Rgb::ZERO;
+        }
+        self.f(self.diffuse_reflectance.eval(ctx.uv), self.specular_reflectance.eval(ctx.uv), wi, wo)
+    }
+
+    fn pdf(&self, ctx: &Context, wi: Vec3, wo: Vec3) -> f32 {
+        if wi.z <= 0.0 || wo.z <= 0.0 {
+            return 0.0;
+        }
+        self.pdf_with(self.diffuse_reflectance.eval(ctx.uv), self.specular_reflectance.eval(ctx.uv), wi, wo)
+    }
+
+    fn sample(&self, ctx: &Context, wo: Vec3, u: Vec3) -> Option<Sample> {
+        if wo.z <= 0.0 {
+            return None;
+        }
+        let kd = self.diffuse_reflectance.eval(ctx.uv);
+        let ks = self.specular_reflectance.eval(ctx.uv);
+        let pg = self.glossy_probability(kd, ks, wo);
+        let u2 = Vec2::new(u.y, u.z);
+        let (wi, lobe) = if u.x < pg {
+            let (h, _) = self.distribution.sample(wo, u2);
+            if wo.dot(h) <= 0.0 {
+                return None;
+            }
+            (reflect_about(wo, h).normalize(), Lobe::GLOSSY_REFLECTION)
+        } else {
+            (square_to_cosine_hemisphere(u2), Lobe::DIFFUSE_REFLECTION)
+        };
+        if wi.z <= 0.0 {
+            return None;
+        }
+        weighted(wi, self.f(kd, ks, wi, wo), self.pdf_with(kd, ks, wi, wo), lobe, 1.0)
+    }
+
+    fn is_spatially_varying(&self) -> bool {
+        !self.diffuse_reflectance.is_const() || !self.specular_reflectance.is_const()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::lobes::testing::*;
+    use super::*;
+    use crate::geometry::spherical_direction;
+
+    fn ct(kd: f32, alpha: f32, fresnel: CtFresnel) -> CookTorrance {
+        CookTorrance {
+            diffuse_reflectance: Tex::Const(Rgb::splat(kd)),
+            specular_reflectance: Tex::Const(Rgb::splat(1.0 - kd)),
+            distribution: Microfacet::isotropic(Distribution::Beckmann, alpha, false),
+            fresnel,
+        }
+    }
+
+    #[test]
+    fn mirror_fresnel_albedo_is_at_most_one() {
+        // F = 1, ks = 1: the V-cavity model's albedo is ≤ 1 (and close to 1 near the normal).
+        for alpha in [0.05, 0.2, 0.5, 1.0] {
+            let b = ct(0.0, alpha, CtFresnel::Conductor(Rgb::ZERO, Rgb::ONE));
+            for t in [0.0f32, 0.6, 1.1, 1.5] {
+                let a = albedo(&b, spherical_direction(t, 0.0), 64, 512).x;
+                assert!(a <= 1.0 + 2e-3, "α {alpha}, θo {t}: {a}");
+                if t == 0.0 && alpha <= 0.2 {
+                    assert!(a > 0.95, "α {alpha}: {a}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn reciprocal_and_consistent() {
+        let b = ct(0.3, 0.3, CtFresnel::Dielectric(1.5));
+        assert_reciprocal(&b, 1e-4);
+        assert_sample_consistent(&b);
+        assert_pdf_normalized(&b);
+    }
+}
