@@ -21,8 +21,14 @@
 //!   interreflection, as in pbrt): f = ρ/π [A + B·max(0, cos Δφ)·sin α·tan β],
 //!   A = 1 − 0.5 σ²/(σ²+0.33), B = 0.45 σ²/(σ²+0.09).
 //!
-//! Both are reciprocal (symmetric in θi, θo). Sampled by cosine-weighted
-//! hemisphere sampling. One-sided.
+//! Both are reciprocal (symmetric in θi, θo), but neither is energy
+//! conserving: both are fits, not integrals, of the V-cavity model, and
+//! near grazing view they reflect more than they receive. Measured for
+//! ρ = 1 (quadrature, confirmed by Monte Carlo): max directional albedo 1.046
+//! (`full`, σ = 0.3, θo → 90°) and 1.015 (`qualitative`, σ = 0.2); for
+//! σ ≥ 0.7 both stay below 1. Hence `plausible: false` (Fujii 2012,
+//! "A tiny improvement of Oren-Nayar reflectance model", makes the same
+//! observation). Sampled by cosine-weighted hemisphere sampling. One-sided.
 //!
 //! Parameters: `reflectance` ρ (rgb or texture, 0.5), `sigma` (radians, 0.3),
 //! `approximation` ("full").
@@ -52,7 +58,7 @@ pub static MODEL: Model = Model {
     paper: "Oren & Nayar 1994, SIGGRAPH",
     params: PARAMS,
     anisotropic: false,
-    plausible: true,
+    plausible: false,
     mitsuba: false,
     nested: 0,
     build,
