@@ -267,22 +267,23 @@ impl Microfacet {
             Distribution::Beckmann => {
                 // Jakob 2014: Newton inversion of the visible-slope CDF in the
                 // erf() domain, started from the analytic θ = π/2 solution.
-                let ct = cos_theta_i as f64;
+                // Single precision with Dr.Jit's erf/erfinv, as Mitsuba 3.
+                let ct = cos_theta_i;
                 let tan_theta_i = (1.0 - ct * ct).max(0.0).sqrt() / ct;
                 let cot_theta_i = 1.0 / tan_theta_i;
-                let maxval = erf(cot_theta_i);
-                let ux = (u.x as f64).clamp(1e-6, 1.0 - 1e-6);
-                let uy = (u.y as f64).clamp(1e-6, 1.0 - 1e-6);
-                let mut x = maxval - (maxval + 1.0) * erf((-ux.ln()).sqrt());
-                let inv_sqrt_pi = 1.0 / std::f64::consts::PI.sqrt();
-                let target = ux * (1.0 + maxval + inv_sqrt_pi * tan_theta_i * (-cot_theta_i * cot_theta_i).exp());
+                let maxval = erf_f32(cot_theta_i);
+                let ux = u.x.clamp(1e-6, 1.0 - 1e-6);
+                let uy = u.y.clamp(1e-6, 1.0 - 1e-6);
+                let mut x = maxval - (maxval + 1.0) * erf_f32((-ux.ln()).sqrt());
+                const INV_SQRT_PI: f32 = 0.564_189_6;
+                let target = ux * (1.0 + maxval + INV_SQRT_PI * tan_theta_i * (-cot_theta_i * cot_theta_i).exp());
                 for _ in 0..3 {
-                    let slope = erfinv(x);
-                    let value = 1.0 + x + inv_sqrt_pi * tan_theta_i * (-slope * slope).exp() - target;
+                    let slope = erfinv_f32(x);
+                    let value = 1.0 + x + INV_SQRT_PI * tan_theta_i * (-slope * slope).exp() - target;
                     let derivative = 1.0 - slope * tan_theta_i;
                     x -= value / derivative;
                 }
-                Vec2::new(erfinv(x) as f32, erfinv(2.0 * uy - 1.0) as f32)
+                Vec2::new(erfinv_f32(x), erfinv_f32(2.0 * uy - 1.0))
             }
             Distribution::Ggx => {
                 // Heitz 2017: a concentric disk sample, squeezed onto the
@@ -301,11 +302,12 @@ impl Microfacet {
     }
 }
 
-/// (sin φ, cos φ) exactly as Mitsuba's `Frame3f::sincos_phi` (from 1 − z²).
+/// (sin φ, cos φ) of `v`, (0, 1) at the pole as Mitsuba's `Frame3f::sincos_phi`
+/// (from x² + y², which avoids the cancellation of 1 − z² near the pole).
 #[inline]
 fn mitsuba_sincos_phi(v: Vec3) -> (f32, f32) {
-    let s2 = 1.0 - v.z * v.z;
-    if s2.abs() <= 4.0 * f32::EPSILON {
+    let s2 = v.x * v.x + v.y * v.y;
+    if s2 == 0.0 {
         return (0.0, 1.0);
     }
     let inv = 1.0 / s2.sqrt();
@@ -325,20 +327,27 @@ pub fn eval_transmittance(mf: &Microfacet, w: Vec3, eta: f32) -> f32 {
     quadrature(mf, w, eta, true)
 }
 
+/// Gauss-Legendre nodes and weights on [−1, 1] in single precision, computed once.
+fn gl_nodes(n: usize) -> (&'static [f32], &'static [f32]) {
+    use std::sync::OnceLock;
+    type Table = (Vec<f32>, Vec<f32>);
+    static N32: OnceLock<Table> = OnceLock::new();
+    static N128: OnceLock<Table> = OnceLock::new();
+    fn to32<const N: usize>() -> Table {
+        let (x, w) = fresnel::gauss_legendre::<N>();
+        (x.iter().map(|&v| v as f32).collect(), w.iter().map(|&v| v as f32).collect())
+    }
+    let t = if n == 32 { N32.get_or_init(to32::<32>) } else { N128.get_or_init(to32::<128>) };
+    (&t.0, &t.1)
+}
+
 fn quadrature(mf: &Microfacet, w: Vec3, eta: f32, transmission: bool) -> f32 {
     let mut mf = *mf;
     mf.sample_visible = true;
-    let (nodes, weights): (Vec<f32>, Vec<f32>) = if eta > 1.0 {
-        let (n, w) = fresnel::gauss_legendre::<32>();
-        (n.iter().map(|&x| x as f32).collect(), w.iter().map(|&x| x as f32).collect())
-    } else {
-        let (n, w) = fresnel::gauss_legendre::<128>();
-        (n.iter().map(|&x| x as f32).collect(), w.iter().map(|&x| x as f32).collect())
-    };
+    let (nodes, weights) = if eta > 1.0 { gl_nodes(32) } else { gl_nodes(128) };
     let mut acc = 0.0f32;
-    for (j, (&ny, &wy)) in nodes.iter().zip(&weights).enumerate() {
-        let _ = j;
-        for (&nx, &wx) in nodes.iter().zip(&weights) {
+    for (&ny, &wy) in nodes.iter().zip(weights) {
+        for (&nx, &wx) in nodes.iter().zip(weights) {
             let u = Vec2::new(nx * 0.5 + 0.5, ny * 0.5 + 0.5);
             let (m, _) = mf.sample(w, u);
             let cos_i = w.dot(m);
@@ -364,38 +373,58 @@ fn quadrature(mf: &Microfacet, w: Vec3, eta: f32, transmission: bool) -> f32 {
     acc
 }
 
-/// The error function, accurate to ~1e-15 (Taylor series for |x| < 3,
-/// continued fraction of erfc beyond).
+/// The error function in double precision (Dr.Jit's minimax fits, ≤ 4 ulp
+/// on [−6, 6]: a polynomial in x² on [0, 1], 1 − 2^(r(|x|)·|x|) beyond).
 pub fn erf(x: f64) -> f64 {
-    let ax = x.abs();
-    if ax < 3.0 {
-        let x2 = x * x;
-        let mut term = x;
-        let mut sum = x;
-        let mut n = 0.0;
-        loop {
-            n += 1.0;
-            term *= -x2 / n;
-            let t = term / (2.0 * n + 1.0);
-            sum += t;
-            if t.abs() <= 1e-17 * sum.abs() || n > 200.0 {
-                break;
-            }
-        }
-        sum * 2.0 / std::f64::consts::PI.sqrt()
-    } else {
-        // erfc(x) = exp(−x²)/√π · 1/(x + (1/2)/(x + 1/(x + (3/2)/(x + ...)))).
-        let mut f = 0.0;
-        for k in (1..60).rev() {
-            f = (k as f64 * 0.5) / (ax + f);
-        }
-        let erfc = (-ax * ax).exp() / std::f64::consts::PI.sqrt() / (ax + f);
-        (1.0 - erfc).copysign(x)
+    const C0: [f64; 12] = [
+        1.1283791670955126, -0.37612638903183515, 0.1128379167094418, -0.02686617064311138, 0.005223977606118389,
+        -0.0008548325929314459, 0.00012055293576900698, -1.4924712302009883e-05, 1.6447131571279942e-06,
+        -1.6206313758500694e-07, 1.3710980398062716e-08, -7.779468489026829e-10,
+    ];
+    const N: [f64; 8] = [
+        -1.6279070192506333, -3.091387544190524, -2.778281283727587, -1.4815783978163848, -0.4952607190854153,
+        -0.10079526078777583, -0.010893819805040573, -0.00039123080868543183,
+    ];
+    const D: [f64; 8] = [
+        1.0, 1.334805514456256, 0.862495412855951, 0.31887932626961807, 0.06858112119043447, 0.007545445326131894,
+        0.00027123875407616895, -4.726046337220765e-10,
+    ];
+    let xa = x.abs();
+    if xa < 1.0 {
+        return x * horner64(&C0, x * x);
     }
+    let xb = 1.0 - (horner64(&N, xa) / horner64(&D, xa) * xa).exp2();
+    (if xb.is_finite() { xb } else { 1.0 }).copysign(x)
 }
 
-/// The inverse error function on (−1, 1): Giles' approximation ("Approximating
-/// the erfinv function", GPU Computing Gems, 2011) refined by two Newton steps.
+/// The error function in single precision, as Dr.Jit (and so Mitsuba 3's
+/// scalar variants) computes it (≤ 3.8 ulp).
+pub fn erf_f32(x: f32) -> f32 {
+    const C0: [f32; 6] = [1.1283791065216064, -0.37612321972846985, 0.11280174553394318, -0.026711273938417435, 0.004917544312775135, -0.0005631422391161323];
+    const C1: [f32; 7] = [
+        -1.6282821893692017, -0.916246235370636, -0.15359553694725037, 0.03469531983137131, -0.005498334299772978,
+        0.0005341702490113676, -2.3643011445528828e-05,
+    ];
+    let xa = x.abs();
+    if xa < 1.0 {
+        return x * horner32(&C0, x * x);
+    }
+    let xb = 1.0 - (horner32(&C1, xa) * xa).exp2();
+    (if xb.is_finite() { xb } else { 1.0 }).copysign(x)
+}
+
+/// The inverse error function in single precision: Giles' approximation
+/// ("Approximating the erfinv function", GPU Computing Gems, 2011), as Dr.Jit.
+pub fn erfinv_f32(x: f32) -> f32 {
+    const P1: [f32; 9] = [1.50140941, 0.246640727, -0.00417768164, -0.00125372503, 0.00021858087, -4.39150654e-06, -3.5233877e-06, 3.43273939e-07, 2.81022636e-08];
+    const P2: [f32; 9] = [2.83297682, 1.00167406, 0.00943887047, -0.0076224613, 0.00573950773, -0.00367342844, 0.00134934322, 0.000100950558, -0.000200214257];
+    let w = -((1.0 - x) * (1.0 + x)).ln();
+    let p = if w < 5.0 { horner32(&P1, w - 2.5) } else { horner32(&P2, w.sqrt() - 3.0) };
+    p * x
+}
+
+/// The inverse error function in double precision on (−1, 1): Giles'
+/// approximation refined by two Newton steps on [`erf`].
 pub fn erfinv(x: f64) -> f64 {
     if x <= -1.0 {
         return f64::NEG_INFINITY;
@@ -403,40 +432,26 @@ pub fn erfinv(x: f64) -> f64 {
     if x >= 1.0 {
         return f64::INFINITY;
     }
-    let mut w = -((1.0 - x) * (1.0 + x)).ln();
-    let p = if w < 5.0 {
-        w -= 2.5;
-        let mut p = 2.81022636e-08;
-        p = 3.43273939e-07 + p * w;
-        p = -3.5233877e-06 + p * w;
-        p = -4.39150654e-06 + p * w;
-        p = 0.00021858087 + p * w;
-        p = -0.00125372503 + p * w;
-        p = -0.00417768164 + p * w;
-        p = 0.246640727 + p * w;
-        1.50140941 + p * w
-    } else {
-        w = w.sqrt() - 3.0;
-        let mut p = -0.000200214257;
-        p = 0.000100950558 + p * w;
-        p = 0.00134934322 + p * w;
-        p = -0.00367342844 + p * w;
-        p = 0.00573950773 + p * w;
-        p = -0.0076224613 + p * w;
-        p = 0.00943887047 + p * w;
-        p = 1.00167406 + p * w;
-        2.83297682 + p * w
-    };
-    let mut y = p * x;
+    let mut y = erfinv_f32(x as f32) as f64;
     let c = 2.0 / std::f64::consts::PI.sqrt();
     for _ in 0..2 {
         let d = c * (-y * y).exp();
-        if d == 0.0 {
+        if !(d > 0.0) {
             break;
         }
         y -= (erf(y) - x) / d;
     }
     y
+}
+
+#[inline]
+fn horner32(c: &[f32], x: f32) -> f32 {
+    c.iter().rev().fold(0.0, |acc, &k| acc * x + k)
+}
+
+#[inline]
+fn horner64(c: &[f64], x: f64) -> f64 {
+    c.iter().rev().fold(0.0, |acc, &k| acc * x + k)
 }
 
 #[cfg(test)]
@@ -484,6 +499,10 @@ mod tests {
         }
         for y in [-0.999999, -0.9, -0.3, 0.0, 0.01, 0.5, 0.99, 0.9999] {
             assert!((erf(erfinv(y)) - y).abs() < 1e-12, "erfinv({y})");
+            let y32 = y as f32;
+            let e = erf_f32(erfinv_f32(y32)) - y32;
+            assert!(e.abs() <= 4e-7 * (1.0 + 1e-6 / (1.0 - y32.abs())), "erfinv_f32({y}): {e}");
+            assert!(((erf_f32(y32 * 2.0) as f64) - erf(y * 2.0)).abs() < 1e-6);
         }
     }
 

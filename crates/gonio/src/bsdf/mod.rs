@@ -16,6 +16,13 @@ pub mod registry;
 pub mod conductor;
 pub mod dielectric;
 pub mod diffuse;
+pub mod rough;
+pub mod roughconductor;
+pub mod roughdielectric;
+pub mod plastic;
+pub mod roughplastic;
+pub mod blendbsdf;
+pub mod twosided;
 
 pub use registry::{load, model, models, Loaded, Model};
 

@@ -37,6 +37,12 @@ static MODELS: &[&Model] = &[
     &super::diffuse::MODEL,
     &super::conductor::MODEL,
     &super::dielectric::MODEL,
+    &super::roughconductor::MODEL,
+    &super::roughdielectric::MODEL,
+    &super::plastic::MODEL,
+    &super::roughplastic::MODEL,
+    &super::blendbsdf::MODEL,
+    &super::twosided::MODEL,
 ];
 
 /// Every registered model.

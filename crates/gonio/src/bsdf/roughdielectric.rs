@@ -1,0 +1,223 @@
+//! # `roughdielectric`: a rough interface between two dielectrics (frosted glass)
+//!
+//! Walter et al.'s microfacet BSDF: each microfacet is a smooth dielectric
+//! interface, so light is reflected or refracted about the microfacet normal
+//! h with Fresnel's R(wo·h) and 1 − R. With η the relative IOR of the side
+//! of `wi` over the side of `wo` (the surface can be hit from either side):
+//!
+//! reflection:   f = R D G / (4 |cos θi| |cos θo|),       h ∝ wi + wo
+//! transmission: f = (1 − R) D G η² |wi·h| |wo·h| / (|cos θi| |cos θo| (wo·h + η wi·h)²) · s,
+//!               h ∝ −(wo + η wi),
+//!
+//! where s = 1/η² in radiance mode (radiance is compressed with the solid
+//! angle when it crosses into a denser medium, "the missing term" of Mitsuba
+//! 3; Veach 1997 §5.2) and 1 in importance mode; transmission is therefore
+//! not symmetric. G is Smith's masking-shadowing (separable, or
+//! height-correlated with `height_correlated`). Sampling draws a microfacet
+//! normal (visible normals by default; otherwise D·cos θm with Walter's
+//! widened roughness α·(1.2 − 0.2 √|cos θo|)), then reflects with
+//! probability R and refracts otherwise, exactly as Mitsuba 3 does.
+//!
+//! Parameters (Mitsuba 3's `roughdielectric`, same defaults): `int_ior`
+//! (number or name, "bk7" = 1.5046), `ext_ior` ("air"), or `eta` = int/ext
+//! (gonio extension); `distribution` (beckmann), `alpha` (0.1) or `alpha_u`
+//! and `alpha_v`, `sample_visible` (true), `specular_reflectance`,
+//! `specular_transmittance` (rgb or texture, 1.0, not physical);
+//! `height_correlated` (false, extension).
+//!
+//! References: Walter, Marschner, Li & Torrance 2007, "Microfacet Models for
+//! Refraction through Rough Surfaces" (EGSR), eqs. 20–21, 28–29, 38–41;
+//! Heitz 2014, "Understanding the Masking-Shadowing Function"; Heitz 2018,
+//! "Sampling the GGX Distribution of Visible Normals"; Mitsuba 3
+//! `roughdielectric.cpp`.
+
+use super::rough::{Roughness, ALPHA, ALPHA_U, ALPHA_V, DISTRIBUTION, HEIGHT_CORRELATED, SAMPLE_VISIBLE};
+use super::{Bsdf, Context, Lobe, Model, Sample, TransportMode};
+use crate::color::Rgb;
+use crate::error::Result;
+use crate::fresnel;
+use crate::geometry::{reflect_about, Vec2, Vec3};
+use crate::microfacet::Microfacet;
+use crate::params::{ParamDecl, Params};
+use crate::texture::Tex;
+use std::sync::Arc;
+
+pub static PARAMS: &[ParamDecl] = &[
+    ParamDecl::ior("int_ior", "bk7", "interior index of refraction (number or name, e.g. 'water', 'diamond')"),
+    ParamDecl::ior("ext_ior", "air", "exterior index of refraction (number or name)"),
+    ParamDecl::float("eta", 1.5, 1e-3, 100.0, "relative IOR int_ior/ext_ior (instead of int_ior and ext_ior)").optional().ui(1.0, 3.0),
+    DISTRIBUTION,
+    ALPHA,
+    ALPHA_U,
+    ALPHA_V,
+    SAMPLE_VISIBLE,
+    ParamDecl::rgb("specular_reflectance", 1.0, 0.0, 1.0, "tint of the reflection (not physical)"),
+    ParamDecl::rgb("specular_transmittance", 1.0, 0.0, 1.0, "tint of the transmission (not physical)"),
+    HEIGHT_CORRELATED,
+];
+
+pub static MODEL: Model = Model {
+    name: "roughdielectric",
+    summary: "rough dielectric interface: microfacet reflection and refraction (frosted glass), from either side",
+    paper: "Walter et al. 2007, Microfacet Models for Refraction through Rough Surfaces",
+    params: PARAMS,
+    anisotropic: true,
+    plausible: true,
+    mitsuba: true,
+    nested: 0,
+    build,
+};
+
+fn build(p: &Params) -> Result<Arc<dyn Bsdf>> {
+    let eta = super::dielectric::relative_ior(p)?;
+    if eta == 1.0 {
+        let name = if p.has("eta") { "eta" } else { "int_ior" };
+        return Err(p.error(name, "the interior and exterior indices of refraction must differ"));
+    }
+    Ok(Arc::new(RoughDielectric {
+        eta,
+        rough: Roughness::from_params(p)?,
+        specular_reflectance: p.tex("specular_reflectance")?,
+        specular_transmittance: p.tex("specular_transmittance")?,
+    }))
+}
+
+#[derive(Debug, Clone)]
+pub struct RoughDielectric {
+    /// int_ior / ext_ior.
+    pub eta: f32,
+    pub rough: Roughness,
+    pub specular_reflectance: Tex,
+    pub specular_transmittance: Tex,
+}
+
+impl RoughDielectric {
+    /// The distribution that `sample` draws from (Walter's widening without
+    /// visible-normal sampling).
+    fn sampling_distribution(&self, mf: &Microfacet, cos_o: f32) -> Microfacet {
+        let mut s = *mf;
+        if !s.sample_visible {
+            s.scale_alpha(1.2 - 0.2 * cos_o.abs().sqrt());
+        }
+        s
+    }
+}
+
+/// `w` flipped to the upper hemisphere (Mitsuba's mulsign(w, cos θ)).
+#[inline]
+fn upper(w: Vec3) -> Vec3 {
+    if w.z.is_sign_negative() {
+        -w
+    } else {
+        w
+    }
+}
+
+impl Bsdf for RoughDielectric {
+    fn flags(&self) -> Lobe {
+        Lobe::GLOSSY_REFLECTION | Lobe::GLOSSY_TRANSMISSION
+    }
+
+    fn eval(&self, ctx: &Context, wi: Vec3, wo: Vec3) -> Rgb {
+        self.eval_pdf(ctx, wi, wo).0
+    }
+
+    fn pdf(&self, ctx: &Context, wi: Vec3, wo: Vec3) -> f32 {
+        self.eval_pdf(ctx, wi, wo).1
+    }
+
+    // In Mitsuba's terms its si.wi is our `wo` and its wo our `wi`.
+    fn eval_pdf(&self, ctx: &Context, wi: Vec3, wo: Vec3) -> (Rgb, f32) {
+        let (cos_o, cos_i) = (wo.z, wi.z);
+        if cos_o == 0.0 || cos_i == 0.0 {
+            return (Rgb::ZERO, 0.0);
+        }
+        let reflect = cos_o * cos_i > 0.0;
+        let (eta, inv_eta) = if cos_o > 0.0 { (self.eta, 1.0 / self.eta) } else { (1.0 / self.eta, self.eta) };
+        let m = upper((wo + wi * if reflect { 1.0 } else { eta }).normalize());
+        let mf = self.rough.at(ctx.uv);
+        let d = mf.d(m);
+        let (dot_o, dot_i) = (wo.dot(m), wi.dot(m));
+        let (f_r, _, _, _) = fresnel::dielectric(dot_o, self.eta);
+        let g = mf.g(wo, wi, m);
+        let value = if reflect {
+            self.specular_reflectance.eval(ctx.uv) * (f_r * d * g / (4.0 * cos_o.abs()))
+        } else {
+            let scale = if ctx.mode == TransportMode::Radiance { inv_eta * inv_eta } else { 1.0 };
+            let denom = dot_o + eta * dot_i;
+            let v = (scale * (1.0 - f_r) * d * g * eta * eta * dot_o * dot_i / (cos_o * denom * denom)).abs();
+            self.specular_transmittance.eval(ctx.uv) * v
+        };
+        let f = value / cos_i.abs();
+        let f = if f.is_finite() { f } else { Rgb::ZERO };
+
+        // Density: both directions must agree with the facet on their side.
+        let pdf = if dot_o * cos_o > 0.0 && dot_i * cos_i > 0.0 {
+            let dwh_dwi = if reflect {
+                1.0 / (4.0 * dot_i)
+            } else {
+                let denom = dot_o + eta * dot_i;
+                eta * eta * dot_i / (denom * denom)
+            };
+            let prob = self.sampling_distribution(&mf, cos_o).pdf(upper(wo), m) * if reflect { f_r } else { 1.0 - f_r };
+            let p = prob * dwh_dwi.abs();
+            if p.is_finite() {
+                p
+            } else {
+                0.0
+            }
+        } else {
+            0.0
+        };
+        (f, pdf)
+    }
+
+    fn sample(&self, ctx: &Context, wo: Vec3, u: Vec3) -> Option<Sample> {
+        let cos_o = wo.z;
+        if cos_o == 0.0 {
+            return None;
+        }
+        let mf = self.rough.at(ctx.uv);
+        let sd = self.sampling_distribution(&mf, cos_o);
+        let (m, pdf_m) = sd.sample(upper(wo), Vec2::new(u.y, u.z));
+        if !(pdf_m > 0.0) {
+            return None;
+        }
+        let dot_o = wo.dot(m);
+        let (f_r, cos_t, eta_it, eta_ti) = fresnel::dielectric(dot_o, self.eta);
+        let selected_r = u.x <= f_r;
+        let mut pdf = pdf_m * if selected_r { f_r } else { 1.0 - f_r };
+        let (wi, mut weight, dwh_dwi, lobe, eta) = if selected_r {
+            let wi = reflect_about(wo, m);
+            (wi, self.specular_reflectance.eval(ctx.uv), 1.0 / (4.0 * wi.dot(m)), Lobe::GLOSSY_REFLECTION, 1.0)
+        } else {
+            // Refraction about m (Mitsuba's refract(wi, m, cos θt, η_ti)).
+            let wi = m * (dot_o * eta_ti + cos_t) - wo * eta_ti;
+            let mut w = self.specular_transmittance.eval(ctx.uv);
+            if ctx.mode == TransportMode::Radiance {
+                w *= eta_ti * eta_ti;
+            }
+            let denom = dot_o + eta_it * wi.dot(m);
+            (wi, w, eta_it * eta_it * wi.dot(m) / (denom * denom), Lobe::GLOSSY_TRANSMISSION, eta_it)
+        };
+        let g = if mf.sample_visible {
+            if mf.height_correlated {
+                mf.g(wo, wi, m) / mf.smith_g1(upper(wo), m)
+            } else {
+                mf.smith_g1(wi, m)
+            }
+        } else {
+            mf.g(wo, wi, m) * dot_o / (cos_o * m.z)
+        };
+        weight *= g;
+        pdf *= dwh_dwi.abs();
+        if !(g > 0.0) || !(pdf > 0.0) || !pdf.is_finite() || !weight.is_finite() || wi.z == 0.0 {
+            return None;
+        }
+        Some(Sample { wi, weight, pdf, lobe, eta })
+    }
+
+    fn is_spatially_varying(&self) -> bool {
+        self.rough.is_spatially_varying() || !(self.specular_reflectance.is_const() && self.specular_transmittance.is_const())
+    }
+}
