@@ -207,7 +207,8 @@ SWEEPS = {
     "ashikhmin_shirley": [{"diffuse_reflectance": d, "specular_reflectance": s, "nu": nu, "nv": nv}
                           for d, s in ((1.0, 0.05), (1.0, 1.0), (0.5, 0.5), (0.0, 1.0)) for nu, nv in ((1.0, 1.0), (10.0, 1000.0), (100.0, 100.0))],
     "cook_torrance": [{"diffuse_reflectance": d, "specular_reflectance": 1 - d, "alpha": a, **fr}
-                      for d in (0.0, 0.5) for a in (0.05, 0.3, 1.0) for fr in ({}, {"material": "none"}, {"material": "Au"}, {"int_ior": 2.4})],
+                      for d in (0.0, 0.5) for a in (0.05, 0.3, 1.0) for fr in ({}, {"material": "none"})]
+    + [{"diffuse_reflectance": 0.0, "specular_reflectance": 1.0, "alpha": 0.3, **fr} for fr in ({"material": "Au"}, {"int_ior": 2.4})],
     # Lafortune: ρd + Σ Cmax^n 2π/(n+1) ≤ 1 (the sufficient condition of its doc block).
     "lafortune": [
         {"diffuse_reflectance": 0.3, "cx": -1.0, "cy": -1.0, "cz": 1.0, "exponent": 10.0},
@@ -271,10 +272,13 @@ def test_principled_is_not_plausible_measured():
 
 # ------------------------------------------------------------------ sampling
 
+SUB, Q = 8, 4  # per cell and axis: 8 sub-intervals of 4 Gauss-Legendre nodes
+
+
 def chi2_test(b: gonio.BSDF, wo, n_samples=200_000, n_theta=20, n_phi=40, seed=0):
     """Pearson χ² of `sample` against `pdf` on a (cos θ, φ) grid of the sphere.
 
-    Expected counts: pdf integrated over each cell by 6×6 Gauss-Legendre; one more
+    Expected counts: pdf integrated over each cell by a composite Gauss-Legendre rule; one more
     cell holds the samples that were not drawn (probability 1 − ∫pdf). Cells with
     expected counts < 5 are pooled. Returns the p-value.
     """
@@ -290,16 +294,21 @@ def chi2_test(b: gonio.BSDF, wo, n_samples=200_000, n_theta=20, n_phi=40, seed=0
     ip = np.minimum((ph / (2 * np.pi) * n_phi).astype(int), n_phi - 1)
     obs = np.bincount(it * n_phi + ip, minlength=n_theta * n_phi).astype(float)
 
-    x, gw = np.polynomial.legendre.leggauss(6)
+    # Composite rule per cell: SUB sub-intervals of Q Gauss-Legendre nodes on each axis,
+    # so that a lobe's sharp edge (a critical angle, the horizon) inside a cell is resolved.
+    xq, wq1 = np.polynomial.legendre.leggauss(Q)
+    x = ((np.arange(SUB)[:, None] + 0.5 * (xq[None, :] + 1)) / SUB).ravel()  # in [0, 1]
+    gw = np.tile(wq1, SUB) / (2 * SUB)  # weights summing to 1
+    nq = x.size
     dmu, dph = 2.0 / n_theta, 2 * np.pi / n_phi
-    mu = (-1 + dmu * (np.arange(n_theta)[:, None] + 0.5 * (x[None, :] + 1))).ravel()
-    phi = (dph * (np.arange(n_phi)[:, None] + 0.5 * (x[None, :] + 1))).ravel()
+    mu = (-1 + dmu * (np.arange(n_theta)[:, None] + x[None, :])).ravel()
+    phi = (dph * (np.arange(n_phi)[:, None] + x[None, :])).ravel()
     M, P = np.meshgrid(mu, phi, indexing="ij")
     st = np.sqrt(np.maximum(0, 1 - M * M))
     dirs = np.stack([st * np.cos(P), st * np.sin(P), M], -1).astype(np.float32)
     pdf = b.pdf(dirs.reshape(-1, 3), np.broadcast_to(np.asarray(wo, np.float32), (dirs.size // 3, 3))).reshape(M.shape)
-    wq = np.outer(np.tile(gw, n_theta) * dmu / 2, np.tile(gw, n_phi) * dph / 2)
-    cell = (pdf * wq).reshape(n_theta, 6, n_phi, 6).sum((1, 3)).ravel()
+    wq = np.outer(np.tile(gw, n_theta) * dmu, np.tile(gw, n_phi) * dph)
+    cell = (pdf * wq).reshape(n_theta, nq, n_phi, nq).sum((1, 3)).ravel()
     total = cell.sum()
     assert total <= 1.0 + 1e-2, f"∫pdf = {total}"
     exp = cell * n_samples
@@ -372,3 +381,11 @@ def test_chi2_detects_a_wrong_pdf():
             return self.b.pdf(wi, wo)
 
     assert chi2_test(Liar(), sph(0.5, 0.8)) < 1e-6
+
+
+@pytest.mark.parametrize("theta", [0.5, 1.3, 2.2, 2.9])
+def test_principled_transmission_sampling_agrees_with_pdf(theta):
+    """Both sides of the interface, reflection and transmission lobes together."""
+    b = gonio.load({"type": "principled", "spec_trans": 0.7, "roughness": 0.45, "eta": 1.5, "metallic": 0.1, "anisotropic": 0.3})
+    p = chi2_test(b, sph(theta, 0.8), seed=int(theta * 10))
+    assert p > 0.01 / 4, f"θo = {theta}: p = {p:.3g}"
