@@ -302,12 +302,13 @@ impl Microfacet {
     }
 }
 
-/// (sin φ, cos φ) of `v`, (0, 1) at the pole as Mitsuba's `Frame3f::sincos_phi`
-/// (from x² + y², which avoids the cancellation of 1 − z² near the pole).
+/// (sin φ, cos φ) of `v` as Mitsuba's `Frame3f::sincos_phi`: from x² + y²,
+/// and (0, 1) within 4ε of the pole.
 #[inline]
 fn mitsuba_sincos_phi(v: Vec3) -> (f32, f32) {
     let s2 = v.x * v.x + v.y * v.y;
-    if s2 == 0.0 {
+    // Dr.Jit's Epsilon is 2⁻²⁴ (half of f32::EPSILON).
+    if s2 <= 4.0 * 0.5 * f32::EPSILON {
         return (0.0, 1.0);
     }
     let inv = 1.0 / s2.sqrt();

@@ -161,8 +161,11 @@ impl Bsdf for Plastic {
             return None;
         }
         let f_o = fresnel::dielectric(wo.z, self.eta).0;
-        let prob_diffuse = self.prob_diffuse(f_o);
-        let prob_specular = 1.0 - prob_diffuse;
+        // Mitsuba's order of operations (it matters where one lobe is rare).
+        let ps = f_o * self.specular_sampling_weight;
+        let pd = (1.0 - f_o) * (1.0 - self.specular_sampling_weight);
+        let prob_specular = ps / (ps + pd);
+        let prob_diffuse = 1.0 - prob_specular;
         if u.x < prob_specular {
             let weight = self.specular_reflectance.eval(ctx.uv) * (f_o / prob_specular);
             return Some(Sample { wi: reflect(wo), weight, pdf: prob_specular, lobe: Lobe::DELTA_REFLECTION, eta: 1.0 });

@@ -16,7 +16,10 @@
 //! height-correlated with `height_correlated`). Sampling draws a microfacet
 //! normal (visible normals by default; otherwise D·cos θm with Walter's
 //! widened roughness α·(1.2 − 0.2 √|cos θo|)), then reflects with
-//! probability R and refracts otherwise, exactly as Mitsuba 3 does.
+//! probability R and refracts otherwise, exactly as Mitsuba 3 does. One
+//! deliberate difference: with `sample_visible = false` the sample weight
+//! includes the ratio D/D_widened, so that weight = f·|cos θi|/pdf holds;
+//! Mitsuba 3 leaves it out (its weight is then off by up to a few percent).
 //!
 //! Parameters (Mitsuba 3's `roughdielectric`, same defaults): `int_ior`
 //! (number or name, "bk7" = 1.5046), `ext_ior` ("air"), or `eta` = int/ext
@@ -207,7 +210,9 @@ impl Bsdf for RoughDielectric {
                 mf.smith_g1(wi, m)
             }
         } else {
-            mf.g(wo, wi, m) * dot_o / (cos_o * m.z)
+            // D/D_s: the normal was drawn from the widened distribution.
+            // (Mitsuba 3 omits this ratio, so its weight is not f cos/pdf there.)
+            mf.g(wo, wi, m) * dot_o / (cos_o * m.z) * (mf.d(m) / sd.d(m))
         };
         weight *= g;
         pdf *= dwh_dwi.abs();
