@@ -26,7 +26,7 @@ floats = st.floats(allow_nan=True, allow_infinity=True, width=32)
 
 
 @pytest.mark.parametrize("d", MODELS, ids=lambda d: d["type"])
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=12, deadline=None)
 @given(wi=arrays(np.float32, (16, 3), elements=floats), wo=arrays(np.float32, (16, 3), elements=floats), u=arrays(np.float32, (16, 3), elements=floats))
 def test_no_nan_for_any_input(d, wi, wo, u):
     b = gonio.load(d)

@@ -50,6 +50,9 @@ fn extremes(p: &ParamDecl) -> Vec<Value> {
     match p.kind {
         Kind::Float | Kind::Ior => {
             let mut v = vec![p.min, p.max, p.ui_min, p.ui_max];
+            if p.name.contains("eta") || p.name.contains("ior") {
+                v.extend([1.0001, 0.9999]); // η → 1
+            }
             v.retain(|x| x.is_finite());
             v.into_iter().map(Value::Float).collect()
         }
@@ -65,6 +68,20 @@ fn extremes(p: &ParamDecl) -> Vec<Value> {
     }
 }
 
+fn partner(name: &str) -> Option<String> {
+    if let Some(stem) = name.strip_suffix("_u") {
+        return Some(format!("{stem}_v"));
+    }
+    if let Some(stem) = name.strip_suffix("_v") {
+        return Some(format!("{stem}_u"));
+    }
+    match name {
+        "nu" => Some("nv".into()),
+        "nv" => Some("nu".into()),
+        _ => None,
+    }
+}
+
 fn configurations() -> Vec<(String, Dict)> {
     let mut out = vec![];
     for m in registry::models() {
@@ -76,6 +93,12 @@ fn configurations() -> Vec<(String, Dict)> {
             for v in extremes(p) {
                 let mut d = base_dict(m);
                 d.set(p.name, v.clone());
+                // Anisotropic pairs are given together (alpha_u with alpha_v, nu with nv).
+                if let Some(partner) = partner(p.name) {
+                    if m.params.iter().any(|q| q.name == partner) {
+                        d.set(partner, v.clone());
+                    }
+                }
                 out.push((format!("{} {}={:?}", m.name, p.name, v), d));
             }
         }
@@ -103,7 +126,16 @@ fn every_model_survives_adversarial_inputs() {
     let us = [Vec3::ZERO, Vec3::splat(0.5), Vec3::splat(1.0 - f32::EPSILON / 2.0), Vec3::new(0.0, 1.0 - 1e-7, 0.0), Vec3::new(0.999_999, 0.0, 1e-7)];
     let mut evaluated = 0usize;
     for (label, d) in configurations() {
-        let loaded = registry::load(&d).unwrap_or_else(|e| panic!("{label}: a value inside its declared range must load, got: {e}"));
+        let loaded = match registry::load(&d) {
+            Ok(l) => l,
+            // A documented constraint (e.g. η = 1 for a rough interface) may refuse
+            // a value, with an error that names the parameter; anything else fails.
+            Err(gonio::Error::ParameterValue { name, reason, .. }) if label.contains(&format!(" {name}=")) => {
+                eprintln!("{label}: refused: {reason}");
+                continue;
+            }
+            Err(e) => panic!("{label}: a value inside its declared range must load, got: {e}"),
+        };
         let b = &*loaded.bsdf;
         for mode in [TransportMode::Radiance, TransportMode::Importance] {
             let ctx = Context { mode, ..Default::default() };

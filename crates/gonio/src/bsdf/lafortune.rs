@@ -77,6 +77,13 @@ fn build(p: &Params) -> Result<Arc<dyn Bsdf>> {
         let c = Vec3::new(p.float(&format!("cx{sfx}"))?, p.float(&format!("cy{sfx}"))?, p.float(&format!("cz{sfx}"))?);
         let n = p.float(&format!("exponent{sfx}"))?;
         if c != Vec3::ZERO {
+            // The lobe's peak is max|C|ⁿ: refuse what would overflow instead of returning ∞.
+            let peak = (c.abs().max_element() as f64).powf(n as f64);
+            if !(peak < 1e12) {
+                let a = c.abs();
+                let axis = if a.x >= a.y && a.x >= a.z { "cx" } else if a.y >= a.z { "cy" } else { "cz" };
+                return Err(p.error(&format!("{axis}{sfx}"), format!("lobe peak max(|Cx|, |Cy|, |Cz|)^exponent{sfx} = {peak:.3e} overflows; use coefficients near 1 or a smaller exponent")));
+            }
             lobes.push(CosineLobe { c, n });
         }
     }

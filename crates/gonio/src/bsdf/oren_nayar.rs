@@ -82,18 +82,23 @@ impl OrenNayar {
         let (alpha, beta) = (ti.max(to), ti.min(to));
         let (si, so) = ((wi.x * wi.x + wi.y * wi.y).sqrt(), (wo.x * wo.x + wo.y * wo.y).sqrt());
         let cos_dphi = if si > 1e-6 && so > 1e-6 { ((wi.x * wo.x + wi.y * wo.y) / (si * so)).clamp(-1.0, 1.0) } else { 0.0 };
+        // sin α and tan β from the directions, not from the angles: in f32,
+        // tan(acos(small)) can land past π/2 and turn negative at grazing angles.
+        let (sin_alpha, tan_beta) = if wi.z > wo.z { (so, si / wi.z) } else { (si, so / wo.z) };
         if !self.full {
             let a = 1.0 - 0.5 * s2 / (s2 + 0.33);
             let b = 0.45 * s2 / (s2 + 0.09);
-            return rho * (FRAC_1_PI * (a + b * cos_dphi.max(0.0) * alpha.sin() * beta.tan()));
+            return rho * (FRAC_1_PI * (a + b * cos_dphi.max(0.0) * sin_alpha * tan_beta));
         }
+        let half = (0.5 * (alpha + beta)).min(std::f32::consts::FRAC_PI_2 - 1e-6);
         let c1 = 1.0 - 0.5 * s2 / (s2 + 0.33);
         let b3 = (2.0 * beta / PI).powi(3);
-        let c2 = 0.45 * s2 / (s2 + 0.09) * if cos_dphi >= 0.0 { alpha.sin() } else { alpha.sin() - b3 };
+        let c2 = 0.45 * s2 / (s2 + 0.09) * if cos_dphi >= 0.0 { sin_alpha } else { sin_alpha - b3 };
         let c3 = 0.125 * s2 / (s2 + 0.09) * (4.0 * alpha * beta / (PI * PI)).powi(2);
-        let l1 = FRAC_1_PI * (c1 + cos_dphi * c2 * beta.tan() + (1.0 - cos_dphi.abs()) * c3 * (0.5 * (alpha + beta)).tan());
+        let l1 = FRAC_1_PI * (c1 + cos_dphi * c2 * tan_beta + (1.0 - cos_dphi.abs()) * c3 * half.tan());
         let l2 = 0.17 * FRAC_1_PI * s2 / (s2 + 0.13) * (1.0 - cos_dphi * (2.0 * beta / PI).powi(2));
-        rho * l1 + rho * rho * l2
+        // The full fit can dip below zero at grazing β with cos Δφ < 0; a BRDF cannot.
+        rho * l1.max(0.0) + rho * rho * l2.max(0.0)
     }
 }
 

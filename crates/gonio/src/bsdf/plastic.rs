@@ -66,7 +66,13 @@ pub static MODEL: Model = Model {
 /// Mitsuba 3's `fresnel_diffuse_reflectance(η)`: the cosine-weighted average
 /// of the dielectric reflectance, by Egan & Hilgeman's fit for η < 1 and
 /// d'Eon & Irving's for η ≥ 1.
+/// Clamped to [0, 0.9999]: the fits leave [0, 1] only far outside the IORs
+/// they were made for (e.g. η = 100), where they would make the BSDF negative.
 pub fn fresnel_diffuse_reflectance(eta: f32) -> f32 {
+    fresnel_diffuse_reflectance_fit(eta).clamp(0.0, 0.9999)
+}
+
+fn fresnel_diffuse_reflectance_fit(eta: f32) -> f32 {
     let inv = 1.0 / eta;
     if eta < 1.0 {
         0.0636 * inv + (eta * (eta * -1.4399 + 0.7099) + 0.6681)
@@ -126,11 +132,21 @@ impl Plastic {
         }
     }
 
-    /// Probability of choosing the diffuse lobe, given R(θo).
-    fn prob_diffuse(&self, f_o: f32) -> f32 {
+    /// Probability of choosing the specular lobe, given R(θo), in Mitsuba's
+    /// order of operations (it matters where one lobe is rare). Where both
+    /// lobes carry nothing (R = 1 and a black coating) the diffuse one is chosen.
+    fn prob_specular(&self, f_o: f32) -> f32 {
         let ps = f_o * self.specular_sampling_weight;
         let pd = (1.0 - f_o) * (1.0 - self.specular_sampling_weight);
-        pd / (ps + pd)
+        if ps + pd > 0.0 {
+            ps / (ps + pd)
+        } else {
+            0.0
+        }
+    }
+
+    fn prob_diffuse(&self, f_o: f32) -> f32 {
+        1.0 - self.prob_specular(f_o)
     }
 }
 
@@ -161,10 +177,7 @@ impl Bsdf for Plastic {
             return None;
         }
         let f_o = fresnel::dielectric(wo.z, self.eta).0;
-        // Mitsuba's order of operations (it matters where one lobe is rare).
-        let ps = f_o * self.specular_sampling_weight;
-        let pd = (1.0 - f_o) * (1.0 - self.specular_sampling_weight);
-        let prob_specular = ps / (ps + pd);
+        let prob_specular = self.prob_specular(f_o);
         let prob_diffuse = 1.0 - prob_specular;
         if u.x < prob_specular {
             let weight = self.specular_reflectance.eval(ctx.uv) * (f_o / prob_specular);

@@ -153,7 +153,12 @@ impl RoughPlastic {
     fn prob_specular(&self, t_o: f32) -> f32 {
         let ps = (1.0 - t_o) * self.specular_sampling_weight;
         let pd = t_o * (1.0 - self.specular_sampling_weight);
-        ps / (ps + pd)
+        // Both lobes empty (a black coating at grazing angles): choose diffuse.
+        if ps + pd > 0.0 {
+            ps / (ps + pd)
+        } else {
+            0.0
+        }
     }
 }
 

@@ -93,7 +93,12 @@ impl Ward {
         }
         let (x, y) = (h.x / self.alpha_u, h.y / self.alpha_v);
         let c2 = h.z * h.z;
-        (-(x * x + y * y) / c2).exp() * FRAC_1_PI / (self.alpha_u * self.alpha_v * c2 * c2)
+        let e = (-(x * x + y * y) / c2).exp();
+        // Near the horizon the exponential wins; without this, 0/0.
+        if e == 0.0 {
+            return 0.0;
+        }
+        e * FRAC_1_PI / (self.alpha_u * self.alpha_v * c2 * c2)
     }
     fn f(&self, kd: Rgb, ks: Rgb, wi: Vec3, wo: Vec3) -> Rgb {
         let h = (wi + wo).normalize_or_zero();
