@@ -224,3 +224,18 @@ fn blend_weight_interpolates() {
     assert!((bh.eval(&ctx, wi, wo) - expect).abs().max_element() < 1e-6);
     assert!((b0.eval(&ctx, wi, wo).x - 0.8 / std::f32::consts::PI).abs() < 1e-6);
 }
+
+#[test]
+fn textured_roughness() {
+    let tex = dict(&[("type", s("checkerboard")), ("color0", f(0.1)), ("color1", f(0.5))]);
+    let b = bsdf(&[("type", s("roughconductor")), ("distribution", s("ggx")), ("alpha", tex)]);
+    assert!(b.is_spatially_varying());
+    let wi = spherical_direction(0.5, 0.2);
+    let wo = spherical_direction(0.6, 3.0);
+    for (uv, alpha) in [((0.25, 0.25), 0.1), ((0.75, 0.25), 0.5)] {
+        let ctx = Context { uv: gonio::Vec2::new(uv.0, uv.1), ..Context::default() };
+        let c = bsdf(&[("type", s("roughconductor")), ("distribution", s("ggx")), ("alpha", f(alpha))]);
+        assert_eq!(b.eval(&ctx, wi, wo), c.eval(&Context::default(), wi, wo), "uv {uv:?}");
+        assert_eq!(b.pdf(&ctx, wi, wo), c.pdf(&Context::default(), wi, wo));
+    }
+}
