@@ -239,3 +239,19 @@ fn textured_roughness() {
         assert_eq!(b.pdf(&ctx, wi, wo), c.pdf(&Context::default(), wi, wo));
     }
 }
+
+#[test]
+fn blend_with_extreme_weights_samples_one_bsdf() {
+    let a = dict(&[("type", s("diffuse"))]);
+    let c = dict(&[("type", s("roughconductor")), ("alpha", f(0.3))]);
+    let ctx = Context::default();
+    let wo = spherical_direction(0.4, 0.0);
+    for (w, lobe) in [(0.0, gonio::Lobe::DIFFUSE_REFLECTION), (1.0, gonio::Lobe::GLOSSY_REFLECTION)] {
+        let b = bsdf(&[("type", s("blendbsdf")), ("weight", f(w)), ("a", a.clone()), ("b", c.clone())]);
+        for ux in [0.0f32, 0.5, 0.999_999] {
+            let smp = b.sample(&ctx, wo, Vec3::new(ux, 0.3, 0.6)).expect("a sample");
+            assert_eq!(smp.lobe, lobe, "w = {w}, u.x = {ux}");
+            assert!(smp.weight.is_finite() && smp.pdf.is_finite());
+        }
+    }
+}

@@ -95,8 +95,9 @@ impl Bsdf for BlendBsdf {
 
     fn sample(&self, ctx: &Context, wo: Vec3, u: Vec3) -> Option<Sample> {
         let w = self.w(ctx);
-        // (chosen, other, probability of the chosen one, rescaled u.x)
-        let (k, pk, ux) = if u.x > w { (0, 1.0 - w, (u.x - w) / (1.0 - w)) } else { (1, w, u.x / w) };
+        // (chosen index, probability of the chosen one, rescaled u.x)
+        // (w = 0 never picks BSDF 1, even for u.x = 0, where Mitsuba divides 0 by 0.)
+        let (k, pk, ux) = if u.x > w || w == 0.0 { (0, 1.0 - w, ((u.x - w) / (1.0 - w)).max(0.0)) } else { (1, w, u.x / w) };
         let s = self.bsdfs[k].sample(ctx, wo, Vec3::new(ux, u.y, u.z))?;
         if s.lobe.is_delta() {
             return Some(Sample { pdf: s.pdf * pk, ..s });

@@ -95,7 +95,7 @@ fn build(p: &Params) -> Result<Arc<dyn Bsdf>> {
     let diffuse_reflectance = p.tex("diffuse_reflectance")?;
     let specular_reflectance = p.tex("specular_reflectance")?;
     let (d_mean, s_mean) = (tex_mean(&diffuse_reflectance), tex_mean(&specular_reflectance));
-    let (external_transmittance, internal_reflectance) = rough_tables(&mf, eta);
+    let (external_transmittance, internal_reflectance) = cached_tables(&mf, eta);
     Ok(Arc::new(RoughPlastic {
         eta,
         inv_eta_2: 1.0 / (eta * eta),
@@ -107,6 +107,25 @@ fn build(p: &Params) -> Result<Arc<dyn Bsdf>> {
         diffuse_reflectance,
         specular_reflectance,
     }))
+}
+
+/// [`rough_tables`] with a small memo: loading the same roughplastic again
+/// (re-loads, tests, a UI toggling other parameters) skips the quadrature.
+fn cached_tables(mf: &Microfacet, eta: f32) -> (Vec<f32>, f32) {
+    use std::sync::Mutex;
+    type Key = (crate::microfacet::Distribution, u32, u32);
+    static CACHE: Mutex<Vec<(Key, (Vec<f32>, f32))>> = Mutex::new(Vec::new());
+    let key = (mf.distribution, mf.alpha_u.to_bits(), eta.to_bits());
+    if let Some((_, v)) = CACHE.lock().unwrap_or_else(|e| e.into_inner()).iter().find(|(k, _)| *k == key) {
+        return v.clone();
+    }
+    let v = rough_tables(mf, eta);
+    let mut c = CACHE.lock().unwrap_or_else(|e| e.into_inner());
+    if c.len() >= 32 {
+        c.remove(0);
+    }
+    c.push((key, v.clone()));
+    v
 }
 
 /// T(cos θ) on a uniform grid of cos θ in [0, 1] (from outside) and the
