@@ -12,7 +12,7 @@ use crate::texture::Tex;
 
 pub const DISTRIBUTION: ParamDecl =
     ParamDecl::choice("distribution", DISTRIBUTION_NAMES, "beckmann", "microfacet normal distribution: 'beckmann' or 'ggx' (Trowbridge-Reitz)");
-pub const ALPHA: ParamDecl = ParamDecl::float("alpha", 0.1, 0.0, 10.0, "isotropic roughness α (RMS slope for Beckmann); clamped to ≥ 1e-4")
+pub const ALPHA: ParamDecl = ParamDecl::float("alpha", 0.1, 0.0, 10.0, "isotropic roughness α (Beckmann: √2 × the RMS slope); clamped to ≥ 1e-4")
     .ui(0.01, 1.0)
     .textured();
 pub const ALPHA_U: ParamDecl = ParamDecl::float("alpha_u", 0.1, 0.0, 10.0, "roughness along the tangent U (x); give with alpha_v instead of alpha")
