@@ -543,6 +543,35 @@ mod tests {
     }
 
     #[test]
+    fn rough_interface_reflectance_and_transmittance() {
+        // Small roughness: the smooth interface's Fresnel; any roughness: R + T ≤ 1
+        // (single scattering loses energy, more at grazing angles).
+        for d in [Distribution::Beckmann, Distribution::Ggx] {
+            let smooth = Microfacet::isotropic(d, 0.002, true);
+            for theta in [0.1f32, 0.7, 1.2] {
+                let w = spherical_direction(theta, 0.0);
+                let f = fresnel::dielectric(w.z, 1.5).0;
+                assert!((eval_reflectance(&smooth, w, 1.5) - f).abs() < 2e-3, "{d:?} θ={theta}");
+                assert!((eval_transmittance(&smooth, w, 1.5) - (1.0 - f)).abs() < 2e-3, "{d:?} θ={theta}");
+            }
+            let rough = Microfacet::isotropic(d, 0.5, true);
+            for theta in [0.0f32, 0.7, 1.2, 1.5] {
+                let w = spherical_direction(theta, 0.0);
+                for eta in [1.5f32, 1.0 / 1.5] {
+                    let (r, t) = (eval_reflectance(&rough, w, eta), eval_transmittance(&rough, w, eta));
+                    assert!(r >= 0.0 && t >= 0.0 && r + t <= 1.0 + 1e-4, "{d:?} θ={theta} η={eta}: R={r} T={t}");
+                    // Little is lost from outside; from inside, light reflected by
+                    // normals tilted past the critical angle leaves below the
+                    // horizon (lost to single scattering), so only R + T ≤ 1 there.
+                    if theta < 1.0 && eta > 1.0 {
+                        assert!(r + t > 0.9, "{d:?} θ={theta} η={eta}: R + T = {}", r + t);
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
     fn height_correlated_is_at_least_separable() {
         // Heitz 2014 §6: G2 ≥ G1 G1 (both use the same Λ here: GGX is exact).
         let mf = Microfacet::isotropic(Distribution::Ggx, 0.6, true);
