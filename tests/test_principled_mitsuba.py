@@ -119,7 +119,6 @@ def test_sample_agrees_with_mitsuba(k):
     ctx = mi.BSDFContext()
     si = dr.zeros(mi.SurfaceInteraction3f)
     checked = 0
-    far = []
     for j in range(n):
         si.wi = mi.Vector3f(*map(float, wo[j]))
         bs, w = m.sample(ctx, si, float(u[j, 0]), mi.Point2f(float(u[j, 1]), float(u[j, 2])))
@@ -132,18 +131,9 @@ def test_sample_agrees_with_mitsuba(k):
         assert s.valid[j], (p, j, wo[j])
         checked += 1
         mw = np.array([bs.wo[0], bs.wo[1], bs.wo[2]], np.float32)
-        if np.abs(mw - s.wi[j]).max() > 1e-4:
-            # An f32 corner: for a nearly normal stretched view direction the two codes may
-            # pick different azimuths of the (then isotropic) visible normals (a threshold
-            # of Dr.Jit's sincos_phi). Both samples must then be equally valid: Mitsuba's
-            # pdf at gonio's direction is gonio's pdf.
-            far.append(j)
-            si.wi = mi.Vector3f(*map(float, wo[j]))
-            assert m.pdf(ctx, si, mi.Vector3f(*map(float, s.wi[j]))) == pytest.approx(s.pdf[j], rel=1e-3), (p, j)
-            continue
+        assert np.abs(mw - s.wi[j]).max() < 1e-4, (p, j, mw, s.wi[j])
         # Sharp lobes (α = roughness² down to 0.006) amplify f32 rounding of the direction into the pdf.
         assert bs.pdf == pytest.approx(s.pdf[j], rel=2e-3, abs=1e-6), (p, j)
         assert np.abs(w - s.weight[j]).max() <= 1e-3 * max(1e-2, w.max()), (p, j, w, s.weight[j])
         assert bs.eta == pytest.approx(s.eta[j], rel=1e-6)
-    assert len(far) <= max(2, checked // 100), far
     assert checked > n // 3
