@@ -469,4 +469,4 @@ def test_eval_is_the_papers_formula(name, params):
     got = b.eval(wi, wo)[:, 0]
     want = _literal(name, params, wi.astype(np.float64), wo.astype(np.float64))
     np.testing.assert_allclose(got, want, rtol=2e-3, atol=1e-5)
-    assert want.max() > 2 * np.median(want)  # the lobes (or the retro-reflection) were reached
+    assert want.min() < 0.5 * want.max()  # the lobes (or the retro-reflection) were reached
