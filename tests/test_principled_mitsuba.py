@@ -88,8 +88,8 @@ def test_eval_and_pdf_agree_with_mitsuba(k):
     gp = g.pdf(wi, wo)
     floor = 1e-3 * max(1.0, me.max())
     assert rel_err(ge, me, floor).max() < 5e-4, p
-    # The documented deviation: from below without transmission, gonio's pdf is 0 (nothing is sampled there).
-    dev = (wo[:, 2] < 0) & ("spec_trans" not in p)
+    # The documented deviation: from below with a zero transmission weight, gonio's pdf is 0 (nothing is sampled there).
+    dev = (wo[:, 2] < 0) & ((1 - p.get("metallic", 0.0)) * p.get("spec_trans", 0.0) == 0)
     assert np.all(gp[dev] == 0) and np.all(me[dev] == 0)
     pf = 1e-3 * max(1.0, mp[~dev].max())
     assert rel_err(gp[~dev], mp[~dev], pf).max() < 5e-4, p

@@ -36,9 +36,10 @@
 //! radiance scaling). Anisotropic when `anisotropic` > 0.
 //!
 //! One deviation from Mitsuba, for consistency of `pdf` with `sample`: when
-//! `wo` is below the surface and there is no transmission lobe, Mitsuba's
-//! `pdf` reports a density although its `sample` draws nothing there;
-//! gonio's `pdf` returns 0 (its `eval` is 0 in both).
+//! `wo` is below the surface and the transmission weight
+//! (1 − metallic)·spec_trans is 0, Mitsuba's `pdf` reports a density
+//! although its `sample` draws nothing there; gonio's `pdf` returns 0 (`eval`
+//! is 0 in both).
 //!
 //! Parameters (Mitsuba's names and defaults): `base_color` (0.5),
 //! `roughness` (0.5), `anisotropic` (0), `metallic` (0), `spec_trans` (0),
