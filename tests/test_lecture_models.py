@@ -470,3 +470,19 @@ def test_eval_is_the_papers_formula(name, params):
     want = _literal(name, params, wi.astype(np.float64), wo.astype(np.float64))
     np.testing.assert_allclose(got, want, rtol=2e-3, atol=1e-5)
     assert want.min() < 0.5 * want.max()  # the lobes (or the retro-reflection) were reached
+
+
+def test_principled_transmission_weight_is_f_cos_over_pdf():
+    b = gonio.load({"type": "principled", "spec_trans": 0.7, "roughness": 0.45, "eta": 1.5, "metallic": 0.1, "clearcoat": 0.4})
+    rng = np.random.default_rng(4)
+    v = rng.normal(size=(20000, 3))
+    wo = (v / np.linalg.norm(v, axis=1, keepdims=True)).astype(np.float32)
+    s = b.sample(wo, rng.random((20000, 3), dtype=np.float32))
+    ok = s.valid
+    assert ok.mean() > 0.8 and np.any(ok & (wo[:, 2] < 0)) and np.any((s.lobe & int(gonio.Lobe.TRANSMISSION)) != 0)
+    f = b.eval(s.wi[ok], wo[ok])
+    np.testing.assert_allclose(s.weight[ok] * s.pdf[ok, None], f * np.abs(s.wi[ok, 2:3]), rtol=2e-3, atol=1e-6)
+    np.testing.assert_allclose(b.pdf(s.wi[ok], wo[ok]), s.pdf[ok], rtol=2e-3, atol=1e-6)
+    trans = ok & ((s.lobe & int(gonio.Lobe.TRANSMISSION)) != 0)
+    # Transmission reports the relative IOR along the path: η from outside, 1/η from inside.
+    np.testing.assert_allclose(s.eta[trans], np.where(wo[trans, 2] > 0, 1.5, 1 / 1.5), rtol=1e-6)
