@@ -133,6 +133,16 @@ class BSDF:
         rest = ", ".join(f"{k}={_short(v)}" for k, v in self._dict.items() if k != "type")
         return f"BSDF({self.type}{', ' if rest else ''}{rest})"
 
+    def _repr_png_(self) -> bytes:
+        """The lobe picture a notebook shows for a BSDF value (four viewing directions)."""
+        from . import plot
+
+        fig = plot.lobe(self, size=(900, 260))
+        try:
+            return plot.png_bytes(fig)
+        finally:
+            plot.close(fig)
+
     def __eq__(self, other) -> bool:
         return isinstance(other, BSDF) and json.dumps(self._dict, sort_keys=True, default=str) == json.dumps(other._dict, sort_keys=True, default=str)
 

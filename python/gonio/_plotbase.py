@@ -164,9 +164,8 @@ def check_size(size) -> tuple[int, int]:
     return w, h
 
 
-def save(fig, path: str | os.PathLike, dpi: int | None = None) -> str:
-    """Save a figure as PNG, SVG or PDF by the file's extension, atomically
-    (a temporary file in the same folder, then renamed)."""
+def check_out(path) -> tuple[str, str, str]:
+    """(path, extension, folder) of a picture file to write; ValueError / OSError saying why not."""
     path = os.fspath(path)
     ext = os.path.splitext(path)[1].lower().lstrip(".")
     if ext not in FORMATS:
@@ -174,6 +173,13 @@ def save(fig, path: str | os.PathLike, dpi: int | None = None) -> str:
     folder = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(folder):
         raise OSError(f"'{path}': folder '{folder}' does not exist")
+    return path, ext, folder
+
+
+def save(fig, path: str | os.PathLike, dpi: int | None = None) -> str:
+    """Save a figure as PNG, SVG or PDF by the file's extension, atomically
+    (a temporary file in the same folder, then renamed)."""
+    path, ext, folder = check_out(path)
     fd, tmp = tempfile.mkstemp(prefix=".gonio-", suffix="." + ext, dir=folder)
     try:
         with os.fdopen(fd, "wb") as fh:

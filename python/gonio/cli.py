@@ -14,6 +14,7 @@ import sys
 # (name, module, one-line help). A module is imported only when its command runs.
 COMMANDS = [
     ("demo", "gonio.demo", "the lecture's facts and models, measured by gonio"),
+    ("plot", "gonio.plot_cli", "draw lobes, slices, albedo, Fresnel curves or appearance panels"),
     ("models", "gonio.cli", "list the models and their parameter declarations"),
 ]
 

@@ -20,9 +20,9 @@ from __future__ import annotations
 import numpy as np
 
 from . import _plotbase as pb
-from ._plotbase import save, png_bytes, UserBSDF  # noqa: F401  (re-exported)
+from ._plotbase import save, png_bytes, close, UserBSDF  # noqa: F401  (re-exported)
 
-__all__ = ["lobe", "lobe3d", "slice", "albedo", "fresnel", "appearance", "save", "png_bytes", "UserBSDF"]
+__all__ = ["lobe", "lobe3d", "slice", "albedo", "fresnel", "appearance", "save", "png_bytes", "close", "UserBSDF", "sphere", "sky"]
 
 LINESTYLES = ["-", "--", ":", "-."]
 DEFAULT_THETAS = (0.0, 30.0, 60.0, 80.0)
@@ -432,18 +432,19 @@ def fresnel(items=("water", "glass", "diamond", "Au", "Ag"), *, mode="luminance"
             tc = fr.critical_angle(ei, et)
             if tc is not None:
                 marks["critical"] = np.degrees(tc)
-            ax.set_title(f"{name}: " + ("from outside" if side == "out" else "from inside") + f" (η = {eta:.4g})", fontsize=8)
+            ax.set_title(f"{name}\n" + ("light from outside" if side == "out" else "light from inside") + f", η = {eta:.4g}", fontsize=8)
         elif itf[0] == "metal":
             eta, kk = itf[1], itf[2]
             rs, rp = fr.conductor_polarized(c, eta, kk)
             curves = [("Rs", rs, "--"), ("Rp", rp, ":"), ("R", 0.5 * (rs + rp), "-")]
             f0 = 0.5 * (rs[0] + rp[0])
-            ax.set_title(f"{name}: metal, F(0) = ({f0[0]:.2f}, {f0[1]:.2f}, {f0[2]:.2f})", fontsize=8)
+            ax.set_title(f"{name}\nmetal, F(0) = ({f0[0]:.2f}, {f0[1]:.2f}, {f0[2]:.2f})", fontsize=8)
         else:
             curves = []
-            ax.set_title(f"{name}: no IOR parameters, measured R, T", fontsize=8)
+            ax.set_title(f"{name}\nno IOR parameters: measured R, T", fontsize=8)
+        grey = itf[0] == "dielectric"  # one curve for all channels
         for cname, v, ls in curves:
-            for ch, y in pb.channels(v, mode):
+            for ch, y in pb.channels(v, "luminance" if grey else mode):
                 col = "k" if ch == "Y" else pb.CHANNEL_COLORS[ch]
                 h, = ax.plot(np.degrees(th), y, color=col, ls=ls, lw=1.5)
                 if ch in ("Y", "G"):
@@ -475,7 +476,7 @@ def fresnel(items=("water", "glass", "diamond", "Au", "Ag"), *, mode="luminance"
         ax.set_xlabel("θi (°)", fontsize=8)
         ax.tick_params(labelsize=7)
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=6, loc="upper left")
+        ax.legend(fontsize=6, loc="best")
     fig.suptitle(title or "Fresnel reflectance" + (" (RGB)" if mode == "rgb" else ""), fontsize=10)
     fig.tight_layout(rect=(0, 0, 1, 0.95))
     return pb.finish(fig, out)
