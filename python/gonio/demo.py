@@ -1,12 +1,37 @@
-"""`gonio demo`: the lecture's facts about reflection, measured by gonio."""
+"""`gonio demo`: the lecture on reflection as a gallery of pictures, every
+caption carrying figures gonio measures while it draws them.
+
+`gonio demo [--out DIR] [--quality draft|default|high]` writes DIR/index.html
+(default ./gonio-gallery) and one page per topic. Pages are built from
+`gonio.models()`: a model that is not registered in this build (it arrives
+with another issue) makes its figure a note, never a crash. Nothing outside
+the project is read: lighting is procedural (`gonio.plot.sky`).
+"""
 
 from __future__ import annotations
 
+import os
+import sys
+import time
+
 import numpy as np
+
+from . import _gallery as G
+
+QUALITY = {
+    # spp: sky samples per pixel; res: sphere pixels; n: albedo angles; recip: direction pairs
+    "draft": dict(spp=4, res=64, n=7, recip=2000, lobe_n=241, slice_n=48, check_samples=20_000, scale=0.8),
+    "default": dict(spp=16, res=150, n=13, recip=20000, lobe_n=481, slice_n=96, check_samples=100_000, scale=1.0),
+    "high": dict(spp=64, res=300, n=31, recip=200000, lobe_n=721, slice_n=192, check_samples=1_000_000, scale=1.3),
+}
 
 
 def add_parser(sub):
-    p = sub.add_parser("demo", help="the lecture's facts and models, measured by gonio")
+    p = sub.add_parser("demo", help="the lecture as a gallery of pictures (index.html), measured by gonio")
+    p.add_argument("--out", default="gonio-gallery", help="folder to write the gallery into (./gonio-gallery)")
+    p.add_argument("--quality", choices=tuple(QUALITY), default="default", help="sampling quality (default: under 2 minutes)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--facts", action="store_true", help="print the lecture's facts, measured, and stop")
     return p
 
 
@@ -40,21 +65,34 @@ def facts() -> list[tuple[str, str]]:
 
 
 def run(args) -> int:
-    import gonio
+    if getattr(args, "facts", False):
+        import gonio
 
-    print(f"gonio {gonio.__version__}: the lecture's facts, measured\n")
-    for statement, figure in facts():
-        print(f"  {statement:<62} {figure}")
-    print("\nModels (f at θi = 30°, θo = 30° in the plane of incidence, mirror configuration):")
-    wi = gonio.geometry.spherical(np.radians(30), np.pi)
-    wo = gonio.geometry.spherical(np.radians(30), 0.0)
-    rng = np.random.default_rng(1)
-    for m in gonio.models():
-        if m["nested"]:
-            continue
-        b = gonio.load({"type": m["name"]})
-        f = b.eval(wi, wo)
-        s = b.sample(np.broadcast_to(wo, (4096, 3)), rng.random((4096, 3)))
-        mean_w = s.weight[s.valid].mean(axis=0) if s.valid.any() else np.zeros(3)
-        print(f"  {m['name']:<18} f = ({f[0]:.4f}, {f[1]:.4f}, {f[2]:.4f})   mean sample weight (≈ albedo) = {mean_w[1]:.3f}")
-    return 0
+        print(f"gonio {gonio.__version__}: the lecture's facts, measured\n")
+        for statement, figure in facts():
+            print(f"  {statement:<62} {figure}")
+        return 0
+    index, failures = build(args.out, quality=args.quality, progress=not args.quiet)
+    for f in failures:
+        print(f"gonio demo: figure failed: {f}", file=sys.stderr)
+    print(os.path.abspath(index))
+    return 1 if failures else 0
+
+
+def build(out: str, quality: str = "default", progress: bool = True):
+    """Write the gallery into `out`; returns (path of index.html, [failed figures])."""
+    if quality not in QUALITY:
+        raise ValueError(f"'quality' must be one of {', '.join(QUALITY)}, got {quality!r}")
+    q = QUALITY[quality]
+    out = os.path.abspath(out)
+    if os.path.exists(out) and not os.path.isdir(out):
+        raise OSError(f"'{out}' exists and is not a folder")
+    os.makedirs(os.path.join(out, "img"), exist_ok=True)
+    gal = G.Gallery(out, q, quality)
+    from . import _demo_pages
+
+    _demo_pages.plan(gal)
+    t0 = time.perf_counter()
+    gal.run(progress)
+    gal.write(facts(), time.perf_counter() - t0)
+    return os.path.join(out, "index.html"), gal.failures
