@@ -71,7 +71,7 @@ def loadable():
             notes.append(f"{m['name']}: takes {m['nested']} nested BSDF(s); shown where a page builds one")
             continue
         try:
-            ok.append((m["name"], gonio.load({"type": m["name"]})))
+            ok.append((m["name"], pb.as_bsdf(gonio.load({"type": m["name"]}))))
         except (ValueError, TypeError, OSError) as e:
             notes.append(f"{m['name']}: does not load without parameters ({e})")
     return ok, notes
@@ -307,7 +307,7 @@ def mirror(g):
         bs = [load({"type": "conductor"}), load({"type": "conductor", "material": "Au"})]
         data = {}
         fig = plot.appearance(bs, size=g.size(900, 560), res=q["res"], spp=q["spp"], data=data)
-        return fig, ("Mirror spheres: under a point light only its tiny highlight shows (the light is a disk of 2.3°); "
+        return fig, ("Mirror spheres: under a point light only its tiny highlight shows (the light is a disk of 3.4°); "
                      "under the sky the sphere is a picture of its surroundings. Mean radiance measured: "
                      + ", ".join(f"{E(k[0])} ({k[1]}) {v:.3f}" for k, v in data.items()) + ".")
 
@@ -514,8 +514,10 @@ def glossy(g):
 
     def spheres():
         bs = pair()
-        fig = plot.appearance(bs, size=g.size(900, 560), res=q["res"], spp=q["spp"])
-        return fig, "Original (top) and modified (bottom) Phong spheres: the original brightens toward the rim, where 1/cos θ<sub>i</sub> grows."
+        data = {}
+        fig = plot.appearance(bs, size=g.size(900, 560), res=q["res"], spp=q["spp"], data=data)
+        return fig, ("Original (top) and modified (bottom) Phong spheres with the same parameters; the original's 1/cos θ<sub>i</sub> "
+                     "grows toward the terminator. Mean radiance measured: " + ", ".join(f"{E(k[0])} ({k[1]}) {v:.3f}" for k, v in data.items()) + ".")
 
     def family():
         names = [n for n in ("phong", "blinn_phong", "ward", "lafortune", "ashikhmin_shirley", "cook_torrance") if have(n)]
@@ -584,7 +586,8 @@ def microfacet(g):
         wo = np.array([-np.sin(np.radians(30)), 0, np.cos(np.radians(30))])
         pk = [y(b.eval(np.array([-wo[0], 0, wo[2]]), wo)) for b in bs]
         return fig, (f"{E(name)} for α = {', '.join(map(str, alphas))} (log scale). Measured peak f at θo = 30°: "
-                     + ", ".join(f"α = {a}: {v:.3g} sr⁻¹" for a, v in zip(alphas, pk)) + " — it falls roughly as 1/α².")
+                     + ", ".join(f"α = {a}: {v:.3g} sr⁻¹" for a, v in zip(alphas, pk))
+                     + f"; a power-law fit gives peak ∝ α^{np.polyfit(np.log(alphas), np.log(np.maximum(pk, 1e-12)), 1)[0]:.2f}.")
 
     def spheres():
         name, bs = series()
@@ -613,13 +616,13 @@ def microfacet(g):
         wi_far = np.array([np.sin(np.radians(80)), 0, np.cos(np.radians(80))])
         parts = [f"{o}: peak {y(b.eval(np.array([-wo[0], 0, wo[2]]), wo)):.3g}, at θi = 80° {y(b.eval(wi_far, wo)):.3g} sr⁻¹"
                  for o, b in zip(opts, bs)]
-        return fig, "Normal distributions at the same α = 0.2 (log scale): GGX has the longer tail. Measured: " + "; ".join(parts) + "."
+        return fig, "Normal distributions at the same α = 0.2 (log scale), compared in the peak and in the tail. Measured: " + "; ".join(parts) + "."
 
     def slices():
         name, bs = series()
         fig = plot.slice(bs, labels=[f"α = {a}" for a in alphas], size=g.size(1100, 330), n=q["slice_n"])
         return fig, (f"{E(name)} over (θh, θd) at φd = 90°, square-root θh axis (the parameterization of measured data): "
-                     "the specular peak lives at small θh, Fresnel rises toward θd = 90°.")
+                     "the specular peak lives at small θh; the θd axis carries Fresnel and masking.")
 
     g.figure(p, "lobes", lobes)
     g.figure(p, "spheres", spheres)
@@ -737,7 +740,7 @@ def retro(g):
         ax3.set_ylabel("radiance / centre")
         ax3.legend(fontsize=7)
         ax3.grid(alpha=0.3)
-        fig.tight_layout()
+        fig.tight_layout(rect=(0, 0, 1, 0.97))
         return fig, ("The full Moon: spheres lit from the viewer's direction. Measured brightness at 90 % of the radius relative to the "
                      "centre: " + ", ".join(f"{E(l)} {r:.2f}" for l, r in ratios) + " — the rough surface stays bright to the rim.")
 

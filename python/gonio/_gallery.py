@@ -48,7 +48,7 @@ def load(d):
     import gonio
 
     need(d["type"])
-    return gonio.load(d)
+    return pb.as_bsdf(gonio.load(d))
 
 
 class Gallery:

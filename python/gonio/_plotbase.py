@@ -39,7 +39,7 @@ class UserBSDF:
                                 f"eval/pdf/sample; {type(obj).__name__} has no '{attr}' method")
         self.obj = obj
         self.type = getattr(obj, "type", None) or type(obj).__name__
-        self.flags = None  # unknown: plots look at both hemispheres
+        self.flags = getattr(obj, "flags", None)  # None = unknown: plots look at both hemispheres
 
     def eval(self, wi, wo):
         wi, wo = np.broadcast_arrays(np.asarray(wi, np.float64), np.asarray(wo, np.float64))
@@ -83,7 +83,9 @@ def as_bsdf(x):
     if isinstance(x, gonio.BSDF) or isinstance(x, UserBSDF):
         return x
     if isinstance(x, (Mapping, str)):
-        return gonio.load(x)
+        x = gonio.load(x)
+        if isinstance(x, gonio.BSDF):
+            return x
     return UserBSDF(x)
 
 

@@ -88,7 +88,9 @@ def _lobe_panel(ax, bs, names, colors, theta_o, mode, scale, cosine, decades, n)
                 c = col or pb.CHANNEL_COLORS[ch]
                 ax.annotate("", xy=(ang, r), xytext=(ang, 0), arrowprops=dict(arrowstyle="-|>", color=c, lw=2, ls=ls))
             y = float(strength @ pb.LUMINANCE)
-            ax.text(ang, rmax * min(1.12, max(0.25, y) + 0.1), f"δ {y:.2f}", color=col or "k", fontsize=7, ha="center")
+            # labels of several BSDFs' arrows side by side rather than on top of each other
+            ax.text(ang + 0.22 * i * (1 if ang >= 0 else -1), rmax * min(1.12, max(0.3, y) + 0.1), f"δ {y:.2f}",
+                    color=col or "k", fontsize=7, ha="center", va="center")
     # the viewing direction and the surface
     ax.annotate("", xy=(-to, rmax * 1.05), xytext=(-to, 0), arrowprops=dict(arrowstyle="-|>", color="0.3", lw=1.2))
     ax.text(-to, rmax * 1.18, "wo", color="0.3", fontsize=8, ha="center", va="center")
@@ -229,13 +231,15 @@ def slice(bsdfs, phi_d=90.0, *, sqrt_theta_h=True, mode="luminance", scale="log"
         f = np.maximum(np.nan_to_num(np.asarray(b.eval(wi, wo), np.float64)), 0)
         f[~ok] = 0
         vmax = float((f @ pb.LUMINANCE).max()) if mode == "luminance" else float(f.max())
-        ref = vmax if vmax > 0 else 1.0
+        # colour scale from the 99.5th percentile: a grazing-angle spike must not hide the lobe
+        vals = (f @ pb.LUMINANCE)[ok] if mode == "luminance" else f[ok].ravel()
+        ref = float(np.percentile(vals, 99.5)) if vals.size else 0.0
+        ref = ref if ref > 0 else (vmax if vmax > 0 else 1.0)
         if mode == "luminance":
             y = f @ pb.LUMINANCE
-            img = pb.log_radius(y, ref, decades) if scale == "log" else y / ref
+            img = pb.log_radius(np.minimum(y, ref), ref, decades) if scale == "log" else np.minimum(y / ref, 1)
             img = np.where(ok, img, np.nan)
-            cmap = plt.get_cmap("magma").copy()
-            cmap.set_bad("0.6")
+            cmap = plt.get_cmap("magma").with_extremes(bad="0.6")
             im = ax.imshow(img, origin="lower", extent=(0, 1, 0, 90), aspect="auto", cmap=cmap, vmin=0, vmax=1)
             cb = fig.colorbar(im, ax=ax, fraction=0.05, pad=0.02)
             if scale == "log":
@@ -246,7 +250,7 @@ def slice(bsdfs, phi_d=90.0, *, sqrt_theta_h=True, mode="luminance", scale="log"
                 cb.set_ticklabels([f"{ref * t:.3g}" for t in (0, 0.5, 1)])
             cb.ax.tick_params(labelsize=7)
         else:
-            img = pb.log_radius(f, ref, decades) if scale == "log" else np.clip(f / ref, 0, 1) ** (1 / 2.2)
+            img = pb.log_radius(np.minimum(f, ref), ref, decades) if scale == "log" else np.clip(f / ref, 0, 1) ** (1 / 2.2)
             img = np.where(ok[..., None], img, 0.6)
             ax.imshow(img, origin="lower", extent=(0, 1, 0, 90), aspect="auto")
         ticks_deg = np.array([0, 5, 15, 30, 45, 60, 90] if sqrt_theta_h else [0, 15, 30, 45, 60, 75, 90])
@@ -391,7 +395,8 @@ def fresnel(items=("water", "glass", "diamond", "Au", "Ag"), *, mode="luminance"
     and from inside, with Brewster's angle and the critical angle marked; a metal one.
     A BSDF item also shows its own measured reflectance (dots: the reflection part of its
     directional albedo, which for a smooth interface is R itself); a BSDF without IOR
-    parameters shows only that. `data` (a dict) receives the marked angles."""
+    parameters shows only that (`measured`: False, True = 12 angles, or a number of angles).
+    `data` (a dict) receives the marked angles."""
     from . import fresnel as fr
 
     if isinstance(items, (str, int, float, dict)) or not isinstance(items, (list, tuple)):
@@ -456,7 +461,7 @@ def fresnel(items=("water", "glass", "diamond", "Au", "Ag"), *, mode="luminance"
         if data is not None:
             data[(name, side)] = dict(marks, R0=float(np.asarray(curves[2][1])[0] @ pb.LUMINANCE) if curves else None)
         if bsdf is not None and measured:
-            tm = np.radians(np.linspace(0, 85, 12))
+            tm = np.radians(np.linspace(0, 85, 12 if measured is True else max(2, int(measured))))
             Rm, Tm = _reflectance_curve(bsdf, tm, inside=(side == "in"))
             for ch, y in pb.channels(Rm, mode):
                 h, = ax.plot(np.degrees(tm), y, "o", ms=3.5, mfc="none", color="k" if ch == "Y" else pb.CHANNEL_COLORS[ch])
@@ -512,7 +517,7 @@ LIGHT = np.array([-0.55, -0.55, 0.63]) / np.linalg.norm([-0.55, -0.55, 0.63])
 
 
 def sphere(b, res=128, *, light="point", spp=16, seed=0, intensity=np.pi, environment=sky, light_dir=LIGHT,
-           light_radius=0.04, max_depth=6):
+           light_radius=0.06, max_depth=6):
     """A unit sphere rendered with the reflection equation, in numpy.
 
     light='point': Lo = f(wi, wo) · E · cos θi with irradiance E (π: a white Lambert
