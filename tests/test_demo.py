@@ -42,15 +42,24 @@ def _check_gallery(out: Path):
 
 @pytest.fixture(scope="module")
 def gallery(tmp_path_factory):
+    """The gallery as `gonio demo --out DIR --quality draft` writes it; (folder, printed last line, exit status)."""
+    import contextlib
+    import io
+
+    from gonio.cli import main
+
     out = tmp_path_factory.mktemp("gallery")
-    index, failures = demo.build(str(out), quality="draft", progress=False)
-    return out, index, failures
+    buf, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(buf), contextlib.redirect_stderr(err):
+        code = main(["demo", "--out", str(out), "--quality", "draft", "--quiet"])
+    lines = buf.getvalue().strip().splitlines()
+    return out, lines[-1] if lines else "", (code, err.getvalue())
 
 
 def test_demo_writes_every_page_and_every_linked_image(gallery):
-    out, index, failures = gallery
-    assert failures == []
-    assert Path(index) == out / "index.html"
+    out, index, (code, err) = gallery
+    assert code == 0, err  # a figure that fails makes the exit status 1 and says which
+    assert index == str(out / "index.html")  # `gonio demo` ends printing the path of index.html
     assert _check_gallery(out) >= 15
 
 
@@ -104,11 +113,17 @@ def test_pages_fill_in_when_models_arrive(tmp_path, monkeypatch):
         assert "NOT reciprocal" in glossy  # the stand-in of the original Phong breaks reciprocity, and the page says so
 
 
-def test_cli_demo_prints_index(tmp_path, capsys):
+def test_cli_demo_facts(capsys):
     from gonio.cli import main
 
-    assert main(["demo", "--out", str(tmp_path / "g"), "--quality", "draft", "--quiet"]) == 0
-    out = capsys.readouterr().out.strip().splitlines()
-    assert out[-1] == str(tmp_path / "g" / "index.html")
     assert main(["demo", "--facts"]) == 0
     assert "Brewster" in capsys.readouterr().out
+
+
+def test_demo_refuses_a_file_as_folder(tmp_path):
+    f = tmp_path / "file"
+    f.write_text("x")
+    with pytest.raises(OSError, match="not a folder"):
+        demo.build(str(f), quality="draft", progress=False)
+    with pytest.raises(ValueError, match="'quality'"):
+        demo.build(str(tmp_path / "g"), quality="best")

@@ -456,8 +456,10 @@ def fresnel(items=("water", "glass", "diamond", "Au", "Ag"), *, mode="luminance"
                     h.set_label(cname)
         for mname, deg in marks.items():
             ax.axvline(deg, color="tab:purple" if mname == "Brewster" else "tab:orange", lw=1, ls="-.")
-            ax.text(deg, 0.5 if mname == "Brewster" else 0.8, f" θ{'B' if mname == 'Brewster' else 'c'} = {deg:.1f}°",
-                    fontsize=7, color="tab:purple" if mname == "Brewster" else "tab:orange", rotation=90, va="center")
+            brew = mname == "Brewster"  # Brewster's label left of its line, the critical angle's right of it
+            ax.text(deg + (-1.0 if brew else 1.0), 0.55 if brew else 0.4, f"θ{'B' if brew else 'c'} = {deg:.1f}°",
+                    fontsize=7, color="tab:purple" if brew else "tab:orange", ha="right" if brew else "left", va="center",
+                    bbox=dict(facecolor="white", edgecolor="none", alpha=0.8, pad=1))
         if data is not None:
             data[(name, side)] = dict(marks, R0=float(np.asarray(curves[2][1])[0] @ pb.LUMINANCE) if curves else None)
         if bsdf is not None and measured:
