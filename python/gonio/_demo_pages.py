@@ -77,6 +77,27 @@ def loadable():
     return ok, notes
 
 
+def run_check(g, b):
+    """gonio.check's report on b (cached per BSDF; sample counts from the gallery's quality)."""
+    import gonio
+
+    key = pb.label(b)
+    cache = g.__dict__.setdefault("_checks", {})
+    if key not in cache:
+        n = g.q["check_samples"]
+        obj = getattr(b, "obj", b)  # a user object goes to gonio.check as itself
+        try:
+            cache[key] = gonio.check(obj, samples=n, consistency_samples=n, furnace_samples=n, plots=False)
+        except TypeError:  # a gonio.check without these options
+            cache[key] = gonio.check(obj)
+    return cache[key]
+
+
+def check_rows(rep, label):
+    return [(label, getattr(r, "name", "?"), getattr(r, "verdict", "?"), getattr(r, "figure_text", ""), getattr(r, "details", ""))
+            for r in getattr(rep, "rows", [])]
+
+
 def first(*names):
     for n in names:
         if have(n):
@@ -184,14 +205,7 @@ def brdf(g):
         rows = []
         names = [n for n in ("diffuse", "phong", "phong_original", "roughconductor") if have(n)]
         for n in names:
-            b = gonio.load({"type": n})
-            try:
-                rep = gonio.check(b, samples=q["check_samples"], plots=False)
-            except TypeError:
-                rep = gonio.check(b)
-            for r in getattr(rep, "rows", []):
-                rows.append((n, getattr(r, "name", "?"), getattr(r, "verdict", "?"), getattr(r, "figure_text", ""),
-                             getattr(r, "details", "")))
+            rows += check_rows(run_check(g, load({"type": n})), n)
         return [("text", "<h2>gonio.check, run live</h2>"), ("table", ("model", "check", "verdict", "figure", "details"), rows)]
 
     g.figure(p, "lobes", lobes)
@@ -537,12 +551,7 @@ def glossy(g):
         need("phong_original", "phong")
         rows = []
         for b in pair():
-            try:
-                rep = gonio.check(b, samples=q["check_samples"], plots=False)
-            except TypeError:
-                rep = gonio.check(b)
-            for r in getattr(rep, "rows", []):
-                rows.append((pb.label(b), r.name, r.verdict, getattr(r, "figure_text", ""), getattr(r, "details", "")))
+            rows += check_rows(run_check(g, b), pb.label(b))
         return [("text", "<h2>gonio.check on both</h2>"), ("table", ("BSDF", "check", "verdict", "figure", "details"), rows)]
 
     g.figure(p, "lobes", lobes)

@@ -49,6 +49,10 @@ class UserBSDF:
             f = np.repeat(f[:, None], 3, axis=1)
         return f.reshape(lead + (3,))
 
+    def pdf(self, wi, wo):
+        wi, wo = np.broadcast_arrays(np.asarray(wi, np.float64), np.asarray(wo, np.float64))
+        return np.asarray(self.obj.pdf(wi.reshape(-1, 3), wo.reshape(-1, 3)), np.float64).reshape(wi.shape[:-1])
+
     def sample(self, wo, u):
         wo, u = np.broadcast_arrays(np.asarray(wo, np.float64), np.asarray(u, np.float64))
         lead = wo.shape[:-1]
