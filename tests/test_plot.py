@@ -63,14 +63,14 @@ def _model_dict(m):
 
 
 MODELS = [m["name"] for m in gonio.models()] + ["user"]
-SIZE = (360, 240)
+SIZE = (240, 180)
 FAST = {
     "lobe": dict(n=121, thetas=(0, 45)),
-    "lobe3d": dict(n=16),
-    "slice": dict(n=24),
+    "lobe3d": dict(n=12),
+    "slice": dict(n=16),
     "albedo": dict(n=3),
     "fresnel": dict(measured=4),
-    "appearance": dict(res=24, spp=2),
+    "appearance": dict(res=16, spp=2),
 }
 
 

@@ -29,14 +29,17 @@ def _gauss(n):
     return 0.5 * (x + 1), 0.5 * w  # nodes and weights on [0, 1]
 
 
-def _quadrature(b, wo, n_theta, n_phi, lower: bool):
+def _quadrature(b, wo, n_theta, n_phi, lower: bool, outgoing: bool = False):
     mu, wmu = _gauss(n_theta)
     phi = (np.arange(n_phi) + 0.5) * (2 * np.pi / n_phi)
     M, P = np.meshgrid(mu, phi, indexing="ij")
     s = np.sqrt(np.maximum(0.0, 1 - M**2))
     z = -M if lower else M
     wi = np.stack([s * np.cos(P), s * np.sin(P), z], -1).reshape(-1, 3)
-    f = np.asarray(_call(b, "eval", wi, np.broadcast_to(wo, wi.shape)), np.float64).reshape(n_theta, n_phi, 3)
+    fixed = np.broadcast_to(wo, wi.shape)
+    # outgoing: the fixed direction is the light's, the grid the viewer's: ∫ f(w, wo) |cos θo| dωo
+    args = (fixed, wi) if outgoing else (wi, fixed)
+    f = np.asarray(_call(b, "eval", *args), np.float64).reshape(n_theta, n_phi, 3)
     f = np.nan_to_num(f)
     # ∫ f |cos θ| dω = ∫∫ f μ dμ dφ
     return np.einsum("ijc,i->c", f, wmu * mu) * (2 * np.pi / n_phi)
@@ -82,7 +85,25 @@ def estimate(b, wo, n_theta=48, n_phi=96, n_samples=4096, seed=0):
     return res[0], res[1]
 
 
-def directional(b, theta_o, **kw):
+def outgoing(b, wi, n_theta=96, n_phi=192):
+    """(reflected, transmitted) share of the energy of light arriving from `wi`:
+    ∫ f(wi, wo) |cos θo| dωo by quadrature over wo (what energy conservation bounds by 1,
+    also for BSDFs that are not reciprocal, where it differs from ρ(wo)); delta lobes,
+    which are symmetric, from sampling."""
+    from ._plotbase import has_transmission
+
+    wi = np.asarray(wi, np.float64)
+    smp = _sampled(b, wi, 1024, np.random.default_rng(0))
+    res = []
+    for name, lower in (("R", False), ("T", True)):
+        if lower and not has_transmission(b):
+            res.append(np.zeros(3))
+            continue
+        res.append(_quadrature(b, wi, n_theta, n_phi, lower, outgoing=True) + smp[name, "delta"][0])
+    return res[0], res[1]
+
+
+def directional(b, theta_o, integrate="wi", **kw):
     """Reflectance and transmittance (each (N, 3)) for viewing angles theta_o (radians,
     in the x-z plane). Uses gonio.albedo for the reflectance when it exists."""
     import gonio
@@ -90,6 +111,14 @@ def directional(b, theta_o, **kw):
     theta_o = np.atleast_1d(np.asarray(theta_o, np.float64))
     R, T = [], []
     ext = getattr(gonio, "albedo", None)
+    if integrate not in ("wi", "wo"):
+        raise ValueError(f"'integrate' must be 'wi' (ρ(wo) = ∫ f |cos θi| dωi) or 'wo' (∫ f |cos θo| dωo), got {integrate!r}")
+    if integrate == "wo":
+        for t in theta_o:
+            r, tt = outgoing(b, np.array([np.sin(t), 0.0, np.cos(t)]))
+            R.append(r)
+            T.append(tt)
+        return np.array(R), np.array(T)
     for t in theta_o:
         wo = np.array([np.sin(t), 0.0, np.cos(t)])
         r, tt = estimate(b, wo, **kw)

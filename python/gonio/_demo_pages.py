@@ -53,6 +53,13 @@ def albedo_curve(b, n):
     return th, R, T
 
 
+def albedo_curve_out(b, n):
+    from . import _albedo_est
+
+    th = np.linspace(0, 89, n)
+    return _albedo_est.directional(b, np.radians(th), integrate="wo")
+
+
 def y(rgb) -> float:
     return float(np.asarray(rgb, np.float64) @ pb.LUMINANCE)
 
@@ -183,16 +190,28 @@ def brdf(g):
         return fig, "Reciprocity, checked live: each dot is one random pair of directions; on the diagonal f is symmetric. " + "; ".join(parts) + "."
 
     def energy():
+        import gonio
+
         ms, _ = loadable()
         bs = [b for _, b in ms]
         data = {}
         fig = plot.albedo(bs, labels=[n for n, _ in ms], size=g.size(860, 460), n=q["n"], data=data)
         parts = []
-        for name, (th, R, T) in data.items():
+        plausible = {m["name"]: m["plausible"] for m in gonio.models()}
+        for (name, b), (label, (th, R, T)) in zip(ms, data.items()):
             tot = (R + T) @ pb.LUMINANCE
             k = int(np.argmax(tot))
-            ok = tot[k] <= 1 + 2e-3
-            parts.append(f"{E(name)}: max ρ = {tot[k]:.4f} at θo = {th[k]:.0f}° ({'conserves energy' if ok else '<b class=fail>creates energy</b>'})")
+            worst = tot[k]
+            extra = ""
+            if not plausible.get(name, True):  # not reciprocal: ρ(wo) is not the energy bound, integrate over wo too
+                Ro, To = albedo_curve_out(b, q["n"])
+                tout = (Ro + To) @ pb.LUMINANCE
+                j = int(np.argmax(tout))
+                extra = f", ∫ f cos θo dωo = {tout[j]:.4f} at θi = {th[j]:.0f}°"
+                worst = max(worst, tout[j])
+            ok = worst <= 1 + 2e-3
+            parts.append(f"{E(name)}: max ρ = {tot[k]:.4f} at θo = {th[k]:.0f}°{extra} "
+                         f"({'conserves energy' if ok else '<b class=fail>creates energy</b>'})")
         return fig, ("Energy conservation, checked live: directional albedo (reflection, and transmission where the BSDF "
                      "transmits) against the viewing angle. " + "; ".join(parts) + ".")
 
@@ -521,10 +540,21 @@ def glossy(g):
     def energy():
         bs = pair() + [load({"type": "phong", "diffuse_reflectance": 0.5, "specular_reflectance": 0.7, "exponent": 20.0})]
         labels = ["phong_original", "phong (ρd + ρs = 0.9)", "phong (ρd + ρs = 1.2)"]
-        data = {}
-        fig = plot.albedo(bs, labels=labels, size=g.size(860, 440), n=q["n"], data=data)
-        parts = [f"{E(k)}: max ρ = {((R + T) @ pb.LUMINANCE).max():.3f}" for k, (th, R, T) in data.items()]
-        return fig, "Directional albedo: " + "; ".join(parts) + " (above 1: the model creates energy)."
+        data, rho = {}, {}
+        fig = plot.albedo(bs, labels=labels, size=g.size(860, 440), n=q["n"], data=data, integrate="wo",
+                          title="energy: the share of light from θi that the surface scatters")
+        for lab, b in zip(labels, bs):
+            th, R, T = albedo_curve(b, q["n"])
+            rho[lab] = ((R + T) @ pb.LUMINANCE).max()
+        parts = []
+        for k, (th, R, T) in data.items():
+            tot = (R + T) @ pb.LUMINANCE
+            i = int(np.argmax(tot))
+            parts.append(f"{E(k)}: max {tot[i]:.3f} at θi = {th[i]:.0f}°"
+                         + (" (<b class=fail>creates energy</b>)" if tot[i] > 1.002 else "")
+                         + f", while ρ(wo) = ∫ f cos θi dωi peaks at {rho[k]:.3f}")
+        return fig, ("Energy conservation: ∫ f(ωi, ωo) cos θo dωo, the light scattered for light arriving from θi, by quadrature. "
+                     + "; ".join(parts) + ". A model that is not reciprocal can pass one integral and fail the other.")
 
     def spheres():
         bs = pair()

@@ -271,10 +271,12 @@ def slice(bsdfs, phi_d=90.0, *, sqrt_theta_h=True, mode="luminance", scale="log"
 # ------------------------------------------------------------------- albedo
 
 def albedo(bsdfs, *, mode="luminance", scale="linear", labels=None, size=(700, 420), title=None,
-           n=19, transmission=True, out=None, data=None):
+           n=19, transmission=True, integrate="wi", out=None, data=None):
     """Directional albedo ρ(θo) = ∫ f |cos θi| dωi against the viewing angle θo, reflection
     (solid) and, for BSDFs that transmit, transmission (dashed) and their sum (dotted).
-    gonio.albedo is used when the verification module provides it. `data` (a dict)
+    gonio.albedo is used when the verification module provides it. integrate='wo' plots
+    instead the share of light from θi that leaves, ∫ f(wi, wo) |cos θo| dωo (by
+    quadrature): the energy bound for BSDFs that are not reciprocal. `data` (a dict)
     receives the measured curves: {label: (theta_deg, R, T)}."""
     from . import _albedo_est
 
@@ -287,7 +289,7 @@ def albedo(bsdfs, *, mode="luminance", scale="linear", labels=None, size=(700, 4
     colors = _colors(len(bs))
     ymax = 1.0
     for i, (b, name) in enumerate(zip(bs, names)):
-        R, T = _albedo_est.directional(b, np.radians(theta))
+        R, T = _albedo_est.directional(b, np.radians(theta), integrate=integrate)
         if data is not None:
             data[name] = (theta, R, T)
         col, ls = _styles(i, mode, colors[i])
@@ -307,8 +309,12 @@ def albedo(bsdfs, *, mode="luminance", scale="linear", labels=None, size=(700, 4
                     h.set_label(name + " R+T")
         ymax = max(ymax, float((R + T).max()))
     ax.axhline(1.0, color="0.5", lw=0.8, ls="-.", label="energy bound ρ = 1")
-    ax.set_xlabel("viewing angle θo (°)")
-    ax.set_ylabel("directional albedo ρ(θo)")
+    if integrate == "wo":
+        ax.set_xlabel("angle of incidence θi (°)")
+        ax.set_ylabel("share of light scattered, ∫ f cos θo dωo")
+    else:
+        ax.set_xlabel("viewing angle θo (°)")
+        ax.set_ylabel("directional albedo ρ(θo)")
     ax.set_xlim(0, 90)
     if scale == "log":
         ax.set_yscale("log")
