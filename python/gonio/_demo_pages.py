@@ -509,16 +509,18 @@ def glossy(g):
         need("phong_original", "phong")
         return [load({"type": "phong_original", **par}), load({"type": "phong", **par})]
 
+    names = ["original Phong", "modified Phong"]
+
     def lobes():
         bs = pair()
-        fig = plot.lobe(bs, size=g.size(1000, 320), n=q["lobe_n"])
+        fig = plot.lobe(bs, labels=names, size=g.size(1000, 320), n=q["lobe_n"])
         parts = []
         for b in bs:
             vals = []
             for t in (0, 80):
                 wo = np.array([-np.sin(np.radians(t)), 0, np.cos(np.radians(t))])
                 vals.append(f"f(mirror, {t}°) = {y(b.eval(np.array([-wo[0], 0, wo[2]]), wo)):.3g}")
-            parts.append(f"{name_of(b)}: " + ", ".join(vals))
+            parts.append(f"{b.type}: " + ", ".join(vals))
         return fig, "Lobes with the same k<sub>d</sub> = 0.3, k<sub>s</sub> = 0.6, n = 20. Measured: " + "; ".join(parts) + "."
 
     def recip():
@@ -530,10 +532,10 @@ def glossy(g):
             ax = fig.add_subplot(1, 2, i + 1)
             ax.loglog(np.maximum(a, 1e-4), np.maximum(c, 1e-4), ".", ms=2)
             ax.plot([1e-4, 1e3], [1e-4, 1e3], color="0.5", lw=0.8)
-            ax.set_title(f"{pb.label(b)}\nworst relative error {err:.2e}", fontsize=8)
+            ax.set_title(f"{names[i]}\nworst relative error {err:.2e}", fontsize=8)
             ax.set_xlabel("f(wi, wo)", fontsize=8)
             ax.set_ylabel("f(wo, wi)", fontsize=8)
-            parts.append(f"{name_of(b)}: {err:.2e} ({'reciprocal' if err < 1e-3 else '<b class=fail>NOT reciprocal</b>'})")
+            parts.append(f"{names[i]}: {err:.2e} ({'reciprocal' if err < 1e-3 else '<b class=fail>NOT reciprocal</b>'})")
         fig.tight_layout()
         return fig, "Reciprocity over random direction pairs: " + "; ".join(parts) + "."
 
@@ -559,7 +561,7 @@ def glossy(g):
     def spheres():
         bs = pair()
         data = {}
-        fig = plot.appearance(bs, size=g.size(900, 560), res=q["res"], spp=q["spp"], data=data)
+        fig = plot.appearance(bs, labels=names, size=g.size(900, 560), res=q["res"], spp=q["spp"], data=data)
         return fig, ("Original (top) and modified (bottom) Phong spheres with the same parameters; the original's 1/cos θ<sub>i</sub> "
                      "grows toward the terminator. Mean radiance measured: " + ", ".join(f"{E(k[0])} ({k[1]}) {v:.3f}" for k, v in data.items()) + ".")
 
@@ -580,8 +582,8 @@ def glossy(g):
             return [("note", "gonio.check is not in this build: its verdicts on both models appear here once it is merged.")]
         need("phong_original", "phong")
         rows = []
-        for b in pair():
-            rows += check_rows(run_check(g, b), pb.label(b))
+        for b, n in zip(pair(), names):
+            rows += check_rows(run_check(g, b), n)
         return [("text", "<h2>gonio.check on both</h2>"), ("table", ("BSDF", "check", "verdict", "figure", "details"), rows)]
 
     g.figure(p, "lobes", lobes)

@@ -64,7 +64,9 @@ def _lobe_panel(ax, bs, names, colors, theta_o, mode, scale, cosine, decades, n)
             f = f * np.abs(wi[:, 2:3])
         curves.append(pb.channels(f, mode))
         deltas.append(pb.delta_lobes(b, wo))
-    vmax = max([c.max() for cs in curves for _, c in cs] + [0.0])
+    # the scale ignores the last degree before the horizon, where models with 1/cos θi (original Phong) diverge
+    away = np.abs(np.abs(a) - np.pi / 2) > np.radians(1.0)
+    vmax = max([c[away].max() for cs in curves for _, c in cs] + [0.0])
     dmax = max([float(np.max(s @ pb.LUMINANCE if mode == "luminance" else s)) for d in deltas for _, s in d] + [0.0])
     if scale == "log":
         ref = vmax if vmax > 0 else 1.0
@@ -555,7 +557,7 @@ def sphere(b, res=128, *, light="point", spp=16, seed=0, intensity=np.pi, enviro
     if light == "point":
         L = np.asarray(light_dir, np.float64)
         L = L / np.linalg.norm(L)
-        t, bt = pb.frame(pos)
+        t, bt = _sphere_frame(pos)
         wi = _local(np.broadcast_to(L, pos.shape), t, bt, pos)
         wo = _local(np.broadcast_to(v, pos.shape), t, bt, pos)
         f = np.maximum(np.nan_to_num(np.asarray(b.eval(wi, wo), np.float64)), 0)
@@ -574,6 +576,18 @@ def sphere(b, res=128, *, light="point", spp=16, seed=0, intensity=np.pi, enviro
         img[mask] = _trace(b, pos, v, environment, int(spp), rng, False, max_depth)
         img[~mask] = environment(_background_dirs(px[~mask], py[~mask], v, right, up))
     return img, mask
+
+
+def _sphere_frame(n):
+    """Tangent frames on the sphere: t along the lines of latitude about world z (the brushing
+    direction of an anisotropic BSDF, continuous over the visible sphere except at its pole)."""
+    t = np.cross(np.array([0.0, 0.0, 1.0]), n)
+    ln = np.linalg.norm(t, axis=-1, keepdims=True)
+    t0, b0 = pb.frame(n)
+    ok = ln > 1e-6
+    t = np.where(ok, t / np.maximum(ln, 1e-12), t0)
+    b = np.where(ok, np.cross(n, t), b0)
+    return t, b
 
 
 def _local(w, t, bt, n):
@@ -599,7 +613,7 @@ def _trace(b, pos0, view, env, spp, rng, only_delta, max_depth):
                 u[:, 1] = ((s % k) + u[:, 1]) / k
                 u[:, 2] = (((s // k) % k) + u[:, 2]) / k
             n = pos[idx]
-            t, bt = pb.frame(n)
+            t, bt = _sphere_frame(n)
             wo = _local(d_out[idx], t, bt, n)
             rec = b.sample(wo, np.clip(u, 0, 1 - 1e-7))
             ok = np.asarray(rec.valid)
@@ -665,7 +679,9 @@ def appearance(bsdfs, *, mode="rgb", scale="linear", labels=None, size=None, tit
             mean = float((img[mask] @ pb.LUMINANCE).mean())
             ax.set_title(("point light" if light == "point" else "sky (environment)") + f", mean L = {mean:.3f}", fontsize=8)
             if j == 0:
-                ax.set_ylabel(name, fontsize=8)
+                import textwrap
+
+                ax.set_ylabel("\n".join(textwrap.wrap(name, 28)[:3]), fontsize=8)
         ax = fig.add_subplot(rows, 3, 3 * i + 3, projection="polar")
         _lobe_panel(ax, [b], [name], [colors[i]], float(theta_o), mode, scale, False, 3.0, 361)
     fig.suptitle(title or "appearance: direct lighting by the reflection equation, and the lobe", fontsize=10)
