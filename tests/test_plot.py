@@ -201,6 +201,27 @@ def test_glass_sphere_follows_refraction_and_conserves_a_uniform_sky():
     assert np.mean(img[mask]) == pytest.approx(1.0, abs=0.01)
 
 
+def test_appearance_takes_a_renderer():
+    calls = []
+
+    def flat(b, res, light):
+        calls.append(light)
+        img = np.zeros((res, res, 3))
+        img[: res // 2] = 0.5
+        return img, np.ones((res, res), bool)
+
+    data = {}
+    fig = gp.appearance({"type": "diffuse"}, render=flat, size=(600, 200), data=data)
+    gp.close(fig)
+    assert calls == ["point", "environment"]
+    assert data[("diffuse", "point")] == pytest.approx(0.25)
+    with pytest.raises(ValueError, match="'renderer'"):
+        gp.appearance({"type": "diffuse"}, renderer="blender")
+    if not hasattr(gonio, "render"):
+        with pytest.raises(ValueError, match="gonio.render is not in this build"):
+            gp.appearance({"type": "diffuse"}, renderer="render")
+
+
 def test_save_formats_atomic_and_errors(tmp_path):
     fig = gp.albedo({"type": "diffuse"}, size=(300, 200), n=2)
     for ext, magic in (("png", b"\x89PNG"), ("svg", b"<?xml"), ("pdf", b"%PDF")):

@@ -637,6 +637,66 @@ def _trace(b, pos0, view, env, spp, rng, only_delta, max_depth):
     return acc / spp
 
 
+# local → world rotation of the environment map (Mitsuba's envmap has y up; gonio's world has z up)
+_ENV_TO_WORLD = np.array([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]])
+
+
+def sky_latlong(width=256):
+    """The procedural sky as a lat-long image in Mitsuba's envmap convention, for `_ENV_TO_WORLD`."""
+    h = width // 2
+    u = (np.arange(width) + 0.5) / width
+    v = (np.arange(h) + 0.5) / h
+    U, V = np.meshgrid(u, v)
+    ph, th = np.pi * (2 * U - 1), np.pi * V
+    d = np.stack([np.sin(th) * np.sin(ph), np.cos(th), -np.sin(th) * np.cos(ph)], -1)
+    return sky(d @ _ENV_TO_WORLD.T).astype(np.float32)
+
+
+def render_sphere(b, res, light, spp=16, seed=0):
+    """The sphere of `sphere()` rendered by gonio.render (the path tracer of the render module):
+    the same view, a point light of the same irradiance, the same sky as an environment map.
+    Only for gonio.BSDF values (the renderer reads their dictionary)."""
+    import os
+    import tempfile
+
+    import importlib
+
+    import gonio
+
+    R = importlib.import_module("gonio.render")  # the module (gonio.render itself is the function)
+
+    v = VIEW / np.linalg.norm(VIEW)
+    dist = 40.0
+    fov = float(np.degrees(2 * np.arctan(1.0 / np.sqrt(dist**2 - 1.0))))
+    scene = {
+        "type": "scene",
+        "integrator": {"type": "path", "max_depth": 8},
+        "sensor": {"type": "perspective", "fov": fov, "to_world": R.look_at(tuple(dist * v), (0, 0, 0), (0, 0, 1)),
+                   "film": {"type": "hdrfilm", "width": int(res), "height": int(res)},
+                   "sampler": {"type": "independent", "sample_count": int(spp)}},
+        "ball": {"type": "sphere", "center": [0, 0, 0], "radius": 1.0, "bsdf": b.params},
+    }
+    with tempfile.TemporaryDirectory(prefix="gonio-sky-") as tmp:
+        if light == "point":
+            # the small disk light of sphere(): a spherical lamp of angular radius 0.06 rad and irradiance π
+            L = LIGHT / np.linalg.norm(LIGHT)
+            r, a = 100.0, 0.06
+            scene["lamp"] = {"type": "sphere", "center": list(map(float, r * L)), "radius": float(r * np.sin(a)),
+                             "emitter": {"type": "area", "radiance": {"type": "rgb", "value": [float(1 / np.sin(a) ** 2)] * 3}}}
+        else:
+            path = os.path.join(tmp, "sky.exr")
+            R.write_image(sky_latlong(), path)
+            scene["sky"] = {"type": "envmap", "filename": path, "to_world": np.block(
+                [[_ENV_TO_WORLD, np.zeros((3, 1))], [np.zeros((1, 3)), np.ones((1, 1))]]).tolist()}
+        img = np.asarray(gonio.render(scene, seed=seed), np.float64)
+    # the sphere's pixels: camera rays that hit it
+    g = (np.arange(res) + 0.5) / res * 2 - 1
+    px, py = np.meshgrid(g, -g, indexing="xy")
+    t = np.tan(np.radians(fov) / 2)
+    mask = (px * t) ** 2 + (py * t) ** 2 < 1.0 / (dist**2 - 1.0)
+    return img, mask
+
+
 def _background_dirs(px, py, v, right, up):
     # An orthographic camera sees the environment straight behind the sphere; tilt the rays a
     # little with the pixel position so the background shows the horizon as a perspective view would.
@@ -645,13 +705,20 @@ def _background_dirs(px, py, v, right, up):
 
 
 def appearance(bsdfs, *, mode="rgb", scale="linear", labels=None, size=None, title=None, res=None, spp=16,
-               theta_o=45.0, render=None, out=None, data=None):
+               theta_o=45.0, render=None, renderer="auto", out=None, data=None):
     """The appearance panel: for each BSDF a sphere under a point light and under the
-    procedural sky (the reflection equation evaluated directly; `render` can be a
-    function (bsdf, res) -> (image, mask) of a full renderer instead), beside its lobe
+    procedural sky (the reflection equation evaluated directly in numpy; renderer='auto' uses
+    gonio.render's path tracer when it exists, for gonio.BSDF values; `render` can be any
+    function (bsdf, res, light) -> (image, mask) instead), beside its lobe
     at θo. `data` (a dict) receives per-BSDF mean sphere radiance under each light."""
+    import gonio
+
     bs = pb.as_list(bsdfs)
     mode, scale = pb.check_mode(mode), pb.check_scale(scale)
+    if renderer not in ("auto", "numpy", "render"):
+        raise ValueError(f"'renderer' must be 'auto', 'numpy' or 'render', got {renderer!r}")
+    if renderer == "render" and not hasattr(gonio, "render"):
+        raise ValueError("'renderer': gonio.render is not in this build")
     names = pb.labels(bs, labels)
     rows = len(bs)
     w, h = pb.check_size(size or (900, 300 * rows))
@@ -660,9 +727,21 @@ def appearance(bsdfs, *, mode="rgb", scale="linear", labels=None, size=None, tit
     colors = _colors(rows)
     for i, (b, name) in enumerate(zip(bs, names)):
         imgs = []
+        # renderer='auto': gonio.render's path tracer where it exists and can read the BSDF (a gonio.BSDF)
+        use_renderer = renderer == "render" or (renderer == "auto" and hasattr(gonio, "render") and isinstance(b, gonio.BSDF))
         for light in ("point", "environment"):
             if render is not None:
                 img, mask = render(b, res, light)
+            elif use_renderer:
+                try:
+                    img, mask = render_sphere(b, res, light, spp=spp)
+                except (ValueError, TypeError, OSError) as e:
+                    if renderer == "render":
+                        raise
+                    import warnings
+
+                    warnings.warn(f"gonio.render could not render {name} ({e}); drawing it with the numpy sphere")
+                    img, mask = sphere(b, res, light=light, spp=spp)
             else:
                 img, mask = sphere(b, res, light=light, spp=spp)
             imgs.append((light, img, mask))
@@ -684,6 +763,6 @@ def appearance(bsdfs, *, mode="rgb", scale="linear", labels=None, size=None, tit
                 ax.set_ylabel("\n".join(textwrap.wrap(name, 28)[:3]), fontsize=8)
         ax = fig.add_subplot(rows, 3, 3 * i + 3, projection="polar")
         _lobe_panel(ax, [b], [name], [colors[i]], float(theta_o), mode, scale, False, 3.0, 361)
-    fig.suptitle(title or "appearance: direct lighting by the reflection equation, and the lobe", fontsize=10)
+    fig.suptitle(title or "appearance under a small lamp and a sky, and the lobe", fontsize=10)
     fig.subplots_adjust(left=0.04, right=0.98, top=1 - 0.75 / fig.get_figheight(), bottom=0.02, wspace=0.08, hspace=0.25)
     return pb.finish(fig, out)
