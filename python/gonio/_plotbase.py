@@ -7,7 +7,7 @@ from __future__ import annotations
 import io
 import os
 import tempfile
-from typing import Any, Mapping, Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 
