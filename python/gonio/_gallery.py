@@ -88,8 +88,7 @@ class Gallery:
     def run(self, progress: bool):
         from tqdm import tqdm
 
-        bar = tqdm(self.tasks, desc="gonio demo", unit="fig", disable=not progress, leave=True,
-                   bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} [{elapsed}<{remaining}] {postfix}")
+        bar = tqdm(self.tasks, desc="gonio demo", unit="fig", disable=not progress, leave=True)
         for page, slot, name, fn in bar:
             bar.set_postfix_str(f"{page.slug}/{name}"[:40])
             try:

@@ -756,7 +756,7 @@ def appearance(bsdfs, *, mode="rgb", scale="linear", labels=None, size=None, tit
             ax.set_xticks([])
             ax.set_yticks([])
             mean = float((img[mask] @ pb.LUMINANCE).mean())
-            ax.set_title(("point light" if light == "point" else "sky (environment)") + f", mean L = {mean:.3f}", fontsize=8)
+            ax.set_title(("small lamp" if light == "point" else "sky (environment)") + f", mean L = {mean:.3f}", fontsize=8)
             if j == 0:
                 import textwrap
 
