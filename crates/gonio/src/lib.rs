@@ -12,6 +12,7 @@ pub mod error;
 pub mod fresnel;
 pub mod geometry;
 pub mod materials;
+pub mod measured;
 pub mod params;
 pub mod sampling;
 pub mod texture;

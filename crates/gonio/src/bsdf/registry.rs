@@ -37,6 +37,8 @@ static MODELS: &[&Model] = &[
     &super::diffuse::MODEL,
     &super::conductor::MODEL,
     &super::dielectric::MODEL,
+    &crate::measured::rgl::MODEL,
+    &crate::measured::merl::MODEL,
 ];
 
 /// Every registered model.

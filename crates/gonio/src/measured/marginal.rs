@@ -1,0 +1,339 @@
+//! Conditional 2D warps over linear interpolants: the sample-warping scheme
+//! of the RGL material format (Dupuy & Jakob 2018, §5), as Mitsuba 3's
+//! `Marginal2D<Float, D, Continuous = true>` defines it.
+//!
+//! A `w × h` grid of values over [0, 1]² is read as a bilinear interpolant.
+//! With `D` extra parameters (e.g. the incident angles φi, θi), there is one
+//! grid per parameter combination ("slice"), and every lookup blends the
+//! neighbouring slices linearly. Sampling draws the row from the continuous
+//! marginal (integral of each row's linear interpolant, itself linear
+//! between rows) and then the column from the continuous conditional, so the
+//! map from [0, 1]² to samples is smooth and invertible; `invert` is its
+//! exact inverse, and the density is the normalized interpolant itself.
+
+/// Clamp of samples away from the domain boundary (Mitsuba's Epsilon/OneMinusEpsilon for f32).
+const EPS: f32 = f32::EPSILON / 2.0;
+const ONE_MINUS_EPS: f32 = 1.0 - f32::EPSILON / 2.0;
+
+#[inline]
+pub fn lerp(a: f32, b: f32, t: f32) -> f32 {
+    b * t + (a - a * t)
+}
+
+/// First index in [start, end] whose predicate is false (`end` if none).
+#[inline]
+fn binary_search(mut start: usize, mut end: usize, pred: impl Fn(usize) -> bool) -> usize {
+    while start < end {
+        let mid = (start + end) >> 1;
+        if pred(mid) {
+            start = (mid + 1).min(end);
+        } else {
+            end = mid;
+        }
+    }
+    start
+}
+
+#[derive(Clone, Debug)]
+pub struct Marginal2D {
+    /// Grid resolution (width = x, height = y).
+    w: usize,
+    h: usize,
+    patch_size: [f32; 2],
+    inv_patch_size: [f32; 2],
+    param_values: Vec<Vec<f32>>,
+    param_strides: Vec<usize>,
+    data: Vec<f32>,
+    marg_cdf: Vec<f32>,
+    cond_cdf: Vec<f32>,
+    normalized: bool,
+}
+
+/// Up to three parameters: weights of the lower and upper neighbour per parameter.
+type Weights = [f32; 6];
+
+impl Marginal2D {
+    /// `data` holds `slices × h × w` values, slices ordered with the first
+    /// parameter slowest. `param_values[k]` are the sorted grid positions
+    /// of parameter k. With `normalize`, each slice is scaled to integrate
+    /// to 1; `sampling` builds the CDFs needed by `sample` / `invert`.
+    pub fn new(data: &[f32], w: usize, h: usize, param_values: Vec<Vec<f32>>, normalize: bool, sampling: bool) -> Marginal2D {
+        assert!(w >= 2 && h >= 2 && param_values.len() <= 3);
+        let mut strides = vec![0; param_values.len()];
+        let mut slices = 1usize;
+        for k in (0..param_values.len()).rev() {
+            let n = param_values[k].len();
+            assert!(n >= 1);
+            strides[k] = if n > 1 { slices } else { 0 };
+            slices *= n;
+        }
+        let n_data = w * h;
+        assert_eq!(data.len(), slices * n_data);
+        let (n_marg, n_cond) = (h - 1, (w - 1) * h);
+        let (scale_x, scale_y) = (0.5 / (w - 1) as f64, 0.5 / (h - 1) as f64);
+        let mut out = vec![0f32; slices * n_data];
+        let (mut marg, mut cond) = (vec![], vec![]);
+        if sampling {
+            marg = vec![0f32; slices * n_marg];
+            cond = vec![0f32; slices * n_cond];
+        }
+        let mut row_sum = vec![0f64; h];
+        for s in 0..slices {
+            let d = &data[s * n_data..(s + 1) * n_data];
+            let mut norm = 1f32;
+            if sampling {
+                let c = &mut cond[s * n_cond..(s + 1) * n_cond];
+                for y in 0..h {
+                    let mut acc = 0f64;
+                    for x in 0..w - 1 {
+                        acc += scale_x * (d[y * w + x] as f64 + d[y * w + x + 1] as f64);
+                        c[y * (w - 1) + x] = acc as f32;
+                    }
+                    row_sum[y] = acc;
+                }
+                let m = &mut marg[s * n_marg..(s + 1) * n_marg];
+                let mut acc = 0f64;
+                for y in 0..h - 1 {
+                    acc += scale_y * (row_sum[y] + row_sum[y + 1]);
+                    m[y] = acc as f32;
+                }
+                if normalize {
+                    norm = (1.0 / acc) as f32;
+                }
+                c.iter_mut().for_each(|v| *v *= norm);
+                m.iter_mut().for_each(|v| *v *= norm);
+            } else if normalize {
+                let mut sum = 0f64;
+                for y in 0..h - 1 {
+                    for x in 0..w - 1 {
+                        let i = y * w + x;
+                        sum += d[i] as f64 + d[i + 1] as f64 + d[i + w] as f64 + d[i + w + 1] as f64;
+                    }
+                }
+                norm = (1.0 / (scale_x * scale_y * sum)) as f32;
+            }
+            for (o, v) in out[s * n_data..(s + 1) * n_data].iter_mut().zip(d) {
+                *o = v * norm;
+            }
+        }
+        let n_patches = [(w - 1) as f32, (h - 1) as f32];
+        Marginal2D {
+            w,
+            h,
+            patch_size: [1.0 / n_patches[0], 1.0 / n_patches[1]],
+            inv_patch_size: n_patches,
+            param_values,
+            param_strides: strides,
+            data: out,
+            marg_cdf: marg,
+            cond_cdf: cond,
+            normalized: normalize,
+        }
+    }
+
+    pub fn has_sampling(&self) -> bool {
+        !self.marg_cdf.is_empty()
+    }
+
+    /// Slice offset and interpolation weights for the parameters.
+    fn weights(&self, param: &[f32]) -> (usize, Weights) {
+        let mut wgt = [1.0, 0.0, 1.0, 0.0, 1.0, 0.0];
+        let mut offset = 0;
+        for (dim, vals) in self.param_values.iter().enumerate() {
+            if vals.len() == 1 {
+                continue;
+            }
+            let p = param[dim];
+            // find_interval: the last i with vals[i] < p, within [0, len-2].
+            let idx = binary_search(1, vals.len() - 1, |i| vals[i] < p) - 1;
+            let (p0, p1) = (vals[idx], vals[idx + 1]);
+            let t = ((p - p0) / (p1 - p0)).clamp(0.0, 1.0);
+            wgt[2 * dim + 1] = t;
+            wgt[2 * dim] = 1.0 - t;
+            offset += self.param_strides[dim] * idx;
+        }
+        (offset, wgt)
+    }
+
+    /// Blend of `table[i0 + off]` over the neighbouring slices (`size` = slice length).
+    #[inline]
+    fn lookup(&self, table: &[f32], off: usize, i0: usize, size: usize, w: &Weights) -> f32 {
+        self.lookup_dim(table, off, i0, size, w, self.param_values.len())
+    }
+
+    fn lookup_dim(&self, table: &[f32], off: usize, i0: usize, size: usize, w: &Weights, dim: usize) -> f32 {
+        if dim == 0 {
+            return table[i0 + off];
+        }
+        let stride = self.param_strides[dim - 1];
+        let v0 = self.lookup_dim(table, off, i0, size, w, dim - 1);
+        if stride == 0 {
+            return v0 * w[2 * dim - 2];
+        }
+        let v1 = self.lookup_dim(table, off, i0 + stride * size, size, w, dim - 1);
+        v0 * w[2 * dim - 2] + v1 * w[2 * dim - 1]
+    }
+
+    /// The (normalized, if requested) interpolant at `pos` ∈ [0, 1]².
+    pub fn eval(&self, pos: [f32; 2], param: &[f32]) -> f32 {
+        let (slice, wgt) = self.weights(param);
+        let n_data = self.w * self.h;
+        let mut p = [pos[0].clamp(0.0, 1.0) * self.inv_patch_size[0], pos[1].clamp(0.0, 1.0) * self.inv_patch_size[1]];
+        let ox = (p[0] as usize).min(self.w - 2);
+        let oy = (p[1] as usize).min(self.h - 2);
+        p[0] -= ox as f32;
+        p[1] -= oy as f32;
+        let idx = ox + oy * self.w + slice * n_data;
+        let v00 = self.lookup(&self.data, 0, idx, n_data, &wgt);
+        let v10 = self.lookup(&self.data, 1, idx, n_data, &wgt);
+        let v01 = self.lookup(&self.data, self.w, idx, n_data, &wgt);
+        let v11 = self.lookup(&self.data, self.w + 1, idx, n_data, &wgt);
+        lerp(lerp(v00, v10, p[0]), lerp(v01, v11, p[0]), p[1])
+    }
+
+    fn sample_segment(s: f32, inv_width: f32, v0: f32, v1: f32) -> f32 {
+        let non_const = (v0 - v1).abs() > 1e-4 * (v0 + v1);
+        let divisor = if non_const { v0 - v1 } else { v0 + v1 };
+        let mut s = s * 2.0 * inv_width;
+        if non_const {
+            s = v0 - (v0 * v0 + s * (v1 - v0)).max(0.0).sqrt();
+        }
+        if divisor != 0.0 {
+            s /= divisor;
+        }
+        s
+    }
+
+    fn invert_segment(s: f32, width: f32, v0: f32, v1: f32) -> f32 {
+        s * lerp(v0, v1, 0.5 * s) * width
+    }
+
+    /// Warp a uniform sample to the distribution: (position, density).
+    pub fn sample(&self, u: [f32; 2], param: &[f32]) -> ([f32; 2], f32) {
+        let (w, h) = (self.w, self.h);
+        let (n_cond, n_marg, n_data) = (h * (w - 1), h - 1, w * h);
+        let (slice, wgt) = self.weights(param);
+        let mut sx = u[0].clamp(EPS, ONE_MINUS_EPS);
+        let mut sy = u[1].clamp(EPS, ONE_MINUS_EPS);
+        let off_marg = slice * n_marg;
+        let marg = |i: usize| self.lookup(&self.marg_cdf, 0, off_marg + i, n_marg, &wgt);
+        if !self.normalized {
+            sy *= marg(n_marg - 1);
+        }
+        let row = binary_search(0, n_marg - 1, |i| marg(i) < sy);
+        if row > 0 {
+            sy -= marg(row - 1);
+        }
+        let off_cond = slice * n_cond + row * (w - 1);
+        let r0 = self.lookup(&self.cond_cdf, w - 2, off_cond, n_cond, &wgt);
+        let r1 = self.lookup(&self.cond_cdf, 2 * (w - 1) - 1, off_cond, n_cond, &wgt);
+        sy = Self::sample_segment(sy, self.inv_patch_size[1], r0, r1);
+        sx *= lerp(r0, r1, sy);
+        let cond = |i: usize| {
+            let v0 = self.lookup(&self.cond_cdf, 0, off_cond + i, n_cond, &wgt);
+            let v1 = self.lookup(&self.cond_cdf, w - 1, off_cond + i, n_cond, &wgt);
+            lerp(v0, v1, sy)
+        };
+        // Roundoff can make every entry fall short; the last column is w-2.
+        let col = binary_search(0, w - 1, |i| cond(i) < sx).min(w - 2);
+        if col > 0 {
+            sx -= cond(col - 1);
+        }
+        let off_data = slice * n_data + row * w + col;
+        let v00 = self.lookup(&self.data, 0, off_data, n_data, &wgt);
+        let v10 = self.lookup(&self.data, 1, off_data, n_data, &wgt);
+        let v01 = self.lookup(&self.data, w, off_data, n_data, &wgt);
+        let v11 = self.lookup(&self.data, w + 1, off_data, n_data, &wgt);
+        let c0 = lerp(v00, v01, sy);
+        let c1 = lerp(v10, v11, sy);
+        sx = Self::sample_segment(sx, self.inv_patch_size[0], c0, c1);
+        (
+            [(col as f32 + sx) * self.patch_size[0], (row as f32 + sy) * self.patch_size[1]],
+            lerp(c0, c1, sx),
+        )
+    }
+
+    /// Inverse of [`sample`](Self::sample): (uniform sample, density at `pos`).
+    pub fn invert(&self, pos: [f32; 2], param: &[f32]) -> ([f32; 2], f32) {
+        let (w, h) = (self.w, self.h);
+        let (n_cond, n_marg, n_data) = (h * (w - 1), h - 1, w * h);
+        let (slice, wgt) = self.weights(param);
+        let mut sx = pos[0].clamp(0.0, 1.0) * self.inv_patch_size[0];
+        let mut sy = pos[1].clamp(0.0, 1.0) * self.inv_patch_size[1];
+        let px = (sx as usize).min(w - 2);
+        let py = (sy as usize).min(h - 2);
+        sx -= px as f32;
+        sy -= py as f32;
+        let off_data = slice * n_data + py * w + px;
+        let v00 = self.lookup(&self.data, 0, off_data, n_data, &wgt);
+        let v10 = self.lookup(&self.data, 1, off_data, n_data, &wgt);
+        let v01 = self.lookup(&self.data, w, off_data, n_data, &wgt);
+        let v11 = self.lookup(&self.data, w + 1, off_data, n_data, &wgt);
+        let c0 = lerp(v00, v01, sy);
+        let c1 = lerp(v10, v11, sy);
+        let pdf = lerp(c0, c1, sx);
+        sx = Self::invert_segment(sx, self.patch_size[0], c0, c1);
+        let off_cond = slice * n_cond + py * (w - 1);
+        if px > 0 {
+            let v0 = self.lookup(&self.cond_cdf, 0, off_cond + px - 1, n_cond, &wgt);
+            let v1 = self.lookup(&self.cond_cdf, w - 1, off_cond + px - 1, n_cond, &wgt);
+            sx += lerp(v0, v1, sy);
+        }
+        let r0 = self.lookup(&self.cond_cdf, w - 2, off_cond, n_cond, &wgt);
+        let r1 = self.lookup(&self.cond_cdf, 2 * (w - 1) - 1, off_cond, n_cond, &wgt);
+        sx /= lerp(r0, r1, sy);
+        sy = Self::invert_segment(sy, self.patch_size[1], r0, r1);
+        let off_marg = slice * n_marg;
+        if py > 0 {
+            sy += self.lookup(&self.marg_cdf, 0, off_marg + py - 1, n_marg, &wgt);
+        }
+        if !self.normalized {
+            sy /= self.lookup(&self.marg_cdf, 0, off_marg + n_marg - 1, n_marg, &wgt);
+        }
+        ([sx, sy], pdf)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sampling::Pcg32;
+
+    fn table() -> Marginal2D {
+        // 5 x 4 grid, two slices over one parameter.
+        let mut d = vec![];
+        for s in 0..2 {
+            for y in 0..4 {
+                for x in 0..5 {
+                    d.push(0.1 + (x * (y + 1) + 3 * s) as f32 * 0.37 % 1.3);
+                }
+            }
+        }
+        Marginal2D::new(&d, 5, 4, vec![vec![0.0, 1.0]], true, true)
+    }
+
+    #[test]
+    fn sample_inverts_and_density_integrates_to_one() {
+        let m = table();
+        let mut rng = Pcg32::new(7, 1);
+        for &p in &[0.0f32, 0.3, 1.0] {
+            for _ in 0..2000 {
+                let u = [rng.next_f32(), rng.next_f32()];
+                let (x, pdf) = m.sample(u, &[p]);
+                let (u2, pdf2) = m.invert(x, &[p]);
+                assert!((u2[0] - u[0]).abs() < 2e-4 && (u2[1] - u[1]).abs() < 2e-4, "{u:?} {u2:?}");
+                assert!((pdf - pdf2).abs() < 1e-3 * pdf.max(1.0));
+                assert!((m.eval(x, &[p]) - pdf).abs() < 1e-3 * pdf.max(1.0));
+            }
+            // Midpoint rule over a fine grid: the density integrates to 1.
+            let n = 400;
+            let mut sum = 0f64;
+            for i in 0..n {
+                for j in 0..n {
+                    sum += m.eval([(i as f32 + 0.5) / n as f32, (j as f32 + 0.5) / n as f32], &[p]) as f64;
+                }
+            }
+            assert!((sum / (n * n) as f64 - 1.0).abs() < 1e-3, "{}", sum / (n * n) as f64);
+        }
+    }
+}

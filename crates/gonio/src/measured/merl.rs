@@ -1,0 +1,333 @@
+//! # `merl`: a MERL BRDF database file (`.binary`)
+//!
+//! Isotropic BRDFs measured by Matusik, Pfister, Brand & McMillan 2003
+//! ("A Data-Driven Reflectance Model", ACM TOG 22(3)), tabulated over
+//! Rusinkiewicz's half/difference angles: 90 θh bins with square-root
+//! spacing (bin i starts at θh = (i/90)² · π/2, so the specular peak is
+//! resolved finely), 90 θd bins linear over [0, π/2) and 180 φd bins
+//! linear over [0, π), φd < 0 folded to φd + π by reciprocity.
+//!
+//! File: three little-endian int32 dimensions (90, 90, 180), then
+//! 3 × 1,458,000 float64 in planar R, G, B blocks, scaled by
+//! (1/1500, 1.15/1500, 1.66/1500); a negative value marks a bin below the
+//! horizon (no data). Index = iφd + 180 (iθd + 90 iθh).
+//!
+//! Unlike the reference reader (nearest bin), evaluation interpolates
+//! trilinearly between the bin nodes (node i at the start of bin i; φd
+//! periodic with period π), skipping below-horizon nodes and renormalizing
+//! the weights of the others. Sampling is cosine-weighted (the table is
+//! not importance sampled). One-sided, glossy reflection.
+//!
+//! Parameters: `filename` (file, required).
+//!
+//! Reference: W. Matusik et al. 2003; S. Rusinkiewicz 1998.
+
+use crate::bsdf::{weighted, Bsdf, Context, Lobe, Model, Sample};
+use crate::color::Rgb;
+use crate::error::{Error, Result};
+use crate::geometry::{from_half_diff_angles, half_diff_angles, Vec2, Vec3};
+use crate::params::{ParamDecl, Params};
+use crate::sampling::{square_to_cosine_hemisphere, square_to_cosine_hemisphere_pdf};
+use rayon::prelude::*;
+use std::f64::consts::{FRAC_PI_2, PI};
+use std::io::{Read, Write};
+use std::path::Path;
+use std::sync::Arc;
+
+pub const RES_THETA_H: usize = 90;
+pub const RES_THETA_D: usize = 90;
+pub const RES_PHI_D: usize = 180;
+pub const N: usize = RES_THETA_H * RES_THETA_D * RES_PHI_D;
+/// Size of a MERL file: 12 header bytes and 3 planes of float64.
+pub const FILE_BYTES: u64 = 12 + 3 * 8 * N as u64;
+pub const SCALE: [f64; 3] = [1.0 / 1500.0, 1.15 / 1500.0, 1.66 / 1500.0];
+
+pub static PARAMS: &[ParamDecl] = &[ParamDecl::file("filename", "MERL BRDF file (.binary, 90 x 90 x 180 half/difference bins)")];
+
+pub static MODEL: Model = Model {
+    name: "merl",
+    summary: "measured isotropic BRDF of the MERL database (Matusik et al. 2003), interpolated",
+    paper: "Matusik, Pfister, Brand, McMillan 2003, A Data-Driven Reflectance Model",
+    params: PARAMS,
+    anisotropic: false,
+    plausible: false,
+    mitsuba: false,
+    nested: 0,
+    build,
+};
+
+fn build(p: &Params) -> Result<Arc<dyn Bsdf>> {
+    Ok(Arc::new(Merl::open(&p.path("filename")?)?))
+}
+
+/// A MERL table: BRDF values (already scaled), planar R, G, B; negative = no data.
+#[derive(Debug, Clone)]
+pub struct Merl {
+    pub data: [Vec<f32>; 3],
+    pub path: String,
+}
+
+/// Flat index of a bin.
+#[inline]
+pub fn index(i_th: usize, i_td: usize, i_pd: usize) -> usize {
+    i_pd + RES_PHI_D * (i_td + RES_THETA_D * i_th)
+}
+
+/// The half/difference angles of node (i_th, i_td, i_pd).
+#[inline]
+pub fn node_angles(i_th: usize, i_td: usize, i_pd: usize) -> (f64, f64, f64) {
+    let t = i_th as f64 / RES_THETA_H as f64;
+    (t * t * FRAC_PI_2, i_td as f64 / RES_THETA_D as f64 * FRAC_PI_2, i_pd as f64 / RES_PHI_D as f64 * PI)
+}
+
+/// The direction pair (wi, wo) of every node, in file order, and whether both are above the horizon.
+pub fn grid() -> Vec<(Vec3, Vec3, bool)> {
+    (0..N)
+        .into_par_iter()
+        .map(|idx| {
+            let i_pd = idx % RES_PHI_D;
+            let i_td = (idx / RES_PHI_D) % RES_THETA_D;
+            let i_th = idx / (RES_PHI_D * RES_THETA_D);
+            let (th, td, pd) = node_angles(i_th, i_td, i_pd);
+            let (wi, wo) = from_half_diff_angles(th, 0.0, td, pd);
+            (wi, wo, wi.z > 0.0 && wo.z > 0.0)
+        })
+        .collect()
+}
+
+impl Merl {
+    /// Read a `.binary` file; its size is checked against the header before anything large is allocated.
+    pub fn open(path: &Path) -> Result<Merl> {
+        let ferr = |r: String| Error::file(path, r);
+        let meta = std::fs::metadata(path).map_err(|e| ferr(format!("cannot read: {e}")))?;
+        let len = meta.len();
+        let mut f = std::fs::File::open(path).map_err(|e| ferr(format!("cannot read: {e}")))?;
+        let mut head = [0u8; 12];
+        if len < 12 {
+            return Err(ferr(format!("not a MERL file: only {len} bytes (truncated?)")));
+        }
+        f.read_exact(&mut head).map_err(|e| ferr(format!("cannot read the header: {e}")))?;
+        let dims: [i32; 3] = std::array::from_fn(|i| i32::from_le_bytes(head[4 * i..4 * i + 4].try_into().unwrap()));
+        let prod = dims.iter().try_fold(1i64, |a, &d| if d > 0 { a.checked_mul(d as i64) } else { None });
+        let Some(prod) = prod else {
+            return Err(ferr(format!("not a MERL file: dimensions {dims:?} in the header are not positive")));
+        };
+        let claimed = 12u128 + 24u128 * prod as u128;
+        if dims != [RES_THETA_H as i32, RES_THETA_D as i32, RES_PHI_D as i32] {
+            return Err(ferr(format!(
+                "not a MERL file: header dimensions {dims:?} (product {prod}, {claimed} bytes) instead of [90, 90, 180] (product {N})"
+            )));
+        }
+        if len != FILE_BYTES {
+            return Err(ferr(format!(
+                "{len} bytes, but dimensions {dims:?} need {FILE_BYTES} bytes ({})",
+                if len < FILE_BYTES { "truncated" } else { "trailing data" }
+            )));
+        }
+        let mut raw = vec![0u8; 24 * N];
+        f.read_exact(&mut raw).map_err(|e| ferr(format!("cannot read the data: {e}")))?;
+        let mut data: [Vec<f32>; 3] = Default::default();
+        for c in 0..3 {
+            let plane = &raw[c * 8 * N..(c + 1) * 8 * N];
+            let mut v = Vec::with_capacity(N);
+            for (i, b) in plane.chunks_exact(8).enumerate() {
+                let x = f64::from_le_bytes(b.try_into().unwrap());
+                if !x.is_finite() {
+                    let (ip, it, ih) = (i % RES_PHI_D, (i / RES_PHI_D) % RES_THETA_D, i / (RES_PHI_D * RES_THETA_D));
+                    return Err(ferr(format!(
+                        "non-finite value {x} in channel {} at bin (θh {ih}, θd {it}, φd {ip})",
+                        ["R", "G", "B"][c]
+                    )));
+                }
+                v.push(if x < 0.0 { -1.0 } else { (x * SCALE[c]) as f32 });
+            }
+            data[c] = v;
+        }
+        Ok(Merl { data, path: path.display().to_string() })
+    }
+
+    /// Table from BRDF values (planar R, G, B; negative = below the horizon).
+    pub fn from_values(data: [Vec<f32>; 3]) -> Result<Merl> {
+        if data.iter().any(|p| p.len() != N) {
+            return Err(Error::Invalid(format!("a MERL table needs 3 planes of {N} values")));
+        }
+        Ok(Merl { data, path: String::new() })
+    }
+
+    /// Trilinear interpolation between the nodes, in f64.
+    pub fn lookup(&self, wi: Vec3, wo: Vec3) -> Rgb {
+        let (th, _, td, mut pd) = half_diff_angles(wi, wo);
+        if pd < 0.0 {
+            pd += PI;
+        }
+        let xh = ((th / FRAC_PI_2).max(0.0).sqrt() * RES_THETA_H as f64).clamp(0.0, (RES_THETA_H - 1) as f64);
+        let xd = (td / FRAC_PI_2 * RES_THETA_D as f64).clamp(0.0, (RES_THETA_D - 1) as f64);
+        let xp = (pd / PI * RES_PHI_D as f64).clamp(0.0, RES_PHI_D as f64);
+        let (h0, d0, p0) = (xh.floor() as usize, xd.floor() as usize, (xp.floor() as usize).min(RES_PHI_D - 1));
+        let (th_, td_, tp) = (xh - h0 as f64, xd - d0 as f64, xp - p0 as f64);
+        let h1 = (h0 + 1).min(RES_THETA_H - 1);
+        let d1 = (d0 + 1).min(RES_THETA_D - 1);
+        let p1 = (p0 + 1) % RES_PHI_D; // φd is periodic with period π
+        let mut acc = [0f64; 3];
+        let mut wsum = 0f64;
+        for (ih, wh) in [(h0, 1.0 - th_), (h1, th_)] {
+            for (id, wd) in [(d0, 1.0 - td_), (d1, td_)] {
+                for (ip, wp) in [(p0, 1.0 - tp), (p1, tp)] {
+                    let w = wh * wd * wp;
+                    if w == 0.0 {
+                        continue;
+                    }
+                    let i = index(ih, id, ip);
+                    if self.data[0][i] < 0.0 || self.data[1][i] < 0.0 || self.data[2][i] < 0.0 {
+                        continue;
+                    }
+                    for c in 0..3 {
+                        acc[c] += w * self.data[c][i] as f64;
+                    }
+                    wsum += w;
+                }
+            }
+        }
+        if wsum <= 1e-12 {
+            return Rgb::ZERO;
+        }
+        Rgb::new((acc[0] / wsum) as f32, (acc[1] / wsum) as f32, (acc[2] / wsum) as f32)
+    }
+
+    /// Write this table as a `.binary` file (temporary file, then rename).
+    pub fn write(&self, path: &Path) -> Result<()> {
+        write_values(path, &self.data)
+    }
+}
+
+/// Write BRDF values (planar R, G, B, length N each; negative = no data) as a MERL file.
+pub fn write_values(path: &Path, data: &[Vec<f32>; 3]) -> Result<()> {
+    if data.iter().any(|p| p.len() != N) {
+        return Err(Error::file(path, format!("a MERL table needs 3 planes of {N} values")));
+    }
+    for (c, p) in data.iter().enumerate() {
+        if let Some(i) = p.iter().position(|x| !x.is_finite()) {
+            return Err(Error::file(path, format!("cannot write a non-finite value ({}) in channel {c} at index {i}", p[i])));
+        }
+    }
+    let mut buf = Vec::with_capacity(FILE_BYTES as usize);
+    for d in [RES_THETA_H, RES_THETA_D, RES_PHI_D] {
+        buf.extend_from_slice(&(d as i32).to_le_bytes());
+    }
+    for c in 0..3 {
+        for &x in &data[c] {
+            let v = if x < 0.0 { -1.0 } else { x as f64 / SCALE[c] };
+            buf.extend_from_slice(&v.to_le_bytes());
+        }
+    }
+    atomic_write(path, &buf)
+}
+
+/// Write `bytes` to a temporary file beside `path`, then rename it into place.
+pub fn atomic_write(path: &Path, bytes: &[u8]) -> Result<()> {
+    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let name = path.file_name().ok_or_else(|| Error::file(path, "not a file name"))?;
+    let tmp = dir.join(format!(".{}.tmp{}", name.to_string_lossy(), std::process::id()));
+    let res = (|| -> std::io::Result<()> {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if let Err(e) = res {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(Error::file(path, format!("cannot write: {e}")));
+    }
+    Ok(())
+}
+
+/// Evaluate any BSDF on the MERL grid (the table a MERL file of it holds).
+pub fn tabulate(bsdf: &dyn Bsdf) -> Merl {
+    let ctx = Context::default();
+    let vals: Vec<[f32; 3]> = grid()
+        .into_par_iter()
+        .map(|(wi, wo, ok)| {
+            if !ok {
+                return [-1.0; 3];
+            }
+            let f = bsdf.eval(&ctx, wi, wo);
+            if f.is_finite() {
+                f.max(Rgb::ZERO).to_array()
+            } else {
+                [0.0; 3]
+            }
+        })
+        .collect();
+    let data = std::array::from_fn(|c| vals.iter().map(|v| v[c]).collect());
+    Merl { data, path: String::new() }
+}
+
+/// Export any BSDF to a MERL file.
+pub fn export(bsdf: &dyn Bsdf, path: &Path) -> Result<()> {
+    tabulate(bsdf).write(path)
+}
+
+impl Bsdf for Merl {
+    fn flags(&self) -> Lobe {
+        Lobe::GLOSSY_REFLECTION
+    }
+
+    fn eval(&self, _ctx: &Context, wi: Vec3, wo: Vec3) -> Rgb {
+        if wi.z <= 0.0 || wo.z <= 0.0 {
+            return Rgb::ZERO;
+        }
+        self.lookup(wi, wo)
+    }
+
+    fn pdf(&self, _ctx: &Context, wi: Vec3, wo: Vec3) -> f32 {
+        if wi.z <= 0.0 || wo.z <= 0.0 {
+            return 0.0;
+        }
+        square_to_cosine_hemisphere_pdf(wi)
+    }
+
+    fn sample(&self, ctx: &Context, wo: Vec3, u: Vec3) -> Option<Sample> {
+        if wo.z <= 0.0 {
+            return None;
+        }
+        let wi = square_to_cosine_hemisphere(Vec2::new(u.y, u.z));
+        weighted(wi, self.eval(ctx, wi, wo), square_to_cosine_hemisphere_pdf(wi), Lobe::GLOSSY_REFLECTION, 1.0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bsdf::diffuse::Diffuse;
+
+    #[test]
+    fn round_trip_and_interpolation() {
+        let dir = std::env::temp_dir().join(format!("gonio_merl_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        // A table that is linear in the node coordinates: interpolation reproduces it between nodes.
+        let mut m = tabulate(&Diffuse::new(Rgb::new(0.2, 0.4, 0.6)));
+        for i in 0..N {
+            if m.data[0][i] >= 0.0 {
+                let i_th = i / (RES_PHI_D * RES_THETA_D);
+                m.data[0][i] = 0.01 * i_th as f32 + 0.1;
+            }
+        }
+        let p = dir.join("t.binary");
+        m.write(&p).unwrap();
+        assert_eq!(std::fs::metadata(&p).unwrap().len(), FILE_BYTES);
+        let r = Merl::open(&p).unwrap();
+        for c in 0..3 {
+            for i in (0..N).step_by(997) {
+                assert!((r.data[c][i] - m.data[c][i]).abs() <= 1e-6 * m.data[c][i].abs().max(1.0));
+            }
+        }
+        // Between θh nodes 10 and 11, at θd = 20 nodes, φd = 30 nodes: linear in the θh node coordinate.
+        let xh = 10.25f64;
+        let th = (xh / 90.0).powi(2) * FRAC_PI_2;
+        let (wi, wo) = from_half_diff_angles(th, 0.3, 20.0 / 90.0 * FRAC_PI_2, 30.0 / 180.0 * PI);
+        let f = r.lookup(wi, wo);
+        assert!((f.x - (0.01 * 10.25 + 0.1) as f32).abs() < 1e-4, "{f}");
+        assert!((f.y - 0.4 / std::f32::consts::PI).abs() < 1e-5);
+        std::fs::remove_dir_all(&dir).ok();
+    }
+}

@@ -1,0 +1,323 @@
+//! # `measured`: an RGL measured material (`.bsdf` tensor file)
+//!
+//! The data-driven BRDF of Dupuy & Jakob 2018 ("An Adaptive
+//! Parameterization for Efficient Material Acquisition and Rendering",
+//! ACM TOG 37(6)). Each material is stored in the coordinates of its own
+//! importance-sampling scheme: for an incident elevation θ (and azimuth φ
+//! for anisotropic materials), the unit square is warped first by the
+//! luminance table, then by the visible-normal distribution (VNDF) to a
+//! microfacet normal m; the outgoing direction is the reflection about m.
+//! The tables: `ndf` D(m) and `sigma` (projected microfacet area) over
+//! (θ, φ); `vndf` and `luminance` conditional 2D warps over (φi, θi);
+//! `rgb` (or `spectra` + `wavelengths`) the reflectance in the warped
+//! coordinates. Angles map to the unit interval by θ → √(2θ/π) and
+//! φ → φ/2π + ½.
+//!
+//! f(ωi, ωo) · cos θ = rgb(vndf⁻¹(u_m)) · D(u_m) / (4 σ(u_ωo)),
+//! where ωo is the direction the tables are conditioned on (Mitsuba's
+//! `si.wi`, our `wo`) and cos θ that of the other direction (our `wi`).
+//! Sampling draws `wi` through the two warps exactly as the format is
+//! designed, with the density pdf = p_vndf · p_lum / (2π² u_θ sin θm · 4 (ωo·m)).
+//! One-sided (zero below the surface), glossy reflection.
+//!
+//! Parameters (Mitsuba 3's `measured`): `filename` (file, required).
+//! Spectral files are converted to linear Rec.709 RGB at load time
+//! ([`super::spectrum`]); Mitsuba refuses them in its RGB variants.
+//!
+//! Reference: J. Dupuy, W. Jakob, 2018; Mitsuba 3 `measured` plugin;
+//! pbrt-v4 `MeasuredBxDF`.
+
+use super::marginal::Marginal2D;
+use super::spectrum::rgb_weights;
+use super::tensor::TensorFile;
+use crate::bsdf::{Bsdf, Context, Lobe, Model, Sample};
+use crate::color::Rgb;
+use crate::error::{Error, Result};
+use crate::geometry::Vec3;
+use crate::params::{ParamDecl, Params};
+use std::f32::consts::{PI, TAU};
+use std::path::Path;
+use std::sync::Arc;
+
+pub static PARAMS: &[ParamDecl] = &[ParamDecl::file("filename", "RGL material file (.bsdf, RGB or spectral) from rgl.epfl.ch/materials")];
+
+pub static MODEL: Model = Model {
+    name: "measured",
+    summary: "measured material of the RGL database (Dupuy & Jakob 2018 tensor file)",
+    paper: "Dupuy & Jakob 2018, An Adaptive Parameterization for Efficient Material Acquisition and Rendering",
+    params: PARAMS,
+    anisotropic: true,
+    plausible: false,
+    mitsuba: true,
+    nested: 0,
+    build,
+};
+
+fn build(p: &Params) -> Result<Arc<dyn Bsdf>> {
+    let path = p.path("filename")?;
+    Ok(Arc::new(Rgl::open(&path)?))
+}
+
+#[derive(Debug)]
+pub struct Rgl {
+    pub description: String,
+    pub path: String,
+    /// Incident azimuth and elevation grids of the tables.
+    pub phi_i: Vec<f32>,
+    pub theta_i: Vec<f32>,
+    /// Resolution (h, w) of the reflectance tables.
+    pub resolution: [usize; 2],
+    pub spectral: bool,
+    ndf: Marginal2D,
+    sigma: Marginal2D,
+    vndf: Marginal2D,
+    luminance: Marginal2D,
+    rgb: Marginal2D,
+    isotropic: bool,
+    jacobian: bool,
+    reduction: i32,
+}
+
+#[inline]
+fn u2theta(u: f32) -> f32 {
+    u * u * (PI / 2.0)
+}
+#[inline]
+fn u2phi(u: f32) -> f32 {
+    (2.0 * u - 1.0) * PI
+}
+#[inline]
+fn theta2u(t: f32) -> f32 {
+    (t * (2.0 / PI)).sqrt()
+}
+#[inline]
+fn phi2u(p: f32) -> f32 {
+    (p + PI) * (1.0 / TAU)
+}
+/// Elevation of a unit vector, stable near the pole (Mitsuba's formulation).
+#[inline]
+fn elevation(d: Vec3) -> f32 {
+    let dist = (d.x * d.x + d.y * d.y + (d.z - 1.0) * (d.z - 1.0)).sqrt();
+    2.0 * (0.5 * dist).clamp(-1.0, 1.0).asin()
+}
+#[inline]
+fn mulsign_neg(a: f32, b: f32) -> f32 {
+    if b.is_sign_negative() {
+        a
+    } else {
+        -a
+    }
+}
+
+fn shape_err(path: &Path, what: impl Into<String>) -> Error {
+    Error::file(path, format!("invalid RGL material file: {}", what.into()))
+}
+
+impl Rgl {
+    pub fn open(path: &Path) -> Result<Rgl> {
+        let tf = TensorFile::open(path)?;
+        Rgl::from_tensor(&tf)
+    }
+
+    pub fn from_tensor(tf: &TensorFile) -> Result<Rgl> {
+        let path = tf.path.as_path();
+        let shape = |n: &str| -> Result<Vec<usize>> { Ok(tf.field(n)?.shape.clone()) };
+        let need = |ok: bool, what: String| if ok { Ok(()) } else { Err(shape_err(path, what)) };
+        let phi_i = tf.f32s("phi_i")?;
+        let theta_i = tf.f32s("theta_i")?;
+        let (np, nt) = (phi_i.len(), theta_i.len());
+        need(shape("phi_i")?.len() == 1 && np >= 1 && shape("theta_i")?.len() == 1 && nt >= 1, "phi_i and theta_i must be non-empty 1D arrays".into())?;
+        need(phi_i.windows(2).all(|w| w[0] < w[1]) && theta_i.windows(2).all(|w| w[0] < w[1]), "phi_i and theta_i must be increasing".into())?;
+        let spectral = tf.has("wavelengths");
+        let spec_name = if spectral { "spectra" } else { "rgb" };
+        let (ndf_s, sigma_s, vndf_s, lum_s, spec_s) = (shape("ndf")?, shape("sigma")?, shape("vndf")?, shape("luminance")?, shape(spec_name)?);
+        need(ndf_s.len() == 2 && ndf_s[0] >= 2 && ndf_s[1] >= 2, format!("'ndf' must be 2D (at least 2 x 2), has shape {ndf_s:?}"))?;
+        need(sigma_s.len() == 2 && sigma_s[0] >= 2 && sigma_s[1] >= 2, format!("'sigma' must be 2D (at least 2 x 2), has shape {sigma_s:?}"))?;
+        need(vndf_s.len() == 4 && vndf_s[0] == np && vndf_s[1] == nt && vndf_s[2] >= 2 && vndf_s[3] >= 2, format!("'vndf' must have shape ({np}, {nt}, h, w), has {vndf_s:?}"))?;
+        need(lum_s.len() == 4 && lum_s[0] == np && lum_s[1] == nt && lum_s[2] == lum_s[3] && lum_s[2] >= 2, format!("'luminance' must have shape ({np}, {nt}, n, n), has {lum_s:?}"))?;
+        let nwl = if spectral {
+            let wl = shape("wavelengths")?;
+            need(wl.len() == 1 && wl[0] >= 1, format!("'wavelengths' must be a non-empty 1D array, has shape {wl:?}"))?;
+            wl[0]
+        } else {
+            3
+        };
+        need(
+            spec_s.len() == 5 && spec_s[0] == np && spec_s[1] == nt && spec_s[2] == nwl && spec_s[3] == lum_s[2] && spec_s[4] == lum_s[3],
+            format!("'{spec_name}' must have shape ({np}, {nt}, {nwl}, {}, {}), has {spec_s:?}", lum_s[2], lum_s[3]),
+        )?;
+        let jac = tf.u8s("jacobian")?;
+        need(jac.len() == 1, "'jacobian' must hold one byte".into())?;
+        let description = tf.field("description").ok().and_then(|_| tf.u8s("description").ok()).map(|b| String::from_utf8_lossy(b).into_owned()).unwrap_or_default();
+
+        let isotropic = np <= 2;
+        let reduction = if isotropic { 0 } else { (TAU / (phi_i[np - 1] - phi_i[0])).round() as i32 };
+        let ndf = Marginal2D::new(&tf.f32s("ndf")?, ndf_s[1], ndf_s[0], vec![], false, false);
+        let sigma = Marginal2D::new(&tf.f32s("sigma")?, sigma_s[1], sigma_s[0], vec![], false, false);
+        let params = vec![phi_i.clone(), theta_i.clone()];
+        let vndf = Marginal2D::new(&tf.f32s("vndf")?, vndf_s[3], vndf_s[2], params.clone(), true, true);
+        let luminance = Marginal2D::new(&tf.f32s("luminance")?, lum_s[3], lum_s[2], params.clone(), true, true);
+        let (h, w) = (spec_s[3], spec_s[4]);
+        let mut spec = tf.f32s(spec_name)?;
+        if spectral {
+            let wl = tf.f32s("wavelengths")?;
+            need(wl.windows(2).all(|p| p[0] < p[1]), "'wavelengths' must be increasing".into())?;
+            spec = spectra_to_rgb(&spec, np * nt, nwl, h * w, &wl);
+        }
+        let rgb = Marginal2D::new(&spec, w, h, vec![phi_i.clone(), theta_i.clone(), vec![0.0, 1.0, 2.0]], false, false);
+        Ok(Rgl {
+            description,
+            path: path.display().to_string(),
+            phi_i,
+            theta_i,
+            resolution: [h, w],
+            spectral,
+            ndf,
+            sigma,
+            vndf,
+            luminance,
+            rgb,
+            isotropic,
+            jacobian: jac[0] != 0,
+            reduction,
+        })
+    }
+
+    /// Fold directions into the measured azimuth range of a symmetric anisotropic material.
+    #[inline]
+    fn reduce(&self, a: &mut Vec3, b: Option<&mut Vec3>) -> (f32, f32) {
+        let (mut sx, mut sy) = (-1.0, -1.0);
+        if self.reduction >= 2 {
+            sy = a.y;
+            sx = if self.reduction == 4 { a.x } else { sy };
+            a.x = mulsign_neg(a.x, sx);
+            a.y = mulsign_neg(a.y, sy);
+            if let Some(b) = b {
+                b.x = mulsign_neg(b.x, sx);
+                b.y = mulsign_neg(b.y, sy);
+            }
+        }
+        (sx, sy)
+    }
+
+    /// The reflectance times cosine in table coordinates.
+    #[inline]
+    fn spectrum(&self, sample: [f32; 2], phi_i: f32, theta_i: f32, u_m: [f32; 2], u_wi: [f32; 2]) -> Rgb {
+        let mut s = Rgb::new(
+            self.rgb.eval(sample, &[phi_i, theta_i, 0.0]),
+            self.rgb.eval(sample, &[phi_i, theta_i, 1.0]),
+            self.rgb.eval(sample, &[phi_i, theta_i, 2.0]),
+        );
+        if self.jacobian {
+            s *= self.ndf.eval(u_m, &[]) / (4.0 * self.sigma.eval(u_wi, &[]));
+        }
+        s
+    }
+
+    /// (f·cos θ of `b`, pdf of `b`) for the conditioning direction `a` (= our wo).
+    fn eval_pdf_impl(&self, a: Vec3, b: Vec3, want_f: bool, want_pdf: bool) -> (Rgb, f32) {
+        if a.z <= 0.0 || b.z <= 0.0 {
+            return (Rgb::ZERO, 0.0);
+        }
+        let (mut a, mut b) = (a, b);
+        self.reduce(&mut a, Some(&mut b));
+        let m = (a + b).normalize();
+        let theta_i = elevation(a);
+        let phi_i = a.y.atan2(a.x);
+        let theta_m = elevation(m);
+        let phi_m = m.y.atan2(m.x);
+        let u_wi = [theta2u(theta_i), phi2u(phi_i)];
+        let mut u_m = [theta2u(theta_m), phi2u(if self.isotropic { phi_m - phi_i } else { phi_m })];
+        u_m[1] -= u_m[1].floor();
+        let params = [phi_i, theta_i];
+        let (sample, vndf_pdf) = self.vndf.invert(u_m, &params);
+        let f = if want_f { self.spectrum(sample, phi_i, theta_i, u_m, u_wi) } else { Rgb::ZERO };
+        let mut pdf = 0.0;
+        if want_pdf {
+            let lum = self.luminance.eval(sample, &params);
+            let sin_m = (1.0 - m.z * m.z).max(0.0).sqrt();
+            let jac = (2.0 * PI * PI * u_m[0] * sin_m).max(1e-6) * 4.0 * a.dot(m);
+            pdf = vndf_pdf * lum / jac;
+        }
+        (f, pdf)
+    }
+}
+
+impl Bsdf for Rgl {
+    fn flags(&self) -> Lobe {
+        Lobe::GLOSSY_REFLECTION
+    }
+
+    fn eval(&self, _ctx: &Context, wi: Vec3, wo: Vec3) -> Rgb {
+        let (fc, _) = self.eval_pdf_impl(wo, wi, true, false);
+        if wi.z > 0.0 {
+            fc / wi.z
+        } else {
+            Rgb::ZERO
+        }
+    }
+
+    fn pdf(&self, _ctx: &Context, wi: Vec3, wo: Vec3) -> f32 {
+        self.eval_pdf_impl(wo, wi, false, true).1
+    }
+
+    fn eval_pdf(&self, _ctx: &Context, wi: Vec3, wo: Vec3) -> (Rgb, f32) {
+        let (fc, pdf) = self.eval_pdf_impl(wo, wi, true, true);
+        (if wi.z > 0.0 { fc / wi.z } else { Rgb::ZERO }, pdf)
+    }
+
+    fn sample(&self, _ctx: &Context, wo: Vec3, u: Vec3) -> Option<Sample> {
+        if wo.z <= 0.0 {
+            return None;
+        }
+        let mut a = wo;
+        let (sx, sy) = self.reduce(&mut a, None);
+        let theta_i = elevation(a);
+        let phi_i = a.y.atan2(a.x);
+        let params = [phi_i, theta_i];
+        let u_wi = [theta2u(theta_i), phi2u(phi_i)];
+        // Mitsuba passes (sample2.y, sample2.x) to the luminance warp.
+        let (sample, lum_pdf) = self.luminance.sample([u.z, u.y], &params);
+        let (u_m, ndf_pdf) = self.vndf.sample(sample, &params);
+        let mut phi_m = u2phi(u_m[1]);
+        let theta_m = u2theta(u_m[0]);
+        if self.isotropic {
+            phi_m += phi_i;
+        }
+        let (sp, cp) = phi_m.sin_cos();
+        let (st, ct) = theta_m.sin_cos();
+        let m = Vec3::new(cp * st, sp * st, ct);
+        let jac = (2.0 * PI * PI * u_m[0] * st).max(1e-6) * 4.0 * a.dot(m);
+        let mut wi = m * (2.0 * m.dot(a)) - a;
+        let pdf = ndf_pdf * lum_pdf / jac;
+        let spec = self.spectrum(sample, phi_i, theta_i, u_m, u_wi);
+        wi.x = mulsign_neg(wi.x, sx);
+        wi.y = mulsign_neg(wi.y, sy);
+        if wi.z <= 0.0 || !(pdf > 0.0) || !pdf.is_finite() {
+            return None;
+        }
+        let weight = spec / pdf;
+        if !weight.is_finite() {
+            return None;
+        }
+        Some(Sample { wi, weight, pdf, lobe: Lobe::GLOSSY_REFLECTION, eta: 1.0 })
+    }
+}
+
+/// Convert `n_slices × n_wl × n_px` spectra to `n_slices × 3 × n_px` RGB.
+fn spectra_to_rgb(spec: &[f32], n_slices: usize, n_wl: usize, n_px: usize, wl: &[f32]) -> Vec<f32> {
+    let w = rgb_weights(wl);
+    let mut out = vec![0f32; n_slices * 3 * n_px];
+    for s in 0..n_slices {
+        for k in 0..n_wl {
+            let src = &spec[(s * n_wl + k) * n_px..(s * n_wl + k + 1) * n_px];
+            for c in 0..3 {
+                let dst = &mut out[(s * 3 + c) * n_px..(s * 3 + c + 1) * n_px];
+                for (d, v) in dst.iter_mut().zip(src) {
+                    *d += v * w[k][c];
+                }
+            }
+        }
+    }
+    out
+}

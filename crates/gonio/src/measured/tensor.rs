@@ -1,0 +1,242 @@
+//! Reader of Wenzel Jakob's `tensor_file` container, the format of the RGL
+//! material database (Dupuy & Jakob 2018, "An Adaptive Parameterization for
+//! Efficient Material Acquisition and Rendering").
+//!
+//! Layout (little endian): magic `tensor_file\0`, u8 major, u8 minor, u32
+//! field count; per field: u16 name length, name, u16 ndim, u8 dtype,
+//! u64 offset, u64 shape[ndim]; the data of each field at its offset.
+//!
+//! Every size in the header is checked against the real file size (and
+//! `MAX_FILE_BYTES`) before anything is allocated, so a corrupted or hostile
+//! header gives an error naming the file and the field, never a huge
+//! allocation or a panic.
+
+use crate::error::{Error, Result};
+use std::path::{Path, PathBuf};
+
+/// Largest tensor file accepted (the largest RGL spectral anisotropic files are ~100 MB).
+pub const MAX_FILE_BYTES: u64 = 1 << 30;
+
+/// Element types (the numbering of Mitsuba's struct types).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DType {
+    U8 = 1,
+    I8,
+    U16,
+    I16,
+    U32,
+    I32,
+    U64,
+    I64,
+    F16,
+    F32,
+    F64,
+}
+
+impl DType {
+    fn from_u8(v: u8) -> Option<DType> {
+        use DType::*;
+        Some(match v {
+            1 => U8,
+            2 => I8,
+            3 => U16,
+            4 => I16,
+            5 => U32,
+            6 => I32,
+            7 => U64,
+            8 => I64,
+            9 => F16,
+            10 => F32,
+            11 => F64,
+            _ => return None,
+        })
+    }
+    pub fn size(self) -> usize {
+        use DType::*;
+        match self {
+            U8 | I8 => 1,
+            U16 | I16 | F16 => 2,
+            U32 | I32 | F32 => 4,
+            U64 | I64 | F64 => 8,
+        }
+    }
+    pub fn name(self) -> &'static str {
+        use DType::*;
+        match self {
+            U8 => "uint8",
+            I8 => "int8",
+            U16 => "uint16",
+            I16 => "int16",
+            U32 => "uint32",
+            I32 => "int32",
+            U64 => "uint64",
+            I64 => "int64",
+            F16 => "float16",
+            F32 => "float32",
+            F64 => "float64",
+        }
+    }
+}
+
+/// One field's header.
+#[derive(Clone, Debug)]
+pub struct Field {
+    pub name: String,
+    pub dtype: DType,
+    pub offset: usize,
+    pub shape: Vec<usize>,
+    /// Number of elements (product of the shape).
+    pub len: usize,
+}
+
+/// A parsed tensor file: the bytes and the field headers.
+#[derive(Clone, Debug)]
+pub struct TensorFile {
+    pub path: PathBuf,
+    pub version: (u8, u8),
+    pub fields: Vec<Field>,
+    bytes: Vec<u8>,
+}
+
+struct Cursor<'a> {
+    path: &'a Path,
+    b: &'a [u8],
+    pos: usize,
+}
+
+impl<'a> Cursor<'a> {
+    fn take(&mut self, n: usize, what: &str) -> Result<&'a [u8]> {
+        if self.b.len() - self.pos < n {
+            return Err(Error::file(self.path, format!("truncated tensor file: the header ends inside {what} (at byte {} of {})", self.pos, self.b.len())));
+        }
+        let s = &self.b[self.pos..self.pos + n];
+        self.pos += n;
+        Ok(s)
+    }
+    fn u8(&mut self, what: &str) -> Result<u8> {
+        Ok(self.take(1, what)?[0])
+    }
+    fn u16(&mut self, what: &str) -> Result<u16> {
+        Ok(u16::from_le_bytes(self.take(2, what)?.try_into().unwrap()))
+    }
+    fn u32(&mut self, what: &str) -> Result<u32> {
+        Ok(u32::from_le_bytes(self.take(4, what)?.try_into().unwrap()))
+    }
+    fn u64(&mut self, what: &str) -> Result<u64> {
+        Ok(u64::from_le_bytes(self.take(8, what)?.try_into().unwrap()))
+    }
+}
+
+impl TensorFile {
+    /// Read and parse `path`.
+    pub fn open(path: impl AsRef<Path>) -> Result<TensorFile> {
+        let path = path.as_ref();
+        let meta = std::fs::metadata(path).map_err(|e| Error::file(path, format!("cannot read: {e}")))?;
+        if !meta.is_file() {
+            return Err(Error::file(path, "not a regular file"));
+        }
+        if meta.len() > MAX_FILE_BYTES {
+            return Err(Error::file(path, format!("{} bytes is more than the {} byte limit of a tensor file", meta.len(), MAX_FILE_BYTES)));
+        }
+        let bytes = std::fs::read(path).map_err(|e| Error::file(path, format!("cannot read: {e}")))?;
+        TensorFile::parse(path, bytes)
+    }
+
+    /// Parse the bytes of a tensor file (`path` only names it in errors).
+    pub fn parse(path: &Path, bytes: Vec<u8>) -> Result<TensorFile> {
+        let mut c = Cursor { path, b: &bytes, pos: 0 };
+        if bytes.len() < 18 {
+            return Err(Error::file(path, format!("not a tensor file: only {} bytes (truncated?)", bytes.len())));
+        }
+        if c.take(12, "the magic")? != b"tensor_file\0" {
+            return Err(Error::file(path, "not a tensor file: it does not start with 'tensor_file'"));
+        }
+        let version = (c.u8("the version")?, c.u8("the version")?);
+        if version.0 != 1 {
+            return Err(Error::file(path, format!("unknown tensor file version {}.{}", version.0, version.1)));
+        }
+        let n_fields = c.u32("the field count")? as usize;
+        // A field header takes at least 2 + 2 + 1 + 8 bytes: a count beyond that is corruption.
+        if n_fields > (bytes.len() - 18) / 13 {
+            return Err(Error::file(path, format!("corrupted tensor file: the header claims {n_fields} fields, more than {} bytes can hold", bytes.len())));
+        }
+        let mut fields = Vec::with_capacity(n_fields);
+        for k in 0..n_fields {
+            let what = format!("the header of field {k}");
+            let nlen = c.u16(&what)? as usize;
+            let name = String::from_utf8_lossy(c.take(nlen, &what)?).into_owned();
+            let what = format!("the header of field '{name}'");
+            let ndim = c.u16(&what)? as usize;
+            let dt = c.u8(&what)?;
+            let dtype = DType::from_u8(dt).ok_or_else(|| Error::file(path, format!("field '{name}': unknown element type {dt}")))?;
+            let offset = c.u64(&what)?;
+            if ndim > 16 {
+                return Err(Error::file(path, format!("field '{name}': {ndim} dimensions (corrupted header?)")));
+            }
+            let mut shape = Vec::with_capacity(ndim);
+            let mut len: u64 = 1;
+            for _ in 0..ndim {
+                let s = c.u64(&what)?;
+                len = len.checked_mul(s).ok_or_else(|| Error::file(path, format!("field '{name}': its shape overflows (corrupted header)")))?;
+                shape.push(s);
+            }
+            let nbytes = len.checked_mul(dtype.size() as u64);
+            let end = nbytes.and_then(|n| n.checked_add(offset));
+            match end {
+                Some(e) if e <= bytes.len() as u64 => {}
+                _ => {
+                    return Err(Error::file(
+                        path,
+                        format!(
+                            "field '{name}' of shape {shape:?} ({}) claims {} bytes at offset {offset}, but the file has only {} bytes (truncated or corrupted)",
+                            dtype.name(),
+                            nbytes.map(|n| n.to_string()).unwrap_or_else(|| "more than 2^64".into()),
+                            bytes.len()
+                        ),
+                    ))
+                }
+            }
+            fields.push(Field { name, dtype, offset: offset as usize, shape: shape.iter().map(|&s| s as usize).collect(), len: len as usize });
+        }
+        Ok(TensorFile { path: path.to_path_buf(), version, fields, bytes })
+    }
+
+    pub fn has(&self, name: &str) -> bool {
+        self.fields.iter().any(|f| f.name == name)
+    }
+
+    pub fn field(&self, name: &str) -> Result<&Field> {
+        self.fields.iter().find(|f| f.name == name).ok_or_else(|| Error::file(&self.path, format!("field '{name}' is missing (not an RGL material file?)")))
+    }
+
+    fn raw(&self, f: &Field) -> &[u8] {
+        &self.bytes[f.offset..f.offset + f.len * f.dtype.size()]
+    }
+
+    /// A float32 field as a vector; NaN or infinite values are an error naming the field.
+    pub fn f32s(&self, name: &str) -> Result<Vec<f32>> {
+        let f = self.field(name)?;
+        if f.dtype != DType::F32 {
+            return Err(Error::file(&self.path, format!("field '{name}' must be float32, it is {}", f.dtype.name())));
+        }
+        let v: Vec<f32> = self.raw(f).chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().unwrap())).collect();
+        if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+            return Err(Error::file(&self.path, format!("field '{name}' holds a non-finite value ({}) at element {i} of shape {:?}", v[i], f.shape)));
+        }
+        Ok(v)
+    }
+
+    /// A uint8 field's bytes.
+    pub fn u8s(&self, name: &str) -> Result<&[u8]> {
+        let f = self.field(name)?;
+        if f.dtype != DType::U8 {
+            return Err(Error::file(&self.path, format!("field '{name}' must be uint8, it is {}", f.dtype.name())));
+        }
+        Ok(self.raw(f))
+    }
+
+    /// File size in bytes.
+    pub fn size(&self) -> usize {
+        self.bytes.len()
+    }
+}
