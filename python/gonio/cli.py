@@ -15,6 +15,7 @@ import sys
 COMMANDS = [
     ("demo", "gonio.demo", "the lecture's facts and models, measured by gonio"),
     ("models", "gonio.cli", "list the models and their parameter declarations"),
+    ("fit", "gonio.fit_cli", "fit analytic models to measured BRDF files"),
 ]
 
 

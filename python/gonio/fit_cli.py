@@ -1,0 +1,88 @@
+"""`gonio fit FILE|DIR --model NAME [--model NAME ...]`: fit models to measured files."""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+from pathlib import Path
+
+
+def add_parser(sub):
+    p = sub.add_parser("fit", help="fit analytic models to measured BRDF files (.bsdf, .binary)",
+                       description="Fit analytic models to a measured file, or to every file of a folder "
+                                   "(every file x model on all cores, or on a Dask cluster), and report the errors.")
+    p.add_argument("target", help="a .bsdf / .binary file, or a folder of them")
+    p.add_argument("--model", "-m", action="append", required=True, help="model to fit (repeat for several)")
+    p.add_argument("--metric", default="rms", choices=("rms", "log", "cbrt"), help="metric to minimize (default rms)")
+    p.add_argument("--lobes", type=int, choices=(1, 2), default=None, help="1: the model alone; 2: model + Lambert (default)")
+    p.add_argument("--starts", type=int, default=4, help="starting points per fit (default 4)")
+    p.add_argument("--samples", type=int, default=8000, help="direction pairs compared (default 8000)")
+    p.add_argument("--fixed", action="append", default=[], metavar="NAME=VALUE", help="hold a parameter (JSON value)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="Dask scheduler address (tcp://host:8786)")
+    p.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores)")
+    p.add_argument("-o", "--output", default=None, metavar="REPORT_DIR", help="write reports (JSON, PNG, HTML) and the table here")
+    p.add_argument("--no-png", action="store_true", help="JSON reports only (faster)")
+    p.add_argument("--json", action="store_true", help="print the results as JSON")
+    return p
+
+
+def _fixed(items):
+    out = {}
+    for it in items:
+        if "=" not in it:
+            raise ValueError(f"--fixed {it!r}: expected NAME=VALUE")
+        k, v = it.split("=", 1)
+        try:
+            out[k] = json.loads(v)
+        except json.JSONDecodeError:
+            out[k] = v
+    return out
+
+
+def run(args) -> int:
+    from . import fit as F
+    from .measured import is_measured_file
+
+    t = Path(args.target)
+    if not t.exists():
+        raise FileNotFoundError(f"{t}: no such file or folder")
+    files = sorted(p for p in t.iterdir() if is_measured_file(p)) if t.is_dir() else [t]
+    if not files:
+        raise ValueError(f"{t}: no .bsdf or .binary files")
+    for m in args.model:
+        F._decls(m)  # unknown model: one clear error before any work
+    fixed = _fixed(args.fixed)
+    out = Path(args.output) if args.output else None
+    if out:
+        out.mkdir(parents=True, exist_ok=True)
+    if len(files) == 1 and len(args.model) == 1 and args.scheduler is None:
+        r = F.fit(files[0], model=args.model[0], metric=args.metric, lobes=args.lobes, fixed=fixed,
+                  starts=args.starts, samples=args.samples, progress=True)
+        if out:
+            r.save(out, html=not args.no_png, png=not args.no_png)
+        results = [r.to_dict()]
+    else:
+        results = F.fit_many(files, args.model, metric=args.metric, lobes=args.lobes, starts=args.starts,
+                             samples=args.samples, fixed=fixed, report_dir=out, workers=args.workers,
+                             scheduler=args.scheduler, progress=True, png=not args.no_png)
+    if args.json:
+        print(json.dumps(results, indent=2))
+    else:
+        for r in results:
+            if "failed" in r:
+                print(f"{Path(r['target']).name:<32} {r['model']:<16} FAILED: {r['failed']}")
+            else:
+                e = r["error"]
+                print(f"{Path(r['target']).name:<32} {r['model']:<16} rms {e['rms']:.4g}  log {e['log']:.4g}  cbrt {e['cbrt']:.4g}"
+                      f"  (Lambert {r['lambert_error'][args.metric]:.4g})  {r['time']:.1f} s")
+                if len(results) == 1:
+                    print(json.dumps(r["params"], indent=2))
+        if len(results) > 1:
+            print()
+            print(F.table(results, args.metric))
+    if out:
+        tab = F.table(results, args.metric)
+        (out / "table.md").write_text(tab + "\n")
+        (out / "results.json").write_text(json.dumps(results, indent=2))
+    return 0 if all("failed" not in r for r in results) else 1
