@@ -42,6 +42,15 @@ import numpy as np
 from . import _bsdf
 
 METRICS = ("rms", "log", "cbrt")
+#: The analytic families Ngan et al. 2005 compared (and their Mitsuba relatives), where registered.
+BUILTIN_FITS = ("ward", "blinn_phong", "phong", "lafortune", "ashikhmin_shirley", "cook_torrance", "roughconductor",
+                "roughplastic", "principled")
+
+
+def builtin_fits() -> list[str]:
+    """The models of `BUILTIN_FITS` that are registered."""
+    names = {m["name"] for m in _bsdf.models()}
+    return [m for m in BUILTIN_FITS if m in names]
 MAX_ANGLE_DEG = 80.0
 
 
@@ -78,12 +87,23 @@ def _decls(model) -> tuple[str, list, Callable[[dict], Any]]:
     raise TypeError(f"model must be a registered model name or a gonio.fit.UserModel, got {type(model).__name__}")
 
 
-def free_parameters(model, fixed: Mapping[str, Any] | None = None, free: Sequence[str] | None = None) -> list[_Free]:
+def free_parameters(model, fixed: Mapping[str, Any] | None = None, free: Sequence[str] | None = None,
+                    isotropic: bool = False) -> list[_Free]:
     """The parameters the fitter varies: float/rgb parameters with a default
-    (plus any named in `free`), minus those in `fixed`; bounds from the ui range."""
+    (plus any named in `free`), minus those in `fixed`; bounds from the ui range.
+    For an isotropic target, Mitsuba's convention of an optional `P` standing
+    for `P_u` = `P_v` (e.g. alpha for alpha_u, alpha_v) fits `P` alone."""
     name, params, _ = _decls(model)
     fixed = dict(fixed or {})
     extra = set(free or ())
+    if isotropic:
+        names = {p["name"]: p for p in params}
+        for p in params:
+            n = p["name"]
+            if p.get("default") is None and f"{n}_u" in names and f"{n}_v" in names \
+                    and f"{n}_u" not in fixed and f"{n}_v" not in fixed and f"{n}_u" not in extra and f"{n}_v" not in extra:
+                extra.add(n)
+                params = [q for q in params if q["name"] not in (f"{n}_u", f"{n}_v")]
     known = {p["name"] for p in params}
     for n in list(fixed) + list(extra):
         if n not in known:
@@ -337,14 +357,14 @@ def _target(target):
 
 
 def fit(target, model="roughconductor", metric: str = "rms", lobes: int | None = None, fixed: Mapping[str, Any] | None = None,
-        starts: int = 4, free: Sequence[str] | None = None, samples: int = 8000, max_nfev: int = 200,
+        starts: int = 4, free: Sequence[str] | None = None, samples: int = 6000, max_nfev: int = 100,
         progress: bool | None = None, seed: int = 0) -> FitResult:
     """Fit `model` to `target` (a .bsdf / .binary path or any BSDF).
 
     metric: 'rms' (Ngan et al.'s cosine-weighted RMS), 'log' or 'cbrt'.
-    lobes: 1 (the model alone) or 2 (model + Lambert); default 2, and 1 for
-    `diffuse` or a model with its own diffuse term (a parameter named
-    `diffuse_reflectance`). fixed: parameters held at given values. starts:
+    lobes: 1 (the model alone) or 2 (model + Lambert, the default except for
+    `diffuse`; a model's own `diffuse_reflectance` is then held at 0, the
+    Lambert lobe taking its place, unless named in `fixed` or `free`). fixed: parameters held at given values. starts:
     number of starting points. free: extra parameters to fit (e.g. optional
     or IOR ones). samples: about how many direction pairs to compare.
     """
@@ -354,10 +374,14 @@ def fit(target, model="roughconductor", metric: str = "rms", lobes: int | None =
         raise ValueError(f"unknown metric '{metric}' (one of {', '.join(METRICS)})")
     name, params, build = _decls(model)
     if lobes is None:
-        own_diffuse = name == "diffuse" or any(p["name"] == "diffuse_reflectance" for p in params)
-        lobes = 1 if own_diffuse else 2
+        lobes = 1 if name == "diffuse" else 2
     if lobes not in (1, 2):
         raise ValueError(f"lobes must be 1 or 2, got {lobes}")
+    fixed = dict(fixed or {})
+    if lobes == 2 and any(p["name"] == "diffuse_reflectance" for p in params) \
+            and "diffuse_reflectance" not in fixed and "diffuse_reflectance" not in (free or ()):
+        # The Lambert lobe of the fit stands for the model's own diffuse term.
+        fixed["diffuse_reflectance"] = 0.0
     starts = max(1, int(starts))
     t0 = _time.perf_counter()
     tb, tname, iso = _target(target)
@@ -366,7 +390,7 @@ def fit(target, model="roughconductor", metric: str = "rms", lobes: int | None =
     if not np.all(np.isfinite(tv)):
         raise ValueError(f"{tname}: the target evaluates to non-finite values")
     cos_i = wi[:, 2].astype(np.float64)
-    frees = free_parameters(model, fixed, free)
+    frees = free_parameters(model, fixed, free, isotropic=iso)
     space = _Space(name, frees, fixed or {}, lobes)
     if space.n == 0:
         raise ValueError(f"{name}: no free parameters to fit (all fixed?)")
@@ -393,6 +417,27 @@ def fit(target, model="roughconductor", metric: str = "rms", lobes: int | None =
     def fun(z):
         return _residual(metric, predict(z), tv, cos_i) * scale
 
+    # Forward-difference Jacobian, its columns evaluated concurrently (eval releases the GIL).
+    step = 1e-4
+    pool = _pool()
+
+    def jac(z):
+        r0 = fun(z)
+        def col(j):
+            zj = z.copy()
+            h = step if zj[j] + step <= 1.0 else -step
+            zj[j] += h
+            return (_residual(metric, _predict_nocache(zj), tv, cos_i) * scale - r0) / h
+        cols = list(pool.map(col, range(z.size))) if pool is not None else [col(j) for j in range(z.size)]
+        return np.stack(cols, axis=1)
+
+    def _predict_nocache(z):
+        md, w, rho = space.split(z)
+        f = np.nan_to_num(np.asarray(build(md).eval(wi, wo), dtype=np.float64), nan=0.0, posinf=1e6)
+        if lobes == 2:
+            f = (1 - w) * f + w * _lambert_eval(wi, wo, rho)
+        return f
+
     # Lambert-only fit: the floor every fit must beat, and a starting point.
     lam_rho = _fit_lambert(tv, wi, wo, cos_i, metric)
     lam_err = errors(_lambert_eval(wi, wo, lam_rho), tv, cos_i)
@@ -401,6 +446,14 @@ def fit(target, model="roughconductor", metric: str = "rms", lobes: int | None =
     if lobes == 2:
         z = space.default_point()
         z[space.n_model:] = [0.9, *np.clip(lam_rho / 0.9, 0, 1)]
+        x0s.append(z)
+    if lobes == 1 and any(f.name in ("diffuse_reflectance", "reflectance") for f in frees):
+        # Start from the Lambert fit: diffuse colour = its ρ, other colours at a tenth of their range.
+        z, i = space.default_point(), 0
+        for f in frees:
+            if f.size == 3:
+                z[i:i + 3] = space._from(lam_rho, f) if f.name in ("diffuse_reflectance", "reflectance") else 0.1
+            i += f.size
         x0s.append(z)
     if starts > len(x0s):
         for p in _halton(starts - len(x0s), space.n, seed):
@@ -416,8 +469,8 @@ def fit(target, model="roughconductor", metric: str = "rms", lobes: int | None =
         it = bar
     best, nfev, msgs = None, 0, []
     for x0 in it:
-        r = least_squares(fun, x0, bounds=(0.0, 1.0), method="trf", diff_step=1e-4, x_scale="jac",
-                          max_nfev=max_nfev, ftol=1e-7, xtol=1e-7, gtol=1e-8)
+        r = least_squares(fun, x0, jac=jac, bounds=(0.0, 1.0), method="trf", x_scale="jac",
+                          max_nfev=max_nfev, ftol=1e-6, xtol=1e-6, gtol=1e-8)
         nfev += r.nfev
         if best is None or r.cost < best.cost:
             best = r
@@ -434,6 +487,21 @@ def fit(target, model="roughconductor", metric: str = "rms", lobes: int | None =
                     message=str(best.message), samples=int(wi.shape[0]), _target_obj=tb,
                     _build=None if build is _bsdf.load else build)
     return res
+
+
+_POOL = None
+
+
+def _pool():
+    """A shared thread pool for Jacobian columns (None on one core, or inside pool workers)."""
+    global _POOL
+    n = int(os.environ.get("RAYON_NUM_THREADS", 0)) or (os.cpu_count() or 1)
+    if n <= 1:
+        return None
+    if _POOL is None:
+        import concurrent.futures as cf
+        _POOL = cf.ThreadPoolExecutor(max_workers=n, thread_name_prefix="gonio-fit")
+    return _POOL
 
 
 def _halton(n: int, dim: int, seed: int = 0) -> np.ndarray:
