@@ -15,7 +15,7 @@ $(VENV)/.deps: pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PIP) install -q --upgrade pip
 	$(PIP) install -q "maturin>=1.7,<2" "numpy>=1.24" "scipy>=1.10" "matplotlib>=3.7" "tqdm>=4.60" \
-		"pytest>=8" "hypothesis>=6" "mitsuba==3.9.1" "dask[distributed]>=2024.1"
+		"pytest>=8" "hypothesis>=6" "mitsuba==3.9.1" "dask[distributed]>=2024.1" "threadpoolctl>=3"
 	touch $@
 
 # Release build of the Rust core into the venv.

@@ -468,15 +468,8 @@ def fit(target, model="roughconductor", metric: str = "rms", lobes: int | None =
         bar = tqdm(x0s, desc=f"{name} → {Path(tname).name}", unit="start", leave=False)
         it = bar
     best, nfev, msgs = None, 0, []
-    for x0 in it:
-        r = least_squares(fun, x0, jac=jac, bounds=(0.0, 1.0), method="trf", x_scale="jac",
-                          max_nfev=max_nfev, ftol=1e-6, xtol=1e-6, gtol=1e-8)
-        nfev += r.nfev
-        if best is None or r.cost < best.cost:
-            best = r
-        msgs.append(r.message)
-        if bar is not None:
-            bar.set_postfix(error=f"{math.sqrt(2 * best.cost):.4g}")
+    with _one_blas_thread():
+        best, nfev, msgs = _run_starts(least_squares, fun, jac, it, max_nfev, bar)
     if bar is not None:
         bar.close()
     fv = predict(best.x)
@@ -502,6 +495,39 @@ def _pool():
         import concurrent.futures as cf
         _POOL = cf.ThreadPoolExecutor(max_workers=n, thread_name_prefix="gonio-fit")
     return _POOL
+
+
+class _one_blas_thread:
+    """Hold BLAS to one thread during the optimization: the SVDs of the small
+    trust-region problems only lose time to OpenBLAS's threads (most of all on
+    a busy machine). A no-op without threadpoolctl."""
+
+    def __enter__(self):
+        try:
+            from threadpoolctl import threadpool_limits
+            self._c = threadpool_limits(1, user_api="blas")
+        except Exception:
+            self._c = None
+        return self
+
+    def __exit__(self, *exc):
+        if self._c is not None:
+            self._c.unregister()
+        return False
+
+
+def _run_starts(least_squares, fun, jac, starts, max_nfev, bar):
+    best, nfev, msgs = None, 0, []
+    for x0 in starts:
+        r = least_squares(fun, x0, jac=jac, bounds=(0.0, 1.0), method="trf", x_scale="jac",
+                          max_nfev=max_nfev, ftol=1e-6, xtol=1e-6, gtol=1e-8)
+        nfev += r.nfev
+        if best is None or r.cost < best.cost:
+            best = r
+        msgs.append(r.message)
+        if bar is not None:
+            bar.set_postfix(error=f"{math.sqrt(2 * best.cost):.4g}")
+    return best, nfev, msgs
 
 
 def _halton(n: int, dim: int, seed: int = 0) -> np.ndarray:
@@ -542,7 +568,7 @@ def _job(args: dict) -> dict:
     t0 = _time.perf_counter()
     try:
         r = fit(args["target"], model=args["model"], metric=args.get("metric", "rms"), lobes=args.get("lobes"),
-                fixed=args.get("fixed"), starts=args.get("starts", 4), samples=args.get("samples", 8000), progress=False)
+                fixed=args.get("fixed"), starts=args.get("starts", 4), samples=args.get("samples", 6000), progress=False)
         out = r.to_dict()
         if args.get("report_dir"):
             d = Path(args["report_dir"]) / f"{Path(args['target']).stem}__{args['model']}"
@@ -560,7 +586,7 @@ def _init_worker():
 
 
 def fit_many(targets: Sequence, models: Sequence, metric: str = "rms", lobes: int | None = None, starts: int = 4,
-             samples: int = 8000, fixed: Mapping | None = None, report_dir=None, workers: int | None = None,
+             samples: int = 6000, fixed: Mapping | None = None, report_dir=None, workers: int | None = None,
              scheduler: Any = None, progress: bool = True, png: bool = True) -> list[dict]:
     """Fit every target × model on all cores (a process pool), or on a Dask
     cluster when `scheduler` is an address or a `dask.distributed.Client`.

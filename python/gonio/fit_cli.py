@@ -17,7 +17,7 @@ def add_parser(sub):
     p.add_argument("--metric", default="rms", choices=("rms", "log", "cbrt"), help="metric to minimize (default rms)")
     p.add_argument("--lobes", type=int, choices=(1, 2), default=None, help="1: the model alone; 2: model + Lambert (default)")
     p.add_argument("--starts", type=int, default=4, help="starting points per fit (default 4)")
-    p.add_argument("--samples", type=int, default=8000, help="direction pairs compared (default 8000)")
+    p.add_argument("--samples", type=int, default=6000, help="direction pairs compared (default 6000)")
     p.add_argument("--fixed", action="append", default=[], metavar="NAME=VALUE", help="hold a parameter (JSON value)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="Dask scheduler address (tcp://host:8786)")
     p.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores)")
