@@ -41,7 +41,9 @@ def _fixed(items):
 
 
 def run(args) -> int:
-    from . import fit as F
+    import importlib
+
+    F = importlib.import_module("gonio.fit")  # the module (gonio.fit is also the function)
     from .measured import is_measured_file
 
     t = Path(args.target)
