@@ -13,6 +13,7 @@ pub mod fresnel;
 pub mod geometry;
 pub mod materials;
 pub mod measured;
+pub mod microfacet;
 pub mod params;
 pub mod sampling;
 pub mod texture;

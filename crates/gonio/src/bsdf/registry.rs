@@ -48,6 +48,12 @@ static MODELS: &[&Model] = &[
     &super::oren_nayar::MODEL,
     &crate::measured::rgl::MODEL,
     &crate::measured::merl::MODEL,
+    &super::roughconductor::MODEL,
+    &super::roughdielectric::MODEL,
+    &super::plastic::MODEL,
+    &super::roughplastic::MODEL,
+    &super::blendbsdf::MODEL,
+    &super::twosided::MODEL,
 ];
 
 /// Every registered model.
