@@ -43,8 +43,9 @@ from . import _bsdf
 
 METRICS = ("rms", "log", "cbrt")
 #: The analytic families Ngan et al. 2005 compared (and their Mitsuba relatives), where registered.
+# (roughplastic is left out: each load precomputes its Fresnel tables, ~0.6 s, too slow for a fit.)
 BUILTIN_FITS = ("ward", "blinn_phong", "phong", "lafortune", "ashikhmin_shirley", "cook_torrance", "roughconductor",
-                "roughplastic", "principled")
+                "principled")
 
 
 def builtin_fits() -> list[str]:
@@ -363,8 +364,7 @@ def fit(target, model="roughconductor", metric: str = "rms", lobes: int | None =
 
     metric: 'rms' (Ngan et al.'s cosine-weighted RMS), 'log' or 'cbrt'.
     lobes: 1 (the model alone) or 2 (model + Lambert, the default except for
-    `diffuse`; a model's own `diffuse_reflectance` is then held at 0, the
-    Lambert lobe taking its place, unless named in `fixed` or `free`). fixed: parameters held at given values. starts:
+    `diffuse`; a model's own diffuse term stays free). fixed: parameters held at given values. starts:
     number of starting points. free: extra parameters to fit (e.g. optional
     or IOR ones). samples: about how many direction pairs to compare.
     """
@@ -378,10 +378,6 @@ def fit(target, model="roughconductor", metric: str = "rms", lobes: int | None =
     if lobes not in (1, 2):
         raise ValueError(f"lobes must be 1 or 2, got {lobes}")
     fixed = dict(fixed or {})
-    if lobes == 2 and any(p["name"] == "diffuse_reflectance" for p in params) \
-            and "diffuse_reflectance" not in fixed and "diffuse_reflectance" not in (free or ()):
-        # The Lambert lobe of the fit stands for the model's own diffuse term.
-        fixed["diffuse_reflectance"] = 0.0
     starts = max(1, int(starts))
     t0 = _time.perf_counter()
     tb, tname, iso = _target(target)
@@ -391,6 +387,8 @@ def fit(target, model="roughconductor", metric: str = "rms", lobes: int | None =
         raise ValueError(f"{tname}: the target evaluates to non-finite values")
     cos_i = wi[:, 2].astype(np.float64)
     frees = free_parameters(model, fixed, free, isotropic=iso)
+    frees = _sensitive(frees, name, fixed, build, wi, wo,
+                       reflection_only=not (int(getattr(tb, "flags", 0) or 0) & int(_bsdf.Lobe.TRANSMISSION)))
     space = _Space(name, frees, fixed or {}, lobes)
     if space.n == 0:
         raise ValueError(f"{name}: no free parameters to fit (all fixed?)")
@@ -443,17 +441,25 @@ def fit(target, model="roughconductor", metric: str = "rms", lobes: int | None =
     lam_err = errors(_lambert_eval(wi, wo, lam_rho), tv, cos_i)
 
     x0s = [space.default_point()]
+    diffuse_names = ("diffuse_reflectance", "reflectance")
     if lobes == 2:
-        z = space.default_point()
+        # Near the Lambert-only fit: the model's colours low (its own diffuse off), w = 0.9.
+        z, i = space.default_point(), 0
+        for f in frees:
+            if f.size == 3:
+                z[i:i + 3] = 0.0 if f.name in diffuse_names else 0.1
+            i += f.size
         z[space.n_model:] = [0.9, *np.clip(lam_rho / 0.9, 0, 1)]
         x0s.append(z)
-    if lobes == 1 and any(f.name in ("diffuse_reflectance", "reflectance") for f in frees):
+    if any(f.name in diffuse_names for f in frees):
         # Start from the Lambert fit: diffuse colour = its ρ, other colours at a tenth of their range.
         z, i = space.default_point(), 0
         for f in frees:
             if f.size == 3:
-                z[i:i + 3] = space._from(lam_rho, f) if f.name in ("diffuse_reflectance", "reflectance") else 0.1
+                z[i:i + 3] = space._from(lam_rho, f) if f.name in diffuse_names else 0.1
             i += f.size
+        if lobes == 2:
+            z[space.n_model:] = [0.05, *np.clip(lam_rho, 0, 1)]
         x0s.append(z)
     if starts > len(x0s):
         for p in _halton(starts - len(x0s), space.n, seed):
@@ -528,6 +534,35 @@ def _run_starts(least_squares, fun, jac, starts, max_nfev, bar):
         if bar is not None:
             bar.set_postfix(error=f"{math.sqrt(2 * best.cost):.4g}")
     return best, nfev, msgs
+
+
+def _sensitive(frees, name, fixed, build, wi, wo, reflection_only=True):
+    """Probe each parameter at both ends of its range (the rest at defaults):
+    drop those that do not change eval on the sample set (e.g. sampling
+    rates), and, for a reflection-only target, hold those that switch on a
+    transmission lobe (e.g. principled's spec_trans) at their default."""
+    probe = slice(None, None, max(1, wi.shape[0] // 1500))
+    base = {"type": name, **fixed}
+    for f in frees:
+        base[f.name] = f.default
+    keep = []
+    for f in frees:
+        vals, trans = [], []
+        for v in (f.lo, f.hi):
+            d = dict(base)
+            d[f.name] = v if f.size == 1 else [v] * 3
+            try:
+                b = build(d)
+                vals.append(np.asarray(b.eval(wi[probe], wo[probe]), dtype=np.float64))
+                trans.append(bool(int(getattr(b, "flags", 0)) & int(_bsdf.Lobe.TRANSMISSION)))
+            except (ValueError, TypeError):
+                vals.append(None)
+                trans.append(False)
+        if reflection_only and any(trans):
+            continue
+        if vals[0] is None or vals[1] is None or not np.array_equal(vals[0], vals[1]):
+            keep.append(f)
+    return keep
 
 
 def _halton(n: int, dim: int, seed: int = 0) -> np.ndarray:
