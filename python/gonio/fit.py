@@ -367,6 +367,7 @@ def fit(target, model="roughconductor", metric: str = "rms", lobes: int | None =
     `diffuse`; a model's own diffuse term stays free). fixed: parameters held at given values. starts:
     number of starting points. free: extra parameters to fit (e.g. optional
     or IOR ones). samples: about how many direction pairs to compare.
+    progress: a tqdm bar over the starts (default: when stderr is a terminal).
     """
     from scipy.optimize import least_squares
 
@@ -466,7 +467,8 @@ def fit(target, model="roughconductor", metric: str = "rms", lobes: int | None =
             x0s.append(0.05 + 0.9 * p)
     x0s = x0s[:starts] if starts >= 2 else x0s[:1]
 
-    show = progress if progress is not None else False
+    import sys
+    show = progress if progress is not None else bool(getattr(sys.stderr, "isatty", lambda: False)())
     it = x0s
     bar = None
     if show:

@@ -240,3 +240,50 @@ impl TensorFile {
         self.bytes.len()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn file(fields: &[(&str, u8, u64, &[u64])], body: usize) -> Vec<u8> {
+        let mut b = b"tensor_file\0".to_vec();
+        b.extend_from_slice(&[1, 0]);
+        b.extend_from_slice(&(fields.len() as u32).to_le_bytes());
+        for (name, dt, off, shape) in fields {
+            b.extend_from_slice(&(name.len() as u16).to_le_bytes());
+            b.extend_from_slice(name.as_bytes());
+            b.extend_from_slice(&(shape.len() as u16).to_le_bytes());
+            b.push(*dt);
+            b.extend_from_slice(&off.to_le_bytes());
+            for s in *shape {
+                b.extend_from_slice(&s.to_le_bytes());
+            }
+        }
+        b.resize(b.len() + body, 0);
+        b
+    }
+
+    #[test]
+    fn header_sizes_are_checked_before_allocation() {
+        let p = Path::new("t.bsdf");
+        let ok = file(&[("a", 10, 64, &[4, 2])], 64);
+        let t = TensorFile::parse(p, ok).unwrap();
+        assert_eq!(t.f32s("a").unwrap().len(), 8);
+        // Gigabytes claimed, a few bytes present.
+        let e = TensorFile::parse(p, file(&[("a", 10, 64, &[1 << 30, 1 << 10])], 64)).unwrap_err().to_string();
+        assert!(e.contains("t.bsdf") && e.contains("'a'") && e.contains("truncated or corrupted"), "{e}");
+        // A shape whose product overflows 64 bits.
+        let e = TensorFile::parse(p, file(&[("a", 10, 64, &[u64::MAX, 3])], 64)).unwrap_err().to_string();
+        assert!(e.contains("overflow") || e.contains("2^64"), "{e}");
+        // An offset past the end, an unknown type, a field count beyond the file.
+        assert!(TensorFile::parse(p, file(&[("a", 10, 1 << 40, &[1])], 64)).is_err());
+        assert!(TensorFile::parse(p, file(&[("a", 42, 64, &[1])], 64)).unwrap_err().to_string().contains("unknown element type"));
+        let mut many = file(&[("a", 10, 64, &[1])], 64);
+        many[14..18].copy_from_slice(&u32::MAX.to_le_bytes());
+        assert!(TensorFile::parse(p, many).unwrap_err().to_string().contains("fields"));
+        // NaN in the data.
+        let mut nan = file(&[("a", 10, 64, &[2])], 64);
+        nan[68..72].copy_from_slice(&f32::NAN.to_le_bytes());
+        assert!(TensorFile::parse(p, nan).unwrap().f32s("a").unwrap_err().to_string().contains("non-finite"));
+    }
+}
