@@ -16,6 +16,7 @@ COMMANDS = [
     ("demo", "gonio.demo", "the lecture's facts and models, measured by gonio"),
     ("plot", "gonio.plot_cli", "draw lobes, slices, albedo, Fresnel curves or appearance panels"),
     ("models", "gonio.cli", "list the models and their parameter declarations"),
+    ("fit", "gonio.fit_cli", "fit analytic models to measured BRDF files"),
 ]
 
 
