@@ -9,6 +9,7 @@ from conftest import REPO
 
 def _blocks():
     text = (REPO / "README.md").read_text()
+    # ```python blocks run; ```py blocks (which need data the README cannot ship) are shown only.
     return re.findall(r"```python\n(.*?)```", text, flags=re.S)
 
 
