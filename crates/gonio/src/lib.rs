@@ -7,11 +7,13 @@
 
 pub mod batch;
 pub mod bsdf;
+pub mod bssrdf;
 pub mod color;
 pub mod error;
 pub mod fresnel;
 pub mod geometry;
 pub mod materials;
+pub mod microsurface;
 pub mod params;
 pub mod sampling;
 pub mod texture;

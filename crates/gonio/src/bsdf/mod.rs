@@ -16,6 +16,8 @@ pub mod registry;
 pub mod conductor;
 pub mod dielectric;
 pub mod diffuse;
+pub mod tabulated;
+pub mod btf;
 
 pub use registry::{load, model, models, Loaded, Model};
 

@@ -37,6 +37,8 @@ static MODELS: &[&Model] = &[
     &super::diffuse::MODEL,
     &super::conductor::MODEL,
     &super::dielectric::MODEL,
+    &super::tabulated::MODEL,
+    &super::btf::MODEL,
 ];
 
 /// Every registered model.

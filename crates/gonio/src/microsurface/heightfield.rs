@@ -1,0 +1,255 @@
+//! Periodic height fields on an n × n grid (vertex heights, spacing 1),
+//! each cell split into two triangles along its (0,0)–(1,1) diagonal.
+//!
+//! Kinds:
+//! - `gaussian`: white Gaussian noise filtered by a periodic Gaussian kernel
+//!   of standard deviation `corr` cells: a Gaussian random field. A facet's
+//!   slopes are linear combinations of heights, hence jointly Gaussian with
+//!   zero mean: Beckmann-distributed normals (D(m) = P22(slope)/cos⁴θm with
+//!   P22 Gaussian). Heights are rescaled so that the facet-averaged
+//!   E[tan²θm] = E[sx² + sy²] equals α² exactly (Beckmann: each slope
+//!   component has variance α²/2). One small deviation remains: on a
+//!   triangle the two slopes are finite differences at shifted places and
+//!   correlate by about −1/(4 corr²); [`SlopeStats`] measures it.
+//! - `woven`: a plain weave of `threads` × `threads` round threads, over and
+//!   under (meso scale, for BTFs).
+//! - `bumps`: a square lattice of spherical-cap bumps (an embossed pattern).
+//! - `flat`: zero everywhere (a BTF of it is its base BRDF).
+
+use crate::error::{Error, Result};
+use crate::sampling::Pcg32;
+
+#[derive(Clone, Debug)]
+pub struct HeightField {
+    pub n: usize,
+    /// Heights at vertices, index j · n + i (i along x, j along y).
+    pub h: Vec<f32>,
+    pub hmin: f32,
+    pub hmax: f32,
+    /// Largest vertex height of each cell (for skipping cells in the tracer).
+    pub cell_max: Vec<f32>,
+}
+
+/// Slope statistics over all facets (each triangle weighs its projected area, ½).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SlopeStats {
+    pub var_x: f64,
+    pub var_y: f64,
+    /// Correlation coefficient of the two slopes of a facet.
+    pub corr_xy: f64,
+    /// Excess kurtosis of each slope component (0 for a Gaussian).
+    pub kurtosis_x: f64,
+    pub kurtosis_y: f64,
+    /// E[tan² θm] = E[sx² + sy²] (α² for Beckmann).
+    pub mean_tan2: f64,
+    /// Equivalent Beckmann roughness √E[tan²θm].
+    pub alpha: f64,
+}
+
+impl HeightField {
+    pub fn from_heights(n: usize, h: Vec<f32>) -> Result<HeightField> {
+        if n < 2 || h.len() != n * n {
+            return Err(Error::value("heightfield", "heights", format!("need an n × n array with n ≥ 2, got {} values for n = {n}", h.len())));
+        }
+        if let Some(x) = h.iter().find(|x| !x.is_finite()) {
+            return Err(Error::value("heightfield", "heights", format!("every height must be finite, got {x}")));
+        }
+        let mut hf = HeightField { n, h, hmin: 0.0, hmax: 0.0, cell_max: vec![] };
+        hf.update_bounds();
+        Ok(hf)
+    }
+
+    fn update_bounds(&mut self) {
+        let n = self.n;
+        self.hmin = self.h.iter().copied().fold(f32::INFINITY, f32::min);
+        self.hmax = self.h.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+        self.cell_max = (0..n * n)
+            .map(|c| {
+                let (i, j) = (c % n, c / n);
+                self.at(i, j).max(self.at(i + 1, j)).max(self.at(i, j + 1)).max(self.at(i + 1, j + 1))
+            })
+            .collect();
+    }
+
+    /// Height at vertex (i, j), wrapping around.
+    #[inline]
+    pub fn at(&self, i: usize, j: usize) -> f32 {
+        self.h[(j % self.n) * self.n + (i % self.n)]
+    }
+
+    pub fn flat(n: usize) -> HeightField {
+        HeightField::from_heights(n, vec![0.0; n * n]).expect("valid")
+    }
+
+    /// Beckmann microsurface of roughness `alpha`, correlation length `corr` cells.
+    pub fn gaussian(n: usize, alpha: f64, corr: f64, seed: u64) -> Result<HeightField> {
+        if !(alpha > 0.0 && alpha <= 2.0) {
+            return Err(Error::value("heightfield", "alpha", format!("must lie in (0, 2], got {alpha}")));
+        }
+        if !(corr >= 1.0 && corr * 6.0 <= n as f64) {
+            return Err(Error::value("heightfield", "corr", format!("must lie in [1, n/6] = [1, {}] cells, got {corr}", n / 6)));
+        }
+        let mut rng = Pcg32::new(seed, 0x6a09e667);
+        // Box-Muller white noise.
+        let mut w = vec![0f64; n * n];
+        for k in (0..n * n).step_by(2) {
+            let (u1, u2) = (1.0 - rng.next_f64(), rng.next_f64());
+            let r = (-2.0 * u1.ln()).sqrt();
+            w[k] = r * (2.0 * std::f64::consts::PI * u2).cos();
+            if k + 1 < n * n {
+                w[k + 1] = r * (2.0 * std::f64::consts::PI * u2).sin();
+            }
+        }
+        // Separable periodic Gaussian blur.
+        let rad = (4.0 * corr).ceil() as i64;
+        let ker: Vec<f64> = (-rad..=rad).map(|k| (-(k * k) as f64 / (2.0 * corr * corr)).exp()).collect();
+        let ni = n as i64;
+        let mut tmp = vec![0f64; n * n];
+        for j in 0..n {
+            for i in 0..n {
+                let mut s = 0.0;
+                for (t, kv) in ker.iter().enumerate() {
+                    let ii = (i as i64 + t as i64 - rad).rem_euclid(ni) as usize;
+                    s += kv * w[j * n + ii];
+                }
+                tmp[j * n + i] = s;
+            }
+        }
+        for j in 0..n {
+            for i in 0..n {
+                let mut s = 0.0;
+                for (t, kv) in ker.iter().enumerate() {
+                    let jj = (j as i64 + t as i64 - rad).rem_euclid(ni) as usize;
+                    s += kv * tmp[jj * n + i];
+                }
+                w[j * n + i] = s;
+            }
+        }
+        let mean = w.iter().sum::<f64>() / (n * n) as f64;
+        let mut hf = HeightField::from_heights(n, w.iter().map(|x| (x - mean) as f32).collect())?;
+        let st = hf.slope_stats();
+        let scale = alpha / st.mean_tan2.sqrt();
+        for x in hf.h.iter_mut() {
+            *x = (*x as f64 * scale) as f32;
+        }
+        hf.update_bounds();
+        Ok(hf)
+    }
+
+    /// A plain weave: `threads` threads each way, height amplitude
+    /// `amplitude` (fraction of the tile width).
+    pub fn woven(n: usize, threads: usize, amplitude: f64) -> Result<HeightField> {
+        if threads == 0 || threads * 4 > n {
+            return Err(Error::value("heightfield", "threads", format!("must lie in [1, n/4] = [1, {}], got {threads}", n / 4)));
+        }
+        let k = threads as f64;
+        let scale = amplitude * n as f64;
+        let h = (0..n * n)
+            .map(|c| {
+                let (x, y) = ((c % n) as f64 / n as f64, (c / n) as f64 / n as f64);
+                let thread = |a: f64, b: f64| {
+                    // Round cross-section across the thread, undulating along it,
+                    // alternating over/under with the thread index.
+                    let ia = (a * k).floor();
+                    let fa = a * k - ia;
+                    let across = (1.0 - (2.0 * fa - 1.0).powi(2)).max(0.0).sqrt();
+                    let sign = if (ia as i64) % 2 == 0 { 1.0 } else { -1.0 };
+                    0.5 * across + 0.25 * sign * (std::f64::consts::PI * b * k).cos()
+                };
+                let warp = thread(x, y);
+                let weft = thread(y, x + 1.0 / k);
+                (scale * warp.max(weft)) as f32
+            })
+            .collect();
+        HeightField::from_heights(n, h)
+    }
+
+    /// A `count` × `count` lattice of spherical-cap bumps of relative
+    /// radius `radius` (of a lattice cell) and height `amplitude` (fraction of the tile width).
+    pub fn bumps(n: usize, count: usize, radius: f64, amplitude: f64) -> Result<HeightField> {
+        if count == 0 || count * 4 > n {
+            return Err(Error::value("heightfield", "count", format!("must lie in [1, n/4] = [1, {}], got {count}", n / 4)));
+        }
+        if !(radius > 0.0 && radius <= 0.5) {
+            return Err(Error::value("heightfield", "radius", format!("must lie in (0, 0.5], got {radius}")));
+        }
+        let k = count as f64;
+        let scale = amplitude * n as f64;
+        let h = (0..n * n)
+            .map(|c| {
+                let (x, y) = ((c % n) as f64 / n as f64 * k, (c / n) as f64 / n as f64 * k);
+                let (dx, dy) = (x.fract() - 0.5, y.fract() - 0.5);
+                let r2 = (dx * dx + dy * dy) / (radius * radius);
+                (scale * (1.0 - r2).max(0.0).sqrt()) as f32
+            })
+            .collect();
+        HeightField::from_heights(n, h)
+    }
+
+    /// Slopes (∂h/∂x, ∂h/∂y) of triangle `k` (0: below the diagonal, 1: above) of cell (i, j).
+    #[inline]
+    pub fn slopes(&self, i: usize, j: usize, k: usize) -> (f32, f32) {
+        let (h00, h10, h01, h11) = (self.at(i, j), self.at(i + 1, j), self.at(i, j + 1), self.at(i + 1, j + 1));
+        if k == 0 {
+            (h10 - h00, h11 - h10)
+        } else {
+            (h11 - h01, h01 - h00)
+        }
+    }
+
+    pub fn slope_stats(&self) -> SlopeStats {
+        let n = self.n;
+        let (mut sx2, mut sy2, mut sxy, mut sx4, mut sy4) = (0f64, 0f64, 0f64, 0f64, 0f64);
+        let (mut mx, mut my) = (0f64, 0f64);
+        let m = (2 * n * n) as f64;
+        for j in 0..n {
+            for i in 0..n {
+                for k in 0..2 {
+                    let (a, b) = self.slopes(i, j, k);
+                    let (a, b) = (a as f64, b as f64);
+                    mx += a;
+                    my += b;
+                    sx2 += a * a;
+                    sy2 += b * b;
+                    sxy += a * b;
+                    sx4 += a.powi(4);
+                    sy4 += b.powi(4);
+                }
+            }
+        }
+        let (vx, vy) = (sx2 / m - (mx / m).powi(2), sy2 / m - (my / m).powi(2));
+        let safe = |v: f64| if v > 0.0 { v } else { f64::NAN };
+        SlopeStats {
+            var_x: vx,
+            var_y: vy,
+            corr_xy: (sxy / m) / (safe(vx) * safe(vy)).sqrt(),
+            kurtosis_x: (sx4 / m) / safe(vx * vx) - 3.0,
+            kurtosis_y: (sy4 / m) / safe(vy * vy) - 3.0,
+            mean_tan2: (sx2 + sy2) / m,
+            alpha: ((sx2 + sy2) / m).sqrt(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn gaussian_field_has_beckmann_slopes() {
+        let hf = HeightField::gaussian(256, 0.4, 5.0, 7).unwrap();
+        let s = hf.slope_stats();
+        assert!((s.alpha - 0.4).abs() < 1e-4, "{s:?}");
+        // Each component: variance α²/2, Gaussian (excess kurtosis ≈ 0), nearly uncorrelated.
+        assert!((s.var_x / (0.08) - 1.0).abs() < 0.1 && (s.var_y / 0.08 - 1.0).abs() < 0.1, "{s:?}");
+        assert!(s.kurtosis_x.abs() < 0.15 && s.kurtosis_y.abs() < 0.15, "{s:?}");
+        assert!(s.corr_xy.abs() < 0.05, "{s:?}");
+    }
+
+    #[test]
+    fn bad_parameters_are_named() {
+        assert!(HeightField::gaussian(64, 0.0, 3.0, 1).unwrap_err().to_string().contains("alpha"));
+        assert!(HeightField::gaussian(64, 0.5, 30.0, 1).unwrap_err().to_string().contains("corr"));
+        assert!(HeightField::from_heights(3, vec![0.0; 8]).is_err());
+    }
+}
