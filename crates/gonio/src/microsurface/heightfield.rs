@@ -2,15 +2,21 @@
 //! each cell split into two triangles along its (0,0)–(1,1) diagonal.
 //!
 //! Kinds:
+//! Cells alternate their diagonal in a checkerboard (see
+//! [`HeightField::main_diagonal`]), so n must be even.
+//!
 //! - `gaussian`: white Gaussian noise filtered by a periodic Gaussian kernel
 //!   of standard deviation `corr` cells: a Gaussian random field. A facet's
 //!   slopes are linear combinations of heights, hence jointly Gaussian with
 //!   zero mean: Beckmann-distributed normals (D(m) = P22(slope)/cos⁴θm with
 //!   P22 Gaussian). Heights are rescaled so that the facet-averaged
 //!   E[tan²θm] = E[sx² + sy²] equals α² exactly (Beckmann: each slope
-//!   component has variance α²/2). One small deviation remains: on a
-//!   triangle the two slopes are finite differences at shifted places and
-//!   correlate by about −1/(4 corr²); [`SlopeStats`] measures it.
+//!   component has variance α²/2). On one triangle the two slopes are
+//!   finite differences at shifted places and correlate by about
+//!   ±1/(4 corr²), the sign set by the diagonal: the checkerboard cancels
+//!   it on average; [`SlopeStats`] measures what is left. A realization
+//!   has about n²/(8π corr²) independent slope samples: the tests use
+//!   n = 2048, corr = 1.5 for ~10⁵.
 //! - `woven`: a plain weave of `threads` × `threads` round threads, over and
 //!   under (meso scale, for BTFs).
 //! - `bumps`: a square lattice of spherical-cap bumps (an embossed pattern).
@@ -48,8 +54,8 @@ pub struct SlopeStats {
 
 impl HeightField {
     pub fn from_heights(n: usize, h: Vec<f32>) -> Result<HeightField> {
-        if n < 2 || h.len() != n * n {
-            return Err(Error::value("heightfield", "heights", format!("need an n × n array with n ≥ 2, got {} values for n = {n}", h.len())));
+        if n < 2 || n % 2 != 0 || h.len() != n * n {
+            return Err(Error::value("heightfield", "heights", format!("need an n × n array with n even and ≥ 2, got {} values for n = {n}", h.len())));
         }
         if let Some(x) = h.iter().find(|x| !x.is_finite()) {
             return Err(Error::value("heightfield", "heights", format!("every height must be finite, got {x}")));
@@ -186,14 +192,34 @@ impl HeightField {
         HeightField::from_heights(n, h)
     }
 
-    /// Slopes (∂h/∂x, ∂h/∂y) of triangle `k` (0: below the diagonal, 1: above) of cell (i, j).
+    /// Whether cell (i, j) is split along its (0,0)–(1,1) diagonal; the
+    /// other cells (a checkerboard) use (1,0)–(0,1). Alternating cancels the
+    /// slope correlation that one fixed diagonal gives (±1/(4 corr²)).
+    #[inline]
+    pub fn main_diagonal(i: usize, j: usize) -> bool {
+        (i + j) % 2 == 0
+    }
+
+    /// Corner offsets of triangle `k` of cell (i, j).
+    #[inline]
+    pub fn triangle(i: usize, j: usize, k: usize) -> [(usize, usize); 3] {
+        match (Self::main_diagonal(i, j), k) {
+            (true, 0) => [(0, 0), (1, 0), (1, 1)],
+            (true, _) => [(0, 0), (1, 1), (0, 1)],
+            (false, 0) => [(0, 0), (1, 0), (0, 1)],
+            (false, _) => [(1, 0), (1, 1), (0, 1)],
+        }
+    }
+
+    /// Slopes (∂h/∂x, ∂h/∂y) of triangle `k` of cell (i, j).
     #[inline]
     pub fn slopes(&self, i: usize, j: usize, k: usize) -> (f32, f32) {
         let (h00, h10, h01, h11) = (self.at(i, j), self.at(i + 1, j), self.at(i, j + 1), self.at(i + 1, j + 1));
-        if k == 0 {
-            (h10 - h00, h11 - h10)
-        } else {
-            (h11 - h01, h01 - h00)
+        match (Self::main_diagonal(i, j), k) {
+            (true, 0) => (h10 - h00, h11 - h10),
+            (true, _) => (h11 - h01, h01 - h00),
+            (false, 0) => (h10 - h00, h01 - h00),
+            (false, _) => (h11 - h01, h11 - h10),
         }
     }
 

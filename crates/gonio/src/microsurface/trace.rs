@@ -69,13 +69,13 @@ pub fn intersect(hf: &HeightField, o: DVec3, d: DVec3, skip: Option<u32>) -> Tra
         if z0.min(z1) <= hf.cell_max[cell] as f64 + 1e-9 {
             let (x0, y0) = (ix as f64, iy as f64);
             let v = |a: usize, b: usize| DVec3::new(x0 + a as f64, y0 + b as f64, hf.at(ci + a, cj + b) as f64);
-            let (p00, p10, p01, p11) = (v(0, 0), v(1, 0), v(0, 1), v(1, 1));
             let mut best: Option<(f64, u32)> = None;
-            for (k, (a, b, c)) in [(p00, p10, p11), (p00, p11, p01)].into_iter().enumerate() {
+            for k in 0..2 {
                 let id = (cell * 2 + k) as u32;
                 if Some(id) == skip {
                     continue;
                 }
+                let [a, b, c] = HeightField::triangle(ci, cj, k).map(|(p, q)| v(p, q));
                 if let Some(t) = tri_hit(o, d, a, b, c) {
                     if t > TMIN && best.is_none_or(|(bt, _)| t < bt) {
                         best = Some((t, id));
