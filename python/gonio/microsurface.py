@@ -174,6 +174,8 @@ def plot_lobes(alpha: float = 0.5, thetas_deg=(0, 30, 60, 80), *, n: int = 1024,
         row[3].plot(th[o], m.total[sel, 0][o], "s-", ms=3, label="sim single+multi")
         row[3].set_xlabel("θo (signed, plane of incidence)", fontsize=7)
         row[3].set_yscale("log")
+        top = float(max(m.total[sel, 0].max(), ana[sel].max()))
+        row[3].set_ylim(top * 1e-3, top * 1.5)
         row[3].legend(fontsize=6)
         row[3].tick_params(labelsize=6)
     fig.suptitle(f"Virtual gonio-reflectometer: Beckmann height field α = {alpha}, white mirror facets, {rays:,} rays per θi", fontsize=10)

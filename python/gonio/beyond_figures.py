@@ -1,0 +1,70 @@
+"""Make the README's "beyond the BRDF" pictures and print the figures they show.
+
+    python -m gonio.beyond_figures docs/
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+
+def main(outdir: str = "docs", which: str = "dipole,lobes,energy,btf") -> int:
+    from . import btf, bssrdf, microsurface as ms
+
+    out = Path(outdir)
+    out.mkdir(parents=True, exist_ok=True)
+    facts = {}
+    which = set(which.split(","))
+    if "dipole" in which:
+        _dipole(out, facts)
+    if "lobes" in which:
+        ms.plot_lobes(alpha=0.5, filename=str(out / "beyond_lobes.png"))
+    if "energy" in which:
+        _energy(facts)
+    if "btf" in which:
+        _btf(out, facts)
+    print(json.dumps(facts, indent=1))
+    return 0
+
+
+def _dipole(out, facts):
+    from . import bssrdf
+
+    bssrdf.plot_profiles(filename=str(out / "beyond_dipole.png"))
+    facts["dipole_total_rd"] = {n: [round(float(x), 4) for x in bssrdf.Dipole.preset(n).total_rd] for n in bssrdf.presets()}
+    facts["dipole_mfp_mm"] = {n: [round(float(x), 3) for x in bssrdf.Dipole.preset(n).mfp] for n in bssrdf.presets()}
+
+
+def _energy(facts):
+    from . import microsurface as ms
+
+    rows = []
+    for alpha in (0.1, 0.3, 0.5, 1.0):
+        h = ms.heightfield("gaussian", 1024, alpha=alpha, corr=1.5, seed=4)
+        for td in (0, 45, 70):
+            t = np.radians(td)
+            wi = [np.sin(t), 0, np.cos(t)]
+            m = ms.simulate(h, {"type": "mirror"}, wi, grid=16, rays=500_000)
+            ana = ms.analytic_bins("beckmann", alpha, wi, 16, sub=6).sum() * np.pi / 256
+            rows.append({"alpha": alpha, "theta_i": td, "single_sim": round(float(m.energy_single[0]), 4), "single_smith": round(float(ana), 4), "multi": round(float(m.energy_multi[0]), 4)})
+    facts["white_mirror_energy"] = rows
+
+
+def _btf(out, facts):
+    from . import btf, microsurface as ms
+
+    h = ms.heightfield("woven", 128, threads=4, amplitude=0.15)
+    with tempfile.TemporaryDirectory() as d:
+        p = Path(d) / "weave.gbtf"
+        btf.measure(h, {"type": "diffuse", "reflectance": [0.8, 0.55, 0.35]}, p, ni=6, no=6, nu=16, nv=16, rays=600_000)
+        btf.plot(p, out=str(out / "beyond_btf.png"))
+        facts["btf_file_bytes"] = p.stat().st_size
+
+
+if __name__ == "__main__":
+    sys.exit(main(*sys.argv[1:]))
