@@ -13,6 +13,7 @@ pub mod fresnel;
 pub mod geometry;
 pub mod materials;
 pub mod params;
+pub mod render;
 pub mod sampling;
 pub mod texture;
 

@@ -1,0 +1,186 @@
+//! Integrators, as Mitsuba 3's: `direct` (emitter and BSDF samples at the
+//! first hit, combined by multiple importance sampling with the power
+//! heuristic, Veach & Guibas 1995) and `path` (unidirectional path tracing
+//! with next-event estimation and MIS, Russian roulette from `rr_depth`
+//! with q = min(max(throughput)·η², 0.95), `max_depth` = −1 unbounded; delta
+//! lobes and refraction chains are followed by BSDF sampling).
+
+use super::emitter::Emitter;
+use super::ray::{offset, Ray};
+use super::scene::{Integrator, Scene};
+use super::shape::Interaction;
+use crate::bsdf::{Context, Lobe};
+use crate::color::Rgb;
+use crate::geometry::{Vec2, Vec3};
+use crate::sampling::Pcg32;
+
+#[inline]
+fn mis(a: f32, b: f32) -> f32 {
+    let (a2, b2) = (a * a, b * b);
+    let w = a2 / (a2 + b2);
+    if w.is_finite() { w } else { 0.0 }
+}
+
+/// Emitted radiance at a hit toward `wo` (area lights are one-sided).
+fn emitted(scene: &Scene, it: &Interaction, wo: Vec3) -> Rgb {
+    match scene.shapes[it.shape].emitter.map(|e| &scene.emitters[e]) {
+        Some(Emitter::Area { radiance, .. }) if it.ng.dot(wo) > 0.0 => radiance.eval(it.uv),
+        _ => Rgb::ZERO,
+    }
+}
+
+/// Solid-angle density with which light sampling from `p` picks the hit `it` (area light only).
+fn pdf_area(scene: &Scene, p: Vec3, it: &Interaction) -> f32 {
+    let s = &scene.shapes[it.shape];
+    s.pdf_direction(p, it.p, it.ng) / scene.emitters.len() as f32
+}
+
+/// Light sampling: an emitter chosen uniformly by `u1`, a direction toward it by `u2`.
+/// Returns (direction, value/pdf, pdf, delta) for unoccluded samples.
+fn sample_light(scene: &Scene, it: &Interaction, u1: f32, u2: Vec2) -> Option<(Vec3, Rgb, f32, bool)> {
+    let n = scene.emitters.len();
+    if n == 0 {
+        return None;
+    }
+    let k = ((u1 * n as f32) as usize).min(n - 1);
+    let ls = scene.emitters[k].sample(&scene.shapes, it.p, u2)?;
+    if !(ls.pdf > 0.0) || ls.value == Rgb::ZERO {
+        return None;
+    }
+    let o = offset(it.p, it.ng, ls.wi);
+    let tmax = if ls.dist.is_finite() { (ls.dist - (o - it.p).length()) * (1.0 - 1e-4) } else { f32::INFINITY };
+    if scene.occluded(&Ray { o, d: ls.wi, tmax }) {
+        return None;
+    }
+    let pdf = ls.pdf / n as f32;
+    Some((ls.wi, ls.value / pdf, pdf, ls.delta))
+}
+
+/// Radiance along a camera ray.
+pub fn li(scene: &Scene, ray: Ray, rng: &mut Pcg32) -> Rgb {
+    match scene.integrator {
+        Integrator::Direct { emitter_samples, bsdf_samples, hide_emitters } => direct(scene, ray, rng, emitter_samples, bsdf_samples, hide_emitters),
+        Integrator::Path { max_depth, rr_depth, hide_emitters } => path(scene, ray, rng, max_depth, rr_depth, hide_emitters),
+    }
+}
+
+fn env_radiance(scene: &Scene, d: Vec3) -> Rgb {
+    scene.env.iter().map(|&e| scene.emitters[e].eval_env(d)).sum()
+}
+
+fn direct(scene: &Scene, ray: Ray, rng: &mut Pcg32, es: u32, bs: u32, hide: bool) -> Rgb {
+    let Some(it) = scene.intersect(&ray) else {
+        return if hide { Rgb::ZERO } else { env_radiance(scene, ray.d) };
+    };
+    let wo_w = -ray.d;
+    let mut result = if hide { Rgb::ZERO } else { emitted(scene, &it, wo_w) };
+    let bsdf = &scene.shapes[it.shape].bsdf;
+    let ctx = Context { uv: it.uv, ..Default::default() };
+    let wo = it.frame.to_local(wo_w);
+    let total = (es + bs) as f32;
+    let (frac_lum, frac_bsdf) = (es as f32 / total, bs as f32 / total);
+    let n_em = scene.emitters.len() as f32;
+    let smooth = bsdf.flags().intersects(Lobe(Lobe::DIFFUSE.0 | Lobe::GLOSSY.0));
+    for _ in 0..es {
+        let u_pick = (rng.next_f32(), rng.next_vec2());
+        if !smooth {
+            continue;
+        }
+        let Some((wi_w, value, pdf, delta)) = sample_light(scene, &it, u_pick.0, u_pick.1) else { continue };
+        let wi = it.frame.to_local(wi_w);
+        let (f, bpdf) = bsdf.eval_pdf(&ctx, wi, wo);
+        let w = if delta { 1.0 } else { mis(pdf * frac_lum, bpdf * frac_bsdf) };
+        result += f * wi.z.abs() * value * (w / es as f32);
+    }
+    for _ in 0..bs {
+        let Some(s) = bsdf.sample(&ctx, wo, rng.next_vec3()) else { continue };
+        let d = it.frame.to_world(s.wi);
+        let r = Ray::new(offset(it.p, it.ng, d), d);
+        let delta = s.lobe.is_delta();
+        match scene.intersect(&r) {
+            Some(h) => {
+                let le = emitted(scene, &h, -d);
+                if le != Rgb::ZERO {
+                    let epdf = if delta { 0.0 } else { pdf_area(scene, it.p, &h) };
+                    result += s.weight * le * (mis(s.pdf * frac_bsdf, epdf * frac_lum) / bs as f32);
+                }
+            }
+            None => {
+                for &e in &scene.env {
+                    let em = &scene.emitters[e];
+                    let epdf = if delta { 0.0 } else { em.pdf_env(d) / n_em };
+                    result += s.weight * em.eval_env(d) * (mis(s.pdf * frac_bsdf, epdf * frac_lum) / bs as f32);
+                }
+            }
+        }
+    }
+    result
+}
+
+fn path(scene: &Scene, mut ray: Ray, rng: &mut Pcg32, max_depth: i64, rr_depth: i64, hide: bool) -> Rgb {
+    let mut result = Rgb::ZERO;
+    let mut throughput = Rgb::ONE;
+    let mut eta = 1.0f32;
+    let mut depth: i64 = 0;
+    let mut prev_pdf = 1.0f32;
+    let mut prev_delta = true;
+    let mut prev_p = ray.o;
+    let n_em = scene.emitters.len() as f32;
+    let unbounded = max_depth < 0;
+    loop {
+        let hit = scene.intersect(&ray);
+        let visible = !(hide && depth == 0);
+        let Some(it) = hit else {
+            if visible {
+                for &e in &scene.env {
+                    let em = &scene.emitters[e];
+                    let w = if prev_delta { 1.0 } else { mis(prev_pdf, em.pdf_env(ray.d) / n_em) };
+                    result += throughput * em.eval_env(ray.d) * w;
+                }
+            }
+            break;
+        };
+        if visible {
+            let le = emitted(scene, &it, -ray.d);
+            if le != Rgb::ZERO {
+                let w = if prev_delta { 1.0 } else { mis(prev_pdf, pdf_area(scene, prev_p, &it)) };
+                result += throughput * le * w;
+            }
+        }
+        if !(unbounded || depth + 1 < max_depth) {
+            break;
+        }
+        let bsdf = &scene.shapes[it.shape].bsdf;
+        let ctx = Context { uv: it.uv, ..Default::default() };
+        let wo = it.frame.to_local(-ray.d);
+        let (u1, u2) = (rng.next_f32(), rng.next_vec2());
+        if bsdf.flags().intersects(Lobe(Lobe::DIFFUSE.0 | Lobe::GLOSSY.0)) {
+            if let Some((wi_w, value, pdf, delta)) = sample_light(scene, &it, u1, u2) {
+                let wi = it.frame.to_local(wi_w);
+                let (f, bpdf) = bsdf.eval_pdf(&ctx, wi, wo);
+                let w = if delta { 1.0 } else { mis(pdf, bpdf) };
+                result += throughput * f * wi.z.abs() * value * w;
+            }
+        }
+        let Some(s) = bsdf.sample(&ctx, wo, rng.next_vec3()) else { break };
+        throughput *= s.weight;
+        eta *= s.eta;
+        let d = it.frame.to_world(s.wi);
+        prev_pdf = s.pdf;
+        prev_delta = s.lobe.is_delta();
+        prev_p = it.p;
+        ray = Ray::new(offset(it.p, it.ng, d), d);
+        depth += 1;
+        if depth >= rr_depth {
+            let q = (throughput.max_element() * eta * eta).min(0.95);
+            if !(rng.next_f32() < q) {
+                break;
+            }
+            throughput /= q;
+        }
+        if throughput.max_element() <= 0.0 || !throughput.is_finite() {
+            break;
+        }
+    }
+    result
+}

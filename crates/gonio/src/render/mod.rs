@@ -1,0 +1,105 @@
+//! The renderer: "evaluating the reflection equation renders images".
+//!
+//! Reads Mitsuba 3 scenes (XML or the `load_dict` structure) made of the
+//! parts this module implements, and renders them with any gonio BSDF:
+//! shapes ([`shape`], [`mesh`], [`obj`], [`ply`], [`serialized`]) in a
+//! [`bvh`], a [`camera`], a [`film`] with reconstruction filters, the
+//! [`emitter`]s (including an importance-sampled [`envmap`]), textures
+//! ([`bitmap`], and gonio's checkerboard) and the [`integrator`]s `direct`
+//! and `path`. Multi-threaded over 16×16 tiles with rayon; an image depends
+//! only on the scene and the seed (not on the thread count).
+
+pub mod bitmap;
+pub mod bvh;
+pub mod camera;
+pub mod desc;
+pub mod dict;
+pub mod distribution;
+pub mod emitter;
+pub mod envmap;
+pub mod film;
+pub mod image;
+pub mod integrator;
+pub mod mesh;
+pub mod obj;
+pub mod ply;
+pub mod progress;
+pub mod ray;
+pub mod scene;
+pub mod serialized;
+pub mod shape;
+pub mod transform;
+pub mod xml;
+
+use crate::error::Result;
+use crate::geometry::Vec2;
+use crate::sampling::Pcg32;
+use film::Block;
+use image::Image;
+use rayon::prelude::*;
+pub use scene::{Overrides, Scene};
+use std::sync::atomic::Ordering;
+
+const TILE: usize = 16;
+
+/// Options of one render call.
+#[derive(Clone, Debug, Default)]
+pub struct Options {
+    pub overrides: Overrides,
+    /// Show a progress bar (only on a terminal).
+    pub progress: bool,
+}
+
+/// Load a scene from an XML file with `-D name=value` definitions.
+pub fn load_xml(path: &std::path::Path, defines: &[(String, String)], ov: &Overrides) -> Result<Scene> {
+    let root = xml::load_file(path, defines)?;
+    Scene::build(&root, ov)
+}
+
+/// Load a scene from a dictionary (`{"type": "scene", ...}`); relative files against `base_dir`.
+pub fn load_dict(d: &crate::params::Dict, base_dir: Option<std::path::PathBuf>, ov: &Overrides) -> Result<Scene> {
+    let root = dict::load_dict(d, base_dir)?;
+    Scene::build(&root, ov)
+}
+
+/// Render a scene into a linear RGB image.
+pub fn render(scene: &Scene, opts: &Options) -> Image {
+    let (w, h) = (scene.film.width, scene.film.height);
+    let margin = scene.film.filter.radius().ceil() as usize;
+    let (tx, ty) = (w.div_ceil(TILE), h.div_ceil(TILE));
+    let progress = progress::Progress::start(tx * ty, opts.progress);
+    let done = progress.done.clone();
+    let tiles: Vec<Block> = (0..tx * ty)
+        .into_par_iter()
+        .map(|t| {
+            let (x0, y0) = ((t % tx) * TILE, (t / tx) * TILE);
+            let (x1, y1) = ((x0 + TILE).min(w), (y0 + TILE).min(h));
+            let mut block = Block::new(x0 as i64 - margin as i64, y0 as i64 - margin as i64, x1 - x0 + 2 * margin, y1 - y0 + 2 * margin);
+            for y in y0..y1 {
+                for x in x0..x1 {
+                    // One random stream per pixel: deterministic for a seed.
+                    let mut rng = Pcg32::new(scene.seed.wrapping_mul(0x9E3779B97F4A7C15) ^ (y * w + x) as u64, (y * w + x) as u64);
+                    for _ in 0..scene.spp {
+                        let (px, py) = (x as f32 + rng.next_f32(), y as f32 + rng.next_f32());
+                        let ray = scene.camera.ray(Vec2::new(px / w as f32, py / h as f32));
+                        let l = integrator::li(scene, ray, &mut rng);
+                        block.put(&scene.film.filter, px, py, l, &scene.film);
+                    }
+                }
+            }
+            done.fetch_add(1, Ordering::Relaxed);
+            block
+        })
+        .collect();
+    progress.finish();
+    let mut full = Block::new(0, 0, w, h);
+    for b in &tiles {
+        b.merge_into(&mut full);
+    }
+    let mut img = Image::new(w, h);
+    for k in 0..w * h {
+        let wt = full.weight[k];
+        img.data[k] = if wt > 0.0 { full.sum[k] / wt } else { crate::color::Rgb::ZERO };
+    }
+    img
+}
