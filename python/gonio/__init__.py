@@ -11,5 +11,6 @@ array([0.15915494, 0.15915494, 0.15915494], dtype=float32)
 from ._core import __version__
 from ._bsdf import BSDF, Lobe, SampleRecord, describe, load, model, models
 from . import fresnel, geometry, materials
+from .render import render
 
-__all__ = ["BSDF", "Lobe", "SampleRecord", "load", "models", "model", "describe", "fresnel", "geometry", "materials", "__version__"]
+__all__ = ["BSDF", "Lobe", "SampleRecord", "load", "models", "model", "describe", "fresnel", "geometry", "materials", "render", "__version__"]

@@ -15,6 +15,7 @@ import sys
 COMMANDS = [
     ("demo", "gonio.demo", "the lecture's facts and models, measured by gonio"),
     ("models", "gonio.cli", "list the models and their parameter declarations"),
+    ("render", "gonio.render", "render a Mitsuba 3 scene to EXR or PNG"),
 ]
 
 

@@ -12,6 +12,8 @@ use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
+mod render;
+
 pub fn to_py_err(e: Error) -> PyErr {
     match e {
         Error::ParameterType { .. } => PyTypeError::new_err(e.to_string()),
@@ -365,6 +367,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(fresnel_conductor_polarized, m)?)?;
     m.add_function(wrap_pyfunction!(fresnel_schlick, m)?)?;
     m.add_function(wrap_pyfunction!(material_tables, m)?)?;
+    render::register(m)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -1,0 +1,101 @@
+"""Render Mitsuba 3 scenes with gonio's BSDFs.
+
+>>> img = gonio.render("scene.xml", spp=16)          # (H, W, 3) float32, linear RGB
+>>> img = gonio.render({"type": "scene", ...})       # the structure of mitsuba.load_dict
+
+Command line: ``gonio render scene.xml -o out.exr [--spp N] [-D name=value] [--quiet]``
+(EXR is written linear, PNG as sRGB; the file appears only when complete).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+
+import numpy as np
+
+from . import _core
+
+
+def _plain(x):
+    """numpy arrays and tuples inside a scene dict → lists (the core reads plain values)."""
+    if isinstance(x, dict):
+        return {k: _plain(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_plain(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, np.generic):
+        return x.item()
+    return x
+
+
+def render(scene, spp=None, seed=0, defines=None, progress=False):
+    """Render `scene` (an XML file's path or a scene dictionary) to an (H, W, 3) float32 array.
+
+    spp overrides the sampler's sample_count; seed the sampler's seed (an image
+    depends only on the scene and the seed). defines: {name: value} for the
+    XML's ``$name`` parameters (like ``-D``). progress: a progress bar on a terminal.
+    """
+    if isinstance(scene, dict):
+        scene = _plain(scene)
+    elif isinstance(scene, (str, os.PathLike)):
+        scene = os.fspath(scene)
+    else:
+        raise TypeError("scene must be an XML file's path or a scene dictionary")
+    defs = [(str(k), str(v)) for k, v in (defines or {}).items()]
+    return _core.render(scene, spp=spp, seed=seed, defines=defs, progress=progress)
+
+
+def write_image(image, path):
+    """Write an (H, W, 3) linear image: .exr linear, .png sRGB (via a temporary file)."""
+    _core.write_image(np.ascontiguousarray(image, dtype=np.float32), os.fspath(path))
+
+
+def look_at(origin, target, up=(0, 0, 1)):
+    """The 4×4 camera-to-world matrix of Mitsuba's ``lookat`` (as nested lists)."""
+    o, t, u = (np.asarray(v, dtype=float) for v in (origin, target, up))
+    d = t - o
+    d /= np.linalg.norm(d)
+    left = np.cross(u, d)
+    n = np.linalg.norm(left)
+    if n == 0 or not np.isfinite(n):
+        raise ValueError("look_at: up is parallel to the view direction")
+    left /= n
+    new_up = np.cross(d, left)
+    m = np.eye(4)
+    m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = left, new_up, d, o
+    return m.tolist()
+
+
+def add_parser(sub):
+    p = sub.add_parser("render", help="render a Mitsuba 3 scene (XML) to EXR or PNG")
+    p.add_argument("scene", help="a Mitsuba 3 XML scene file")
+    p.add_argument("-o", "--output", help="output image, .exr (linear) or .png (sRGB); default: the scene's name .exr")
+    p.add_argument("--spp", type=int, help="samples per pixel (overrides the sampler's sample_count)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("-D", dest="defines", action="append", default=[], metavar="NAME=VALUE", help="set a <default> parameter")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    return p
+
+
+def run(args) -> int:
+    from .cli import UserError
+
+    defines = {}
+    for d in args.defines:
+        if "=" not in d:
+            raise UserError(f"-D {d}: expected NAME=VALUE")
+        k, v = d.split("=", 1)
+        defines[k.strip()] = v
+    out = args.output or os.path.splitext(args.scene)[0] + ".exr"
+    if os.path.splitext(out)[1].lower() not in (".exr", ".png"):
+        raise UserError(f"{out}: the output must be .exr (linear) or .png (sRGB)")
+    import time
+
+    t0 = time.perf_counter()
+    img = render(args.scene, spp=args.spp, seed=args.seed, defines=defines, progress=not args.quiet)
+    write_image(img, out)
+    if not args.quiet:
+        print(f"{out}: {img.shape[1]}×{img.shape[0]} in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+    return 0
