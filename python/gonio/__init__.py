@@ -12,5 +12,6 @@ from ._core import __version__
 from ._bsdf import BSDF, Lobe, SampleRecord, describe, load, model, models
 from . import fresnel, geometry, materials
 from . import bssrdf, btf, microsurface
+from .render import render
 
-__all__ = ["BSDF", "Lobe", "SampleRecord", "load", "models", "model", "describe", "fresnel", "geometry", "materials", "bssrdf", "btf", "microsurface", "__version__"]
+__all__ = ["BSDF", "Lobe", "SampleRecord", "load", "models", "model", "describe", "fresnel", "geometry", "materials", "bssrdf", "btf", "microsurface", "render", "__version__"]

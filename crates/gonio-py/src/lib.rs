@@ -13,6 +13,7 @@ use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
 mod beyond;
+mod render;
 
 pub fn to_py_err(e: Error) -> PyErr {
     match e {
@@ -368,6 +369,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(fresnel_schlick, m)?)?;
     m.add_function(wrap_pyfunction!(material_tables, m)?)?;
     beyond::register(m)?;
+    render::register(m)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -15,6 +15,7 @@ pub mod geometry;
 pub mod materials;
 pub mod microsurface;
 pub mod params;
+pub mod render;
 pub mod sampling;
 pub mod texture;
 
