@@ -18,6 +18,7 @@ pub mod dielectric;
 pub mod diffuse;
 pub mod tabulated;
 pub mod btf;
+pub mod subsurface;
 
 pub use registry::{load, model, models, Loaded, Model};
 
@@ -142,6 +143,12 @@ pub trait Bsdf: Send + Sync + Debug {
     /// Whether evaluation depends on (u, v).
     fn is_spatially_varying(&self) -> bool {
         false
+    }
+
+    /// The medium under the surface and its scale (mm per scene unit), for
+    /// a renderer's subsurface step (the `subsurface` model).
+    fn bssrdf(&self) -> Option<(&crate::bssrdf::Dipole, f32)> {
+        None
     }
 }
 

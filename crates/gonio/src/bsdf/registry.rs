@@ -39,6 +39,7 @@ static MODELS: &[&Model] = &[
     &super::dielectric::MODEL,
     &super::tabulated::MODEL,
     &super::btf::MODEL,
+    &super::subsurface::MODEL,
 ];
 
 /// Every registered model.

@@ -3,7 +3,8 @@
 //! heuristic, Veach & Guibas 1995) and `path` (unidirectional path tracing
 //! with next-event estimation and MIS, Russian roulette from `rr_depth`
 //! with q = min(max(throughput)·η², 0.95), `max_depth` = −1 unbounded; delta
-//! lobes and refraction chains are followed by BSDF sampling).
+//! lobes and refraction chains are followed by BSDF sampling). `path`
+//! also carries light through `subsurface` media (see [`super::subsurface`]).
 
 use super::emitter::Emitter;
 use super::ray::{offset, Ray};
@@ -165,6 +166,44 @@ fn path(scene: &Scene, mut ray: Ray, rng: &mut Pcg32, max_depth: i64, rr_depth: 
         let Some(s) = bsdf.sample(&ctx, wo, rng.next_vec3()) else { break };
         throughput *= s.weight;
         eta *= s.eta;
+        if let (true, Some((dipole, scale))) = (s.lobe.has_transmission(), bsdf.bssrdf()) {
+            // Light entered a `subsurface` medium: leave at a probe-sampled
+            // exit point through Jensen's exit lobe F_t(θ)/π.
+            let Some(ex) = super::subsurface::exit(scene, &it, dipole, scale, rng) else { break };
+            throughput *= ex.weight;
+            let xo = ex.it;
+            let (u1, u2) = (rng.next_f32(), rng.next_vec2());
+            if let Some((wi_w, value, pdf, delta)) = sample_light(scene, &xo, u1, u2) {
+                let c = xo.frame.n.dot(wi_w);
+                if c > 0.0 {
+                    let f = dipole.ft(c) * std::f32::consts::FRAC_1_PI;
+                    let w = if delta { 1.0 } else { mis(pdf, c * std::f32::consts::FRAC_1_PI) };
+                    result += throughput * value * (f * c * w);
+                }
+            }
+            let wl = crate::sampling::square_to_cosine_hemisphere(rng.next_vec2());
+            if wl.z <= 0.0 {
+                break;
+            }
+            throughput *= dipole.ft(wl.z);
+            let d = xo.frame.to_world(wl);
+            prev_pdf = wl.z * std::f32::consts::FRAC_1_PI;
+            prev_delta = false;
+            prev_p = xo.p;
+            ray = Ray::new(offset(xo.p, xo.ng, d), d);
+            depth += 1;
+            if depth >= rr_depth {
+                let q = (throughput.max_element() * eta * eta).min(0.95);
+                if !(rng.next_f32() < q) {
+                    break;
+                }
+                throughput /= q;
+            }
+            if throughput.max_element() <= 0.0 || !throughput.is_finite() {
+                break;
+            }
+            continue;
+        }
         let d = it.frame.to_world(s.wi);
         prev_pdf = s.pdf;
         prev_delta = s.lobe.is_delta();

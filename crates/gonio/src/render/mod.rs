@@ -28,6 +28,7 @@ pub mod ray;
 pub mod scene;
 pub mod serialized;
 pub mod shape;
+pub mod subsurface;
 pub mod transform;
 pub mod xml;
 
