@@ -130,3 +130,41 @@ def _save(fig, filename):
     tmp = f"{filename}.tmp{os.getpid()}.png"
     fig.savefig(tmp, dpi=110)
     os.replace(tmp, filename)
+
+
+def lecture_scene(material: str = "skin1", *, scale: float = 25.0, size=(400, 200), spp: int = 64) -> dict:
+    """The lecture's comparison: the same sphere as a BRDF (diffuse, with the
+    medium's total diffuse reflectance as its albedo) and as a BSSRDF
+    (`subsurface`), side by side under a small lamp. `scale` = mm per scene
+    unit (the spheres have radius 0.8, i.e. 20 mm at the default)."""
+    import numpy as np
+
+    from .render import look_at
+
+    rd = [float(x) for x in Dipole.preset(material).total_rd]
+    return {
+        "type": "scene",
+        "integrator": {"type": "path", "max_depth": 12},
+        "sensor": {
+            "type": "perspective", "fov": 32,
+            "to_world": look_at((0, -6, 1.6), (0, 0, 0.75), (0, 0, 1)),
+            "film": {"type": "hdrfilm", "width": size[0], "height": size[1]},
+            "sampler": {"type": "independent", "sample_count": spp},
+        },
+        "brdf": {"type": "sphere", "center": [-0.95, 0, 0.8], "radius": 0.8, "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": rd}}},
+        "bssrdf": {"type": "sphere", "center": [0.95, 0, 0.8], "radius": 0.8, "bsdf": {"type": "subsurface", "material": material, "scale": scale}},
+        "floor": {"type": "rectangle", "to_world": np.diag([8, 8, 1, 1]).tolist(), "bsdf": {"type": "diffuse", "reflectance": 0.3}},
+        "lamp": {"type": "rectangle", "to_world": [[0.5, 0, 0, -1.5], [0, 0.5, 0, -1.0], [0, 0, -1, 4.0], [0, 0, 0, 1]],
+                 "emitter": {"type": "area", "radiance": {"type": "rgb", "value": [40, 40, 40]}}},
+        "sky": {"type": "constant", "radiance": {"type": "rgb", "value": [0.05, 0.05, 0.06]}},
+    }
+
+
+def render_lecture(filename=None, material: str = "skin1", **kw):
+    """Render `lecture_scene` and (optionally) save it as a PNG (sRGB)."""
+    from .render import render, write_image
+
+    img = render(lecture_scene(material, **kw))
+    if filename:
+        write_image(img, filename)
+    return img
