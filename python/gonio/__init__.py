@@ -11,5 +11,9 @@ array([0.15915494, 0.15915494, 0.15915494], dtype=float32)
 from ._core import __version__
 from ._bsdf import BSDF, Lobe, SampleRecord, describe, load, model, models
 from . import fresnel, geometry, materials
+from . import protocol
+from .check import Report, check
+from .reflectance import Albedo, AlbedoTable, albedo, albedo_table, bihemispherical_albedo, reflect
 
-__all__ = ["BSDF", "Lobe", "SampleRecord", "load", "models", "model", "describe", "fresnel", "geometry", "materials", "__version__"]
+__all__ = ["BSDF", "Lobe", "SampleRecord", "load", "models", "model", "describe", "fresnel", "geometry", "materials", "__version__",
+           "protocol", "check", "Report", "albedo", "albedo_table", "bihemispherical_albedo", "reflect", "Albedo", "AlbedoTable"]
