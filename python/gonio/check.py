@@ -179,6 +179,16 @@ class _Ctx:
         self.o = opts
         self.rng = np.random.default_rng(opts["seed"])
         self._two_sided = None
+        self._albedo = {}
+
+    def albedo_parts(self, wo, beam=False):
+        """The adjoint albedo integral over all lobes at wo (cached: energy and furnace share it);
+        beam=True: over the second argument, ∫ f(wo, x) |cos θx| dωx."""
+        key = (tuple(np.round(wo, 9)), beam)
+        if key not in self._albedo:
+            self._albedo[key] = _integrate_parts(self.ad, wo, None, "all", self.o["albedo_tol"], True,
+                                                 self.o["albedo_samples"], seed=self.o["seed"] + 3, beam=beam)
+        return self._albedo[key]
 
     def below_active(self) -> bool:
         """Whether the BSDF does anything for wo below the surface (transmissive or two-sided)."""
@@ -312,25 +322,35 @@ def _check_reciprocity(c: _Ctx) -> Row:
 
 
 def _check_energy(c: _Ctx) -> Row:
-    ad = c.ad
-    thetas = c.o["energy_theta"]
-    wos = c.wo_grid(thetas)
-    vals, errs, methods = [], [], []
-    for w in wos:
-        v, e, dv, de, m = _integrate_parts(ad, w, None, "all", c.o["albedo_tol"], True, c.o["albedo_samples"], seed=c.o["seed"] + 3)
-        vals.append(v + dv)
-        errs.append(e + de)
-        methods.append(m)
-    vals, errs = np.array(vals), np.array(errs)
-    k, ch = np.unravel_index(np.argmax(vals), vals.shape)
-    rho, err = float(vals[k, ch]), float(errs[k, ch])
-    excess = vals - errs - 1.0
-    failed = bool(np.any(excess > c.o["energy_tol"])) or not np.all(np.isfinite(vals))
-    chan = "RGB"[ch]
-    details = (f"max ρ(wo) at wo {_deg(wos[k])} ({chan}), over {len(wos)} directions; "
-               f"{'/'.join(sorted(set(methods)))}")
-    return Row("energy", "FAIL" if failed else "pass", rho, f"max ρ = {rho:.4f} ± {err:.1g}", details,
-               {"wo": wos, "albedo": vals, "error": errs, "methods": methods})
+    """Both forms: ρ(wo) = ∫ f(wi, wo)|cos θi| dωi (what sampling wi integrates; a white furnace
+    gets no brighter) and E(wi) = ∫ f(wi, wo)|cos θo| dωo (a beam from wi loses energy). They agree
+    for reciprocal BSDFs; a non-reciprocal one (e.g. Phong's original 1/cos θi) can break one only."""
+    wos = c.wo_grid(c.o["energy_theta"])
+    best = None
+    parts, failed, data = [], False, {"wo": wos}
+    for beam, label in ((False, "ρ(wo) = ∫ f |cos θi| dωi"), (True, "∫ f(wi, ·) |cos θo| dωo")):
+        vals, errs, methods = [], [], []
+        for w in wos:
+            v, e, dv, de, m = c.albedo_parts(w, beam)
+            vals.append(v + dv)
+            errs.append(e + de)
+            methods.append(m)
+        vals, errs = np.array(vals), np.array(errs)
+        vals_ok = np.where(np.isfinite(vals), vals, np.inf)
+        k, ch = np.unravel_index(np.argmax(vals_ok), vals.shape)
+        rho, err = float(vals[k, ch]), float(errs[k, ch])
+        bad = bool(np.any(vals - errs - 1.0 > c.o["energy_tol"])) or not np.all(np.isfinite(vals))
+        failed |= bad
+        where = "wo" if not beam else "wi"
+        parts.append(f"{label}: max {rho:.4f} at {where} {_deg(wos[k])} ({'RGB'[ch]}){' > 1' if bad else ''}")
+        data["beam" if beam else "albedo"] = vals
+        data["beam_error" if beam else "error"] = errs
+        data["methods" if not beam else "beam_methods"] = methods
+        if best is None or not (rho <= best[0]):
+            best = (rho, err)
+    rho, err = best
+    details = "; ".join(parts) + f"; {len(wos)} directions"
+    return Row("energy", "FAIL" if failed else "pass", rho, f"max ρ = {rho:.4f} ± {err:.1g}", details, data)
 
 
 def _consistency_samples(c: _Ctx):
@@ -617,7 +637,7 @@ def _check_furnace(c: _Ctx) -> Row:
         w = np.where(np.isfinite(w), w, 0.0)
         mean = w.mean(0)
         sem = w.std(0, ddof=1) / np.sqrt(n)
-        q, qe, _, _, m = _integrate_parts(ad, wo, None, "all", c.o["albedo_tol"], True, c.o["albedo_samples"], seed=c.o["seed"] + 5)
+        q, qe, _, _, m = c.albedo_parts(wo)
         diff = np.abs(mean - q)
         tol = 4 * sem + qe + c.o["furnace_tol"]
         rows.append({"wo": wo, "sampled": mean, "integrated": q, "diff": diff, "tol": tol, "method": m})

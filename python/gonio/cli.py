@@ -15,6 +15,7 @@ import sys
 COMMANDS = [
     ("demo", "gonio.demo", "the lecture's facts and models, measured by gonio"),
     ("models", "gonio.cli", "list the models and their parameter declarations"),
+    ("check", "gonio.cli_check", "verify a BSDF: reciprocity, energy, chi-square sampling, white furnace"),
 ]
 
 

@@ -94,7 +94,7 @@ def _in_component(wi_z, wo_z: float, component: str):
     return wi_z != 0
 
 
-def _quadrature(ad, wo, radiance, component, n_mu, importance):
+def _quadrature(ad, wo, radiance, component, n_mu, importance, beam=False):
     dirs, weights = [], []
     for sign in _sides(wo[2], component):
         d, w = _hemisphere_nodes(n_mu, sign)
@@ -102,7 +102,8 @@ def _quadrature(ad, wo, radiance, component, n_mu, importance):
         weights.append(w)
     d = np.concatenate(dirs)
     w = np.concatenate(weights)
-    f = ad.eval(d, np.broadcast_to(wo, d.shape), importance=importance)
+    wob = np.broadcast_to(wo, d.shape)
+    f = ad.eval(wob, d) if beam else ad.eval(d, wob, importance=importance)
     if radiance is not None:
         f = f * radiance(d)
     f = np.where(np.isfinite(f), f, np.nan)
@@ -139,7 +140,7 @@ def _sobol(n: int, seed: int):
     return qmc.Sobol(d=5, scramble=True, seed=seed).random_base2(m)
 
 
-def _sampled(ad, wo, radiance, component, n, replicates, importance, seed):
+def _sampled(ad, wo, radiance, component, n, replicates, importance, seed, beam=False):
     """(smooth part, delta part) per replicate, each (R, 3)."""
     sides = _sides(wo[2], component)
     smooth = np.zeros((replicates, 3))
@@ -149,7 +150,7 @@ def _sampled(ad, wo, radiance, component, n, replicates, importance, seed):
         u = _sobol(n, seed * 1009 + r)
         m = len(u)
         wos = np.broadcast_to(wo, (m, 3))
-        s = ad.sample(wos, u[:, :3], importance=importance)
+        s = ad.sample(wos, u[:, :3], importance=importance or beam)
         inside = s.valid & _in_component(s.wi[:, 2], wo[2], component)
         # Delta lobes: the weight is the whole contribution.
         dm = inside & s.delta
@@ -165,7 +166,8 @@ def _sampled(ad, wo, radiance, component, n, replicates, importance, seed):
         x = np.concatenate([s.wi[bm], dc])
         if len(x):
             wox = np.broadcast_to(wo, x.shape)
-            f = ad.eval(x, wox, importance=importance)
+            # (with beam=True the BSDF's sampling is only a proposal for f(wo, x))
+            f = ad.eval(wox, x) if beam else ad.eval(x, wox, importance=importance)
             if radiance is not None:
                 f = f * radiance(x)
             pb = np.maximum(ad.pdf(x, wox), 0.0)
@@ -176,7 +178,7 @@ def _sampled(ad, wo, radiance, component, n, replicates, importance, seed):
     return smooth, delta, any_delta
 
 
-def _integrate_parts(ad, wo, radiance, component, tol, importance, samples, seed=1):
+def _integrate_parts(ad, wo, radiance, component, tol, importance, samples, seed=1, beam=False):
     """∫ f(wi, wo) L(wi) |cos θi| dωi over `component`, split into the smooth
     part (from eval) and the delta part (from sample weights):
     (smooth, smooth_err, delta, delta_err, method)."""
@@ -191,7 +193,7 @@ def _integrate_parts(ad, wo, radiance, component, tol, importance, samples, seed
     # Quadrature at doubled resolutions until two levels agree.
     prev, q, q_err = None, None, np.full(3, np.inf)
     for n_mu in (16, 32, 64, 128, 256):
-        q = _quadrature(ad, wo, radiance, component, n_mu, importance)
+        q = _quadrature(ad, wo, radiance, component, n_mu, importance, beam)
         if prev is not None:
             q_err = np.abs(q - prev)
             if np.all(q_err <= tol / 2):
@@ -200,7 +202,7 @@ def _integrate_parts(ad, wo, radiance, component, tol, importance, samples, seed
     # A quick sampled estimate: catches lobes that fall between the nodes, and
     # delta lobes, which only sampling sees.
     reps = 8
-    sm, de, any_delta = _sampled(ad, wo, radiance, component, max(samples // 16, 1024), reps, importance, seed)
+    sm, de, any_delta = _sampled(ad, wo, radiance, component, max(samples // 16, 1024), reps, importance, seed, beam)
     s_val, s_err = sm.mean(0), 2 * sm.std(0, ddof=1) / np.sqrt(reps)
     d_val, d_err = de.mean(0), 2 * de.std(0, ddof=1) / np.sqrt(reps)
     quad_ok = np.all(np.isfinite(q)) and np.all(q_err <= tol / 2) and np.all(np.abs(q - s_val) <= 3 * s_err + tol)
@@ -208,7 +210,7 @@ def _integrate_parts(ad, wo, radiance, component, tol, importance, samples, seed
         value, err, method = q, q_err, "quadrature"
     else:
         reps = 16
-        sm, de, any_delta = _sampled(ad, wo, radiance, component, samples // reps, reps, importance, seed + 1)
+        sm, de, any_delta = _sampled(ad, wo, radiance, component, samples // reps, reps, importance, seed + 1, beam)
         s_val, s_err = sm.mean(0), 2 * sm.std(0, ddof=1) / np.sqrt(reps)
         d_val, d_err = de.mean(0), 2 * de.std(0, ddof=1) / np.sqrt(reps)
         if np.all(np.isfinite(q)) and np.max(q_err) < np.max(s_err):
@@ -222,9 +224,9 @@ def _integrate_parts(ad, wo, radiance, component, tol, importance, samples, seed
     return value, err, d_val, d_err, method
 
 
-def _integrate(ad, wo, radiance, component, tol, importance, samples, seed=1):
+def _integrate(ad, wo, radiance, component, tol, importance, samples, seed=1, beam=False):
     """The whole integral: (value, error, method)."""
-    v, e, dv, de, m = _integrate_parts(ad, wo, radiance, component, tol, importance, samples, seed)
+    v, e, dv, de, m = _integrate_parts(ad, wo, radiance, component, tol, importance, samples, seed, beam)
     return v + dv, e + de, m
 
 
@@ -250,7 +252,7 @@ def _over_directions(fn, wo):
 
 
 def albedo(bsdf, wo, *, component: str = "reflection", tol: float = 1e-3, importance: bool = False,
-           samples: int = 1 << 17) -> Albedo:
+           beam: bool = False, samples: int = 1 << 17) -> Albedo:
     """Directional albedo ρ(wo) = ∫ f(wi, wo) |cos θi| dωi, RGB, with an error estimate.
 
     `wo`: a direction (3,) or directions (..., 3) in the local frame.
@@ -258,13 +260,18 @@ def albedo(bsdf, wo, *, component: str = "reflection", tol: float = 1e-3, import
     directional reflectance), "transmission" (the other hemisphere) or "all".
     `importance=True` integrates the adjoint BSDF: ∫ f(wo, wi) |cos θi| dωi,
     the fraction of energy arriving from wo that is scattered (what energy
-    conservation bounds by 1 for transmissive BSDFs too).
+    conservation bounds by 1 for transmissive BSDFs too), as the BSDF's own
+    adjoint mode computes it. `beam=True` integrates over the *second*
+    argument instead, E(w) = ∫ f(w, x) |cos θx| dωx in radiance mode (delta
+    lobes by their importance-mode weights): the fraction of a beam arriving
+    from w that leaves in any direction, energy conservation proper, without
+    assuming reciprocity (the BSDF's sampling then serves only as a proposal).
     `tol`: the target absolute accuracy (default 1e-3).
 
     >>> rho, err = gonio.albedo(gonio.load({"type": "diffuse", "reflectance": 0.5}), [0, 0, 1])
     """
     ad = as_bsdf(bsdf)
-    return _over_directions(lambda w: _integrate(ad, w, None, component, tol, importance, samples), wo)
+    return _over_directions(lambda w: _integrate(ad, w, None, component, tol, importance, samples, beam=beam), wo)
 
 
 def bihemispherical_albedo(bsdf, *, component: str = "reflection", n: int = 16, side: int = 1,
