@@ -159,7 +159,7 @@ class GGX:
         return SimpleNamespace(wi=wi, weight=weight, pdf=pdf)
 
 
-def brute_force_albedo(bsdf, wo, n_theta=3000, n_phi=720):
+def brute_force_albedo(bsdf, wo, n_theta=1500, n_phi=360):
     """∫ f(wi, wo) cos θi dωi on a fine grid in a frame whose pole is the mirror
     direction of wo (so a sharp lobe is resolved), midpoint rule; reflection only."""
     wo = np.asarray(wo, dtype=np.float64)

@@ -132,24 +132,27 @@ def _cos_pdf(d, sides):
     return np.where(on, np.abs(d[:, 2]) / (np.pi * k), 0.0)
 
 
-def _sobol(n: int, seed: int):
+def _sobol(n: int, seed: int, d: int = 5):
     from scipy.stats import qmc
 
     m = int(np.ceil(np.log2(max(n, 2))))
-    # 5 dimensions: 3 for the BSDF's sample(), 2 for the cosine strategy.
-    return qmc.Sobol(d=5, scramble=True, seed=seed).random_base2(m)
+    # 5 dimensions: 3 for the BSDF's sample(), 2 for the cosine strategy (+2 for a random wo).
+    return qmc.Sobol(d=d, scramble=True, seed=seed).random_base2(m)
 
 
-def _sampled(ad, wo, radiance, component, n, replicates, importance, seed, beam=False):
-    """(smooth part, delta part) per replicate, each (R, 3)."""
+def _sampled(ad, wo, radiance, component, n, replicates, importance, seed, beam=False, wo_from_u=None):
+    """(smooth part, delta part) per replicate, each (R, 3).
+
+    With `wo_from_u`, each sample has its own wo = wo_from_u(u2) (all on the side of `wo`),
+    and the result is the mean of the integral over that distribution of wo."""
     sides = _sides(wo[2], component)
     smooth = np.zeros((replicates, 3))
     delta = np.zeros((replicates, 3))
     any_delta = False
     for r in range(replicates):
-        u = _sobol(n, seed * 1009 + r)
+        u = _sobol(n, seed * 1009 + r, 5 if wo_from_u is None else 7)
         m = len(u)
-        wos = np.broadcast_to(wo, (m, 3))
+        wos = np.broadcast_to(wo, (m, 3)) if wo_from_u is None else wo_from_u(u[:, 5:7])
         s = ad.sample(wos, u[:, :3], importance=importance or beam)
         inside = s.valid & _in_component(s.wi[:, 2], wo[2], component)
         # Delta lobes: the weight is the whole contribution.
@@ -165,7 +168,7 @@ def _sampled(ad, wo, radiance, component, n, replicates, importance, seed, beam=
         dc, _ = _cosine_sample(u[:, 3:5], sides)
         x = np.concatenate([s.wi[bm], dc])
         if len(x):
-            wox = np.broadcast_to(wo, x.shape)
+            wox = np.concatenate([wos[bm], wos])
             # (with beam=True the BSDF's sampling is only a proposal for f(wo, x))
             f = ad.eval(wox, x) if beam else ad.eval(x, wox, importance=importance)
             if radiance is not None:
@@ -274,37 +277,40 @@ def albedo(bsdf, wo, *, component: str = "reflection", tol: float = 1e-3, import
     return _over_directions(lambda w: _integrate(ad, w, None, component, tol, importance, samples, beam=beam), wo)
 
 
-def bihemispherical_albedo(bsdf, *, component: str = "reflection", n: int = 16, side: int = 1,
-                           tol: float = 1e-3) -> Albedo:
+def bihemispherical_albedo(bsdf, *, component: str = "reflection", side: int = 1, tol: float = 1e-3,
+                           max_samples: int = 1 << 22) -> Albedo:
     """Bi-hemispherical albedo ρhh = (1/π) ∫ ρ(wo) |cos θo| dωo over the hemisphere `side` (+1 above).
 
-    Gauss-Legendre over cos θo with `n` nodes (and over φo unless the BSDF is
-    isotropic); the error adds the inner errors and the difference to an
-    n/2-node rule.
+    The 4D integral is estimated directly: wo cosine-distributed, wi by the
+    balance heuristic of BSDF and cosine sampling (delta lobes by their
+    weights), on 16 randomized Sobol' replicates whose spread gives the error
+    (two standard errors); the sample count doubles until the error is below
+    `tol`/2 or reaches `max_samples`. (A nested quadrature would need to find
+    kinks such as the critical angle of total internal reflection.)
     """
+    if component not in _COMPONENTS:
+        raise ValueError(f"'component' must be one of {', '.join(_COMPONENTS)}, got {component!r}")
+    if side not in (1, -1):
+        raise ValueError(f"'side' must be +1 (above the surface) or -1 (below), got {side}")
     ad = as_bsdf(bsdf)
-    if n < 2:
-        raise ValueError(f"'n' must be at least 2, got {n}")
-    n_phi = 1 if ad.is_isotropic() else 8
 
-    def rule(k):
-        mu, w = _gauss_legendre01(k)
-        total, err, methods = np.zeros(3), np.zeros(3), set()
-        for j in range(n_phi):
-            phi = (j + 0.5) * 2 * np.pi / n_phi
-            for m, wm in zip(mu, w):
-                s = np.sqrt(1 - m * m)
-                v, e, meth = _integrate(ad, np.array([s * np.cos(phi), s * np.sin(phi), side * m]), None,
-                                        component, tol, False, 1 << 16)
-                total += 2 * wm * m * v / n_phi
-                err += 2 * wm * m * e / n_phi
-                methods.add(meth)
-        return total, err, methods
+    def wo_from_u(u2):
+        d, _ = _cosine_sample(u2, [float(side)])
+        return d
 
-    v, e, methods = rule(n)
-    v2, _, _ = rule(max(n // 2, 2))
-    method = methods.pop() if len(methods) == 1 else "mixed"
-    return Albedo(v, e + np.abs(v - v2), method)
+    reps = 16
+    n = 1 << 12
+    while True:
+        sm, de, any_delta = _sampled(ad, np.array([0, 0, float(side)]), None, component, n, reps, False, 17,
+                                     wo_from_u=wo_from_u)
+        tot = sm + de
+        value = tot.mean(0)
+        err = 2 * tot.std(0, ddof=1) / np.sqrt(reps)
+        if np.all(err <= tol / 2) or n * reps * 2 > max_samples:
+            break
+        n *= 2
+    method = "sampling" + ("+delta" if any_delta else "")
+    return Albedo(value, err, method)
 
 
 @dataclass(frozen=True)
