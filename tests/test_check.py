@@ -60,7 +60,7 @@ def test_broken_user_bsdfs_fail_exactly_what_they_break(make, broken, tmp_path):
 
 
 def test_chi2_failure_figures_and_plot(tmp_path):
-    rep = run_check(ub.PdfOffInOneRegion(), tmp_path, only=["chi2"])
+    rep = run_check(ub.PdfOffInOneRegion(), tmp_path, only=["chi2"], chi2_theta=(45,))
     row = rep["chi2"]
     assert row.verdict == "FAIL" and row.figure < 1e-10
     pngs = sorted(tmp_path.glob("chi2_*.png"))
@@ -68,7 +68,7 @@ def test_chi2_failure_figures_and_plot(tmp_path):
     assert pngs[0].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert not list(tmp_path.glob("*.tmp*")), "no half-written files"
     # The same BSDF with the pdf fixed passes with the same statistics.
-    assert run_check(ub.Lambert(), tmp_path, only=["chi2"]).passed
+    assert run_check(ub.Lambert(), tmp_path, only=["chi2"], chi2_theta=(45,)).passed
 
 
 def test_chi2_hard_failure_sample_where_pdf_is_zero():
@@ -83,7 +83,7 @@ def test_chi2_hard_failure_sample_where_pdf_is_zero():
             s.pdf = s.wi[:, 2] / np.pi        # the record keeps the true density: the samples count
             return s
 
-    rep = run_check(HalfPdf(), only=["chi2"], plots=False)
+    rep = run_check(HalfPdf(), only=["chi2"], plots=False, chi2_theta=(45,))
     assert rep["chi2"].verdict == "FAIL"
     assert "where pdf = 0" in rep["chi2"].details
 
@@ -93,7 +93,7 @@ def test_chi2_hard_failure_pdf_integrating_above_one():
         def pdf(self, wi, wo):
             return 1.5 * super().pdf(wi, wo)
 
-    rep = run_check(BigPdf(), only=["chi2"], plots=False)
+    rep = run_check(BigPdf(), only=["chi2"], plots=False, chi2_theta=(45,))
     assert "integrates to 1.5" in rep["chi2"].details
 
 

@@ -434,25 +434,34 @@ def _cell_integrals(ad, wo, cells, res, k):
     return out, pmin
 
 
-def _expected(ad, wo, res, ires, max_k=49):
-    """Cell integrals of pdf, refined per cell until two trapezoid levels agree."""
-    n = res[0] * res[1]
-    cells = np.arange(n)
+def _expected(ad, wo, res, ires, n, obs, max_k=385):
+    """Cell integrals of pdf by the nested k → 2k−1 trapezoid rule (from k = `ires`, every cell
+    to at least 13 points a side), refined per cell until two consecutive level pairs each
+    differ by less than 0.05 standard deviations of the cell's count among n samples (a
+    peaked integrand can agree across one pair by accident).
+
+    The (at most 16) cells whose observed count disagrees most (> 5σ) are refined as well,
+    so that a failure is not an artifact of the integration; where to refine does not bias
+    the integral."""
+    cells = np.arange(res[0] * res[1])
     k = ires
     cur, pmin = _cell_integrals(ad, wo, cells, res, k)
+    calm = np.zeros(len(cells), int)          # consecutive levels at which the cell did not move
     todo = cells
-    while k < max_k:
+    while k < max_k and len(todo):
         k2 = 2 * k - 1
         fine, pm = _cell_integrals(ad, wo, todo, res, k2)
         pmin = min(pmin, pm)
-        coarse = cur[todo]
+        moved = n * np.abs(fine - cur[todo]) > 0.05 * np.sqrt(np.maximum(n * np.abs(fine), 1.0))
         cur[todo] = fine
-        # Keep refining the cells whose integral still moves (relative to a count's noise later).
-        moved = np.abs(fine - coarse) > 1e-3 * np.abs(fine) + 1e-9
-        todo = todo[moved]
+        calm[todo] = np.where(moved, 0, calm[todo] + 1)
         k = k2
-        if len(todo) == 0:
-            break
+        keep = (calm[todo] < 2) | (k < 13)
+        z = np.abs(obs - n * cur) / np.sqrt(np.maximum(n * cur, 1.0))
+        z[todo[keep]] = 0
+        suspects = np.argsort(z)[::-1][:16]
+        suspects = suspects[z[suspects] > 5]
+        todo = np.union1d(todo[keep], suspects)
     return cur, pmin, k
 
 
@@ -540,7 +549,7 @@ def _chi2_one(c: _Ctx, wo, alpha, index):
         ix = np.clip(((phi + np.pi) / (2 * np.pi) * nx).astype(int), 0, nx - 1)
         iy = np.clip(((np.clip(wi[:, 2], -1, 1) + 1) / 2 * ny).astype(int), 0, ny - 1)
         obs += np.bincount(ix + iy * nx, minlength=nx * ny)
-    integ, pmin, k = _expected(ad, wo, res, c.o["ires"])
+    integ, pmin, k = _expected(ad, wo, res, c.o["ires"], n, obs)
     exp = integ * n
     out = {"wo": wo, "p": None, "samples": n_nondelta, "delta_samples": n_delta, "ires": k}
     fails = []
