@@ -8,10 +8,10 @@ MATURIN := $(VENV)/bin/maturin
 export VIRTUAL_ENV := $(abspath $(VENV))
 export PATH := $(abspath $(VENV))/bin:$(PATH)
 
-.PHONY: demo test dev build rust-test py-test bench clean
+.PHONY: demo test dev build bench adversarial clean
 
 # The virtual environment with the build and test dependencies.
-$(VENV)/.deps: pyproject.toml
+$(VENV)/.deps: pyproject.toml Makefile
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PIP) install -q --upgrade pip
 	$(PIP) install -q "maturin>=1.7,<2" "numpy>=1.24" "scipy>=1.10" "matplotlib>=3.7" "tqdm>=4.60" \
@@ -33,8 +33,14 @@ test: build
 	cargo test --release --workspace --exclude gonio-py -q
 	$(PY) -m pytest -q
 
+# Side-by-side benchmarks against Mitsuba 3 (needs Debian's libllvm19 for llvm_ad_rgb).
 bench: build
-	$(PY) benchmarks/run.py
+	@dpkg -s libllvm19 >/dev/null 2>&1 || (apt-get update -qq && apt-get install -y -qq libllvm19)
+	$(PY) benchmarks/run.py $(BENCH_ARGS)
+
+# Long adversarial run: 10^7 random evaluations per model configuration family.
+adversarial:
+	GONIO_ADVERSARIAL_N=200000 cargo test --release -p gonio --test adversarial -- --nocapture
 
 clean:
 	cargo clean
