@@ -11,7 +11,12 @@ array([0.15915494, 0.15915494, 0.15915494], dtype=float32)
 from ._core import __version__
 from ._bsdf import BSDF, Lobe, SampleRecord, describe, load, model, models
 from . import fresnel, geometry, materials
+from . import protocol
+from .check import Report, check
+from .reflectance import Albedo, AlbedoTable, albedo, albedo_table, bihemispherical_albedo, reflect
 from . import bssrdf, btf, microsurface
 from .render import render
 
-__all__ = ["BSDF", "Lobe", "SampleRecord", "load", "models", "model", "describe", "fresnel", "geometry", "materials", "bssrdf", "btf", "microsurface", "render", "__version__"]
+__all__ = ["BSDF", "Lobe", "SampleRecord", "load", "models", "model", "describe", "fresnel", "geometry", "materials", "__version__",
+           "protocol", "check", "Report", "albedo", "albedo_table", "bihemispherical_albedo", "reflect", "Albedo", "AlbedoTable",
+           "bssrdf", "btf", "microsurface", "render"]

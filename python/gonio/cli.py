@@ -16,6 +16,7 @@ COMMANDS = [
     ("demo", "gonio.demo", "the lecture's facts and models, measured by gonio"),
     ("models", "gonio.cli", "list the models and their parameter declarations"),
     ("render", "gonio.render", "render a Mitsuba 3 scene to EXR or PNG"),
+    ("check", "gonio.cli_check", "verify a BSDF: reciprocity, energy, chi-square sampling, white furnace"),
 ]
 
 

@@ -17,6 +17,7 @@ pub mod microsurface;
 pub mod params;
 pub mod render;
 pub mod sampling;
+pub mod simd;
 pub mod texture;
 
 pub use bsdf::{load, models, Bsdf, Context, Lobe, Loaded, Model, Sample, TransportMode};
