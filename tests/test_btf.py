@@ -78,7 +78,8 @@ def test_texel_average_passes_gonio_check(tmp_path):
     h = ms.heightfield("woven", 64, threads=4, amplitude=0.25)
     path = tmp_path / "weave.gbtf"
     btf.measure(h, {"type": "diffuse", "reflectance": 0.8}, path, ni=8, no=8, nu=2, nv=2, rays=40_000)
-    rep = gonio.check(gonio.load({"type": "tabulated", "filename": str(path)}))
+    # All seven checks; fewer samples than the defaults to stay fast (χ²: 3 × 250 000).
+    rep = gonio.check(gonio.load({"type": "tabulated", "filename": str(path)}), samples=250_000, albedo_samples=1 << 14, furnace_samples=50_000, plots=False)
     assert rep.passed, rep.to_text()
 
 
