@@ -130,3 +130,20 @@ def test_corrupted_files_are_rejected_with_the_reason(tmp_path):
     with pytest.raises(ValueError, match="symmetrize"):
         btf.write(tmp_path / "uneq.gbtf", btf.Table(1, 1, 2, 3, np.zeros((1, 1, 4, 9, 3), np.float32), ""))
         gonio.load({"type": "tabulated", "filename": str(tmp_path / "uneq.gbtf")})
+
+
+def test_btf_renders_as_a_texture(tmp_path):
+    """A `btf` on a rectangle in the renderer: the texels of a checkerboard base show up where uv says."""
+    render = pytest.importorskip("gonio.render", reason="the renderer is not in this build")
+    base = {"type": "diffuse", "reflectance": {"type": "checkerboard", "color0": 0.1, "color1": 0.9}}
+    btf.measure(ms.heightfield("flat", 32), base, tmp_path / "c.gbtf", ni=4, no=4, nu=2, nv=2, rays=16_000)
+    scene = {"type": "scene", "integrator": {"type": "direct"},
+             "sensor": {"type": "perspective", "fov": 30, "to_world": render.look_at((0, 0, 4), (0, 0, 0), (0, 1, 0)),
+                        "film": {"type": "hdrfilm", "width": 32, "height": 32}, "sampler": {"type": "independent", "sample_count": 16}},
+             "plane": {"type": "rectangle", "bsdf": {"type": "btf", "filename": str(tmp_path / "c.gbtf")}},
+             "sky": {"type": "constant", "radiance": {"type": "rgb", "value": [1, 1, 1]}}}
+    img = gonio.render(scene)[..., 0]
+    q = [img[4:12, 4:12].mean(), img[4:12, 20:28].mean(), img[20:28, 4:12].mean(), img[20:28, 20:28].mean()]
+    dark, bright = sorted(q)[:2], sorted(q)[2:]
+    assert max(dark) < 0.2 and min(bright) > 0.7, q  # ≈ 0.1 and 0.9: radiance = albedo under unit sky
+    assert abs(q[0] - q[3]) < 0.1 and abs(q[1] - q[2]) < 0.1, q  # diagonal quadrants alike: a checkerboard
