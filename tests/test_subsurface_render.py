@@ -36,8 +36,8 @@ def test_subsurface_declaration_and_errors():
     assert gonio.model("subsurface")["name"] == "subsurface"
     with pytest.raises(ValueError, match="material"):
         gonio.load({"type": "subsurface", "material": "marbel"})
-    with pytest.raises(ValueError, match="sigma_a"):
-        gonio.load({"type": "subsurface", "sigma_a": 0.1})
+    with pytest.raises(ValueError, match="not both"):
+        gonio.load({"type": "subsurface", "sigma_a": 0.1, "mfp": 1.0})
     b = gonio.load({"type": "subsurface", "reflectance": [0.8, 0.5, 0.3], "mfp": 1.0})
     s = b.sample([[0, 0, 1]] * 2, [[0.0, 0.5, 0.5], [0.99, 0.5, 0.5]])
     assert s.is_delta.all() and s.pdf[0] == pytest.approx(float(np.atleast_1d(gonio.fresnel.dielectric(1.0, 1.3))[0]), rel=1e-5)

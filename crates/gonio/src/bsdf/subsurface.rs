@@ -12,10 +12,10 @@
 //!
 //! Parameters: `material` (a preset of Jensen et al. 2001: apple, chicken,
 //! cream, ketchup, marble, potato, skimmilk, skin1, skin2, wholemilk;
-//! default skin1), or `sigma_a` and `sigma_s` (σa and σs′ in mm⁻¹), or
-//! `reflectance` and `mfp` (total diffuse reflectance and diffuse mean free
-//! path in mm, Jensen & Buhler 2002); `eta` (1.3); `scale` (mm per scene
-//! unit, 1).
+//! default skin1), whose values `sigma_a` and `sigma_s` (σa and σs′ in
+//! mm⁻¹) override, or else `reflectance` and `mfp` (total diffuse
+//! reflectance and diffuse mean free path in mm, Jensen & Buhler 2002);
+//! `eta` (1.3); `scale` (mm per scene unit, 1).
 //!
 //! Outside a renderer this BSDF is only the boundary: `eval` and `pdf` are
 //! 0 (both lobes are delta), and the transmitted weight is the light that
@@ -32,9 +32,9 @@ use std::sync::Arc;
 
 pub static PARAMS: &[ParamDecl] = &[
     ParamDecl::string("material", "skin1", "a measured medium of Jensen et al. 2001 (apple, chicken, cream, ketchup, marble, potato, skimmilk, skin1, skin2, wholemilk)"),
-    ParamDecl::rgb("sigma_a", 0.0, 0.0, 1e4, "absorption coefficient σa (mm⁻¹), with sigma_s instead of material").optional().no_texture(),
-    ParamDecl::rgb("sigma_s", 0.0, 0.0, 1e4, "reduced scattering coefficient σs′ (mm⁻¹), with sigma_a").optional().no_texture(),
-    ParamDecl::rgb("reflectance", 0.5, 0.0, 0.999, "total diffuse reflectance (the colour), with mfp: the artist's way in").optional().no_texture(),
+    ParamDecl::rgb("sigma_a", 0.0, 0.0, 1e4, "absorption coefficient σa (mm⁻¹), overrides the material's").optional().no_texture(),
+    ParamDecl::rgb("sigma_s", 0.0, 0.0, 1e4, "reduced scattering coefficient σs′ (mm⁻¹), overrides the material's").optional().no_texture(),
+    ParamDecl::rgb("reflectance", 0.5, 0.0, 0.999, "total diffuse reflectance (the colour; the artist's way in, with mfp)").optional().no_texture(),
     ParamDecl::rgb("mfp", 1.0, 1e-6, 1e6, "diffuse mean free path ℓd = 1/σtr (mm), with reflectance").optional().no_texture(),
     ParamDecl::float("eta", 1.3, 1.0, 3.0, "relative IOR of the boundary (the F_dr fit holds for 1–3)"),
     ParamDecl::float("scale", 1.0, 1e-9, 1e9, "millimetres per scene unit"),
@@ -53,15 +53,21 @@ pub static MODEL: Model = Model {
 };
 
 fn build(p: &Params) -> Result<Arc<dyn Bsdf>> {
+    // Start from the preset; sigma_a / sigma_s, or reflectance / mfp, override its values.
     let eta = p.float("eta")?;
-    let dipole = match (p.opt_rgb("sigma_a")?, p.opt_rgb("sigma_s")?, p.opt_rgb("reflectance")?, p.opt_rgb("mfp")?) {
-        (Some(sa), Some(ss), None, None) => Dipole::new(sa, ss, eta)?,
-        (None, None, Some(rd), Some(mfp)) => Dipole::from_reflectance(rd, mfp, eta)?,
-        (None, None, None, None) => {
-            let d = Dipole::preset(&p.string("material")?)?;
-            if p.has("eta") { Dipole::new(d.sigma_a(), d.sigma_s_prime(), eta)? } else { d }
-        }
-        _ => return Err(p.error("sigma_a", "give a material, or sigma_a with sigma_s, or reflectance with mfp")),
+    let base = Dipole::preset(&p.string("material")?)?;
+    let coeffs = p.has("sigma_a") || p.has("sigma_s");
+    let artist = p.has("reflectance") || p.has("mfp");
+    let dipole = if coeffs && artist {
+        return Err(p.error("sigma_a", "give sigma_a/sigma_s or reflectance/mfp, not both"));
+    } else if artist {
+        let rd = p.opt_rgb("reflectance")?.unwrap_or(base.total_rd());
+        let mfp = p.opt_rgb("mfp")?.unwrap_or(base.mfp());
+        Dipole::from_reflectance(rd, mfp, eta)?
+    } else {
+        let sa = p.opt_rgb("sigma_a")?.unwrap_or(base.sigma_a());
+        let ss = p.opt_rgb("sigma_s")?.unwrap_or(base.sigma_s_prime());
+        Dipole::new(sa, ss, eta)?
     };
     Ok(Arc::new(Subsurface { dipole, eta, scale: p.float("scale")? }))
 }
