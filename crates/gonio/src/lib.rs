@@ -7,6 +7,7 @@
 
 pub mod batch;
 pub mod bsdf;
+pub mod bssrdf;
 pub mod color;
 pub mod error;
 pub mod fresnel;
@@ -14,7 +15,9 @@ pub mod geometry;
 pub mod materials;
 pub mod measured;
 pub mod microfacet;
+pub mod microsurface;
 pub mod params;
+pub mod render;
 pub mod sampling;
 pub mod simd;
 pub mod texture;

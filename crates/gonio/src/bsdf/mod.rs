@@ -36,6 +36,9 @@ pub mod phong;
 pub mod phong_original;
 pub mod principled;
 pub mod ward;
+pub mod tabulated;
+pub mod btf;
+pub mod subsurface;
 
 pub use registry::{load, model, models, Loaded, Model};
 
@@ -160,6 +163,12 @@ pub trait Bsdf: Send + Sync + Debug {
     /// Whether evaluation depends on (u, v).
     fn is_spatially_varying(&self) -> bool {
         false
+    }
+
+    /// The medium under the surface and its scale (mm per scene unit), for
+    /// a renderer's subsurface step (the `subsurface` model).
+    fn bssrdf(&self) -> Option<(&crate::bssrdf::Dipole, f32)> {
+        None
     }
 
     /// `eval` for `n ≤ LANES` pairs in structure-of-arrays form; lanes with

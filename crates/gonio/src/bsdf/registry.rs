@@ -54,6 +54,9 @@ static MODELS: &[&Model] = &[
     &super::oren_nayar::MODEL,
     &crate::measured::rgl::MODEL,
     &crate::measured::merl::MODEL,
+    &super::tabulated::MODEL,
+    &super::btf::MODEL,
+    &super::subsurface::MODEL,
 ];
 
 /// Every registered model.
