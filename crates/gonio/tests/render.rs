@@ -110,3 +110,24 @@ fn xml_defaults_refs_and_errors() {
     let e = gonio::render::xml::load_str(&bad, "s.xml", None, &[]).unwrap_err().to_string();
     assert!(e.starts_with("s.xml:4:") && e.contains("'blue'"), "{e}");
 }
+
+#[test]
+fn bvh_build_time_is_small() {
+    // 200 k triangles in a grid: the build must stay well under a second (release build).
+    let n = 316;
+    let mut tris = vec![];
+    for j in 0..n {
+        for i in 0..n {
+            let v0 = Vec3::new(i as f32, j as f32, ((i * 7 + j * 3) % 5) as f32 * 0.1);
+            tris.push(Tri { v0, e1: Vec3::X, e2: Vec3::Y, shape: 0, prim: tris.len() as u32 });
+            tris.push(Tri { v0: v0 + Vec3::X + Vec3::Y, e1: -Vec3::X, e2: -Vec3::Y, shape: 0, prim: tris.len() as u32 });
+        }
+    }
+    let t0 = std::time::Instant::now();
+    let bvh = Bvh::build(tris);
+    let dt = t0.elapsed().as_secs_f64();
+    eprintln!("BVH over {} triangles built in {:.3} s", bvh.tris.len(), dt);
+    assert!(dt < 2.0, "{dt}");
+    let hit = bvh.intersect(&Ray::new(Vec3::new(10.3, 20.6, 5.0), -Vec3::Z), false).unwrap();
+    assert!((hit.t - 5.0).abs() < 0.5);
+}
