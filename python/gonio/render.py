@@ -99,3 +99,9 @@ def run(args) -> int:
     if not args.quiet:
         print(f"{out}: {img.shape[1]}×{img.shape[0]} in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
     return 0
+
+
+# `gonio.render` is this module's function (the package re-exports it); its
+# helpers hang off it so that `gonio.render.look_at(...)` works as well.
+render.look_at = look_at
+render.write_image = write_image
