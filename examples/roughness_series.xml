@@ -8,21 +8,22 @@
 
     <integrator type="path"><integer name="max_depth" value="6"/></integrator>
     <sensor type="perspective">
-        <float name="fov" value="40"/>
-        <transform name="to_world"><lookat origin="0, -9, 1.6" target="0, 0, 0.5" up="0, 0, 1"/></transform>
+        <float name="fov" value="45"/>
+        <transform name="to_world"><lookat origin="0, -13, 2.2" target="0, 0, 0.5" up="0, 0, 1"/></transform>
         <sampler type="independent"><integer name="sample_count" value="$spp"/></sampler>
         <film type="hdrfilm"><integer name="width" value="$width"/><integer name="height" value="$height"/></film>
     </sensor>
     <texture type="checkerboard" id="checks">
         <rgb name="color0" value="0.7"/><rgb name="color1" value="0.1"/>
-        <transform name="to_uv"><scale x="16" y="16"/></transform>
+        <transform name="to_uv"><scale x="32" y="32"/></transform>
     </texture>
     <shape type="rectangle">
-        <transform name="to_world"><scale x="10" y="10"/></transform>
+        <transform name="to_world"><scale x="20" y="20"/></transform>
         <bsdf type="diffuse"><ref name="reflectance" id="checks"/></bsdf>
     </shape>
     <shape type="rectangle">
-        <transform name="to_world"><scale x="4" y="1"/><rotate x="1" angle="90"/><translate y="6" z="2.5"/></transform>
+        <!-- A wide window behind the camera, facing the spheres. -->
+        <transform name="to_world"><scale x="5" y="1.5"/><rotate x="1" angle="-90"/><translate y="-16" z="3"/></transform>
         <emitter type="area"><rgb name="radiance" value="6"/></emitter>
     </shape>
     <emitter type="constant"><rgb name="radiance" value="0.1"/></emitter>
