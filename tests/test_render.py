@@ -295,3 +295,20 @@ def test_textures_and_mesh_files(tmp_path):
         # OBJ's v is flipped (v = 1 − vt), so the image's top-left is the texture's top-left.
         assert img[2, 2, 0] > 0.9 and img[2, 13, 0] < 0.05 and img[13, 13, 0] > 0.9
     assert np.allclose(imgs[0], imgs[1], atol=1e-3)
+
+
+def test_hide_emitters_and_max_depth():
+    d = furnace(4)
+    d["ball"]["bsdf"] = {"type": "diffuse", "reflectance": 0.5}
+    del d["box"]
+    full = gonio.render(d)
+    corner = full[0, 0]
+    assert np.allclose(corner, 0.7, rtol=1e-5)  # the sky itself
+    d["integrator"] = {"type": "path", "hide_emitters": True}
+    hidden = gonio.render(d)
+    assert np.all(hidden[0, 0] == 0) and hidden[12, 12, 0] > 0.3
+    # max_depth 1: only emitters seen directly; the ball is black.
+    d["integrator"] = {"type": "path", "max_depth": 1}
+    one = gonio.render(d)
+    assert one[12, 12, 0] == 0 and np.allclose(one[0, 0], 0.7, rtol=1e-5)
+    assert gonio.render.look_at is R.look_at
