@@ -80,6 +80,14 @@ def scene_area_path(spp):
     }
 
 
+def scene_area_path_hidden(spp):
+    # hide_emitters: camera rays pass through the lamp; the lamp's default BSDF is black.
+    d = scene_area_path(spp)
+    d["integrator"]["hide_emitters"] = True
+    d["sensor"]["to_world"] = R.look_at((0, -5, 3.5), (0, 0, 1.5), (0, 0, 1))  # the lamp in view, from above
+    return d
+
+
 def scene_delta_lights_direct(spp):
     spot = np.asarray(R.look_at((1.5, -1.5, 2.5), (0, 0, 0), (0, 0, 1)))
     return {
@@ -155,11 +163,11 @@ def scene_serialized_ortho(spp, tmp):
     }
 
 
-@pytest.mark.parametrize("name", ["area_path", "delta_lights_direct", "envmap_meshes", "serialized_ortho"])
+@pytest.mark.parametrize("name", ["area_path", "area_path_hidden", "delta_lights_direct", "envmap_meshes", "serialized_ortho"])
 def test_agrees_with_mitsuba(name, tmp_path):
     spp = 64
     make = globals()["scene_" + name]
-    scene = (lambda: make(spp)) if name in ("area_path", "delta_lights_direct") else (lambda: make(spp, tmp_path))
+    scene = (lambda: make(spp)) if name in ("area_path", "area_path_hidden", "delta_lights_direct") else (lambda: make(spp, tmp_path))
     g = gonio.render(scene(), spp=spp, seed=0)
     g2 = gonio.render(scene(), spp=spp, seed=1)
     m = mitsuba_render(scene(), spp)

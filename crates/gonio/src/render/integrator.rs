@@ -64,12 +64,26 @@ pub fn li(scene: &Scene, ray: Ray, rng: &mut Pcg32) -> Rgb {
     }
 }
 
+/// The first hit of a camera ray; with hidden emitters the ray passes through
+/// area lights (as Mitsuba's `hide_emitters` does).
+fn first_hit(scene: &Scene, ray: &Ray, hide: bool) -> Option<Interaction> {
+    let mut r = *ray;
+    for _ in 0..64 {
+        let it = scene.intersect(&r)?;
+        if !(hide && scene.shapes[it.shape].emitter.is_some()) {
+            return Some(it);
+        }
+        r = Ray { o: offset(it.p, it.ng, r.d), d: r.d, tmax: r.tmax - it.t };
+    }
+    None
+}
+
 fn env_radiance(scene: &Scene, d: Vec3) -> Rgb {
     scene.env.iter().map(|&e| scene.emitters[e].eval_env(d)).sum()
 }
 
 fn direct(scene: &Scene, ray: Ray, rng: &mut Pcg32, es: u32, bs: u32, hide: bool) -> Rgb {
-    let Some(it) = scene.intersect(&ray) else {
+    let Some(it) = first_hit(scene, &ray, hide) else {
         return if hide { Rgb::ZERO } else { env_radiance(scene, ray.d) };
     };
     let wo_w = -ray.d;
@@ -128,7 +142,7 @@ fn path(scene: &Scene, mut ray: Ray, rng: &mut Pcg32, max_depth: i64, rr_depth: 
     let n_em = scene.emitters.len() as f32;
     let unbounded = max_depth < 0;
     loop {
-        let hit = scene.intersect(&ray);
+        let hit = if depth == 0 { first_hit(scene, &ray, hide) } else { scene.intersect(&ray) };
         let visible = !(hide && depth == 0);
         let Some(it) = hit else {
             if visible {

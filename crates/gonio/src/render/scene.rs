@@ -228,8 +228,14 @@ impl Builder {
             }
         };
         let bsdf_obj: Vec<&Obj> = o.children(Category::Bsdf).collect();
+        let has_emitter = o.children(Category::Emitter).next().is_some();
         let bsdf = match bsdf_obj.as_slice() {
-            [] => crate::bsdf::registry::load(&crate::params::Dict::new().with("type", crate::params::Value::Str("diffuse".into())))?.bsdf,
+            // Mitsuba's default: diffuse 0.5, black for a shape that emits (lamps do not reflect).
+            [] => {
+                let d = crate::params::Dict::new().with("type", crate::params::Value::Str("diffuse".into()));
+                let d = if has_emitter { d.with("reflectance", crate::params::Value::Float(0.0)) } else { d };
+                crate::bsdf::registry::load(&d)?.bsdf
+            }
             [b] => self.bsdf(b)?,
             [_, b, ..] => return Err(b.err("a shape takes one BSDF")),
         };
