@@ -36,8 +36,8 @@ fn pdf_area(scene: &Scene, p: Vec3, it: &Interaction) -> f32 {
 }
 
 /// Light sampling: an emitter chosen uniformly by `u1`, a direction toward it by `u2`.
-/// Returns (direction, value/pdf, pdf, delta) for unoccluded samples.
-fn sample_light(scene: &Scene, it: &Interaction, u1: f32, u2: Vec2) -> Option<(Vec3, Rgb, f32, bool)> {
+/// Returns (direction, value/pdf, pdf, delta, distance); visibility is the caller's test.
+fn sample_light(scene: &Scene, it: &Interaction, u1: f32, u2: Vec2) -> Option<(Vec3, Rgb, f32, bool, f32)> {
     let n = scene.emitters.len();
     if n == 0 {
         return None;
@@ -47,13 +47,17 @@ fn sample_light(scene: &Scene, it: &Interaction, u1: f32, u2: Vec2) -> Option<(V
     if !(ls.pdf > 0.0) || ls.value == Rgb::ZERO {
         return None;
     }
-    let o = offset(it.p, it.ng, ls.wi);
-    let tmax = if ls.dist.is_finite() { (ls.dist - (o - it.p).length()) * (1.0 - 1e-4) } else { f32::INFINITY };
-    if scene.occluded(&Ray { o, d: ls.wi, tmax }) {
-        return None;
-    }
     let pdf = ls.pdf / n as f32;
-    Some((ls.wi, ls.value / pdf, pdf, ls.delta))
+    Some((ls.wi, ls.value / pdf, pdf, ls.delta, ls.dist))
+}
+
+/// Whether the segment from `it` toward a light sample is blocked. Traced
+/// only for samples the BSDF does not zero out (half of a sky's samples lie
+/// below a diffuse surface).
+fn occluded(scene: &Scene, it: &Interaction, wi: Vec3, dist: f32) -> bool {
+    let o = offset(it.p, it.ng, wi);
+    let tmax = if dist.is_finite() { (dist - (o - it.p).length()) * (1.0 - 1e-4) } else { f32::INFINITY };
+    scene.occluded(&Ray { o, d: wi, tmax })
 }
 
 /// Radiance along a camera ray.
@@ -100,9 +104,12 @@ fn direct(scene: &Scene, ray: Ray, rng: &mut Pcg32, es: u32, bs: u32, hide: bool
         if !smooth {
             continue;
         }
-        let Some((wi_w, value, pdf, delta)) = sample_light(scene, &it, u_pick.0, u_pick.1) else { continue };
+        let Some((wi_w, value, pdf, delta, dist)) = sample_light(scene, &it, u_pick.0, u_pick.1) else { continue };
         let wi = it.frame.to_local(wi_w);
         let (f, bpdf) = bsdf.eval_pdf(&ctx, wi, wo);
+        if f == Rgb::ZERO || wi.z == 0.0 || occluded(scene, &it, wi_w, dist) {
+            continue;
+        }
         let w = if delta { 1.0 } else { mis(pdf * frac_lum, bpdf * frac_bsdf) };
         result += f * wi.z.abs() * value * (w / es as f32);
     }
@@ -169,11 +176,13 @@ fn path(scene: &Scene, mut ray: Ray, rng: &mut Pcg32, max_depth: i64, rr_depth: 
         let wo = it.frame.to_local(-ray.d);
         let (u1, u2) = (rng.next_f32(), rng.next_vec2());
         if bsdf.flags().intersects(Lobe(Lobe::DIFFUSE.0 | Lobe::GLOSSY.0)) {
-            if let Some((wi_w, value, pdf, delta)) = sample_light(scene, &it, u1, u2) {
+            if let Some((wi_w, value, pdf, delta, dist)) = sample_light(scene, &it, u1, u2) {
                 let wi = it.frame.to_local(wi_w);
                 let (f, bpdf) = bsdf.eval_pdf(&ctx, wi, wo);
-                let w = if delta { 1.0 } else { mis(pdf, bpdf) };
-                result += throughput * f * wi.z.abs() * value * w;
+                if f != Rgb::ZERO && wi.z != 0.0 && !occluded(scene, &it, wi_w, dist) {
+                    let w = if delta { 1.0 } else { mis(pdf, bpdf) };
+                    result += throughput * f * wi.z.abs() * value * w;
+                }
             }
         }
         let Some(s) = bsdf.sample(&ctx, wo, rng.next_vec3()) else { break };
