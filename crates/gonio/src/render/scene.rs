@@ -363,7 +363,7 @@ fn sensor_of(o: &Obj) -> Result<(Camera, Film, u32, u64)> {
                 }
                 "gaussian" => {
                     r.check(&["stddev"], &[])?;
-                    Filter::Gaussian { stddev: r.float_in("stddev", 0.5, 0.01, 4.0)? as f32 }
+                    Filter::Gaussian { stddev: r.float_in("stddev", 0.5, 0.05, 1.5)? as f32 }
                 }
                 t => return Err(r.err(format!("unknown rfilter type '{t}' (known: box, gaussian)"))),
             };
