@@ -37,8 +37,8 @@ fn pdf_area(scene: &Scene, p: Vec3, it: &Interaction) -> f32 {
 }
 
 /// Light sampling: an emitter chosen uniformly by `u1`, a direction toward it by `u2`.
-/// Returns (direction, value/pdf, pdf, delta) for unoccluded samples.
-fn sample_light(scene: &Scene, it: &Interaction, u1: f32, u2: Vec2) -> Option<(Vec3, Rgb, f32, bool)> {
+/// Returns (direction, value/pdf, pdf, delta, distance); visibility is the caller's test.
+fn sample_light(scene: &Scene, it: &Interaction, u1: f32, u2: Vec2) -> Option<(Vec3, Rgb, f32, bool, f32)> {
     let n = scene.emitters.len();
     if n == 0 {
         return None;
@@ -48,13 +48,17 @@ fn sample_light(scene: &Scene, it: &Interaction, u1: f32, u2: Vec2) -> Option<(V
     if !(ls.pdf > 0.0) || ls.value == Rgb::ZERO {
         return None;
     }
-    let o = offset(it.p, it.ng, ls.wi);
-    let tmax = if ls.dist.is_finite() { (ls.dist - (o - it.p).length()) * (1.0 - 1e-4) } else { f32::INFINITY };
-    if scene.occluded(&Ray { o, d: ls.wi, tmax }) {
-        return None;
-    }
     let pdf = ls.pdf / n as f32;
-    Some((ls.wi, ls.value / pdf, pdf, ls.delta))
+    Some((ls.wi, ls.value / pdf, pdf, ls.delta, ls.dist))
+}
+
+/// Whether the segment from `it` toward a light sample is blocked. Traced
+/// only for samples the BSDF does not zero out (half of a sky's samples lie
+/// below a diffuse surface).
+fn occluded(scene: &Scene, it: &Interaction, wi: Vec3, dist: f32) -> bool {
+    let o = offset(it.p, it.ng, wi);
+    let tmax = if dist.is_finite() { (dist - (o - it.p).length()) * (1.0 - 1e-4) } else { f32::INFINITY };
+    scene.occluded(&Ray { o, d: wi, tmax })
 }
 
 /// Radiance along a camera ray.
@@ -65,12 +69,26 @@ pub fn li(scene: &Scene, ray: Ray, rng: &mut Pcg32) -> Rgb {
     }
 }
 
+/// The first hit of a camera ray; with hidden emitters the ray passes through
+/// area lights (as Mitsuba's `hide_emitters` does).
+fn first_hit(scene: &Scene, ray: &Ray, hide: bool) -> Option<Interaction> {
+    let mut r = *ray;
+    for _ in 0..64 {
+        let it = scene.intersect(&r)?;
+        if !(hide && scene.shapes[it.shape].emitter.is_some()) {
+            return Some(it);
+        }
+        r = Ray { o: offset(it.p, it.ng, r.d), d: r.d, tmax: r.tmax - it.t };
+    }
+    None
+}
+
 fn env_radiance(scene: &Scene, d: Vec3) -> Rgb {
     scene.env.iter().map(|&e| scene.emitters[e].eval_env(d)).sum()
 }
 
 fn direct(scene: &Scene, ray: Ray, rng: &mut Pcg32, es: u32, bs: u32, hide: bool) -> Rgb {
-    let Some(it) = scene.intersect(&ray) else {
+    let Some(it) = first_hit(scene, &ray, hide) else {
         return if hide { Rgb::ZERO } else { env_radiance(scene, ray.d) };
     };
     let wo_w = -ray.d;
@@ -87,9 +105,12 @@ fn direct(scene: &Scene, ray: Ray, rng: &mut Pcg32, es: u32, bs: u32, hide: bool
         if !smooth {
             continue;
         }
-        let Some((wi_w, value, pdf, delta)) = sample_light(scene, &it, u_pick.0, u_pick.1) else { continue };
+        let Some((wi_w, value, pdf, delta, dist)) = sample_light(scene, &it, u_pick.0, u_pick.1) else { continue };
         let wi = it.frame.to_local(wi_w);
         let (f, bpdf) = bsdf.eval_pdf(&ctx, wi, wo);
+        if f == Rgb::ZERO || wi.z == 0.0 || occluded(scene, &it, wi_w, dist) {
+            continue;
+        }
         let w = if delta { 1.0 } else { mis(pdf * frac_lum, bpdf * frac_bsdf) };
         result += f * wi.z.abs() * value * (w / es as f32);
     }
@@ -129,7 +150,7 @@ fn path(scene: &Scene, mut ray: Ray, rng: &mut Pcg32, max_depth: i64, rr_depth: 
     let n_em = scene.emitters.len() as f32;
     let unbounded = max_depth < 0;
     loop {
-        let hit = scene.intersect(&ray);
+        let hit = if depth == 0 { first_hit(scene, &ray, hide) } else { scene.intersect(&ray) };
         let visible = !(hide && depth == 0);
         let Some(it) = hit else {
             if visible {
@@ -156,11 +177,13 @@ fn path(scene: &Scene, mut ray: Ray, rng: &mut Pcg32, max_depth: i64, rr_depth: 
         let wo = it.frame.to_local(-ray.d);
         let (u1, u2) = (rng.next_f32(), rng.next_vec2());
         if bsdf.flags().intersects(Lobe(Lobe::DIFFUSE.0 | Lobe::GLOSSY.0)) {
-            if let Some((wi_w, value, pdf, delta)) = sample_light(scene, &it, u1, u2) {
+            if let Some((wi_w, value, pdf, delta, dist)) = sample_light(scene, &it, u1, u2) {
                 let wi = it.frame.to_local(wi_w);
                 let (f, bpdf) = bsdf.eval_pdf(&ctx, wi, wo);
-                let w = if delta { 1.0 } else { mis(pdf, bpdf) };
-                result += throughput * f * wi.z.abs() * value * w;
+                if f != Rgb::ZERO && wi.z != 0.0 && !occluded(scene, &it, wi_w, dist) {
+                    let w = if delta { 1.0 } else { mis(pdf, bpdf) };
+                    result += throughput * f * wi.z.abs() * value * w;
+                }
             }
         }
         let Some(s) = bsdf.sample(&ctx, wo, rng.next_vec3()) else { break };
