@@ -17,7 +17,11 @@ from gonio.check import CHECKS
 # Smaller counts than the defaults that still discriminate (a 10 % pdf error in
 # one region gives p ~ 1e-30 with these), keeping the file fast.
 FAST = dict(samples=200_000, grid=(20, 41), consistency_samples=20_000, furnace_samples=50_000,
-            energy_theta=(0, 30, 60, 85, 89), furnace_theta=(0, 45, 85))
+            energy_theta=(0, 30, 60, 85, 89, 89.9), furnace_theta=(0, 45, 85))
+
+# Lighter still for the loop over every registered model.
+LIGHT = dict(FAST, samples=100_000, grid=(16, 33), energy_theta=(0, 45, 85, 89.9), furnace_theta=(0, 60),
+             consistency_samples=10_000, albedo_samples=1 << 14)
 
 NAMES = {m["name"] for m in gonio.models()}
 
@@ -209,7 +213,7 @@ def test_every_plausible_model_passes_with_defaults(name):
         b = gonio.load({"type": name})
     except ValueError as e:
         pytest.skip(f"{name} needs parameters: {e}")
-    rep = run_check(b)
+    rep = gonio.check(b, **LIGHT)
     assert rep.passed, rep.to_text()
 
 

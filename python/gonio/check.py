@@ -671,7 +671,7 @@ _RUN = {"finite": _check_finite, "reciprocity": _check_reciprocity, "energy": _c
 def check(bsdf, *, only=None, samples: int = 1_000_000, grid=(50, 101), ires: int = 4,
           chi2_theta=(10.0, 45.0, 80.0), significance: float = 0.01, n_tests: int | None = None,
           consistency_samples: int = 100_000, furnace_samples: int = 200_000,
-          energy_theta=(0, 15, 30, 45, 60, 75, 85, 89), furnace_theta=(0, 30, 60, 85),
+          energy_theta=(0, 15, 30, 45, 60, 75, 85, 89, 89.9), furnace_theta=(0, 30, 60, 85),
           rtol: float = 1e-3, energy_tol: float = 1e-3, furnace_tol: float = 2e-3,
           albedo_tol: float = 1e-3, albedo_samples: int = 1 << 16, integral_tol: float = 1e-2,
           seed: int = 0, plots: bool = True, plot_dir: str | None = None) -> Report:

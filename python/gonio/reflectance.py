@@ -21,7 +21,7 @@ the sample weights, as `eval` is 0 for them.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable
+from functools import lru_cache
 
 import numpy as np
 
@@ -59,11 +59,13 @@ class Albedo:
 # the integrator
 
 
+@lru_cache(maxsize=None)
 def _gauss_legendre01(n: int):
     x, w = np.polynomial.legendre.leggauss(n)
     return 0.5 * (x + 1.0), 0.5 * w
 
 
+@lru_cache(maxsize=32)
 def _hemisphere_nodes(n_mu: int, sign: float):
     """Quadrature nodes (K, 3) and weights (K,) for ∫ g(ω) |cos θ| dω over one hemisphere."""
     mu, wmu = _gauss_legendre01(n_mu)
@@ -73,6 +75,8 @@ def _hemisphere_nodes(n_mu: int, sign: float):
     s = np.sqrt(np.maximum(0.0, 1.0 - m * m))
     d = np.stack([s * np.cos(p), s * np.sin(p), sign * m], axis=-1).reshape(-1, 3)
     w = (wmu[:, None] * m * (2 * np.pi / n_phi)).reshape(-1)
+    d.setflags(write=False)
+    w.setflags(write=False)
     return d, w
 
 
@@ -132,12 +136,23 @@ def _cos_pdf(d, sides):
     return np.where(on, np.abs(d[:, 2]) / (np.pi * k), 0.0)
 
 
-def _sobol(n: int, seed: int, d: int = 5):
+@lru_cache(maxsize=16)
+def _sobol_base(m: int, d: int) -> np.ndarray:
     from scipy.stats import qmc
 
+    pts = qmc.Sobol(d=d, scramble=False).random_base2(m)
+    pts.setflags(write=False)
+    return pts
+
+
+def _sobol(n: int, seed: int, d: int = 5):
+    """2^m ≥ n Sobol' points in d dimensions, randomly shifted (Cranley-Patterson) by `seed`:
+    each replicate is an unbiased estimate, their spread an honest error.
+    Dimensions: 3 for the BSDF's sample(), 2 for the cosine strategy (+2 for a random wo)."""
     m = int(np.ceil(np.log2(max(n, 2))))
-    # 5 dimensions: 3 for the BSDF's sample(), 2 for the cosine strategy (+2 for a random wo).
-    return qmc.Sobol(d=d, scramble=True, seed=seed).random_base2(m)
+    shift = np.random.default_rng(seed).random(d)
+    u = _sobol_base(m, d) + shift
+    return np.minimum(u - np.floor(u), np.nextafter(1.0, 0.0))
 
 
 def _sampled(ad, wo, radiance, component, n, replicates, importance, seed, beam=False, wo_from_u=None):
@@ -201,6 +216,8 @@ def _integrate_parts(ad, wo, radiance, component, tol, importance, samples, seed
             q_err = np.abs(q - prev)
             if np.all(q_err <= tol / 2):
                 break
+            if n_mu >= 64 and np.max(q_err) > 50 * tol:
+                break            # far from converging: a sharp lobe, sampling will do better
         prev = q
     # A quick sampled estimate: catches lobes that fall between the nodes, and
     # delta lobes, which only sampling sees.
