@@ -69,6 +69,8 @@ def _parse_input(text: str):
         return "dict", d
     if ":" in t and t.rpartition(":")[0].endswith(".py"):
         return "object", _load_py(t)
+    if t.endswith(".py"):
+        raise ValueError(f"{t}: say which BSDF in it to check, as {t}:NAME (a class or an object)")
     if not os.path.isfile(t):
         raise OSError(f"{t}: no such file (give a JSON dictionary, FILE.json or FILE.py:NAME)")
     with open(t, encoding="utf-8") as f:

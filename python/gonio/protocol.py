@@ -175,8 +175,10 @@ class Adapted:
         rot = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
         f0 = self.eval(wi, wo)
         f1 = self.eval(wi @ rot.T, wo @ rot.T)
-        scale = max(np.nanmax(np.abs(f0)), 1e-30)
-        return bool(np.nanmax(np.abs(f0 - f1)) <= 1e-4 * scale + 1e-4 * np.abs(f0).max())
+        big = np.maximum(np.abs(f0), np.abs(f1))
+        floor = 1e-6 * max(float(np.nanmax(big, initial=0.0)), 1e-30)
+        # float32 models differ by rounding only; an anisotropic one by far more somewhere.
+        return bool(np.nanmax(np.abs(f0 - f1) / np.maximum(big, floor), initial=0.0) <= 1e-3)
 
 
 def as_bsdf(obj) -> Adapted:
