@@ -17,6 +17,25 @@ pub mod registry;
 pub mod conductor;
 pub mod dielectric;
 pub mod diffuse;
+pub mod rough;
+pub mod roughconductor;
+pub mod roughdielectric;
+pub mod plastic;
+pub mod roughplastic;
+pub mod blendbsdf;
+pub mod twosided;
+
+// The lecture's empirical models and Disney's principled BRDF.
+pub mod ashikhmin_shirley;
+pub mod blinn_phong;
+pub mod cook_torrance;
+pub mod lafortune;
+pub mod lobes;
+pub mod oren_nayar;
+pub mod phong;
+pub mod phong_original;
+pub mod principled;
+pub mod ward;
 
 pub use registry::{load, model, models, Loaded, Model};
 

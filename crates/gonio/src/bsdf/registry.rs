@@ -37,6 +37,21 @@ static MODELS: &[&Model] = &[
     &super::diffuse::MODEL,
     &super::conductor::MODEL,
     &super::dielectric::MODEL,
+    &super::roughconductor::MODEL,
+    &super::roughdielectric::MODEL,
+    &super::plastic::MODEL,
+    &super::roughplastic::MODEL,
+    &super::blendbsdf::MODEL,
+    &super::twosided::MODEL,
+    &super::principled::MODEL,
+    &super::cook_torrance::MODEL,
+    &super::phong_original::MODEL,
+    &super::phong::MODEL,
+    &super::blinn_phong::MODEL,
+    &super::ward::MODEL,
+    &super::lafortune::MODEL,
+    &super::ashikhmin_shirley::MODEL,
+    &super::oren_nayar::MODEL,
 ];
 
 /// Every registered model.
