@@ -224,3 +224,34 @@ fn blend_weight_interpolates() {
     assert!((bh.eval(&ctx, wi, wo) - expect).abs().max_element() < 1e-6);
     assert!((b0.eval(&ctx, wi, wo).x - 0.8 / std::f32::consts::PI).abs() < 1e-6);
 }
+
+#[test]
+fn textured_roughness() {
+    let tex = dict(&[("type", s("checkerboard")), ("color0", f(0.1)), ("color1", f(0.5))]);
+    let b = bsdf(&[("type", s("roughconductor")), ("distribution", s("ggx")), ("alpha", tex)]);
+    assert!(b.is_spatially_varying());
+    let wi = spherical_direction(0.5, 0.2);
+    let wo = spherical_direction(0.6, 3.0);
+    for (uv, alpha) in [((0.25, 0.25), 0.1), ((0.75, 0.25), 0.5)] {
+        let ctx = Context { uv: gonio::Vec2::new(uv.0, uv.1), ..Context::default() };
+        let c = bsdf(&[("type", s("roughconductor")), ("distribution", s("ggx")), ("alpha", f(alpha))]);
+        assert_eq!(b.eval(&ctx, wi, wo), c.eval(&Context::default(), wi, wo), "uv {uv:?}");
+        assert_eq!(b.pdf(&ctx, wi, wo), c.pdf(&Context::default(), wi, wo));
+    }
+}
+
+#[test]
+fn blend_with_extreme_weights_samples_one_bsdf() {
+    let a = dict(&[("type", s("diffuse"))]);
+    let c = dict(&[("type", s("roughconductor")), ("alpha", f(0.3))]);
+    let ctx = Context::default();
+    let wo = spherical_direction(0.4, 0.0);
+    for (w, lobe) in [(0.0, gonio::Lobe::DIFFUSE_REFLECTION), (1.0, gonio::Lobe::GLOSSY_REFLECTION)] {
+        let b = bsdf(&[("type", s("blendbsdf")), ("weight", f(w)), ("a", a.clone()), ("b", c.clone())]);
+        for ux in [0.0f32, 0.5, 0.999_999] {
+            let smp = b.sample(&ctx, wo, Vec3::new(ux, 0.3, 0.6)).expect("a sample");
+            assert_eq!(smp.lobe, lobe, "w = {w}, u.x = {ux}");
+            assert!(smp.weight.is_finite() && smp.pdf.is_finite());
+        }
+    }
+}

@@ -52,6 +52,8 @@ static MODELS: &[&Model] = &[
     &super::lafortune::MODEL,
     &super::ashikhmin_shirley::MODEL,
     &super::oren_nayar::MODEL,
+    &crate::measured::rgl::MODEL,
+    &crate::measured::merl::MODEL,
 ];
 
 /// Every registered model.
