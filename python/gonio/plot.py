@@ -366,7 +366,7 @@ def interface(item):
 
     name = pb.label(b)
     mat = val("material") if "material" in decl or "material" in p else None
-    if isinstance(mat, str) and mat != "none" and ("eta" not in p):
+    if isinstance(mat, str) and mat != "none" and ("eta" not in p) and mat in materials.METALS:
         eta, k = materials.metal(mat)
         return ("metal", eta, k, name)
     if "k" in decl or "k" in p:

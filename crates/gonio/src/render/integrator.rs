@@ -196,9 +196,9 @@ fn path(scene: &Scene, mut ray: Ray, rng: &mut Pcg32, max_depth: i64, rr_depth: 
             throughput *= ex.weight;
             let xo = ex.it;
             let (u1, u2) = (rng.next_f32(), rng.next_vec2());
-            if let Some((wi_w, value, pdf, delta)) = sample_light(scene, &xo, u1, u2) {
+            if let Some((wi_w, value, pdf, delta, dist)) = sample_light(scene, &xo, u1, u2) {
                 let c = xo.frame.n.dot(wi_w);
-                if c > 0.0 {
+                if c > 0.0 && !occluded(scene, &xo, wi_w, dist) {
                     let f = dipole.ft(c) * std::f32::consts::FRAC_1_PI;
                     let w = if delta { 1.0 } else { mis(pdf, c * std::f32::consts::FRAC_1_PI) };
                     result += throughput * value * (f * c * w);
