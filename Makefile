@@ -8,7 +8,7 @@ MATURIN := $(VENV)/bin/maturin
 export VIRTUAL_ENV := $(abspath $(VENV))
 export PATH := $(abspath $(VENV))/bin:$(PATH)
 
-.PHONY: demo test dev build bench adversarial clean
+.PHONY: demo test dev build bench adversarial fuzz clean
 
 # The virtual environment with the build and test dependencies.
 $(VENV)/.deps: pyproject.toml Makefile
@@ -41,6 +41,18 @@ bench: build
 # Long adversarial run: 10^7 random evaluations per model configuration family.
 adversarial:
 	GONIO_ADVERSARIAL_N=200000 cargo test --release -p gonio --test adversarial -- --nocapture
+
+# Fuzz every parser for FUZZ_SECONDS each (libFuzzer via cargo-fuzz, nightly Rust).
+# A longer run: make fuzz FUZZ_SECONDS=3600. Crashes land in fuzz/artifacts/<target>/;
+# copy each into fuzz/regressions/<target>/ so that `make test` keeps checking it.
+FUZZ_SECONDS ?= 20
+FUZZ_TARGETS := tensor merl xml serialized obj ply exr hdr png btf
+fuzz:
+	@command -v cargo-fuzz >/dev/null || cargo install cargo-fuzz
+	@rustup toolchain list | grep -q nightly || rustup toolchain install nightly --profile minimal
+	cd fuzz && for t in $(FUZZ_TARGETS); do \
+		mkdir -p work/$$t && cargo +nightly fuzz run $$t work/$$t corpus/$$t -- -max_total_time=$(FUZZ_SECONDS) -rss_limit_mb=4096 -timeout=10 || exit 1; \
+	done
 
 clean:
 	cargo clean

@@ -11,6 +11,7 @@ pub mod bssrdf;
 pub mod color;
 pub mod error;
 pub mod fresnel;
+pub mod fuzzing;
 pub mod geometry;
 pub mod materials;
 pub mod measured;

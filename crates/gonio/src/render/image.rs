@@ -68,13 +68,26 @@ fn read_exr(path: &Path) -> Result<Image> {
     Ok(img.layer_data.channel_data.pixels)
 }
 
+/// Largest image gonio reads (2^28 pixels: 16384 × 16384).
+pub const MAX_PIXELS: u64 = 1 << 28;
+
 fn read_png(path: &Path, raw: bool) -> Result<Image> {
     let bad = |e: String| Error::file(path, format!("cannot read the PNG image: {e}"));
     let file = std::fs::File::open(path).map_err(|e| bad(e.to_string()))?;
     let mut dec = png::Decoder::new(std::io::BufReader::new(file));
     dec.set_transformations(png::Transformations::EXPAND);
     let mut reader = dec.read_info().map_err(|e| bad(e.to_string()))?;
-    let mut buf = vec![0; reader.output_buffer_size().ok_or_else(|| bad("image too large".into()))?];
+    // The header's size claim is checked against a limit and the file before allocating.
+    let (hw, hh) = (reader.info().width as u64, reader.info().height as u64);
+    let file_len = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
+    if hw * hh > MAX_PIXELS {
+        return Err(bad(format!("the header claims {hw} × {hh} pixels, more than the limit of {MAX_PIXELS}")));
+    }
+    let size = reader.output_buffer_size().ok_or_else(|| bad("image too large".into()))?;
+    if size as u64 > 1024 * file_len.max(1) + (1 << 20) {
+        return Err(bad(format!("the header claims {hw} × {hh} pixels ({size} bytes), implausible for a file of {file_len} bytes")));
+    }
+    let mut buf = vec![0; size];
     let info = reader.next_frame(&mut buf).map_err(|e| bad(e.to_string()))?;
     let (w, h) = (info.width as usize, info.height as usize);
     let ch = info.color_type.samples();

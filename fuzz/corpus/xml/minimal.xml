@@ -1,0 +1,1 @@
+<scene version="3.0.0"><default name="spp" value="4"/><bsdf type="diffuse" id="w"><rgb name="reflectance" value="0.5"/></bsdf><shape type="sphere"><ref id="w"/></shape><emitter type="constant"/></scene>
