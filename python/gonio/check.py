@@ -73,6 +73,9 @@ class Row:
     def passed(self) -> bool:
         return self.verdict != "FAIL"
 
+    def __repr__(self) -> str:
+        return f"Row({self.name!r}, {self.verdict!r}, {self.figure_text!r})"
+
 
 @dataclass
 class Report:
@@ -112,6 +115,9 @@ class Report:
         return "\n".join(lines)
 
     def __str__(self) -> str:
+        return self.to_text()
+
+    def __repr__(self) -> str:
         return self.to_text()
 
     def to_dict(self) -> dict:
