@@ -298,3 +298,14 @@ def test_cli_sweep_within_declared_ranges(capsys):
     code, out, err = gonio_cli(capsys, '{"type": "diffuse"}', "--sweep", "2", "--quick", "--only", "energy,chi2")
     assert code == 0, out + err
     assert "2 of 2 parameter sets passed" in out
+
+
+def test_near_delta_lobe_is_not_a_false_failure():
+    """Rough refraction at η ≈ 1 (bk7 in a medium of 1.5) is a lobe ~1e-4 rad wide: χ² cannot
+    resolve it on the grid and says so; the furnace and energy integrals must still find it."""
+    if "roughdielectric" not in NAMES:
+        pytest.skip("model 'roughdielectric' is not registered on this branch")
+    rep = run_check(gonio.load({"type": "roughdielectric", "ext_ior": 1.5}), only=["energy", "chi2", "furnace"])
+    assert rep.passed, rep.to_text()
+    assert "too few" in rep["chi2"].details
+    assert rep["energy"].figure > 0.99

@@ -207,3 +207,11 @@ def test_bad_input_names_the_parameter():
         gonio.reflect(b, [0, 0, 1], 1.0, normal=[0, 0, 0])
     with pytest.raises(TypeError, match="not a BSDF"):
         gonio.albedo("diffuse", [0, 0, 1])
+
+
+def test_albedo_finds_a_near_delta_lobe_that_quadrature_misses():
+    if "roughdielectric" not in NAMES:
+        pytest.skip("model 'roughdielectric' is not registered on this branch")
+    b = gonio.load({"type": "roughdielectric", "ext_ior": 1.5})     # η = 1.003: T ≈ 1, a spike at −wo
+    a = gonio.albedo(b, [0, 0, 1], component="all", importance=True)
+    assert a.value[0] > 0.99 and a.method == "sampling", a

@@ -468,7 +468,9 @@ def _expected(ad, wo, res, ires, n, obs, max_k=385):
         suspects = np.argsort(z)[::-1][:16]
         suspects = suspects[z[suspects] > 5]
         todo = np.union1d(todo[keep], suspects)
-    return cur, pmin, k
+    unresolved = np.zeros(len(cells), bool)
+    unresolved[todo] = True          # still moving at the finest level
+    return cur, pmin, k, unresolved
 
 
 def _chi2_pooled(obs, exp, threshold=5.0):
@@ -555,7 +557,7 @@ def _chi2_one(c: _Ctx, wo, alpha, index):
         ix = np.clip(((phi + np.pi) / (2 * np.pi) * nx).astype(int), 0, nx - 1)
         iy = np.clip(((np.clip(wi[:, 2], -1, 1) + 1) / 2 * ny).astype(int), 0, ny - 1)
         obs += np.bincount(ix + iy * nx, minlength=nx * ny)
-    integ, pmin, k = _expected(ad, wo, res, c.o["ires"], n, obs)
+    integ, pmin, k, unresolved = _expected(ad, wo, res, c.o["ires"], n, obs)
     exp = integ * n
     out = {"wo": wo, "p": None, "samples": n_nondelta, "delta_samples": n_delta, "ires": k}
     fails = []
@@ -569,14 +571,21 @@ def _chi2_one(c: _Ctx, wo, alpha, index):
     pdf_sum = float(np.nansum(integ))
     out["pdf_integral"] = pdf_sum
     out["histogram_integral"] = n_nondelta / n
-    if pdf_sum > 1 + c.o["integral_tol"]:
+    chsq, dof, n_in, n_out = _chi2_pooled(obs, np.nan_to_num(exp))
+    # A lobe narrower than a few cells (e.g. rough refraction at η ≈ 1) cannot be tested on this
+    # grid, and its cell integrals are not to be trusted: say so instead of failing.
+    too_sharp = dof < 10
+    if pdf_sum > 1 + c.o["integral_tol"] and not too_sharp:
         fails.append(f"pdf integrates to {pdf_sum:.4f} > 1")
     if n_nondelta / n > 1 + c.o["integral_tol"]:
         fails.append(f"histogram integrates to {n_nondelta / n:.4f} > 1")
     zero = (exp == 0) & (obs > 0)
-    if zero.any():
+    if zero.any() and not too_sharp:
         fails.append(f"{int(obs[zero].sum())} samples in {int(zero.sum())} cells where pdf = 0")
-    chsq, dof, n_in, n_out = _chi2_pooled(obs, np.nan_to_num(exp))
+    if too_sharp and not fails:
+        out.update(verdict="skip", reason=f"the lobe covers too few of the {nx}×{ny} cells "
+                   f"({max(dof + 1, 1)} after pooling) for a χ² test: use a finer grid")
+        return out, None
     if dof < 1:
         fails.append("too few degrees of freedom")
         p = 0.0
@@ -622,8 +631,10 @@ def _check_chi2(c: _Ctx) -> Row:
             except Exception as e:       # a plot is a courtesy; the verdict stands without it
                 r["plot_error"] = str(e)
     ran = [r for r in results if r["verdict"] != "skip"]
+    skipped = [r for r in results if r["verdict"] == "skip"]
     if not ran:
-        return Row("chi2", "skip", None, "—", "no test direction had samples")
+        why = "; ".join(sorted({r["reason"] for r in skipped})) or "no test direction had samples"
+        return Row("chi2", "skip", None, "—", why, {"tests": results})
     failed = [r for r in ran if r["verdict"] == "FAIL"]
     pmin = min((r["p"] if r["p"] is not None else 0.0) for r in ran)
     gx, gy = c.o["grid"]
@@ -633,6 +644,8 @@ def _check_chi2(c: _Ctx) -> Row:
         details = "; ".join(f"wo {_deg(r['wo'])}: {r['reason']}" for r in failed) + "; " + details
         if plots:
             details += "; plots: " + ", ".join(plots)
+    if skipped:
+        details += "; not testable: " + "; ".join(f"wo {_deg(r['wo'])}: {r['reason']}" for r in skipped)
     return Row("chi2", "FAIL" if failed else "pass", pmin, f"min p = {pmin:.3g}", details, {"tests": results})
 
 

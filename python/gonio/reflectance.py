@@ -233,7 +233,10 @@ def _integrate_parts(ad, wo, radiance, component, tol, importance, samples, seed
         sm, de, any_delta = _sampled(ad, wo, radiance, component, samples // reps, reps, importance, seed + 1, beam)
         s_val, s_err = sm.mean(0), 2 * sm.std(0, ddof=1) / np.sqrt(reps)
         d_val, d_err = de.mean(0), 2 * de.std(0, ddof=1) / np.sqrt(reps)
-        if np.all(np.isfinite(q)) and np.max(q_err) < np.max(s_err):
+        # Quadrature only if it agrees with the sampled estimate (a lobe between its nodes
+        # makes two levels agree on the wrong value) and is the more precise of the two.
+        agree = np.all(np.abs(q - s_val) <= 3 * s_err + tol)
+        if np.all(np.isfinite(q)) and agree and np.max(q_err) < np.max(s_err):
             value, err, method = q, q_err, "quadrature"
         else:
             value, err, method = s_val, s_err, "sampling"
