@@ -40,11 +40,16 @@ pub fn parse(data: &[u8], shape_index: usize, name: &str) -> Result<Mesh> {
     };
     let start = off_at(shape_index);
     let end = if shape_index + 1 < count { off_at(shape_index + 1) } else { table };
-    if start + 4 > end || end > data.len() {
+    if start.checked_add(4).map_or(true, |s4| s4 > end) || end > data.len() {
         return Err(bad(format!("bad offsets for mesh {shape_index}")));
     }
     let mut raw = vec![];
-    flate2::read::ZlibDecoder::new(&data[start + 4..end]).read_to_end(&mut raw).map_err(|e| bad(format!("zlib: {e}")))?;
+    // Bounded: a few compressed bytes must not inflate into gigabytes.
+    const MAX_INFLATED: u64 = 1 << 30;
+    flate2::read::ZlibDecoder::new(&data[start + 4..end]).take(MAX_INFLATED + 1).read_to_end(&mut raw).map_err(|e| bad(format!("zlib: {e}")))?;
+    if raw.len() as u64 > MAX_INFLATED {
+        return Err(bad(format!("mesh {shape_index} inflates to more than {MAX_INFLATED} bytes")));
+    }
     let mut c = Cursor { b: &raw, p: 0 };
     let eof = || bad("the compressed stream ends early".into());
     let flags = c.u32().ok_or_else(eof)?;
@@ -60,8 +65,10 @@ pub fn parse(data: &[u8], shape_index: usize, name: &str) -> Result<Mesh> {
     let nv = c.u64().ok_or_else(eof)? as usize;
     let nt = c.u64().ok_or_else(eof)? as usize;
     let double = flags & 0x2000 != 0;
-    let need = nv * 3 * if double { 8 } else { 4 };
-    if nv == 0 || nt == 0 || need > raw.len() {
+    let real = if double { 8 } else { 4 };
+    // Checked: the counts come from the file.
+    let need = nv.checked_mul(3 * real).and_then(|v| nt.checked_mul(12).and_then(|t| v.checked_add(t)));
+    if nv == 0 || nt == 0 || need.map_or(true, |n| n > raw.len()) {
         return Err(bad(format!("mesh {shape_index} claims {nv} vertices and {nt} triangles")));
     }
     let vec3s = |c: &mut Cursor| -> Option<Vec<Vec3>> { (0..nv).map(|_| Some(Vec3::new(c.real(double)?, c.real(double)?, c.real(double)?))).collect() };
