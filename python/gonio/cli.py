@@ -15,6 +15,7 @@ import sys
 COMMANDS = [
     ("demo", "gonio.demo", "the lecture's facts and models, measured by gonio"),
     ("models", "gonio.cli", "list the models and their parameter declarations"),
+    ("explore", "gonio.explorer.command", "every BSDF live in the browser (a local web app)"),
 ]
 
 

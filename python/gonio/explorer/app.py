@@ -1,0 +1,323 @@
+"""The explorer's HTTP server: a FastAPI app (its OpenAPI schema at
+/openapi.json) serving the page from this package and the numbers the page
+plots. Hardening: request bodies are size-capped before they are read,
+every request model caps its work, evaluations run a few at a time, files
+come only from the data folder or the server's own uploads, and no CORS
+header is sent (the browser keeps other sites' pages out)."""
+
+from __future__ import annotations
+
+import base64
+import json
+import math
+import threading
+from collections import OrderedDict
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any, Literal, Optional
+
+import numpy as np
+from fastapi import FastAPI, HTTPException, Query, Request
+from fastapi.responses import FileResponse, JSONResponse
+from fastapi.staticfiles import StaticFiles
+from pydantic import BaseModel, ConfigDict, Field
+
+import gonio
+
+from . import views
+from .files import Files, Forbidden
+from .limits import Limits
+
+STATIC = Path(__file__).with_name("static")
+Deg = Field(ge=-360.0, le=360.0)
+
+
+class _Req(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    bsdf: dict[str, Any] = Field(description="a BSDF dictionary as gonio.load takes it; files as 'data:<name>' or 'upload:<id>'")
+
+
+class Incident(_Req):
+    theta_i: float = Field(45.0, ge=0.0, le=90.0, description="θi of the light, degrees")
+    phi_i: float = Field(0.0, ge=-360.0, le=360.0, description="φi of the light, degrees")
+
+
+class PolarReq(Incident):
+    n: int = Field(361, ge=3, le=2049, description="angles in the plane of incidence")
+
+
+class LobeReq(Incident):
+    n_theta: int = Field(24, ge=3, le=91)
+    n_phi: int = Field(49, ge=5, le=181)
+
+
+class SliceReq(_Req):
+    phi_d: float = Field(90.0, ge=0.0, le=180.0, description="φd of the slice, degrees")
+    n: int = Field(64, ge=4, le=128)
+
+
+class AlbedoReq(_Req):
+    n_theta: int = Field(30, ge=2, le=91)
+    spp: int = Field(1024, ge=16, le=16384, description="samples per angle")
+
+
+class FresnelReq(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    bsdf: Optional[dict[str, Any]] = Field(None, description="take the interface from this BSDF's parameters")
+    interface: Optional[dict[str, Any]] = Field(None, description="{'kind':'dielectric','eta':1.5,'inside':false} or {'kind':'conductor','material':'Au'} or {'kind':'conductor','eta':[..],'k':[..]}")
+    inside: bool = False
+    n: int = Field(181, ge=3, le=1001)
+
+
+class SphereReq(Incident):
+    mode: Literal["point", "env"] = "point"
+    res: int = Field(96, ge=8, le=256)
+    spp: int = Field(4, ge=1, le=64)
+    seed: int = Field(0, ge=0, le=2**31)
+
+
+class CheckReq(_Req):
+    pass
+
+
+class _BodyLimit:
+    """ASGI middleware: 413 for a body longer than the route's cap, checked on
+    Content-Length and again while the body streams in."""
+
+    def __init__(self, app, limits: Limits):
+        self.app, self.limits = app, limits
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] != "http":
+            return await self.app(scope, receive, send)
+        cap = self.limits.max_upload if scope["path"] == "/api/upload" else self.limits.max_body
+        for k, v in scope.get("headers", []):
+            if k == b"content-length":
+                try:
+                    too_big = int(v) > cap
+                except ValueError:
+                    too_big = True
+                if too_big:
+                    return await _reject(send, cap)
+        seen = 0
+
+        async def limited():
+            nonlocal seen
+            msg = await receive()
+            if msg["type"] == "http.request":
+                seen += len(msg.get("body", b""))
+                if seen > cap:
+                    raise _TooBig()
+            return msg
+
+        try:
+            await self.app(scope, limited, send)
+        except _TooBig:
+            await _reject(send, cap)
+
+
+class _TooBig(Exception):
+    pass
+
+
+async def _reject(send, cap):
+    body = json.dumps({"detail": f"request body larger than the server's limit of {cap} bytes"}).encode()
+    await send({"type": "http.response.start", "status": 413, "headers": [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode())]})
+    await send({"type": "http.response.body", "body": body})
+
+
+def create_app(data_dir=None, limits: Limits | None = None) -> FastAPI:
+    """The explorer app. `data_dir`: the folder measured files may be chosen from."""
+    limits = limits or Limits()
+    files = Files(data_dir, limits)
+    slots = threading.BoundedSemaphore(limits.max_concurrent)
+    cache: OrderedDict[str, Any] = OrderedDict()
+    cache_lock = threading.Lock()
+    checks: dict[str, Any] = {}
+
+    app = FastAPI(title="gonio explorer", version=gonio.__version__,
+                  description="Evaluate gonio's BSDFs for the explorer page: plane-of-incidence plots, lobes, (θh, θd) slices, albedo, Fresnel curves, a lit sphere, checks.")
+    app.state.files = files
+    app.state.limits = limits
+
+    @contextmanager
+    def slot():
+        if not slots.acquire(timeout=limits.queue_timeout):
+            raise HTTPException(503, "the server is busy; try again")
+        try:
+            yield
+        finally:
+            slots.release()
+
+    def bsdf_of(d: dict):
+        """Load (or reuse) the BSDF of a page dictionary; 400/403 name the problem."""
+        try:
+            resolved = files.resolve_bsdf(d)
+        except Forbidden as e:
+            raise HTTPException(403, str(e)) from None
+        except (ValueError, TypeError) as e:
+            raise HTTPException(400, str(e)) from None
+        key = json.dumps(resolved, sort_keys=True, default=str)
+        with cache_lock:
+            if key in cache:
+                cache.move_to_end(key)
+                return cache[key], key
+        try:
+            b = gonio.load(resolved)
+        except (ValueError, TypeError, OSError) as e:
+            raise HTTPException(400, str(e)) from None
+        with cache_lock:
+            cache[key] = b
+            while len(cache) > limits.cache_size:
+                cache.popitem(last=False)
+        return b, key
+
+    def run(fn, *args):
+        with slot():
+            try:
+                return fn(*args)
+            except (ValueError, TypeError) as e:
+                raise HTTPException(400, str(e)) from None
+
+    @app.get("/", include_in_schema=False)
+    def index():
+        return FileResponse(STATIC / "index.html", headers={"Cache-Control": "no-store"})
+
+    @app.get("/api/models", summary="every model with its parameter declarations")
+    def models():
+        return {"models": gonio.models(), "version": gonio.__version__, "features": {"check": hasattr(gonio, "check")},
+                "materials": {"ior": gonio.materials.IOR, "metals": sorted(gonio.materials.METALS)}}
+
+    @app.get("/api/files", summary="measured files of the data folder and the uploads")
+    def list_files():
+        return {"data_dir": str(files.root) if files.root else None, "files": files.listing(), "uploads": files.uploads(), "max_upload": limits.max_upload}
+
+    @app.post("/api/upload", summary="upload a file for a model's file parameter; it is parsed before it is kept")
+    async def upload(request: Request, name: str = Query(..., max_length=200), model: str = Query(..., max_length=64), param: str = Query("filename", max_length=64)):
+        data = await request.body()
+        if not data:
+            raise HTTPException(400, "empty upload")
+        try:
+            decl = gonio.model(model)
+        except ValueError as e:
+            raise HTTPException(400, str(e)) from None
+        if not any(p["name"] == param and p["kind"] == "file" for p in decl["params"]):
+            raise HTTPException(400, f"model '{model}' has no file parameter '{param}'")
+        uid = files.store_upload(data, name)
+        try:
+            with slot():
+                gonio.load({"type": model, param: str(files.resolve_upload(uid))})
+        except (ValueError, TypeError, OSError) as e:
+            files.drop_upload(uid)
+            raise HTTPException(400, f"'{name}' is not a file '{model}' can read: {e}") from None
+        return {"ref": "upload:" + uid, "name": name, "size": len(data)}
+
+    @app.post("/api/polar", summary="f in the plane of incidence (signed viewer angle, degrees)")
+    def polar(r: PolarReq):
+        b, _ = bsdf_of(r.bsdf)
+        return run(views.polar, b, math.radians(r.theta_i), math.radians(r.phi_i), r.n)
+
+    @app.post("/api/lobe", summary="f over the viewer hemisphere (sphere for BSDFs that transmit)")
+    def lobe(r: LobeReq):
+        b, _ = bsdf_of(r.bsdf)
+        return run(views.lobe, b, math.radians(r.theta_i), math.radians(r.phi_i), r.n_theta, r.n_phi)
+
+    @app.post("/api/slice", summary="f over (θh, θd) at one φd")
+    def slice_(r: SliceReq):
+        b, _ = bsdf_of(r.bsdf)
+        return run(views.half_diff_slice, b, math.radians(r.phi_d), r.n)
+
+    @app.post("/api/albedo", summary="directional albedo against the viewer's θ")
+    def albedo(r: AlbedoReq):
+        b, _ = bsdf_of(r.bsdf)
+        return run(views.albedo, b, r.n_theta, r.spp)
+
+    @app.post("/api/fresnel", summary="Fresnel reflectance of an interface against θ")
+    def fresnel(r: FresnelReq):
+        itf = None
+        if r.interface is not None:
+            itf = dict(r.interface)
+            if itf.get("kind") == "conductor" and "material" in itf:
+                try:
+                    eta, k = gonio.materials.metal(str(itf["material"]))
+                except ValueError as e:
+                    raise HTTPException(400, str(e)) from None
+                itf.update(eta=eta.tolist(), k=k.tolist(), name=str(itf["material"]))
+            elif itf.get("kind") == "dielectric":
+                try:
+                    e = itf.get("eta", 1.5)
+                    itf["eta"] = float(gonio.materials.ior(e)) if isinstance(e, str) else float(e)
+                except (ValueError, TypeError) as e:
+                    raise HTTPException(400, f"interface.eta: {e}") from None
+                if not (1e-3 <= itf["eta"] <= 100):
+                    raise HTTPException(400, "interface.eta must be in [0.001, 100]")
+            elif itf.get("kind") == "conductor":
+                try:
+                    for key in ("eta", "k"):
+                        v = np.broadcast_to(np.asarray(itf[key], dtype=np.float64), (3,))
+                        if not np.all(np.isfinite(v)) or np.any(v < 0) or np.any(v > 100):
+                            raise ValueError(f"interface.{key} must be in [0, 100]")
+                        itf[key] = v.tolist()
+                except (KeyError, ValueError, TypeError) as e:
+                    raise HTTPException(400, f"a conductor interface needs 'material' or 'eta' and 'k' (RGB): {e}") from None
+            else:
+                raise HTTPException(400, "interface.kind must be 'dielectric' or 'conductor'")
+        elif r.bsdf is not None:
+            b, _ = bsdf_of(r.bsdf)
+            itf = views.interface_of(b)
+            if itf is None:
+                return {"available": False, "message": f"'{b.type}' has no Fresnel interface parameters; choose one"}
+        else:
+            raise HTTPException(400, "give 'bsdf' or 'interface'")
+        itf["inside"] = bool(r.inside or itf.get("inside"))
+        out = run(views.fresnel_curve, itf, r.n)
+        out["available"] = True
+        return out
+
+    @app.post("/api/sphere", summary="a lit sphere, linear RGB float32 (base64, row-major, NaN outside)")
+    def sphere(r: SphereReq):
+        b, _ = bsdf_of(r.bsdf)
+        img = run(views.sphere, b, math.radians(r.theta_i), math.radians(r.phi_i), r.res, r.spp, r.mode, r.seed)
+        return {"res": r.res, "mode": r.mode, "spp": r.spp if r.mode == "env" else 1, "seed": r.seed,
+                "rgb": base64.b64encode(img.astype("<f4").tobytes()).decode()}
+
+    @app.post("/api/check", summary="gonio.check's report of the BSDF (when this build has gonio.check)")
+    def check(r: CheckReq):
+        b, key = bsdf_of(r.bsdf)
+        if not hasattr(gonio, "check"):
+            return {"available": False, "message": "this build of gonio has no gonio.check"}
+        if key not in checks:
+            rep = run(gonio.check, b)
+            checks[key] = {"available": True, "rows": _report_rows(rep), "text": str(rep)[:20000]}
+        return checks[key]
+
+    app.mount("/static", StaticFiles(directory=STATIC), name="static")
+    app.add_middleware(_BodyLimit, limits=limits)
+    return app
+
+
+def _report_rows(rep) -> list[dict]:
+    """Rows {name, passed, detail} of a check report, whatever its exact shape."""
+    items = None
+    for attr in ("checks", "results", "rows", "items"):
+        if hasattr(rep, attr):
+            items = getattr(rep, attr)
+            break
+    if items is None and isinstance(rep, dict):
+        items = rep.get("checks", rep)
+    if items is None:
+        try:
+            items = list(rep)
+        except TypeError:
+            items = [rep]
+    if isinstance(items, dict):
+        items = [{"name": k, **(v if isinstance(v, dict) else {"value": v})} for k, v in items.items()]
+    rows = []
+    for it in list(items)[:200]:
+        d = it if isinstance(it, dict) else getattr(it, "__dict__", {"value": it})
+        name = d.get("name", d.get("check", "?"))
+        passed = d.get("passed", d.get("ok", d.get("pass")))
+        detail = {k: v for k, v in d.items() if k not in ("name", "check", "passed", "ok", "pass")}
+        rows.append({"name": str(name), "passed": None if passed is None else bool(passed),
+                     "detail": json.loads(json.dumps(detail, default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o)))})
+    return rows

@@ -1,0 +1,50 @@
+"""`gonio explore`: start the explorer's web server."""
+
+from __future__ import annotations
+
+import socket
+
+
+def add_parser(sub):
+    p = sub.add_parser("explore", help="every BSDF live in the browser (a local web app)",
+                       description="Start the explorer: a local web page plotting every gonio BSDF. "
+                                   "Binds the loopback interface unless --host says otherwise.")
+    p.add_argument("--port", type=int, default=8765, help="TCP port (0: any free port); default 8765")
+    p.add_argument("--host", default="127.0.0.1", help="interface to bind; default 127.0.0.1 (this machine only)")
+    p.add_argument("--open", action="store_true", help="open the page in the default web browser")
+    p.add_argument("--data", metavar="DIR", help="folder of measured files the page may open")
+    p.add_argument("--max-upload-mb", type=float, default=48, help="largest upload accepted, MiB; default 48")
+    return p
+
+
+def run(args) -> int:
+    import uvicorn
+
+    from .app import create_app
+    from .limits import Limits
+
+    if not 0 <= args.port <= 65535:
+        raise ValueError(f"--port must be in [0, 65535], got {args.port}")
+    limits = Limits(max_upload=int(args.max_upload_mb * 1024 * 1024))
+    app = create_app(args.data, limits)
+    family = socket.AF_INET6 if ":" in args.host else socket.AF_INET
+    sock = socket.socket(family, socket.SOCK_STREAM)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    try:
+        sock.bind((args.host, args.port))
+    except OSError as e:
+        raise OSError(f"cannot listen on {args.host}:{args.port}: {e.strerror}") from None
+    port = sock.getsockname()[1]
+    shown = f"[{args.host}]" if ":" in args.host else args.host
+    url = f"http://{'127.0.0.1' if args.host in ('0.0.0.0', '') else shown}:{port}/"
+    if args.host not in ("127.0.0.1", "localhost", "::1"):
+        print(f"warning: listening on {args.host}, reachable from other machines")
+    print(f"gonio explorer: {url}  (Ctrl-C stops it)", flush=True)
+    if args.open:
+        import threading
+        import webbrowser
+
+        threading.Timer(0.8, webbrowser.open, args=(url,)).start()
+    config = uvicorn.Config(app, log_level="warning", limit_concurrency=64, timeout_keep_alive=5)
+    uvicorn.Server(config).run(sockets=[sock])
+    return 0
