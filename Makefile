@@ -11,11 +11,12 @@ export PATH := $(abspath $(VENV))/bin:$(PATH)
 .PHONY: demo test dev build rust-test py-test bench clean
 
 # The virtual environment with the build and test dependencies.
-$(VENV)/.deps: pyproject.toml
+$(VENV)/.deps: pyproject.toml Makefile
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PIP) install -q --upgrade pip
 	$(PIP) install -q "maturin>=1.7,<2" "numpy>=1.24" "scipy>=1.10" "matplotlib>=3.7" "tqdm>=4.60" \
-		"pytest>=8" "hypothesis>=6" "mitsuba==3.9.1"
+		"pytest>=8" "hypothesis>=6" "mitsuba==3.9.1" \
+		"fastapi>=0.110" "uvicorn>=0.29" "httpx>=0.27" "playwright>=1.40"
 	touch $@
 
 # Release build of the Rust core into the venv.

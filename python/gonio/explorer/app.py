@@ -82,7 +82,8 @@ class CheckReq(_Req):
 
 class _BodyLimit:
     """ASGI middleware: 413 for a body longer than the route's cap, checked on
-    Content-Length and again while the body streams in."""
+    Content-Length and again while the body streams in (chunked uploads),
+    before the app sees a byte of it."""
 
     def __init__(self, app, limits: Limits):
         self.app, self.limits = app, limits
@@ -99,25 +100,26 @@ class _BodyLimit:
                     too_big = True
                 if too_big:
                     return await _reject(send, cap)
-        seen = 0
-
-        async def limited():
-            nonlocal seen
+        body = bytearray()
+        while True:
             msg = await receive()
-            if msg["type"] == "http.request":
-                seen += len(msg.get("body", b""))
-                if seen > cap:
-                    raise _TooBig()
-            return msg
+            if msg["type"] == "http.disconnect":
+                return
+            body += msg.get("body", b"")
+            if len(body) > cap:
+                return await _reject(send, cap)
+            if not msg.get("more_body", False):
+                break
+        replayed = False
 
-        try:
-            await self.app(scope, limited, send)
-        except _TooBig:
-            await _reject(send, cap)
+        async def replay():
+            nonlocal replayed
+            if not replayed:
+                replayed = True
+                return {"type": "http.request", "body": bytes(body), "more_body": False}
+            return await receive()
 
-
-class _TooBig(Exception):
-    pass
+        await self.app(scope, replay, send)
 
 
 async def _reject(send, cap):

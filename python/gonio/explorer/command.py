@@ -18,7 +18,13 @@ def add_parser(sub):
 
 
 def run(args) -> int:
-    import uvicorn
+    from ..cli import UserError
+
+    try:
+        import fastapi  # noqa: F401
+        import uvicorn
+    except ImportError as e:
+        raise UserError(f"the explorer needs FastAPI and uvicorn ({e.name} is missing): pip install fastapi uvicorn") from None
 
     from .app import create_app
     from .limits import Limits

@@ -142,7 +142,12 @@ class Files:
             if kinds.get(k) == "file":
                 out[k] = self.resolve_ref(v, sub)
             elif isinstance(v, dict):
-                out[k] = self.resolve_bsdf(v, sub, depth + 1) if v.get("type") not in _VALUE_TYPES else _plain_value(v, sub)
+                if v.get("type") in _VALUE_TYPES:
+                    out[k] = _plain_value(v, sub)
+                elif any(m["name"] == v.get("type") for m in gonio.models()):
+                    out[k] = self.resolve_bsdf(v, sub, depth + 1)
+                else:
+                    raise Forbidden(f"'{sub}': a nested dictionary must be a BSDF or one of {sorted(_VALUE_TYPES)}, got type {v.get('type')!r}")
             elif isinstance(v, list):
                 out[k] = _plain_value(v, sub)
             else:

@@ -22,7 +22,7 @@ let gen = 0;            // bumps on every change; stale answers are dropped
 const data = {};        // what each view last plotted (CSV export, tests)
 const picks = {};       // per view: readout handlers
 const errors = new Map();
-window.gonioExplorer = { get state() { return state; }, data, errors };
+window.gonioExplorer = { get state() { return state; }, data, errors, idle: false };
 
 // ---------------------------------------------------------------- state
 function defaultState() {
@@ -229,7 +229,7 @@ function buildTools() {
   // fresnel: interface
   const src = el('select', { 'aria-label': 'interface' },
     el('option', { value: 'auto' }, 'from the edited material'),
-    ...['bk7', 'water', 'diamond'].map((n) => el('option', { value: 'ior:' + n }, `dielectric: ${n} (${INFO.materials.ior[n]})`)),
+    ...['bk7', 'water', 'diamond'].map((n) => el('option', { value: 'ior:' + n }, `dielectric: ${n} (${+INFO.materials.ior[n].toPrecision(5)})`)),
     el('option', { value: 'eta' }, 'dielectric: η of my choice'),
     ...INFO.materials.metals.map((n) => el('option', { value: 'metal:' + n }, `metal: ${n}`)));
   const eta = el('input', { type: 'number', min: 1.001, max: 4, step: 0.01, 'aria-label': 'eta' });
@@ -284,6 +284,7 @@ let timer = null;
 /** Something changed: write the URL and recompute the views (debounced). */
 function changed(final = true) {
   gen++;
+  window.gonioExplorer.idle = false;
   writeHash();
   clearTimeout(timer);
   timer = setTimeout(update, final ? 0 : 30);
@@ -313,6 +314,7 @@ async function update() {
   const jobs = [];
   for (const v of VIEWS) if (state.views[v.id]) jobs.push(UPDATERS[v.id](g).catch((e) => { console.error(e); panels[v.id].readout.textContent = 'error: ' + e.message; }));
   await Promise.all(jobs);
+  if (g === gen) window.gonioExplorer.idle = true;  // every view shows the current state (tests wait for this)
 }
 
 const cosOf = (deg) => Math.abs(Math.cos((deg * Math.PI) / 180));
@@ -464,7 +466,7 @@ const UPDATERS = {
     const plot = lineChart(svg, series, { xlabel: 'angle of incidence θ', ylabel: 'reflectance', ymax: 1, marks: d.marks.map((m) => ({ x: m.theta, label: m.label })) });
     const it = d.interface;
     panels.fresnel.legend.replaceChildren(...Object.keys(d.curves).map((k) => el('span', {}, el('i', { style: `background:${COLORS[k]}` }), k)),
-      d.why ? el('span', { class: 'doc' }, d.why) : null,
+      ...(d.why ? [el('span', { class: 'doc' }, d.why)] : []),
       el('span', {}, it.kind === 'dielectric' ? `η = ${fmt(it.eta)} ${it.inside ? '(light from inside)' : ''}, F(0) = ${fmt(d.f0)}` : `${it.name || 'conductor'}: F(0) = ${fmt3(d.f0)}`));
     svg.onmousemove = (e) => {
       const q = plot.pick(e); if (!q) return;
@@ -495,10 +497,10 @@ const UPDATERS = {
     const svg = svgIn('diff');
     const x0 = full ? 180 : 90;
     const plot = lineChart(svg, [
-      { color: A.color, x: grid.map((a) => a + x0), y: dA, dash: '4 3' },
-      { color: B.color, x: grid.map((a) => a + x0), y: dB, dash: '1 3' },
-      { color: '#111', x: grid.map((a) => a + x0), y: dd },
-    ], { xlabel: `viewer angle θo + ${x0}° in the plane of incidence (mirror at ${x0 + state.theta_i}°)`, ylabel: 'A − B', xmax: 2 * x0, ymin: niceFloor(lo), ymax: hi * 1.05 });
+      { color: A.color, x: grid, y: dA, dash: '4 3' },
+      { color: B.color, x: grid, y: dB, dash: '1 3' },
+      { color: '#111', x: grid, y: dd },
+    ], { xlabel: `signed viewer angle θo in the plane of incidence (mirror at ${state.theta_i}°, light at −${state.theta_i}°)`, ylabel: 'f  and  A − B', xmin: -x0, xmax: x0, ymin: niceFloor(lo), ymax: hi * 1.05 });
     // slice difference image
     const box = imagesBox('diff', 1);
     const fa = sl[0].d.f, fb = sl[1].d.f, n = fa.length;
@@ -507,10 +509,10 @@ const UPDATERS = {
     const c = box.children[0].querySelector('canvas');
     imageToCanvas(c, n, n, (x, y) => (Number.isFinite(D[x][y]) ? [D[x][y]] : null), diverging(mx > 0 ? 1 / mx : 1));
     box.children[0].querySelector('figcaption').textContent = `(θh, θd) slice: A − B, ±${fmt(mx)} sr⁻¹`;
-    panels.diff.legend.replaceChildren(el('span', {}, el('i', { style: 'background:#111' }), 'A − B'), el('span', {}, `RMS of (A − B)·cos θo in the plane: ${fmt(rms)} sr⁻¹`));
+    panels.diff.legend.replaceChildren(el('span', {}, el('i', { style: `background:${A.color}` }), 'A (dashed)'), el('span', {}, el('i', { style: `background:${B.color}` }), 'B (dotted)'), el('span', {}, el('i', { style: 'background:#111' }), 'A − B'), el('span', {}, `RMS of (A − B)·cos θo in the plane: ${fmt(rms)} sr⁻¹`));
     svg.onmousemove = (e) => {
       const q = plot.pick(e); if (!q) return;
-      const i = nearest(grid, q.x - x0);
+      const i = nearest(grid, q.x);
       panels.diff.readout.textContent = `θo = ${grid[i].toFixed(1)}°  A = ${fmt(dA[i])}  B = ${fmt(dB[i])}  A − B = ${fmt(dd[i])}`;
     };
     c.onmousemove = (e) => {

@@ -100,7 +100,7 @@ function paramControl(p, d, onChange, depth) {
     case 'ior': {
       const names = Object.entries(CTX.materials.ior).sort((a, b) => a[1] - b[1]);
       const sel = el('select', { 'aria-label': p.name },
-        ...names.map(([n, x]) => el('option', { value: n, selected: n === cur }, `${n} (${x})`)),
+        ...names.map(([n, x]) => el('option', { value: n, selected: n === cur }, `${n} (${+x.toPrecision(5)})`)),
         el('option', { value: '__num', selected: typeof cur === 'number' }, 'a number…'));
       const num = el('input', { type: 'number', min: p.min, max: p.max, step: 0.01, value: typeof cur === 'number' ? cur : CTX.materials.ior[cur] ?? 1.5, class: 'num' });
       num.hidden = typeof cur !== 'number';

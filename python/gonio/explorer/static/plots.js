@@ -81,7 +81,7 @@ export function polarPlot(svg, series, { full, thetaI, log, note }) {
 }
 
 /** Line chart. series: [{color, x[], y[], dash, label}]; marks: [{x, label}] */
-export function lineChart(svg, series, { xlabel, ylabel, xmax = 90, ymin = 0, ymax, marks = [] }) {
+export function lineChart(svg, series, { xlabel, ylabel, xmin = 0, xmax = 90, ymin = 0, ymax, marks = [] }) {
   const W = 440, H = 260, L = 46, Rm = 10, T = 10, B = 34;
   svg.setAttribute('viewBox', `0 0 ${W} ${H}`);
   svg.replaceChildren(s('rect', { x: 0, y: 0, width: W, height: H, fill: '#fff' }));
@@ -90,10 +90,11 @@ export function lineChart(svg, series, { xlabel, ylabel, xmax = 90, ymin = 0, ym
     for (const se of series) for (const v of se.y) if (Number.isFinite(v) && v > ymax) ymax = v;
     ymax = ymax > 0 ? niceCeil(ymax * 1.05) : 1;
   }
-  const X = (x) => L + (x / xmax) * (W - L - Rm), Y = (y) => H - B - ((y - ymin) / (ymax - ymin)) * (H - T - B);
+  const X = (x) => L + ((x - xmin) / (xmax - xmin)) * (W - L - Rm), Y = (y) => H - B - ((y - ymin) / (ymax - ymin)) * (H - T - B);
   const g = s('g', { 'font-size': 10, fill: '#666' });
   svg.append(g);
-  for (let x = 0; x <= xmax; x += 15) {
+  const step = xmax - xmin <= 90 ? 15 : xmax - xmin <= 180 ? 30 : 60;
+  for (let x = xmin; x <= xmax; x += step) {
     g.append(s('line', { x1: X(x), x2: X(x), y1: T, y2: H - B, stroke: '#eee' }));
     g.append(s('text', { x: X(x), y: H - B + 13, 'text-anchor': 'middle' }, `${x}°`));
   }
@@ -117,8 +118,8 @@ export function lineChart(svg, series, { xlabel, ylabel, xmax = 90, ymin = 0, ym
   return {
     pick(evt) {
       const r = svg.getBoundingClientRect();
-      const x = ((((evt.clientX - r.left) / r.width) * W - L) / (W - L - Rm)) * xmax;
-      return x >= 0 && x <= xmax ? { x } : null;
+      const x = xmin + ((((evt.clientX - r.left) / r.width) * W - L) / (W - L - Rm)) * (xmax - xmin);
+      return x >= xmin && x <= xmax ? { x } : null;
     },
   };
 }

@@ -1,0 +1,533 @@
+"""The explorer: its server (numbers against closed forms, hardening) and
+its page in a real browser (Debian's Chromium driven by Playwright)."""
+
+from __future__ import annotations
+
+import base64
+import json
+import math
+import os
+import shutil
+import socket
+import struct
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+from urllib.parse import unquote
+
+import numpy as np
+import pytest
+
+fastapi = pytest.importorskip("fastapi", reason="the explorer needs fastapi (make build installs it)")
+uvicorn = pytest.importorskip("uvicorn")
+httpx = pytest.importorskip("httpx")
+
+import gonio
+from gonio.explorer import Limits, create_app
+from gonio.explorer.files import Files, Forbidden
+
+SHARED = Path(__file__).resolve().parents[1].parent / "shared"
+MEASURED = SHARED / "data" / "measured"
+CHROMIUM = "/usr/bin/chromium"
+CHROME_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update", "--disable-sync", "--no-first-run"]
+
+
+def file_models():
+    """(model, parameter) of every model that reads a file."""
+    return [(m["name"], p["name"]) for m in gonio.models() for p in m["params"] if p["kind"] == "file"]
+
+
+class Server:
+    """uvicorn serving an explorer app on a free loopback port, in a thread."""
+
+    def __init__(self, app):
+        self.sock = socket.socket()
+        self.sock.bind(("127.0.0.1", 0))
+        self.url = f"http://127.0.0.1:{self.sock.getsockname()[1]}"
+        self.server = uvicorn.Server(uvicorn.Config(app, log_level="warning"))
+        self.thread = threading.Thread(target=self.server.run, kwargs={"sockets": [self.sock]}, daemon=True)
+        self.thread.start()
+        t0 = time.time()
+        while not self.server.started:
+            if time.time() - t0 > 20:
+                raise RuntimeError("the explorer server did not start")
+            time.sleep(0.02)
+
+    def stop(self):
+        self.server.should_exit = True
+        self.thread.join(10)
+
+
+@pytest.fixture(scope="module")
+def data_dir(tmp_path_factory):
+    """A data folder with a measured file (when shared/ has one), a subfolder,
+    and a symlink leading out of it; a secret file outside."""
+    root = tmp_path_factory.mktemp("explore")
+    data = root / "data"
+    (data / "sub").mkdir(parents=True)
+    secret = root / "secret.txt"
+    secret.write_text("not for the browser")
+    (data / "sub" / "note.txt").write_text("inside")
+    os.symlink(secret, data / "escape.bsdf")
+    os.symlink(root, data / "up")
+    if MEASURED.is_dir():
+        for f in sorted(MEASURED.glob("*.bsdf"))[:2]:
+            shutil.copy(f, data / f.name)
+    return data
+
+
+@pytest.fixture(scope="module")
+def server(data_dir):
+    s = Server(create_app(data_dir, Limits(max_upload=4 * 1024 * 1024)))
+    yield s
+    s.stop()
+
+
+@pytest.fixture(scope="module")
+def http(server):
+    with httpx.Client(base_url=server.url, timeout=30) as c:
+        yield c
+
+
+# ------------------------------------------------------------------ numbers
+def test_polar_of_diffuse_is_rho_over_pi(http):
+    r = http.post("/api/polar", json={"bsdf": {"type": "diffuse", "reflectance": [0.2, 0.5, 0.8]}, "theta_i": 30, "n": 181})
+    assert r.status_code == 200, r.text
+    d = r.json()
+    f = np.array(d["f"], dtype=float)
+    a = np.array(d["angle"])
+    assert not d["full"] and a[0] == -90 and a[-1] == 90
+    inner = np.abs(a) < 89.9
+    np.testing.assert_allclose(f[inner], np.broadcast_to(np.array([0.2, 0.5, 0.8]) / math.pi, f[inner].shape), rtol=1e-5)
+
+
+def test_polar_delta_lobes_of_a_dielectric(http):
+    """Mirror at +θi with the Fresnel reflectance, refraction at 180° − θt with Snell's angle."""
+    eta, ti = 1.5, 40.0
+    d = http.post("/api/polar", json={"bsdf": {"type": "dielectric", "int_ior": eta, "ext_ior": 1.0}, "theta_i": ti, "phi_i": 33}).json()
+    assert d["full"]
+    by_angle = sorted(d["deltas"], key=lambda x: x["angle"])
+    refl = min(by_angle, key=lambda x: abs(x["angle"] - ti))
+    assert abs(refl["angle"] - ti) < 0.05
+    R = float(gonio.fresnel.dielectric(math.cos(math.radians(ti)), eta))
+    assert abs(refl["energy"][0] - R) < 2e-3
+    tt = math.degrees(math.asin(math.sin(math.radians(ti)) / eta))
+    assert any(abs(x["angle"] - (180 - tt)) < 0.05 for x in d["deltas"]), d["deltas"]
+
+
+def test_albedo_of_diffuse_and_conductor(http):
+    d = http.post("/api/albedo", json={"bsdf": {"type": "diffuse", "reflectance": 0.7}, "n_theta": 5, "spp": 256}).json()
+    np.testing.assert_allclose(np.array(d["total"]), 0.7, rtol=1e-5)  # cosine sampling: every weight is ρ
+    d = http.post("/api/albedo", json={"bsdf": {"type": "conductor", "material": "Au"}, "n_theta": 4, "spp": 64}).json()
+    eta, k = gonio.materials.metal("Au")
+    th = np.radians(d["theta"])
+    np.testing.assert_allclose(np.array(d["total"]), gonio.fresnel.conductor(np.cos(th), eta, k), rtol=1e-4)
+
+
+def test_slice_of_diffuse_and_horizon(http):
+    d = http.post("/api/slice", json={"bsdf": {"type": "diffuse", "reflectance": 1.0}, "phi_d": 0, "n": 16}).json()
+    f = d["f"]
+    # at φd = 0 a pair with θh + θd ≥ 90° has wi below the horizon: no value
+    for i, th in enumerate(d["theta_h"]):
+        for j, td in enumerate(d["theta_d"]):
+            if th + td < 89:
+                assert abs(f[i][j][0] - 1 / math.pi) < 1e-5
+            elif th + td > 91:
+                assert f[i][j][0] is None
+
+
+def test_fresnel_curves(http):
+    d = http.post("/api/fresnel", json={"interface": {"kind": "dielectric", "eta": "bk7"}, "n": 91}).json()
+    eta = gonio.materials.ior("bk7")
+    assert abs(d["curves"]["R (unpolarized)"][0] - ((eta - 1) / (eta + 1)) ** 2) < 1e-6
+    brewster = next(m for m in d["marks"] if m["label"] == "Brewster")["theta"]
+    assert abs(brewster - math.degrees(math.atan(eta))) < 1e-6
+    inside = http.post("/api/fresnel", json={"interface": {"kind": "dielectric", "eta": 1.5}, "inside": True, "n": 91}).json()
+    crit = next(m for m in inside["marks"] if m["label"] == "critical")["theta"]
+    assert abs(crit - math.degrees(math.asin(1 / 1.5))) < 1e-6
+    past = [r for t, r in zip(inside["theta"], inside["curves"]["R (unpolarized)"]) if t > crit + 0.5]
+    assert past and all(abs(r - 1) < 1e-9 for r in past)  # total internal reflection
+    # from a BSDF's own parameters
+    d = http.post("/api/fresnel", json={"bsdf": {"type": "conductor", "material": "Cu"}, "n": 11}).json()
+    np.testing.assert_allclose(d["f0"], gonio.materials.metal_f0("Cu"), rtol=1e-6)
+    d = http.post("/api/fresnel", json={"bsdf": {"type": "diffuse"}}).json()
+    assert d["available"] is False and "diffuse" in d["message"]
+
+
+def test_sphere_point_light_is_rho_cos(http):
+    res = 33  # odd: a pixel at the centre, whose normal is the camera axis
+    d = http.post("/api/sphere", json={"bsdf": {"type": "diffuse", "reflectance": 0.5}, "theta_i": 60, "phi_i": 0, "res": res}).json()
+    img = np.frombuffer(base64.b64decode(d["rgb"]), dtype="<f4").reshape(res, res, 3)
+    assert abs(img[res // 2, res // 2, 0] - 0.5 * math.cos(math.radians(60))) < 2e-3
+    assert np.isnan(img[0, 0]).all()  # outside the sphere
+    env = http.post("/api/sphere", json={"bsdf": {"type": "conductor"}, "mode": "env", "res": 16, "spp": 2}).json()
+    e = np.frombuffer(base64.b64decode(env["rgb"]), dtype="<f4")
+    assert np.nanmax(e) > 0.1
+
+
+# ------------------------------------------------------------------ hardening
+def test_openapi_schema(http):
+    s = http.get("/openapi.json").json()
+    for p in ("/api/models", "/api/polar", "/api/lobe", "/api/slice", "/api/albedo", "/api/fresnel", "/api/sphere", "/api/check", "/api/upload", "/api/files"):
+        assert p in s["paths"], p
+    assert s["components"]["schemas"]["PolarReq"]["properties"]["n"]["maximum"] == 2049
+
+
+@pytest.mark.parametrize("path,body", [
+    ("/api/polar", {"n": 100000}),
+    ("/api/lobe", {"n_theta": 1000}),
+    ("/api/slice", {"n": 4096}),
+    ("/api/albedo", {"spp": 10**7}),
+    ("/api/sphere", {"res": 4096}),
+    ("/api/sphere", {"spp": 10**5}),
+    ("/api/polar", {"theta_i": 1e30}),
+])
+def test_work_caps(http, path, body):
+    r = http.post(path, json={"bsdf": {"type": "diffuse"}, **body})
+    assert r.status_code == 422, r.text
+
+
+def test_oversized_bodies_rejected(http, server):
+    big = b'{"bsdf": {"type": "diffuse", "pad": "' + b"x" * 400_000 + b'"}}'
+    r = http.post("/api/polar", content=big, headers={"content-type": "application/json"})
+    assert r.status_code == 413
+    # without a Content-Length (chunked): counted while it streams
+    r = http.post("/api/polar", content=iter([big[i:i + 65536] for i in range(0, len(big), 65536)]), headers={"content-type": "application/json"})
+    assert r.status_code == 413
+    r = http.post("/api/upload", params={"name": "x.bsdf", "model": "diffuse"}, content=b"\0" * (5 * 1024 * 1024))
+    assert r.status_code == 413
+
+
+def test_bad_requests_name_the_problem(http):
+    r = http.post("/api/polar", json={"bsdf": {"type": "diffuse", "reflectance": 2}})
+    assert r.status_code == 400 and "reflectance" in r.json()["detail"]
+    r = http.post("/api/polar", json={"bsdf": {"type": "difuse"}})
+    assert r.status_code == 400 and "diffuse" in r.json()["detail"]
+    r = http.post("/api/polar", json={"bsdf": {"type": "diffuse", "reflectance": {"type": "bitmap", "filename": "/etc/passwd"}}})
+    assert r.status_code == 403 and "reflectance" in r.json()["detail"]
+    r = http.post("/api/upload", params={"name": "x.bsdf", "model": "diffuse"}, content=b"abc")
+    assert r.status_code == 400 and "file parameter" in r.json()["detail"]
+
+
+def test_cors_closed(http, server):
+    r = http.options("/api/polar", headers={"Origin": "http://evil.example", "Access-Control-Request-Method": "POST", "Access-Control-Request-Headers": "content-type"})
+    assert "access-control-allow-origin" not in r.headers
+    r = http.post("/api/polar", json={"bsdf": {"type": "diffuse"}}, headers={"Origin": "http://evil.example"})
+    assert r.status_code == 200 and not any(k.lower().startswith("access-control-") for k in r.headers)
+
+
+def test_files_stay_inside_the_data_folder(data_dir):
+    f = Files(data_dir, Limits())
+    assert f.resolve_data("sub/note.txt").read_text() == "inside"
+    for bad in ["../secret.txt", "sub/../../secret.txt", "/etc/passwd", str(data_dir / "sub" / "note.txt"), "escape.bsdf", "up/secret.txt", "sub\\..\\..\\secret.txt", "no/such.bsdf", "sub", "a\0b"]:
+        with pytest.raises(Forbidden):
+            f.resolve_data(bad)
+    for bad in ["/etc/passwd", "file:///etc/passwd", "upload:../../x", "upload:0123456789abcdef0123.bsdf", 5]:
+        with pytest.raises(Forbidden):
+            f.resolve_ref(bad, "filename")
+    names = [e["name"] for e in f.listing()]
+    assert "sub/note.txt" in names and "escape.bsdf" not in names and not any(n.startswith("up/") for n in names)
+    # a file parameter in a nested BSDF is resolved too; any other path is refused
+    if file_models():
+        model, param = file_models()[0]
+        with pytest.raises(Forbidden):
+            f.resolve_bsdf({"type": "blendbsdf", "a": {"type": model, param: "data:../secret.txt"}})
+        with pytest.raises(Forbidden):
+            f.resolve_bsdf({"type": model, param: "/etc/passwd"})
+
+
+def test_files_listing_api(http):
+    d = http.get("/api/files").json()
+    names = [e["name"] for e in d["files"]]
+    assert "sub/note.txt" in names and "escape.bsdf" not in names
+
+
+@pytest.mark.skipif(not file_models(), reason="no model with a file parameter in this build (the measured models come with the 'measured' branch)")
+def test_file_models_through_the_api(http, data_dir):
+    model, param = file_models()[0]
+    for ref in ["data:../secret.txt", "data:escape.bsdf", "data:up/secret.txt", "/etc/passwd", "data:/etc/passwd"]:
+        r = http.post("/api/polar", json={"bsdf": {"type": model, param: ref}})
+        assert r.status_code == 403, (ref, r.text)
+    r = http.post("/api/upload", params={"name": "junk.bsdf", "model": model, "param": param}, content=b"tensor_file\0 this is not one")
+    assert r.status_code == 400 and "junk.bsdf" in r.json()["detail"]
+    assert not any(u["name"] == "junk.bsdf" for u in http.get("/api/files").json()["uploads"])
+
+
+@pytest.mark.skipif(not file_models() or not MEASURED.is_dir(), reason="needs a measured model and shared/data/measured")
+def test_measured_file_and_upload(http):
+    model, param = next((m, p) for m, p in file_models() if m in ("measured",)) if any(m == "measured" for m, _ in file_models()) else file_models()[0]
+    name = sorted(MEASURED.glob("*.bsdf"))[0].name
+    r = http.post("/api/polar", json={"bsdf": {"type": model, param: "data:" + name}, "theta_i": 30})
+    assert r.status_code == 200, r.text
+    assert max(max(v) for v in r.json()["f"] if v) > 0
+    up = http.post("/api/upload", params={"name": name, "model": model, "param": param}, content=(MEASURED / name).read_bytes())
+    assert up.status_code == 200, up.text
+    r2 = http.post("/api/polar", json={"bsdf": {"type": model, param: up.json()["ref"]}, "theta_i": 30})
+    assert r2.json()["f"] == r.json()["f"]
+
+
+def test_many_clients_at_once(server):
+    import concurrent.futures as cf
+
+    def one(i):
+        with httpx.Client(base_url=server.url, timeout=60) as c:
+            return c.post("/api/lobe", json={"bsdf": {"type": "diffuse", "reflectance": 0.01 * i}, "theta_i": i}).status_code
+
+    with cf.ThreadPoolExecutor(12) as ex:
+        assert list(ex.map(one, range(24))) == [200] * 24
+
+
+def test_cli_binds_loopback_and_prints_its_url():
+    p = subprocess.Popen([sys.executable, "-m", "gonio.cli", "explore", "--port", "0"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        line = p.stdout.readline()
+        assert line.startswith("gonio explorer: http://127.0.0.1:"), line
+        url = line.split()[2]
+        r = httpx.get(url, timeout=10)
+        assert r.status_code == 200 and "gonio explorer" in r.text
+        host, port = url.split("//")[1].rstrip("/").split(":")
+        # bound to loopback only: another local address of this machine is refused
+        conns = [c for c in (subprocess.run(["ss", "-ltnH", f"sport = :{port}"], capture_output=True, text=True).stdout.split("\n")) if c.strip()] if shutil.which("ss") else []
+        for c in conns:
+            assert "127.0.0.1:" + port in c
+    finally:
+        p.terminate()
+        p.wait(10)
+
+
+def test_cli_rejects_a_bad_data_folder(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "gonio.cli", "explore", "--data", str(tmp_path / "nope")], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "nope" in r.stderr and "Traceback" not in r.stderr
+
+
+# ------------------------------------------------------------------ in a browser
+@pytest.fixture(scope="module")
+def browser():
+    pw_api = pytest.importorskip("playwright.sync_api")
+    if not os.path.exists(CHROMIUM):
+        pytest.skip(f"{CHROMIUM} is missing (apt-get install chromium; .ci/run does)")
+    pw = pw_api.sync_playwright().start()
+    try:
+        b = pw.chromium.launch(executable_path=CHROMIUM, args=CHROME_ARGS)
+    except Exception as e:  # pragma: no cover - depends on the machine
+        pw.stop()
+        pytest.skip(f"Chromium cannot be started here: {e}")
+    yield b
+    b.close()
+    pw.stop()
+
+
+@pytest.fixture
+def page(browser, server):
+    ctx = browser.new_context(viewport={"width": 1500, "height": 1000}, accept_downloads=True)
+    pg = ctx.new_page()
+    errors = []
+    pg.on("pageerror", lambda e: errors.append(str(e)))
+    pg.base = server.url
+    yield pg
+    ctx.close()
+    assert not errors, errors
+
+
+def open_page(pg, hash_=""):
+    pg.goto(pg.base + "/" + hash_)
+    pg.wait_for_selector('body[data-ready="1"]', timeout=20000)
+    settle(pg)
+
+
+def settle(pg):
+    pg.wait_for_function("window.gonioExplorer.idle && document.body.dataset.busy === '0'", timeout=30000)
+
+
+def state_of(pg):
+    return pg.evaluate("JSON.parse(JSON.stringify(window.gonioExplorer.state))")
+
+
+def polar_data(pg):
+    return pg.evaluate("window.gonioExplorer.data.polar")
+
+
+def choose_model(pg, name):
+    pg.select_option("#model-select", name)
+    settle(pg)
+
+
+def set_range(pg, selector, value):
+    pg.eval_on_selector(selector, "(e, v) => { e.value = v; e.dispatchEvent(new Event('input', {bubbles: true})); e.dispatchEvent(new Event('change', {bubbles: true})); }", value)
+    settle(pg)
+
+
+def test_page_lists_every_model(page):
+    open_page(page)
+    options = page.eval_on_selector_all("#model-select option", "os => os.map(o => o.value)")
+    assert options == [m["name"] for m in gonio.models()]
+    for v in ("polar", "lobe", "sphere", "albedo", "slice", "fresnel"):
+        assert page.is_visible(f"#view-{v}")
+    assert page.title() == "gonio explorer"
+
+
+def test_slider_changes_the_lobe(page):
+    open_page(page)
+    names = [m["name"] for m in gonio.models()]
+    if "roughconductor" in names:
+        choose_model(page, "roughconductor")
+        before = polar_data(page)[0]["f"]
+        path0 = page.get_attribute("#view-polar path.curve", "d")
+        set_range(page, '#params [data-param="alpha"] input[type=range]', 0.5)
+        after = polar_data(page)[0]["f"]
+        assert page.get_attribute("#view-polar path.curve", "d") != path0
+        assert max(v[1] for v in after) < max(v[1] for v in before)  # rougher: lower peak
+    else:
+        # this build's only float slider: a dielectric's relative IOR (optional: tick it first)
+        choose_model(page, "dielectric")
+        page.check('#params [data-param="eta"] input[type=checkbox]')
+        settle(page)
+        set_range(page, '#params [data-param="eta"] input[type=range]', 2.5)
+        d = polar_data(page)[0]
+        R = float(gonio.fresnel.dielectric(math.cos(math.radians(45)), 2.5))
+        refl = min(d["deltas"], key=lambda x: abs(x["angle"] - 45))
+        assert abs(refl["energy"][0] - R) < 2e-3
+        assert "δ" in page.text_content("#view-polar svg")
+    # the 3D lobe was recomputed for the new parameters too
+    assert page.evaluate("window.gonioExplorer.data.lobe.length") == 1
+    # a colour picker changes a diffuse lobe: ρ/π per channel
+    choose_model(page, "diffuse")
+    page.fill('#params [data-param="reflectance"] input[type=color]', "#ff8000")
+    settle(page)
+    f = polar_data(page)[0]["f"][180]
+    want = np.array([1.0, ((128 / 255 + 0.055) / 1.055) ** 2.4, 0.0]) / math.pi
+    np.testing.assert_allclose(f, want, atol=2e-3)
+    lobe = page.evaluate("window.gonioExplorer.data.lobe[0].f[0][0]")
+    np.testing.assert_allclose(lobe, want, atol=2e-3)
+
+
+def test_incident_angle(page):
+    open_page(page)
+    choose_model(page, "conductor")
+    set_range(page, "#theta-i", 20)
+    d = polar_data(page)[0]
+    assert abs(d["deltas"][0]["angle"] - 20) < 0.05
+    assert state_of(page)["theta_i"] == 20
+    # dragging on the light pad: its right edge is φi = 0, grazing
+    box = page.locator("#light-pad").bounding_box()
+    page.mouse.move(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
+    page.mouse.down()
+    page.mouse.move(box["x"] + box["width"] / 2, box["y"] + 10, steps=3)  # toward the top: φi = 90°
+    page.mouse.up()
+    settle(page)
+    s = state_of(page)
+    assert abs(s["phi_i"] - 90) < 1 and s["theta_i"] > 60
+    # dragging on the lit sphere: its centre is overhead
+    c = page.locator("#view-sphere canvas").first.bounding_box()
+    page.mouse.move(c["x"] + c["width"] / 2 + 1, c["y"] + c["height"] / 2)
+    page.mouse.down()
+    page.mouse.up()
+    settle(page)
+    assert state_of(page)["theta_i"] < 3
+
+
+def test_compare_two_bsdfs(page):
+    open_page(page)
+    choose_model(page, "diffuse")
+    n0 = len(state_of(page)["mats"])
+    page.click("#add-mat")
+    settle(page)
+    choose_model(page, "dielectric" if "roughconductor" not in [m["name"] for m in gonio.models()] else "roughconductor")
+    page.check("#toggle-diff")
+    settle(page)
+    s = state_of(page)
+    assert len(s["mats"]) == n0 + 1
+    colors = page.eval_on_selector_all("#view-polar path.curve", "ps => ps.map(p => p.getAttribute('stroke'))")
+    assert len(colors) == n0 + 1 and len(set(colors)) == n0 + 1
+    assert page.locator("#view-polar .legend span").count() == n0 + 1
+    diff = page.evaluate("window.gonioExplorer.data.diff")
+    assert diff and len(diff["diff"]) == len(diff["angle"])
+    # solo: only one curve left
+    page.locator("#mat-list li").nth(0).locator("button", has_text="solo").click()
+    settle(page)
+    assert page.locator("#view-polar path.curve").count() == 1
+    # hide it again: the other curves come back
+    page.locator("#mat-list li").nth(0).locator("button", has_text="solo").click()
+    page.locator("#mat-list li").nth(0).locator("input[type=checkbox]").uncheck()
+    settle(page)
+    assert page.locator("#view-polar path.curve").count() == n0
+
+
+@pytest.mark.skipif(not file_models() or not MEASURED.is_dir(), reason="needs a model with a file parameter (the 'measured' branch) and shared/data/measured")
+def test_measured_file_in_the_page(page, data_dir):
+    model, param = next(((m, p) for m, p in file_models() if m == "measured"), file_models()[0])
+    open_page(page)
+    choose_model(page, model)
+    name = sorted(MEASURED.glob("*.bsdf"))[0].name
+    page.select_option(f'#params [data-param="{param}"] select', "data:" + name)
+    settle(page)
+    d = polar_data(page)[0]
+    assert max(max(v) for v in d["f"] if v) > 0
+    # and upload one
+    page.set_input_files(f'#params [data-param="{param}"] input[type=file]', str(MEASURED / name))
+    page.wait_for_function(f"window.gonioExplorer.state.mats[window.gonioExplorer.state.sel].bsdf['{param}'].startsWith('upload:')", timeout=30000)
+    settle(page)
+    assert polar_data(page)[0]["f"] == d["f"]
+
+
+def test_export_png_and_csv(page, tmp_path):
+    open_page(page)
+    choose_model(page, "diffuse")
+    with page.expect_download() as dl:
+        page.click("#view-polar button[data-export=png]")
+    p = tmp_path / "polar.png"
+    dl.value.save_as(p)
+    head = p.read_bytes()[:24]
+    assert head[:8] == b"\x89PNG\r\n\x1a\n"
+    w, h = struct.unpack(">II", head[16:24])
+    assert w == 880 and h == 500  # the 440 × 250 plot at 2x
+    with page.expect_download() as dl:
+        page.click("#view-sphere button[data-export=png]")
+    dl.value.save_as(tmp_path / "sphere.png")
+    assert (tmp_path / "sphere.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    with page.expect_download() as dl:
+        page.click("#view-polar button[data-export=csv]")
+    dl.value.save_as(tmp_path / "polar.csv")
+    rows = (tmp_path / "polar.csv").read_text().strip().split("\n")
+    n = len(state_of(page)["mats"])
+    assert rows[0].startswith("material,theta_i_deg") and len(rows) == 1 + 361 * n
+
+
+def test_state_survives_a_shared_url(page, browser):
+    open_page(page)
+    choose_model(page, "diffuse")
+    page.click("#add-mat")
+    settle(page)
+    choose_model(page, "conductor")
+    page.select_option('#params [data-param="material"] select', "Cu")
+    set_range(page, "#theta-i", 33)
+    page.check("#opt-log")
+    page.uncheck("#toggle-albedo")
+    settle(page)
+    url, s = page.url, state_of(page)
+    assert "#" in url and json.loads(unquote(url.split("#", 1)[1]))["theta_i"] == 33
+    svg = page.inner_html("#view-polar svg")
+    other = browser.new_page()
+    try:
+        other.goto(url)
+        other.wait_for_selector('body[data-ready="1"]')
+        settle(other)
+        assert state_of(other) == s
+        assert other.inner_html("#view-polar svg") == svg
+        assert other.is_hidden("#view-albedo") and other.is_checked("#opt-log")
+        assert other.input_value("#theta-i") == "33"
+        assert "Cu" in other.inner_text("#mat-list")
+    finally:
+        other.close()
+
+
+def test_readout_under_the_cursor(page):
+    open_page(page)
+    choose_model(page, "diffuse")
+    box = page.locator("#view-polar svg").bounding_box()
+    page.mouse.move(box["x"] + box["width"] / 2, box["y"] + box["height"] * 0.3)
+    text = page.inner_text("#view-polar .readout")
+    assert "θo = 0" in text or "θo = 1" in text
+    assert "f = (" in text
