@@ -289,7 +289,9 @@ def create_app(data_dir=None, limits: Limits | None = None) -> FastAPI:
         if not hasattr(gonio, "check"):
             return {"available": False, "message": "this build of gonio has no gonio.check"}
         if key not in checks:
-            rep = run(gonio.check, b)
+            rep = run(_run_check, b)
+            if len(checks) >= 4 * limits.cache_size:
+                checks.pop(next(iter(checks)))
             checks[key] = {"available": True, "rows": _report_rows(rep), "text": str(rep)[:20000]}
         return checks[key]
 
@@ -298,28 +300,33 @@ def create_app(data_dir=None, limits: Limits | None = None) -> FastAPI:
     return app
 
 
+def _run_check(b):
+    """gonio.check without its failure plots (the page shows the table)."""
+    import inspect
+
+    kw = {"plots": False} if "plots" in inspect.signature(gonio.check).parameters else {}
+    return gonio.check(b, **kw)
+
+
 def _report_rows(rep) -> list[dict]:
-    """Rows {name, passed, detail} of a check report, whatever its exact shape."""
-    items = None
-    for attr in ("checks", "results", "rows", "items"):
-        if hasattr(rep, attr):
-            items = getattr(rep, attr)
-            break
-    if items is None and isinstance(rep, dict):
+    """Rows {name, title, verdict, figure, details} of a check report, whatever its exact shape."""
+    if hasattr(rep, "to_dict"):
+        items = rep.to_dict()
+        items = items.get("checks", items.get("rows", [])) if isinstance(items, dict) else items
+    elif isinstance(rep, dict):
         items = rep.get("checks", rep)
-    if items is None:
-        try:
-            items = list(rep)
-        except TypeError:
-            items = [rep]
+    else:
+        items = getattr(rep, "rows", None) or getattr(rep, "checks", None) or list(rep)
     if isinstance(items, dict):
         items = [{"name": k, **(v if isinstance(v, dict) else {"value": v})} for k, v in items.items()]
     rows = []
     for it in list(items)[:200]:
-        d = it if isinstance(it, dict) else getattr(it, "__dict__", {"value": it})
-        name = d.get("name", d.get("check", "?"))
-        passed = d.get("passed", d.get("ok", d.get("pass")))
-        detail = {k: v for k, v in d.items() if k not in ("name", "check", "passed", "ok", "pass")}
-        rows.append({"name": str(name), "passed": None if passed is None else bool(passed),
-                     "detail": json.loads(json.dumps(detail, default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o)))})
+        d = it if isinstance(it, dict) else dict(getattr(it, "__dict__", {"value": it}))
+        verdict = d.get("verdict")
+        if verdict is None:
+            p = d.get("passed", getattr(it, "passed", None))
+            verdict = "—" if p is None else "pass" if p else "FAIL"
+        fig = d.get("figure_text") or d.get("figure")
+        rows.append({"name": str(d.get("name", "?")), "title": str(d.get("title", d.get("name", ""))), "verdict": str(verdict),
+                     "figure": "" if fig is None else str(fig), "details": str(d.get("details", ""))[:2000]})
     return rows

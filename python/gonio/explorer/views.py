@@ -80,7 +80,7 @@ def lobe(b, theta_i, phi_i, n_theta, n_phi):
     wo = spherical(T, P)
     wi = spherical(theta_i, phi_i)
     f = b.eval(np.broadcast_to(wi, wo.shape), wo)
-    return {"theta": _r(np.degrees(th), 4), "phi": _r(np.degrees(ph), 4), "f": _r(f), "full": full}
+    return {"theta": _r(np.degrees(th), 4), "phi": _r(np.degrees(ph), 4), "f": _r(f), "full": full, "deltas": delta_lobes(b, wi)}
 
 
 def half_diff_slice(b, phi_d, n):

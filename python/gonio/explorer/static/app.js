@@ -7,7 +7,7 @@ const PALETTE = ['#d1495b', '#2e6fd8', '#3f9b45', '#9b4fb0', '#e08e0b', '#1aa3a3
 const VIEWS = [
   { id: 'polar', title: 'Plane of incidence', hint: 'f(ωi, ωo) in sr⁻¹ for viewers ωo in the plane of the light and the normal (0° = overhead). δ: energy of an ideal mirror reflection or refraction.' },
   { id: 'lobe', title: '3D lobe', hint: 'f for every viewing direction: distance from the centre = value. Drag to rotate, wheel to zoom.' },
-  { id: 'sphere', title: 'Lit sphere', hint: 'Each material on a sphere. Drag on a sphere to move the light.' },
+  { id: 'sphere', title: 'Lit sphere', hint: 'Each material on a sphere. Drag on a sphere to move the light. Ideal mirrors and glass reflect a point light in one direction only: choose the environment to see them.' },
   { id: 'albedo', title: 'Albedo', hint: 'Fraction of the light reflected (solid) and transmitted (dashed) for a viewer at angle θ from the normal.' },
   { id: 'slice', title: '(θh, θd) slice', hint: 'f over the half-vector angle θh (across) and the difference angle θd (down), as in MERL data: highlights sit at the left.' },
   { id: 'fresnel', title: 'Fresnel', hint: 'Reflectance of a smooth interface against the angle of incidence.' },
@@ -500,7 +500,7 @@ const UPDATERS = {
       { color: A.color, x: grid, y: dA, dash: '4 3' },
       { color: B.color, x: grid, y: dB, dash: '1 3' },
       { color: '#111', x: grid, y: dd },
-    ], { xlabel: `signed viewer angle θo in the plane of incidence (mirror at ${state.theta_i}°, light at −${state.theta_i}°)`, ylabel: 'f  and  A − B', xmin: -x0, xmax: x0, ymin: niceFloor(lo), ymax: hi * 1.05 });
+    ], { xlabel: `θo in the plane of incidence (mirror at +${state.theta_i}°, light at −${state.theta_i}°)`, ylabel: 'f  and  A − B', xmin: -x0, xmax: x0, ymin: niceFloor(lo), ymax: hi * 1.05 });
     // slice difference image
     const box = imagesBox('diff', 1);
     const fa = sl[0].d.f, fb = sl[1].d.f, n = fa.length;
@@ -527,16 +527,16 @@ const UPDATERS = {
       panels.check.body.replaceChildren(el('p', { class: 'note' }, 'This build of gonio has no gonio.check.'));
       return;
     }
-    panels.check.body.replaceChildren(el('p', {}, 'checking…'));
+    panels.check.body.replaceChildren(el('p', {}, 'checking… (a few seconds: 10⁶ samples per direction for the χ² test)'));
     let d;
     try { d = await post('/api/check', { bsdf: m.bsdf }); } catch (e) { d = { available: false, message: e.message }; }
     if (g !== gen) return;
     data.check = d;
     if (!d.available) { panels.check.body.replaceChildren(el('p', { class: 'note' }, d.message)); return; }
-    const t = el('table', { class: 'check' }, el('tr', {}, el('th', {}, 'check'), el('th', {}, 'result'), el('th', {}, 'figures')));
+    const t = el('table', { class: 'check' }, el('tr', {}, el('th', {}, 'check'), el('th', {}, 'verdict'), el('th', {}, 'figure'), el('th', {}, 'details')));
     for (const r of d.rows) {
-      t.append(el('tr', {}, el('td', {}, r.name), el('td', { class: r.passed === null ? '' : r.passed ? 'pass' : 'fail' }, r.passed === null ? '—' : r.passed ? 'pass' : 'FAIL'),
-        el('td', {}, Object.entries(r.detail).map(([k, v]) => `${k}: ${typeof v === 'number' ? fmt(v) : JSON.stringify(v)}`).join(', '))));
+      const v = r.verdict.toLowerCase();
+      t.append(el('tr', {}, el('td', { title: r.name }, r.title || r.name), el('td', { class: v === 'pass' ? 'pass' : v === 'fail' ? 'fail' : '' }, r.verdict), el('td', {}, r.figure), el('td', {}, r.details)));
     }
     panels.check.body.replaceChildren(el('p', {}, el('span', { style: `color:${m.color}` }, '● '), label(m)), t);
   },
@@ -570,7 +570,7 @@ function imagesBox(view, k) {
 function drawLobe() {
   const c = panels.lobe.body.querySelector('canvas');
   const L = data.lobe || [];
-  const meshes = L.map((d) => ({ color: d.color, theta: d.theta, phi: d.phi, val: d.f.map((row, i) => row.map((f) => val(f, d.theta[i]))) }));
+  const meshes = L.map((d) => ({ color: d.color, theta: d.theta, phi: d.phi, val: d.f.map((row, i) => row.map((f) => val(f, d.theta[i]))), deltas: (d.deltas || []).map((x) => ({ wi: x.wi, e: channel(x.energy, state.opts.channel) })) }));
   lobe3d(c, meshes, state.lobe, { thetaI: state.theta_i, phiI: state.phi_i, log: state.opts.log, full: L.some((d) => d.full) });
 }
 
@@ -647,8 +647,8 @@ function exportCsv(view) {
     rows.push(['material', 'x', 'y', 'r', 'g', 'b']);
     for (const S of d) if (S.sum) for (let y = 0; y < S.res; y++) for (let x = 0; x < S.res; x++) { const o = 3 * (y * S.res + x); if (Number.isFinite(S.sum[o])) rows.push([S.label, x, y, S.sum[o] / S.passes, S.sum[o + 1] / S.passes, S.sum[o + 2] / S.passes]); }
   } else if (view === 'check') {
-    rows.push(['check', 'passed', 'figures']);
-    for (const r of d.rows || []) rows.push([r.name, r.passed, JSON.stringify(r.detail)]);
+    rows.push(['check', 'verdict', 'figure', 'details']);
+    for (const r of d.rows || []) rows.push([r.name, r.verdict, r.figure, r.details]);
   }
   download(`gonio-${view}.csv`, csvBlob(rows));
 }

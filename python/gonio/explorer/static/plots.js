@@ -171,6 +171,12 @@ export function lobe3d(canvas, meshes, view, { thetaI, phiI, log, full }) {
     }
     g.stroke(); g.globalAlpha = 1;
   }
+  for (const m of meshes) for (const dl of m.deltas || []) {
+    // an ideal (delta) lobe: a spike toward its direction, length by its energy
+    const len = 0.35 + 0.6 * Math.min(1, dl.e);
+    line([0, 0, 0], dl.wi.map((x) => len * x), m.color, 4);
+    lab(dl.wi.map((x) => len * x), `δ ${fmt(dl.e, 3)}`, m.color);
+  }
   const ti = (thetaI * Math.PI) / 180, pi = (phiI * Math.PI) / 180;
   const Ld = [Math.sin(ti) * Math.cos(pi), Math.sin(ti) * Math.sin(pi), Math.cos(ti)];
   line(Ld.map((x) => 1.15 * x), [0, 0, 0], LIGHT, 2.5); lab(Ld.map((x) => 1.18 * x), 'light', '#a87400');
