@@ -8,7 +8,7 @@ MATURIN := $(VENV)/bin/maturin
 export VIRTUAL_ENV := $(abspath $(VENV))
 export PATH := $(abspath $(VENV))/bin:$(PATH)
 
-.PHONY: demo test dev build rust-test py-test bench clean
+.PHONY: demo test dev build rust-test py-test bench clean explore-load
 
 # The virtual environment with the build and test dependencies.
 $(VENV)/.deps: pyproject.toml Makefile
@@ -36,6 +36,10 @@ test: build
 
 bench: build
 	$(PY) benchmarks/run.py
+
+# The explorer server under load: 16 clients on loopback for 30 s, no request may fail.
+explore-load: build
+	$(PY) benchmarks/explore_load.py --clients 16 --seconds 30
 
 clean:
 	cargo clean

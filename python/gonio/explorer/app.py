@@ -304,7 +304,10 @@ def _run_check(b):
     """gonio.check without its failure plots (the page shows the table)."""
     import inspect
 
-    kw = {"plots": False} if "plots" in inspect.signature(gonio.check).parameters else {}
+    params = inspect.signature(gonio.check).parameters
+    kw = {"plots": False} if "plots" in params else {}
+    if "samples" in params:
+        kw["samples"] = 250_000  # χ² keeps its meaning with fewer samples; a few seconds, not twenty
     return gonio.check(b, **kw)
 
 

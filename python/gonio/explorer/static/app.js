@@ -1,5 +1,5 @@
 // gonio explorer: state (mirrored in the URL), the views, and their updates.
-import { post, getJSON, el, channel, fmt, fmt3, download, csvBlob, svgToPng, canvasesToPng, toast, toSRGB } from './util.js';
+import { post, cached, getJSON, el, channel, fmt, fmt3, download, csvBlob, svgToPng, canvasesToPng, toast, toSRGB } from './util.js';
 import { setContext, buildEditor, freshDict, modelByName } from './controls.js';
 import { polarPlot, lineChart, lobe3d, imageToCanvas, toneRGB, diverging } from './plots.js';
 
@@ -19,6 +19,7 @@ let INFO = null;        // /api/models
 let FILES = [];         // data folder files and uploads
 let state = null;
 let gen = 0;            // bumps on every change; stale answers are dropped
+let checkNow = false;   // the checks run on request (they take seconds)
 const data = {};        // what each view last plotted (CSV export, tests)
 const picks = {};       // per view: readout handlers
 const errors = new Map();
@@ -40,7 +41,7 @@ function defaultState() {
     mats, sel: 0, theta_i: 45, phi_i: 0,
     views: { polar: true, lobe: true, sphere: true, albedo: true, slice: true, fresnel: true, diff: mats.length > 1, check: false },
     opts: { log: false, cos: false, channel: 'lum' },
-    lobe: { yaw: -35, pitch: 62, zoom: 1 },
+    lobe: { yaw: -35, pitch: 70, zoom: 1 },
     sphere: { mode: 'point', exposure: 1 },
     slice: { phi_d: 90 },
     fresnel: { src: 'auto', eta: 1.5, inside: false },
@@ -421,13 +422,17 @@ const UPDATERS = {
     const res = noteErrors(await fetchAll('/api/slice', shown(), () => ({ phi_d: state.slice.phi_d, n: 64 })));
     if (g !== gen) return;
     data.slice = res.map(({ m, d }) => ({ label: label(m), color: m.color, ...d }));
-    let vmax = 0;
-    for (const { d } of res) for (const row of d.f) for (const v of row) { const l = channel(v, 'lum'); if (l > vmax) vmax = l; }
+    // each image on its own log scale: 3 decades below its 99th percentile (one sharp peak would hide the rest)
+    const tops = res.map(({ d }) => {
+      const l = d.f.flat().map((v) => channel(v, 'lum')).filter((x) => Number.isFinite(x) && x > 0).sort((p, q) => p - q);
+      return l.length ? l[Math.min(l.length - 1, Math.floor(0.99 * l.length))] : 1;
+    });
     const box = imagesBox('slice', res.length);
     res.forEach(({ m, d }, k) => {
       const fig = box.children[k], c = fig.querySelector('canvas');
       const n = d.f.length;
-      imageToCanvas(c, n, n, (x, y) => d.f[x][y], toneRGB(vmax > 0 ? 1 / vmax : 1, state.opts.log));
+      imageToCanvas(c, n, n, (x, y) => d.f[x][y], toneRGB(tops[k] > 0 ? 1 / tops[k] : 1, true));
+      c.title = `white: ${fmt(tops[k])} sr⁻¹ and above; black: 1000 times less`;
       fig.querySelector('figcaption').replaceChildren(el('span', { style: `color:${m.color}` }, '● '), label(m));
       c.onmousemove = (e) => {
         const r = c.getBoundingClientRect(), x = Math.floor(((e.clientX - r.left) / r.width) * n), y = Math.floor(((e.clientY - r.top) / r.height) * n);
@@ -435,7 +440,7 @@ const UPDATERS = {
         panels.slice.readout.textContent = `θh = ${d.theta_h[x].toFixed(1)}°, θd = ${d.theta_d[y].toFixed(1)}°, φd = ${state.slice.phi_d}°\n● ${label(m)}: f = ${fmt3(d.f[x][y])}`;
       };
     });
-    legend('slice', [], [el('span', {}, `θh → across 0–90°, θd ↓ down 0–90°; brightness ${state.opts.log ? 'log, 3 decades' : 'linear (sRGB)'} up to ${fmt(vmax)} sr⁻¹; grey checks: below the horizon`)]);
+    legend('slice', [], [el('span', {}, `θh → across 0–90°, θd ↓ down 0–90°; brightness: log, each image from its 99th percentile (white) down 3 decades (black); grey checks: below the horizon`)]);
   },
 
   async fresnel(g) {
@@ -504,11 +509,13 @@ const UPDATERS = {
     // slice difference image
     const box = imagesBox('diff', 1);
     const fa = sl[0].d.f, fb = sl[1].d.f, n = fa.length;
-    let mx = 0;
-    const D = fa.map((row, x) => row.map((v, y) => { const q = channel(v, state.opts.channel) - channel(fb[x][y], state.opts.channel); if (Math.abs(q) > mx) mx = Math.abs(q); return q; }));
+    const D = fa.map((row, x) => row.map((v, y) => channel(v, state.opts.channel) - channel(fb[x][y], state.opts.channel)));
+    // colour scale: the 98th percentile of |A − B|, so that one sharp peak does not wash out the rest
+    const mags = D.flat().filter(Number.isFinite).map(Math.abs).sort((p, q) => p - q);
+    const mx = mags.length ? mags[Math.min(mags.length - 1, Math.floor(0.98 * mags.length))] || mags[mags.length - 1] : 0;
     const c = box.children[0].querySelector('canvas');
     imageToCanvas(c, n, n, (x, y) => (Number.isFinite(D[x][y]) ? [D[x][y]] : null), diverging(mx > 0 ? 1 / mx : 1));
-    box.children[0].querySelector('figcaption').textContent = `(θh, θd) slice: A − B, ±${fmt(mx)} sr⁻¹`;
+    box.children[0].querySelector('figcaption').textContent = `(θh, θd) slice: A − B, full colour at ±${fmt(mx)} sr⁻¹`;
     panels.diff.legend.replaceChildren(el('span', {}, el('i', { style: `background:${A.color}` }), 'A (dashed)'), el('span', {}, el('i', { style: `background:${B.color}` }), 'B (dotted)'), el('span', {}, el('i', { style: 'background:#111' }), 'A − B'), el('span', {}, `RMS of (A − B)·cos θo in the plane: ${fmt(rms)} sr⁻¹`));
     svg.onmousemove = (e) => {
       const q = plot.pick(e); if (!q) return;
@@ -527,9 +534,17 @@ const UPDATERS = {
       panels.check.body.replaceChildren(el('p', { class: 'note' }, 'This build of gonio has no gonio.check.'));
       return;
     }
-    panels.check.body.replaceChildren(el('p', {}, 'checking… (a few seconds: 10⁶ samples per direction for the χ² test)'));
+    const req = { bsdf: m.bsdf };
+    if (!cached('/api/check', req) && !checkNow) {
+      const go = el('button', {}, `Run the checks on ${label(m)}`);
+      go.addEventListener('click', () => { checkNow = true; changed(); });
+      panels.check.body.replaceChildren(el('p', {}, go, el('span', { class: 'doc' }, '  (several seconds: χ² sampling tests with 250,000 samples per direction)')));
+      return;
+    }
+    checkNow = false;
+    panels.check.body.replaceChildren(el('p', {}, `checking ${label(m)}… (several seconds)`));
     let d;
-    try { d = await post('/api/check', { bsdf: m.bsdf }); } catch (e) { d = { available: false, message: e.message }; }
+    try { d = await post('/api/check', req); } catch (e) { d = { available: false, message: e.message }; }
     if (g !== gen) return;
     data.check = d;
     if (!d.available) { panels.check.body.replaceChildren(el('p', { class: 'note' }, d.message)); return; }

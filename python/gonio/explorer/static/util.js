@@ -9,6 +9,11 @@ function setBusy(d) {
   document.body.dataset.busy = String(busy);
 }
 
+/** The answer to an identical earlier request, if one is kept. */
+export function cached(url, body) {
+  return cache.get(url + ' ' + JSON.stringify(body));
+}
+
 /** POST JSON to the server; identical requests share one answer. */
 export function post(url, body) {
   const key = url + ' ' + JSON.stringify(body);
