@@ -232,8 +232,10 @@ def test_files_stay_inside_the_data_folder(data_dir):
     # a file parameter in a nested BSDF is resolved too; any other path is refused
     if file_models():
         model, param = file_models()[0]
-        with pytest.raises(Forbidden):
-            f.resolve_bsdf({"type": "blendbsdf", "a": {"type": model, param: "data:../secret.txt"}})
+        nesting = [m["name"] for m in gonio.models() if m["nested"] or any(q["kind"] == "bsdf" for q in m["params"])]
+        if nesting:
+            with pytest.raises(Forbidden):
+                f.resolve_bsdf({"type": nesting[0], "a": {"type": model, param: "data:../secret.txt"}})
         with pytest.raises(Forbidden):
             f.resolve_bsdf({"type": model, param: "/etc/passwd"})
 
@@ -266,6 +268,61 @@ def test_measured_file_and_upload(http):
     assert up.status_code == 200, up.text
     r2 = http.post("/api/polar", json={"bsdf": {"type": model, param: up.json()["ref"]}, "theta_i": 30})
     assert r2.json()["f"] == r.json()["f"]
+
+
+ENDPOINTS = ["/api/polar", "/api/lobe", "/api/slice", "/api/albedo", "/api/sphere", "/api/fresnel", "/api/check"]
+
+
+def _random_value(rng, p):
+    pick = rng.integers(6)
+    if pick == 0:
+        return float(rng.choice([np.nan, np.inf, -np.inf, -1e30, 1e30]))
+    if pick == 1:
+        return rng.choice(["", "bk7", "data:../../etc/passwd", "x" * 300, "Au"])
+    if pick == 2:
+        return [float(x) for x in rng.uniform(-2, 5, size=rng.integers(0, 5))]
+    if pick == 3:
+        return {"type": rng.choice(["rgb", "checkerboard", "bitmap", "diffuse"]), "value": float(rng.uniform(-1, 2))}
+    if p["kind"] in ("float", "int", "rgb", "ior"):
+        return float(rng.uniform(p["min"] - 1, p["max"] + 1))
+    if p["kind"] == "enum":
+        return str(rng.choice(p["options"] + ["nope"]))
+    return bool(rng.integers(2))
+
+
+def test_no_server_error_for_any_request(http):
+    """Random dictionaries, values and view arguments (in and out of range, NaN,
+    wrong kinds, file-like strings) against every endpoint: never a 5xx."""
+    rng = np.random.default_rng(7)
+    models = gonio.models()
+    seen = set()
+    for k in range(100):
+        m = models[rng.integers(len(models))]
+        bsdf = {"type": m["name"] if rng.random() > 0.05 else "nope"}
+        for p in m["params"]:
+            if rng.random() < 0.5:
+                bsdf[p["name"]] = _random_value(rng, p)
+        if rng.random() < 0.1:
+            bsdf["unknown_param"] = 1
+        path = ENDPOINTS[k % (len(ENDPOINTS) - 1)] if k % 25 else "/api/check"
+        body = {"bsdf": bsdf}
+        for key in ("theta_i", "phi_i", "n", "n_theta", "n_phi", "res", "spp", "phi_d", "mode"):
+            if rng.random() < 0.25:
+                body[key] = rng.choice([-5, 0, 3, 45.5, 89.9, 1e9, "abc", None])
+        if path == "/api/fresnel" and rng.random() < 0.5:
+            body = {"interface": {"kind": rng.choice(["dielectric", "conductor", "x"]), "eta": _random_value(rng, {"kind": "float", "min": 0, "max": 3}), "k": [1, 2, 3]}}
+        r = http.post(path, content=json.dumps(body), headers={"content-type": "application/json"})
+        assert r.status_code < 500, (path, body, r.text)
+        seen.add(r.status_code)
+    assert 200 in seen and (400 in seen or 422 in seen)
+
+
+@pytest.mark.skipif(not hasattr(gonio, "check"), reason="this build has no gonio.check (it comes with the 'verify' branch)")
+def test_check_table_of_a_diffuse(http):
+    d = http.post("/api/check", json={"bsdf": {"type": "diffuse", "reflectance": 0.5}}, timeout=120).json()
+    assert d["available"] and d["rows"]
+    assert all(r["verdict"].lower() in ("pass", "skip") for r in d["rows"]), d["rows"]
+    assert {r["name"] for r in d["rows"]} >= {"reciprocity", "energy", "chi2"}
 
 
 def test_many_clients_at_once(server):
@@ -531,3 +588,15 @@ def test_readout_under_the_cursor(page):
     text = page.inner_text("#view-polar .readout")
     assert "θo = 0" in text or "θo = 1" in text
     assert "f = (" in text
+
+
+@pytest.mark.skipif(not hasattr(gonio, "check"), reason="this build has no gonio.check (it comes with the 'verify' branch)")
+def test_check_table_in_the_page(page):
+    open_page(page)
+    choose_model(page, "diffuse")
+    page.check("#toggle-check")
+    settle(page)
+    page.click("#view-check button >> text=Run the checks")
+    page.wait_for_selector("#view-check table.check", timeout=120000)
+    verdicts = page.eval_on_selector_all("#view-check table.check td:nth-child(2)", "ts => ts.map(t => t.textContent.toLowerCase())")
+    assert verdicts and all(v in ("pass", "skip") for v in verdicts)

@@ -55,7 +55,8 @@ def delta_lobes(b, wi, n=64):
         key = tuple(np.round(s.wi[k], 4))
         # weight = (Fresnel · tint) / P(lobe) and pdf = P(lobe): their product is the lobe's energy
         out.setdefault(key, s.weight[k] * s.pdf[k])
-    return [{"wi": list(map(float, k)), "energy": [float(x) for x in v]} for k, v in out.items()]
+    return [{"wi": list(map(float, k)), "energy": [float(x) for x in np.nan_to_num(v, nan=0.0, posinf=0.0, neginf=0.0)]}
+            for k, v in out.items() if all(math.isfinite(c) for c in k)]
 
 
 def polar(b, theta_i, phi_i, n):
