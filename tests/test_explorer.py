@@ -218,6 +218,13 @@ def test_cors_closed(http, server):
     assert r.status_code == 200 and not any(k.lower().startswith("access-control-") for k in r.headers)
 
 
+def test_foreign_host_names_refused(http):
+    """DNS rebinding: a page of another site reaching the loopback server sends its own Host."""
+    r = http.get("/api/models", headers={"Host": "evil.example:8765"})
+    assert r.status_code == 400 and "Host" in r.json()["detail"]
+    assert http.get("/api/models", headers={"Host": "localhost"}).status_code == 200
+
+
 def test_files_stay_inside_the_data_folder(data_dir):
     f = Files(data_dir, Limits())
     assert f.resolve_data("sub/note.txt").read_text() == "inside"

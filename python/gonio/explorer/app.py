@@ -85,12 +85,15 @@ class _BodyLimit:
     Content-Length and again while the body streams in (chunked uploads),
     before the app sees a byte of it."""
 
-    def __init__(self, app, limits: Limits):
-        self.app, self.limits = app, limits
+    def __init__(self, app, limits: Limits, hosts):
+        self.app, self.limits, self.hosts = app, limits, hosts
 
     async def __call__(self, scope, receive, send):
         if scope["type"] != "http":
             return await self.app(scope, receive, send)
+        if self.hosts is not None and _host_of(scope) not in self.hosts:
+            # a page of another site that reached us by DNS rebinding names its own host
+            return await _reject(send, 0, 400, "unexpected Host header: this server answers to " + ", ".join(sorted(self.hosts)))
         cap = self.limits.max_upload if scope["path"] == "/api/upload" else self.limits.max_body
         for k, v in scope.get("headers", []):
             if k == b"content-length":
@@ -122,14 +125,27 @@ class _BodyLimit:
         await self.app(scope, replay, send)
 
 
-async def _reject(send, cap):
-    body = json.dumps({"detail": f"request body larger than the server's limit of {cap} bytes"}).encode()
-    await send({"type": "http.response.start", "status": 413, "headers": [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode())]})
+def _host_of(scope) -> str:
+    for k, v in scope.get("headers", []):
+        if k == b"host":
+            h = v.decode("latin-1").strip().lower()
+            return h[: h.index("]") + 1] if h.startswith("[") and "]" in h else h.split(":")[0]
+    return ""
+
+
+async def _reject(send, cap, status=413, detail=None):
+    body = json.dumps({"detail": detail or f"request body larger than the server's limit of {cap} bytes"}).encode()
+    await send({"type": "http.response.start", "status": status, "headers": [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode())]})
     await send({"type": "http.response.body", "body": body})
 
 
-def create_app(data_dir=None, limits: Limits | None = None) -> FastAPI:
-    """The explorer app. `data_dir`: the folder measured files may be chosen from."""
+LOOPBACK_NAMES = ("127.0.0.1", "localhost", "[::1]")
+
+
+def create_app(data_dir=None, limits: Limits | None = None, hosts=LOOPBACK_NAMES) -> FastAPI:
+    """The explorer app. `data_dir`: the folder measured files may be chosen
+    from; `hosts`: the Host names it answers to (None: any, for a server
+    bound to a public interface)."""
     limits = limits or Limits()
     files = Files(data_dir, limits)
     slots = threading.BoundedSemaphore(limits.max_concurrent)
@@ -296,7 +312,7 @@ def create_app(data_dir=None, limits: Limits | None = None) -> FastAPI:
         return checks[key]
 
     app.mount("/static", StaticFiles(directory=STATIC), name="static")
-    app.add_middleware(_BodyLimit, limits=limits)
+    app.add_middleware(_BodyLimit, limits=limits, hosts=None if hosts is None else {h.lower() for h in hosts})
     return app
 
 

@@ -32,7 +32,11 @@ def run(args) -> int:
     if not 0 <= args.port <= 65535:
         raise ValueError(f"--port must be in [0, 65535], got {args.port}")
     limits = Limits(max_upload=int(args.max_upload_mb * 1024 * 1024))
-    app = create_app(args.data, limits)
+    from .app import LOOPBACK_NAMES
+
+    loopback = args.host in ("127.0.0.1", "localhost", "::1")
+    # on loopback, answer only to loopback names (no DNS rebinding); elsewhere, to any name
+    app = create_app(args.data, limits, hosts=LOOPBACK_NAMES if loopback else None)
     family = socket.AF_INET6 if ":" in args.host else socket.AF_INET
     sock = socket.socket(family, socket.SOCK_STREAM)
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)

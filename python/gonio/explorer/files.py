@@ -132,7 +132,9 @@ class Files:
         if not isinstance(d, dict):
             raise Forbidden(f"'{where}': a BSDF is a dictionary with a 'type'")
         ty = d.get("type")
-        decl = {m["name"]: m for m in gonio.models()}.get(ty) if isinstance(ty, str) else None
+        if not isinstance(ty, str):
+            raise ValueError(f"'{where}': a BSDF dictionary needs a 'type' string (e.g. {{\"type\": \"diffuse\"}})")
+        decl = {m["name"]: m for m in gonio.models()}.get(ty)
         if decl is None:
             gonio.model(str(ty))  # raises ValueError with suggestions
         kinds = {p["name"]: p["kind"] for p in decl["params"]}
