@@ -438,11 +438,13 @@ def test_slider_changes_the_lobe(page):
     if "roughconductor" in names:
         choose_model(page, "roughconductor")
         before = polar_data(page)[0]["f"]
+        lobe0 = page.evaluate("window.gonioExplorer.data.lobe[0].f")
         path0 = page.get_attribute("#view-polar path.curve", "d")
         set_range(page, '#params [data-param="alpha"] input[type=range]', 0.5)
         after = polar_data(page)[0]["f"]
         assert page.get_attribute("#view-polar path.curve", "d") != path0
         assert max(v[1] for v in after) < max(v[1] for v in before)  # rougher: lower peak
+        assert page.evaluate("window.gonioExplorer.data.lobe[0].f") != lobe0
     else:
         # this build's only float slider: a dielectric's relative IOR (optional: tick it first)
         choose_model(page, "dielectric")
@@ -455,7 +457,7 @@ def test_slider_changes_the_lobe(page):
         assert abs(refl["energy"][0] - R) < 2e-3
         assert "δ" in page.text_content("#view-polar svg")
     # the 3D lobe was recomputed for the new parameters too
-    assert page.evaluate("window.gonioExplorer.data.lobe.length") == 1
+    assert page.evaluate("window.gonioExplorer.data.lobe[0].label") == page.evaluate("window.gonioExplorer.data.polar[0].label")
     # a colour picker changes a diffuse lobe: ρ/π per channel
     choose_model(page, "diffuse")
     page.fill('#params [data-param="reflectance"] input[type=color]', "#ff8000")
