@@ -609,3 +609,15 @@ def test_check_table_in_the_page(page):
     page.wait_for_selector("#view-check table.check", timeout=120000)
     verdicts = page.eval_on_selector_all("#view-check table.check td:nth-child(2)", "ts => ts.map(t => t.textContent.toLowerCase())")
     assert verdicts and all(v in ("pass", "skip") for v in verdicts)
+
+
+def test_readout_on_the_3d_lobe(page):
+    open_page(page)
+    choose_model(page, "diffuse")
+    box = page.locator("#view-lobe canvas").bounding_box()
+    for fy in (0.3, 0.4, 0.5, 0.6):
+        page.mouse.move(box["x"] + box["width"] * 0.5, box["y"] + box["height"] * fy)
+        if "f = (" in page.inner_text("#view-lobe .readout"):
+            break
+    text = page.inner_text("#view-lobe .readout")
+    assert "viewer θo" in text and "f = (" in text

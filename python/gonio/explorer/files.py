@@ -8,8 +8,10 @@ from __future__ import annotations
 import hashlib
 import os
 import re
+import shutil
 import tempfile
 import threading
+import weakref
 from collections import OrderedDict
 from pathlib import Path
 from typing import Any
@@ -34,6 +36,8 @@ class Files:
         if self.root is not None and not self.root.is_dir():
             raise NotADirectoryError(f"--data: '{data_dir}' is not a folder")
         self._upload_dir = Path(tempfile.mkdtemp(prefix="gonio-explore-uploads-"))
+        # uploads live as long as the server: removed when it is collected or the interpreter exits
+        weakref.finalize(self, shutil.rmtree, str(self._upload_dir), True)
         self._uploads: OrderedDict[str, tuple[Path, str]] = OrderedDict()
         self._lock = threading.Lock()
 

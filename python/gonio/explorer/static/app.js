@@ -586,7 +586,14 @@ function drawLobe() {
   const c = panels.lobe.body.querySelector('canvas');
   const L = data.lobe || [];
   const meshes = L.map((d) => ({ color: d.color, theta: d.theta, phi: d.phi, val: d.f.map((row, i) => row.map((f) => val(f, d.theta[i]))), deltas: (d.deltas || []).map((x) => ({ wi: x.wi, e: channel(x.energy, state.opts.channel) })) }));
-  lobe3d(c, meshes, state.lobe, { thetaI: state.theta_i, phiI: state.phi_i, log: state.opts.log, full: L.some((d) => d.full) });
+  const plot = lobe3d(c, meshes, state.lobe, { thetaI: state.theta_i, phiI: state.phi_i, log: state.opts.log, full: L.some((d) => d.full) });
+  c.onmousemove = (e) => {
+    if (e.buttons) return;
+    const q = plot.pick(e);
+    if (!q) return;
+    const d = L[meshes.indexOf(q.mesh)];
+    panels.lobe.readout.textContent = `● ${d.label}\nviewer θo = ${d.theta[q.i].toFixed(1)}°, φo = ${d.phi[q.j].toFixed(1)}°: f = ${fmt3(d.f[q.i][q.j])}`;
+  };
 }
 
 function drawSphere(c, S) {

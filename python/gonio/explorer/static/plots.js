@@ -154,6 +154,7 @@ export function lobe3d(canvas, meshes, view, { thetaI, phiI, log, full }) {
   let vmax = 0;
   for (const m of meshes) for (const row of m.val) for (const v of row) if (Number.isFinite(v) && v > vmax) vmax = v;
   const sc = scaler(vmax, log);
+  const picked = [];  // projected vertices, for the readout under the cursor
   for (const m of meshes) {
     const P = m.theta.map((t, i) => m.phi.map((p, j) => {
       const r = sc.r(m.val[i][j]) || 0, th = (t * Math.PI) / 180, ph = (p * Math.PI) / 180;
@@ -170,6 +171,7 @@ export function lobe3d(canvas, meshes, view, { thetaI, phiI, log, full }) {
       if (i) g.lineTo(p[0], p[1]); else g.moveTo(p[0], p[1]);
     }
     g.stroke(); g.globalAlpha = 1;
+    P.forEach((row, i) => row.forEach((q, j) => picked.push({ x: q[0], y: q[1], mesh: m, i, j })));
   }
   for (const m of meshes) for (const dl of m.deltas || []) {
     // an ideal (delta) lobe: a spike toward its direction, length by its energy
@@ -183,6 +185,16 @@ export function lobe3d(canvas, meshes, view, { thetaI, phiI, log, full }) {
   line([0, 0, 0], [-Ld[0] * 1.1, -Ld[1] * 1.1, Ld[2] * 1.1], '#bbb', 1);
   g.fillStyle = '#777'; g.font = '11px sans-serif';
   g.fillText(`scale: outer ring ${sc.label(1)} sr⁻¹${log ? ' (log, 3 decades)' : ''} · drag to rotate, wheel to zoom`, 8, H - 8);
+  return {
+    /** The mesh vertex nearest to a mouse event (within 12 px), or null. */
+    pick(evt) {
+      const r = canvas.getBoundingClientRect();
+      const x = ((evt.clientX - r.left) / r.width) * W, y = ((evt.clientY - r.top) / r.height) * H;
+      let best = null, bd = 144;
+      for (const q of picked) { const d = (q.x - x) ** 2 + (q.y - y) ** 2; if (d < bd && (q.i > 0 || q.j === 0)) { bd = d; best = q; } }
+      return best;
+    },
+  };
 }
 
 /** An RGB float image (rows × cols × 3 nested lists or Float32Array) to canvas pixels. */
