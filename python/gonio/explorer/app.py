@@ -20,6 +20,7 @@ import numpy as np
 from fastapi import FastAPI, HTTPException, Query, Request
 from fastapi.responses import FileResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
+from starlette.concurrency import run_in_threadpool
 from pydantic import BaseModel, ConfigDict, Field
 
 import gonio
@@ -221,10 +222,14 @@ def create_app(data_dir=None, limits: Limits | None = None, hosts=LOOPBACK_NAMES
             raise HTTPException(400, str(e)) from None
         if not any(p["name"] == param and p["kind"] == "file" for p in decl["params"]):
             raise HTTPException(400, f"model '{model}' has no file parameter '{param}'")
-        uid = files.store_upload(data, name)
-        try:
+        def parse():
+            # in a worker thread: waiting for a slot and parsing must not block the event loop
             with slot():
                 gonio.load({"type": model, param: str(files.resolve_upload(uid))})
+
+        uid = await run_in_threadpool(files.store_upload, data, name)
+        try:
+            await run_in_threadpool(parse)
         except (ValueError, TypeError, OSError) as e:
             files.drop_upload(uid)
             raise HTTPException(400, f"'{name}' is not a file '{model}' can read: {e}") from None
