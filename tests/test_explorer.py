@@ -173,6 +173,7 @@ def test_openapi_schema(http):
     for p in ("/api/models", "/api/polar", "/api/lobe", "/api/slice", "/api/albedo", "/api/fresnel", "/api/sphere", "/api/check", "/api/upload", "/api/files"):
         assert p in s["paths"], p
     assert s["components"]["schemas"]["PolarReq"]["properties"]["n"]["maximum"] == 2049
+    assert http.get("/docs").status_code == 404  # Swagger's page would load scripts from a CDN
 
 
 @pytest.mark.parametrize("path,body", [
@@ -424,7 +425,11 @@ def set_range(pg, selector, value):
 
 
 def test_page_lists_every_model(page):
+    requested = []
+    page.on("request", lambda r: requested.append(r.url))
     open_page(page)
+    # every asset from this server: no CDN, no other site
+    assert requested and all(u.startswith(page.base + "/") or u.startswith(("data:", "blob:")) for u in requested), requested
     options = page.eval_on_selector_all("#model-select option", "os => os.map(o => o.value)")
     assert options == [m["name"] for m in gonio.models()]
     for v in ("polar", "lobe", "sphere", "albedo", "slice", "fresnel"):

@@ -154,7 +154,8 @@ def create_app(data_dir=None, limits: Limits | None = None, hosts=LOOPBACK_NAMES
     cache_lock = threading.Lock()
     checks: dict[str, Any] = {}
 
-    app = FastAPI(title="gonio explorer", version=gonio.__version__,
+    # no /docs or /redoc: their pages load scripts from a CDN; the schema stays at /openapi.json
+    app = FastAPI(title="gonio explorer", version=gonio.__version__, docs_url=None, redoc_url=None,
                   description="Evaluate gonio's BSDFs for the explorer page: plane-of-incidence plots, lobes, (θh, θd) slices, albedo, Fresnel curves, a lit sphere, checks.")
     app.state.files = files
     app.state.limits = limits
