@@ -162,6 +162,16 @@ def test_sphere_point_light_is_rho_cos(http):
     img = np.frombuffer(base64.b64decode(d["rgb"]), dtype="<f4").reshape(res, res, 3)
     assert abs(img[res // 2, res // 2, 0] - 0.5 * math.cos(math.radians(60))) < 2e-3
     assert np.isnan(img[0, 0]).all()  # outside the sphere
+    # every pixel: ρ max(n·L, 0) with n the sphere's normal there (x right, y up, z toward the camera)
+    for phi in (0, 90):
+        d = http.post("/api/sphere", json={"bsdf": {"type": "diffuse", "reflectance": 0.5}, "theta_i": 60, "phi_i": phi, "res": res}).json()
+        img = np.frombuffer(base64.b64decode(d["rgb"]), dtype="<f4").reshape(res, res, 3)[..., 0]
+        x = (np.arange(res) + 0.5) / res * 2 - 1
+        X, Y = np.meshgrid(x, -x)
+        inner = X**2 + Y**2 < 0.8
+        n = np.stack([X, Y, np.sqrt(np.clip(1 - X**2 - Y**2, 0, 1))], -1)
+        want = 0.5 * np.maximum(n @ gonio.geometry.spherical(math.radians(60), math.radians(phi)), 0)
+        assert np.median(np.abs(img - want)[inner]) < 5e-3, (phi, d["engine"])
     env = http.post("/api/sphere", json={"bsdf": {"type": "conductor"}, "mode": "env", "res": 16, "spp": 2}).json()
     e = np.frombuffer(base64.b64decode(env["rgb"]), dtype="<f4")
     assert np.nanmax(e) > 0.1
@@ -620,9 +630,14 @@ def test_readout_on_the_3d_lobe(page):
     open_page(page)
     choose_model(page, "diffuse")
     box = page.locator("#view-lobe canvas").bounding_box()
-    for fy in (0.3, 0.4, 0.5, 0.6):
-        page.mouse.move(box["x"] + box["width"] * 0.5, box["y"] + box["height"] * fy)
-        if "f = (" in page.inner_text("#view-lobe .readout"):
+    done = False
+    for fy in (0.68, 0.6, 0.5, 0.4, 0.3):  # the surface's centre is drawn at 68 % of the height
+        for fx in (0.5, 0.45, 0.55, 0.4, 0.6):
+            page.mouse.move(box["x"] + box["width"] * fx, box["y"] + box["height"] * fy)
+            if "f = (" in page.inner_text("#view-lobe .readout"):
+                done = True
+                break
+        if done:
             break
     text = page.inner_text("#view-lobe .readout")
     assert "viewer θo" in text and "f = (" in text

@@ -301,8 +301,13 @@ def create_app(data_dir=None, limits: Limits | None = None, hosts=LOOPBACK_NAMES
     @app.post("/api/sphere", summary="a lit sphere, linear RGB float32 (base64, row-major, NaN outside)")
     def sphere(r: SphereReq):
         b, _ = bsdf_of(r.bsdf)
-        img = run(views.sphere, b, math.radians(r.theta_i), math.radians(r.phi_i), r.res, r.spp, r.mode, r.seed)
-        return {"res": r.res, "mode": r.mode, "spp": r.spp if r.mode == "env" else 1, "seed": r.seed,
+        if r.mode == "point" and hasattr(gonio, "render"):
+            engine, spp = "gonio.render (direct lighting)", max(r.spp, 4)
+            img = run(views.sphere_rendered, b.params, math.radians(r.theta_i), math.radians(r.phi_i), r.res, spp, r.seed)
+        else:
+            engine, spp = "BSDF evaluation per pixel", r.spp if r.mode == "env" else 1
+            img = run(views.sphere, b, math.radians(r.theta_i), math.radians(r.phi_i), r.res, r.spp, r.mode, r.seed)
+        return {"res": r.res, "mode": r.mode, "spp": spp, "seed": r.seed, "engine": engine,
                 "rgb": base64.b64encode(img.astype("<f4").tobytes()).decode()}
 
     @app.post("/api/check", summary="gonio.check's report of the BSDF (when this build has gonio.check)")

@@ -191,8 +191,8 @@ def _env(d):
 
 def sphere(b, theta_i, phi_i, res, spp, mode, seed):
     """Linear RGB image (res × res) of a unit sphere; NaN outside it. `mode`
-    'point': a distant light from (θi, φi) of unit irradiance at normal
-    incidence (exact, no sampling); 'env': the procedural environment by
+    'point': a distant light from (θi, φi) of irradiance π, so that a white
+    diffuse surface facing it is 1 (exact, no sampling); 'env': the procedural environment by
     BSDF importance sampling, `spp` samples per pixel (average passes of
     different `seed`s for a progressively refined image)."""
     x = (np.arange(res) + 0.5) / res * 2 - 1
@@ -223,4 +223,29 @@ def sphere(b, theta_i, phi_i, res, spp, mode, seed):
             acc += np.where(s.valid[:, None], np.nan_to_num(s.weight) * _env(wi_w), 0)
         val = acc / spp
     img[inside] = val
+    return img
+
+
+def sphere_rendered(bsdf_dict, theta_i, phi_i, res, spp, seed):
+    """The point-light sphere rendered by `gonio.render` (its direct-lighting
+    integrator, an orthographic camera, a directional emitter of irradiance π),
+    for builds that have the renderer: same picture as `sphere(mode='point')`,
+    antialiased. NaN outside the sphere."""
+    from gonio.render import look_at
+
+    L = spherical(theta_i, phi_i)
+    scene = {
+        "type": "scene",
+        "integrator": {"type": "direct", "hide_emitters": True},
+        "sensor": {"type": "orthographic", "to_world": look_at([0, 0, 5], [0, 0, 0], [0, 1, 0]),
+                   "film": {"type": "hdrfilm", "width": res, "height": res, "rfilter": {"type": "box"}},
+                   "sampler": {"type": "independent", "sample_count": spp, "seed": seed}},
+        "ball": {"type": "sphere", "bsdf": bsdf_dict},
+        # Mitsuba's direction is the one light travels in: from the light toward the scene
+        "sun": {"type": "directional", "direction": (-L).tolist(), "irradiance": math.pi},
+    }
+    img = np.asarray(gonio.render(scene), dtype=np.float64)
+    x = (np.arange(res) + 0.5) / res * 2 - 1
+    X, Y = np.meshgrid(x, -x)
+    img[X**2 + Y**2 >= 1] = np.nan
     return img

@@ -392,7 +392,7 @@ const UPDATERS = {
         if (step.acc && S.sum && S.res === d.res) { for (let i = 0; i < img.length; i++) S.sum[i] += img[i]; S.passes++; }
         else { S.sum = img; S.passes = 1; S.res = d.res; }
         drawSphere(figs[k].querySelector('canvas'), S);
-        panels.sphere.readout.textContent = env ? `environment: ${S.passes * 4} samples per pixel` : 'point light';
+        panels.sphere.readout.textContent = (env ? `environment: ${S.passes * 4} samples per pixel` : 'point light') + (d.engine ? ` · ${d.engine}` : '');
       }
     }));
   },
