@@ -8,7 +8,7 @@ MATURIN := $(VENV)/bin/maturin
 export VIRTUAL_ENV := $(abspath $(VENV))
 export PATH := $(abspath $(VENV))/bin:$(PATH)
 
-.PHONY: demo test dev build rust-test py-test bench clean explore-load
+.PHONY: demo test dev build bench adversarial clean explore-load
 
 # The virtual environment with the build and test dependencies.
 $(VENV)/.deps: pyproject.toml Makefile
@@ -34,8 +34,14 @@ test: build
 	cargo test --release --workspace --exclude gonio-py -q
 	$(PY) -m pytest -q
 
+# Side-by-side benchmarks against Mitsuba 3 (needs Debian's libllvm19 for llvm_ad_rgb).
 bench: build
-	$(PY) benchmarks/run.py
+	@dpkg -s libllvm19 >/dev/null 2>&1 || (apt-get update -qq && apt-get install -y -qq libllvm19)
+	$(PY) benchmarks/run.py $(BENCH_ARGS)
+
+# Long adversarial run: 10^7 random evaluations per model configuration family.
+adversarial:
+	GONIO_ADVERSARIAL_N=200000 cargo test --release -p gonio --test adversarial -- --nocapture
 
 # The explorer server under load: 16 clients on loopback for 30 s, no request may fail.
 explore-load: build

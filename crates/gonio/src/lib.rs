@@ -12,8 +12,10 @@ pub mod error;
 pub mod fresnel;
 pub mod geometry;
 pub mod materials;
+pub mod microfacet;
 pub mod params;
 pub mod sampling;
+pub mod simd;
 pub mod texture;
 
 pub use bsdf::{load, models, Bsdf, Context, Lobe, Loaded, Model, Sample, TransportMode};
