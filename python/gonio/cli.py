@@ -14,7 +14,9 @@ import sys
 # (name, module, one-line help). A module is imported only when its command runs.
 COMMANDS = [
     ("demo", "gonio.demo", "the lecture's facts and models, measured by gonio"),
+    ("plot", "gonio.plot_cli", "draw lobes, slices, albedo, Fresnel curves or appearance panels"),
     ("models", "gonio.cli", "list the models and their parameter declarations"),
+    ("fit", "gonio.fit_cli", "fit analytic models to measured BRDF files"),
     ("explore", "gonio.explorer.command", "every BSDF live in the browser (a local web app)"),
 ]
 
