@@ -17,6 +17,8 @@ COMMANDS = [
     ("plot", "gonio.plot_cli", "draw lobes, slices, albedo, Fresnel curves or appearance panels"),
     ("models", "gonio.cli", "list the models and their parameter declarations"),
     ("fit", "gonio.fit_cli", "fit analytic models to measured BRDF files"),
+    ("render", "gonio.render", "render a Mitsuba 3 scene to EXR or PNG"),
+    ("check", "gonio.cli_check", "verify a BSDF: reciprocity, energy, chi-square sampling, white furnace"),
     ("explore", "gonio.explorer.command", "every BSDF live in the browser (a local web app)"),
 ]
 
