@@ -8,14 +8,15 @@ MATURIN := $(VENV)/bin/maturin
 export VIRTUAL_ENV := $(abspath $(VENV))
 export PATH := $(abspath $(VENV))/bin:$(PATH)
 
-.PHONY: demo test dev build bench adversarial fuzz clean
+.PHONY: demo test dev build bench adversarial fuzz clean explore-load
 
 # The virtual environment with the build and test dependencies.
 $(VENV)/.deps: pyproject.toml Makefile
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PIP) install -q --upgrade pip
 	$(PIP) install -q "maturin>=1.7,<2" "numpy>=1.24" "scipy>=1.10" "matplotlib>=3.7" "tqdm>=4.60" \
-		"pytest>=8" "hypothesis>=6" "mitsuba==3.9.1" "dask[distributed]>=2024.1" "threadpoolctl>=3"
+		"pytest>=8" "hypothesis>=6" "mitsuba==3.9.1" "dask[distributed]>=2024.1" "threadpoolctl>=3" \
+		"fastapi>=0.110" "uvicorn>=0.29" "httpx>=0.27" "playwright>=1.40"
 	touch $@
 
 # Release build of the Rust core into the venv.
@@ -53,6 +54,10 @@ fuzz:
 	cd fuzz && for t in $(FUZZ_TARGETS); do \
 		mkdir -p work/$$t && cargo +nightly fuzz run $$t work/$$t corpus/$$t -- -max_total_time=$(FUZZ_SECONDS) -rss_limit_mb=4096 -timeout=10 || exit 1; \
 	done
+
+# The explorer server under load: 16 clients on loopback for 30 s, no request may fail.
+explore-load: build
+	$(PY) benchmarks/explore_load.py --clients 16 --seconds 30
 
 clean:
 	cargo clean
