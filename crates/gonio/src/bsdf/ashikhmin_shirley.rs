@@ -27,14 +27,13 @@
 //! Reference: M. Ashikhmin and P. Shirley, "An anisotropic Phong BRDF
 //! model", Journal of Graphics Tools 5(2), 25–32, 2000.
 
-use super::lobes::glossy_probability;
-use super::{weighted, Bsdf, Context, Lobe, Model, Sample};
+use super::lobes::{glossy_probability, reflect_half, DiffuseGlossy};
+use super::{Bsdf, Model};
 use crate::color::Rgb;
 use crate::error::Result;
 use crate::fresnel::schlick_rgb;
-use crate::geometry::{reflect_about, Vec2, Vec3};
+use crate::geometry::{Vec2, Vec3};
 use crate::params::{ParamDecl, Params};
-use crate::sampling::{square_to_cosine_hemisphere, square_to_cosine_hemisphere_pdf};
 use crate::texture::Tex;
 use std::f32::consts::{FRAC_PI_2, PI, TAU};
 use std::sync::Arc;
@@ -91,28 +90,6 @@ impl AshikhminShirley {
         }
         ((self.nu + 1.0) * (self.nv + 1.0)).sqrt() / TAU * h.z.powf(self.exponent(h))
     }
-    fn f(&self, rd: Rgb, rs: Rgb, wi: Vec3, wo: Vec3) -> Rgb {
-        let pow5 = |x: f32| x * x * x * x * x;
-        let diffuse = rd * (Rgb::ONE - rs) * (28.0 / (23.0 * PI) * (1.0 - pow5(1.0 - 0.5 * wi.z)) * (1.0 - pow5(1.0 - 0.5 * wo.z)));
-        let h = (wi + wo).normalize_or_zero();
-        let hk = wi.dot(h);
-        if h.z <= 0.0 || hk <= 0.0 {
-            return diffuse;
-        }
-        let norm = ((self.nu + 1.0) * (self.nv + 1.0)).sqrt() / (8.0 * PI);
-        let glossy = schlick_rgb(hk, rs) * (norm * h.z.powf(self.exponent(h)) / (hk * wi.z.max(wo.z)));
-        diffuse + glossy
-    }
-    fn glossy_probability(rd: Rgb, rs: Rgb) -> f32 {
-        glossy_probability(rd * (Rgb::ONE - rs), rs)
-    }
-    fn pdf_with(&self, rd: Rgb, rs: Rgb, wi: Vec3, wo: Vec3) -> f32 {
-        let pg = Self::glossy_probability(rd, rs);
-        let h = (wi + wo).normalize_or_zero();
-        let d = wo.dot(h);
-        let glossy = if d > 0.0 { self.pdf_h(h) / (4.0 * d) } else { 0.0 };
-        pg * glossy + (1.0 - pg) * square_to_cosine_hemisphere_pdf(wi)
-    }
     /// h from the paper's eq. 9, the first uniform spread over four quadrants.
     fn sample_h(&self, u: Vec2) -> Vec3 {
         let q = (u.x * 4.0).floor().min(3.0);
@@ -132,50 +109,41 @@ impl AshikhminShirley {
     }
 }
 
-impl Bsdf for AshikhminShirley {
-    fn flags(&self) -> Lobe {
-        Lobe::DIFFUSE_REFLECTION | Lobe::GLOSSY_REFLECTION
+impl DiffuseGlossy for AshikhminShirley {
+    fn textures(&self) -> (&Tex, &Tex) {
+        (&self.diffuse_reflectance, &self.specular_reflectance)
     }
-
-    fn eval(&self, ctx: &Context, wi: Vec3, wo: Vec3) -> Rgb {
-        if wi.z <= 0.0 || wo.z <= 0.0 {
+    /// The coupled diffuse term: Rd(1 − Rs) scaled so that energy the
+    /// glossy lobe reflects is not reflected twice.
+    fn diffuse_f(&self, rd: Rgb, rs: Rgb, wi: Vec3, wo: Vec3) -> Rgb {
+        let pow5 = |x: f32| x * x * x * x * x;
+        rd * (Rgb::ONE - rs) * (28.0 / (23.0 * PI) * (1.0 - pow5(1.0 - 0.5 * wi.z)) * (1.0 - pow5(1.0 - 0.5 * wo.z)))
+    }
+    fn glossy_f(&self, rs: Rgb, wi: Vec3, wo: Vec3) -> Rgb {
+        let h = (wi + wo).normalize_or_zero();
+        let hk = wi.dot(h);
+        if h.z <= 0.0 || hk <= 0.0 {
             return Rgb::ZERO;
         }
-        self.f(self.diffuse_reflectance.eval(ctx.uv), self.specular_reflectance.eval(ctx.uv), wi, wo)
+        let norm = ((self.nu + 1.0) * (self.nv + 1.0)).sqrt() / (8.0 * PI);
+        schlick_rgb(hk, rs) * (norm * h.z.powf(self.exponent(h)) / (hk * wi.z.max(wo.z)))
     }
-
-    fn pdf(&self, ctx: &Context, wi: Vec3, wo: Vec3) -> f32 {
-        if wi.z <= 0.0 || wo.z <= 0.0 {
-            return 0.0;
-        }
-        self.pdf_with(self.diffuse_reflectance.eval(ctx.uv), self.specular_reflectance.eval(ctx.uv), wi, wo)
+    /// The lobes are weighted by what each reflects: Rd(1 − Rs) against Rs.
+    fn glossy_probability(&self, rd: Rgb, rs: Rgb, _wo: Vec3) -> f32 {
+        glossy_probability(rd * (Rgb::ONE - rs), rs)
     }
-
-    fn sample(&self, ctx: &Context, wo: Vec3, u: Vec3) -> Option<Sample> {
-        if wo.z <= 0.0 {
-            return None;
-        }
-        let rd = self.diffuse_reflectance.eval(ctx.uv);
-        let rs = self.specular_reflectance.eval(ctx.uv);
-        let pg = Self::glossy_probability(rd, rs);
-        let u2 = Vec2::new(u.y, u.z);
-        let (wi, lobe) = if u.x < pg {
-            let h = self.sample_h(u2);
-            if wo.dot(h) <= 0.0 {
-                return None;
-            }
-            (reflect_about(wo, h).normalize(), Lobe::GLOSSY_REFLECTION)
+    /// p(h), times the Jacobian 1/(4 wo·h) of reflection.
+    fn glossy_pdf(&self, wi: Vec3, wo: Vec3) -> f32 {
+        let h = (wi + wo).normalize_or_zero();
+        let d = wo.dot(h);
+        if d > 0.0 {
+            self.pdf_h(h) / (4.0 * d)
         } else {
-            (square_to_cosine_hemisphere(u2), Lobe::DIFFUSE_REFLECTION)
-        };
-        if wi.z <= 0.0 {
-            return None;
+            0.0
         }
-        weighted(wi, self.f(rd, rs, wi, wo), self.pdf_with(rd, rs, wi, wo), lobe, 1.0)
     }
-
-    fn is_spatially_varying(&self) -> bool {
-        !self.diffuse_reflectance.is_const() || !self.specular_reflectance.is_const()
+    fn sample_glossy(&self, wo: Vec3, u: Vec2) -> Option<Vec3> {
+        reflect_half(wo, self.sample_h(u))
     }
 }
 

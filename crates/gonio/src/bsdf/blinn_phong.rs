@@ -26,14 +26,15 @@
 //! synthesized pictures", SIGGRAPH 1977; normalization as in F. Giesen,
 //! "The normalization factor for Blinn-Phong" (2009), derived exactly here.
 
-use super::lobes::glossy_probability;
-use super::{weighted, Bsdf, Context, Lobe, Model, Sample};
+use super::lobes::{reflect_half, DiffuseGlossy};
+use super::{Bsdf, Model};
 use crate::color::Rgb;
 use crate::error::Result;
-use crate::geometry::{reflect_about, Vec2, Vec3};
+use crate::geometry::{Vec2, Vec3};
 use crate::params::{ParamDecl, Params};
-use crate::sampling::{square_to_cosine_hemisphere, square_to_cosine_hemisphere_pdf, square_to_cosine_power, square_to_cosine_power_pdf};
+use crate::sampling::{square_to_cosine_power, square_to_cosine_power_pdf};
 use crate::texture::Tex;
+#[cfg(test)]
 use std::f32::consts::FRAC_1_PI;
 use std::sync::Arc;
 
@@ -79,65 +80,30 @@ pub struct BlinnPhong {
     norm: f32,
 }
 
-impl BlinnPhong {
-    fn f(&self, kd: Rgb, ks: Rgb, wi: Vec3, wo: Vec3) -> Rgb {
-        let h = (wi + wo).normalize_or_zero();
-        let glossy = if h.z > 0.0 { ks * (self.norm * h.z.powf(self.exponent)) } else { Rgb::ZERO };
-        kd * FRAC_1_PI + glossy
+impl DiffuseGlossy for BlinnPhong {
+    fn textures(&self) -> (&Tex, &Tex) {
+        (&self.diffuse_reflectance, &self.specular_reflectance)
     }
-    fn pdf_with(&self, kd: Rgb, ks: Rgb, wi: Vec3, wo: Vec3) -> f32 {
-        let pg = glossy_probability(kd, ks);
+    fn glossy_f(&self, ks: Rgb, wi: Vec3, wo: Vec3) -> Rgb {
+        let h = (wi + wo).normalize_or_zero();
+        if h.z > 0.0 {
+            ks * (self.norm * h.z.powf(self.exponent))
+        } else {
+            Rgb::ZERO
+        }
+    }
+    /// cosⁿ density of h, times the Jacobian 1/(4 wo·h) of reflection.
+    fn glossy_pdf(&self, wi: Vec3, wo: Vec3) -> f32 {
         let h = (wi + wo).normalize_or_zero();
         let d = wo.dot(h);
-        let glossy = if h.z > 0.0 && d > 0.0 { square_to_cosine_power_pdf(h, self.exponent) / (4.0 * d) } else { 0.0 };
-        pg * glossy + (1.0 - pg) * square_to_cosine_hemisphere_pdf(wi)
-    }
-}
-
-impl Bsdf for BlinnPhong {
-    fn flags(&self) -> Lobe {
-        Lobe::DIFFUSE_REFLECTION | Lobe::GLOSSY_REFLECTION
-    }
-
-    fn eval(&self, ctx: &Context, wi: Vec3, wo: Vec3) -> Rgb {
-        if wi.z <= 0.0 || wo.z <= 0.0 {
-            return Rgb::ZERO;
-        }
-        self.f(self.diffuse_reflectance.eval(ctx.uv), self.specular_reflectance.eval(ctx.uv), wi, wo)
-    }
-
-    fn pdf(&self, ctx: &Context, wi: Vec3, wo: Vec3) -> f32 {
-        if wi.z <= 0.0 || wo.z <= 0.0 {
-            return 0.0;
-        }
-        self.pdf_with(self.diffuse_reflectance.eval(ctx.uv), self.specular_reflectance.eval(ctx.uv), wi, wo)
-    }
-
-    fn sample(&self, ctx: &Context, wo: Vec3, u: Vec3) -> Option<Sample> {
-        if wo.z <= 0.0 {
-            return None;
-        }
-        let kd = self.diffuse_reflectance.eval(ctx.uv);
-        let ks = self.specular_reflectance.eval(ctx.uv);
-        let pg = glossy_probability(kd, ks);
-        let u2 = Vec2::new(u.y, u.z);
-        let (wi, lobe) = if u.x < pg {
-            let h = square_to_cosine_power(u2, self.exponent);
-            if wo.dot(h) <= 0.0 {
-                return None;
-            }
-            (reflect_about(wo, h).normalize(), Lobe::GLOSSY_REFLECTION)
+        if h.z > 0.0 && d > 0.0 {
+            square_to_cosine_power_pdf(h, self.exponent) / (4.0 * d)
         } else {
-            (square_to_cosine_hemisphere(u2), Lobe::DIFFUSE_REFLECTION)
-        };
-        if wi.z <= 0.0 {
-            return None;
+            0.0
         }
-        weighted(wi, self.f(kd, ks, wi, wo), self.pdf_with(kd, ks, wi, wo), lobe, 1.0)
     }
-
-    fn is_spatially_varying(&self) -> bool {
-        !self.diffuse_reflectance.is_const() || !self.specular_reflectance.is_const()
+    fn sample_glossy(&self, wo: Vec3, u: Vec2) -> Option<Vec3> {
+        reflect_half(wo, square_to_cosine_power(u, self.exponent))
     }
 }
 

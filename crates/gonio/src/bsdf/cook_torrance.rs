@@ -35,17 +35,16 @@
 //! from roughened surfaces", JOSA 57(9), 1967.
 
 use super::conductor::METAL_NAMES;
-use super::{weighted, Bsdf, Context, Lobe, Model, Sample};
+use super::lobes::{glossy_probability, reflect_half, DiffuseGlossy};
+use super::{Bsdf, Model};
 use crate::color::Rgb;
 use crate::error::{Error, Result};
 use crate::fresnel;
-use crate::geometry::{reflect_about, Vec2, Vec3};
+use crate::geometry::{Vec2, Vec3};
 use crate::materials;
 use crate::microfacet::{Distribution, Microfacet};
 use crate::params::{ParamDecl, Params};
-use crate::sampling::{square_to_cosine_hemisphere, square_to_cosine_hemisphere_pdf};
 use crate::texture::Tex;
-use std::f32::consts::FRAC_1_PI;
 use std::sync::Arc;
 
 pub static PARAMS: &[ParamDecl] = &[
@@ -134,73 +133,35 @@ pub fn v_cavity_g(wi: Vec3, wo: Vec3, h: Vec3) -> f32 {
     (2.0 * h.z * wo.z / d).min(2.0 * h.z * wi.z / d).min(1.0)
 }
 
-impl CookTorrance {
-    fn f(&self, kd: Rgb, ks: Rgb, wi: Vec3, wo: Vec3) -> Rgb {
+impl DiffuseGlossy for CookTorrance {
+    fn textures(&self) -> (&Tex, &Tex) {
+        (&self.diffuse_reflectance, &self.specular_reflectance)
+    }
+    fn glossy_f(&self, ks: Rgb, wi: Vec3, wo: Vec3) -> Rgb {
         let h = (wi + wo).normalize_or_zero();
-        let diffuse = kd * FRAC_1_PI;
         if h.z <= 0.0 {
-            return diffuse;
+            return Rgb::ZERO;
         }
         let d = self.distribution.d(h);
         let g = v_cavity_g(wi, wo, h);
-        diffuse + ks * self.fresnel.eval(wi.dot(h)) * (d * g / (4.0 * wi.z * wo.z))
+        ks * self.fresnel.eval(wi.dot(h)) * (d * g / (4.0 * wi.z * wo.z))
     }
+    /// The glossy lobe is weighted by ks·F at the viewing angle.
     fn glossy_probability(&self, kd: Rgb, ks: Rgb, wo: Vec3) -> f32 {
-        super::lobes::glossy_probability(kd, ks * self.fresnel.eval(wo.z))
+        glossy_probability(kd, ks * self.fresnel.eval(wo.z))
     }
-    fn pdf_with(&self, kd: Rgb, ks: Rgb, wi: Vec3, wo: Vec3) -> f32 {
-        let pg = self.glossy_probability(kd, ks, wo);
+    /// The distribution's density of h, times the Jacobian 1/(4 wo·h) of reflection.
+    fn glossy_pdf(&self, wi: Vec3, wo: Vec3) -> f32 {
         let h = (wi + wo).normalize_or_zero();
         let d = wo.dot(h);
-        let glossy = if h.z > 0.0 && d > 0.0 { self.distribution.pdf(wo, h) / (4.0 * d) } else { 0.0 };
-        pg * glossy + (1.0 - pg) * square_to_cosine_hemisphere_pdf(wi)
-    }
-}
-
-impl Bsdf for CookTorrance {
-    fn flags(&self) -> Lobe {
-        Lobe::DIFFUSE_REFLECTION | Lobe::GLOSSY_REFLECTION
-    }
-
-    fn eval(&self, ctx: &Context, wi: Vec3, wo: Vec3) -> Rgb {
-        if wi.z <= 0.0 || wo.z <= 0.0 {
-            return Rgb::ZERO;
-        }
-        self.f(self.diffuse_reflectance.eval(ctx.uv), self.specular_reflectance.eval(ctx.uv), wi, wo)
-    }
-
-    fn pdf(&self, ctx: &Context, wi: Vec3, wo: Vec3) -> f32 {
-        if wi.z <= 0.0 || wo.z <= 0.0 {
-            return 0.0;
-        }
-        self.pdf_with(self.diffuse_reflectance.eval(ctx.uv), self.specular_reflectance.eval(ctx.uv), wi, wo)
-    }
-
-    fn sample(&self, ctx: &Context, wo: Vec3, u: Vec3) -> Option<Sample> {
-        if wo.z <= 0.0 {
-            return None;
-        }
-        let kd = self.diffuse_reflectance.eval(ctx.uv);
-        let ks = self.specular_reflectance.eval(ctx.uv);
-        let pg = self.glossy_probability(kd, ks, wo);
-        let u2 = Vec2::new(u.y, u.z);
-        let (wi, lobe) = if u.x < pg {
-            let (h, _) = self.distribution.sample(wo, u2);
-            if wo.dot(h) <= 0.0 {
-                return None;
-            }
-            (reflect_about(wo, h).normalize(), Lobe::GLOSSY_REFLECTION)
+        if h.z > 0.0 && d > 0.0 {
+            self.distribution.pdf(wo, h) / (4.0 * d)
         } else {
-            (square_to_cosine_hemisphere(u2), Lobe::DIFFUSE_REFLECTION)
-        };
-        if wi.z <= 0.0 {
-            return None;
+            0.0
         }
-        weighted(wi, self.f(kd, ks, wi, wo), self.pdf_with(kd, ks, wi, wo), lobe, 1.0)
     }
-
-    fn is_spatially_varying(&self) -> bool {
-        !self.diffuse_reflectance.is_const() || !self.specular_reflectance.is_const()
+    fn sample_glossy(&self, wo: Vec3, u: Vec2) -> Option<Vec3> {
+        reflect_half(wo, self.distribution.sample(wo, u).0)
     }
 }
 

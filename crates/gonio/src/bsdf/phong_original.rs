@@ -25,15 +25,15 @@
 //! Reference: B. T. Phong, "Illumination for computer generated pictures",
 //! Communications of the ACM 18(6), 311–317, 1975.
 
-use super::lobes::{cosine_power_about_pdf, glossy_probability, mirror, sample_cosine_power_about};
-use super::{weighted, Bsdf, Context, Lobe, Model, Sample};
+use super::lobes::{cosine_power_about_pdf, mirror, sample_cosine_power_about, DiffuseGlossy};
+use super::{Bsdf, Model};
+#[cfg(test)]
+use super::Context;
 use crate::color::Rgb;
 use crate::error::Result;
 use crate::geometry::{Vec2, Vec3};
 use crate::params::{ParamDecl, Params};
-use crate::sampling::{square_to_cosine_hemisphere, square_to_cosine_hemisphere_pdf};
 use crate::texture::Tex;
-use std::f32::consts::FRAC_1_PI;
 use std::sync::Arc;
 
 pub static PARAMS: &[ParamDecl] = &[
@@ -69,58 +69,24 @@ pub struct PhongOriginal {
     pub exponent: f32,
 }
 
-impl PhongOriginal {
-    fn f(&self, kd: Rgb, ks: Rgb, wi: Vec3, wo: Vec3) -> Rgb {
+impl DiffuseGlossy for PhongOriginal {
+    fn textures(&self) -> (&Tex, &Tex) {
+        (&self.diffuse_reflectance, &self.specular_reflectance)
+    }
+    /// ks·cosⁿα / cos θi: the 1/cos θi that breaks reciprocity.
+    fn glossy_f(&self, ks: Rgb, wi: Vec3, wo: Vec3) -> Rgb {
         let c = mirror(wo).dot(wi);
-        let glossy = if c > 0.0 { ks * (c.powf(self.exponent) / wi.z) } else { Rgb::ZERO };
-        kd * FRAC_1_PI + glossy
-    }
-    fn pdf_with(&self, kd: Rgb, ks: Rgb, wi: Vec3, wo: Vec3) -> f32 {
-        let pg = glossy_probability(kd, ks);
-        pg * cosine_power_about_pdf(mirror(wo), self.exponent, wi) + (1.0 - pg) * square_to_cosine_hemisphere_pdf(wi)
-    }
-}
-
-impl Bsdf for PhongOriginal {
-    fn flags(&self) -> Lobe {
-        Lobe::DIFFUSE_REFLECTION | Lobe::GLOSSY_REFLECTION
-    }
-
-    fn eval(&self, ctx: &Context, wi: Vec3, wo: Vec3) -> Rgb {
-        if wi.z <= 0.0 || wo.z <= 0.0 {
-            return Rgb::ZERO;
-        }
-        self.f(self.diffuse_reflectance.eval(ctx.uv), self.specular_reflectance.eval(ctx.uv), wi, wo)
-    }
-
-    fn pdf(&self, ctx: &Context, wi: Vec3, wo: Vec3) -> f32 {
-        if wi.z <= 0.0 || wo.z <= 0.0 {
-            return 0.0;
-        }
-        self.pdf_with(self.diffuse_reflectance.eval(ctx.uv), self.specular_reflectance.eval(ctx.uv), wi, wo)
-    }
-
-    fn sample(&self, ctx: &Context, wo: Vec3, u: Vec3) -> Option<Sample> {
-        if wo.z <= 0.0 {
-            return None;
-        }
-        let kd = self.diffuse_reflectance.eval(ctx.uv);
-        let ks = self.specular_reflectance.eval(ctx.uv);
-        let pg = glossy_probability(kd, ks);
-        let u2 = Vec2::new(u.y, u.z);
-        let (wi, lobe) = if u.x < pg {
-            (sample_cosine_power_about(mirror(wo), self.exponent, u2), Lobe::GLOSSY_REFLECTION)
+        if c > 0.0 {
+            ks * (c.powf(self.exponent) / wi.z)
         } else {
-            (square_to_cosine_hemisphere(u2), Lobe::DIFFUSE_REFLECTION)
-        };
-        if wi.z <= 0.0 {
-            return None;
+            Rgb::ZERO
         }
-        weighted(wi, self.f(kd, ks, wi, wo), self.pdf_with(kd, ks, wi, wo), lobe, 1.0)
     }
-
-    fn is_spatially_varying(&self) -> bool {
-        !self.diffuse_reflectance.is_const() || !self.specular_reflectance.is_const()
+    fn glossy_pdf(&self, wi: Vec3, wo: Vec3) -> f32 {
+        cosine_power_about_pdf(mirror(wo), self.exponent, wi)
+    }
+    fn sample_glossy(&self, wo: Vec3, u: Vec2) -> Option<Vec3> {
+        Some(sample_cosine_power_about(mirror(wo), self.exponent, u))
     }
 }
 
