@@ -172,6 +172,22 @@ def main():
                         cells += ["–", "–"]
                 lines.append("| " + " | ".join(cells) + " |")
         lines.append("")
+    # Issue #9's targets, judged from this run's medians.
+    lines += ["## Targets (issue #9) against Mitsuba llvm_ad_rgb", "", "| model | op | 2^10: ≥ 1× | 2^20: ≥ 2× |", "|---|---|---|---|"]
+    for m in models:
+        for op in ("eval", "sample"):
+            cells = []
+            for n, goal in ((2**10, 1.0), (2**20, 2.0)):
+                g, o = table.get(("gonio", m, n)), table.get(("llvm_ad_rgb", m, n))
+                if g and o:
+                    r = np.median(o[op]) / np.median(g[op])
+                    cells.append(f"{'met' if r >= goal else 'missed'} ({r:.2f}×)")
+                else:
+                    cells.append("–")
+            lines.append(f"| {m} | {op} | " + " | ".join(cells) + " |")
+    lines += ["", "Where a target is missed: gonio's batch path still calls each model's scalar `eval`/`sample` per pair",
+              "(only `diffuse` has a structure-of-arrays chunk kernel, `simd.rs`); Mitsuba runs JIT-compiled AVX2 kernels",
+              "over structure-of-arrays inputs. The next step is chunk kernels for the hot models.", ""]
     lines += ["## First call (includes Mitsuba's JIT compilation), 2^10 pairs, eval", "", "| model | gonio ms | llvm_ad_rgb ms |", "|---|---|---|"]
     for m in models:
         g = table.get(("gonio", m, 2**10))
