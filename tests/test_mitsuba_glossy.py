@@ -13,6 +13,9 @@ the density its `pdf` reports.
 
 from __future__ import annotations
 
+import os
+import zlib
+
 import numpy as np
 import pytest
 
@@ -263,7 +266,8 @@ def _nested(rng, kind):
     "kinds", [("diffuse", "roughconductor"), ("roughconductor", "roughconductor"), ("roughplastic", "diffuse"), ("plastic", "roughconductor")]
 )
 def test_blendbsdf_matches_mitsuba(kinds):
-    rng = np.random.default_rng(hash(kinds) % 1000)
+    # Not hash(): str hashes are salted per process, which made this test random.
+    rng = np.random.default_rng(zlib.crc32("-".join(kinds).encode()) % 1000 + int(os.environ.get("GONIO_TEST_SEED", "0")))
     d = {"type": "blendbsdf", "weight": float(rng.uniform(0.05, 0.95)), "a": _nested(rng, kinds[0]), "b": _nested(rng, kinds[1])}
     assert compare(d, 150, rng, mixed_delta=True) > 50
 
