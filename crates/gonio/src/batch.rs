@@ -56,11 +56,12 @@ fn load_dirs(src: &[[f32; 3]], d: &mut Dirs, valid: &mut Mask) {
     }
 }
 
-/// f(wi, wo) for each pair.
-pub fn eval(b: &dyn Bsdf, ctx: &Context, wi: &[[f32; 3]], wo: &[[f32; 3]], out: &mut [[f32; 3]]) {
+/// Drive a per-pair batch in SoA chunks: load and sanitize both directions,
+/// then let `kernel(wi, wo, valid, n, out)` fill one chunk of outputs.
+fn pair_chunks<O: Send>(wi: &[[f32; 3]], wo: &[[f32; 3]], out: &mut [O], kernel: impl Fn(&Dirs, &Dirs, &Mask, usize, &mut [O]) + Sync + Send) {
     assert!(wi.len() == wo.len() && out.len() == wi.len());
     for_chunks(wi.len(), out, |start, chunk| {
-        let (mut a, mut c, mut f) = (Dirs::default(), Dirs::default(), Rgbs::default());
+        let (mut a, mut c) = (Dirs::default(), Dirs::default());
         let mut valid: Mask = [1.0; LANES];
         for (k, o) in chunk.chunks_mut(LANES).enumerate() {
             let s = start + k * LANES;
@@ -68,33 +69,31 @@ pub fn eval(b: &dyn Bsdf, ctx: &Context, wi: &[[f32; 3]], wo: &[[f32; 3]], out: 
             valid.fill(1.0);
             load_dirs(&wi[s..s + n], &mut a, &mut valid);
             load_dirs(&wo[s..s + n], &mut c, &mut valid);
-            b.eval_chunk(ctx, &a, &c, &valid, n, &mut f);
-            for i in 0..n {
-                let v = [f.x[i], f.y[i], f.z[i]];
-                let ok = valid[i] != 0.0 && v.iter().all(|x| x.is_finite());
-                o[i] = if ok { v } else { [0.0; 3] };
-            }
+            kernel(&a, &c, &valid, n, o);
+        }
+    });
+}
+
+/// f(wi, wo) for each pair.
+pub fn eval(b: &dyn Bsdf, ctx: &Context, wi: &[[f32; 3]], wo: &[[f32; 3]], out: &mut [[f32; 3]]) {
+    pair_chunks(wi, wo, out, |a, c, valid, n, o| {
+        let mut f = Rgbs::default();
+        b.eval_chunk(ctx, a, c, valid, n, &mut f);
+        for i in 0..n {
+            let v = [f.x[i], f.y[i], f.z[i]];
+            let ok = valid[i] != 0.0 && v.iter().all(|x| x.is_finite());
+            o[i] = if ok { v } else { [0.0; 3] };
         }
     });
 }
 
 /// pdf(wi, wo) for each pair.
 pub fn pdf(b: &dyn Bsdf, ctx: &Context, wi: &[[f32; 3]], wo: &[[f32; 3]], out: &mut [f32]) {
-    assert!(wi.len() == wo.len() && out.len() == wi.len());
-    for_chunks(wi.len(), out, |start, chunk| {
-        let (mut a, mut c) = (Dirs::default(), Dirs::default());
+    pair_chunks(wi, wo, out, |a, c, valid, n, o| {
         let mut p = [0.0f32; LANES];
-        let mut valid: Mask = [1.0; LANES];
-        for (k, o) in chunk.chunks_mut(LANES).enumerate() {
-            let s = start + k * LANES;
-            let n = o.len();
-            valid.fill(1.0);
-            load_dirs(&wi[s..s + n], &mut a, &mut valid);
-            load_dirs(&wo[s..s + n], &mut c, &mut valid);
-            b.pdf_chunk(ctx, &a, &c, &valid, n, &mut p);
-            for i in 0..n {
-                o[i] = if valid[i] != 0.0 && p[i].is_finite() && p[i] > 0.0 { p[i] } else { 0.0 };
-            }
+        b.pdf_chunk(ctx, a, c, valid, n, &mut p);
+        for i in 0..n {
+            o[i] = if valid[i] != 0.0 && p[i].is_finite() && p[i] > 0.0 { p[i] } else { 0.0 };
         }
     });
 }
