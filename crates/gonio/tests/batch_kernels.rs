@@ -149,8 +149,22 @@ fn close(a: f32, b: f32, rel: f32, abs: f32) -> bool {
     (a - b).abs() <= abs + rel * a.abs().max(b.abs())
 }
 
+/// Every kernel variant this processor runs (portable, AVX2, AVX-512) against the scalar path.
 #[test]
 fn chunk_kernels_match_the_scalar_path() {
+    use gonio::simd::Level;
+    for level in [Level::Portable, Level::Avx2, Level::Avx512] {
+        if level > gonio::simd::hardware_level() {
+            eprintln!("{level:?}: not on this processor, skipped");
+            continue;
+        }
+        assert_eq!(gonio::simd::set_level(level), level);
+        eprintln!("== kernel variant {}", level.name());
+        check_every_config();
+    }
+}
+
+fn check_every_config() {
     let importance = Context { mode: gonio::TransportMode::Importance, ..Context::default() };
     let runs = configs().into_iter().flat_map(|d| {
         // Refraction scales by η² in radiance mode only: check both modes where it refracts.

@@ -42,12 +42,80 @@ pub type Rgbs = Dirs;
 /// Lanes whose inputs were usable (finite, non-zero directions): 1.0 or 0.0.
 pub type Mask = [f32; LANES];
 
-#[cfg(target_arch = "x86_64")]
-#[doc(hidden)]
-pub fn has_avx2_fma() -> bool {
-    use std::sync::OnceLock;
-    static HAS: OnceLock<bool> = OnceLock::new();
-    *HAS.get_or_init(|| is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") && std::env::var_os("GONIO_NO_SIMD").is_none())
+/// Kernel variants, best last: the portable baseline, AVX2 + FMA (8 lanes of
+/// f32), and AVX-512 (16 lanes; F, VL, BW, DQ).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+#[repr(u8)]
+pub enum Level {
+    Portable = 0,
+    Avx2 = 1,
+    Avx512 = 2,
+}
+
+impl Level {
+    pub fn name(self) -> &'static str {
+        match self {
+            Level::Portable => "portable",
+            Level::Avx2 => "avx2+fma",
+            Level::Avx512 => "avx512",
+        }
+    }
+}
+
+const UNSET: u8 = u8::MAX;
+static LEVEL: std::sync::atomic::AtomicU8 = std::sync::atomic::AtomicU8::new(UNSET);
+
+/// The best variant this processor runs. `GONIO_SIMD=portable|avx2|avx512`
+/// caps it (for comparisons); `GONIO_NO_SIMD` means portable.
+pub fn best_level() -> Level {
+    let hw = hardware_level();
+    let cap = if std::env::var_os("GONIO_NO_SIMD").is_some() {
+        Level::Portable
+    } else {
+        match std::env::var("GONIO_SIMD").as_deref() {
+            Ok("portable") => Level::Portable,
+            Ok("avx2") => Level::Avx2,
+            _ => Level::Avx512,
+        }
+    };
+    hw.min(cap)
+}
+
+/// The variant `simd_dispatch!` runs now.
+#[inline(always)]
+pub fn level() -> Level {
+    match LEVEL.load(std::sync::atomic::Ordering::Relaxed) {
+        0 => Level::Portable,
+        1 => Level::Avx2,
+        2 => Level::Avx512,
+        _ => {
+            let l = best_level();
+            LEVEL.store(l as u8, std::sync::atomic::Ordering::Relaxed);
+            l
+        }
+    }
+}
+
+/// Run later batches with variant `l`, capped at what the processor has
+/// (tests compare the variants with each other); returns the level set.
+pub fn set_level(l: Level) -> Level {
+    let l = l.min(hardware_level());
+    LEVEL.store(l as u8, std::sync::atomic::Ordering::Relaxed);
+    l
+}
+
+/// The best variant the processor supports, whatever the environment says.
+pub fn hardware_level() -> Level {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if is_x86_feature_detected!("avx512f") && is_x86_feature_detected!("avx512vl") && is_x86_feature_detected!("avx512bw") && is_x86_feature_detected!("avx512dq") && is_x86_feature_detected!("fma") {
+            return Level::Avx512;
+        }
+        if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
+            return Level::Avx2;
+        }
+    }
+    Level::Portable
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -58,26 +126,34 @@ pub unsafe fn with_avx2_fma<R>(f: impl FnOnce() -> R) -> R {
     f()
 }
 
-/// Evaluate an expression compiled for AVX2 + FMA where the processor has
-/// them, else for the portable baseline: `simd_dispatch!(kernel(&a, &b, &mut out))`.
+#[cfg(target_arch = "x86_64")]
+#[doc(hidden)]
+#[target_feature(enable = "avx2,fma,avx512f,avx512vl,avx512bw,avx512dq")]
+#[inline]
+pub unsafe fn with_avx512<R>(f: impl FnOnce() -> R) -> R {
+    f()
+}
+
+/// Evaluate an expression compiled for the best variant the processor has
+/// (see [`Level`]): `simd_dispatch!(kernel(&a, &b, &mut out))`.
 ///
-/// The expression is expanded twice, one closure per variant with a single
-/// call site, so LLVM inlines it into the variant and compiles it with that
-/// variant's features. Write the kernel as an `#[inline(always)] fn` whose
-/// arrays are reference parameters: inlined, their no-alias facts survive and
-/// the lane loops vectorize; the same loop written inline in the closure
-/// reads its arrays through captured pointers that may alias and stays
-/// scalar (both measured with `-Cremark=loop-vectorize`).
+/// The expression is expanded once per variant, each in a closure with a
+/// single call site, so LLVM inlines it into the variant and compiles it
+/// with that variant's features. Write the kernel as an `#[inline(always)] fn`
+/// whose arrays are reference parameters: inlined, their no-alias facts
+/// survive and the lane loops vectorize; the same loop written inline in the
+/// closure reads its arrays through captured pointers that may alias and
+/// stays scalar (both measured with `-Cremark=loop-vectorize`).
 #[macro_export]
 macro_rules! simd_dispatch {
     ($e:expr) => {{
         #[cfg(target_arch = "x86_64")]
         {
-            if $crate::simd::has_avx2_fma() {
-                // SAFETY: the features were detected at run time.
-                unsafe { $crate::simd::with_avx2_fma(|| $e) }
-            } else {
-                $e
+            match $crate::simd::level() {
+                // SAFETY: a level above Portable is only set when its features were detected.
+                $crate::simd::Level::Avx512 => unsafe { $crate::simd::with_avx512(|| $e) },
+                $crate::simd::Level::Avx2 => unsafe { $crate::simd::with_avx2_fma(|| $e) },
+                $crate::simd::Level::Portable => $e,
             }
         }
         #[cfg(not(target_arch = "x86_64"))]
@@ -89,13 +165,7 @@ macro_rules! simd_dispatch {
 
 /// Which kernel variant `simd_dispatch!` runs (for benchmarks and reports).
 pub fn variant() -> &'static str {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if has_avx2_fma() {
-            return "avx2+fma";
-        }
-    }
-    "portable"
+    level().name()
 }
 
 pub mod math;
