@@ -4,7 +4,7 @@
 //! across threads with rayon above a size threshold.
 
 use crate::bsdf::{Bsdf, Context};
-use crate::simd::{Dirs, Mask, Rgbs, SampleLanes, LANES};
+use crate::simd::{transpose, Dirs, Mask, Rgbs, SampleLanes, LANES};
 use crate::geometry::{is_finite3, Vec3};
 use rayon::prelude::*;
 
@@ -29,11 +29,21 @@ pub fn sanitize(v: [f32; 3]) -> Option<Vec3> {
 /// Load up to LANES directions into SoA form, normalizing them; `valid` marks usable lanes.
 #[inline(always)]
 fn load_dirs(src: &[[f32; 3]], d: &mut Dirs, valid: &mut Mask) {
-    let n = src.len();
-    for i in 0..n {
-        d.x[i] = src[i][0];
-        d.y[i] = src[i][1];
-        d.z[i] = src[i][2];
+    transpose::load3(src, d);
+    crate::simd_dispatch!(normalize_lanes(d, valid, src.len()));
+}
+
+#[inline(always)]
+fn normalize_lanes(d: &mut Dirs, valid: &mut Mask, n: usize) {
+    // Most callers pass unit vectors: then the chunk needs no square root or
+    // division at all (both are slow in every vector width).
+    let mut off_unit = 0u32;
+    for i in 0..LANES {
+        let l2 = d.x[i] * d.x[i] + d.y[i] * d.y[i] + d.z[i] * d.z[i];
+        off_unit |= (!((l2 - 1.0).abs() < 1e-6)) as u32; // NaN counts as off
+    }
+    if off_unit == 0 && n == LANES {
+        return;
     }
     for i in 0..LANES {
         let (x, y, z) = (d.x[i], d.y[i], d.z[i]);
@@ -89,10 +99,32 @@ fn pair_chunks(wi: &[[f32; 3]], wo: &[[f32; 3]], kernel: impl Fn(&Dirs, &Dirs, &
     for_lane_runs(wi.len(), |s, n| {
         let (mut a, mut c) = (Dirs::default(), Dirs::default());
         let mut valid: Mask = [1.0; LANES];
-        crate::simd_dispatch!(load_dirs(&wi[s..s + n], &mut a, &mut valid));
-        crate::simd_dispatch!(load_dirs(&wo[s..s + n], &mut c, &mut valid));
+        prefetch_ahead(wi, s);
+        prefetch_ahead(wo, s);
+        load_dirs(&wi[s..s + n], &mut a, &mut valid);
+        load_dirs(&wo[s..s + n], &mut c, &mut valid);
         kernel(&a, &c, &valid, n, s);
     });
+}
+
+/// Ask for the rows a few chunks ahead of `s`: streaming from L3 or memory
+/// otherwise stalls the loads of each chunk (measured: most of the
+/// transpose's samples sat on its loads).
+#[inline(always)]
+fn prefetch_ahead<T>(rows: &[T], s: usize) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        const AHEAD: usize = 4 * LANES;
+        let (start, end) = (s + AHEAD, (s + AHEAD + LANES).min(rows.len()));
+        if start < end {
+            let bytes = (end - start) * std::mem::size_of::<T>();
+            let p = rows[start..].as_ptr() as *const i8;
+            for off in (0..bytes).step_by(64) {
+                // SAFETY: prefetch never faults; the address lies in the slice anyway.
+                unsafe { std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(p.add(off)) };
+            }
+        }
+    }
 }
 
 #[inline(always)]
@@ -103,11 +135,19 @@ fn finite_or_zero(x: f32) -> f32 {
 /// Interleave a chunk of f back into (N, 3) form; a lane with any
 /// non-finite channel gives 0 (never NaN).
 #[inline(always)]
-fn store_rgb(f: &Rgbs, valid: &Mask, o: &mut [[f32; 3]]) {
-    for (i, o) in o.iter_mut().enumerate() {
+fn store_rgb(f: &mut Rgbs, valid: &Mask, o: &mut [[f32; 3]]) {
+    crate::simd_dispatch!(mask_rgb(f, valid));
+    transpose::store3(f, o);
+}
+
+#[inline(always)]
+fn mask_rgb(f: &mut Rgbs, valid: &Mask) {
+    for i in 0..LANES {
         let ok = valid[i] != 0.0 && (f.x[i] + f.y[i] + f.z[i]).abs() < f32::INFINITY;
         let m = if ok { 1.0 } else { 0.0 };
-        *o = [finite_or_zero(f.x[i]) * m, finite_or_zero(f.y[i]) * m, finite_or_zero(f.z[i]) * m];
+        f.x[i] = finite_or_zero(f.x[i]) * m;
+        f.y[i] = finite_or_zero(f.y[i]) * m;
+        f.z[i] = finite_or_zero(f.z[i]) * m;
     }
 }
 
@@ -121,12 +161,13 @@ fn store_pdf(p: &[f32; LANES], valid: &Mask, o: &mut [f32]) {
 /// Load uniforms, clamped into [0, 1); non-finite ones invalidate the lane.
 #[inline(always)]
 fn load_uniforms(src: &[[f32; 3]], uu: &mut Dirs, valid: &mut Mask) {
+    transpose::load3(src, uu);
+    crate::simd_dispatch!(clamp_uniforms(uu, valid));
+}
+
+#[inline(always)]
+fn clamp_uniforms(uu: &mut Dirs, valid: &mut Mask) {
     let one = 1.0 - f32::EPSILON / 2.0;
-    for i in 0..src.len() {
-        uu.x[i] = src[i][0];
-        uu.y[i] = src[i][1];
-        uu.z[i] = src[i][2];
-    }
     for i in 0..LANES {
         let ok = (uu.x[i] + uu.y[i] + uu.z[i]).abs() < f32::INFINITY;
         valid[i] = if ok { valid[i] } else { 0.0 };
@@ -139,18 +180,31 @@ fn load_uniforms(src: &[[f32; 3]], uu: &mut Dirs, valid: &mut Mask) {
 /// Write a chunk of sample records out; lanes that drew nothing (or
 /// something non-finite) become the zero record.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn store_samples(r: &SampleLanes, valid: &Mask, o_wi: &mut [[f32; 3]], o_weight: &mut [[f32; 3]], o_pdf: &mut [f32], o_lobe: &mut [u32], o_eta: &mut [f32]) {
-    let len = o_wi.len().min(o_weight.len()).min(o_pdf.len()).min(o_lobe.len()).min(o_eta.len());
-    for i in 0..len {
+fn store_samples(r: &mut SampleLanes, valid: &Mask, o_wi: &mut [[f32; 3]], o_weight: &mut [[f32; 3]], o_pdf: &mut [f32], o_lobe: &mut [u32], o_eta: &mut [f32]) {
+    crate::simd_dispatch!(mask_samples(r, valid));
+    let n = o_wi.len();
+    transpose::store3(&r.wi, o_wi);
+    transpose::store3(&r.weight, o_weight);
+    o_pdf.copy_from_slice(&r.pdf[..n]);
+    o_lobe.copy_from_slice(&r.lobe[..n]);
+    o_eta.copy_from_slice(&r.eta[..n]);
+}
+
+#[inline(always)]
+fn mask_samples(r: &mut SampleLanes, valid: &Mask) {
+    for i in 0..LANES {
         let fin = (r.wi.x[i] + r.wi.y[i] + r.wi.z[i] + r.weight.x[i] + r.weight.y[i] + r.weight.z[i] + r.pdf[i]).abs() < f32::INFINITY;
         let ok = valid[i] != 0.0 && fin && r.pdf[i] > 0.0 && r.lobe[i] != 0;
         let k = |x: f32| if ok { x } else { 0.0 };
-        o_wi[i] = [k(r.wi.x[i]), k(r.wi.y[i]), k(r.wi.z[i])];
-        o_weight[i] = [k(r.weight.x[i]), k(r.weight.y[i]), k(r.weight.z[i])];
-        o_pdf[i] = k(r.pdf[i]);
-        o_lobe[i] = if ok { r.lobe[i] } else { 0 };
-        o_eta[i] = if ok { r.eta[i] } else { 1.0 };
+        r.wi.x[i] = k(r.wi.x[i]);
+        r.wi.y[i] = k(r.wi.y[i]);
+        r.wi.z[i] = k(r.wi.z[i]);
+        r.weight.x[i] = k(r.weight.x[i]);
+        r.weight.y[i] = k(r.weight.y[i]);
+        r.weight.z[i] = k(r.weight.z[i]);
+        r.pdf[i] = k(r.pdf[i]);
+        r.lobe[i] = if ok { r.lobe[i] } else { 0 };
+        r.eta[i] = if ok { r.eta[i] } else { 1.0 };
     }
 }
 
@@ -163,7 +217,7 @@ pub fn eval(b: &dyn Bsdf, ctx: &Context, wi: &[[f32; 3]], wo: &[[f32; 3]], out: 
         b.eval_chunk(ctx, a, c, valid, n, &mut f);
         // SAFETY: each run covers its own items s..s+n.
         let o = unsafe { dst.range(s, n) };
-        crate::simd_dispatch!(store_rgb(&f, valid, o));
+        store_rgb(&mut f, valid, o);
     });
 }
 
@@ -196,12 +250,14 @@ pub fn sample(b: &dyn Bsdf, ctx: &Context, wo: &[[f32; 3]], u: &[[f32; 3]], out:
     for_lane_runs(n, |s, len| {
         let (mut w, mut uu) = (Dirs::default(), Dirs::default());
         let mut valid: Mask = [1.0; LANES];
-        crate::simd_dispatch!(load_dirs(&wo[s..s + len], &mut w, &mut valid));
-        crate::simd_dispatch!(load_uniforms(&u[s..s + len], &mut uu, &mut valid));
+        prefetch_ahead(wo, s);
+        prefetch_ahead(u, s);
+        load_dirs(&wo[s..s + len], &mut w, &mut valid);
+        load_uniforms(&u[s..s + len], &mut uu, &mut valid);
         let mut r = SampleLanes::default();
         b.sample_chunk(ctx, &w, &uu, &valid, len, &mut r);
         // SAFETY: each run covers its own items s..s+len.
         let (o_wi, o_weight, o_pdf, o_lobe, o_eta) = unsafe { (d_wi.range(s, len), d_weight.range(s, len), d_pdf.range(s, len), d_lobe.range(s, len), d_eta.range(s, len)) };
-        crate::simd_dispatch!(store_samples(&r, &valid, o_wi, o_weight, o_pdf, o_lobe, o_eta));
+        store_samples(&mut r, &valid, o_wi, o_weight, o_pdf, o_lobe, o_eta);
     });
 }

@@ -103,6 +103,28 @@ impl MfLanes {
         }
     }
 
+    /// 1 / (π αu αv).
+    #[inline(always)]
+    pub fn d_norm(&self) -> f32 {
+        self.d_norm
+    }
+
+    /// GGX's q(H) = Hx²/αu² + Hy²/αv² + Hz² of an unnormalized half vector:
+    /// D(H / |H|) = |H|⁴ / (π αu αv q²).
+    #[inline(always)]
+    pub fn ggx_q(&self, h: Vec3) -> f32 {
+        let (sx, sy) = (h.x * self.inv_alpha_u, h.y * self.inv_alpha_v);
+        sx * sx + sy * sy + h.z * h.z
+    }
+
+    /// s(v) = √(v.z² + αu² v.x² + αv² v.y²): GGX's G1(v) = 2 v.z / (v.z + s(v)) and
+    /// Λ(v) = (s(v) / v.z − 1) / 2 for v.z > 0.
+    #[inline(always)]
+    pub fn ggx_s(&self, v: Vec3) -> f32 {
+        let (ax, ay) = (self.alpha_u * v.x, self.alpha_v * v.y);
+        (v.z * v.z + ax * ax + ay * ay).sqrt()
+    }
+
     /// (αu² x² + αv² y², that over z²).
     #[inline(always)]
     fn tan_theta_alpha_2(&self, v: Vec3) -> (f32, f32) {

@@ -111,10 +111,12 @@ impl ConductorLanes {
             let a = (0.5 * (a2pb2 + t1)).max(0.0).sqrt();
             let term1 = a2pb2 + c2;
             let term2 = 2.0 * c * a;
-            let rs = (term1 - term2) / (term1 + term2);
             let term3 = a2pb2 * c2 + s4;
             let term4 = term2 * s2;
-            let rp = rs * (term3 - term4) / (term3 + term4);
+            // rs = (t1 − t2) / (t1 + t2), rp = rs (t3 − t4) / (t3 + t4): one division for both.
+            let inv = 1.0 / ((term1 + term2) * (term3 + term4));
+            let rs = (term1 - term2) * (term3 + term4) * inv;
+            let rp = (term1 - term2) * (term3 - term4) * inv;
             0.5 * (fix(rs) + fix(rp))
         };
         Rgb::new(channel(0), channel(1), channel(2))
@@ -233,9 +235,43 @@ fn eval_pdf_lane(mf: &MfLanes, fresnel: &ConductorLanes, tint: Rgb, wi: Vec3, wo
 fn eval_lanes<const GGX: bool, const VIS: bool, const HC: bool>(mf: MfLanes, fresnel: ConductorLanes, tint: Rgb, wi: &Dirs, wo: &Dirs, valid: &Mask, out: &mut Rgbs) {
     let mf = mf.fixed::<GGX, VIS, HC>();
     for i in 0..LANES {
-        // The pdf half is dead code here and is dropped by the optimizer.
-        let (f, _) = eval_pdf_lane(&mf, &fresnel, tint, wi.get(i), wo.get(i), valid[i]);
+        let f = if GGX {
+            ggx_eval_lane(&mf, &fresnel, tint, wi.get(i), wo.get(i), valid[i])
+        } else {
+            // The pdf half is dead code here and is dropped by the optimizer.
+            eval_pdf_lane(&mf, &fresnel, tint, wi.get(i), wo.get(i), valid[i]).0
+        };
         out.set(i, f);
+    }
+}
+
+/// GGX f(wi, wo) with the algebra done once: three square roots and one
+/// division (against 5 and 10 in
+/// the term-by-term form). Square roots and divisions are what a lane
+/// kernel waits on, at any vector width. With H = wi + wo, L = |H|²
+/// (unit inputs): h·wo = √L / 2, D = L² / (π αu αv q²) with
+/// q = Hx²/αu² + Hy²/αv² + Hz², and Smith's G1(v) = 2 v.z / (v.z + s(v)),
+/// s(v) = √(v.z² + αu² v.x² + αv² v.y²) (Walter et al. 2007, eq. 34, times
+/// v.z / v.z), so D·G / (4 wo.z wi.z) = D / ((wo.z + s(wo)) (wi.z + s(wi)))
+/// separable, D / (2 (s(wi) wo.z + s(wo) wi.z)) height-correlated
+/// (Heitz 2014, eq. 99).
+#[inline(always)]
+fn ggx_eval_lane(mf: &MfLanes, fresnel: &ConductorLanes, tint: Rgb, wi: Vec3, wo: Vec3, valid: f32) -> Rgb {
+    let h = wi + wo;
+    let l = h.length_squared();
+    let root_l = l.sqrt();
+    let q = mf.ggx_q(h);
+    let (s_i, s_o) = (mf.ggx_s(wi), mf.ggx_s(wo));
+    let denom = if mf.height_correlated { 2.0 * (s_i * wo.z + s_o * wi.z) } else { (wo.z + s_o) * (wi.z + s_i) };
+    let scale = l * l * mf.d_norm() / (q * q * denom);
+    let f = fresnel.eval(0.5 * root_l) * tint * scale;
+    // As `MfLanes::d`: D·cos θm ≤ 1e-20 flushes to 0 (D·cos θm = L √L d_norm Hz / q²).
+    let d_ok = l * root_l * mf.d_norm() * h.z > 1e-20 * (q * q);
+    let ok = valid != 0.0 && wo.z > 0.0 && wi.z > 0.0 && d_ok;
+    if ok {
+        f
+    } else {
+        Rgb::ZERO
     }
 }
 

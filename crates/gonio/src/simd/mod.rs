@@ -169,6 +169,7 @@ pub fn variant() -> &'static str {
 }
 
 pub mod math;
+pub mod transpose;
 
 /// Outputs of `sample` for one chunk (structure of arrays). Lanes that drew
 /// nothing have `pdf == 0` and `lobe == 0`.

@@ -1,0 +1,303 @@
+//! Interleaved (N, 3) rows to and from a chunk's separate x, y, z arrays.
+//!
+//! LLVM compiles the plain stride-3 loops to one scalar move per element
+//! (about a third of a roughconductor batch went there). With AVX-512 a full
+//! chunk of 16 rows is three loads and two two-source permutes per output
+//! array (`vpermt2ps`); with AVX2, 8 rows are three loads, three lane
+//! permutes and two blends per output array. Partial chunks (the tail of a
+//! batch) take the scalar loop.
+
+use super::{Dirs, Level, LANES};
+
+/// `d.x[i], d.y[i], d.z[i] = src[i]` for i < src.len() (≤ LANES); lanes beyond are left as they are.
+#[inline]
+pub fn load3(src: &[[f32; 3]], d: &mut Dirs) {
+    debug_assert!(src.len() <= LANES);
+    #[cfg(target_arch = "x86_64")]
+    if src.len() == LANES {
+        match super::level() {
+            // SAFETY: the level is only set where the processor has its features.
+            Level::Avx512 => return unsafe { x86::load3_avx512(src, d) },
+            Level::Avx2 => return unsafe { x86::load3_avx2(src, d) },
+            Level::Portable => {}
+        }
+    }
+    for (i, v) in src.iter().enumerate() {
+        d.x[i] = v[0];
+        d.y[i] = v[1];
+        d.z[i] = v[2];
+    }
+}
+
+/// `o[i] = (d.x[i], d.y[i], d.z[i])` for i < o.len() (≤ LANES).
+#[inline]
+pub fn store3(d: &Dirs, o: &mut [[f32; 3]]) {
+    debug_assert!(o.len() <= LANES);
+    #[cfg(target_arch = "x86_64")]
+    if o.len() == LANES {
+        match super::level() {
+            // SAFETY: as in `load3`.
+            Level::Avx512 => return unsafe { x86::store3_avx512(d, o) },
+            Level::Avx2 => return unsafe { x86::store3_avx2(d, o) },
+            Level::Portable => {}
+        }
+    }
+    for (i, v) in o.iter_mut().enumerate() {
+        *v = [d.x[i], d.y[i], d.z[i]];
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod x86 {
+    use super::{Dirs, LANES};
+    use std::arch::x86_64::*;
+
+    /// Component `c` of rows 0..15 held in a (floats 0..15), b (16..31), c (32..47):
+    /// row k's element is 3k + c. First from a ∪ b (3k + c < 32), then the rest from the third vector.
+    const fn gather_first(c: i32) -> [i32; 16] {
+        let mut f = [0i32; 16];
+        let mut k = 0;
+        while k < 16 {
+            let e = 3 * k as i32 + c;
+            f[k] = if e < 32 { e } else { 0 };
+            k += 1;
+        }
+        f
+    }
+    const fn gather_second(c: i32) -> [i32; 16] {
+        let mut f = [0i32; 16];
+        let mut k = 0;
+        while k < 16 {
+            let e = 3 * k as i32 + c;
+            f[k] = if e < 32 { k as i32 } else { 16 + e - 32 };
+            k += 1;
+        }
+        f
+    }
+    /// Output vector `o` (floats 16·o .. 16·o + 15 of the interleaved rows): element m is
+    /// row p = (16o + m) / 3, component (16o + m) % 3. x and y first, then z.
+    const fn scatter_first(o: i32) -> [i32; 16] {
+        let mut f = [0i32; 16];
+        let mut m = 0;
+        while m < 16 {
+            let e = 16 * o + m as i32;
+            let (p, c) = (e / 3, e % 3);
+            f[m] = match c {
+                0 => p,
+                1 => 16 + p,
+                _ => 0,
+            };
+            m += 1;
+        }
+        f
+    }
+    const fn scatter_second(o: i32) -> [i32; 16] {
+        let mut f = [0i32; 16];
+        let mut m = 0;
+        while m < 16 {
+            let e = 16 * o + m as i32;
+            let (p, c) = (e / 3, e % 3);
+            f[m] = if c == 2 { 16 + p } else { m as i32 };
+            m += 1;
+        }
+        f
+    }
+
+    const G1: [[i32; 16]; 3] = [gather_first(0), gather_first(1), gather_first(2)];
+    const G2: [[i32; 16]; 3] = [gather_second(0), gather_second(1), gather_second(2)];
+    const S1: [[i32; 16]; 3] = [scatter_first(0), scatter_first(1), scatter_first(2)];
+    const S2: [[i32; 16]; 3] = [scatter_second(0), scatter_second(1), scatter_second(2)];
+
+    #[inline(always)]
+    unsafe fn idx(a: &[i32; 16]) -> __m512i {
+        _mm512_loadu_si512(a.as_ptr() as *const __m512i)
+    }
+
+    #[target_feature(enable = "avx512f")]
+    pub unsafe fn load3_avx512(src: &[[f32; 3]], d: &mut Dirs) {
+        debug_assert!(src.len() == LANES);
+        let p = src.as_ptr() as *const f32;
+        let (g1, g2) = ([idx(&G1[0]), idx(&G1[1]), idx(&G1[2])], [idx(&G2[0]), idx(&G2[1]), idx(&G2[2])]);
+        for blk in 0..LANES / 16 {
+            let q = p.add(48 * blk);
+            let (a, b, c) = (_mm512_loadu_ps(q), _mm512_loadu_ps(q.add(16)), _mm512_loadu_ps(q.add(32)));
+            let x = _mm512_permutex2var_ps(_mm512_permutex2var_ps(a, g1[0], b), g2[0], c);
+            let y = _mm512_permutex2var_ps(_mm512_permutex2var_ps(a, g1[1], b), g2[1], c);
+            let z = _mm512_permutex2var_ps(_mm512_permutex2var_ps(a, g1[2], b), g2[2], c);
+            _mm512_storeu_ps(d.x.as_mut_ptr().add(16 * blk), x);
+            _mm512_storeu_ps(d.y.as_mut_ptr().add(16 * blk), y);
+            _mm512_storeu_ps(d.z.as_mut_ptr().add(16 * blk), z);
+        }
+    }
+
+    #[target_feature(enable = "avx512f")]
+    pub unsafe fn store3_avx512(d: &Dirs, o: &mut [[f32; 3]]) {
+        debug_assert!(o.len() == LANES);
+        let p = o.as_mut_ptr() as *mut f32;
+        let (s1, s2) = ([idx(&S1[0]), idx(&S1[1]), idx(&S1[2])], [idx(&S2[0]), idx(&S2[1]), idx(&S2[2])]);
+        for blk in 0..LANES / 16 {
+            let x = _mm512_loadu_ps(d.x.as_ptr().add(16 * blk));
+            let y = _mm512_loadu_ps(d.y.as_ptr().add(16 * blk));
+            let z = _mm512_loadu_ps(d.z.as_ptr().add(16 * blk));
+            let q = p.add(48 * blk);
+            for v in 0..3 {
+                // Rows 16·blk + (16v + m) / 3 lie in this block's x, y, z at (16v + m) / 3.
+                let r = _mm512_permutex2var_ps(_mm512_permutex2var_ps(x, s1[v], y), s2[v], z);
+                _mm512_storeu_ps(q.add(16 * v), r);
+            }
+        }
+    }
+
+    /// AVX2: component c of rows 0..7 from a (floats 0..7), b (8..15), c (16..23).
+    /// Row k's element 3k + c lies in vector (3k + c) / 8 at (3k + c) % 8: permute each vector so
+    /// that its elements land at their row, then blend by which vector holds each row.
+    const fn perm8(c: usize, v: usize) -> [i32; 8] {
+        let mut f = [0i32; 8];
+        let mut k = 0;
+        while k < 8 {
+            let e = 3 * k + c;
+            f[k] = if e / 8 == v { (e % 8) as i32 } else { 0 };
+            k += 1;
+        }
+        f
+    }
+    /// Blend mask bits: lanes whose element comes from vector v.
+    const fn from8(c: usize, v: usize) -> i32 {
+        let mut m = 0;
+        let mut k = 0;
+        while k < 8 {
+            if (3 * k + c) / 8 == v {
+                m |= 1 << k;
+            }
+            k += 1;
+        }
+        m
+    }
+    const P8: [[[i32; 8]; 3]; 3] = [
+        [perm8(0, 0), perm8(0, 1), perm8(0, 2)],
+        [perm8(1, 0), perm8(1, 1), perm8(1, 2)],
+        [perm8(2, 0), perm8(2, 1), perm8(2, 2)],
+    ];
+    /// Interleaving: output vector v, element m is row (8v + m) / 3 component (8v + m) % 3.
+    const fn iperm8(v: usize, c: usize) -> [i32; 8] {
+        let mut f = [0i32; 8];
+        let mut m = 0;
+        while m < 8 {
+            let e = 8 * v + m;
+            f[m] = if e % 3 == c { (e / 3) as i32 } else { 0 };
+            m += 1;
+        }
+        f
+    }
+    const fn ifrom8(v: usize, c: usize) -> i32 {
+        let mut mask = 0;
+        let mut m = 0;
+        while m < 8 {
+            if (8 * v + m) % 3 == c {
+                mask |= 1 << m;
+            }
+            m += 1;
+        }
+        mask
+    }
+    const IP8: [[[i32; 8]; 3]; 3] = [
+        [iperm8(0, 0), iperm8(0, 1), iperm8(0, 2)],
+        [iperm8(1, 0), iperm8(1, 1), iperm8(1, 2)],
+        [iperm8(2, 0), iperm8(2, 1), iperm8(2, 2)],
+    ];
+
+    #[inline(always)]
+    unsafe fn idx8(a: &[i32; 8]) -> __m256i {
+        _mm256_loadu_si256(a.as_ptr() as *const __m256i)
+    }
+
+    /// Blend masks (all bits set where the lane is taken from the second operand).
+    const fn mask8(bits: i32) -> [i32; 8] {
+        let mut f = [0i32; 8];
+        let mut k = 0;
+        while k < 8 {
+            f[k] = if bits & (1 << k) != 0 { -1 } else { 0 };
+            k += 1;
+        }
+        f
+    }
+    const M8: [[[i32; 8]; 2]; 3] = [
+        [mask8(from8(0, 1)), mask8(from8(0, 2))],
+        [mask8(from8(1, 1)), mask8(from8(1, 2))],
+        [mask8(from8(2, 1)), mask8(from8(2, 2))],
+    ];
+    const IM8: [[[i32; 8]; 2]; 3] = [
+        [mask8(ifrom8(0, 1)), mask8(ifrom8(0, 2))],
+        [mask8(ifrom8(1, 1)), mask8(ifrom8(1, 2))],
+        [mask8(ifrom8(2, 1)), mask8(ifrom8(2, 2))],
+    ];
+
+    #[inline(always)]
+    unsafe fn blend(a: __m256, b: __m256, mask: &[i32; 8]) -> __m256 {
+        _mm256_blendv_ps(a, b, _mm256_castsi256_ps(idx8(mask)))
+    }
+
+    #[target_feature(enable = "avx2")]
+    pub unsafe fn load3_avx2(src: &[[f32; 3]], d: &mut Dirs) {
+        debug_assert!(src.len() == LANES);
+        let p = src.as_ptr() as *const f32;
+        let outs = [d.x.as_mut_ptr(), d.y.as_mut_ptr(), d.z.as_mut_ptr()];
+        for blk in 0..LANES / 8 {
+            let q = p.add(24 * blk);
+            let v = [_mm256_loadu_ps(q), _mm256_loadu_ps(q.add(8)), _mm256_loadu_ps(q.add(16))];
+            for c in 0..3 {
+                let t0 = _mm256_permutevar8x32_ps(v[0], idx8(&P8[c][0]));
+                let t1 = _mm256_permutevar8x32_ps(v[1], idx8(&P8[c][1]));
+                let t2 = _mm256_permutevar8x32_ps(v[2], idx8(&P8[c][2]));
+                let r = blend(blend(t0, t1, &M8[c][0]), t2, &M8[c][1]);
+                _mm256_storeu_ps(outs[c].add(8 * blk), r);
+            }
+        }
+    }
+
+    #[target_feature(enable = "avx2")]
+    pub unsafe fn store3_avx2(d: &Dirs, o: &mut [[f32; 3]]) {
+        debug_assert!(o.len() == LANES);
+        let p = o.as_mut_ptr() as *mut f32;
+        for blk in 0..LANES / 8 {
+            let s = [_mm256_loadu_ps(d.x.as_ptr().add(8 * blk)), _mm256_loadu_ps(d.y.as_ptr().add(8 * blk)), _mm256_loadu_ps(d.z.as_ptr().add(8 * blk))];
+            let q = p.add(24 * blk);
+            for v in 0..3 {
+                // Output vector v holds rows (8v .. 8v + 7) / 3 of this block: all within its 8 rows.
+                let t0 = _mm256_permutevar8x32_ps(s[0], idx8(&IP8[v][0]));
+                let t1 = _mm256_permutevar8x32_ps(s[1], idx8(&IP8[v][1]));
+                let t2 = _mm256_permutevar8x32_ps(s[2], idx8(&IP8[v][2]));
+                let r = blend(blend(t0, t1, &IM8[v][0]), t2, &IM8[v][1]);
+                _mm256_storeu_ps(q.add(8 * v), r);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn load_and_store_match_the_scalar_loops_at_every_level() {
+        let rows: Vec<[f32; 3]> = (0..LANES).map(|i| [i as f32, 1000.0 + i as f32, -(i as f32) - 0.5]).collect();
+        for level in [Level::Portable, Level::Avx2, Level::Avx512] {
+            if level > super::super::hardware_level() {
+                continue;
+            }
+            let prev = super::super::level();
+            super::super::set_level(level);
+            for n in [LANES, LANES - 1, 1] {
+                let mut d = Dirs::default();
+                load3(&rows[..n], &mut d);
+                for i in 0..n {
+                    assert_eq!([d.x[i], d.y[i], d.z[i]], rows[i], "{level:?} n {n} row {i}");
+                }
+                let mut back = vec![[7.0f32; 3]; n];
+                store3(&d, &mut back);
+                assert_eq!(&back[..], &rows[..n], "{level:?} n {n}");
+            }
+            super::super::set_level(prev);
+        }
+    }
+}
