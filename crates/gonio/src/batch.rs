@@ -59,13 +59,16 @@ fn normalize_lanes(d: &mut Dirs, valid: &mut Mask, n: usize) {
 }
 
 /// Split `n` items into chunks of CHUNK (in parallel above the threshold) and
-/// each chunk into runs of LANES: `f(start, len)` handles items start..start+len.
-fn for_lane_runs(n: usize, f: impl Fn(usize, usize) + Sync + Send) {
+/// each chunk into runs of LANES: `f(scratch, start, len)` handles items
+/// start..start+len. The scratch (lane arrays) is made once per chunk, not
+/// once per run: zeroing a few KiB for every 64 items showed in profiles.
+fn for_lane_runs<S: Default>(n: usize, f: impl Fn(&mut S, usize, usize) + Sync + Send) {
     let run = |c0: usize, c1: usize| {
+        let mut scratch = S::default();
         let mut s = c0;
         while s < c1 {
             let len = LANES.min(c1 - s);
-            f(s, len);
+            f(&mut scratch, s, len);
             s += len;
         }
     };
@@ -92,18 +95,27 @@ impl<T> Out<T> {
     }
 }
 
+/// One f32 per lane (a named type so that it has a `Default`).
+struct LaneArray([f32; LANES]);
+impl Default for LaneArray {
+    fn default() -> LaneArray {
+        LaneArray([0.0; LANES])
+    }
+}
+
 /// Drive a per-pair batch in SoA chunks: load and sanitize both directions,
-/// then let `kernel(wi, wo, valid, n, start)` handle items start..start+n.
-fn pair_chunks(wi: &[[f32; 3]], wo: &[[f32; 3]], kernel: impl Fn(&Dirs, &Dirs, &Mask, usize, usize) + Sync + Send) {
+/// then let `kernel(wi, wo, valid, n, start, out)` handle items start..start+n.
+/// Lane arrays are reused from run to run: a kernel writes every lane below n.
+fn pair_chunks<O: Default>(wi: &[[f32; 3]], wo: &[[f32; 3]], kernel: impl Fn(&Dirs, &Dirs, &Mask, usize, usize, &mut O) + Sync + Send) {
     assert!(wi.len() == wo.len());
-    for_lane_runs(wi.len(), |s, n| {
-        let (mut a, mut c) = (Dirs::default(), Dirs::default());
-        let mut valid: Mask = [1.0; LANES];
+    for_lane_runs(wi.len(), |(a, c, valid, o): &mut (Dirs, Dirs, LaneArray, O), s, n| {
+        let valid = &mut valid.0;
+        *valid = [1.0; LANES];
         prefetch_ahead(wi, s);
         prefetch_ahead(wo, s);
-        load_dirs(&wi[s..s + n], &mut a, &mut valid);
-        load_dirs(&wo[s..s + n], &mut c, &mut valid);
-        kernel(&a, &c, &valid, n, s);
+        load_dirs(&wi[s..s + n], a, valid);
+        load_dirs(&wo[s..s + n], c, valid);
+        kernel(a, c, valid, n, s, o);
     });
 }
 
@@ -208,16 +220,16 @@ fn mask_samples(r: &mut SampleLanes, valid: &Mask) {
     }
 }
 
+
 /// f(wi, wo) for each pair.
 pub fn eval(b: &dyn Bsdf, ctx: &Context, wi: &[[f32; 3]], wo: &[[f32; 3]], out: &mut [[f32; 3]]) {
     assert!(out.len() == wi.len());
     let dst = Out::new(out);
-    pair_chunks(wi, wo, |a, c, valid, n, s| {
-        let mut f = Rgbs::default();
-        b.eval_chunk(ctx, a, c, valid, n, &mut f);
+    pair_chunks(wi, wo, |a, c, valid, n, s, f: &mut Rgbs| {
+        b.eval_chunk(ctx, a, c, valid, n, f);
         // SAFETY: each run covers its own items s..s+n.
         let o = unsafe { dst.range(s, n) };
-        store_rgb(&mut f, valid, o);
+        store_rgb(f, valid, o);
     });
 }
 
@@ -225,11 +237,10 @@ pub fn eval(b: &dyn Bsdf, ctx: &Context, wi: &[[f32; 3]], wo: &[[f32; 3]], out: 
 pub fn pdf(b: &dyn Bsdf, ctx: &Context, wi: &[[f32; 3]], wo: &[[f32; 3]], out: &mut [f32]) {
     assert!(out.len() == wi.len());
     let dst = Out::new(out);
-    pair_chunks(wi, wo, |a, c, valid, n, s| {
-        let mut p = [0.0f32; LANES];
-        b.pdf_chunk(ctx, a, c, valid, n, &mut p);
+    pair_chunks(wi, wo, |a, c, valid, n, s, p: &mut LaneArray| {
+        b.pdf_chunk(ctx, a, c, valid, n, &mut p.0);
         let o = unsafe { dst.range(s, n) };
-        crate::simd_dispatch!(store_pdf(&p, valid, o));
+        crate::simd_dispatch!(store_pdf(&p.0, valid, o));
     });
 }
 
@@ -247,17 +258,16 @@ pub fn sample(b: &dyn Bsdf, ctx: &Context, wo: &[[f32; 3]], u: &[[f32; 3]], out:
     let n = wo.len();
     assert!(u.len() == n && out.wi.len() == n && out.weight.len() == n && out.pdf.len() == n && out.lobe.len() == n && out.eta.len() == n);
     let (d_wi, d_weight, d_pdf, d_lobe, d_eta) = (Out::new(out.wi), Out::new(out.weight), Out::new(out.pdf), Out::new(out.lobe), Out::new(out.eta));
-    for_lane_runs(n, |s, len| {
-        let (mut w, mut uu) = (Dirs::default(), Dirs::default());
-        let mut valid: Mask = [1.0; LANES];
+    for_lane_runs(n, |(w, uu, valid, r): &mut (Dirs, Dirs, LaneArray, SampleLanes), s, len| {
+        let valid = &mut valid.0;
+        *valid = [1.0; LANES];
         prefetch_ahead(wo, s);
         prefetch_ahead(u, s);
-        load_dirs(&wo[s..s + len], &mut w, &mut valid);
-        load_uniforms(&u[s..s + len], &mut uu, &mut valid);
-        let mut r = SampleLanes::default();
-        b.sample_chunk(ctx, &w, &uu, &valid, len, &mut r);
+        load_dirs(&wo[s..s + len], w, valid);
+        load_uniforms(&u[s..s + len], uu, valid);
+        b.sample_chunk(ctx, w, uu, valid, len, r);
         // SAFETY: each run covers its own items s..s+len.
         let (o_wi, o_weight, o_pdf, o_lobe, o_eta) = unsafe { (d_wi.range(s, len), d_weight.range(s, len), d_pdf.range(s, len), d_lobe.range(s, len), d_eta.range(s, len)) };
-        store_samples(&mut r, &valid, o_wi, o_weight, o_pdf, o_lobe, o_eta);
+        store_samples(r, valid, o_wi, o_weight, o_pdf, o_lobe, o_eta);
     });
 }

@@ -41,9 +41,11 @@ pub fn dielectric_lane(cos_theta_i: f32, eta: f32, inv_eta: f32) -> (f32, f32, f
     let cos_t2 = 1.0 - (1.0 - cos_theta_i * cos_theta_i) * eta_ti * eta_ti;
     let ci = cos_theta_i.abs();
     let ct = cos_t2.max(0.0).sqrt();
-    let a_s = (ci - eta_it * ct) / (ci + eta_it * ct);
-    let a_p = (ct - eta_it * ci) / (ct + eta_it * ci);
-    let r = 0.5 * (a_s * a_s + a_p * a_p);
+    // a_s = ns / ds, a_p = np / dp; ½ (a_s² + a_p²) over one division.
+    let (ns, ds) = (ci - eta_it * ct, ci + eta_it * ct);
+    let (np, dp) = (ct - eta_it * ci, ct + eta_it * ci);
+    let (ns_dp, np_ds) = (ns * dp, np * ds);
+    let r = 0.5 * (ns_dp * ns_dp + np_ds * np_ds) / ((ds * dp) * (ds * dp));
     let r = if ci == 0.0 { 1.0 } else { r };
     let r = if eta == 1.0 { 0.0 } else { r };
     (r, if outside { -ct } else { ct }, eta_it, eta_ti)

@@ -137,9 +137,11 @@ impl MfLanes {
     /// Smith G1(v, m) (Mitsuba's forms; 0 where χ⁺ fails).
     #[inline(always)]
     pub fn smith_g1(&self, v: Vec3, m: Vec3) -> f32 {
-        let (xy, t2) = self.tan_theta_alpha_2(v);
+        let (xy, t2) = if self.ggx { (0.0, 0.0) } else { self.tan_theta_alpha_2(v) };
         let g = if self.ggx {
-            2.0 / (1.0 + (1.0 + t2).sqrt())
+            // 2 / (1 + √(1 + α² tan² θ)) times |z| / |z|: one division, not two.
+            let az = v.z.abs();
+            2.0 * az / (az + self.ggx_s(v))
         } else {
             let a = 1.0 / t2.sqrt();
             let a2 = a * a;
@@ -150,7 +152,8 @@ impl MfLanes {
                 r
             }
         };
-        let g = if xy == 0.0 { 1.0 } else { g };
+        let along_alpha_zero = if self.ggx { self.alpha_u * v.x == 0.0 && self.alpha_v * v.y == 0.0 } else { xy == 0.0 };
+        let g = if along_alpha_zero { 1.0 } else { g };
         if v.dot(m) * v.z <= 0.0 {
             0.0
         } else {
@@ -183,7 +186,15 @@ impl MfLanes {
     pub fn g(&self, wi: Vec3, wo: Vec3, m: Vec3) -> f32 {
         if self.height_correlated {
             let ok = wi.dot(m) * wi.z > 0.0 && wo.dot(m) * wo.z > 0.0;
-            let g = 1.0 / (1.0 + self.lambda(wi) + self.lambda(wo));
+            let g = if self.ggx {
+                // 1 / (1 + Λi + Λo) with Λ = (s / |z| − 1) / 2: 2 |zi zo| / (si |zo| + so |zi|).
+                let (zi, zo) = (wi.z.abs(), wo.z.abs());
+                let g = 2.0 * zi * zo / (self.ggx_s(wi) * zo + self.ggx_s(wo) * zi);
+                let flat = |v: Vec3| self.alpha_u * v.x == 0.0 && self.alpha_v * v.y == 0.0;
+                if flat(wi) && flat(wo) { 1.0 } else { g }
+            } else {
+                1.0 / (1.0 + self.lambda(wi) + self.lambda(wo))
+            };
             if ok {
                 g
             } else {

@@ -326,9 +326,11 @@ fn eval_pdf_lanes<const GGX: bool, const VIS: bool, const HC: bool>(
         } else {
             let g = mf.g(wo, wi, m);
             let scale = if k.radiance { inv_eta * inv_eta } else { 1.0 };
-            let v_r = f_r * d * g / (4.0 * cos_o.abs());
-            let v_t = (scale * (1.0 - f_r) * d * g * eta * eta * dot_o * dot_i / (cos_o * denom * denom)).abs();
-            let f = if reflect { k.refl * v_r } else { k.trans * v_t } / cos_i.abs();
+            // One division for the lobe taken (v_r, v_t and the 1 / |cos θi| in one).
+            let inv = 1.0 / (cos_i.abs() * if reflect { 4.0 * cos_o.abs() } else { cos_o * denom * denom });
+            let v_r = f_r * d * g * inv;
+            let v_t = (scale * (1.0 - f_r) * d * g * eta * eta * dot_o * dot_i * inv).abs();
+            let f = if reflect { k.refl * v_r } else { k.trans * v_t };
             let ok = ok && (f.x + f.y + f.z).abs() < f32::INFINITY;
             out.set(i, if ok { f } else { Rgb::ZERO });
         }
