@@ -32,14 +32,21 @@ class Lobe(enum.IntFlag):
 def as_directions(x: Any, name: str) -> np.ndarray:
     """`x` as a float32 array of shape (..., 3); TypeError / ValueError name `name`."""
     a = np.asarray(x)
-    if a.dtype == object or not (np.issubdtype(a.dtype, np.floating) or np.issubdtype(a.dtype, np.integer)):
+    if a.dtype.kind not in "fiu":
         raise TypeError(f"'{name}' must be a float32 or float64 array of shape (..., 3), got dtype {a.dtype}")
     if a.ndim == 0 or a.shape[-1] != 3:
         raise ValueError(f"'{name}' must have shape (..., 3), got shape {a.shape}")
     return np.ascontiguousarray(a, dtype=np.float32)
 
 
+def _ready(x: Any) -> bool:
+    """Already what the core takes: a C-contiguous float32 (N, 3) array (no copy, no checks)."""
+    return type(x) is np.ndarray and x.ndim == 2 and x.dtype == np.float32 and x.shape[1] == 3 and x.flags.c_contiguous
+
+
 def _pair(a: np.ndarray, b: np.ndarray, na: str, nb: str):
+    if a.shape == b.shape:
+        return a.reshape(-1, 3), b.reshape(-1, 3), a.shape[:-1]
     try:
         shape = np.broadcast_shapes(a.shape, b.shape)
     except ValueError:
@@ -111,11 +118,16 @@ class BSDF:
 
     def eval(self, wi, wo, *, importance: bool = False) -> np.ndarray:
         """f(wi, wo) in sr⁻¹ without the cosine, RGB, shape (..., 3), float32."""
+        if _ready(wi) and _ready(wo) and wi.shape == wo.shape:
+            # The common case without the general path's checks: at 2^10 pairs they cost 5× the kernel.
+            return self._core.eval(wi, wo, importance)
         a, b, lead = _pair(as_directions(wi, "wi"), as_directions(wo, "wo"), "wi", "wo")
         return self._core.eval(a, b, importance).reshape(lead + (3,))
 
     def pdf(self, wi, wo, *, importance: bool = False) -> np.ndarray:
         """Solid-angle density with which `sample(wo)` draws `wi`, shape (...)."""
+        if _ready(wi) and _ready(wo) and wi.shape == wo.shape:
+            return self._core.pdf(wi, wo, importance)
         a, b, lead = _pair(as_directions(wi, "wi"), as_directions(wo, "wo"), "wi", "wo")
         return self._core.pdf(a, b, importance).reshape(lead)
 
@@ -125,6 +137,8 @@ class BSDF:
         u[..., 0] chooses a lobe, u[..., 1:] place the direction (Mitsuba 3's
         sample1 and sample2), so the same uniforms give the same directions as Mitsuba.
         """
+        if _ready(wo) and _ready(u) and wo.shape == u.shape:
+            return SampleRecord(*self._core.sample(wo, u, importance))
         a, b, lead = _pair(as_directions(wo, "wo"), as_directions(u, "u"), "wo", "u")
         wi, weight, pdf, lobe, eta = self._core.sample(a, b, importance)
         return SampleRecord(wi.reshape(lead + (3,)), weight.reshape(lead + (3,)), pdf.reshape(lead), lobe.reshape(lead), eta.reshape(lead))
