@@ -90,6 +90,7 @@ def versions():
         import gonio
 
         v["gonio"] = gonio.__version__
+        v["gonio kernels"] = gonio._core.simd_variant()
     except ImportError:
         pass
     try:

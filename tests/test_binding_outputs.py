@@ -64,3 +64,37 @@ def test_copy_bandwidth_is_positive_and_checks_its_arguments():
     assert gonio._core._copy_bandwidth(4, 1, 1) > 0
     with pytest.raises(ValueError, match="positive"):
         gonio._core._copy_bandwidth(0, 1, 1)
+
+
+def test_every_kernel_variant_gives_the_same_values():
+    """GONIO_SIMD caps the instruction set; each variant must agree with the best one."""
+    import subprocess
+    import sys
+
+    script = (
+        "import numpy as np, gonio, sys\n"
+        "rng = np.random.default_rng(5)\n"
+        "v = rng.normal(size=(2, 5000, 3)).astype(np.float32); v[..., 2] = np.abs(v[..., 2])\n"
+        "v /= np.linalg.norm(v, axis=-1, keepdims=True)\n"
+        "u = rng.random((5000, 3), dtype=np.float32)\n"
+        "out = [gonio._core.simd_variant()]\n"
+        "for d in [{'type': 'roughconductor', 'distribution': 'ggx', 'alpha_u': 0.1, 'alpha_v': 0.3, 'material': 'Au'},\n"
+        "          {'type': 'roughdielectric', 'alpha': 0.2}, {'type': 'principled', 'spec_trans': 0.5, 'clearcoat': 0.5}]:\n"
+        "    b = gonio.load(d); s = b.sample(v[1], u)\n"
+        "    out += [b.eval(v[0], v[1]).tolist(), b.pdf(v[0], v[1]).tolist(), s.wi.tolist(), s.pdf.tolist()]\n"
+        "import json; sys.stdout.write(json.dumps(out))\n"
+    )
+    import json
+    import os
+
+    runs = {}
+    for cap in ["portable", "avx2", "avx512"]:
+        env = dict(os.environ, GONIO_SIMD=cap)
+        res = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, check=True)
+        out = json.loads(res.stdout)
+        runs[out[0]] = [np.asarray(x) for x in out[1:]]
+    assert "portable" in runs and gonio._core.simd_variant() in runs
+    best = runs[gonio._core.simd_variant()]
+    for name, got in runs.items():
+        for a, b in zip(got, best):
+            np.testing.assert_allclose(a, b, rtol=2e-4, atol=1e-6, err_msg=name)

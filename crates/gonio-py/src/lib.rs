@@ -295,6 +295,13 @@ fn check_pair(a: &PyReadonlyArray2<'_, f32>, b: &PyReadonlyArray2<'_, f32>, na: 
     Ok(n)
 }
 
+/// The batch kernels' instruction set on this processor: "avx512", "avx2+fma" or
+/// "portable" (`GONIO_SIMD=avx2|portable` caps it).
+#[pyfunction]
+fn simd_variant() -> &'static str {
+    gonio::simd::variant()
+}
+
 /// Benchmarks only: the machine's copy bandwidth in GB/s (bytes read plus
 /// bytes written per second) for a `mib` MiB buffer copied by `threads`
 /// threads, best of `reps`; the roofline of memory-bound batch kernels.
@@ -459,6 +466,7 @@ fn material_tables(py: Python<'_>) -> PyResult<(Bound<'_, PyDict>, Bound<'_, PyD
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<CoreBsdf>()?;
     m.add_function(wrap_pyfunction!(load, m)?)?;
+    m.add_function(wrap_pyfunction!(simd_variant, m)?)?;
     m.add_function(wrap_pyfunction!(models, m)?)?;
     m.add_function(wrap_pyfunction!(fresnel_dielectric, m)?)?;
     m.add_function(wrap_pyfunction!(fresnel_dielectric_polarized, m)?)?;
