@@ -265,7 +265,20 @@ impl MfLanes {
         let sx = (cos_phi * slope_x - sin_phi * slope_y) * au;
         let sy = (sin_phi * slope_x + cos_phi * slope_y) * av;
         let m = Vec3::new(-sx, -sy, 1.0).normalize();
-        let pdf = self.d(m) * self.smith_g1(w, m) * w.dot(m).abs() / w.z;
+        let pdf = if self.ggx {
+            // D(m) G1(w) |w·m| / w.z with D = d_norm / q², G1 = 2 w.z / (w.z + s(w)):
+            // one division instead of three; the checks are those of `d` and `smith_g1`.
+            let q = self.ggx_q(m);
+            let p = 2.0 * self.d_norm * w.dot(m).abs() / (q * q * (w.z + self.ggx_s(w)));
+            let ok = w.z > 0.0 && w.dot(m) > 0.0 && self.d_norm * m.z > 1e-20 * (q * q);
+            if ok {
+                p
+            } else {
+                0.0
+            }
+        } else {
+            self.d(m) * self.smith_g1(w, m) * w.dot(m).abs() / w.z
+        };
         (m, pdf)
     }
 }

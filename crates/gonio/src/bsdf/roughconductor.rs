@@ -280,6 +280,18 @@ fn pdf_lanes<const GGX: bool, const VIS: bool, const HC: bool>(mf: MfLanes, wi: 
     let mf = mf.fixed::<GGX, VIS, HC>();
     for i in 0..LANES {
         let (wi, wo) = (wi.get(i), wo.get(i));
+        if GGX && VIS {
+            // D G1(wo) / (4 wo.z) = L² d_norm / (2 q² (wo.z + s(wo))) with H = wi + wo
+            // unnormalized (see `ggx_eval_lane`): one square root, one division.
+            let h = wi + wo;
+            let l = h.length_squared();
+            let q = mf.ggx_q(h);
+            let p = l * l * mf.d_norm() / (2.0 * q * q * (wo.z + mf.ggx_s(wo)));
+            let d_ok = l * l.sqrt() * mf.d_norm() * h.z > 1e-20 * (q * q);
+            let ok = valid[i] != 0.0 && wo.z > 0.0 && wi.z > 0.0 && d_ok && wo.dot(h) > 0.0 && wi.dot(h) > 0.0;
+            out[i] = if ok { p } else { 0.0 };
+            continue;
+        }
         let h = (wi + wo).normalize();
         let d = mf.d(h);
         let (dot_o, dot_i) = (wo.dot(h), wi.dot(h));
