@@ -41,8 +41,10 @@ def llvm_path():
     return None
 
 
-def worker(system, sizes, threads, models=None, **extra):
+def worker(system, sizes, threads, models=None, simd=None, **extra):
     env = dict(os.environ)
+    if simd:
+        env["GONIO_SIMD"] = simd
     env["GONIO_BENCH_THREADS"] = str(threads)
     env["RAYON_NUM_THREADS"] = str(threads)
     lp = llvm_path()
@@ -249,6 +251,7 @@ def main():
                 for op in ("eval", "sample"):
                     k = f"{op}_s"
                     lines.append(f"| {m} | {system} | {op} | {2**20 / a[k] / 1e6:.1f} | {2**20 / b[k] / 1e6:.1f} | {a[k] / b[k]:.2f}× |")
+    lines += kernel_variants(models)
     big = max(sizes)
     lines += ["", f"## Peak memory (whole worker process; largest batch 2^{int(np.log2(big))} pairs)", "",
               f"gonio's arrays for 2^{int(np.log2(big))} pairs: inputs wi, wo, u {3 * 12 * big / 2**20:.0f} MiB, eval output "
@@ -267,6 +270,33 @@ def main():
     tmp.write_text("\n".join(lines))
     os.replace(tmp, args.out)
     print("\n".join(lines))
+
+
+def kernel_variants(models):
+    """gonio at 2^20 pairs, 2 threads, with each instruction set the processor has (GONIO_SIMD caps it)."""
+    import gonio
+
+    best = gonio._core.simd_variant()
+    caps = ["portable", "avx2", "avx512"][: {"portable": 1, "avx2+fma": 2, "avx512": 3}.get(best, 1)]
+    rates = {}
+    for cap in caps:
+        print(f"kernel variant: gonio with GONIO_SIMD={cap}", file=sys.stderr)
+        res = worker("gonio", [2**20], 2, simd=cap)
+        for row in (res or {}).get("rows", []):
+            for op in ("eval", "sample"):
+                rates[(row["model"], op, cap)] = 2**20 / row[f"{op}_s"] / 1e6
+    if not rates:
+        return []
+    lines = ["", "## Kernel variants (2^20 pairs, 2 threads, Mpairs/s)", "",
+             "The same kernels compiled for each instruction set and picked at run time; `GONIO_SIMD` caps the choice. "
+             "On this processor a vector square root or division costs about the same per lane at 256 and 512 bits, "
+             "so kernels that wait on them gain less from AVX-512 than their other arithmetic would.", "",
+             "| model | op | " + " | ".join(caps) + " |", "|---|---|" + "---|" * len(caps)]
+    for m in models:
+        for op in ("eval", "sample"):
+            if (m, op, caps[0]) in rates:
+                lines.append(f"| {m} | {op} | " + " | ".join(f"{rates.get((m, op, c), float('nan')):.1f}" for c in caps) + " |")
+    return lines
 
 
 def bsdf_roofline(table, scaling):
@@ -316,7 +346,7 @@ def explain_misses(table, scaling, loops, overhead):
             lp = loops.get((m, 1))
             if lp:
                 why.append(f"batch {lp[f'batch_{op}_s'] / lp[f'scalar_{op}_s']:.2f}× the scalar path's time per pair")
-            out.append(f"- {m} {op}: missed by {2.0 / r:.1f}× ({r:.2f}× of the 2× goal); " + ", ".join(why) + ".")
+            out.append(f"- {m} {op}: missed by {2.0 / r:.1f}× (gonio at {r:.2f}× Mitsuba's throughput; goal 2×); " + ", ".join(why) + ".")
     if not out:
         return []
     return ["## Missed 2^20 targets: by how much, and what this run's profile shows", ""] + out + [""]

@@ -125,6 +125,16 @@ impl MfLanes {
         (v.z * v.z + ax * ax + ay * ay).sqrt()
     }
 
+    /// Whether α² tan² θ of `v` overflows f32, as in the scalar path's
+    /// (αu² x² + αv² y²) / z²: there G1 and 1 / (1 + Λ) are 0. The one-division
+    /// forms would give the (tiny) exact value instead; this keeps them equal
+    /// to the scalar path, and so to Mitsuba, at grazing angles.
+    #[inline(always)]
+    pub fn ggx_tan_overflows(&self, v: Vec3) -> bool {
+        let (ax, ay) = (self.alpha_u * v.x, self.alpha_v * v.y);
+        !(ax * ax + ay * ay <= v.z * v.z * f32::MAX)
+    }
+
     /// (αu² x² + αv² y², that over z²).
     #[inline(always)]
     fn tan_theta_alpha_2(&self, v: Vec3) -> (f32, f32) {
@@ -141,7 +151,12 @@ impl MfLanes {
         let g = if self.ggx {
             // 2 / (1 + √(1 + α² tan² θ)) times |z| / |z|: one division, not two.
             let az = v.z.abs();
-            2.0 * az / (az + self.ggx_s(v))
+            let g = 2.0 * az / (az + self.ggx_s(v));
+            if self.ggx_tan_overflows(v) {
+                0.0
+            } else {
+                g
+            }
         } else {
             let a = 1.0 / t2.sqrt();
             let a2 = a * a;
@@ -191,7 +206,12 @@ impl MfLanes {
                 let (zi, zo) = (wi.z.abs(), wo.z.abs());
                 let g = 2.0 * zi * zo / (self.ggx_s(wi) * zo + self.ggx_s(wo) * zi);
                 let flat = |v: Vec3| self.alpha_u * v.x == 0.0 && self.alpha_v * v.y == 0.0;
-                if flat(wi) && flat(wo) { 1.0 } else { g }
+                let g = if flat(wi) && flat(wo) { 1.0 } else { g };
+                if self.ggx_tan_overflows(wi) || self.ggx_tan_overflows(wo) {
+                    0.0
+                } else {
+                    g
+                }
             } else {
                 1.0 / (1.0 + self.lambda(wi) + self.lambda(wo))
             };
@@ -270,7 +290,7 @@ impl MfLanes {
             // one division instead of three; the checks are those of `d` and `smith_g1`.
             let q = self.ggx_q(m);
             let p = 2.0 * self.d_norm * w.dot(m).abs() / (q * q * (w.z + self.ggx_s(w)));
-            let ok = w.z > 0.0 && w.dot(m) > 0.0 && self.d_norm * m.z > 1e-20 * (q * q);
+            let ok = w.z > 0.0 && w.dot(m) > 0.0 && self.d_norm * m.z > 1e-20 * (q * q) && !self.ggx_tan_overflows(w);
             if ok {
                 p
             } else {

@@ -267,7 +267,7 @@ fn ggx_eval_lane(mf: &MfLanes, fresnel: &ConductorLanes, tint: Rgb, wi: Vec3, wo
     let f = fresnel.eval(0.5 * root_l) * tint * scale;
     // As `MfLanes::d`: D·cos θm ≤ 1e-20 flushes to 0 (D·cos θm = L √L d_norm Hz / q²).
     let d_ok = l * root_l * mf.d_norm() * h.z > 1e-20 * (q * q);
-    let ok = valid != 0.0 && wo.z > 0.0 && wi.z > 0.0 && d_ok;
+    let ok = valid != 0.0 && wo.z > 0.0 && wi.z > 0.0 && d_ok && !mf.ggx_tan_overflows(wi) && !mf.ggx_tan_overflows(wo);
     if ok {
         f
     } else {
@@ -288,7 +288,7 @@ fn pdf_lanes<const GGX: bool, const VIS: bool, const HC: bool>(mf: MfLanes, wi: 
             let q = mf.ggx_q(h);
             let p = l * l * mf.d_norm() / (2.0 * q * q * (wo.z + mf.ggx_s(wo)));
             let d_ok = l * l.sqrt() * mf.d_norm() * h.z > 1e-20 * (q * q);
-            let ok = valid[i] != 0.0 && wo.z > 0.0 && wi.z > 0.0 && d_ok && wo.dot(h) > 0.0 && wi.dot(h) > 0.0;
+            let ok = valid[i] != 0.0 && wo.z > 0.0 && wi.z > 0.0 && d_ok && wo.dot(h) > 0.0 && wi.dot(h) > 0.0 && !mf.ggx_tan_overflows(wo);
             out[i] = if ok { p } else { 0.0 };
             continue;
         }
