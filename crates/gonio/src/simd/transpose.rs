@@ -53,60 +53,49 @@ mod x86 {
     use std::arch::x86_64::*;
 
     /// Component `c` of rows 0..15 held in a (floats 0..15), b (16..31), c (32..47):
-    /// row k's element is 3k + c. First from a ∪ b (3k + c < 32), then the rest from the third vector.
-    const fn gather_first(c: i32) -> [i32; 16] {
+    /// row k's element is 3k + c. The first permute takes a ∪ b (3k + c < 32), the
+    /// second keeps those (index k) and takes the rest from the third vector.
+    const fn gather(c: i32, second: bool) -> [i32; 16] {
         let mut f = [0i32; 16];
         let mut k = 0;
         while k < 16 {
             let e = 3 * k as i32 + c;
-            f[k] = if e < 32 { e } else { 0 };
+            f[k] = match (second, e < 32) {
+                (false, true) => e,
+                (false, false) => 0,
+                (true, true) => k as i32,
+                (true, false) => 16 + e - 32,
+            };
             k += 1;
         }
         f
     }
-    const fn gather_second(c: i32) -> [i32; 16] {
-        let mut f = [0i32; 16];
-        let mut k = 0;
-        while k < 16 {
-            let e = 3 * k as i32 + c;
-            f[k] = if e < 32 { k as i32 } else { 16 + e - 32 };
-            k += 1;
-        }
-        f
-    }
+
     /// Output vector `o` (floats 16·o .. 16·o + 15 of the interleaved rows): element m is
-    /// row p = (16o + m) / 3, component (16o + m) % 3. x and y first, then z.
-    const fn scatter_first(o: i32) -> [i32; 16] {
+    /// row p = (16o + m) / 3, component (16o + m) % 3. The first permute takes x and y,
+    /// the second keeps those (index m) and takes z.
+    const fn scatter(o: i32, second: bool) -> [i32; 16] {
         let mut f = [0i32; 16];
         let mut m = 0;
         while m < 16 {
             let e = 16 * o + m as i32;
             let (p, c) = (e / 3, e % 3);
-            f[m] = match c {
-                0 => p,
-                1 => 16 + p,
-                _ => 0,
+            f[m] = match (second, c) {
+                (false, 0) => p,
+                (false, 1) => 16 + p,
+                (false, _) => 0,
+                (true, 2) => 16 + p,
+                (true, _) => m as i32,
             };
             m += 1;
         }
         f
     }
-    const fn scatter_second(o: i32) -> [i32; 16] {
-        let mut f = [0i32; 16];
-        let mut m = 0;
-        while m < 16 {
-            let e = 16 * o + m as i32;
-            let (p, c) = (e / 3, e % 3);
-            f[m] = if c == 2 { 16 + p } else { m as i32 };
-            m += 1;
-        }
-        f
-    }
 
-    const G1: [[i32; 16]; 3] = [gather_first(0), gather_first(1), gather_first(2)];
-    const G2: [[i32; 16]; 3] = [gather_second(0), gather_second(1), gather_second(2)];
-    const S1: [[i32; 16]; 3] = [scatter_first(0), scatter_first(1), scatter_first(2)];
-    const S2: [[i32; 16]; 3] = [scatter_second(0), scatter_second(1), scatter_second(2)];
+    const G1: [[i32; 16]; 3] = [gather(0, false), gather(1, false), gather(2, false)];
+    const G2: [[i32; 16]; 3] = [gather(0, true), gather(1, true), gather(2, true)];
+    const S1: [[i32; 16]; 3] = [scatter(0, false), scatter(1, false), scatter(2, false)];
+    const S2: [[i32; 16]; 3] = [scatter(0, true), scatter(1, true), scatter(2, true)];
 
     #[inline(always)]
     unsafe fn idx(a: &[i32; 16]) -> __m512i {
