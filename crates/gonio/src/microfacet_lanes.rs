@@ -125,6 +125,24 @@ impl MfLanes {
         (v.z * v.z + ax * ax + ay * ay).sqrt()
     }
 
+    /// GGX's G(wi, wo, m) as a fraction (num, den), so that a kernel can fold
+    /// its division into another: separable 4 |zi zo| / ((|zi| + si)(|zo| + so)),
+    /// height-correlated 2 |zi zo| / (si |zo| + so |zi|) (see `ggx_s`), with the
+    /// checks of `g` (χ⁺ on either side, f32 overflow of α² tan² θ) giving (0, 1).
+    /// `m` may be any positive multiple of the microfacet normal. Needs zi, zo ≠ 0.
+    #[inline(always)]
+    pub fn ggx_g_fraction(&self, wi: Vec3, wo: Vec3, m: Vec3) -> (f32, f32) {
+        let (zi, zo) = (wi.z.abs(), wo.z.abs());
+        let (si, so) = (self.ggx_s(wi), self.ggx_s(wo));
+        let (num, den) = if self.height_correlated { (2.0 * zi * zo, si * zo + so * zi) } else { (4.0 * zi * zo, (zi + si) * (zo + so)) };
+        let ok = wi.dot(m) * wi.z > 0.0 && wo.dot(m) * wo.z > 0.0 && !self.ggx_tan_overflows(wi) && !self.ggx_tan_overflows(wo);
+        if ok {
+            (num, den)
+        } else {
+            (0.0, 1.0)
+        }
+    }
+
     /// Whether α² tan² θ of `v` overflows f32, as in the scalar path's
     /// (αu² x² + αv² y²) / z²: there G1 and 1 / (1 + Λ) are 0. The one-division
     /// forms would give the (tiny) exact value instead; this keeps them equal

@@ -323,6 +323,8 @@ fn eval_pdf_lanes<const GGX: bool, const VIS: bool, const HC: bool>(
             let p = prob * dwh_dwi.abs();
             let ok = ok && dot_o * cos_o > 0.0 && dot_i * cos_i > 0.0 && p < f32::INFINITY;
             pdf_out[i] = if ok { p } else { 0.0 };
+        } else if GGX {
+            out.set(i, if ok { ggx_eval_lane(&mf, &k, wi, wo, reflect, eta, inv_eta) } else { Rgb::ZERO });
         } else {
             let g = mf.g(wo, wi, m);
             let scale = if k.radiance { inv_eta * inv_eta } else { 1.0 };
@@ -334,6 +336,38 @@ fn eval_pdf_lanes<const GGX: bool, const VIS: bool, const HC: bool>(
             let ok = ok && (f.x + f.y + f.z).abs() < f32::INFINITY;
             out.set(i, if ok { f } else { Rgb::ZERO });
         }
+    }
+}
+
+/// GGX f(wi, wo) of one lane with one square root and three divisions (against
+/// three and seven term by term): with H the generalized half vector (Walter et
+/// al. 2007, eq. 16) left unnormalized, L = |H|², D = L² / (π αu αv q²) (see
+/// `MfLanes::ggx_q`), G a fraction (`MfLanes::ggx_g_fraction`), and
+/// (wo·m)(wi·m) / (wo·m + η wi·m)² independent of |H|; only Fresnel needs wo·m
+/// itself. The selects and checks are those of the term-by-term path.
+#[inline(always)]
+fn ggx_eval_lane(mf: &MfLanes, k: &LaneConstants, wi: Vec3, wo: Vec3, reflect: bool, eta: f32, inv_eta: f32) -> Rgb {
+    let (cos_o, cos_i) = (wo.z, wi.z);
+    let h = upper_lane(wo + wi * if reflect { 1.0 } else { eta });
+    let l = h.length_squared();
+    let inv_root_l = 1.0 / l.sqrt();
+    let (hdo, hdi) = (wo.dot(h), wi.dot(h));
+    let (f_r, _, _, _) = fresnel::dielectric_lane(hdo * inv_root_l, k.eta, k.inv_eta);
+    let q = mf.ggx_q(h);
+    let d_ok = l * l * inv_root_l * mf.d_norm() * h.z > 1e-20 * (q * q);
+    let (g_num, g_den) = mf.ggx_g_fraction(wi, wo, h);
+    let denom = hdo + eta * hdi;
+    let scale = if k.radiance { inv_eta * inv_eta } else { 1.0 };
+    let dg = l * l * mf.d_norm() * g_num;
+    let inv = 1.0 / (q * q * g_den * cos_i.abs() * if reflect { 4.0 * cos_o.abs() } else { cos_o * denom * denom });
+    let v_r = f_r * dg * inv;
+    let v_t = (scale * (1.0 - f_r) * dg * eta * eta * hdo * hdi * inv).abs();
+    let f = if reflect { k.refl * v_r } else { k.trans * v_t };
+    let ok = d_ok && (f.x + f.y + f.z).abs() < f32::INFINITY;
+    if ok {
+        f
+    } else {
+        Rgb::ZERO
     }
 }
 
