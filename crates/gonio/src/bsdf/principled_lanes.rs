@@ -77,18 +77,21 @@ fn mulsign(m: Vec3, s: f32) -> Vec3 {
     }
 }
 
-/// Separable Smith masking of GGX for the clearcoat (α = 0.25).
+/// Separable Smith masking of GGX for the clearcoat (α = 0.25), G1(wi) G1(wo),
+/// over one division instead of four:
+/// 2 / (1 + √(1 + α² tan² θ)) = 2 |z| / (|z| + √(z² + α² (1 − z²))), with the
+/// scalar form's zeros (χ⁺, and 0 where its tan² θ overflows f32).
 #[inline(always)]
-fn smith_ggx1(v: Vec3, m: Vec3) -> f32 {
-    let c2 = v.z * v.z;
-    let t2 = (1.0 - c2) / c2;
-    let g = 2.0 / (1.0 + (1.0 + 0.0625 * t2).sqrt());
-    let g = if v.z == 1.0 { 1.0 } else { g };
-    if v.dot(m) * v.z <= 0.0 {
-        0.0
-    } else {
-        g
-    }
+fn clearcoat_g(wi: Vec3, wo: Vec3, m: Vec3) -> f32 {
+    let part = |v: Vec3| {
+        let (z, c2) = (v.z.abs(), v.z * v.z);
+        let s = (c2 + 0.0625 * (1.0 - c2)).sqrt();
+        let ok = v.dot(m) * v.z > 0.0 && 1.0 - c2 <= c2 * f32::MAX;
+        // At |z| = 1 both forms are 1 (the scalar one by a special case).
+        (if ok { z } else { 0.0 }, z + s)
+    };
+    let ((ni, di), (no, d_o)) = (part(wi), part(wo));
+    4.0 * ni * no / (di * d_o)
 }
 
 /// Values of one pair that eval and pdf share.
@@ -185,15 +188,16 @@ impl PrincipledLanes {
         let fs_tint = if self.has_spec_tint { schlick(f0) * ((1.0 - metallic) * self.spec_tint) } else { Rgb::ZERO };
         let fp_front = Rgb::splat((1.0 - metallic) * (1.0 - self.spec_tint) * f_d) + fs_metal + fs_tint;
         let fp = if front { fp_front } else { Rgb::splat(self.bsdf * f_d) };
-        let spec_r = fp * (d * g / (4.0 * aci * aco));
-
+        // Reflection and refraction exclude each other: one division serves the one active.
         let scale = if self.radiance { 1.0 / (h.eta_path * h.eta_path) } else { 1.0 };
         let den = h.dih + h.eta_path * h.doh;
-        let t = (scale * (1.0 - f_d) * d * g * h.eta_path * h.eta_path * h.dih * h.doh / (ci * den * den)).abs();
-        let spec_t = self.sqrt_base * (self.bsdf * t / aco);
+        let inv = 1.0 / (aco * if h.reflect { 4.0 * aci } else { ci * den * den });
+        let spec_r = fp * (d * g * inv);
+        let t = (scale * (1.0 - f_d) * d * g * h.eta_path * h.eta_path * h.dih * h.doh * inv).abs();
+        let spec_t = self.sqrt_base * (self.bsdf * t);
 
         let fcc = 0.04 + (1.0 - 0.04) * w;
-        let gcc = smith_ggx1(mi_wi, wh) * smith_ggx1(mi_wo, wh);
+        let gcc = clearcoat_g(mi_wi, mi_wo, wh);
         let cc = self.clearcoat * 0.25 * fcc * self.gtr1_d(wh) * gcc;
 
         let fo = schlick_weight(aco);
