@@ -98,3 +98,35 @@ def test_every_kernel_variant_gives_the_same_values():
     for name, got in runs.items():
         for a, b in zip(got, best):
             np.testing.assert_allclose(a, b, rtol=2e-4, atol=1e-6, err_msg=name)
+
+
+def test_large_outputs_reuse_cached_buffers_without_aliasing():
+    """Outputs of at least 1 MiB view cached buffers; values match the small-array path and live arrays never share memory."""
+    b = gonio.load({"type": "roughconductor", "distribution": "ggx", "alpha_u": 0.1, "alpha_v": 0.3, "material": "Au"})
+    rng = np.random.default_rng(12)
+    n = 1 << 17  # 1.5 MiB of RGB: pooled; each half alone (768 KiB) is not
+    wi, wo, u = _dirs(rng, n), _dirs(rng, n), rng.random((n, 3), dtype=np.float32)
+    gonio._core.free_cached_memory()
+    f = b.eval(wi, wo)
+    assert type(f.base).__name__ == "PooledBuffer" and f.flags.writeable and f.flags.c_contiguous
+    halves = np.concatenate([b.eval(wi[: n // 2], wo[: n // 2]), b.eval(wi[n // 2:], wo[n // 2:])])
+    assert halves.base is None or type(halves.base).__name__ != "PooledBuffer"
+    np.testing.assert_array_equal(f, halves)
+    # A second live result gets its own buffer; a freed one is reused, with fresh values.
+    g = b.eval(wo, wi)
+    assert not np.shares_memory(f, g)
+    expect_g = g.copy()
+    del f
+    cached = gonio._core._cached_bytes()
+    assert cached >= n * 12
+    h = b.eval(wi, wo)
+    np.testing.assert_array_equal(h, halves)
+    np.testing.assert_array_equal(g, expect_g)
+    s = b.sample(wo, u)
+    for a in (s.wi, s.weight, s.pdf, s.lobe, s.eta):
+        assert not np.shares_memory(a, h) and not np.shares_memory(a, g)
+    ref = [b.sample(wo[: n // 2], u[: n // 2]), b.sample(wo[n // 2:], u[n // 2:])]
+    for name in ("wi", "weight", "pdf", "lobe", "eta"):
+        np.testing.assert_array_equal(getattr(s, name), np.concatenate([getattr(r, name) for r in ref]), err_msg=name)
+    del g, h, s
+    assert gonio._core.free_cached_memory() > 0 and gonio._core._cached_bytes() == 0

@@ -8,7 +8,7 @@ Evaluate, importance-sample, verify, fit, plot and render BSDF models.
 array([0.15915494, 0.15915494, 0.15915494], dtype=float32)
 """
 
-from ._core import __version__, simd_variant
+from ._core import __version__, free_cached_memory, simd_variant
 from ._bsdf import BSDF, Lobe, SampleRecord, describe, load, model, models
 from . import fresnel, geometry, materials, measured
 from . import protocol
@@ -22,4 +22,4 @@ from .render import render
 __all__ = ["BSDF", "Lobe", "SampleRecord", "load", "models", "model", "describe", "fresnel", "geometry", "materials", "__version__",
            "measured", "plot", "fit", "FitResult",
            "protocol", "check", "Report", "albedo", "albedo_table", "bihemispherical_albedo", "reflect", "Albedo", "AlbedoTable",
-           "bssrdf", "btf", "microsurface", "render", "simd_variant"]
+           "bssrdf", "btf", "microsurface", "render", "simd_variant", "free_cached_memory"]

@@ -15,6 +15,7 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 mod measured;
 mod beyond;
 mod render;
+mod pool;
 
 pub fn to_py_err(e: Error) -> PyErr {
     match e {
@@ -156,7 +157,7 @@ impl CoreBsdf {
     fn pdf<'py>(&self, py: Python<'py>, wi: PyReadonlyArray2<'py, f32>, wo: PyReadonlyArray2<'py, f32>, importance: bool) -> PyResult<Bound<'py, PyArray1<f32>>> {
         let n = check_pair(&wi, &wo, "wi", "wo")?;
         // SAFETY: batch::pdf writes every element before Python sees the array.
-        let out = unsafe { PyArray1::<f32>::new(py, [n], false) };
+        let out = unsafe { pool::column::<f32>(py, n)? };
         let (a, b) = (wi.as_slice()?, wo.as_slice()?);
         let o = unsafe { out.as_slice_mut()? };
         let bsdf = &*self.inner.bsdf;
@@ -249,7 +250,7 @@ impl CoreBsdf {
         let n = check_pair(&wi, &wo, "wi", "wo")?;
         // SAFETY: batch::eval writes every element (each lane run stores all
         // of its items) before Python sees the array; on error it is dropped.
-        let out = unsafe { PyArray2::<f32>::new(py, [n, 3], false) };
+        let out = unsafe { pool::rows3(py, n)? };
         let (a, b) = (wi.as_slice()?, wo.as_slice()?);
         // SAFETY: `out` is new, contiguous and not shared yet.
         let o = unsafe { out.as_slice_mut()? };
@@ -271,7 +272,7 @@ impl CoreBsdf {
         // SAFETY: batch::sample writes every element of the five arrays
         // (failed samples as the zero record) before Python sees them.
         let (wi, weight, pdf, lobe, eta) = unsafe {
-            (PyArray2::<f32>::new(py, [n, 3], false), PyArray2::<f32>::new(py, [n, 3], false), PyArray1::<f32>::new(py, [n], false), PyArray1::<u32>::new(py, [n], false), PyArray1::<f32>::new(py, [n], false))
+            (pool::rows3(py, n)?, pool::rows3(py, n)?, pool::column::<f32>(py, n)?, pool::column::<u32>(py, n)?, pool::column::<f32>(py, n)?)
         };
         // SAFETY: the five arrays are new, contiguous and not shared yet.
         let out = unsafe {
@@ -467,6 +468,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<CoreBsdf>()?;
     m.add_function(wrap_pyfunction!(load, m)?)?;
     m.add_function(wrap_pyfunction!(simd_variant, m)?)?;
+    m.add_function(wrap_pyfunction!(pool::free_cached_memory, m)?)?;
+    m.add_function(wrap_pyfunction!(pool::_cached_bytes, m)?)?;
+    m.add_class::<pool::PooledBuffer>()?;
     m.add_function(wrap_pyfunction!(models, m)?)?;
     m.add_function(wrap_pyfunction!(fresnel_dielectric, m)?)?;
     m.add_function(wrap_pyfunction!(fresnel_dielectric_polarized, m)?)?;
