@@ -15,6 +15,9 @@
 const EPS: f32 = f32::EPSILON / 2.0;
 const ONE_MINUS_EPS: f32 = 1.0 - f32::EPSILON / 2.0;
 
+mod lanes;
+pub use lanes::{LaneBlend, Lanes, UNIT};
+
 #[inline]
 pub fn lerp(a: f32, b: f32, t: f32) -> f32 {
     b * t + (a - a * t)

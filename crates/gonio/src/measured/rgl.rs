@@ -27,7 +27,7 @@
 //! Reference: J. Dupuy, W. Jakob, 2018; Mitsuba 3 `measured` plugin;
 //! pbrt-v4 `MeasuredBxDF`.
 
-use super::marginal::{Blend, Marginal2D};
+use super::marginal::Marginal2D;
 use super::spectrum::rgb_weights;
 use super::tensor::TensorFile;
 use crate::bsdf::{Bsdf, Context, Lobe, Model, Sample};

@@ -10,6 +10,7 @@
 //! table and per channel). The scalar `eval`/`pdf`/`sample` of `Rgl` stay
 //! the reference: `tests/batch_kernels.rs` checks these kernels against them.
 
+use crate::measured::marginal::{LaneBlend, Lanes, UNIT};
 use super::Rgl;
 use crate::bsdf::Lobe;
 use crate::simd::{math, Dirs, Mask, Rgbs, SampleLanes, LANES};
@@ -186,77 +187,120 @@ fn sample_records(isotropic: bool, a: &Dirs, g: &Angles, signs: &[[f32; LANES]; 
     }
 }
 
+/// (f·cos θ, pdf) queries of a chunk: geometry, the shared slice blend, and the `vndf` inverse.
+#[derive(Clone, Copy)]
+#[repr(C, align(64))]
+struct Inverted<const N: usize> {
+    g: Angles,
+    b: LaneBlend<N>,
+    sample: [Lanes; 2],
+    vndf_pdf: Lanes,
+}
+
+impl<const N: usize> Default for Inverted<N> {
+    fn default() -> Self {
+        Inverted { g: Angles::default(), b: LaneBlend::default(), sample: [[0.0; LANES]; 2], vndf_pdf: [0.0; LANES] }
+    }
+}
+
+#[inline(always)]
+fn invert_pairs<const N: usize>(m: &Rgl, keep: [usize; 4], wi: &Dirs, wo: &Dirs, valid: &Mask, q: &mut Inverted<N>) {
+    pair_angles(m.reduction, m.isotropic, wo, wi, valid, &mut q.g);
+    m.vndf.blend_lanes(&q.g.phi_i, &q.g.theta_i, keep, &mut q.b);
+    m.vndf.invert_lanes(&q.g.u_m, &q.b, &mut q.sample, &mut q.vndf_pdf);
+}
+
+/// The reflectance times cosine at warped positions `sample`, for the slices of `b`.
+#[inline(always)]
+fn spectrum<const N: usize>(m: &Rgl, sample: &[Lanes; 2], b: &LaneBlend<N>, u_m: &[Lanes; 2], u_wi: &[Lanes; 2], s: &mut [Lanes; 3]) {
+    m.rgb.eval_channels_lanes(sample, b, s);
+    if m.jacobian {
+        let (mut d, mut sigma) = ([0.0; LANES], [0.0; LANES]);
+        m.ndf.eval_lanes(u_m, &UNIT, 1, 0, &mut d);
+        m.sigma.eval_lanes(u_wi, &UNIT, 1, 0, &mut sigma);
+        for i in 0..LANES {
+            let k = d[i] / (4.0 * sigma[i]);
+            for c in s.iter_mut() {
+                c[i] *= k;
+            }
+        }
+    }
+}
+
+#[inline(always)]
+fn eval_kernel<const N: usize>(m: &Rgl, keep: [usize; 4], wi: &Dirs, wo: &Dirs, valid: &Mask, out: &mut Rgbs) {
+    let mut q = Inverted::<N>::default();
+    invert_pairs(m, keep, wi, wo, valid, &mut q);
+    let mut s = [[0.0; LANES]; 3];
+    spectrum(m, &q.sample, &q.b, &q.g.u_m, &q.g.u_wi, &mut s);
+    for i in 0..LANES {
+        let ok = q.g.ok[i] != 0.0;
+        let inv_cos = 1.0 / wi.z[i];
+        out.x[i] = if ok { s[0][i] * inv_cos } else { 0.0 };
+        out.y[i] = if ok { s[1][i] * inv_cos } else { 0.0 };
+        out.z[i] = if ok { s[2][i] * inv_cos } else { 0.0 };
+    }
+}
+
+#[inline(always)]
+fn pdf_kernel<const N: usize>(m: &Rgl, keep: [usize; 4], wi: &Dirs, wo: &Dirs, valid: &Mask, out: &mut [f32; LANES]) {
+    let mut q = Inverted::<N>::default();
+    invert_pairs(m, keep, wi, wo, valid, &mut q);
+    let mut lum = [0.0; LANES];
+    m.luminance.eval_lanes(&q.sample, &q.b, 1, 0, &mut lum);
+    for i in 0..LANES {
+        out[i] = if q.g.ok[i] != 0.0 { q.vndf_pdf[i] * lum[i] / q.g.jac[i] } else { 0.0 };
+    }
+}
+
+#[inline(always)]
+fn sample_kernel<const N: usize>(m: &Rgl, keep: [usize; 4], wo: &Dirs, u: &Dirs, valid: &Mask, out: &mut SampleLanes) {
+    let mut g = Angles::default();
+    let mut a = Dirs::default();
+    let mut signs = [[0.0; LANES]; 2];
+    sample_angles(m.reduction, wo, valid, &mut g, &mut a, &mut signs);
+    let mut b = LaneBlend::<N>::default();
+    m.vndf.blend_lanes(&g.phi_i, &g.theta_i, keep, &mut b);
+    // Mitsuba passes (sample2.y, sample2.x) to the luminance warp.
+    let (mut sample, mut lum_pdf) = ([[0.0; LANES]; 2], [0.0; LANES]);
+    m.luminance.sample_lanes(&u.z, &u.y, &b, &mut sample, &mut lum_pdf);
+    let mut d = Drawn::default();
+    let mut vndf_pdf = [0.0; LANES];
+    m.vndf.sample_lanes(&sample[0], &sample[1], &b, &mut d.u_m, &mut vndf_pdf);
+    let mut s = [[0.0; LANES]; 3];
+    spectrum(m, &sample, &b, &d.u_m, &g.u_wi, &mut s);
+    for i in 0..LANES {
+        d.pdf[i] = vndf_pdf[i] * lum_pdf[i];
+        d.spec.x[i] = s[0][i];
+        d.spec.y[i] = s[1][i];
+        d.spec.z[i] = s[2][i];
+    }
+    sample_records(m.isotropic, &a, &g, &signs, &d, out);
+}
+
+/// Run `$kernel::<N>` for the number of live slices of the `vndf` blend, in the best SIMD variant.
+macro_rules! by_slices {
+    ($m:expr, $kernel:ident($($arg:expr),*)) => {{
+        let (n, keep) = $m.vndf.live_slices();
+        match n {
+            4 => crate::simd_dispatch!($kernel::<4>($m, keep, $($arg),*)),
+            2 => crate::simd_dispatch!($kernel::<2>($m, keep, $($arg),*)),
+            _ => crate::simd_dispatch!($kernel::<1>($m, keep, $($arg),*)),
+        }
+    }};
+}
+
 impl Rgl {
-    /// The reflectance times cosine at warped position `sample`, for the slices of `bl`.
-    #[inline(always)]
-    fn spectrum_with(&self, sample: [f32; 2], bl: &super::Blend, u_m: [f32; 2], u_wi: [f32; 2]) -> [f32; 3] {
-        let mut s = self.rgb.eval_channels_with(sample, bl);
-        if self.jacobian {
-            let k = self.ndf.eval(u_m, &[]) / (4.0 * self.sigma.eval(u_wi, &[]));
-            s.iter_mut().for_each(|v| *v *= k);
-        }
-        s
+    pub(super) fn eval_lanes(&self, wi: &Dirs, wo: &Dirs, valid: &Mask, _n: usize, out: &mut Rgbs) {
+        by_slices!(self, eval_kernel(wi, wo, valid, out))
     }
 
-    pub(super) fn eval_lanes(&self, wi: &Dirs, wo: &Dirs, valid: &Mask, n: usize, out: &mut Rgbs) {
-        let mut g = Angles::default();
-        let (reduction, iso) = (self.reduction, self.isotropic);
-        crate::simd_dispatch!(pair_angles(reduction, iso, wo, wi, valid, &mut g));
-        for i in 0..n {
-            let mut f = [0.0; 3];
-            if g.ok[i] != 0.0 {
-                let bl = self.vndf.blend(&[g.phi_i[i], g.theta_i[i]]);
-                let u_m = [g.u_m[0][i], g.u_m[1][i]];
-                let (sample, _) = self.vndf.invert_with(u_m, &bl);
-                let s = self.spectrum_with(sample, &bl, u_m, [g.u_wi[0][i], g.u_wi[1][i]]);
-                let inv_cos = 1.0 / wi.z[i];
-                f = [s[0] * inv_cos, s[1] * inv_cos, s[2] * inv_cos];
-            }
-            out.x[i] = f[0];
-            out.y[i] = f[1];
-            out.z[i] = f[2];
-        }
+    pub(super) fn pdf_lanes(&self, wi: &Dirs, wo: &Dirs, valid: &Mask, _n: usize, out: &mut [f32; LANES]) {
+        by_slices!(self, pdf_kernel(wi, wo, valid, out))
     }
 
-    pub(super) fn pdf_lanes(&self, wi: &Dirs, wo: &Dirs, valid: &Mask, n: usize, out: &mut [f32; LANES]) {
-        let mut g = Angles::default();
-        let (reduction, iso) = (self.reduction, self.isotropic);
-        crate::simd_dispatch!(pair_angles(reduction, iso, wo, wi, valid, &mut g));
-        for i in 0..n {
-            out[i] = if g.ok[i] != 0.0 {
-                let bl = self.vndf.blend(&[g.phi_i[i], g.theta_i[i]]);
-                let (sample, vndf_pdf) = self.vndf.invert_with([g.u_m[0][i], g.u_m[1][i]], &bl);
-                vndf_pdf * self.luminance.eval_with(sample, &bl) / g.jac[i]
-            } else {
-                0.0
-            };
-        }
-    }
-
-    pub(super) fn sample_lanes(&self, wo: &Dirs, u: &Dirs, valid: &Mask, n: usize, out: &mut SampleLanes) {
-        let mut g = Angles::default();
-        let mut a = Dirs::default();
-        let mut signs = [[0.0; LANES]; 2];
-        let (reduction, iso) = (self.reduction, self.isotropic);
-        crate::simd_dispatch!(sample_angles(reduction, wo, valid, &mut g, &mut a, &mut signs));
-        let mut d = Drawn::default();
-        for i in 0..n {
-            if g.ok[i] == 0.0 {
-                continue;
-            }
-            let bl = self.vndf.blend(&[g.phi_i[i], g.theta_i[i]]);
-            // Mitsuba passes (sample2.y, sample2.x) to the luminance warp.
-            let (sample, lum_pdf) = self.luminance.sample_with([u.z[i], u.y[i]], &bl);
-            let (u_m, vndf_pdf) = self.vndf.sample_with(sample, &bl);
-            let s = self.spectrum_with(sample, &bl, u_m, [g.u_wi[0][i], g.u_wi[1][i]]);
-            d.u_m[0][i] = u_m[0];
-            d.u_m[1][i] = u_m[1];
-            d.pdf[i] = vndf_pdf * lum_pdf;
-            d.spec.x[i] = s[0];
-            d.spec.y[i] = s[1];
-            d.spec.z[i] = s[2];
-        }
-        crate::simd_dispatch!(sample_records(iso, &a, &g, &signs, &d, out));
+    pub(super) fn sample_lanes(&self, wo: &Dirs, u: &Dirs, valid: &Mask, _n: usize, out: &mut SampleLanes) {
+        by_slices!(self, sample_kernel(wo, u, valid, out))
     }
 }
 
