@@ -228,20 +228,11 @@ impl Marginal2D {
     /// The interpolant at `pos` for the slices of `b`.
     #[inline]
     pub fn eval_with(&self, pos: [f32; 2], b: &Blend) -> f32 {
-        self.eval_slices(pos, b, 1, 0)
-    }
-
-    /// For a table whose last parameter is a channel index 0..3 over the
-    /// grids `b` was made for (the `rgb` table of an RGL file): the three
-    /// channels at `pos`.
-    #[inline]
-    pub fn eval_channels_with(&self, pos: [f32; 2], b: &Blend) -> [f32; 3] {
-        debug_assert!(self.param_values.last().is_some_and(|c| c.len() == 3));
-        [self.eval_slices(pos, b, 3, 0), self.eval_slices(pos, b, 3, 1), self.eval_slices(pos, b, 3, 2)]
+        self.eval_slices(pos, b)
     }
 
     #[inline(always)]
-    fn eval_slices(&self, pos: [f32; 2], b: &Blend, scale: usize, add: usize) -> f32 {
+    fn eval_slices(&self, pos: [f32; 2], b: &Blend) -> f32 {
         let n_data = self.w * self.h;
         let mut p = [pos[0].clamp(0.0, 1.0) * self.inv_patch_size[0], pos[1].clamp(0.0, 1.0) * self.inv_patch_size[1]];
         let ox = (p[0] as usize).min(self.w - 2);
@@ -251,7 +242,7 @@ impl Marginal2D {
         let i = ox + oy * self.w;
         let (mut v00, mut v10, mut v01, mut v11) = (0.0, 0.0, 0.0, 0.0);
         for k in 0..4 {
-            let d = &self.data[(b.slice[k] * scale + add) * n_data + i..];
+            let d = &self.data[b.slice[k] * n_data + i..];
             let wk = b.w[k];
             v00 += wk * d[0];
             v10 += wk * d[1];
@@ -389,14 +380,13 @@ mod tests {
 
     #[test]
     fn blended_lookups_match_the_generic_ones() {
-        // Two parameters (3 x 4 grid values) and a channel index, as an RGL rgb table.
+        // Two parameters (3 x 4 grid values), and one of them only.
         let (w, h) = (4, 3);
         let (p0, p1) = (vec![-1.0f32, 0.5, 2.0], vec![0.0f32, 0.2, 0.5, 1.0]);
         let mut d = vec![];
-        for k in 0..(3 * 4 * 3 * w * h) {
+        for k in 0..(3 * 4 * w * h) {
             d.push(0.05 + (k as f32 * 0.731).sin().abs());
         }
-        let rgb = Marginal2D::new(&d, w, h, vec![p0.clone(), p1.clone(), vec![0.0, 1.0, 2.0]], false, false);
         let two = Marginal2D::new(&d[..3 * 4 * w * h], w, h, vec![p0.clone(), p1.clone()], true, true);
         let one = Marginal2D::new(&d[..4 * w * h], w, h, vec![vec![7.0], p1.clone()], true, true);
         let mut rng = Pcg32::new(3, 5);
@@ -407,12 +397,6 @@ mod tests {
                 let b = m.blend(&par);
                 let (g, f) = (m.eval(pos, &par), m.eval_with(pos, &b));
                 assert!((g - f).abs() <= 1e-5 * g.abs().max(1.0), "{g} {f}");
-            }
-            let b = two.blend(&par);
-            let c = rgb.eval_channels_with(pos, &b);
-            for (ch, v) in c.iter().enumerate() {
-                let g = rgb.eval(pos, &[par[0], par[1], ch as f32]);
-                assert!((g - v).abs() <= 1e-5 * g.abs().max(1.0), "channel {ch}: {g} {v}");
             }
         }
     }

@@ -3,6 +3,7 @@
 
 pub mod marginal;
 pub mod merl;
+pub mod rgb_grid;
 pub mod rgl;
 pub mod spectrum;
 pub mod tensor;

@@ -27,7 +27,8 @@
 //! Reference: J. Dupuy, W. Jakob, 2018; Mitsuba 3 `measured` plugin;
 //! pbrt-v4 `MeasuredBxDF`.
 
-use super::marginal::Marginal2D;
+use super::marginal::{Blend, Marginal2D};
+use super::rgb_grid::RgbGrid;
 use super::spectrum::rgb_weights;
 use super::tensor::TensorFile;
 use crate::bsdf::{Bsdf, Context, Lobe, Model, Sample};
@@ -75,7 +76,7 @@ pub struct Rgl {
     sigma: Marginal2D,
     vndf: Marginal2D,
     luminance: Marginal2D,
-    rgb: Marginal2D,
+    rgb: RgbGrid,
     isotropic: bool,
     jacobian: bool,
     reduction: i32,
@@ -169,7 +170,7 @@ impl Rgl {
             need(wl.windows(2).all(|p| p[0] < p[1]), format!("'wavelengths'{} must be increasing", at("wavelengths")))?;
             spec = spectra_to_rgb(&spec, np * nt, nwl, h * w, &wl);
         }
-        let rgb = Marginal2D::new(&spec, w, h, vec![phi_i.clone(), theta_i.clone(), vec![0.0, 1.0, 2.0]], false, false);
+        let rgb = RgbGrid::new(&spec, w, h);
         Ok(Rgl {
             description,
             path: path.display().to_string(),
@@ -207,12 +208,8 @@ impl Rgl {
 
     /// The reflectance times cosine in table coordinates.
     #[inline]
-    fn spectrum(&self, sample: [f32; 2], phi_i: f32, theta_i: f32, u_m: [f32; 2], u_wi: [f32; 2]) -> Rgb {
-        let mut s = Rgb::new(
-            self.rgb.eval(sample, &[phi_i, theta_i, 0.0]),
-            self.rgb.eval(sample, &[phi_i, theta_i, 1.0]),
-            self.rgb.eval(sample, &[phi_i, theta_i, 2.0]),
-        );
+    fn spectrum(&self, sample: [f32; 2], bl: &Blend, u_m: [f32; 2], u_wi: [f32; 2]) -> Rgb {
+        let mut s = Rgb::from_array(self.rgb.eval(sample, bl));
         if self.jacobian {
             s *= self.ndf.eval(u_m, &[]) / (4.0 * self.sigma.eval(u_wi, &[]));
         }
@@ -234,12 +231,13 @@ impl Rgl {
         let u_wi = [theta2u(theta_i), phi2u(phi_i)];
         let mut u_m = [theta2u(theta_m), phi2u(if self.isotropic { phi_m - phi_i } else { phi_m })];
         u_m[1] -= u_m[1].floor();
-        let params = [phi_i, theta_i];
-        let (sample, vndf_pdf) = self.vndf.invert(u_m, &params);
-        let f = if want_f { self.spectrum(sample, phi_i, theta_i, u_m, u_wi) } else { Rgb::ZERO };
+        // The slice blend of the incident angles, shared by the vndf, luminance and rgb tables.
+        let bl = self.vndf.blend(&[phi_i, theta_i]);
+        let (sample, vndf_pdf) = self.vndf.invert_with(u_m, &bl);
+        let f = if want_f { self.spectrum(sample, &bl, u_m, u_wi) } else { Rgb::ZERO };
         let mut pdf = 0.0;
         if want_pdf {
-            let lum = self.luminance.eval(sample, &params);
+            let lum = self.luminance.eval_with(sample, &bl);
             // Not √(1 − cos²): that loses all digits where m is near the normal (mirror pairs).
             let sin_m = (m.x * m.x + m.y * m.y).sqrt();
             let jac = (2.0 * PI * PI * u_m[0] * sin_m).max(1e-6) * 4.0 * a.dot(m);
@@ -280,11 +278,11 @@ impl Bsdf for Rgl {
         let (sx, sy) = self.reduce(&mut a, None);
         let theta_i = elevation(a);
         let phi_i = a.y.atan2(a.x);
-        let params = [phi_i, theta_i];
+        let bl = self.vndf.blend(&[phi_i, theta_i]);
         let u_wi = [theta2u(theta_i), phi2u(phi_i)];
         // Mitsuba passes (sample2.y, sample2.x) to the luminance warp.
-        let (sample, lum_pdf) = self.luminance.sample([u.z, u.y], &params);
-        let (u_m, ndf_pdf) = self.vndf.sample(sample, &params);
+        let (sample, lum_pdf) = self.luminance.sample_with([u.z, u.y], &bl);
+        let (u_m, ndf_pdf) = self.vndf.sample_with(sample, &bl);
         let mut phi_m = u2phi(u_m[1]);
         let theta_m = u2theta(u_m[0]);
         if self.isotropic {
@@ -296,7 +294,7 @@ impl Bsdf for Rgl {
         let jac = (2.0 * PI * PI * u_m[0] * st).max(1e-6) * 4.0 * a.dot(m);
         let mut wi = m * (2.0 * m.dot(a)) - a;
         let pdf = ndf_pdf * lum_pdf / jac;
-        let spec = self.spectrum(sample, phi_i, theta_i, u_m, u_wi);
+        let spec = self.spectrum(sample, &bl, u_m, u_wi);
         wi.x = mulsign_neg(wi.x, sx);
         wi.y = mulsign_neg(wi.y, sy);
         if wi.z <= 0.0 || !(pdf > 0.0) || !pdf.is_finite() {

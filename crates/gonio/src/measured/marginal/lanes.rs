@@ -69,6 +69,15 @@ fn sample_segment(s: f32, inv_width: f32, v0: f32, v1: f32) -> f32 {
     }
 }
 
+/// `(x as usize).min(last)` for x ≥ 0 or NaN (NaN gives 0), without the
+/// saturating conversion, which does not vectorize well.
+#[inline(always)]
+fn cell_index(x: f32, last: i32) -> i32 {
+    let x = x.max(0.0).min(last as f32);
+    // SAFETY: x is in [0, last] (max turns NaN into 0).
+    unsafe { x.to_int_unchecked::<i32>() }
+}
+
 /// Largest power of two ≤ n (n ≥ 1).
 fn top_step(n: i32) -> i32 {
     1 << (31 - n.leading_zeros() as i32)
@@ -134,8 +143,8 @@ impl Marginal2D {
         for i in 0..LANES {
             let x = pos[0][i].clamp(0.0, 1.0) * inv[0];
             let y = pos[1][i].clamp(0.0, 1.0) * inv[1];
-            let ox = (x as i32).clamp(0, w - 2);
-            let oy = (y as i32).clamp(0, h - 2);
+            let ox = cell_index(x, w - 2);
+            let oy = cell_index(y, h - 2);
             frac[0][i] = x - ox as f32;
             frac[1][i] = y - oy as f32;
             cell[i] = ox + oy * w;
@@ -172,9 +181,8 @@ impl Marginal2D {
         }
     }
 
-    /// The interpolant at `pos` for the slices of `b`, per lane. For a table
-    /// with a trailing channel parameter (`rgb`), `channels` = 3 and `channel`
-    /// picks one; otherwise 1 and 0.
+    /// The interpolant at `pos` for the slices of `b`, per lane (`channels` = 1,
+    /// `channel` = 0 except for a table with a trailing channel parameter).
     #[inline(always)]
     pub fn eval_lanes<const N: usize>(&self, pos: &[Lanes; 2], b: &LaneBlend<N>, channels: usize, channel: usize, out: &mut Lanes) {
         let n_data = (self.w * self.h) as i32;
@@ -185,22 +193,6 @@ impl Marginal2D {
         self.corners(b, channels as i32 * n_data, channel as i32 * n_data, &cell, &mut v);
         for i in 0..LANES {
             out[i] = lerp(lerp(v[0][i], v[1][i], frac[0][i]), lerp(v[2][i], v[3][i], frac[0][i]), frac[1][i]);
-        }
-    }
-
-    /// The three channels of an `rgb` table at `pos` (cell and offsets found once).
-    #[inline(always)]
-    pub fn eval_channels_lanes<const N: usize>(&self, pos: &[Lanes; 2], b: &LaneBlend<N>, out: &mut [Lanes; 3]) {
-        let n_data = (self.w * self.h) as i32;
-        let (mut cell, mut row, mut col) = ([0; LANES], [0; LANES], [0; LANES]);
-        let mut frac = [[0.0; LANES]; 2];
-        self.cells(pos, &mut cell, &mut frac, &mut row, &mut col);
-        for (c, o) in out.iter_mut().enumerate() {
-            let mut v = [[0.0; LANES]; 4];
-            self.corners(b, 3 * n_data, c as i32 * n_data, &cell, &mut v);
-            for i in 0..LANES {
-                o[i] = lerp(lerp(v[0][i], v[1][i], frac[0][i]), lerp(v[2][i], v[3][i], frac[0][i]), frac[1][i]);
-            }
         }
     }
 
@@ -432,35 +424,6 @@ mod tests {
                     _ => check::<1>(&m, span, &mut rng),
                 }
             }
-        }
-    }
-
-    #[test]
-    fn three_channel_lookups_equal_the_scalar_ones() {
-        let (w, h) = (6, 4);
-        let mut rng = Pcg32::new(8, 2);
-        let data: Vec<f32> = (0..2 * 3 * 3 * w * h).map(|_| rng.next_f32()).collect();
-        let (p0, p1) = (vec![0.0f32, 1.0], vec![0.0f32, 0.3, 1.0]);
-        let rgb = Marginal2D::new(&data, w, h, vec![p0.clone(), p1.clone(), vec![0.0, 1.0, 2.0]], false, false);
-        let warp = Marginal2D::new(&data[..2 * 3 * w * h], w, h, vec![p0, p1], true, true);
-        let (mut par, mut pos) = ([[0.0; LANES]; 2], [[0.0; LANES]; 2]);
-        for i in 0..LANES {
-            par = par.map(|mut p| {
-                p[i] = rng.next_f32() * 1.4 - 0.2;
-                p
-            });
-            pos = pos.map(|mut p| {
-                p[i] = rng.next_f32();
-                p
-            });
-        }
-        let mut b = LaneBlend::<4>::default();
-        warp.blend_lanes(&par[0], &par[1], warp.live_slices().1, &mut b);
-        let mut out = [[0.0; LANES]; 3];
-        rgb.eval_channels_lanes(&pos, &b, &mut out);
-        for i in 0..LANES {
-            let c = rgb.eval_channels_with([pos[0][i], pos[1][i]], &warp.blend(&[par[0][i], par[1][i]]));
-            assert_eq!([out[0][i], out[1][i], out[2][i]].map(f32::to_bits), c.map(f32::to_bits));
         }
     }
 }

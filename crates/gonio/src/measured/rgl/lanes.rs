@@ -1,14 +1,16 @@
 //! Chunk kernels of the `measured` (RGL) model for the batch path.
 //!
 //! Each query splits into geometry (folding, half vector, four angles and
-//! their table coordinates, the sampling Jacobian) and table work (binary
-//! searches and gathers in the warps of Dupuy & Jakob 2018). The geometry is
-//! straight-line code over the chunk's lanes, vectorized under
-//! `simd_dispatch!` with a branch-free `atan2`; the table work runs per lane
-//! and computes the slice blend of the incident angles once, shared by the
-//! `vndf`, `luminance` and `rgb` tables (the scalar path recomputes it per
-//! table and per channel). The scalar `eval`/`pdf`/`sample` of `Rgl` stay
-//! the reference: `tests/batch_kernels.rs` checks these kernels against them.
+//! their table coordinates, the sampling Jacobian) and table work (searches
+//! and lookups in the warps of Dupuy & Jakob 2018). Both are straight-line
+//! code over the chunk's lanes, compiled per SIMD variant by `simd_dispatch!`:
+//! the geometry with a branch-free `atan2`, the table work with the lane
+//! warps of `Marginal2D` (gathers, fixed-count searches) and the interleaved
+//! [`RgbGrid`](crate::measured::rgb_grid::RgbGrid). The slice blend of the
+//! incident angles is computed once per query and shared by the `vndf`,
+//! `luminance` and `rgb` tables, keeping only the slices that can carry weight
+//! (2 of 4 for an isotropic file). The scalar `eval`/`pdf`/`sample` of `Rgl`
+//! stay the reference: `tests/batch_kernels.rs` checks these kernels against them.
 
 use crate::measured::marginal::{LaneBlend, Lanes, UNIT};
 use super::Rgl;
@@ -213,7 +215,7 @@ fn invert_pairs<const N: usize>(m: &Rgl, keep: [usize; 4], wi: &Dirs, wo: &Dirs,
 /// The reflectance times cosine at warped positions `sample`, for the slices of `b`.
 #[inline(always)]
 fn spectrum<const N: usize>(m: &Rgl, sample: &[Lanes; 2], b: &LaneBlend<N>, u_m: &[Lanes; 2], u_wi: &[Lanes; 2], s: &mut [Lanes; 3]) {
-    m.rgb.eval_channels_lanes(sample, b, s);
+    m.rgb.eval_lanes(sample, b, s);
     if m.jacobian {
         let (mut d, mut sigma) = ([0.0; LANES], [0.0; LANES]);
         m.ndf.eval_lanes(u_m, &UNIT, 1, 0, &mut d);

@@ -1,0 +1,149 @@
+//! The reflectance table of an RGL material (`rgb`, Dupuy & Jakob 2018) with
+//! the three channels of a pixel side by side.
+//!
+//! The file stores each channel as its own image per slice; a lookup then
+//! touches three separate images per slice and corner. Interleaved, the 12
+//! values of a slice's cell lie in two runs of six floats (one per row), so
+//! a lookup reads a quarter of the cache lines. Slices are blended with the
+//! [`Blend`] of the `vndf` / `luminance` warps (same incident-angle grids);
+//! the value is the bilinear interpolant of `Marginal2D::eval` (without
+//! normalization).
+
+use super::marginal::{lerp, Blend, LaneBlend, Lanes};
+use crate::simd::LANES;
+
+#[derive(Clone, Debug)]
+pub struct RgbGrid {
+    w: usize,
+    h: usize,
+    inv_patch_size: [f32; 2],
+    /// slices × h × w × 3.
+    data: Vec<f32>,
+}
+
+impl RgbGrid {
+    /// From `slices × 3 × h × w` values (the file's layout).
+    pub fn new(planar: &[f32], w: usize, h: usize) -> RgbGrid {
+        assert!(w >= 2 && h >= 2 && planar.len() % (3 * w * h) == 0);
+        assert!(planar.len() < i32::MAX as usize, "RGB table too large for 32-bit lane indices");
+        let n = w * h;
+        let mut data = vec![0f32; planar.len()];
+        for (s, src) in planar.chunks_exact(3 * n).enumerate() {
+            let dst = &mut data[s * 3 * n..(s + 1) * 3 * n];
+            for c in 0..3 {
+                for (p, v) in src[c * n..(c + 1) * n].iter().enumerate() {
+                    dst[3 * p + c] = *v;
+                }
+            }
+        }
+        RgbGrid { w, h, inv_patch_size: [(w - 1) as f32, (h - 1) as f32], data }
+    }
+
+    /// The three channels at `pos` ∈ [0, 1]² for the slices of `b`.
+    pub fn eval(&self, pos: [f32; 2], b: &Blend) -> [f32; 3] {
+        let n3 = 3 * self.w * self.h;
+        let mut p = [pos[0].clamp(0.0, 1.0) * self.inv_patch_size[0], pos[1].clamp(0.0, 1.0) * self.inv_patch_size[1]];
+        let ox = (p[0] as usize).min(self.w - 2);
+        let oy = (p[1] as usize).min(self.h - 2);
+        p[0] -= ox as f32;
+        p[1] -= oy as f32;
+        let i = 3 * (ox + oy * self.w);
+        let mut v = [[0f32; 3]; 4];
+        for k in 0..4 {
+            let d = &self.data[b.slice[k] * n3 + i..];
+            let wk = b.w[k];
+            for c in 0..3 {
+                v[0][c] += wk * d[c];
+                v[1][c] += wk * d[3 + c];
+                v[2][c] += wk * d[3 * self.w + c];
+                v[3][c] += wk * d[3 * self.w + 3 + c];
+            }
+        }
+        [0, 1, 2].map(|c| lerp(lerp(v[0][c], v[1][c], p[0]), lerp(v[2][c], v[3][c], p[0]), p[1]))
+    }
+
+    /// [`eval`](Self::eval) per lane.
+    #[inline(always)]
+    pub fn eval_lanes<const N: usize>(&self, pos: &[Lanes; 2], b: &LaneBlend<N>, out: &mut [Lanes; 3]) {
+        let (w, h) = (self.w as i32, self.h as i32);
+        let n3 = 3 * w * h;
+        let row = 3 * w;
+        let inv = self.inv_patch_size;
+        let data = &self.data[..];
+        for i in 0..LANES {
+            let x = pos[0][i].clamp(0.0, 1.0) * inv[0];
+            let y = pos[1][i].clamp(0.0, 1.0) * inv[1];
+            let (ox, oy) = (cell_index(x, w - 2), cell_index(y, h - 2));
+            let (fx, fy) = (x - ox as f32, y - oy as f32);
+            let cell = 3 * (ox + oy * w);
+            let mut v = [[0f32; 3]; 4];
+            for k in 0..N {
+                let s = b.slice[k][i] * n3 + cell;
+                let wk = b.w[k][i];
+                for c in 0..3usize {
+                    let s = s + c as i32;
+                    let a = [at(data, s), at(data, s + 3), at(data, s + row), at(data, s + row + 3)];
+                    for (vj, aj) in v.iter_mut().zip(a) {
+                        vj[c] = if k == 0 { wk * aj } else { vj[c] + wk * aj };
+                    }
+                }
+            }
+            for c in 0..3 {
+                out[c][i] = lerp(lerp(v[0][c], v[1][c], fx), lerp(v[2][c], v[3][c], fx), fy);
+            }
+        }
+    }
+}
+
+#[inline(always)]
+fn at(table: &[f32], i: i32) -> f32 {
+    debug_assert!(i >= 0 && (i as usize) < table.len());
+    // SAFETY: cells are clamped into the grid and slices come from a blend over its slices.
+    unsafe { *table.get_unchecked(i as usize) }
+}
+
+/// `(x as usize).min(last)` for x ≥ 0 or NaN (NaN gives 0).
+#[inline(always)]
+fn cell_index(x: f32, last: i32) -> i32 {
+    let x = x.max(0.0).min(last as f32);
+    // SAFETY: x is in [0, last] (max turns NaN into 0).
+    unsafe { x.to_int_unchecked::<i32>() }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::measured::marginal::Marginal2D;
+    use crate::sampling::Pcg32;
+
+    #[test]
+    fn equals_the_planar_table_per_channel() {
+        let (w, h) = (5, 4);
+        let mut rng = Pcg32::new(21, 4);
+        let (p0, p1) = (vec![0.0f32, 1.0], vec![0.0f32, 0.4, 0.7, 1.0]);
+        let planar: Vec<f32> = (0..2 * 4 * 3 * w * h).map(|_| rng.next_f32()).collect();
+        let grid = RgbGrid::new(&planar, w, h);
+        let reference = Marginal2D::new(&planar, w, h, vec![p0.clone(), p1.clone(), vec![0.0, 1.0, 2.0]], false, false);
+        let warp = Marginal2D::new(&planar[..2 * 4 * w * h], w, h, vec![p0, p1], true, true);
+        let (mut par, mut pos) = ([[0.0; LANES]; 2], [[0.0; LANES]; 2]);
+        for i in 0..LANES {
+            for d in 0..2 {
+                par[d][i] = rng.next_f32() * 1.4 - 0.2;
+                pos[d][i] = if i % 5 == 0 { (i % 2) as f32 } else { rng.next_f32() * 1.2 - 0.1 };
+            }
+        }
+        let mut b = LaneBlend::<4>::default();
+        warp.blend_lanes(&par[0], &par[1], warp.live_slices().1, &mut b);
+        let mut lanes = [[0.0; LANES]; 3];
+        grid.eval_lanes(&pos, &b, &mut lanes);
+        for i in 0..LANES {
+            let (at, p) = ([pos[0][i], pos[1][i]], [par[0][i], par[1][i]]);
+            let scalar = grid.eval(at, &warp.blend(&p));
+            for c in 0..3 {
+                assert_eq!(lanes[c][i].to_bits(), scalar[c].to_bits(), "lanes vs scalar, channel {c} at {at:?} {p:?}");
+                let planar = reference.eval(at, &[p[0], p[1], c as f32]);
+                assert!((planar - scalar[c]).abs() <= 1e-5 * planar.abs().max(1.0), "channel {c} at {at:?} {p:?}: {planar} vs {}", scalar[c]);
+            }
+        }
+    }
+}
