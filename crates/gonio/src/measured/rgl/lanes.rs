@@ -44,9 +44,10 @@ impl Default for Angles {
 pub(super) fn atan2(y: f32, x: f32) -> f32 {
     let (ax, ay) = (x.abs(), y.abs());
     let (lo, hi) = (ax.min(ay), ax.max(ay));
-    let t = if hi > 0.0 { lo / hi } else { 0.0 };
-    let big = t > 0.414_213_57;
-    let r = if big { (t - 1.0) / (t + 1.0) } else { t };
+    // r = t or (t − 1)/(t + 1) for t = lo/hi, in one division.
+    let big = lo > 0.414_213_57 * hi;
+    let (num, den) = if big { (lo - hi, lo + hi) } else { (lo, hi) };
+    let r = if hi > 0.0 { num / den } else { 0.0 };
     let z = r * r;
     let p = (((8.053_744_5e-2 * z - 1.387_768_6e-1) * z + 1.997_771_1e-1) * z - 3.333_294_9e-1) * z * r + r;
     let a = if big { FRAC_PI_4 + p } else { p };
