@@ -37,6 +37,17 @@ fn binary_search(mut start: usize, mut end: usize, pred: impl Fn(usize) -> bool)
     start
 }
 
+/// Stride of the coarse copy of the conditional CDFs.
+pub(crate) const COARSE: usize = 16;
+
+/// Entries `min(COARSE·k, n) − 1`, k = 1..=⌈n/COARSE⌉, of each row of `n`
+/// entries: the probes of the first steps of a search over a row (those of
+/// at least `COARSE` entries), gathered into a table small enough for L1.
+fn coarse_cdf(cond: &[f32], n: usize) -> Vec<f32> {
+    let k = n.div_ceil(COARSE);
+    cond.chunks_exact(n).flat_map(|row| (1..=k).map(move |j| row[(COARSE * j).min(n) - 1])).collect()
+}
+
 #[derive(Clone, Debug)]
 pub struct Marginal2D {
     /// Grid resolution (width = x, height = y).
@@ -49,6 +60,8 @@ pub struct Marginal2D {
     data: Vec<f32>,
     marg_cdf: Vec<f32>,
     cond_cdf: Vec<f32>,
+    /// Every `COARSE`-th entry of each row of `cond_cdf` (see [`coarse_cdf`]).
+    coarse_cdf: Vec<f32>,
     normalized: bool,
 }
 
@@ -128,6 +141,7 @@ impl Marginal2D {
             param_values,
             param_strides: strides,
             data: out,
+            coarse_cdf: coarse_cdf(&cond, w - 1),
             marg_cdf: marg,
             cond_cdf: cond,
             normalized: normalize,

@@ -13,7 +13,7 @@
 //! Every table index is clamped into its table by construction (whatever the
 //! lane holds, NaN included), which is what makes the unchecked reads sound.
 
-use super::{lerp, Marginal2D, EPS, ONE_MINUS_EPS};
+use super::{lerp, Marginal2D, COARSE, EPS, ONE_MINUS_EPS};
 use crate::simd::LANES;
 
 pub type Lanes = [f32; LANES];
@@ -315,6 +315,23 @@ impl Marginal2D {
         let mut v1 = [0.0; LANES];
         let mut probe1 = [0i32; LANES];
         let mut step = top_step(end);
+        // Steps of COARSE entries or more probe only entries of the coarse copy.
+        let kc = (end as usize).div_ceil(COARSE) as i32;
+        let coarse = &self.coarse_cdf[..];
+        while step >= COARSE as i32 {
+            for i in 0..LANES {
+                let k = ((col[i] + step).min(end) + COARSE as i32 - 1) / COARSE as i32;
+                probe[i] = row[i] * kc + k - 1;
+                probe1[i] = probe[i] + kc;
+            }
+            blended(coarse, b, h * kc, &probe, &mut val);
+            blended(coarse, b, h * kc, &probe1, &mut v1);
+            for i in 0..LANES {
+                let cand = col[i] + step;
+                col[i] = if cand <= end && lerp(val[i], v1[i], sy[i]) < sx[i] { cand } else { col[i] };
+            }
+            step >>= 1;
+        }
         while step > 0 {
             for i in 0..LANES {
                 probe[i] = off[i] + (col[i] + step).min(end) - 1;
@@ -364,14 +381,16 @@ mod tests {
     fn tables() -> Vec<(Marginal2D, [f32; 2])> {
         let (w, h) = (7, 5);
         let mut rng = Pcg32::new(5, 9);
-        let data: Vec<f32> = (0..12 * w * h).map(|_| 0.05 + rng.next_f32()).collect();
+        let data: Vec<f32> = (0..(12 * w * h).max(4 * 40 * 3)).map(|_| 0.05 + rng.next_f32()).collect();
         let (p0, p1) = (vec![-1.0f32, 0.5, 2.0], vec![0.0f32, 0.2, 0.5, 1.0]);
         let mut out = vec![];
         for normalize in [true, false] {
-            out.push((Marginal2D::new(&data, w, h, vec![p0.clone(), p1.clone()], normalize, true), [4.0, 1.2]));
+            out.push((Marginal2D::new(&data[..12 * w * h], w, h, vec![p0.clone(), p1.clone()], normalize, true), [4.0, 1.2]));
             out.push((Marginal2D::new(&data[..4 * w * h], w, h, vec![vec![7.0], p1.clone()], normalize, true), [0.0, 1.2]));
             out.push((Marginal2D::new(&data[..3 * w * h], w, h, vec![p0.clone(), vec![3.0]], normalize, true), [4.0, 0.0]));
             out.push((Marginal2D::new(&data[..w * h], w, h, vec![], normalize, true), [0.0, 0.0]));
+            // Rows long enough for the coarse steps of the column search (39 entries: 3 coarse, the last partial).
+            out.push((Marginal2D::new(&data[..4 * 40 * 3], 40, 3, vec![vec![7.0], p1.clone()], normalize, true), [0.0, 1.2]));
         }
         out
     }
