@@ -2,9 +2,11 @@
 //! the three channels of a pixel side by side.
 //!
 //! The file stores each channel as its own image per slice; a lookup then
-//! touches three separate images per slice and corner. Interleaved, the 12
-//! values of a slice's cell lie in two runs of six floats (one per row), so
-//! a lookup reads a quarter of the cache lines. Slices are blended with the
+//! touches three separate images per slice and corner. Here a pixel's
+//! channels of all slices are side by side (slices inner, then pixels), so
+//! the values a lookup blends lie in four short runs (two pixels of two
+//! rows), a few cache lines instead of one per slice, channel and row.
+//! Slices are blended with the
 //! [`Blend`] of the `vndf` / `luminance` warps (same incident-angle grids);
 //! the value is the bilinear interpolant of `Marginal2D::eval` (without
 //! normalization).
@@ -16,8 +18,9 @@ use crate::simd::LANES;
 pub struct RgbGrid {
     w: usize,
     h: usize,
+    slices: usize,
     inv_patch_size: [f32; 2],
-    /// slices × h × w × 3.
+    /// h × w × slices × 3.
     data: Vec<f32>,
 }
 
@@ -27,36 +30,37 @@ impl RgbGrid {
         assert!(w >= 2 && h >= 2 && planar.len() % (3 * w * h) == 0);
         assert!(planar.len() < i32::MAX as usize, "RGB table too large for 32-bit lane indices");
         let n = w * h;
+        let slices = planar.len() / (3 * n);
         let mut data = vec![0f32; planar.len()];
         for (s, src) in planar.chunks_exact(3 * n).enumerate() {
-            let dst = &mut data[s * 3 * n..(s + 1) * 3 * n];
             for c in 0..3 {
                 for (p, v) in src[c * n..(c + 1) * n].iter().enumerate() {
-                    dst[3 * p + c] = *v;
+                    data[(p * slices + s) * 3 + c] = *v;
                 }
             }
         }
-        RgbGrid { w, h, inv_patch_size: [(w - 1) as f32, (h - 1) as f32], data }
+        RgbGrid { w, h, slices, inv_patch_size: [(w - 1) as f32, (h - 1) as f32], data }
     }
 
     /// The three channels at `pos` ∈ [0, 1]² for the slices of `b`.
     pub fn eval(&self, pos: [f32; 2], b: &Blend) -> [f32; 3] {
-        let n3 = 3 * self.w * self.h;
+        let px = 3 * self.slices;
         let mut p = [pos[0].clamp(0.0, 1.0) * self.inv_patch_size[0], pos[1].clamp(0.0, 1.0) * self.inv_patch_size[1]];
         let ox = (p[0] as usize).min(self.w - 2);
         let oy = (p[1] as usize).min(self.h - 2);
         p[0] -= ox as f32;
         p[1] -= oy as f32;
-        let i = 3 * (ox + oy * self.w);
+        let i = px * (ox + oy * self.w);
+        let row = px * self.w;
         let mut v = [[0f32; 3]; 4];
         for k in 0..4 {
-            let d = &self.data[b.slice[k] * n3 + i..];
+            let d = &self.data[i + 3 * b.slice[k]..];
             let wk = b.w[k];
             for c in 0..3 {
                 v[0][c] += wk * d[c];
-                v[1][c] += wk * d[3 + c];
-                v[2][c] += wk * d[3 * self.w + c];
-                v[3][c] += wk * d[3 * self.w + 3 + c];
+                v[1][c] += wk * d[px + c];
+                v[2][c] += wk * d[row + c];
+                v[3][c] += wk * d[row + px + c];
             }
         }
         [0, 1, 2].map(|c| lerp(lerp(v[0][c], v[1][c], p[0]), lerp(v[2][c], v[3][c], p[0]), p[1]))
@@ -66,8 +70,8 @@ impl RgbGrid {
     #[inline(always)]
     pub fn eval_lanes<const N: usize>(&self, pos: &[Lanes; 2], b: &LaneBlend<N>, out: &mut [Lanes; 3]) {
         let (w, h) = (self.w as i32, self.h as i32);
-        let n3 = 3 * w * h;
-        let row = 3 * w;
+        let px = 3 * self.slices as i32;
+        let row = px * w;
         let inv = self.inv_patch_size;
         let data = &self.data[..];
         for i in 0..LANES {
@@ -75,14 +79,14 @@ impl RgbGrid {
             let y = pos[1][i].clamp(0.0, 1.0) * inv[1];
             let (ox, oy) = (cell_index(x, w - 2), cell_index(y, h - 2));
             let (fx, fy) = (x - ox as f32, y - oy as f32);
-            let cell = 3 * (ox + oy * w);
+            let cell = px * (ox + oy * w);
             let mut v = [[0f32; 3]; 4];
             for k in 0..N {
-                let s = b.slice[k][i] * n3 + cell;
+                let s = cell + 3 * b.slice[k][i];
                 let wk = b.w[k][i];
                 for c in 0..3usize {
                     let s = s + c as i32;
-                    let a = [at(data, s), at(data, s + 3), at(data, s + row), at(data, s + row + 3)];
+                    let a = [at(data, s), at(data, s + px), at(data, s + row), at(data, s + row + px)];
                     for (vj, aj) in v.iter_mut().zip(a) {
                         vj[c] = if k == 0 { wk * aj } else { vj[c] + wk * aj };
                     }
