@@ -57,12 +57,27 @@ pub struct Marginal2D {
     inv_patch_size: [f32; 2],
     param_values: Vec<Vec<f32>>,
     param_strides: Vec<usize>,
+    /// Number of slices. Every table stores entry i of slice s at `i · n_slices + s`
+    /// (slices innermost), so the neighbouring slices a lookup blends share cache lines.
+    n_slices: usize,
     data: Vec<f32>,
     marg_cdf: Vec<f32>,
     cond_cdf: Vec<f32>,
     /// Every `COARSE`-th entry of each row of `cond_cdf` (see [`coarse_cdf`]).
     coarse_cdf: Vec<f32>,
     normalized: bool,
+}
+
+/// `slices` runs of `len / slices` values, one per slice, to slices innermost.
+fn slices_inner(v: &[f32], slices: usize) -> Vec<f32> {
+    let size = v.len() / slices;
+    let mut out = vec![0f32; v.len()];
+    for (s, run) in v.chunks_exact(size.max(1)).enumerate() {
+        for (i, x) in run.iter().enumerate() {
+            out[i * slices + s] = *x;
+        }
+    }
+    out
 }
 
 /// Up to three parameters: weights of the lower and upper neighbour per parameter.
@@ -74,7 +89,7 @@ impl Marginal2D {
     /// of parameter k. With `normalize`, each slice is scaled to integrate
     /// to 1; `sampling` builds the CDFs needed by `sample` / `invert`.
     pub fn new(data: &[f32], w: usize, h: usize, param_values: Vec<Vec<f32>>, normalize: bool, sampling: bool) -> Marginal2D {
-        assert!(w >= 2 && h >= 2 && param_values.len() <= 3);
+        assert!(w >= 2 && h >= 2 && param_values.len() <= 2);
         let mut strides = vec![0; param_values.len()];
         let mut slices = 1usize;
         for k in (0..param_values.len()).rev() {
@@ -140,10 +155,11 @@ impl Marginal2D {
             inv_patch_size: n_patches,
             param_values,
             param_strides: strides,
-            data: out,
-            coarse_cdf: coarse_cdf(&cond, w - 1),
-            marg_cdf: marg,
-            cond_cdf: cond,
+            n_slices: slices,
+            data: slices_inner(&out, slices),
+            coarse_cdf: slices_inner(&coarse_cdf(&cond, w - 1), slices),
+            marg_cdf: slices_inner(&marg, slices),
+            cond_cdf: slices_inner(&cond, slices),
             normalized: normalize,
         }
     }
@@ -172,40 +188,9 @@ impl Marginal2D {
         (offset, wgt)
     }
 
-    /// Blend of `table[i0 + off]` over the neighbouring slices (`size` = slice length).
-    #[inline]
-    fn lookup(&self, table: &[f32], off: usize, i0: usize, size: usize, w: &Weights) -> f32 {
-        self.lookup_dim(table, off, i0, size, w, self.param_values.len())
-    }
-
-    fn lookup_dim(&self, table: &[f32], off: usize, i0: usize, size: usize, w: &Weights, dim: usize) -> f32 {
-        if dim == 0 {
-            return table[i0 + off];
-        }
-        let stride = self.param_strides[dim - 1];
-        let v0 = self.lookup_dim(table, off, i0, size, w, dim - 1);
-        if stride == 0 {
-            return v0 * w[2 * dim - 2];
-        }
-        let v1 = self.lookup_dim(table, off, i0 + stride * size, size, w, dim - 1);
-        v0 * w[2 * dim - 2] + v1 * w[2 * dim - 1]
-    }
-
     /// The (normalized, if requested) interpolant at `pos` ∈ [0, 1]².
     pub fn eval(&self, pos: [f32; 2], param: &[f32]) -> f32 {
-        let (slice, wgt) = self.weights(param);
-        let n_data = self.w * self.h;
-        let mut p = [pos[0].clamp(0.0, 1.0) * self.inv_patch_size[0], pos[1].clamp(0.0, 1.0) * self.inv_patch_size[1]];
-        let ox = (p[0] as usize).min(self.w - 2);
-        let oy = (p[1] as usize).min(self.h - 2);
-        p[0] -= ox as f32;
-        p[1] -= oy as f32;
-        let idx = ox + oy * self.w + slice * n_data;
-        let v00 = self.lookup(&self.data, 0, idx, n_data, &wgt);
-        let v10 = self.lookup(&self.data, 1, idx, n_data, &wgt);
-        let v01 = self.lookup(&self.data, self.w, idx, n_data, &wgt);
-        let v11 = self.lookup(&self.data, self.w + 1, idx, n_data, &wgt);
-        lerp(lerp(v00, v10, p[0]), lerp(v01, v11, p[0]), p[1])
+        self.eval_with(pos, &self.blend(param))
     }
 
     fn sample_segment(s: f32, inv_width: f32, v0: f32, v1: f32) -> f32 {
@@ -247,7 +232,6 @@ impl Marginal2D {
 
     #[inline(always)]
     fn eval_slices(&self, pos: [f32; 2], b: &Blend) -> f32 {
-        let n_data = self.w * self.h;
         let mut p = [pos[0].clamp(0.0, 1.0) * self.inv_patch_size[0], pos[1].clamp(0.0, 1.0) * self.inv_patch_size[1]];
         let ox = (p[0] as usize).min(self.w - 2);
         let oy = (p[1] as usize).min(self.h - 2);
@@ -255,13 +239,13 @@ impl Marginal2D {
         p[1] -= oy as f32;
         let i = ox + oy * self.w;
         let (mut v00, mut v10, mut v01, mut v11) = (0.0, 0.0, 0.0, 0.0);
+        let (n, d) = (self.n_slices, &self.data);
         for k in 0..4 {
-            let d = &self.data[b.slice[k] * n_data + i..];
-            let wk = b.w[k];
-            v00 += wk * d[0];
-            v10 += wk * d[1];
-            v01 += wk * d[self.w];
-            v11 += wk * d[self.w + 1];
+            let (wk, sk) = (b.w[k], b.slice[k]);
+            v00 += wk * d[i * n + sk];
+            v10 += wk * d[(i + 1) * n + sk];
+            v01 += wk * d[(i + self.w) * n + sk];
+            v11 += wk * d[(i + self.w + 1) * n + sk];
         }
         lerp(lerp(v00, v10, p[0]), lerp(v01, v11, p[0]), p[1])
     }
@@ -274,10 +258,10 @@ impl Marginal2D {
     /// [`sample`](Self::sample) for the slices of `b`.
     pub fn sample_with(&self, u: [f32; 2], b: &Blend) -> ([f32; 2], f32) {
         let (w, h) = (self.w, self.h);
-        let (n_cond, n_marg, n_data) = (h * (w - 1), h - 1, w * h);
+        let n_marg = h - 1;
         let mut sx = u[0].clamp(EPS, ONE_MINUS_EPS);
         let mut sy = u[1].clamp(EPS, ONE_MINUS_EPS);
-        let marg = |i: usize| b.at(&self.marg_cdf, i, n_marg);
+        let marg = |i: usize| b.at(&self.marg_cdf, i, self.n_slices);
         if !self.normalized {
             sy *= marg(n_marg - 1);
         }
@@ -286,13 +270,13 @@ impl Marginal2D {
             sy -= marg(row - 1);
         }
         let off_cond = row * (w - 1);
-        let r0 = b.at(&self.cond_cdf, off_cond + w - 2, n_cond);
-        let r1 = b.at(&self.cond_cdf, off_cond + 2 * (w - 1) - 1, n_cond);
+        let r0 = b.at(&self.cond_cdf, off_cond + w - 2, self.n_slices);
+        let r1 = b.at(&self.cond_cdf, off_cond + 2 * (w - 1) - 1, self.n_slices);
         sy = Self::sample_segment(sy, self.inv_patch_size[1], r0, r1);
         sx *= lerp(r0, r1, sy);
         let cond = |i: usize| {
-            let v0 = b.at(&self.cond_cdf, off_cond + i, n_cond);
-            let v1 = b.at(&self.cond_cdf, off_cond + i + w - 1, n_cond);
+            let v0 = b.at(&self.cond_cdf, off_cond + i, self.n_slices);
+            let v1 = b.at(&self.cond_cdf, off_cond + i + w - 1, self.n_slices);
             lerp(v0, v1, sy)
         };
         // Roundoff can make every entry fall short; the last column is w-2.
@@ -301,10 +285,10 @@ impl Marginal2D {
             sx -= cond(col - 1);
         }
         let off_data = row * w + col;
-        let v00 = b.at(&self.data, off_data, n_data);
-        let v10 = b.at(&self.data, off_data + 1, n_data);
-        let v01 = b.at(&self.data, off_data + w, n_data);
-        let v11 = b.at(&self.data, off_data + w + 1, n_data);
+        let v00 = b.at(&self.data, off_data, self.n_slices);
+        let v10 = b.at(&self.data, off_data + 1, self.n_slices);
+        let v01 = b.at(&self.data, off_data + w, self.n_slices);
+        let v11 = b.at(&self.data, off_data + w + 1, self.n_slices);
         let c0 = lerp(v00, v01, sy);
         let c1 = lerp(v10, v11, sy);
         sx = Self::sample_segment(sx, self.inv_patch_size[0], c0, c1);
@@ -322,7 +306,7 @@ impl Marginal2D {
     /// [`invert`](Self::invert) for the slices of `b`.
     pub fn invert_with(&self, pos: [f32; 2], b: &Blend) -> ([f32; 2], f32) {
         let (w, h) = (self.w, self.h);
-        let (n_cond, n_marg, n_data) = (h * (w - 1), h - 1, w * h);
+        let n_marg = h - 1;
         let mut sx = pos[0].clamp(0.0, 1.0) * self.inv_patch_size[0];
         let mut sy = pos[1].clamp(0.0, 1.0) * self.inv_patch_size[1];
         let px = (sx as usize).min(w - 2);
@@ -330,29 +314,29 @@ impl Marginal2D {
         sx -= px as f32;
         sy -= py as f32;
         let off_data = py * w + px;
-        let v00 = b.at(&self.data, off_data, n_data);
-        let v10 = b.at(&self.data, off_data + 1, n_data);
-        let v01 = b.at(&self.data, off_data + w, n_data);
-        let v11 = b.at(&self.data, off_data + w + 1, n_data);
+        let v00 = b.at(&self.data, off_data, self.n_slices);
+        let v10 = b.at(&self.data, off_data + 1, self.n_slices);
+        let v01 = b.at(&self.data, off_data + w, self.n_slices);
+        let v11 = b.at(&self.data, off_data + w + 1, self.n_slices);
         let c0 = lerp(v00, v01, sy);
         let c1 = lerp(v10, v11, sy);
         let pdf = lerp(c0, c1, sx);
         sx = Self::invert_segment(sx, self.patch_size[0], c0, c1);
         let off_cond = py * (w - 1);
         if px > 0 {
-            let v0 = b.at(&self.cond_cdf, off_cond + px - 1, n_cond);
-            let v1 = b.at(&self.cond_cdf, off_cond + px - 1 + w - 1, n_cond);
+            let v0 = b.at(&self.cond_cdf, off_cond + px - 1, self.n_slices);
+            let v1 = b.at(&self.cond_cdf, off_cond + px - 1 + w - 1, self.n_slices);
             sx += lerp(v0, v1, sy);
         }
-        let r0 = b.at(&self.cond_cdf, off_cond + w - 2, n_cond);
-        let r1 = b.at(&self.cond_cdf, off_cond + 2 * (w - 1) - 1, n_cond);
+        let r0 = b.at(&self.cond_cdf, off_cond + w - 2, self.n_slices);
+        let r1 = b.at(&self.cond_cdf, off_cond + 2 * (w - 1) - 1, self.n_slices);
         sx /= lerp(r0, r1, sy);
         sy = Self::invert_segment(sy, self.patch_size[1], r0, r1);
         if py > 0 {
-            sy += b.at(&self.marg_cdf, py - 1, n_marg);
+            sy += b.at(&self.marg_cdf, py - 1, self.n_slices);
         }
         if !self.normalized {
-            sy /= b.at(&self.marg_cdf, n_marg - 1, n_marg);
+            sy /= b.at(&self.marg_cdf, n_marg - 1, self.n_slices);
         }
         ([sx, sy], pdf)
     }
@@ -367,10 +351,11 @@ pub struct Blend {
 }
 
 impl Blend {
-    /// Σ_k w_k · table[slice_k · size + i]: entry `i` of the blended slice.
+    /// Σ_k w_k · (entry `i` of slice k): entry `i` of the blended slice, in a table of `n` slices (slices innermost).
     #[inline(always)]
-    fn at(&self, table: &[f32], i: usize, size: usize) -> f32 {
-        self.w[0] * table[self.slice[0] * size + i] + self.w[1] * table[self.slice[1] * size + i] + self.w[2] * table[self.slice[2] * size + i] + self.w[3] * table[self.slice[3] * size + i]
+    fn at(&self, table: &[f32], i: usize, n: usize) -> f32 {
+        let t = &table[i * n..];
+        self.w[0] * t[self.slice[0]] + self.w[1] * t[self.slice[1]] + self.w[2] * t[self.slice[2]] + self.w[3] * t[self.slice[3]]
     }
 }
 
@@ -393,24 +378,54 @@ mod tests {
     }
 
     #[test]
-    fn blended_lookups_match_the_generic_ones() {
-        // Two parameters (3 x 4 grid values), and one of them only.
+    fn eval_is_the_normalized_interpolant_blended_over_slices() {
+        // Two parameters (3 x 4 grid values), and one of them only; an
+        // independent f64 reference: per-slice bilinear interpolant over its
+        // integral, blended with hat weights of each parameter grid.
         let (w, h) = (4, 3);
         let (p0, p1) = (vec![-1.0f32, 0.5, 2.0], vec![0.0f32, 0.2, 0.5, 1.0]);
-        let mut d = vec![];
-        for k in 0..(3 * 4 * w * h) {
-            d.push(0.05 + (k as f32 * 0.731).sin().abs());
-        }
-        let two = Marginal2D::new(&d[..3 * 4 * w * h], w, h, vec![p0.clone(), p1.clone()], true, true);
+        let d: Vec<f32> = (0..3 * 4 * w * h).map(|k| 0.05 + (k as f32 * 0.731).sin().abs()).collect();
+        let hat = |grid: &[f32], p: f32| -> Vec<f64> {
+            let p = p.clamp(grid[0], grid[grid.len() - 1]) as f64;
+            (0..grid.len())
+                .map(|i| {
+                    let g = |j: usize| grid[j] as f64;
+                    let left = if i > 0 && p <= g(i) && p >= g(i - 1) { (p - g(i - 1)) / (g(i) - g(i - 1)) } else { 0.0 };
+                    let right = if i + 1 < grid.len() && p >= g(i) && p <= g(i + 1) { (g(i + 1) - p) / (g(i + 1) - g(i)) } else { 0.0 };
+                    if grid.len() == 1 { 1.0 } else { left.max(right) }
+                })
+                .collect()
+        };
+        let slice_value = |s: usize, pos: [f32; 2]| -> f64 {
+            let img: Vec<f64> = d[s * w * h..(s + 1) * w * h].iter().map(|&v| v as f64).collect();
+            let v = |x: usize, y: usize| img[y * w + x];
+            let mut integral = 0.0;
+            for y in 0..h - 1 {
+                for x in 0..w - 1 {
+                    integral += (v(x, y) + v(x + 1, y) + v(x, y + 1) + v(x + 1, y + 1)) / 4.0 / ((w - 1) * (h - 1)) as f64;
+                }
+            }
+            let (x, y) = (pos[0] as f64 * (w - 1) as f64, pos[1] as f64 * (h - 1) as f64);
+            let (ix, iy) = ((x as usize).min(w - 2), (y as usize).min(h - 2));
+            let (fx, fy) = (x - ix as f64, y - iy as f64);
+            ((1.0 - fy) * ((1.0 - fx) * v(ix, iy) + fx * v(ix + 1, iy)) + fy * ((1.0 - fx) * v(ix, iy + 1) + fx * v(ix + 1, iy + 1))) / integral
+        };
+        let two = Marginal2D::new(&d, w, h, vec![p0.clone(), p1.clone()], true, true);
         let one = Marginal2D::new(&d[..4 * w * h], w, h, vec![vec![7.0], p1.clone()], true, true);
         let mut rng = Pcg32::new(3, 5);
         for _ in 0..500 {
             let pos = [rng.next_f32(), rng.next_f32()];
             let par = [rng.next_f32() * 4.0 - 1.5, rng.next_f32() * 1.2 - 0.1];
-            for m in [&two, &one] {
-                let b = m.blend(&par);
-                let (g, f) = (m.eval(pos, &par), m.eval_with(pos, &b));
-                assert!((g - f).abs() <= 1e-5 * g.abs().max(1.0), "{g} {f}");
+            for (m, grid0) in [(&two, &p0[..]), (&one, &[7.0f32][..])] {
+                let (h0, h1) = (hat(grid0, par[0]), hat(&p1, par[1]));
+                let mut expected = 0.0;
+                for (i, a) in h0.iter().enumerate() {
+                    for (j, b) in h1.iter().enumerate() {
+                        expected += a * b * slice_value(i * p1.len() + j, pos);
+                    }
+                }
+                let got = m.eval(pos, &par) as f64;
+                assert!((got - expected).abs() <= 1e-5 * expected.abs().max(1.0), "{pos:?} {par:?}: {got} vs {expected}");
             }
         }
     }

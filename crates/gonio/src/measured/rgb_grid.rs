@@ -127,7 +127,16 @@ mod tests {
         let (p0, p1) = (vec![0.0f32, 1.0], vec![0.0f32, 0.4, 0.7, 1.0]);
         let planar: Vec<f32> = (0..2 * 4 * 3 * w * h).map(|_| rng.next_f32()).collect();
         let grid = RgbGrid::new(&planar, w, h);
-        let reference = Marginal2D::new(&planar, w, h, vec![p0.clone(), p1.clone(), vec![0.0, 1.0, 2.0]], false, false);
+        // Independent reference: bilinear interpolation of each planar image, blended over the slices.
+        let image = |slice: usize, c: usize, at: [f32; 2]| -> f32 {
+            let img = &planar[(slice * 3 + c) * w * h..][..w * h];
+            let x = at[0].clamp(0.0, 1.0) * (w - 1) as f32;
+            let y = at[1].clamp(0.0, 1.0) * (h - 1) as f32;
+            let (ix, iy) = ((x as usize).min(w - 2), (y as usize).min(h - 2));
+            let (fx, fy) = (x - ix as f32, y - iy as f32);
+            let v = |dx: usize, dy: usize| img[(iy + dy) * w + ix + dx];
+            (1.0 - fy) * ((1.0 - fx) * v(0, 0) + fx * v(1, 0)) + fy * ((1.0 - fx) * v(0, 1) + fx * v(1, 1))
+        };
         let warp = Marginal2D::new(&planar[..2 * 4 * w * h], w, h, vec![p0, p1], true, true);
         let (mut par, mut pos) = ([[0.0; LANES]; 2], [[0.0; LANES]; 2]);
         for i in 0..LANES {
@@ -142,10 +151,11 @@ mod tests {
         grid.eval_lanes(&pos, &b, &mut lanes);
         for i in 0..LANES {
             let (at, p) = ([pos[0][i], pos[1][i]], [par[0][i], par[1][i]]);
-            let scalar = grid.eval(at, &warp.blend(&p));
+            let sb = warp.blend(&p);
+            let scalar = grid.eval(at, &sb);
             for c in 0..3 {
                 assert_eq!(lanes[c][i].to_bits(), scalar[c].to_bits(), "lanes vs scalar, channel {c} at {at:?} {p:?}");
-                let planar = reference.eval(at, &[p[0], p[1], c as f32]);
+                let planar: f32 = (0..4).map(|k| sb.w[k] * image(sb.slice[k], c, at)).sum();
                 assert!((planar - scalar[c]).abs() <= 1e-5 * planar.abs().max(1.0), "channel {c} at {at:?} {p:?}: {planar} vs {}", scalar[c]);
             }
         }

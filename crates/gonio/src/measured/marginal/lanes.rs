@@ -44,13 +44,15 @@ fn at(table: &[f32], i: i32) -> f32 {
     unsafe { *table.get_unchecked(i as usize) }
 }
 
-/// Σ_k w_k · table[slice_k · size + idx] per lane (the scalar `Blend::at`).
+/// Σ_k w_k · (entry idx of slice k) per lane, in a table of `n` slices
+/// stored innermost (the scalar `Blend::at`).
 #[inline(always)]
-fn blended<const N: usize>(table: &[f32], b: &LaneBlend<N>, size: i32, idx: &Index, out: &mut Lanes) {
+fn blended<const N: usize>(table: &[f32], b: &LaneBlend<N>, n: i32, idx: &Index, out: &mut Lanes) {
     for i in 0..LANES {
-        let mut acc = b.w[0][i] * at(table, b.slice[0][i] * size + idx[i]);
+        let base = idx[i] * n;
+        let mut acc = b.w[0][i] * at(table, base + b.slice[0][i]);
         for k in 1..N {
-            acc += b.w[k][i] * at(table, b.slice[k][i] * size + idx[i]);
+            acc += b.w[k][i] * at(table, base + b.slice[k][i]);
         }
         out[i] = acc;
     }
@@ -155,16 +157,17 @@ impl Marginal2D {
 
     /// The four corners of each lane's cell, blended over the slices of `b`.
     #[inline(always)]
-    fn corners<const N: usize>(&self, b: &LaneBlend<N>, size: i32, base: i32, cell: &Index, v: &mut [Lanes; 4]) {
-        let w = self.w as i32;
+    fn corners<const N: usize>(&self, b: &LaneBlend<N>, cell: &Index, v: &mut [Lanes; 4]) {
+        let n = self.n_slices as i32;
+        let (dx, dy) = (n, self.w as i32 * n);
         let data = &self.data[..];
         for i in 0..LANES {
-            let c = base + cell[i];
+            let c = cell[i] * n;
             let (mut v00, mut v10, mut v01, mut v11) = (0.0, 0.0, 0.0, 0.0);
             for k in 0..N {
-                let s = b.slice[k][i] * size + c;
+                let s = c + b.slice[k][i];
                 let wk = b.w[k][i];
-                let (a00, a10, a01, a11) = (at(data, s), at(data, s + 1), at(data, s + w), at(data, s + w + 1));
+                let (a00, a10, a01, a11) = (at(data, s), at(data, s + dx), at(data, s + dy), at(data, s + dy + dx));
                 if k == 0 {
                     (v00, v10, v01, v11) = (wk * a00, wk * a10, wk * a01, wk * a11);
                 } else {
@@ -181,16 +184,14 @@ impl Marginal2D {
         }
     }
 
-    /// The interpolant at `pos` for the slices of `b`, per lane (`channels` = 1,
-    /// `channel` = 0 except for a table with a trailing channel parameter).
+    /// The interpolant at `pos` for the slices of `b`, per lane.
     #[inline(always)]
-    pub fn eval_lanes<const N: usize>(&self, pos: &[Lanes; 2], b: &LaneBlend<N>, channels: usize, channel: usize, out: &mut Lanes) {
-        let n_data = (self.w * self.h) as i32;
+    pub fn eval_lanes<const N: usize>(&self, pos: &[Lanes; 2], b: &LaneBlend<N>, out: &mut Lanes) {
         let (mut cell, mut row, mut col) = ([0; LANES], [0; LANES], [0; LANES]);
         let mut frac = [[0.0; LANES]; 2];
         self.cells(pos, &mut cell, &mut frac, &mut row, &mut col);
         let mut v = [[0.0; LANES]; 4];
-        self.corners(b, channels as i32 * n_data, channel as i32 * n_data, &cell, &mut v);
+        self.corners(b, &cell, &mut v);
         for i in 0..LANES {
             out[i] = lerp(lerp(v[0][i], v[1][i], frac[0][i]), lerp(v[2][i], v[3][i], frac[0][i]), frac[1][i]);
         }
@@ -200,12 +201,12 @@ impl Marginal2D {
     #[inline(always)]
     pub fn invert_lanes<const N: usize>(&self, pos: &[Lanes; 2], b: &LaneBlend<N>, sample: &mut [Lanes; 2], pdf: &mut Lanes) {
         let (w, h) = (self.w as i32, self.h as i32);
-        let (n_cond, n_marg, n_data) = (h * (w - 1), h - 1, w * h);
+        let (n_marg, ns) = (h - 1, self.n_slices as i32);
         let (mut cell, mut py, mut px) = ([0; LANES], [0; LANES], [0; LANES]);
         let mut frac = [[0.0; LANES]; 2];
         self.cells(pos, &mut cell, &mut frac, &mut py, &mut px);
         let mut v = [[0.0; LANES]; 4];
-        self.corners(b, n_data, 0, &cell, &mut v);
+        self.corners(b, &cell, &mut v);
         let ps = self.patch_size;
         let mut sx = [0.0; LANES];
         for i in 0..LANES {
@@ -225,19 +226,19 @@ impl Marginal2D {
             i_prev[i] = off + (px[i] - 1).max(0);
             i_end[i] = off + w - 2;
         }
-        blended(cond, b, n_cond, &i_prev, &mut prev0);
+        blended(cond, b, ns, &i_prev, &mut prev0);
         let i_prev1 = i_prev.map(|x| x + w - 1);
-        blended(cond, b, n_cond, &i_prev1, &mut prev1);
-        blended(cond, b, n_cond, &i_end, &mut r0);
+        blended(cond, b, ns, &i_prev1, &mut prev1);
+        blended(cond, b, ns, &i_end, &mut r0);
         let i_end1 = i_end.map(|x| x + w - 1);
-        blended(cond, b, n_cond, &i_end1, &mut r1);
+        blended(cond, b, ns, &i_end1, &mut r1);
         let marg = &self.marg_cdf[..];
         let mut m_prev = [0.0; LANES];
         let i_mprev = py.map(|y| (y - 1).max(0));
-        blended(marg, b, n_marg, &i_mprev, &mut m_prev);
+        blended(marg, b, ns, &i_mprev, &mut m_prev);
         let mut m_last = [1.0; LANES];
         if !self.normalized {
-            blended(marg, b, n_marg, &[n_marg - 1; LANES], &mut m_last);
+            blended(marg, b, ns, &[n_marg - 1; LANES], &mut m_last);
         }
         for i in 0..LANES {
             let fy = frac[1][i];
@@ -258,14 +259,14 @@ impl Marginal2D {
     #[inline(always)]
     pub fn sample_lanes<const N: usize>(&self, u0: &Lanes, u1: &Lanes, b: &LaneBlend<N>, pos: &mut [Lanes; 2], pdf: &mut Lanes) {
         let (w, h) = (self.w as i32, self.h as i32);
-        let (n_cond, n_marg, n_data) = (h * (w - 1), h - 1, w * h);
+        let (n_marg, ns) = (h - 1, self.n_slices as i32);
         let marg = &self.marg_cdf[..];
         let cond = &self.cond_cdf[..];
         let mut sx = u0.map(|u| u.clamp(EPS, ONE_MINUS_EPS));
         let mut sy = u1.map(|u| u.clamp(EPS, ONE_MINUS_EPS));
         if !self.normalized {
             let mut last = [0.0; LANES];
-            blended(marg, b, n_marg, &[n_marg - 1; LANES], &mut last);
+            blended(marg, b, ns, &[n_marg - 1; LANES], &mut last);
             for i in 0..LANES {
                 sy[i] *= last[i];
             }
@@ -280,7 +281,7 @@ impl Marginal2D {
             for i in 0..LANES {
                 probe[i] = (row[i] + step).min(end) - 1;
             }
-            blended(marg, b, n_marg, &probe, &mut val);
+            blended(marg, b, ns, &probe, &mut val);
             for i in 0..LANES {
                 let cand = row[i] + step;
                 row[i] = if cand <= end && val[i] < sy[i] { cand } else { row[i] };
@@ -290,7 +291,7 @@ impl Marginal2D {
         for i in 0..LANES {
             probe[i] = (row[i] - 1).max(0);
         }
-        blended(marg, b, n_marg, &probe, &mut val);
+        blended(marg, b, ns, &probe, &mut val);
         let mut r0 = [0.0; LANES];
         let mut r1 = [0.0; LANES];
         let mut off = [0i32; LANES];
@@ -299,11 +300,11 @@ impl Marginal2D {
             off[i] = row[i] * (w - 1);
             probe[i] = off[i] + w - 2;
         }
-        blended(cond, b, n_cond, &probe, &mut r0);
+        blended(cond, b, ns, &probe, &mut r0);
         for i in 0..LANES {
             probe[i] += w - 1;
         }
-        blended(cond, b, n_cond, &probe, &mut r1);
+        blended(cond, b, ns, &probe, &mut r1);
         let inv = self.inv_patch_size;
         for i in 0..LANES {
             sy[i] = sample_segment(sy[i], inv[1], r0[i], r1[i]);
@@ -324,8 +325,8 @@ impl Marginal2D {
                 probe[i] = row[i] * kc + k - 1;
                 probe1[i] = probe[i] + kc;
             }
-            blended(coarse, b, h * kc, &probe, &mut val);
-            blended(coarse, b, h * kc, &probe1, &mut v1);
+            blended(coarse, b, ns, &probe, &mut val);
+            blended(coarse, b, ns, &probe1, &mut v1);
             for i in 0..LANES {
                 let cand = col[i] + step;
                 col[i] = if cand <= end && lerp(val[i], v1[i], sy[i]) < sx[i] { cand } else { col[i] };
@@ -337,8 +338,8 @@ impl Marginal2D {
                 probe[i] = off[i] + (col[i] + step).min(end) - 1;
                 probe1[i] = probe[i] + w - 1;
             }
-            blended(cond, b, n_cond, &probe, &mut val);
-            blended(cond, b, n_cond, &probe1, &mut v1);
+            blended(cond, b, ns, &probe, &mut val);
+            blended(cond, b, ns, &probe1, &mut v1);
             for i in 0..LANES {
                 let cand = col[i] + step;
                 col[i] = if cand <= end && lerp(val[i], v1[i], sy[i]) < sx[i] { cand } else { col[i] };
@@ -350,15 +351,15 @@ impl Marginal2D {
             probe[i] = off[i] + (col[i] - 1).max(0);
             probe1[i] = probe[i] + w - 1;
         }
-        blended(cond, b, n_cond, &probe, &mut val);
-        blended(cond, b, n_cond, &probe1, &mut v1);
+        blended(cond, b, ns, &probe, &mut val);
+        blended(cond, b, ns, &probe1, &mut v1);
         let mut cell = [0i32; LANES];
         for i in 0..LANES {
             sx[i] -= if col[i] > 0 { lerp(val[i], v1[i], sy[i]) } else { 0.0 };
             cell[i] = row[i] * w + col[i];
         }
         let mut v = [[0.0; LANES]; 4];
-        self.corners(b, n_data, 0, &cell, &mut v);
+        self.corners(b, &cell, &mut v);
         let ps = self.patch_size;
         for i in 0..LANES {
             let c0 = lerp(v[0][i], v[2][i], sy[i]);
@@ -417,7 +418,7 @@ mod tests {
         let mut b = LaneBlend::<N>::default();
         m.blend_lanes(&par[0], &par[1], keep, &mut b);
         let (mut f, mut inv, mut ipdf, mut smp, mut spdf) = ([0.0; LANES], [[0.0; LANES]; 2], [0.0; LANES], [[0.0; LANES]; 2], [0.0; LANES]);
-        m.eval_lanes(&pos, &b, 1, 0, &mut f);
+        m.eval_lanes(&pos, &b, &mut f);
         m.invert_lanes(&pos, &b, &mut inv, &mut ipdf);
         m.sample_lanes(&u[0], &u[1], &b, &mut smp, &mut spdf);
         for i in 0..LANES {

@@ -219,8 +219,8 @@ fn spectrum<const N: usize>(m: &Rgl, sample: &[Lanes; 2], b: &LaneBlend<N>, u_m:
     m.rgb.eval_lanes(sample, b, s);
     if m.jacobian {
         let (mut d, mut sigma) = ([0.0; LANES], [0.0; LANES]);
-        m.ndf.eval_lanes(u_m, &UNIT, 1, 0, &mut d);
-        m.sigma.eval_lanes(u_wi, &UNIT, 1, 0, &mut sigma);
+        m.ndf.eval_lanes(u_m, &UNIT, &mut d);
+        m.sigma.eval_lanes(u_wi, &UNIT, &mut sigma);
         for i in 0..LANES {
             let k = d[i] / (4.0 * sigma[i]);
             for c in s.iter_mut() {
@@ -250,7 +250,7 @@ fn pdf_kernel<const N: usize>(m: &Rgl, keep: [usize; 4], wi: &Dirs, wo: &Dirs, v
     let mut q = Inverted::<N>::default();
     invert_pairs(m, keep, wi, wo, valid, &mut q);
     let mut lum = [0.0; LANES];
-    m.luminance.eval_lanes(&q.sample, &q.b, 1, 0, &mut lum);
+    m.luminance.eval_lanes(&q.sample, &q.b, &mut lum);
     for i in 0..LANES {
         out[i] = if q.g.ok[i] != 0.0 { q.vndf_pdf[i] * lum[i] / q.g.jac[i] } else { 0.0 };
     }
