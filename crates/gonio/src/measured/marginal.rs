@@ -242,6 +242,10 @@ impl Marginal2D {
         let (n, d) = (self.n_slices, &self.data);
         for k in 0..4 {
             let (wk, sk) = (b.w[k], b.slice[k]);
+            // Same sums as adding the zero-weight slices, but a non-finite value there stays out.
+            if wk == 0.0 {
+                continue;
+            }
             v00 += wk * d[i * n + sk];
             v10 += wk * d[(i + 1) * n + sk];
             v01 += wk * d[(i + self.w) * n + sk];
