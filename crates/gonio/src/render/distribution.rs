@@ -107,6 +107,10 @@ pub struct Distribution2D {
     w: usize,
     rows: Vec<Entry>,
     marginal: Distribution1D,
+    /// p(v) p(u | v) per cell, the same products `sample` returns: `pdf` reads
+    /// one float of a table a quarter the size of `rows` (it is looked up at
+    /// random places, once per escaping ray).
+    joint: Vec<f32>,
 }
 
 impl Distribution2D {
@@ -114,7 +118,9 @@ impl Distribution2D {
     pub fn new(func: &[f32], w: usize, h: usize) -> Distribution2D {
         let mut rows = vec![Entry::default(); w * h];
         let integrals: Vec<f32> = (0..h).map(|y| tabulate(&func[y * w..(y + 1) * w], &mut rows[y * w..(y + 1) * w])).collect();
-        Distribution2D { w, rows, marginal: Distribution1D::new(integrals) }
+        let marginal = Distribution1D::new(integrals);
+        let joint = (0..w * h).map(|k| marginal.table[k / w].pdf * rows[k].pdf).collect();
+        Distribution2D { w, rows, marginal, joint }
     }
 
     #[inline]
@@ -139,7 +145,8 @@ impl Distribution2D {
     pub fn pdf(&self, p: Vec2) -> f32 {
         let h = self.marginal.func.len();
         let row = ((p.y * h as f32) as usize).min(h - 1);
-        self.marginal.pdf(p.y) * pdf_in(self.row(row), p.x)
+        let col = ((p.x * self.w as f32) as usize).min(self.w - 1);
+        self.joint[row * self.w + col]
     }
 }
 
@@ -204,6 +211,27 @@ mod tests {
         // Positions within a cell are uniform (quarters equally often).
         for w in within {
             assert!((w as f64 / m as f64 - 0.25).abs() < 0.005, "{within:?}");
+        }
+    }
+
+    #[test]
+    fn joint_pdf_is_the_density_sample_reports() {
+        let mut rng = Pcg32::new(7, 9);
+        let (w, h) = (37, 23);
+        let func: Vec<f32> = (0..w * h).map(|k| if k % 11 == 0 { 0.0 } else { rng.next_f32().powi(3) }).collect();
+        let d = Distribution2D::new(&func, w, h);
+        let sum: f64 = func.iter().map(|&f| f as f64).sum();
+        for _ in 0..20_000 {
+            let (p, pdf) = d.sample(rng.next_vec2());
+            assert_eq!(d.pdf(p).to_bits(), pdf.to_bits(), "at {p}");
+        }
+        // Against the density computed from func: f / (sum / (w h)).
+        for j in 0..h {
+            for i in 0..w {
+                let p = Vec2::new((i as f32 + 0.5) / w as f32, (j as f32 + 0.5) / h as f32);
+                let want = func[j * w + i] as f64 / sum * (w * h) as f64;
+                assert!((d.pdf(p) as f64 - want).abs() <= 1e-5 * want + 1e-9, "cell ({i}, {j}): {} vs {want}", d.pdf(p));
+            }
         }
     }
 }

@@ -38,6 +38,14 @@ pub struct LightSample {
     pub delta: bool,
 }
 
+/// A light sample's radiance: known, or an environment map's still to be
+/// read at (u, v) (after the shadow ray, and only if it is unoccluded).
+#[derive(Clone, Copy, Debug)]
+pub enum Radiance {
+    Known(Rgb),
+    Envmap(Vec2),
+}
+
 impl Emitter {
     pub fn is_infinite(&self) -> bool {
         matches!(self, Emitter::Constant { .. } | Emitter::Envmap(_) | Emitter::Directional { .. })
@@ -79,6 +87,40 @@ impl Emitter {
 
     /// Sample a direction toward this emitter from `p`.
     pub fn sample(&self, shapes: &[Shape], p: Vec3, u: Vec2) -> Option<LightSample> {
+        let (mut ls, r) = self.sample_deferred(shapes, p, u)?;
+        ls.value = self.radiance(r);
+        Some(ls)
+    }
+
+    /// `sample` with the radiance left to [`Emitter::radiance`] (`value` is zero until then).
+    pub fn sample_deferred(&self, shapes: &[Shape], p: Vec3, u: Vec2) -> Option<(LightSample, Radiance)> {
+        if let Emitter::Envmap(e) = self {
+            let (wi, uv, pdf) = e.sample_direction(u)?;
+            return Some((LightSample { wi, dist: f32::INFINITY, value: Rgb::ZERO, pdf, delta: false }, Radiance::Envmap(uv)));
+        }
+        let ls = self.sample_now(shapes, p, u)?;
+        Some((ls, Radiance::Known(ls.value)))
+    }
+
+    /// The radiance of a deferred sample.
+    #[inline]
+    pub fn radiance(&self, r: Radiance) -> Rgb {
+        match (r, self) {
+            (Radiance::Known(v), _) => v,
+            (Radiance::Envmap(uv), Emitter::Envmap(e)) => e.radiance(uv),
+            (Radiance::Envmap(_), _) => Rgb::ZERO,
+        }
+    }
+
+    /// Start loading what `radiance(r)` reads.
+    #[inline]
+    pub fn prefetch_radiance(&self, r: Radiance) {
+        if let (Radiance::Envmap(uv), Emitter::Envmap(e)) = (r, self) {
+            e.prefetch_radiance(uv);
+        }
+    }
+
+    fn sample_now(&self, shapes: &[Shape], p: Vec3, u: Vec2) -> Option<LightSample> {
         match self {
             Emitter::Point { pos, intensity } => {
                 let d = *pos - p;

@@ -6,10 +6,14 @@
 //! pixel grid: each cell weighted by the exact mean of the bilinear
 //! lookup's luminance over the cell and the mean of sin θ over its rows
 //! (the density matches the radiance closely, and is positive wherever
-//! radiance is).
+//! radiance is). Texels are held as [`Texels`] (half floats when lossless);
+//! a light sample's radiance can be looked up after its shadow ray
+//! ([`Envmap::sample_direction`], [`Envmap::prefetch_radiance`],
+//! [`Envmap::radiance`]), so that occluded samples never read it.
 
 use super::distribution::Distribution2D;
 use super::image::Image;
+use super::texels::Texels;
 use super::transform::Transform;
 use crate::color::{luminance, Rgb};
 use crate::geometry::{Vec2, Vec3};
@@ -17,7 +21,7 @@ use std::f32::consts::{PI, TAU};
 
 #[derive(Debug)]
 pub struct Envmap {
-    pub image: Image,
+    pub texels: Texels,
     pub scale: f32,
     pub to_world: Transform,
     dist: Distribution2D,
@@ -64,7 +68,7 @@ impl Envmap {
             }
         }
         let dist = Distribution2D::new(&func, w, h);
-        Envmap { image, scale, to_world, dist }
+        Envmap { texels: Texels::new(&image), scale, to_world, dist }
     }
 
     fn uv_of(&self, d_world: Vec3) -> Vec2 {
@@ -80,17 +84,24 @@ impl Envmap {
         (self.to_world.vector(Vec3::new(sp * st, ct, -cp * st)).normalize_or_zero(), st)
     }
 
-    fn lookup(&self, uv: Vec2) -> Rgb {
-        let (w, h) = (self.image.width, self.image.height);
+    /// The bilinear lookup's texels: (x0, x1, y0, y1) and weights (fx, fy).
+    #[inline(always)]
+    fn footprint(&self, uv: Vec2) -> (usize, usize, usize, usize, f32, f32) {
+        let (w, h) = (self.texels.width, self.texels.height);
         let x = uv.x * w as f32 - 0.5;
         let y = uv.y.clamp(0.0, 1.0) * (h - 1) as f32;
         let (x0, y0) = (super::floor(x), super::floor(y));
-        let (fx, fy) = (x - x0, y - y0);
-        let xi = (x0 as i64).rem_euclid(w as i64) as usize;
-        let x1 = (xi + 1) % w;
+        // x0 ≥ −1 for u in [0, 1]: wrap without a division where it can.
+        let xi = if x0 >= 0.0 && (x0 as usize) < w { x0 as usize } else { (x0 as i64).rem_euclid(w as i64) as usize };
+        let x1 = if xi + 1 == w { 0 } else { xi + 1 };
         let yi = (y0 as usize).min(h - 1);
         let y1 = (yi + 1).min(h - 1);
-        let g = |a: usize, b: usize| self.image.get(a, b);
+        (xi, x1, yi, y1, x - x0, y - y0)
+    }
+
+    fn lookup(&self, uv: Vec2) -> Rgb {
+        let (xi, x1, yi, y1, fx, fy) = self.footprint(uv);
+        let g = |a: usize, b: usize| self.texels.get(a, b);
         ((g(xi, yi) * (1.0 - fx) + g(x1, yi) * fx) * (1.0 - fy) + (g(xi, y1) * (1.0 - fx) + g(x1, y1) * fx) * fy) * self.scale
     }
 
@@ -107,13 +118,32 @@ impl Envmap {
 
     /// (direction, radiance, solid-angle pdf).
     pub fn sample(&self, u: Vec2) -> Option<(Vec3, Rgb, f32)> {
+        let (d, uv, pdf) = self.sample_direction(u)?;
+        Some((d, self.radiance(uv), pdf))
+    }
+
+    /// `sample` without the radiance: (direction, its (u, v) for [`Envmap::radiance`], solid-angle pdf).
+    pub fn sample_direction(&self, u: Vec2) -> Option<(Vec3, Vec2, f32)> {
         let (uv, pdf_uv) = self.dist.sample(u);
         let (d, st) = self.dir_of(uv);
         if st <= 0.0 || pdf_uv <= 0.0 {
             return None;
         }
-        let pdf = pdf_uv / (2.0 * PI * PI * st);
-        Some((d, self.lookup(uv), pdf))
+        Some((d, uv, pdf_uv / (2.0 * PI * PI * st)))
+    }
+
+    /// The radiance at (u, v), as `eval` of the direction there.
+    #[inline]
+    pub fn radiance(&self, uv: Vec2) -> Rgb {
+        self.lookup(uv)
+    }
+
+    /// Start loading the texels `radiance(uv)` reads (both rows).
+    #[inline]
+    pub fn prefetch_radiance(&self, uv: Vec2) {
+        let (xi, _, yi, y1, _, _) = self.footprint(uv);
+        self.texels.prefetch(xi, yi);
+        self.texels.prefetch(xi, y1);
     }
 
     pub fn pdf(&self, d: Vec3) -> f32 {

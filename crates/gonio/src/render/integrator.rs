@@ -11,7 +11,7 @@
 //! samples that hit an emitter, combined by MIS), as `path` with
 //! `max_depth` = 2 does.
 
-use super::emitter::Emitter;
+use super::emitter::{Emitter, Radiance};
 use super::ray::{offset, Ray};
 use super::scene::{Integrator, Scene};
 use super::shape::Interaction;
@@ -42,19 +42,45 @@ fn pdf_area(scene: &Scene, p: Vec3, it: &Interaction) -> f32 {
 }
 
 /// Light sampling: an emitter chosen uniformly by `u1`, a direction toward it by `u2`.
-/// Returns (direction, value/pdf, pdf, delta, distance); visibility is the caller's test.
-fn sample_light(scene: &Scene, it: &Interaction, u1: f32, u2: Vec2) -> Option<(Vec3, Rgb, f32, bool, f32)> {
+/// Returns the light sample (its radiance deferred, see [`LightSample::value`])
+/// and its pdf including the emitter choice; visibility is the caller's test.
+fn sample_light<'s>(scene: &'s Scene, it: &Interaction, u1: f32, u2: Vec2) -> Option<LightSample<'s>> {
     let n = scene.emitters.len();
     if n == 0 {
         return None;
     }
     let k = ((u1 * n as f32) as usize).min(n - 1);
-    let ls = scene.emitters[k].sample(&scene.shapes, it.p, u2)?;
-    if !(ls.pdf > 0.0) || ls.value == Rgb::ZERO {
+    let emitter = &scene.emitters[k];
+    let (ls, radiance) = emitter.sample_deferred(&scene.shapes, it.p, u2)?;
+    if !(ls.pdf > 0.0) || matches!(radiance, Radiance::Known(v) if v == Rgb::ZERO) {
         return None;
     }
-    let pdf = ls.pdf / n as f32;
-    Some((ls.wi, ls.value / pdf, pdf, ls.delta, ls.dist))
+    Some(LightSample { wi: ls.wi, pdf: ls.pdf / n as f32, delta: ls.delta, dist: ls.dist, emitter, radiance })
+}
+
+/// A light sample as the integrators use it.
+struct LightSample<'s> {
+    wi: Vec3,
+    /// Solid-angle density, the emitter's choice included.
+    pdf: f32,
+    delta: bool,
+    dist: f32,
+    emitter: &'s Emitter,
+    radiance: Radiance,
+}
+
+impl LightSample<'_> {
+    /// Start loading the radiance (an environment map's texels) while the shadow ray is traced.
+    #[inline]
+    fn prefetch(&self) {
+        self.emitter.prefetch_radiance(self.radiance);
+    }
+
+    /// Radiance over pdf.
+    #[inline]
+    fn value(&self) -> Rgb {
+        self.emitter.radiance(self.radiance) / self.pdf
+    }
 }
 
 /// Start loading what `sample_light(.., u1, u2)` will read (overlaps a table miss with the next intersection).
@@ -122,14 +148,18 @@ fn direct(scene: &Scene, ray: Ray, rng: &mut Pcg32, es: u32, bs: u32, hide: bool
         if !smooth {
             continue;
         }
-        let Some((wi_w, value, pdf, delta, dist)) = sample_light(scene, &it, u_pick.0, u_pick.1) else { continue };
-        let wi = it.frame.to_local(wi_w);
+        let Some(ls) = sample_light(scene, &it, u_pick.0, u_pick.1) else { continue };
+        let wi = it.frame.to_local(ls.wi);
         let (f, bpdf) = bsdf.eval_pdf(&ctx, wi, wo);
-        if f == Rgb::ZERO || wi.z == 0.0 || occluded(scene, &it, wi_w, dist) {
+        if f == Rgb::ZERO || wi.z == 0.0 {
             continue;
         }
-        let w = if delta { 1.0 } else { mis(pdf * frac_lum, bpdf * frac_bsdf) };
-        result += f * wi.z.abs() * value * (w / es as f32);
+        ls.prefetch();
+        if occluded(scene, &it, ls.wi, ls.dist) {
+            continue;
+        }
+        let w = if ls.delta { 1.0 } else { mis(ls.pdf * frac_lum, bpdf * frac_bsdf) };
+        result += f * wi.z.abs() * ls.value() * (w / es as f32);
     }
     for _ in 0..bs {
         let Some(s) = bsdf.sample(&ctx, wo, rng.next_vec3()) else { continue };
@@ -196,12 +226,15 @@ fn path(scene: &Scene, mut ray: Ray, rng: &mut Pcg32, max_depth: i64, rr_depth: 
         let ctx = Context { uv: it.uv, ..Default::default() };
         let wo = it.frame.to_local(-ray.d);
         if bsdf.flags().intersects(Lobe(Lobe::DIFFUSE.0 | Lobe::GLOSSY.0)) {
-            if let Some((wi_w, value, pdf, delta, dist)) = sample_light(scene, &it, u1, u2) {
-                let wi = it.frame.to_local(wi_w);
+            if let Some(ls) = sample_light(scene, &it, u1, u2) {
+                let wi = it.frame.to_local(ls.wi);
                 let (f, bpdf) = bsdf.eval_pdf(&ctx, wi, wo);
-                if f != Rgb::ZERO && wi.z != 0.0 && !occluded(scene, &it, wi_w, dist) {
-                    let w = if delta { 1.0 } else { mis(pdf, bpdf) };
-                    result += throughput * f * wi.z.abs() * value * w;
+                if f != Rgb::ZERO && wi.z != 0.0 {
+                    ls.prefetch();
+                    if !occluded(scene, &it, ls.wi, ls.dist) {
+                        let w = if ls.delta { 1.0 } else { mis(ls.pdf, bpdf) };
+                        result += throughput * f * wi.z.abs() * ls.value() * w;
+                    }
                 }
             }
         }
@@ -263,14 +296,18 @@ fn path(scene: &Scene, mut ray: Ray, rng: &mut Pcg32, max_depth: i64, rr_depth: 
 /// the exit lobe F_t(θ)/π (cosine included, divided by the light pdf),
 /// MIS-weighted against cosine sampling of that lobe if `mis_with_lobe`.
 fn exit_light_sample(scene: &Scene, xo: &Interaction, dipole: &crate::bssrdf::Dipole, u1: f32, u2: Vec2, mis_with_lobe: bool) -> Rgb {
-    let Some((wi_w, value, pdf, delta, dist)) = sample_light(scene, xo, u1, u2) else { return Rgb::ZERO };
-    let c = xo.frame.n.dot(wi_w);
-    if !(c > 0.0) || occluded(scene, xo, wi_w, dist) {
+    let Some(ls) = sample_light(scene, xo, u1, u2) else { return Rgb::ZERO };
+    let c = xo.frame.n.dot(ls.wi);
+    if !(c > 0.0) {
+        return Rgb::ZERO;
+    }
+    ls.prefetch();
+    if occluded(scene, xo, ls.wi, ls.dist) {
         return Rgb::ZERO;
     }
     let f = dipole.ft(c) * std::f32::consts::FRAC_1_PI;
-    let w = if delta || !mis_with_lobe { 1.0 } else { mis(pdf, c * std::f32::consts::FRAC_1_PI) };
-    value * (f * c * w)
+    let w = if ls.delta || !mis_with_lobe { 1.0 } else { mis(ls.pdf, c * std::f32::consts::FRAC_1_PI) };
+    ls.value() * (f * c * w)
 }
 
 /// Cosine sampling of the exit lobe at `xo`: the emitted light the sampled

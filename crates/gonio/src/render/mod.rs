@@ -29,6 +29,7 @@ pub mod scene;
 pub mod serialized;
 pub mod shape;
 pub mod subsurface;
+pub mod texels;
 pub mod transform;
 pub mod tri4;
 pub mod xml;
