@@ -334,23 +334,52 @@ impl Tree {
     /// whether it hit; with `any` the walk stops at the first hit.
     #[inline]
     pub fn traverse(&self, ray: &Ray, any: bool, hit: impl FnMut(usize, usize, &mut f32) -> bool) -> bool {
+        self.traverse_prefetching(ray, any, hit, |_| {})
+    }
+
+    /// `traverse`, with `prefetch_leaf(first)` asked to start loading a
+    /// leaf's items when the leaf is put on the stack for later.
+    #[inline]
+    pub fn traverse_prefetching(&self, ray: &Ray, any: bool, hit: impl FnMut(usize, usize, &mut f32) -> bool, prefetch_leaf: impl Fn(usize)) -> bool {
         if self.nodes.is_empty() {
             return false;
         }
         #[cfg(target_arch = "x86_64")]
         if self.avx2 {
             // SAFETY: `avx2` is set only where the processor has AVX2 and FMA.
-            return unsafe { avx2::traverse(self, ray, any, hit) };
+            return unsafe { avx2::traverse(self, ray, any, hit, prefetch_leaf) };
         }
         let rb = RayBox::new(ray);
         let o = rb.o.map(Vec4::splat);
         let inv = rb.inv.map(Vec4::splat);
-        self.walk(ray.tmax, any, hit, |n, tmax| slab8_portable(n, &rb, &o, &inv, tmax))
+        self.walk(ray.tmax, any, hit, prefetch_leaf, |n, tmax| slab8_portable(n, &rb, &o, &inv, tmax))
+    }
+
+    /// Start loading child reference `r` (a node's four cache lines, or a leaf's items).
+    #[inline(always)]
+    fn prefetch_child(&self, r: u32, prefetch_leaf: &impl Fn(usize)) {
+        if r & LEAF != 0 {
+            prefetch_leaf(((r & !LEAF) >> LEAF_COUNT_BITS) as usize);
+        } else if let Some(n) = self.nodes.get(r as usize) {
+            // 224 bytes at 32-byte alignment: the lines holding bytes 0, 64, 128 and 223.
+            let p = n as *const Node8 as *const u8;
+            for off in [0, 64, 128, 223] {
+                // SAFETY: every offset lies inside the node.
+                super::prefetch(unsafe { &*p.add(off) });
+            }
+        }
     }
 
     /// The walk, given the eight-box test (the portable or the AVX2 one).
     #[inline(always)]
-    fn walk(&self, tmax: f32, any: bool, mut hit: impl FnMut(usize, usize, &mut f32) -> bool, test: impl Fn(&Node8, f32) -> (u32, [f32; WIDTH])) -> bool {
+    fn walk(
+        &self,
+        tmax: f32,
+        any: bool,
+        mut hit: impl FnMut(usize, usize, &mut f32) -> bool,
+        prefetch_leaf: impl Fn(usize),
+        test: impl Fn(&Node8, f32) -> (u32, [f32; WIDTH]),
+    ) -> bool {
         let mut tmax = tmax;
         let mut found = false;
         // Uninitialized: zeroing 4 KiB per ray would cost more than most traversals.
@@ -385,6 +414,7 @@ impl Tree {
                             let k = bits.trailing_zeros() as usize;
                             bits &= bits - 1;
                             stack[sp] = MaybeUninit::new((node.child[k], tn[k]));
+                            self.prefetch_child(node.child[k], &prefetch_leaf);
                             sp += 1;
                         }
                         continue;
@@ -404,8 +434,10 @@ impl Tree {
                         c[j] = (node.child[k], tn[k]);
                         m += 1;
                     }
+                    // Those visited later start loading now.
                     for e in &c[..m - 1] {
                         stack[sp] = MaybeUninit::new(*e);
+                        self.prefetch_child(e.0, &prefetch_leaf);
                         sp += 1;
                     }
                     cur = c[m - 1].0;
@@ -468,7 +500,7 @@ mod avx2 {
     use std::arch::x86_64::*;
 
     #[target_feature(enable = "avx2,fma")]
-    pub(super) unsafe fn traverse(tree: &Tree, ray: &Ray, any: bool, hit: impl FnMut(usize, usize, &mut f32) -> bool) -> bool {
+    pub(super) unsafe fn traverse(tree: &Tree, ray: &Ray, any: bool, hit: impl FnMut(usize, usize, &mut f32) -> bool, prefetch_leaf: impl Fn(usize)) -> bool {
         let rb = RayBox::new(ray);
         let o = rb.o.map(|x| _mm256_set1_ps(x));
         let inv = rb.inv.map(|x| _mm256_set1_ps(x));
@@ -490,7 +522,7 @@ mod avx2 {
             unsafe { _mm256_storeu_ps(out.as_mut_ptr(), tn) };
             (mask, out)
         };
-        tree.walk(ray.tmax, any, hit, test)
+        tree.walk(ray.tmax, any, hit, prefetch_leaf, test)
     }
 }
 
@@ -568,7 +600,7 @@ impl Bvh {
     pub fn intersect(&self, ray: &Ray, any: bool) -> Option<TriHit> {
         let r4 = super::tri4::Ray4::new(ray);
         let mut best = None;
-        self.tree.traverse(ray, any, #[inline(always)] |first, count, tmax| {
+        let hit = |first: usize, count: usize, tmax: &mut f32| {
             let mut hit = false;
             for p in &self.packets[first..first + count] {
                 if let Some(h) = p.intersect(&r4, *tmax) {
@@ -581,7 +613,18 @@ impl Bvh {
                 }
             }
             hit
-        });
+        };
+        // A leaf's first packet: its geometry spans the lines holding bytes 0, 64 and 143.
+        let prefetch_leaf = |first: usize| {
+            if let Some(p) = self.packets.get(first) {
+                let b = p as *const Tri4 as *const u8;
+                for off in [0, 64, 143] {
+                    // SAFETY: every offset lies inside the packet.
+                    super::prefetch(unsafe { &*b.add(off) });
+                }
+            }
+        };
+        self.tree.traverse_prefetching(ray, any, hit, prefetch_leaf);
         best
     }
 }
