@@ -600,31 +600,36 @@ impl Bvh {
     pub fn intersect(&self, ray: &Ray, any: bool) -> Option<TriHit> {
         let r4 = super::tri4::Ray4::new(ray);
         let mut best = None;
-        let hit = |first: usize, count: usize, tmax: &mut f32| {
-            let mut hit = false;
-            for p in &self.packets[first..first + count] {
-                if let Some(h) = p.intersect(&r4, *tmax) {
-                    *tmax = h.t;
-                    best = Some(h);
-                    hit = true;
-                    if any {
-                        break;
+        self.tree.traverse_prefetching(
+            ray,
+            any,
+            #[inline(always)]
+            |first, count, tmax| {
+                let mut hit = false;
+                for p in &self.packets[first..first + count] {
+                    if let Some(h) = p.intersect(&r4, *tmax) {
+                        *tmax = h.t;
+                        best = Some(h);
+                        hit = true;
+                        if any {
+                            break;
+                        }
                     }
                 }
-            }
-            hit
-        };
-        // A leaf's first packet: its geometry spans the lines holding bytes 0, 64 and 143.
-        let prefetch_leaf = |first: usize| {
-            if let Some(p) = self.packets.get(first) {
-                let b = p as *const Tri4 as *const u8;
-                for off in [0, 64, 143] {
-                    // SAFETY: every offset lies inside the packet.
-                    super::prefetch(unsafe { &*b.add(off) });
+                hit
+            },
+            // A leaf's first packet: its geometry spans the lines holding bytes 0, 64 and 143.
+            #[inline(always)]
+            |first| {
+                if let Some(p) = self.packets.get(first) {
+                    let b = p as *const Tri4 as *const u8;
+                    for off in [0, 64, 143] {
+                        // SAFETY: every offset lies inside the packet.
+                        super::prefetch(unsafe { &*b.add(off) });
+                    }
                 }
-            }
-        };
-        self.tree.traverse_prefetching(ray, any, hit, prefetch_leaf);
+            },
+        );
         best
     }
 }
