@@ -71,6 +71,17 @@ fn sample_in(t: &[Entry], u: f32) -> (f32, f32, usize) {
     (((cell as f32 + du.clamp(0.0, ONE_BELOW)) / n as f32).min(ONE_BELOW), pdf, cell)
 }
 
+/// The cell `sample_in(t, u)` picks (its position within the cell is not needed: no division).
+#[inline(always)]
+fn cell_in(t: &[Entry], u: f32) -> usize {
+    let n = t.len();
+    let x = u * n as f32;
+    let b = (x as usize).min(n - 1);
+    let f = (x - b as f32).clamp(0.0, 1.0);
+    let e = &t[b];
+    if f < e.q { b } else { e.alias as usize }
+}
+
 #[inline(always)]
 fn pdf_in(t: &[Entry], x: f32) -> f32 {
     let n = t.len();
@@ -137,7 +148,7 @@ impl Distribution2D {
     /// Start loading the table entry `sample(u)` will read.
     #[inline]
     pub fn prefetch(&self, u: Vec2) {
-        let (_, _, row) = self.marginal.sample(u.y);
+        let row = cell_in(&self.marginal.table, u.y);
         let b = ((u.x * self.w as f32) as usize).min(self.w - 1);
         super::prefetch(&self.rows[row * self.w + b]);
     }
@@ -211,6 +222,16 @@ mod tests {
         // Positions within a cell are uniform (quarters equally often).
         for w in within {
             assert!((w as f64 / m as f64 - 0.25).abs() < 0.005, "{within:?}");
+        }
+    }
+
+    #[test]
+    fn cell_in_is_the_cell_sample_in_picks() {
+        let mut rng = Pcg32::new(5, 1);
+        let d = Distribution1D::new(spiky(&mut rng, 500, 300.0));
+        for _ in 0..50_000 {
+            let u = rng.next_f32();
+            assert_eq!(cell_in(&d.table, u), d.sample(u).2, "u = {u}");
         }
     }
 
