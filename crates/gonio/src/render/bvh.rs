@@ -464,7 +464,8 @@ impl Tree {
 fn has_avx2() -> bool {
     #[cfg(target_arch = "x86_64")]
     {
-        std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") && std::env::var_os("GONIO_NO_SIMD").is_none()
+        // The kernels' choice (`GONIO_SIMD=portable` or `GONIO_NO_SIMD` select the portable tests here too).
+        crate::simd::best_level() >= crate::simd::Level::Avx2
     }
     #[cfg(not(target_arch = "x86_64"))]
     false
