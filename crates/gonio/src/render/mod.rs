@@ -4,7 +4,8 @@
 //! parts this module implements, and renders them with any gonio BSDF:
 //! shapes ([`shape`], [`mesh`], [`obj`], [`ply`], [`serialized`]) in an
 //! 8-wide [`bvh`] (triangles tested four at a time, [`tri4`]), a [`camera`], a [`film`] with reconstruction filters, the
-//! [`emitter`]s (including an importance-sampled [`envmap`]), textures
+//! [`emitter`]s (including an importance-sampled [`envmap`], its texels held
+//! as half floats where that is lossless, [`texels`]), textures
 //! ([`bitmap`], and gonio's checkerboard) and the [`integrator`]s `direct`
 //! and `path`. Multi-threaded over 16×16 tiles with rayon; an image depends
 //! only on the scene and the seed (not on the thread count).
