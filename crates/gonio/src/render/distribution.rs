@@ -71,6 +71,17 @@ fn sample_in(t: &[Entry], u: f32) -> (f32, f32, usize) {
     (((cell as f32 + du.clamp(0.0, ONE_BELOW)) / n as f32).min(ONE_BELOW), pdf, cell)
 }
 
+/// The cell `sample_in(t, u)` picks (its position within the cell is not needed: no division).
+#[inline(always)]
+fn cell_in(t: &[Entry], u: f32) -> usize {
+    let n = t.len();
+    let x = u * n as f32;
+    let b = (x as usize).min(n - 1);
+    let f = (x - b as f32).clamp(0.0, 1.0);
+    let e = &t[b];
+    if f < e.q { b } else { e.alias as usize }
+}
+
 #[inline(always)]
 fn pdf_in(t: &[Entry], x: f32) -> f32 {
     let n = t.len();
@@ -107,6 +118,10 @@ pub struct Distribution2D {
     w: usize,
     rows: Vec<Entry>,
     marginal: Distribution1D,
+    /// p(v) p(u | v) per cell, the same products `sample` returns: `pdf` reads
+    /// one float of a table a quarter the size of `rows` (it is looked up at
+    /// random places, once per escaping ray).
+    joint: Vec<f32>,
 }
 
 impl Distribution2D {
@@ -114,7 +129,9 @@ impl Distribution2D {
     pub fn new(func: &[f32], w: usize, h: usize) -> Distribution2D {
         let mut rows = vec![Entry::default(); w * h];
         let integrals: Vec<f32> = (0..h).map(|y| tabulate(&func[y * w..(y + 1) * w], &mut rows[y * w..(y + 1) * w])).collect();
-        Distribution2D { w, rows, marginal: Distribution1D::new(integrals) }
+        let marginal = Distribution1D::new(integrals);
+        let joint = (0..w * h).map(|k| marginal.table[k / w].pdf * rows[k].pdf).collect();
+        Distribution2D { w, rows, marginal, joint }
     }
 
     #[inline]
@@ -131,7 +148,7 @@ impl Distribution2D {
     /// Start loading the table entry `sample(u)` will read.
     #[inline]
     pub fn prefetch(&self, u: Vec2) {
-        let (_, _, row) = self.marginal.sample(u.y);
+        let row = cell_in(&self.marginal.table, u.y);
         let b = ((u.x * self.w as f32) as usize).min(self.w - 1);
         super::prefetch(&self.rows[row * self.w + b]);
     }
@@ -139,7 +156,8 @@ impl Distribution2D {
     pub fn pdf(&self, p: Vec2) -> f32 {
         let h = self.marginal.func.len();
         let row = ((p.y * h as f32) as usize).min(h - 1);
-        self.marginal.pdf(p.y) * pdf_in(self.row(row), p.x)
+        let col = ((p.x * self.w as f32) as usize).min(self.w - 1);
+        self.joint[row * self.w + col]
     }
 }
 
@@ -204,6 +222,37 @@ mod tests {
         // Positions within a cell are uniform (quarters equally often).
         for w in within {
             assert!((w as f64 / m as f64 - 0.25).abs() < 0.005, "{within:?}");
+        }
+    }
+
+    #[test]
+    fn cell_in_is_the_cell_sample_in_picks() {
+        let mut rng = Pcg32::new(5, 1);
+        let d = Distribution1D::new(spiky(&mut rng, 500, 300.0));
+        for _ in 0..50_000 {
+            let u = rng.next_f32();
+            assert_eq!(cell_in(&d.table, u), d.sample(u).2, "u = {u}");
+        }
+    }
+
+    #[test]
+    fn joint_pdf_is_the_density_sample_reports() {
+        let mut rng = Pcg32::new(7, 9);
+        let (w, h) = (37, 23);
+        let func: Vec<f32> = (0..w * h).map(|k| if k % 11 == 0 { 0.0 } else { rng.next_f32().powi(3) }).collect();
+        let d = Distribution2D::new(&func, w, h);
+        let sum: f64 = func.iter().map(|&f| f as f64).sum();
+        for _ in 0..20_000 {
+            let (p, pdf) = d.sample(rng.next_vec2());
+            assert_eq!(d.pdf(p).to_bits(), pdf.to_bits(), "at {p}");
+        }
+        // Against the density computed from func: f / (sum / (w h)).
+        for j in 0..h {
+            for i in 0..w {
+                let p = Vec2::new((i as f32 + 0.5) / w as f32, (j as f32 + 0.5) / h as f32);
+                let want = func[j * w + i] as f64 / sum * (w * h) as f64;
+                assert!((d.pdf(p) as f64 - want).abs() <= 1e-5 * want + 1e-9, "cell ({i}, {j}): {} vs {want}", d.pdf(p));
+            }
         }
     }
 }
