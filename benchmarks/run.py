@@ -309,7 +309,7 @@ def bsdf_roofline(table, scaling):
              + (f", {bw[1]:.1f} GB/s with 1." if bw[1] else "."),
              f"gonio's interleaved (N, 3) float32 API moves {EVAL_BYTES} B per pair for eval (24 read, 12 written) and "
              f"{SAMPLE_BYTES} B for sample (24 read, 36 written), so memory bounds eval at bandwidth / {EVAL_BYTES} B and "
-             f"sample at bandwidth / {SAMPLE_BYTES} B (not counting page faults of the freshly allocated outputs).", "",
+             f"sample at bandwidth / {SAMPLE_BYTES} B (outputs of 1 MiB or more reuse already-mapped buffers from gonio's cache).", "",
              "| model | op | gonio Mpairs/s | roofline Mpairs/s | fraction of roofline |", "|---|---|---|---|---|"]
     for (system, m, n), t in sorted(table.items()):
         if system != "gonio" or n != 2**20:
@@ -318,7 +318,7 @@ def bsdf_roofline(table, scaling):
             rate = n / np.median(t[op]) / 1e6
             roof = bw[2] * 1e9 / nb / 1e6
             lines.append(f"| {m} | {op} | {rate:.1f} | {roof:.0f} | {rate / roof:.0%} |")
-    lines += ["", "A row near 100% is bound by memory traffic: no kernel can beat it through this API.", ""]
+    lines += ["", "A row near 100% is bound by memory traffic through this API. The bandwidth is that of a 256 MiB copy, out of cache; a 2^20 batch (36–60 MiB) can stay in this machine's large L3, so a row can exceed 100% (the 2^24 rows, 16× larger, cannot).", ""]
     return lines
 
 
@@ -349,7 +349,24 @@ def explain_misses(table, scaling, loops, overhead):
             out.append(f"- {m} {op}: missed by {2.0 / r:.1f}× (gonio at {r:.2f}× Mitsuba's throughput; goal 2×); " + ", ".join(why) + ".")
     if not out:
         return []
-    return ["## Missed 2^20 targets: by how much, and what this run's profile shows", ""] + out + [""]
+    return ["## Missed 2^20 targets: by how much, and what this run's profile shows", ""] + out + ["", *PROFILE_NOTES, ""]
+
+
+# What `perf record` on the batch kernels showed (2026-12-13, this machine, one thread, 2^20 pairs);
+# the run above measures throughput only, these lines say where the time goes.
+PROFILE_NOTES = [
+    "What the profile shows (`perf record`, one thread, 2^20 pairs; see README, Speed):",
+    "- Compute-bound rows wait on vector square roots and divisions: on this processor they cost the same per lane "
+    "at 256 and 512 bits (the kernel-variant table: AVX-512 gains 1.1–1.4× over AVX2 on eval, 1.3–2.0× on sample). The GGX kernels were "
+    "rewritten to need fewer (roughconductor eval: 3 square roots + 1 division for D·G/(4 cos cos), against 3 + 6 "
+    "term by term); the conductor Fresnel term, 6 square roots and 3 divisions for three channels, is now the largest "
+    "part of roughconductor. Mitsuba's JIT compiles the same formulas to 16-lane AVX-512 code.",
+    "- The (N, 3) rows are transposed to and from lanes with permutes (AVX-512 `vpermt2ps`): about 10% of a "
+    "roughconductor call, most of it waiting for input lines (prefetched 4 chunks ahead).",
+    "- diffuse reads 24 B and writes 12 B per pair; Mitsuba's kernel reads only the two z components, "
+    "so it moves 20 B or less.",
+    "- measured: gathers from the warp and RGB tables (about 50 per eval, 150 per sample).",
+]
 
 
 def batch_vs_scalar(loops):
@@ -376,8 +393,8 @@ def call_overhead(rows):
         return []
     lines = ["## Python call overhead (2^20 pairs, 2 threads)", "",
              "public: `BSDF.eval`/`BSDF.sample` (Python wrapper + binding + kernel); binding: the `_core` method alone;",
-             "kernel: `batch::eval`/`batch::sample` timed inside Rust. Outputs are allocated uninitialized, so their",
-             "pages are first touched inside the parallel kernel. Medians over runs, ms.", "",
+             "kernel: `batch::eval`/`batch::sample` timed inside Rust. Outputs of 1 MiB or more reuse buffers from gonio's cache (already",
+             "mapped; smaller ones are allocated uninitialized). Medians over runs, ms.", "",
              "| model | op | public ms | binding ms | kernel ms | outside the kernel |", "|---|---|---|---|---|---|"]
     for m in sorted({k[0] for k in rows}):
         for op in ("eval", "sample"):

@@ -246,7 +246,7 @@ fn eval_lanes<const GGX: bool, const VIS: bool, const HC: bool>(mf: MfLanes, fre
 }
 
 /// GGX f(wi, wo) with the algebra done once: three square roots and one
-/// division (against 5 and 10 in
+/// division for D·G / (4 cos θo cos θi) (against 3 and 6 in
 /// the term-by-term form). Square roots and divisions are what a lane
 /// kernel waits on, at any vector width. With H = wi + wo, L = |H|²
 /// (unit inputs): h·wo = √L / 2, D = L² / (π αu αv q²) with

@@ -143,7 +143,11 @@ pub unsafe fn with_avx512<R>(f: impl FnOnce() -> R) -> R {
 /// whose arrays are reference parameters: inlined, their no-alias facts
 /// survive and the lane loops vectorize; the same loop written inline in the
 /// closure reads its arrays through captured pointers that may alias and
-/// stays scalar (both measured with `-Cremark=loop-vectorize`).
+/// stays scalar (both measured with `-Cremark=loop-vectorize`). Keep each
+/// dispatched kernel moderate in size: a very large one may not be inlined
+/// into its variant and then silently runs as baseline code (seen in the
+/// measured model: about 3× slower, no warning); split it into stages, each
+/// dispatched on its own.
 #[macro_export]
 macro_rules! simd_dispatch {
     ($e:expr) => {{
