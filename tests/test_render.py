@@ -191,6 +191,18 @@ def test_xml_defines_and_cli(tmp_path):
     assert not list(tmp_path.glob(".*.tmp"))
 
 
+def test_a_define_the_scene_does_not_have_is_an_error(tmp_path):
+    """A mistyped -D name would otherwise change nothing, silently."""
+    xml = tmp_path / "s.xml"
+    xml.write_text(SIMPLE_XML)
+    with pytest.raises(ValueError, match=r"-D sample_count: the scene has no parameter of that name \(its parameters: spp\)"):
+        gonio.render(xml, defines={"sample_count": 8})
+    out = tmp_path / "o.exr"
+    r = subprocess.run([sys.executable, "-m", "gonio.cli", "render", str(xml), "-o", str(out), "-D", "sample_count=8", "--quiet"], capture_output=True, text=True)
+    assert r.returncode != 0 and "-D sample_count" in r.stderr and "Traceback" not in r.stderr
+    assert not out.exists()
+
+
 @pytest.mark.parametrize(
     "body, message",
     [

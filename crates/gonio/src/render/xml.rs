@@ -15,6 +15,8 @@ struct Ctx<'a> {
     file: String,
     doc: &'a Document<'a>,
     defines: HashMap<String, String>,
+    /// Names the scene uses (`$name`) or declares (`<default>`): a `-D` outside them is a typo.
+    known: std::cell::RefCell<std::collections::HashSet<String>>,
     ids: HashMap<String, Obj>,
     base_dir: Option<std::path::PathBuf>,
 }
@@ -46,6 +48,7 @@ impl<'a> Ctx<'a> {
             let tail = &rest[i + 1..];
             let len = tail.find(|c: char| !(c.is_ascii_alphanumeric() || c == '_')).unwrap_or(tail.len());
             let name = &tail[..len];
+            self.known.borrow_mut().insert(name.to_string());
             match self.defines.get(name) {
                 Some(val) => out.push_str(val),
                 None => return Err(self.err(n, format!("'${name}' is not defined (add <default name=\"{name}\" value=\"...\"/> or -D {name}=...)"))),
@@ -80,7 +83,7 @@ pub fn load_file(path: &Path, defines: &[(String, String)]) -> Result<Obj> {
 pub fn load_str(text: &str, file: &str, base_dir: Option<std::path::PathBuf>, defines: &[(String, String)]) -> Result<Obj> {
     let doc = Document::parse(text).map_err(|e| Error::Invalid(format!("{file}: malformed XML: {e}")))?;
     let root = doc.root_element();
-    let mut ctx = Ctx { file: file.to_string(), doc: &doc, defines: defines.iter().cloned().collect(), ids: HashMap::new(), base_dir };
+    let mut ctx = Ctx { file: file.to_string(), doc: &doc, defines: defines.iter().cloned().collect(), known: Default::default(), ids: HashMap::new(), base_dir };
     if root.tag_name().name() != "scene" {
         return Err(ctx.err(root, "the root element must be <scene>"));
     }
@@ -91,7 +94,17 @@ pub fn load_str(text: &str, file: &str, base_dir: Option<std::path::PathBuf>, de
         }
     }
     ctx.check_attrs(root, &["version"])?;
-    object(&mut ctx, root, Category::Scene)
+    let scene = object(&mut ctx, root, Category::Scene)?;
+    let known = ctx.known.borrow();
+    let unused: Vec<&str> = defines.iter().map(|(k, _)| k.as_str()).filter(|k| !known.contains(*k)).collect();
+    if !unused.is_empty() {
+        let mut names: Vec<&String> = known.iter().collect();
+        names.sort();
+        let has = if names.is_empty() { "none".to_string() } else { names.iter().map(|n| n.as_str()).collect::<Vec<_>>().join(", ") };
+        return Err(Error::Invalid(format!("{file}: -D {}: the scene has no parameter of that name (its parameters: {has})", unused.join(", "))));
+    }
+    drop(known);
+    Ok(scene)
 }
 
 fn object(ctx: &mut Ctx, n: Node, cat: Category) -> Result<Obj> {
@@ -108,6 +121,7 @@ fn object(ctx: &mut Ctx, n: Node, cat: Category) -> Result<Obj> {
             ctx.check_attrs(c, &["name", "value"])?;
             let name = ctx.req(c, "name")?;
             let value = ctx.req(c, "value")?;
+            ctx.known.borrow_mut().insert(name.clone());
             ctx.defines.entry(name).or_insert(value);
             continue;
         }
