@@ -26,6 +26,7 @@ def files(tmp_path):
     (tmp_path / "bad.json").write_text('{"type": "diffuse"')
     (tmp_path / "list.json").write_text("[1, 2]")
     (tmp_path / "afile").write_text("not a folder")
+    (tmp_path / "adir.png").mkdir()
     (tmp_path / "tri.obj").write_text("v 0 0 0\nv 1 0 0\n# only two\nf 1 2 3\n")
     (tmp_path / "obj_scene.xml").write_text(
         '<scene version="3.0.0">\n<sensor type="perspective"><film type="hdrfilm"><integer name="width" value="4"/>'
@@ -42,11 +43,16 @@ CASES = [
     (["plot", "lobe", '{"type": "diffuse", "reflectance": 2}', "-o", "{d}/x.png"], ["'reflectance'", "[0, 1]"]),
     (["plot", "lobe", "diffuse", "-o", "{d}/x.txt"], ["x.txt", ".png, .svg or .pdf"]),
     (["plot", "lobe", "diffuse", "-o", "{d}/none/x.png"], ["x.png", "does not exist"]),
+    (["plot", "lobe", "diffuse", "-o", "{d}/afile/x.png"], ["x.png", "afile", "is a file, not a folder"]),
+    (["plot", "lobe", "diffuse", "-o", "{d}/adir.png"], ["adir.png", "is a folder, not a file"]),
     (["plot", "lobe", "diffuse", "-o", "{d}/x.png", "--size", "10xq"], ["--size", "1000x320"]),
     (["render", "{d}/missing.xml", "-o", "{d}/x.png"], ["missing.xml"]),
     (["render", "{d}/obj_scene.xml", "-o", "{d}/x.png"], ["tri.obj", "line 4", "out of range"]),
     (["render", str(SCENE), "-o", "{d}/x.jpg"], ["x.jpg", ".exr", ".png"]),
     (["render", str(SCENE), "-o", "{d}/none/x.png"], ["-o", "none", "does not exist"]),
+    (["render", str(SCENE), "-o", "{d}/afile/x.png"], ["-o", "afile", "is a file, not a folder"]),
+    (["render", str(SCENE), "-o", "{d}/adir.png"], ["-o", "adir.png", "is a folder, not a file"]),
+    (["render", str(SCENE), "-o", "{d}/x.png", "-D", "nope=1"], ["-D nope", "no parameter of that name"]),
     (["render", str(SCENE), "-o", "{d}/x.png", "--spp", "0"], ["--spp", "at least 1"]),
     (["render", str(SCENE), "-o", "{d}/x.png", "-D", "spp"], ["-D spp", "NAME=VALUE"]),
     (["check", "{d}/bad.py:B"], ["bad.py", "line 1"]),

@@ -8,6 +8,19 @@ import os
 import tempfile
 
 
+def output_folder_problem(path) -> str | None:
+    """Why a file cannot be written at `path` (its folder is missing or a file, or `path` is a folder), or None."""
+    path = os.fspath(path)
+    folder = os.path.dirname(os.path.abspath(path))
+    if os.path.isdir(path):
+        return f"'{path}' is a folder, not a file"
+    if not os.path.exists(folder):
+        return f"folder '{os.path.dirname(path) or folder}' does not exist"
+    if not os.path.isdir(folder):
+        return f"'{os.path.dirname(path) or folder}' is a file, not a folder"
+    return None
+
+
 def write_bytes(path, data: bytes) -> str:
     path = os.fspath(path)
     folder = os.path.dirname(os.path.abspath(path))

@@ -11,6 +11,8 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
+from ._atomic import output_folder_problem
+
 # Rec.709 luminance weights (the colour space of gonio's RGB).
 LUMINANCE = np.array([0.212671, 0.715160, 0.072169])
 FORMATS = ("png", "svg", "pdf")
@@ -177,8 +179,9 @@ def check_out(path) -> tuple[str, str, str]:
     if ext not in FORMATS:
         raise ValueError(f"'{path}': unknown picture format '.{ext}' (use .png, .svg or .pdf)")
     folder = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(folder):
-        raise OSError(f"'{path}': folder '{folder}' does not exist")
+    problem = output_folder_problem(path)
+    if problem:
+        raise OSError(f"'{path}': {problem}")
     return path, ext, folder
 
 

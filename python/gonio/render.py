@@ -91,9 +91,11 @@ def run(args) -> int:
     out = args.output or os.path.splitext(args.scene)[0] + ".exr"
     if os.path.splitext(out)[1].lower() not in (".exr", ".png"):
         raise UserError(f"{out}: the output must be .exr (linear) or .png (sRGB)")
-    folder = os.path.dirname(os.path.abspath(out))
-    if not os.path.isdir(folder):
-        raise UserError(f"-o {out}: folder '{os.path.dirname(out) or folder}' does not exist")
+    from ._atomic import output_folder_problem
+
+    problem = output_folder_problem(out)
+    if problem:
+        raise UserError(f"-o {out}: {problem}")
     if args.spp is not None and args.spp < 1:
         raise UserError(f"--spp must be at least 1, got {args.spp}")
     import time
