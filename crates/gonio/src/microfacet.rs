@@ -456,21 +456,29 @@ fn horner64(c: &[f64], x: f64) -> f64 {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::geometry::spherical_direction;
     use crate::sampling::Pcg32;
 
-    fn all() -> Vec<Microfacet> {
+    /// Both distributions, isotropic and anisotropic, both sampling strategies
+    /// (and with `height_correlated`, both G forms): the cases tests sweep.
+    pub(crate) fn distributions(height_correlated: bool) -> Vec<Microfacet> {
         let mut v = vec![];
         for d in [Distribution::Beckmann, Distribution::Ggx] {
             for (au, av) in [(0.05, 0.05), (0.3, 0.3), (0.8, 0.8), (0.1, 0.5), (0.7, 0.2)] {
                 for vis in [true, false] {
-                    v.push(Microfacet::new(d, au, av, vis));
+                    for hc in if height_correlated { &[false, true][..] } else { &[false][..] } {
+                        v.push(Microfacet::new(d, au, av, vis).with_height_correlated(*hc));
+                    }
                 }
             }
         }
         v
+    }
+
+    fn all() -> Vec<Microfacet> {
+        distributions(false)
     }
 
     /// ∫ over the hemisphere of g(m) dω by a (θ, φ) midpoint rule with θ

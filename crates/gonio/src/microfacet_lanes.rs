@@ -399,17 +399,7 @@ mod tests {
     use crate::simd::{Dirs, LANES};
 
     fn all() -> Vec<Microfacet> {
-        let mut v = vec![];
-        for d in [Distribution::Beckmann, Distribution::Ggx] {
-            for (au, av) in [(0.05, 0.05), (0.3, 0.3), (0.8, 0.8), (0.1, 0.5), (0.7, 0.2)] {
-                for vis in [true, false] {
-                    for hc in [false, true] {
-                        v.push(Microfacet::new(d, au, av, vis).with_height_correlated(hc));
-                    }
-                }
-            }
-        }
-        v
+        crate::microfacet::tests::distributions(true)
     }
 
     fn close(a: f32, b: f32, rel: f32, abs: f32) -> bool {
