@@ -130,3 +130,16 @@ def test_large_outputs_reuse_cached_buffers_without_aliasing():
         np.testing.assert_array_equal(getattr(s, name), np.concatenate([getattr(r, name) for r in ref]), err_msg=name)
     del g, h, s
     assert gonio._core.free_cached_memory() > 0 and gonio._core._cached_bytes() == 0
+
+
+def test_an_unknown_gonio_simd_value_is_reported_not_fatal():
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, GONIO_SIMD="avx-2")
+    code = "import gonio, numpy as np; b = gonio.load({'type': 'diffuse'}); print(b.eval(np.eye(3, dtype=np.float32), np.eye(3, dtype=np.float32))[2, 0])"
+    r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "GONIO_SIMD" in r.stderr and "avx-2" in r.stderr and "portable, avx2, avx512" in r.stderr
+    assert abs(float(r.stdout) - 0.5 / np.pi) < 1e-6

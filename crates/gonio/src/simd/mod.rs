@@ -75,7 +75,16 @@ pub fn best_level() -> Level {
         match std::env::var("GONIO_SIMD").as_deref() {
             Ok("portable") => Level::Portable,
             Ok("avx2") => Level::Avx2,
-            _ => Level::Avx512,
+            Ok("avx512") | Ok("") | Err(std::env::VarError::NotPresent) => Level::Avx512,
+            Ok(other) => {
+                // Read once, lazily, deep inside a batch: say so rather than fail the batch.
+                eprintln!("gonio: GONIO_SIMD={other:?} is not one of portable, avx2, avx512; using the best this processor has");
+                Level::Avx512
+            }
+            Err(_) => {
+                eprintln!("gonio: GONIO_SIMD is not valid text; using the best this processor has");
+                Level::Avx512
+            }
         }
     };
     hw.min(cap)
