@@ -143,3 +143,31 @@ def test_an_unknown_gonio_simd_value_is_reported_not_fatal():
     assert r.returncode == 0, r.stderr
     assert "GONIO_SIMD" in r.stderr and "avx-2" in r.stderr and "portable, avx2, avx512" in r.stderr
     assert abs(float(r.stdout) - 0.5 / np.pi) < 1e-6
+
+
+def test_streaming_stores_give_the_same_values():
+    """GONIO_STREAMING=always writes large (64-byte aligned, pooled) outputs with
+    non-temporal stores; the values must be those of ordinary stores, bit for bit."""
+    import os
+    import subprocess
+    import sys
+    script = (
+        "import gonio, numpy as np, sys\n"
+        "rng = np.random.default_rng(3)\n"
+        "n = (1 << 17) + 37\n"
+        "v = lambda: rng.normal(size=(n, 3)).astype(np.float32)\n"
+        "wi, wo, u = v(), v(), rng.random((n, 3), dtype=np.float32)\n"
+        "b = gonio.load({'type': 'principled', 'roughness': 0.4, 'spec_trans': 0.3})\n"
+        "s = b.sample(wo, u)\n"
+        "f = b.eval(wi, wo)\n"
+        "assert type(f.base).__name__ == 'PooledBuffer'\n"
+        "sys.stdout.buffer.write(b''.join(a.tobytes() for a in (f, b.pdf(wi, wo), s.wi, s.weight, s.pdf, s.lobe, s.eta)))\n"
+    )
+    out = {}
+    for policy in ("never", "always"):
+        env = dict(os.environ, GONIO_STREAMING=policy)
+        out[policy] = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, check=True).stdout
+    assert len(out["never"]) > 1 << 20 and out["never"] == out["always"]
+    r = subprocess.run([sys.executable, "-c", "import gonio, numpy as np; gonio.load({'type': 'diffuse'}).eval(np.ones((3, 3), np.float32), np.ones((3, 3), np.float32))"],
+                       env=dict(os.environ, GONIO_STREAMING="sometimes"), capture_output=True, text=True)
+    assert r.returncode == 0 and "GONIO_STREAMING" in r.stderr and "sometimes" in r.stderr

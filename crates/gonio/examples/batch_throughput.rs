@@ -1,5 +1,7 @@
 //! Core batch throughput without Python: `cargo run --release --example batch_throughput -- '{"type":"diffuse"}'`.
-//! The dictionary is a flat JSON object of numbers and strings.
+//! The dictionary is a flat JSON object of numbers and strings. A second
+//! argument `eval` or `sample` runs only that batch operation on 2^20 pairs
+//! for about three seconds (for `perf record`).
 
 use gonio::bsdf::Context;
 use gonio::params::{Dict, Value};
@@ -24,6 +26,7 @@ fn main() {
     let b = gonio::load(&parse_flat_json(&arg)).expect("load").bsdf;
     let ctx = Context::default();
     let mut rng = Pcg32::new(1, 1);
+    let only = std::env::args().nth(2);
     for n in [1usize << 10, 1 << 16, 1 << 20] {
         let dir = |rng: &mut Pcg32| gonio::sampling::square_to_cosine_hemisphere(rng.next_vec2()).to_array();
         let wi: Vec<[f32; 3]> = (0..n).map(|_| dir(&mut rng)).collect();
@@ -32,6 +35,22 @@ fn main() {
         let mut f = vec![[0f32; 3]; n];
         let (mut a, mut g, mut p, mut l, mut e) = (vec![[0f32; 3]; n], vec![[0f32; 3]; n], vec![0f32; n], vec![0u32; n], vec![0f32; n]);
         let reps = (1 << 24) / n;
+        if let Some(op) = only.as_deref() {
+            if n != 1 << 20 {
+                continue;
+            }
+            let t = Instant::now();
+            let mut calls = 0;
+            while t.elapsed().as_secs_f64() < 1.0 {
+                match op {
+                    "eval" => gonio::batch::eval(&*b, &ctx, &wi, &wo, &mut f),
+                    _ => gonio::batch::sample(&*b, &ctx, &wo, &u, gonio::batch::SampleOut { wi: &mut a, weight: &mut g, pdf: &mut p, lobe: &mut l, eta: &mut e }),
+                }
+                calls += 1;
+            }
+            println!("{op}: {:.1} Mpairs/s [{}]", (calls * n) as f64 / t.elapsed().as_secs_f64() / 1e6, gonio::simd::variant());
+            return;
+        }
         let t = Instant::now();
         for _ in 0..reps {
             gonio::batch::eval(&*b, &ctx, &wi, &wo, &mut f);

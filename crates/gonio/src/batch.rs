@@ -7,6 +7,8 @@ use crate::bsdf::{Bsdf, Context};
 use crate::simd::{transpose, Dirs, Mask, Rgbs, SampleLanes, LANES};
 use crate::geometry::{is_finite3, Vec3};
 use rayon::prelude::*;
+use std::sync::atomic::{AtomicU8, Ordering};
+use std::sync::OnceLock;
 
 /// Below this many items a batch runs on the calling thread.
 pub const PARALLEL_THRESHOLD: usize = 8192;
@@ -71,6 +73,8 @@ fn for_lane_runs<S: Default>(n: usize, f: impl Fn(&mut S, usize, usize) + Sync +
             f(&mut scratch, s, len);
             s += len;
         }
+        // Streaming stores (if any) land before the task reports done.
+        transpose::store_fence();
     };
     if n < PARALLEL_THRESHOLD {
         run(0, n);
@@ -147,9 +151,9 @@ fn finite_or_zero(x: f32) -> f32 {
 /// Interleave a chunk of f back into (N, 3) form; a lane with any
 /// non-finite channel gives 0 (never NaN).
 #[inline(always)]
-fn store_rgb(f: &mut Rgbs, valid: &Mask, o: &mut [[f32; 3]]) {
+fn store_rgb(f: &mut Rgbs, valid: &Mask, o: &mut [[f32; 3]], stream: bool) {
     crate::simd_dispatch!(mask_rgb(f, valid));
-    transpose::store3(f, o);
+    transpose::store3(f, o, stream);
 }
 
 #[inline(always)]
@@ -164,9 +168,9 @@ fn mask_rgb(f: &mut Rgbs, valid: &Mask) {
 }
 
 #[inline(always)]
-fn store_pdf(p: &[f32; LANES], valid: &Mask, o: &mut [f32]) {
-    for (i, o) in o.iter_mut().enumerate() {
-        *o = if valid[i] != 0.0 && p[i] > 0.0 && p[i] < f32::INFINITY { p[i] } else { 0.0 };
+fn mask_pdf(p: &mut [f32; LANES], valid: &Mask) {
+    for i in 0..LANES {
+        p[i] = if valid[i] != 0.0 && p[i] > 0.0 && p[i] < f32::INFINITY { p[i] } else { 0.0 };
     }
 }
 
@@ -192,14 +196,13 @@ fn clamp_uniforms(uu: &mut Dirs, valid: &mut Mask) {
 /// Write a chunk of sample records out; lanes that drew nothing (or
 /// something non-finite) become the zero record.
 #[inline(always)]
-fn store_samples(r: &mut SampleLanes, valid: &Mask, o_wi: &mut [[f32; 3]], o_weight: &mut [[f32; 3]], o_pdf: &mut [f32], o_lobe: &mut [u32], o_eta: &mut [f32]) {
+fn store_samples(r: &mut SampleLanes, valid: &Mask, o: SampleOut<'_>, stream: bool) {
     crate::simd_dispatch!(mask_samples(r, valid));
-    let n = o_wi.len();
-    transpose::store3(&r.wi, o_wi);
-    transpose::store3(&r.weight, o_weight);
-    o_pdf.copy_from_slice(&r.pdf[..n]);
-    o_lobe.copy_from_slice(&r.lobe[..n]);
-    o_eta.copy_from_slice(&r.eta[..n]);
+    transpose::store3(&r.wi, o.wi, stream);
+    transpose::store3(&r.weight, o.weight, stream);
+    transpose::store1(&r.pdf, o.pdf, stream);
+    transpose::store1(&r.lobe, o.lobe, stream);
+    transpose::store1(&r.eta, o.eta, stream);
 }
 
 #[inline(always)]
@@ -220,27 +223,120 @@ fn mask_samples(r: &mut SampleLanes, valid: &Mask) {
     }
 }
 
+/// When batch outputs are written with streaming (non-temporal) stores.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Streaming {
+    /// When a call's inputs and outputs together exceed 3/4 of the last-level
+    /// cache: its outputs could only stay cached by evicting its own inputs,
+    /// and skipping the read for ownership saves a third of the traffic.
+    Auto,
+    Always,
+    Never,
+}
+
+static STREAMING: AtomicU8 = AtomicU8::new(u8::MAX);
+
+fn streaming_from(v: u8) -> Streaming {
+    match v {
+        1 => Streaming::Always,
+        2 => Streaming::Never,
+        _ => Streaming::Auto,
+    }
+}
+
+/// The streaming policy: `GONIO_STREAMING=auto|always|never` at first use, or [`set_streaming`].
+pub fn streaming() -> Streaming {
+    let v = STREAMING.load(Ordering::Relaxed);
+    if v != u8::MAX {
+        return streaming_from(v);
+    }
+    let s = match std::env::var("GONIO_STREAMING").ok().as_deref() {
+        None | Some("auto") => Streaming::Auto,
+        Some("always") => Streaming::Always,
+        Some("never") => Streaming::Never,
+        Some(other) => {
+            eprintln!("gonio: GONIO_STREAMING={other:?} is not one of auto, always, never; using auto");
+            Streaming::Auto
+        }
+    };
+    set_streaming(s);
+    s
+}
+
+/// Set the streaming policy; returns the previous one.
+pub fn set_streaming(s: Streaming) -> Streaming {
+    let v = match s {
+        Streaming::Auto => 0,
+        Streaming::Always => 1,
+        Streaming::Never => 2,
+    };
+    let prev = STREAMING.swap(v, Ordering::Relaxed);
+    if prev == u8::MAX { Streaming::Auto } else { streaming_from(prev) }
+}
+
+/// The last-level cache's size (Linux sysfs; 32 MiB where it cannot be read).
+fn last_level_cache_bytes() -> usize {
+    static BYTES: OnceLock<usize> = OnceLock::new();
+    *BYTES.get_or_init(|| {
+        let parse = |s: &str| {
+            let s = s.trim();
+            let (num, mul) = match s.strip_suffix('K') {
+                Some(k) => (k, 1 << 10),
+                None => match s.strip_suffix('M') {
+                    Some(m) => (m, 1 << 20),
+                    None => (s, 1),
+                },
+            };
+            num.parse::<usize>().ok().map(|n| n * mul)
+        };
+        (0..8)
+            .filter_map(|i| {
+                let dir = format!("/sys/devices/system/cpu/cpu0/cache/index{i}");
+                let level = std::fs::read_to_string(format!("{dir}/level")).ok()?;
+                if level.trim() != "3" {
+                    return None;
+                }
+                parse(&std::fs::read_to_string(format!("{dir}/size")).ok()?)
+            })
+            .max()
+            .unwrap_or(32 << 20)
+    })
+}
+
+/// Whether a call that reads and writes `bytes` in all streams its outputs.
+fn streams(bytes: usize) -> bool {
+    match streaming() {
+        Streaming::Always => true,
+        Streaming::Never => false,
+        Streaming::Auto => bytes > last_level_cache_bytes() / 4 * 3,
+    }
+}
+
 
 /// f(wi, wo) for each pair.
 pub fn eval(b: &dyn Bsdf, ctx: &Context, wi: &[[f32; 3]], wo: &[[f32; 3]], out: &mut [[f32; 3]]) {
     assert!(out.len() == wi.len());
+    let stream = streams(36 * out.len());
     let dst = Out::new(out);
     pair_chunks(wi, wo, |a, c, valid, n, s, f: &mut Rgbs| {
         b.eval_chunk(ctx, a, c, valid, n, f);
         // SAFETY: each run covers its own items s..s+n.
         let o = unsafe { dst.range(s, n) };
-        store_rgb(f, valid, o);
+        store_rgb(f, valid, o, stream);
     });
 }
 
 /// pdf(wi, wo) for each pair.
 pub fn pdf(b: &dyn Bsdf, ctx: &Context, wi: &[[f32; 3]], wo: &[[f32; 3]], out: &mut [f32]) {
     assert!(out.len() == wi.len());
+    let stream = streams(28 * out.len());
     let dst = Out::new(out);
     pair_chunks(wi, wo, |a, c, valid, n, s, p: &mut LaneArray| {
         b.pdf_chunk(ctx, a, c, valid, n, &mut p.0);
+        crate::simd_dispatch!(mask_pdf(&mut p.0, valid));
+        // SAFETY: each run covers its own items s..s+n.
         let o = unsafe { dst.range(s, n) };
-        crate::simd_dispatch!(store_pdf(&p.0, valid, o));
+        transpose::store1(&p.0, o, stream);
     });
 }
 
@@ -257,6 +353,7 @@ pub struct SampleOut<'a> {
 pub fn sample(b: &dyn Bsdf, ctx: &Context, wo: &[[f32; 3]], u: &[[f32; 3]], out: SampleOut<'_>) {
     let n = wo.len();
     assert!(u.len() == n && out.wi.len() == n && out.weight.len() == n && out.pdf.len() == n && out.lobe.len() == n && out.eta.len() == n);
+    let stream = streams(60 * n);
     let (d_wi, d_weight, d_pdf, d_lobe, d_eta) = (Out::new(out.wi), Out::new(out.weight), Out::new(out.pdf), Out::new(out.lobe), Out::new(out.eta));
     for_lane_runs(n, |(w, uu, valid, r): &mut (Dirs, Dirs, LaneArray, SampleLanes), s, len| {
         let valid = &mut valid.0;
@@ -267,7 +364,76 @@ pub fn sample(b: &dyn Bsdf, ctx: &Context, wo: &[[f32; 3]], u: &[[f32; 3]], out:
         load_uniforms(&u[s..s + len], uu, valid);
         b.sample_chunk(ctx, w, uu, valid, len, r);
         // SAFETY: each run covers its own items s..s+len.
-        let (o_wi, o_weight, o_pdf, o_lobe, o_eta) = unsafe { (d_wi.range(s, len), d_weight.range(s, len), d_pdf.range(s, len), d_lobe.range(s, len), d_eta.range(s, len)) };
-        store_samples(r, valid, o_wi, o_weight, o_pdf, o_lobe, o_eta);
+        let o = unsafe { SampleOut { wi: d_wi.range(s, len), weight: d_weight.range(s, len), pdf: d_pdf.range(s, len), lobe: d_lobe.range(s, len), eta: d_eta.range(s, len) } };
+        store_samples(r, valid, o, stream);
     });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sampling::Pcg32;
+
+    /// A 64-byte aligned buffer of `n` 4-byte values, as gonio's Python outputs are.
+    #[derive(Clone, Copy)]
+    #[repr(C, align(64))]
+    struct Line([u32; 16]);
+    fn aligned<T>(n: usize, per: usize) -> (Vec<Line>, *mut T) {
+        let mut v = vec![Line([0; 16]); (n * per).div_ceil(16) + 1];
+        let p = v.as_mut_ptr() as *mut T;
+        (v, p)
+    }
+
+    #[test]
+    fn streaming_stores_give_the_same_bits_as_ordinary_ones() {
+        use crate::params::{Dict, Value};
+        let mut d = Dict::new();
+        for (k, v) in [("type", "roughconductor"), ("distribution", "ggx"), ("material", "Au")] {
+            d.set(k, Value::Str(v.into()));
+        }
+        d.set("alpha_u", Value::Float(0.1));
+        d.set("alpha_v", Value::Float(0.3));
+        let b = crate::load(&d).unwrap().bsdf;
+        let ctx = Context::default();
+        // Above the parallel threshold and with a partial last chunk.
+        let n = 3 * CHUNK + 37;
+        let mut rng = Pcg32::new(7, 3);
+        let dirs = |rng: &mut Pcg32| (0..n).map(|_| crate::sampling::square_to_cosine_hemisphere(rng.next_vec2()).to_array()).collect::<Vec<_>>();
+        let (wi, wo) = (dirs(&mut rng), dirs(&mut rng));
+        let u: Vec<[f32; 3]> = (0..n).map(|_| rng.next_vec3().to_array()).collect();
+        let run = |policy: Streaming| {
+            let prev = set_streaming(policy);
+            let (_f, fp) = aligned::<[f32; 3]>(n, 3);
+            let (_p, pp) = aligned::<f32>(n, 1);
+            let (_a, ap) = aligned::<[f32; 3]>(n, 3);
+            let (_w, wp) = aligned::<[f32; 3]>(n, 3);
+            let (_q, qp) = aligned::<f32>(n, 1);
+            let (_l, lp) = aligned::<u32>(n, 1);
+            let (_e, ep) = aligned::<f32>(n, 1);
+            // SAFETY: each buffer holds n values of its type and lives to the end of this closure.
+            let (f, p, a, w, q, l, e) = unsafe {
+                use std::slice::from_raw_parts_mut as s;
+                (s(fp, n), s(pp, n), s(ap, n), s(wp, n), s(qp, n), s(lp, n), s(ep, n))
+            };
+            eval(&*b, &ctx, &wi, &wo, f);
+            pdf(&*b, &ctx, &wi, &wo, p);
+            sample(&*b, &ctx, &wo, &u, SampleOut { wi: a, weight: w, pdf: q, lobe: l, eta: e });
+            set_streaming(prev);
+            let bits = |x: &[f32]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+            (bits(f.as_flattened()), bits(p), bits(a.as_flattened()), bits(w.as_flattened()), bits(q), l.to_vec(), bits(e))
+        };
+        let plain = run(Streaming::Never);
+        assert!(plain.0.iter().any(|&x| x != 0), "the test pairs should give some nonzero f");
+        assert!(plain == run(Streaming::Always), "streaming changed a result");
+    }
+
+    #[test]
+    fn auto_streams_only_what_the_last_level_cache_cannot_hold() {
+        let prev = set_streaming(Streaming::Auto);
+        let llc = last_level_cache_bytes();
+        assert!(llc >= 1 << 20, "{llc}");
+        assert!(!streams(llc / 2));
+        assert!(streams(llc));
+        set_streaming(prev);
+    }
 }

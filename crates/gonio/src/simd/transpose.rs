@@ -6,6 +6,12 @@
 //! array (`vpermt2ps`); with AVX2, 8 rows are three loads, three lane
 //! permutes and two blends per output array. Partial chunks (the tail of a
 //! batch) take the scalar loop.
+//!
+//! Stores can be streaming (non-temporal: `vmovntps`, no read for ownership,
+//! the lines bypass the caches) where a batch is too large for the caches
+//! anyway: see `batch`'s choice. They need a 64-byte (AVX-512) or 32-byte
+//! (AVX2) aligned destination and fall back to ordinary stores otherwise;
+//! the caller issues [`store_fence`] before the data is handed on.
 
 use super::{Dirs, Level, LANES};
 
@@ -29,22 +35,63 @@ pub fn load3(src: &[[f32; 3]], d: &mut Dirs) {
     }
 }
 
-/// `o[i] = (d.x[i], d.y[i], d.z[i])` for i < o.len() (≤ LANES).
+/// `o[i] = (d.x[i], d.y[i], d.z[i])` for i < o.len() (≤ LANES); `stream`
+/// asks for non-temporal stores (see the module doc).
 #[inline]
-pub fn store3(d: &Dirs, o: &mut [[f32; 3]]) {
+pub fn store3(d: &Dirs, o: &mut [[f32; 3]], stream: bool) {
     debug_assert!(o.len() <= LANES);
     #[cfg(target_arch = "x86_64")]
     if o.len() == LANES {
+        let p = o.as_ptr() as usize;
         match super::level() {
-            // SAFETY: as in `load3`.
-            Level::Avx512 => return unsafe { x86::store3_avx512(d, o) },
-            Level::Avx2 => return unsafe { x86::store3_avx2(d, o) },
+            // SAFETY: as in `load3`; streaming stores only where the alignment allows them.
+            Level::Avx512 if stream && p % 64 == 0 => return unsafe { x86::store3_avx512::<true>(d, o) },
+            Level::Avx512 => return unsafe { x86::store3_avx512::<false>(d, o) },
+            Level::Avx2 if stream && p % 32 == 0 => return unsafe { x86::store3_avx2::<true>(d, o) },
+            Level::Avx2 => return unsafe { x86::store3_avx2::<false>(d, o) },
             Level::Portable => {}
         }
     }
     for (i, v) in o.iter_mut().enumerate() {
         *v = [d.x[i], d.y[i], d.z[i]];
     }
+}
+
+/// `o[i] = v[i]` for i < o.len() (≤ LANES), for any 4-byte plain value
+/// (f32, u32); `stream` as in [`store3`].
+#[inline]
+pub fn store1<T: Copy>(v: &[T; LANES], o: &mut [T], stream: bool) {
+    const { assert!(std::mem::size_of::<T>() == 4) };
+    debug_assert!(o.len() <= LANES);
+    #[cfg(target_arch = "x86_64")]
+    if stream && o.len() == LANES {
+        let p = o.as_ptr() as usize;
+        match super::level() {
+            // SAFETY: as in `store3`; T is 4 bytes, so LANES of them are LANES floats' bytes.
+            Level::Avx512 if p % 64 == 0 => return unsafe { x86::stream1_avx512(v.as_ptr() as *const f32, o.as_mut_ptr() as *mut f32) },
+            Level::Avx2 if p % 32 == 0 => return unsafe { x86::stream1_avx2(v.as_ptr() as *const f32, o.as_mut_ptr() as *mut f32) },
+            _ => {}
+        }
+    }
+    match <&mut [T; LANES]>::try_from(&mut *o) {
+        // A fixed-size copy is inlined; a variable-length one goes through libc's memmove.
+        Ok(full) => *full = *v,
+        Err(_) => {
+            let n = o.len();
+            o.copy_from_slice(&v[..n]);
+        }
+    }
+}
+
+/// Order earlier streaming stores before later stores (and before another
+/// thread reads them): `sfence` after a run of [`store3`]/[`store1`] with `stream`.
+#[inline]
+pub fn store_fence() {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: sfence is part of SSE, which x86-64 always has.
+    unsafe {
+        std::arch::x86_64::_mm_sfence()
+    };
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -120,7 +167,22 @@ mod x86 {
     }
 
     #[target_feature(enable = "avx512f")]
-    pub unsafe fn store3_avx512(d: &Dirs, o: &mut [[f32; 3]]) {
+    pub unsafe fn stream1_avx512(v: *const f32, o: *mut f32) {
+        for k in 0..LANES / 16 {
+            _mm512_stream_ps(o.add(16 * k), _mm512_loadu_ps(v.add(16 * k)));
+        }
+    }
+
+    #[target_feature(enable = "avx")]
+    pub unsafe fn stream1_avx2(v: *const f32, o: *mut f32) {
+        for k in 0..LANES / 8 {
+            _mm256_stream_ps(o.add(8 * k), _mm256_loadu_ps(v.add(8 * k)));
+        }
+    }
+
+    /// With `STREAM`, `o` must be 64-byte aligned.
+    #[target_feature(enable = "avx512f")]
+    pub unsafe fn store3_avx512<const STREAM: bool>(d: &Dirs, o: &mut [[f32; 3]]) {
         debug_assert!(o.len() == LANES);
         let p = o.as_mut_ptr() as *mut f32;
         let (s1, s2) = ([idx(&S1[0]), idx(&S1[1]), idx(&S1[2])], [idx(&S2[0]), idx(&S2[1]), idx(&S2[2])]);
@@ -132,7 +194,11 @@ mod x86 {
             for v in 0..3 {
                 // Rows 16·blk + (16v + m) / 3 lie in this block's x, y, z at (16v + m) / 3.
                 let r = _mm512_permutex2var_ps(_mm512_permutex2var_ps(x, s1[v], y), s2[v], z);
-                _mm512_storeu_ps(q.add(16 * v), r);
+                if STREAM {
+                    _mm512_stream_ps(q.add(16 * v), r);
+                } else {
+                    _mm512_storeu_ps(q.add(16 * v), r);
+                }
             }
         }
     }
@@ -244,8 +310,9 @@ mod x86 {
         }
     }
 
+    /// With `STREAM`, `o` must be 32-byte aligned.
     #[target_feature(enable = "avx2")]
-    pub unsafe fn store3_avx2(d: &Dirs, o: &mut [[f32; 3]]) {
+    pub unsafe fn store3_avx2<const STREAM: bool>(d: &Dirs, o: &mut [[f32; 3]]) {
         debug_assert!(o.len() == LANES);
         let p = o.as_mut_ptr() as *mut f32;
         for blk in 0..LANES / 8 {
@@ -257,7 +324,11 @@ mod x86 {
                 let t1 = _mm256_permutevar8x32_ps(s[1], idx8(&IP8[v][1]));
                 let t2 = _mm256_permutevar8x32_ps(s[2], idx8(&IP8[v][2]));
                 let r = blend(blend(t0, t1, &IM8[v][0]), t2, &IM8[v][1]);
-                _mm256_storeu_ps(q.add(8 * v), r);
+                if STREAM {
+                    _mm256_stream_ps(q.add(8 * v), r);
+                } else {
+                    _mm256_storeu_ps(q.add(8 * v), r);
+                }
             }
         }
     }
@@ -269,6 +340,7 @@ mod tests {
 
     #[test]
     fn load_and_store_match_the_scalar_loops_at_every_level() {
+        assert_eq!(std::mem::align_of::<Dirs>() % 64, 0);
         let rows: Vec<[f32; 3]> = (0..LANES).map(|i| [i as f32, 1000.0 + i as f32, -(i as f32) - 0.5]).collect();
         for level in [Level::Portable, Level::Avx2, Level::Avx512] {
             if level > super::super::hardware_level() {
@@ -282,9 +354,27 @@ mod tests {
                 for i in 0..n {
                     assert_eq!([d.x[i], d.y[i], d.z[i]], rows[i], "{level:?} n {n} row {i}");
                 }
-                let mut back = vec![[7.0f32; 3]; n];
-                store3(&d, &mut back);
-                assert_eq!(&back[..], &rows[..n], "{level:?} n {n}");
+                for stream in [false, true] {
+                    // A 64-byte aligned destination (the streaming path) and a misaligned one (its fallback).
+                    #[derive(Clone, Copy)]
+                    #[repr(C, align(64))]
+                    struct Line([u32; 16]);
+                    let mut buf = vec![Line([0; 16]); LANES + 1];
+                    for shift in [0usize, 1] {
+                        let floats: &mut [f32] = unsafe { std::slice::from_raw_parts_mut((buf.as_mut_ptr() as *mut f32).add(shift), 3 * n) };
+                        let back: &mut [[f32; 3]] = unsafe { std::slice::from_raw_parts_mut(floats.as_mut_ptr() as *mut [f32; 3], n) };
+                        back.fill([7.0; 3]);
+                        store3(&d, back, stream);
+                        store_fence();
+                        assert_eq!(&back[..], &rows[..n], "{level:?} n {n} stream {stream} shift {shift}");
+                        let mut one = vec![Line([0; 16]); LANES / 16 + 1];
+                        let ones: &mut [u32] = unsafe { std::slice::from_raw_parts_mut((one.as_mut_ptr() as *mut u32).add(shift), n) };
+                        let src: [u32; LANES] = std::array::from_fn(|i| 3 * i as u32 + 1);
+                        store1(&src, ones, stream);
+                        store_fence();
+                        assert_eq!(ones, &src[..n], "{level:?} n {n} stream {stream} shift {shift}");
+                    }
+                }
             }
             super::super::set_level(prev);
         }
