@@ -126,7 +126,7 @@ fn build(p: &Params) -> Result<Arc<dyn Bsdf>> {
         }
         2.0 / (1.0 - (0.08 * s).sqrt()) - 1.0
     };
-    Ok(Arc::new(Principled {
+    let mut b = Principled {
         base_color: p.tex("base_color")?,
         roughness: p.tex("roughness")?,
         anisotropic: p.tex("anisotropic")?,
@@ -150,7 +150,14 @@ fn build(p: &Params) -> Result<Arc<dyn Bsdf>> {
         has_spec_tint: flag(p, "spec_tint"),
         has_metallic: flag(p, "metallic"),
         has_clearcoat: flag(p, "clearcoat"),
-    }))
+        uniform_lanes: None,
+    };
+    if !b.is_spatially_varying() {
+        // Made once here rather than for every 64-pair chunk (8 % of an eval call).
+        let at = |mode| b.lane_constants(&Context { mode, uv: Vec2::ZERO });
+        b.uniform_lanes = Some([at(TransportMode::Radiance), at(TransportMode::Importance)]);
+    }
+    Ok(Arc::new(b))
 }
 
 #[derive(Debug, Clone)]
@@ -179,6 +186,8 @@ pub struct Principled {
     has_spec_tint: bool,
     has_metallic: bool,
     has_clearcoat: bool,
+    /// The lane constants for (radiance, importance) where no parameter is textured.
+    uniform_lanes: Option<[PrincipledLanes; 2]>,
 }
 
 /// (1 − cos)⁵ with the argument clamped to [0, 1].
@@ -468,6 +477,13 @@ impl Principled {
     }
 
     /// The chunk constants of the lane kernels (every lane shares `ctx`).
+    fn chunk_constants(&self, ctx: &Context) -> PrincipledLanes {
+        match &self.uniform_lanes {
+            Some(k) => k[(ctx.mode != TransportMode::Radiance) as usize],
+            None => self.lane_constants(ctx),
+        }
+    }
+
     fn lane_constants(&self, ctx: &Context) -> PrincipledLanes {
         let uv = ctx.uv;
         let pt = self.point(ctx, false);
@@ -630,17 +646,17 @@ impl Bsdf for Principled {
     }
 
     fn eval_chunk(&self, ctx: &Context, wi: &Dirs, wo: &Dirs, valid: &Mask, _n: usize, out: &mut Rgbs) {
-        let k = self.lane_constants(ctx);
+        let k = self.chunk_constants(ctx);
         lanes::with_switches!(k, eval_lanes(k, wi, wo, valid, out))
     }
 
     fn pdf_chunk(&self, ctx: &Context, wi: &Dirs, wo: &Dirs, valid: &Mask, _n: usize, out: &mut [f32; LANES]) {
-        let k = self.lane_constants(ctx);
+        let k = self.chunk_constants(ctx);
         lanes::with_switches!(k, pdf_lanes(k, wi, wo, valid, out))
     }
 
     fn sample_chunk(&self, ctx: &Context, wo: &Dirs, u: &Dirs, valid: &Mask, _n: usize, out: &mut SampleLanes) {
-        let k = self.lane_constants(ctx);
+        let k = self.chunk_constants(ctx);
         lanes::with_switches!(k, sample_lanes(k, wo, u, valid, out))
     }
 
