@@ -476,11 +476,14 @@ impl Principled {
         }
     }
 
-    /// The chunk constants of the lane kernels (every lane shares `ctx`).
-    fn chunk_constants(&self, ctx: &Context) -> PrincipledLanes {
+    /// The chunk constants of the lane kernels (every lane shares `ctx`):
+    /// the ones made at load, by reference (a 160-byte copy per chunk went
+    /// through memcpy and stalled the loads after it), or made here.
+    #[inline(always)]
+    fn chunk_constants<'a>(&'a self, ctx: &Context, made: &'a mut Option<PrincipledLanes>) -> &'a PrincipledLanes {
         match &self.uniform_lanes {
-            Some(k) => k[(ctx.mode != TransportMode::Radiance) as usize],
-            None => self.lane_constants(ctx),
+            Some(k) => &k[(ctx.mode != TransportMode::Radiance) as usize],
+            None => made.insert(self.lane_constants(ctx)),
         }
     }
 
@@ -646,17 +649,20 @@ impl Bsdf for Principled {
     }
 
     fn eval_chunk(&self, ctx: &Context, wi: &Dirs, wo: &Dirs, valid: &Mask, _n: usize, out: &mut Rgbs) {
-        let k = self.chunk_constants(ctx);
+        let mut made = None;
+        let k = self.chunk_constants(ctx, &mut made);
         lanes::with_switches!(k, eval_lanes(k, wi, wo, valid, out))
     }
 
     fn pdf_chunk(&self, ctx: &Context, wi: &Dirs, wo: &Dirs, valid: &Mask, _n: usize, out: &mut [f32; LANES]) {
-        let k = self.chunk_constants(ctx);
+        let mut made = None;
+        let k = self.chunk_constants(ctx, &mut made);
         lanes::with_switches!(k, pdf_lanes(k, wi, wo, valid, out))
     }
 
     fn sample_chunk(&self, ctx: &Context, wo: &Dirs, u: &Dirs, valid: &Mask, _n: usize, out: &mut SampleLanes) {
-        let k = self.chunk_constants(ctx);
+        let mut made = None;
+        let k = self.chunk_constants(ctx, &mut made);
         lanes::with_switches!(k, sample_lanes(k, wo, u, valid, out))
     }
 

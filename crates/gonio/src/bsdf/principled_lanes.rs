@@ -255,8 +255,8 @@ impl PrincipledLanes {
 }
 
 #[inline(always)]
-pub fn eval_lanes<const CC: bool, const ST: bool>(k: PrincipledLanes, wi: &Dirs, wo: &Dirs, valid: &Mask, out: &mut Rgbs) {
-    let k = k.fixed::<CC, ST>();
+pub fn eval_lanes<const CC: bool, const ST: bool>(k: &PrincipledLanes, wi: &Dirs, wo: &Dirs, valid: &Mask, out: &mut Rgbs) {
+    let k = (*k).fixed::<CC, ST>();
     for i in 0..LANES {
         let f = k.eval_mi(wo.get(i), wi.get(i));
         out.set(i, if valid[i] != 0.0 { f } else { Rgb::ZERO });
@@ -264,8 +264,8 @@ pub fn eval_lanes<const CC: bool, const ST: bool>(k: PrincipledLanes, wi: &Dirs,
 }
 
 #[inline(always)]
-pub fn pdf_lanes<const CC: bool, const ST: bool>(k: PrincipledLanes, wi: &Dirs, wo: &Dirs, valid: &Mask, out: &mut [f32; LANES]) {
-    let k = k.fixed::<CC, ST>();
+pub fn pdf_lanes<const CC: bool, const ST: bool>(k: &PrincipledLanes, wi: &Dirs, wo: &Dirs, valid: &Mask, out: &mut [f32; LANES]) {
+    let k = (*k).fixed::<CC, ST>();
     for i in 0..LANES {
         let p = k.pdf_mi(wo.get(i), wi.get(i));
         out[i] = if valid[i] != 0.0 { p } else { 0.0 };
@@ -273,8 +273,8 @@ pub fn pdf_lanes<const CC: bool, const ST: bool>(k: PrincipledLanes, wi: &Dirs, 
 }
 
 #[inline(always)]
-pub fn sample_lanes<const CC: bool, const ST: bool>(k: PrincipledLanes, wo: &Dirs, u: &Dirs, valid: &Mask, out: &mut SampleLanes) {
-    let k = k.fixed::<CC, ST>();
+pub fn sample_lanes<const CC: bool, const ST: bool>(k: &PrincipledLanes, wo: &Dirs, u: &Dirs, valid: &Mask, out: &mut SampleLanes) {
+    let k = (*k).fixed::<CC, ST>();
     let spec = k.spec;
     for i in 0..LANES {
         let mi_wi = wo.get(i);

@@ -64,23 +64,20 @@ pub fn store1<T: Copy>(v: &[T; LANES], o: &mut [T], stream: bool) {
     const { assert!(std::mem::size_of::<T>() == 4) };
     debug_assert!(o.len() <= LANES);
     #[cfg(target_arch = "x86_64")]
-    if stream && o.len() == LANES {
-        let p = o.as_ptr() as usize;
+    if o.len() == LANES {
+        let (src, dst, p) = (v.as_ptr() as *const f32, o.as_mut_ptr() as *mut f32, o.as_ptr() as usize);
+        // SAFETY: as in `store3`; T is 4 bytes, so LANES of them are LANES floats' bytes.
+        // (An ordinary copy of 256 bytes compiles to a memmove call, which showed in profiles.)
         match super::level() {
-            // SAFETY: as in `store3`; T is 4 bytes, so LANES of them are LANES floats' bytes.
-            Level::Avx512 if p % 64 == 0 => return unsafe { x86::stream1_avx512(v.as_ptr() as *const f32, o.as_mut_ptr() as *mut f32) },
-            Level::Avx2 if p % 32 == 0 => return unsafe { x86::stream1_avx2(v.as_ptr() as *const f32, o.as_mut_ptr() as *mut f32) },
-            _ => {}
+            Level::Avx512 if stream && p % 64 == 0 => return unsafe { x86::store1_avx512::<true>(src, dst) },
+            Level::Avx512 => return unsafe { x86::store1_avx512::<false>(src, dst) },
+            Level::Avx2 if stream && p % 32 == 0 => return unsafe { x86::store1_avx2::<true>(src, dst) },
+            Level::Avx2 => return unsafe { x86::store1_avx2::<false>(src, dst) },
+            Level::Portable => {}
         }
     }
-    match <&mut [T; LANES]>::try_from(&mut *o) {
-        // A fixed-size copy is inlined; a variable-length one goes through libc's memmove.
-        Ok(full) => *full = *v,
-        Err(_) => {
-            let n = o.len();
-            o.copy_from_slice(&v[..n]);
-        }
-    }
+    let n = o.len();
+    o.copy_from_slice(&v[..n]);
 }
 
 /// Order earlier streaming stores before later stores (and before another
@@ -166,17 +163,29 @@ mod x86 {
         }
     }
 
+    /// LANES floats from `v` to `o`; with `STREAM`, `o` must be 64-byte aligned.
     #[target_feature(enable = "avx512f")]
-    pub unsafe fn stream1_avx512(v: *const f32, o: *mut f32) {
+    pub unsafe fn store1_avx512<const STREAM: bool>(v: *const f32, o: *mut f32) {
         for k in 0..LANES / 16 {
-            _mm512_stream_ps(o.add(16 * k), _mm512_loadu_ps(v.add(16 * k)));
+            let x = _mm512_loadu_ps(v.add(16 * k));
+            if STREAM {
+                _mm512_stream_ps(o.add(16 * k), x);
+            } else {
+                _mm512_storeu_ps(o.add(16 * k), x);
+            }
         }
     }
 
+    /// As `store1_avx512`, 32-byte alignment for `STREAM`.
     #[target_feature(enable = "avx")]
-    pub unsafe fn stream1_avx2(v: *const f32, o: *mut f32) {
+    pub unsafe fn store1_avx2<const STREAM: bool>(v: *const f32, o: *mut f32) {
         for k in 0..LANES / 8 {
-            _mm256_stream_ps(o.add(8 * k), _mm256_loadu_ps(v.add(8 * k)));
+            let x = _mm256_loadu_ps(v.add(8 * k));
+            if STREAM {
+                _mm256_stream_ps(o.add(8 * k), x);
+            } else {
+                _mm256_storeu_ps(o.add(8 * k), x);
+            }
         }
     }
 
