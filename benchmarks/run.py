@@ -361,6 +361,16 @@ PROFILE_NOTES = [
     "rewritten to need fewer (roughconductor eval: 3 square roots + 1 division for D·G/(4 cos cos), against 3 + 6 "
     "term by term); the conductor Fresnel term, 6 square roots and 3 divisions for three channels, is now the largest "
     "part of roughconductor. Mitsuba's JIT compiles the same formulas to 16-lane AVX-512 code.",
+    "- The arithmetic floor (`cargo run --release --example divider_throughput`): one 16-lane `vdivps` costs "
+    "3.1 ns and one `vsqrtps` 3.6 ns of throughput on one core, against 0.16 ns for a multiply. gonio's AVX-512 "
+    "kernels (counted in the disassembly) need per 16 lanes: roughconductor eval 9 square roots + 4 divisions, "
+    "45 ns, so at most 355 M pairs/s per core or 710 with both, below the 2× target of about 750 even if all "
+    "other work were free; roughconductor sample 14 + 12 (88 ns: at most 364 M/s on two cores against a target "
+    "near 385); roughdielectric eval 4 + 4 (27 ns: 1190 M/s at most, target near 1140); principled eval "
+    "4 + 8 (39 ns: 810 M/s at most, target near 780). Mitsuba's kernels (counted in their LLVM IR) need more "
+    "of them (roughconductor eval 14 divisions + 10 square roots) and use the same exact instructions. The "
+    "target would need approximate reciprocals (`vrcp14ps` with a Newton step), which change results in the "
+    "last bits and which gonio does not use.",
     "- The (N, 3) rows are transposed to and from lanes with permutes (AVX-512 `vpermt2ps`): about 10% of a "
     "roughconductor call, most of it waiting for input lines (prefetched 4 chunks ahead).",
     "- diffuse reads 24 B and writes 12 B per pair; Mitsuba's kernel reads only the two z components, "
