@@ -64,12 +64,11 @@ pub static MODEL: Model = Model {
 
 fn build(p: &Params) -> Result<Arc<dyn Bsdf>> {
     let (eta, k) = super::conductor::complex_ior(p)?;
-    Ok(Arc::new(RoughConductor {
-        rough: Roughness::from_params(p)?,
-        eta,
-        k,
-        specular_reflectance: p.tex("specular_reflectance")?,
-    }))
+    let mut b = RoughConductor { rough: Roughness::from_params(p)?, eta, k, specular_reflectance: p.tex("specular_reflectance")?, uniform: None };
+    if !b.is_spatially_varying() {
+        b.uniform = Some(b.lane_constants(Vec2::ZERO));
+    }
+    Ok(Arc::new(b))
 }
 
 #[derive(Debug, Clone)]
@@ -78,6 +77,27 @@ pub struct RoughConductor {
     pub eta: Rgb,
     pub k: Rgb,
     pub specular_reflectance: Tex,
+    /// The chunk kernels' constants, made once where nothing is textured
+    /// (remade per 64-pair chunk they cost 7 % of a sample call: four scalar divisions).
+    uniform: Option<ChunkConstants>,
+}
+
+/// A chunk's microfacet and Fresnel constants and its tint.
+type ChunkConstants = (MfLanes, ConductorLanes, Rgb);
+
+impl RoughConductor {
+    fn lane_constants(&self, uv: Vec2) -> ChunkConstants {
+        (MfLanes::new(&self.rough.at(uv)), ConductorLanes::new(self.eta, self.k), self.specular_reflectance.eval(uv))
+    }
+
+    /// By reference: a by-value copy per chunk stalled on store forwarding (8 % of an eval call).
+    #[inline(always)]
+    fn chunk_constants<'a>(&'a self, ctx: &Context, made: &'a mut Option<ChunkConstants>) -> &'a ChunkConstants {
+        match &self.uniform {
+            Some(k) => k,
+            None => made.insert(self.lane_constants(ctx.uv)),
+        }
+    }
 }
 
 /// The exact conductor Fresnel term of `fresnel::conductor` with its
@@ -198,20 +218,21 @@ impl Bsdf for RoughConductor {
     }
 
     fn eval_chunk(&self, ctx: &Context, wi: &Dirs, wo: &Dirs, valid: &Mask, _n: usize, out: &mut Rgbs) {
-        let mf = MfLanes::new(&self.rough.at(ctx.uv));
-        let tint = self.specular_reflectance.eval(ctx.uv);
-        crate::mf_dispatch!(mf.variant(), eval_lanes(mf, ConductorLanes::new(self.eta, self.k), tint, wi, wo, valid, out))
+        let mut made = None;
+        let k = self.chunk_constants(ctx, &mut made);
+        crate::mf_dispatch!(k.0.variant(), eval_lanes(k, wi, wo, valid, out))
     }
 
     fn pdf_chunk(&self, ctx: &Context, wi: &Dirs, wo: &Dirs, valid: &Mask, _n: usize, out: &mut [f32; LANES]) {
-        let mf = MfLanes::new(&self.rough.at(ctx.uv));
-        crate::mf_dispatch!(mf.variant(), pdf_lanes(mf, wi, wo, valid, out))
+        let mut made = None;
+        let k = self.chunk_constants(ctx, &mut made);
+        crate::mf_dispatch!(k.0.variant(), pdf_lanes(k, wi, wo, valid, out))
     }
 
     fn sample_chunk(&self, ctx: &Context, wo: &Dirs, u: &Dirs, valid: &Mask, _n: usize, out: &mut SampleLanes) {
-        let mf = MfLanes::new(&self.rough.at(ctx.uv));
-        let tint = self.specular_reflectance.eval(ctx.uv);
-        crate::mf_dispatch!(mf.variant(), sample_lanes(mf, ConductorLanes::new(self.eta, self.k), tint, wo, u, valid, out))
+        let mut made = None;
+        let k = self.chunk_constants(ctx, &mut made);
+        crate::mf_dispatch!(k.0.variant(), sample_lanes(k, wo, u, valid, out))
     }
 }
 
@@ -232,8 +253,8 @@ fn eval_pdf_lane(mf: &MfLanes, fresnel: &ConductorLanes, tint: Rgb, wi: Vec3, wo
 
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn eval_lanes<const GGX: bool, const VIS: bool, const HC: bool>(mf: MfLanes, fresnel: ConductorLanes, tint: Rgb, wi: &Dirs, wo: &Dirs, valid: &Mask, out: &mut Rgbs) {
-    let mf = mf.fixed::<GGX, VIS, HC>();
+fn eval_lanes<const GGX: bool, const VIS: bool, const HC: bool>(k: &ChunkConstants, wi: &Dirs, wo: &Dirs, valid: &Mask, out: &mut Rgbs) {
+    let (mf, fresnel, tint) = (k.0.fixed::<GGX, VIS, HC>(), k.1, k.2);
     for i in 0..LANES {
         let f = if GGX {
             ggx_eval_lane(&mf, &fresnel, tint, wi.get(i), wo.get(i), valid[i])
@@ -276,8 +297,8 @@ fn ggx_eval_lane(mf: &MfLanes, fresnel: &ConductorLanes, tint: Rgb, wi: Vec3, wo
 }
 
 #[inline(always)]
-fn pdf_lanes<const GGX: bool, const VIS: bool, const HC: bool>(mf: MfLanes, wi: &Dirs, wo: &Dirs, valid: &Mask, out: &mut [f32; LANES]) {
-    let mf = mf.fixed::<GGX, VIS, HC>();
+fn pdf_lanes<const GGX: bool, const VIS: bool, const HC: bool>(k: &ChunkConstants, wi: &Dirs, wo: &Dirs, valid: &Mask, out: &mut [f32; LANES]) {
+    let mf = k.0.fixed::<GGX, VIS, HC>();
     for i in 0..LANES {
         let (wi, wo) = (wi.get(i), wo.get(i));
         if GGX && VIS {
@@ -302,17 +323,8 @@ fn pdf_lanes<const GGX: bool, const VIS: bool, const HC: bool>(mf: MfLanes, wi: 
 }
 
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn sample_lanes<const GGX: bool, const VIS: bool, const HC: bool>(
-    mf: MfLanes,
-    fresnel: ConductorLanes,
-    tint: Rgb,
-    wo: &Dirs,
-    u: &Dirs,
-    valid: &Mask,
-    out: &mut SampleLanes,
-) {
-    let mf = mf.fixed::<GGX, VIS, HC>();
+fn sample_lanes<const GGX: bool, const VIS: bool, const HC: bool>(k: &ChunkConstants, wo: &Dirs, u: &Dirs, valid: &Mask, out: &mut SampleLanes) {
+    let (mf, fresnel, tint) = (k.0.fixed::<GGX, VIS, HC>(), k.1, k.2);
     for i in 0..LANES {
         let wo_i = wo.get(i);
         let (m, pdf_m) = mf.sample(wo_i, u.y[i], u.z[i]);

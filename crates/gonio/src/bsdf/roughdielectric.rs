@@ -79,12 +79,19 @@ fn build(p: &Params) -> Result<Arc<dyn Bsdf>> {
         let name = if p.has("eta") { "eta" } else { "int_ior" };
         return Err(p.error(name, "the interior and exterior indices of refraction must differ"));
     }
-    Ok(Arc::new(RoughDielectric {
+    let mut b = RoughDielectric {
         eta,
         rough: Roughness::from_params(p)?,
         specular_reflectance: p.tex("specular_reflectance")?,
         specular_transmittance: p.tex("specular_transmittance")?,
-    }))
+        uniform: None,
+    };
+    if !b.is_spatially_varying() {
+        // Made once here rather than for every 64-pair chunk.
+        let at = |mode| b.lane_constants(&Context { mode, uv: Vec2::ZERO });
+        b.uniform = Some([at(TransportMode::Radiance), at(TransportMode::Importance)]);
+    }
+    Ok(Arc::new(b))
 }
 
 #[derive(Debug, Clone)]
@@ -94,6 +101,8 @@ pub struct RoughDielectric {
     pub rough: Roughness,
     pub specular_reflectance: Tex,
     pub specular_transmittance: Tex,
+    /// The lane constants for (radiance, importance) where nothing is textured.
+    uniform: Option<[LaneConstants; 2]>,
 }
 
 impl RoughDielectric {
@@ -231,25 +240,28 @@ impl Bsdf for RoughDielectric {
     }
 
     fn eval_chunk(&self, ctx: &Context, wi: &Dirs, wo: &Dirs, valid: &Mask, _n: usize, out: &mut Rgbs) {
-        let k = self.lane_constants(ctx);
+        let mut made = None;
+        let k = self.chunk_constants(ctx, &mut made);
         let mut pdf = [0.0; LANES];
         crate::mf_dispatch!(k.mf.variant(), eval_pdf_lanes(k, wi, wo, valid, out, &mut pdf, false))
     }
 
     fn pdf_chunk(&self, ctx: &Context, wi: &Dirs, wo: &Dirs, valid: &Mask, _n: usize, out: &mut [f32; LANES]) {
-        let k = self.lane_constants(ctx);
+        let mut made = None;
+        let k = self.chunk_constants(ctx, &mut made);
         let mut f = Rgbs::default();
         crate::mf_dispatch!(k.mf.variant(), eval_pdf_lanes(k, wi, wo, valid, &mut f, out, true))
     }
 
     fn sample_chunk(&self, ctx: &Context, wo: &Dirs, u: &Dirs, valid: &Mask, _n: usize, out: &mut SampleLanes) {
-        let k = self.lane_constants(ctx);
+        let mut made = None;
+        let k = self.chunk_constants(ctx, &mut made);
         crate::mf_dispatch!(k.mf.variant(), sample_lanes(k, wo, u, valid, out))
     }
 }
 
 /// What the lane kernels need of a chunk (its `ctx` is shared by every lane).
-#[derive(Clone, Copy)]
+#[derive(Clone, Copy, Debug)]
 struct LaneConstants {
     mf: MfLanes,
     eta: f32,
@@ -260,6 +272,15 @@ struct LaneConstants {
 }
 
 impl RoughDielectric {
+    /// By reference (a by-value copy per chunk can stall on store forwarding).
+    #[inline(always)]
+    fn chunk_constants<'a>(&'a self, ctx: &Context, made: &'a mut Option<LaneConstants>) -> &'a LaneConstants {
+        match &self.uniform {
+            Some(k) => &k[(ctx.mode != TransportMode::Radiance) as usize],
+            None => made.insert(self.lane_constants(ctx)),
+        }
+    }
+
     fn lane_constants(&self, ctx: &Context) -> LaneConstants {
         LaneConstants {
             mf: MfLanes::new(&self.rough.at(ctx.uv)),
@@ -295,7 +316,7 @@ fn sampling_lane(mf: &MfLanes, cos_o: f32) -> MfLanes {
 /// `eval_pdf` per lane; with `want_pdf` false the pdf half is dead code (and the reverse).
 #[inline(always)]
 fn eval_pdf_lanes<const GGX: bool, const VIS: bool, const HC: bool>(
-    k: LaneConstants,
+    k: &LaneConstants,
     wi: &Dirs,
     wo: &Dirs,
     valid: &Mask,
@@ -303,6 +324,8 @@ fn eval_pdf_lanes<const GGX: bool, const VIS: bool, const HC: bool>(
     pdf_out: &mut [f32; LANES],
     want_pdf: bool,
 ) {
+    // A local copy: its fields live in registers across the lane loop.
+    let k = *k;
     let mf = k.mf.fixed::<GGX, VIS, HC>();
     for i in 0..LANES {
         let (wi, wo) = (wi.get(i), wo.get(i));
@@ -372,7 +395,9 @@ fn ggx_eval_lane(mf: &MfLanes, k: &LaneConstants, wi: Vec3, wo: Vec3, reflect: b
 }
 
 #[inline(always)]
-fn sample_lanes<const GGX: bool, const VIS: bool, const HC: bool>(k: LaneConstants, wo: &Dirs, u: &Dirs, valid: &Mask, out: &mut SampleLanes) {
+fn sample_lanes<const GGX: bool, const VIS: bool, const HC: bool>(k: &LaneConstants, wo: &Dirs, u: &Dirs, valid: &Mask, out: &mut SampleLanes) {
+    // A local copy: its fields live in registers across the lane loop.
+    let k = *k;
     let mf = k.mf.fixed::<GGX, VIS, HC>();
     for i in 0..LANES {
         let wo = wo.get(i);
