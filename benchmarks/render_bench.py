@@ -234,13 +234,17 @@ def measure(quick=False, runs=None, resolution=None, ref_spp=1024, scalar=False,
 # Where gonio's render time goes (`perf record -g`, matpreview 683×512, 16 spp, 2026-12-13; cache misses from
 # cachegrind with this machine's 48 KiB L1 and 2 MiB L2); this run measures wall time only.
 RENDER_PROFILE = [
-    "What the profile shows: BVH traversal is about 40% of the samples (7.6 nodes, 2.2 leaves and 3 packets of "
-    "4 triangles per closest-hit ray; 2.5 closest-hit rays and 1 shadow ray per sample), environment-map lookups "
-    "and sampling about 15% (mostly waiting for texel loads), the surface interaction about 7% (waiting for mesh "
-    "indices and vertices). Both threads are busy 99% of a render; scene loading takes 0.1 s. gonio traces one "
-    "path at a time, so each thread waits on one chain of dependent memory loads; Mitsuba's `llvm_ad_rgb` runs "
-    "one JIT-compiled kernel over 16 paths at once per thread (AVX-512 lanes), which keeps many loads in flight. A wavefront integrator that shades "
-    "batches of hits through the BSDF chunk kernels is what would close the gap.",
+    "What the profile shows: BVH traversal is about 43% of the samples (7.6 nodes, 2.2 leaves and 3 packets of "
+    "4 triangles per closest-hit ray; 2.5 closest-hit rays and 1 shadow ray per sample), the path integrator's "
+    "own work 13%, the surface interaction 7%, environment-map lookups and sampling about 11%, the film 3%. "
+    "Both threads are busy 99% of a render; scene loading takes 0.1 s. A bounce ray costs about 209 ns of one "
+    "core (162 ns when the same ray was just traced, its nodes in cache), so memory latency is at most a fifth "
+    "of a walk: the walk is bound by its own instructions and branches.",
+    "- Tried and measured (2026-12-13, branch `wavefront`, not merged): K paths in lock step per thread with the "
+    "K rays' walks interleaved (each its own stack, the next node loaded before switching), bit-identical "
+    "images. At K = 16 a 683×512, 64-spp render took 17.9 s against 16.1 s one path at a time (one thread, "
+    "8 spp: 4.43 s against 4.02 s; K = 8 and 32 no better): the lock step costs about 5% and the interleaved "
+    "walk 7% more, and there is little latency left to hide. Mitsuba's `llvm_ad_rgb` traces with Embree.",
 ]
 
 
