@@ -64,7 +64,7 @@ fn normalize_lanes(d: &mut Dirs, valid: &mut Mask, n: usize) {
 /// each chunk into runs of LANES: `f(scratch, start, len)` handles items
 /// start..start+len. The scratch (lane arrays) is made once per chunk, not
 /// once per run: zeroing a few KiB for every 64 items showed in profiles.
-fn for_lane_runs<S: Default>(n: usize, f: impl Fn(&mut S, usize, usize) + Sync + Send) {
+fn for_lane_runs<S: Default>(n: usize, stream: bool, f: impl Fn(&mut S, usize, usize) + Sync + Send) {
     let run = |c0: usize, c1: usize| {
         let mut scratch = S::default();
         let mut s = c0;
@@ -73,8 +73,12 @@ fn for_lane_runs<S: Default>(n: usize, f: impl Fn(&mut S, usize, usize) + Sync +
             f(&mut scratch, s, len);
             s += len;
         }
-        // Streaming stores (if any) land before the task reports done.
-        transpose::store_fence();
+        // Streaming stores land before the task reports done. Only after them:
+        // an sfence also waits for the task's ordinary stores to drain, which
+        // cost 10-20 % of a 2^20-pair diffuse call.
+        if stream {
+            transpose::store_fence();
+        }
     };
     if n < PARALLEL_THRESHOLD {
         run(0, n);
@@ -110,9 +114,9 @@ impl Default for LaneArray {
 /// Drive a per-pair batch in SoA chunks: load and sanitize both directions,
 /// then let `kernel(wi, wo, valid, n, start, out)` handle items start..start+n.
 /// Lane arrays are reused from run to run: a kernel writes every lane below n.
-fn pair_chunks<O: Default>(wi: &[[f32; 3]], wo: &[[f32; 3]], kernel: impl Fn(&Dirs, &Dirs, &Mask, usize, usize, &mut O) + Sync + Send) {
+fn pair_chunks<O: Default>(wi: &[[f32; 3]], wo: &[[f32; 3]], stream: bool, kernel: impl Fn(&Dirs, &Dirs, &Mask, usize, usize, &mut O) + Sync + Send) {
     assert!(wi.len() == wo.len());
-    for_lane_runs(wi.len(), |(a, c, valid, o): &mut (Dirs, Dirs, LaneArray, O), s, n| {
+    for_lane_runs(wi.len(), stream, |(a, c, valid, o): &mut (Dirs, Dirs, LaneArray, O), s, n| {
         let valid = &mut valid.0;
         *valid = [1.0; LANES];
         prefetch_ahead(wi, s);
@@ -318,7 +322,7 @@ pub fn eval(b: &dyn Bsdf, ctx: &Context, wi: &[[f32; 3]], wo: &[[f32; 3]], out: 
     assert!(out.len() == wi.len());
     let stream = streams(36 * out.len());
     let dst = Out::new(out);
-    pair_chunks(wi, wo, |a, c, valid, n, s, f: &mut Rgbs| {
+    pair_chunks(wi, wo, stream, |a, c, valid, n, s, f: &mut Rgbs| {
         b.eval_chunk(ctx, a, c, valid, n, f);
         // SAFETY: each run covers its own items s..s+n.
         let o = unsafe { dst.range(s, n) };
@@ -331,7 +335,7 @@ pub fn pdf(b: &dyn Bsdf, ctx: &Context, wi: &[[f32; 3]], wo: &[[f32; 3]], out: &
     assert!(out.len() == wi.len());
     let stream = streams(28 * out.len());
     let dst = Out::new(out);
-    pair_chunks(wi, wo, |a, c, valid, n, s, p: &mut LaneArray| {
+    pair_chunks(wi, wo, stream, |a, c, valid, n, s, p: &mut LaneArray| {
         b.pdf_chunk(ctx, a, c, valid, n, &mut p.0);
         crate::simd_dispatch!(mask_pdf(&mut p.0, valid));
         // SAFETY: each run covers its own items s..s+n.
@@ -355,7 +359,7 @@ pub fn sample(b: &dyn Bsdf, ctx: &Context, wo: &[[f32; 3]], u: &[[f32; 3]], out:
     assert!(u.len() == n && out.wi.len() == n && out.weight.len() == n && out.pdf.len() == n && out.lobe.len() == n && out.eta.len() == n);
     let stream = streams(60 * n);
     let (d_wi, d_weight, d_pdf, d_lobe, d_eta) = (Out::new(out.wi), Out::new(out.weight), Out::new(out.pdf), Out::new(out.lobe), Out::new(out.eta));
-    for_lane_runs(n, |(w, uu, valid, r): &mut (Dirs, Dirs, LaneArray, SampleLanes), s, len| {
+    for_lane_runs(n, stream, |(w, uu, valid, r): &mut (Dirs, Dirs, LaneArray, SampleLanes), s, len| {
         let valid = &mut valid.0;
         *valid = [1.0; LANES];
         prefetch_ahead(wo, s);
