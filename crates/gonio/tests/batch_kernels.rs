@@ -25,6 +25,7 @@ fn configs() -> Vec<Dict> {
     let s = |x: &str| Value::Str(x.into());
     let f = Value::Float;
     let b = Value::Bool;
+    let checker = |c0: f64, c1: f64| Value::Dict(d("checkerboard", &[("color0", f(c0)), ("color1", f(c1))]));
     vec![
         d("diffuse", &[("reflectance", rgb([0.2, 0.5, 0.8]))]),
         d("roughconductor", &[("distribution", s("ggx")), ("alpha_u", f(0.1)), ("alpha_v", f(0.3)), ("material", s("Au"))]),
@@ -44,6 +45,11 @@ fn configs() -> Vec<Dict> {
         d("roughconductor", &[("distribution", s("beckmann")), ("alpha", f(0.3)), ("height_correlated", b(true)), ("material", s("Cu"))]),
         d("roughdielectric", &[("distribution", s("ggx")), ("alpha", f(0.3)), ("sample_visible", b(false)), ("int_ior", f(1.5))]),
         d("roughdielectric", &[("distribution", s("beckmann")), ("alpha_u", f(0.2)), ("alpha_v", f(0.6)), ("height_correlated", b(true)), ("int_ior", f(1.7))]),
+        // Textured parameters: the chunk constants are made per chunk at the batch's uv
+        // (uniform ones once at load); checked at a uv in each checkerboard's second color.
+        d("roughconductor", &[("distribution", s("ggx")), ("alpha", checker(0.05, 0.4)), ("material", s("Au"))]),
+        d("roughdielectric", &[("distribution", s("ggx")), ("alpha", checker(0.4, 0.1)), ("int_ior", f(1.5))]),
+        d("principled", &[("roughness", checker(0.8, 0.2)), ("metallic", checker(0.0, 0.6)), ("spec_trans", f(0.3))]),
         // Wrappers forward chunks to the nested kernels.
         d("twosided", &[("bsdf", Value::Dict(d("roughconductor", &[("distribution", s("ggx")), ("alpha", f(0.2)), ("material", s("Au"))])))]),
         d("twosided", &[("a", Value::Dict(d("diffuse", &[]))), ("b", Value::Dict(d("roughconductor", &[("alpha", f(0.3))])))]),
@@ -169,9 +175,12 @@ fn check_every_config() {
     let runs = configs().into_iter().flat_map(|d| {
         // Refraction scales by η² in radiance mode only: check both modes where it refracts.
         let refracts = matches!(d.type_name(), Some("roughdielectric") | Some("principled"));
-        let mut v = vec![(d.clone(), Context::default())];
+        let textured = gonio::load(&d).is_ok_and(|b| b.bsdf.is_spatially_varying());
+        // In a checkerboard's second cell, so that the constants at uv = 0 would be wrong there.
+        let base = if textured { Context { uv: gonio::Vec2::new(0.75, 0.25), ..Context::default() } } else { Context::default() };
+        let mut v = vec![(d.clone(), base)];
         if refracts {
-            v.push((d, importance));
+            v.push((d, Context { mode: importance.mode, ..base }));
         }
         v
     });
