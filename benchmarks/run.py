@@ -357,7 +357,7 @@ def explain_misses(table, scaling, loops, overhead):
 PROFILE_NOTES = [
     "What the profile shows (`perf record`, one thread, 2^20 pairs; see README, Speed):",
     "- Compute-bound rows wait on vector square roots and divisions: on this processor they cost the same per lane "
-    "at 256 and 512 bits (the kernel-variant table: AVX-512 gains 1.1–1.4× over AVX2 on eval, 1.3–2.0× on sample). The GGX kernels were "
+    "at 256 and 512 bits (see the kernel-variant table: AVX-512 gains less over AVX2 on the kernels that wait on them). The GGX kernels were "
     "rewritten to need fewer (roughconductor eval: 3 square roots + 1 division for D·G/(4 cos cos), against 3 + 6 "
     "term by term); the conductor Fresnel term, 6 square roots and 3 divisions for three channels, is now the largest "
     "part of roughconductor. Mitsuba's JIT compiles the same formulas to 16-lane AVX-512 code.",

@@ -18,6 +18,7 @@ pub mod conductor;
 pub mod dielectric;
 pub mod diffuse;
 pub mod rough;
+mod chunk_constants;
 pub mod roughconductor;
 pub mod roughdielectric;
 pub mod plastic;

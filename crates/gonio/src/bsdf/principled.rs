@@ -53,6 +53,7 @@
 //! integrated subsurface scattering", SIGGRAPH 2015 course notes;
 //! Mitsuba 3 `principled` plugin.
 
+use super::chunk_constants::ChunkConstants;
 use super::{weighted, Bsdf, Context, Lobe, Model, Sample, TransportMode};
 use crate::color::{luminance, Rgb};
 use crate::error::{Error, Result};
@@ -150,13 +151,9 @@ fn build(p: &Params) -> Result<Arc<dyn Bsdf>> {
         has_spec_tint: flag(p, "spec_tint"),
         has_metallic: flag(p, "metallic"),
         has_clearcoat: flag(p, "clearcoat"),
-        uniform_lanes: None,
+        uniform_lanes: ChunkConstants::none(),
     };
-    if !b.is_spatially_varying() {
-        // Made once here rather than for every 64-pair chunk (8 % of an eval call).
-        let at = |mode| b.lane_constants(&Context { mode, uv: Vec2::ZERO });
-        b.uniform_lanes = Some([at(TransportMode::Radiance), at(TransportMode::Importance)]);
-    }
+    b.uniform_lanes = ChunkConstants::new(!b.is_spatially_varying(), |ctx| b.lane_constants(ctx));
     Ok(Arc::new(b))
 }
 
@@ -186,8 +183,8 @@ pub struct Principled {
     has_spec_tint: bool,
     has_metallic: bool,
     has_clearcoat: bool,
-    /// The lane constants for (radiance, importance) where no parameter is textured.
-    uniform_lanes: Option<[PrincipledLanes; 2]>,
+    /// The lane constants, made at load where no parameter is textured.
+    uniform_lanes: ChunkConstants<PrincipledLanes>,
 }
 
 /// (1 − cos)⁵ with the argument clamped to [0, 1].
@@ -476,15 +473,10 @@ impl Principled {
         }
     }
 
-    /// The chunk constants of the lane kernels (every lane shares `ctx`):
-    /// the ones made at load, by reference (a 160-byte copy per chunk went
-    /// through memcpy and stalled the loads after it), or made here.
+    /// The chunk constants of the lane kernels (every lane shares `ctx`).
     #[inline(always)]
     fn chunk_constants<'a>(&'a self, ctx: &Context, made: &'a mut Option<PrincipledLanes>) -> &'a PrincipledLanes {
-        match &self.uniform_lanes {
-            Some(k) => &k[(ctx.mode != TransportMode::Radiance) as usize],
-            None => made.insert(self.lane_constants(ctx)),
-        }
+        self.uniform_lanes.get(ctx, made, |c| self.lane_constants(c))
     }
 
     fn lane_constants(&self, ctx: &Context) -> PrincipledLanes {

@@ -25,6 +25,7 @@
 //! "Sampling the GGX Distribution of Visible Normals" (JCGT 7(4)); Mitsuba 3
 //! `roughconductor.cpp`.
 
+use super::chunk_constants::ChunkConstants;
 use super::rough::{Roughness, ALPHA, ALPHA_U, ALPHA_V, DISTRIBUTION, HEIGHT_CORRELATED, SAMPLE_VISIBLE};
 use super::{Bsdf, Context, Lobe, Model, Sample};
 use crate::color::Rgb;
@@ -64,10 +65,8 @@ pub static MODEL: Model = Model {
 
 fn build(p: &Params) -> Result<Arc<dyn Bsdf>> {
     let (eta, k) = super::conductor::complex_ior(p)?;
-    let mut b = RoughConductor { rough: Roughness::from_params(p)?, eta, k, specular_reflectance: p.tex("specular_reflectance")?, uniform: None };
-    if !b.is_spatially_varying() {
-        b.uniform = Some(b.lane_constants(Vec2::ZERO));
-    }
+    let mut b = RoughConductor { rough: Roughness::from_params(p)?, eta, k, specular_reflectance: p.tex("specular_reflectance")?, uniform: ChunkConstants::none() };
+    b.uniform = ChunkConstants::new(!b.is_spatially_varying(), |ctx| b.lane_constants(ctx));
     Ok(Arc::new(b))
 }
 
@@ -77,26 +76,21 @@ pub struct RoughConductor {
     pub eta: Rgb,
     pub k: Rgb,
     pub specular_reflectance: Tex,
-    /// The chunk kernels' constants, made once where nothing is textured
-    /// (remade per 64-pair chunk they cost 7 % of a sample call: four scalar divisions).
-    uniform: Option<ChunkConstants>,
+    /// The chunk kernels' constants, made at load where nothing is textured.
+    uniform: ChunkConstants<LaneConstants>,
 }
 
 /// A chunk's microfacet and Fresnel constants and its tint.
-type ChunkConstants = (MfLanes, ConductorLanes, Rgb);
+type LaneConstants = (MfLanes, ConductorLanes, Rgb);
 
 impl RoughConductor {
-    fn lane_constants(&self, uv: Vec2) -> ChunkConstants {
-        (MfLanes::new(&self.rough.at(uv)), ConductorLanes::new(self.eta, self.k), self.specular_reflectance.eval(uv))
+    fn lane_constants(&self, ctx: &Context) -> LaneConstants {
+        (MfLanes::new(&self.rough.at(ctx.uv)), ConductorLanes::new(self.eta, self.k), self.specular_reflectance.eval(ctx.uv))
     }
 
-    /// By reference: a by-value copy per chunk stalled on store forwarding (8 % of an eval call).
     #[inline(always)]
-    fn chunk_constants<'a>(&'a self, ctx: &Context, made: &'a mut Option<ChunkConstants>) -> &'a ChunkConstants {
-        match &self.uniform {
-            Some(k) => k,
-            None => made.insert(self.lane_constants(ctx.uv)),
-        }
+    fn chunk_constants<'a>(&'a self, ctx: &Context, made: &'a mut Option<LaneConstants>) -> &'a LaneConstants {
+        self.uniform.get(ctx, made, |c| self.lane_constants(c))
     }
 }
 
@@ -253,7 +247,7 @@ fn eval_pdf_lane(mf: &MfLanes, fresnel: &ConductorLanes, tint: Rgb, wi: Vec3, wo
 
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn eval_lanes<const GGX: bool, const VIS: bool, const HC: bool>(k: &ChunkConstants, wi: &Dirs, wo: &Dirs, valid: &Mask, out: &mut Rgbs) {
+fn eval_lanes<const GGX: bool, const VIS: bool, const HC: bool>(k: &LaneConstants, wi: &Dirs, wo: &Dirs, valid: &Mask, out: &mut Rgbs) {
     let (mf, fresnel, tint) = (k.0.fixed::<GGX, VIS, HC>(), k.1, k.2);
     for i in 0..LANES {
         let f = if GGX {
@@ -297,7 +291,7 @@ fn ggx_eval_lane(mf: &MfLanes, fresnel: &ConductorLanes, tint: Rgb, wi: Vec3, wo
 }
 
 #[inline(always)]
-fn pdf_lanes<const GGX: bool, const VIS: bool, const HC: bool>(k: &ChunkConstants, wi: &Dirs, wo: &Dirs, valid: &Mask, out: &mut [f32; LANES]) {
+fn pdf_lanes<const GGX: bool, const VIS: bool, const HC: bool>(k: &LaneConstants, wi: &Dirs, wo: &Dirs, valid: &Mask, out: &mut [f32; LANES]) {
     let mf = k.0.fixed::<GGX, VIS, HC>();
     for i in 0..LANES {
         let (wi, wo) = (wi.get(i), wo.get(i));
@@ -323,7 +317,7 @@ fn pdf_lanes<const GGX: bool, const VIS: bool, const HC: bool>(k: &ChunkConstant
 }
 
 #[inline(always)]
-fn sample_lanes<const GGX: bool, const VIS: bool, const HC: bool>(k: &ChunkConstants, wo: &Dirs, u: &Dirs, valid: &Mask, out: &mut SampleLanes) {
+fn sample_lanes<const GGX: bool, const VIS: bool, const HC: bool>(k: &LaneConstants, wo: &Dirs, u: &Dirs, valid: &Mask, out: &mut SampleLanes) {
     let (mf, fresnel, tint) = (k.0.fixed::<GGX, VIS, HC>(), k.1, k.2);
     for i in 0..LANES {
         let wo_i = wo.get(i);

@@ -34,6 +34,7 @@
 //! "Sampling the GGX Distribution of Visible Normals"; Mitsuba 3
 //! `roughdielectric.cpp`.
 
+use super::chunk_constants::ChunkConstants;
 use super::rough::{Roughness, ALPHA, ALPHA_U, ALPHA_V, DISTRIBUTION, HEIGHT_CORRELATED, SAMPLE_VISIBLE};
 use super::{Bsdf, Context, Lobe, Model, Sample, TransportMode};
 use crate::color::Rgb;
@@ -84,13 +85,9 @@ fn build(p: &Params) -> Result<Arc<dyn Bsdf>> {
         rough: Roughness::from_params(p)?,
         specular_reflectance: p.tex("specular_reflectance")?,
         specular_transmittance: p.tex("specular_transmittance")?,
-        uniform: None,
+        uniform: ChunkConstants::none(),
     };
-    if !b.is_spatially_varying() {
-        // Made once here rather than for every 64-pair chunk.
-        let at = |mode| b.lane_constants(&Context { mode, uv: Vec2::ZERO });
-        b.uniform = Some([at(TransportMode::Radiance), at(TransportMode::Importance)]);
-    }
+    b.uniform = ChunkConstants::new(!b.is_spatially_varying(), |ctx| b.lane_constants(ctx));
     Ok(Arc::new(b))
 }
 
@@ -101,8 +98,8 @@ pub struct RoughDielectric {
     pub rough: Roughness,
     pub specular_reflectance: Tex,
     pub specular_transmittance: Tex,
-    /// The lane constants for (radiance, importance) where nothing is textured.
-    uniform: Option<[LaneConstants; 2]>,
+    /// The lane constants, made at load where nothing is textured.
+    uniform: ChunkConstants<LaneConstants>,
 }
 
 impl RoughDielectric {
@@ -272,13 +269,9 @@ struct LaneConstants {
 }
 
 impl RoughDielectric {
-    /// By reference (a by-value copy per chunk can stall on store forwarding).
     #[inline(always)]
     fn chunk_constants<'a>(&'a self, ctx: &Context, made: &'a mut Option<LaneConstants>) -> &'a LaneConstants {
-        match &self.uniform {
-            Some(k) => &k[(ctx.mode != TransportMode::Radiance) as usize],
-            None => made.insert(self.lane_constants(ctx)),
-        }
+        self.uniform.get(ctx, made, |c| self.lane_constants(c))
     }
 
     fn lane_constants(&self, ctx: &Context) -> LaneConstants {
