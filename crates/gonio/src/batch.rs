@@ -87,14 +87,22 @@ fn for_lane_runs<S: Default>(n: usize, stream: bool, f: impl Fn(&mut S, usize, u
     }
 }
 
-/// A raw output pointer that rayon tasks write disjoint ranges of.
+/// A raw output pointer (and the slice's length) that rayon tasks write disjoint ranges of.
 #[derive(Clone, Copy)]
-struct Out<T>(*mut T);
+struct Out<T>(*mut T, usize);
 unsafe impl<T> Send for Out<T> {}
 unsafe impl<T> Sync for Out<T> {}
 impl<T> Out<T> {
     fn new(s: &mut [T]) -> Out<T> {
-        Out(s.as_mut_ptr())
+        Out(s.as_mut_ptr(), s.len())
+    }
+    /// Start owning the lines a few chunks past item `s` (unless the stores stream:
+    /// those need no line in cache).
+    #[inline(always)]
+    fn prefetch_ahead(self, s: usize, stream: bool) {
+        if !stream {
+            prefetch_rows::<T, true>(self.0, self.1, s);
+        }
     }
     /// SAFETY: ranges handed to different tasks must not overlap and must lie in the slice.
     #[inline(always)]
@@ -132,19 +140,39 @@ fn pair_chunks<O: Default>(wi: &[[f32; 3]], wo: &[[f32; 3]], stream: bool, kerne
 /// transpose's samples sat on its loads).
 #[inline(always)]
 fn prefetch_ahead<T>(rows: &[T], s: usize) {
+    prefetch_rows::<T, false>(rows.as_ptr(), rows.len(), s);
+}
+
+/// Lines `LANES` items long, four chunks ahead of item `s` of the `len`
+/// items at `p`: for reading, or (`WRITE`) for ownership, so that the
+/// chunk's stores do not each wait for their line's read (measured on
+/// roughconductor eval at 2^20 pairs, one thread: outputs kept in cache
+/// gave +17 %, inputs +11 %; prefetching the outputs' lines +6 %).
+#[inline(always)]
+fn prefetch_rows<T, const WRITE: bool>(p: *const T, len: usize, s: usize) {
     #[cfg(target_arch = "x86_64")]
     {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_ET0, _MM_HINT_T0};
         const AHEAD: usize = 4 * LANES;
-        let (start, end) = (s + AHEAD, (s + AHEAD + LANES).min(rows.len()));
+        let (start, end) = (s + AHEAD, (s + AHEAD + LANES).min(len));
         if start < end {
             let bytes = (end - start) * std::mem::size_of::<T>();
-            let p = rows[start..].as_ptr() as *const i8;
+            // SAFETY: start < len, so the offset stays inside the allocation.
+            let p = unsafe { p.add(start) } as *const i8;
             for off in (0..bytes).step_by(64) {
-                // SAFETY: prefetch never faults; the address lies in the slice anyway.
-                unsafe { std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(p.add(off)) };
+                // SAFETY: prefetch never faults; the address lies in the buffer anyway.
+                unsafe {
+                    if WRITE {
+                        _mm_prefetch::<_MM_HINT_ET0>(p.add(off))
+                    } else {
+                        _mm_prefetch::<_MM_HINT_T0>(p.add(off))
+                    }
+                }
             }
         }
     }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (p, len, s);
 }
 
 #[inline(always)]
@@ -324,6 +352,7 @@ pub fn eval(b: &dyn Bsdf, ctx: &Context, wi: &[[f32; 3]], wo: &[[f32; 3]], out: 
     let dst = Out::new(out);
     pair_chunks(wi, wo, stream, |a, c, valid, n, s, f: &mut Rgbs| {
         b.eval_chunk(ctx, a, c, valid, n, f);
+        dst.prefetch_ahead(s, stream);
         // SAFETY: each run covers its own items s..s+n.
         let o = unsafe { dst.range(s, n) };
         store_rgb(f, valid, o, stream);
@@ -338,6 +367,7 @@ pub fn pdf(b: &dyn Bsdf, ctx: &Context, wi: &[[f32; 3]], wo: &[[f32; 3]], out: &
     pair_chunks(wi, wo, stream, |a, c, valid, n, s, p: &mut LaneArray| {
         b.pdf_chunk(ctx, a, c, valid, n, &mut p.0);
         crate::simd_dispatch!(mask_pdf(&mut p.0, valid));
+        dst.prefetch_ahead(s, stream);
         // SAFETY: each run covers its own items s..s+n.
         let o = unsafe { dst.range(s, n) };
         transpose::store1(&p.0, o, stream);
@@ -367,6 +397,11 @@ pub fn sample(b: &dyn Bsdf, ctx: &Context, wo: &[[f32; 3]], u: &[[f32; 3]], out:
         load_dirs(&wo[s..s + len], w, valid);
         load_uniforms(&u[s..s + len], uu, valid);
         b.sample_chunk(ctx, w, uu, valid, len, r);
+        d_wi.prefetch_ahead(s, stream);
+        d_weight.prefetch_ahead(s, stream);
+        d_pdf.prefetch_ahead(s, stream);
+        d_lobe.prefetch_ahead(s, stream);
+        d_eta.prefetch_ahead(s, stream);
         // SAFETY: each run covers its own items s..s+len.
         let o = unsafe { SampleOut { wi: d_wi.range(s, len), weight: d_weight.range(s, len), pdf: d_pdf.range(s, len), lobe: d_lobe.range(s, len), eta: d_eta.range(s, len) } };
         store_samples(r, valid, o, stream);
