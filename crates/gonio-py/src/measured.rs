@@ -53,11 +53,7 @@ fn merl_read(py: Python<'_>, path: PathBuf) -> PyResult<Bound<'_, PyArray2<f32>>
     let m = py.detach(|| guard("merl_read", || Merl::open(&path).map_err(to_py_err)))?;
     let out = PyArray2::<f32>::zeros(py, [merl::N, 3], false);
     let o = unsafe { out.as_slice_mut()? };
-    for i in 0..merl::N {
-        for c in 0..3 {
-            o[3 * i + c] = m.data[c][i];
-        }
-    }
+    o.copy_from_slice(m.values().as_flattened());
     Ok(out)
 }
 

@@ -57,7 +57,33 @@ fn configs() -> Vec<Dict> {
     ]
     .into_iter()
     .chain(measured_files().iter().map(|p| d("measured", &[("filename", s(&p.display().to_string()))])))
+    .chain(merl_files().iter().map(|p| d("merl", &[("filename", s(&p.display().to_string()))])))
     .collect()
+}
+
+/// MERL tables tabulated from analytic models (no MERL file is in ../shared):
+/// a sharp gold highlight, which the square-root θh spacing resolves near
+/// the pole, and a rough plastic; both hold no-data bins below the horizon.
+fn merl_files() -> Vec<std::path::PathBuf> {
+    let dir = std::env::temp_dir().join(format!("gonio-batch-kernels-merl-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut d = Dict::new();
+    for (k, v) in [("type", "roughconductor"), ("distribution", "ggx"), ("material", "Au")] {
+        d.set(k, Value::Str(v.into()));
+    }
+    d.set("alpha", Value::Float(0.15));
+    let mut e = Dict::new();
+    e.set("type", Value::Str("roughplastic".into()));
+    e.set("alpha", Value::Float(0.3));
+    e.set("diffuse_reflectance", rgb([0.6, 0.3, 0.1]));
+    [("gold", d), ("plastic", e)]
+        .into_iter()
+        .map(|(name, dict)| {
+            let p = dir.join(format!("{name}.binary"));
+            gonio::measured::merl::export(&*gonio::load(&dict).unwrap().bsdf, &p).unwrap();
+            p
+        })
+        .collect()
 }
 
 /// RGL files for the `measured` kernels: the real (isotropic) materials of

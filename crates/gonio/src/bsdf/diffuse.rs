@@ -15,10 +15,10 @@ use crate::color::Rgb;
 use crate::error::Result;
 use crate::geometry::{Vec2, Vec3};
 use crate::params::{ParamDecl, Params};
-use crate::sampling::{square_to_cosine_hemisphere, square_to_cosine_hemisphere_pdf};
-use crate::simd::{math, Dirs, Mask, Rgbs, SampleLanes, LANES};
+use crate::sampling::{square_to_cosine_hemisphere, square_to_cosine_hemisphere_lane, square_to_cosine_hemisphere_pdf};
+use crate::simd::{Dirs, Mask, Rgbs, SampleLanes, LANES};
 use crate::texture::Tex;
-use std::f32::consts::{FRAC_1_PI, FRAC_PI_2, FRAC_PI_4};
+use std::f32::consts::FRAC_1_PI;
 use std::sync::Arc;
 
 pub static PARAMS: &[ParamDecl] = &[ParamDecl::rgb("reflectance", 0.5, 0.0, 1.0, "diffuse albedo ρd (fraction of incident power reflected)")];
@@ -119,15 +119,7 @@ fn pdf_lanes(wi: &Dirs, wo: &Dirs, valid: &Mask, out: &mut [f32; LANES]) {
 #[inline(always)]
 fn sample_lanes(f: Rgb, wo: &Dirs, u: &Dirs, valid: &Mask, out: &mut SampleLanes) {
     for i in 0..LANES {
-        let (x, y) = (2.0 * u.y[i] - 1.0, 2.0 * u.z[i] - 1.0);
-        let q = x.abs() < y.abs();
-        let (r, rp) = if q { (y, x) } else { (x, y) };
-        let phi = FRAC_PI_4 * rp / r;
-        let phi = if q { FRAC_PI_2 - phi } else { phi };
-        let phi = if x == 0.0 && y == 0.0 { 0.0 } else { phi };
-        let (s, c) = math::sincos(phi);
-        let (px, py) = (r * c, r * s);
-        let z = (1.0 - (px * px + py * py)).max(0.0).sqrt();
+        let (px, py, z) = square_to_cosine_hemisphere_lane(u.y[i], u.z[i]);
         let pdf = FRAC_1_PI * z;
         let ok = valid[i] != 0.0 && wo.z[i] > 0.0 && pdf > 0.0;
         let k = z / pdf;

@@ -27,7 +27,8 @@ use crate::color::Rgb;
 use crate::error::{Error, Result};
 use crate::geometry::{from_half_diff_angles, half_diff_angles, Vec2, Vec3};
 use crate::params::{ParamDecl, Params};
-use crate::sampling::{square_to_cosine_hemisphere, square_to_cosine_hemisphere_pdf};
+use crate::sampling::{square_to_cosine_hemisphere, square_to_cosine_hemisphere_lane, square_to_cosine_hemisphere_pdf};
+use crate::simd::{math, Dirs, Mask, Rgbs, SampleLanes, LANES};
 use rayon::prelude::*;
 use std::f64::consts::{FRAC_PI_2, PI};
 use std::io::{Read, Write};
@@ -60,10 +61,12 @@ fn build(p: &Params) -> Result<Arc<dyn Bsdf>> {
     Ok(Arc::new(Merl::open(&p.path("filename")?)?))
 }
 
-/// A MERL table: BRDF values (already scaled), planar R, G, B; negative = no data.
+/// A MERL table: BRDF values (already scaled) per bin, R, G, B side by side
+/// (a lookup's eight nodes then touch about four cache lines, not twelve);
+/// negative = no data.
 #[derive(Debug, Clone)]
 pub struct Merl {
-    pub data: [Vec<f32>; 3],
+    rgb: Vec<[f32; 3]>,
     pub path: String,
 }
 
@@ -126,10 +129,9 @@ impl Merl {
         }
         let mut raw = vec![0u8; 24 * N];
         f.read_exact(&mut raw).map_err(|e| ferr(format!("cannot read the data: {e}")))?;
-        let mut data: [Vec<f32>; 3] = Default::default();
+        let mut rgb = vec![[0f32; 3]; N];
         for c in 0..3 {
             let plane = &raw[c * 8 * N..(c + 1) * 8 * N];
-            let mut v = Vec::with_capacity(N);
             for (i, b) in plane.chunks_exact(8).enumerate() {
                 let x = f64::from_le_bytes(b.try_into().unwrap());
                 if !x.is_finite() {
@@ -140,11 +142,10 @@ impl Merl {
                         ["R", "G", "B"][c]
                     )));
                 }
-                v.push(if x < 0.0 { -1.0 } else { (x * SCALE[c]) as f32 });
+                rgb[i][c] = if x < 0.0 { -1.0 } else { (x * SCALE[c]) as f32 };
             }
-            data[c] = v;
         }
-        Ok(Merl { data, path: path.display().to_string() })
+        Ok(Merl { rgb, path: path.display().to_string() })
     }
 
     /// Table from BRDF values (planar R, G, B; negative = below the horizon).
@@ -152,7 +153,17 @@ impl Merl {
         if data.iter().any(|p| p.len() != N) {
             return Err(Error::Invalid(format!("a MERL table needs 3 planes of {N} values")));
         }
-        Ok(Merl { data, path: String::new() })
+        Ok(Merl { rgb: (0..N).map(|i| [data[0][i], data[1][i], data[2][i]]).collect(), path: String::new() })
+    }
+
+    /// The values of every bin in file order (R, G, B; negative = no data).
+    pub fn values(&self) -> &[[f32; 3]] {
+        &self.rgb
+    }
+
+    /// The values as planar R, G, B (the file's layout).
+    pub fn planes(&self) -> [Vec<f32>; 3] {
+        std::array::from_fn(|c| self.rgb.iter().map(|v| v[c]).collect())
     }
 
     /// Trilinear interpolation between the nodes, in f64.
@@ -178,12 +189,12 @@ impl Merl {
                     if w == 0.0 {
                         continue;
                     }
-                    let i = index(ih, id, ip);
-                    if self.data[0][i] < 0.0 || self.data[1][i] < 0.0 || self.data[2][i] < 0.0 {
+                    let v = self.rgb[index(ih, id, ip)];
+                    if v[0] < 0.0 || v[1] < 0.0 || v[2] < 0.0 {
                         continue;
                     }
                     for c in 0..3 {
-                        acc[c] += w * self.data[c][i] as f64;
+                        acc[c] += w * v[c] as f64;
                     }
                     wsum += w;
                 }
@@ -197,7 +208,7 @@ impl Merl {
 
     /// Write this table as a `.binary` file (temporary file, then rename).
     pub fn write(&self, path: &Path) -> Result<()> {
-        write_values(path, &self.data)
+        write_values(path, &self.planes())
     }
 }
 
@@ -259,8 +270,7 @@ pub fn tabulate(bsdf: &dyn Bsdf) -> Merl {
             }
         })
         .collect();
-    let data = std::array::from_fn(|c| vals.iter().map(|v| v[c]).collect());
-    Merl { data, path: String::new() }
+    Merl { rgb: vals, path: String::new() }
 }
 
 /// Export any BSDF to a MERL file.
@@ -294,6 +304,150 @@ impl Bsdf for Merl {
         let wi = square_to_cosine_hemisphere(Vec2::new(u.y, u.z));
         weighted(wi, self.eval(ctx, wi, wo), square_to_cosine_hemisphere_pdf(wi), Lobe::GLOSSY_REFLECTION, 1.0)
     }
+
+    fn eval_chunk(&self, _ctx: &Context, wi: &Dirs, wo: &Dirs, valid: &Mask, _n: usize, out: &mut Rgbs) {
+        let mut c = Coords::default();
+        crate::simd_dispatch!(coords_lanes(wi, wo, valid, &mut c));
+        let table = self.rgb.as_flattened();
+        crate::simd_dispatch!(lookup_lanes(table, &c, out));
+    }
+
+    fn pdf_chunk(&self, _ctx: &Context, wi: &Dirs, wo: &Dirs, valid: &Mask, _n: usize, out: &mut [f32; LANES]) {
+        crate::simd_dispatch!(cosine_pdf_lanes(wi, wo, valid, out))
+    }
+
+    fn sample_chunk(&self, _ctx: &Context, wo: &Dirs, u: &Dirs, valid: &Mask, _n: usize, out: &mut SampleLanes) {
+        crate::simd_dispatch!(cosine_sample_lanes(wo, u, valid, out));
+        let mut c = Coords::default();
+        let mut f = Rgbs::default();
+        crate::simd_dispatch!(coords_lanes(&out.wi, wo, valid, &mut c));
+        crate::simd_dispatch!(lookup_lanes(self.rgb.as_flattened(), &c, &mut f));
+        crate::simd_dispatch!(weight_lanes(&f, out));
+    }
+}
+
+// Lane kernels for the batch path: the scalar `lookup` in f32, straight-line
+// over a chunk (half/difference angles without rotations by angle: the
+// frame of h is built from its components; the eight nodes' values
+// gathered). `tests/batch_kernels.rs` holds them to the scalar path.
+
+/// Table coordinates of a chunk's queries, and whether each lane is above the horizon on both sides.
+#[repr(C, align(64))]
+struct Coords {
+    xh: [f32; LANES],
+    xd: [f32; LANES],
+    xp: [f32; LANES],
+    ok: Mask,
+}
+
+impl Default for Coords {
+    fn default() -> Coords {
+        Coords { xh: [0.0; LANES], xd: [0.0; LANES], xp: [0.0; LANES], ok: [0.0; LANES] }
+    }
+}
+
+/// Rusinkiewicz's angles as `half_diff_angles`, then the table coordinates of `lookup`.
+#[inline(always)]
+fn coords_lanes(wi: &Dirs, wo: &Dirs, valid: &Mask, c: &mut Coords) {
+    use std::f32::consts::{FRAC_PI_2, PI};
+    for i in 0..LANES {
+        let (ix, iy, iz) = (wi.x[i], wi.y[i], wi.z[i]);
+        let (hx, hy, hz) = (ix + wo.x[i], iy + wo.y[i], iz + wo.z[i]);
+        let l = (hx * hx + hy * hy + hz * hz).sqrt();
+        let inv_l = if l > 0.0 { 1.0 / l } else { 0.0 };
+        let (hx, hy, hz) = (hx * inv_l, hy * inv_l, hz * inv_l);
+        // sin θh and cos θh; θh by atan2, which keeps its precision near the pole (acos does not).
+        let st = (hx * hx + hy * hy).sqrt();
+        let theta_h = math::atan2(st, hz);
+        let inv_st = if st > 0.0 { 1.0 / st } else { 0.0 };
+        let (cp, sp) = if st > 0.0 { (hx * inv_st, hy * inv_st) } else { (1.0, 0.0) };
+        // wi rotated by −φh about z, then by −θh about y.
+        let x1 = cp * ix + sp * iy;
+        let y1 = cp * iy - sp * ix;
+        let x2 = hz * x1 - st * iz;
+        let z2 = st * x1 + hz * iz;
+        let theta_d = math::atan2((x2 * x2 + y1 * y1).sqrt(), z2);
+        let phi_d = math::atan2(y1, x2);
+        let phi_d = if phi_d < 0.0 { phi_d + PI } else { phi_d };
+        c.xh[i] = ((theta_h / FRAC_PI_2).max(0.0).sqrt() * RES_THETA_H as f32).clamp(0.0, (RES_THETA_H - 1) as f32);
+        c.xd[i] = (theta_d / FRAC_PI_2 * RES_THETA_D as f32).clamp(0.0, (RES_THETA_D - 1) as f32);
+        c.xp[i] = (phi_d / PI * RES_PHI_D as f32).clamp(0.0, RES_PHI_D as f32);
+        c.ok[i] = if valid[i] != 0.0 && iz > 0.0 && wo.z[i] > 0.0 { 1.0 } else { 0.0 };
+    }
+}
+
+/// Trilinear interpolation between the eight nodes around each lane's
+/// coordinates, skipping nodes without data (as `lookup`).
+#[inline(always)]
+fn lookup_lanes(table: &[f32], c: &Coords, out: &mut Rgbs) {
+    assert!(table.len() == 3 * N);
+    for i in 0..LANES {
+        let h0 = math::cell_index(c.xh[i], RES_THETA_H as i32 - 1);
+        let d0 = math::cell_index(c.xd[i], RES_THETA_D as i32 - 1);
+        let p0 = math::cell_index(c.xp[i], RES_PHI_D as i32 - 1);
+        let (th, td, tp) = (c.xh[i] - h0 as f32, c.xd[i] - d0 as f32, c.xp[i] - p0 as f32);
+        let h1 = (h0 + 1).min(RES_THETA_H as i32 - 1);
+        let d1 = (d0 + 1).min(RES_THETA_D as i32 - 1);
+        let p1 = if p0 + 1 == RES_PHI_D as i32 { 0 } else { p0 + 1 };
+        let (mut r, mut g, mut b, mut wsum) = (0f32, 0f32, 0f32, 0f32);
+        for (ih, wh) in [(h0, 1.0 - th), (h1, th)] {
+            for (id, wd) in [(d0, 1.0 - td), (d1, td)] {
+                let row = RES_PHI_D as i32 * (id + RES_THETA_D as i32 * ih);
+                for (ip, wp) in [(p0, 1.0 - tp), (p1, tp)] {
+                    let k = 3 * (row + ip);
+                    // SAFETY: h, d, p are clamped into the grid, so k + 2 < 3 N = table.len().
+                    let v = unsafe { [*table.get_unchecked(k as usize), *table.get_unchecked(k as usize + 1), *table.get_unchecked(k as usize + 2)] };
+                    let w = if v[0] < 0.0 || v[1] < 0.0 || v[2] < 0.0 { 0.0 } else { wh * wd * wp };
+                    r += w * v[0].max(0.0);
+                    g += w * v[1].max(0.0);
+                    b += w * v[2].max(0.0);
+                    wsum += w;
+                }
+            }
+        }
+        let ok = c.ok[i] != 0.0 && wsum > 1e-12;
+        let inv = if ok { 1.0 / wsum } else { 0.0 };
+        out.x[i] = r * inv;
+        out.y[i] = g * inv;
+        out.z[i] = b * inv;
+    }
+}
+
+/// Cosine-weighted density where both directions are above the horizon.
+#[inline(always)]
+fn cosine_pdf_lanes(wi: &Dirs, wo: &Dirs, valid: &Mask, out: &mut [f32; LANES]) {
+    for i in 0..LANES {
+        let ok = valid[i] != 0.0 && wi.z[i] > 0.0 && wo.z[i] > 0.0;
+        out[i] = if ok { wi.z[i] * std::f32::consts::FRAC_1_PI } else { 0.0 };
+    }
+}
+
+/// Cosine-weighted directions, their density and lobe; the weight follows from the lookup.
+#[inline(always)]
+fn cosine_sample_lanes(wo: &Dirs, u: &Dirs, valid: &Mask, out: &mut SampleLanes) {
+    for i in 0..LANES {
+        let (x, y, z) = square_to_cosine_hemisphere_lane(u.y[i], u.z[i]);
+        let pdf = std::f32::consts::FRAC_1_PI * z;
+        let ok = valid[i] != 0.0 && wo.z[i] > 0.0 && pdf > 0.0;
+        out.wi.x[i] = if ok { x } else { 0.0 };
+        out.wi.y[i] = if ok { y } else { 0.0 };
+        out.wi.z[i] = if ok { z } else { 0.0 };
+        out.pdf[i] = if ok { pdf } else { 0.0 };
+        out.lobe[i] = if ok { Lobe::GLOSSY_REFLECTION.0 } else { 0 };
+        out.eta[i] = 1.0;
+    }
+}
+
+/// weight = f · cos θi / pdf (`weighted`) for the lanes that drew a direction.
+#[inline(always)]
+fn weight_lanes(f: &Rgbs, out: &mut SampleLanes) {
+    for i in 0..LANES {
+        let p = out.pdf[i];
+        let k = if p > 0.0 { out.wi.z[i] / p } else { 0.0 };
+        out.weight.x[i] = f.x[i] * k;
+        out.weight.y[i] = f.y[i] * k;
+        out.weight.z[i] = f.z[i] * k;
+    }
 }
 
 #[cfg(test)]
@@ -306,20 +460,22 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("gonio_merl_{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         // A table that is linear in the node coordinates: interpolation reproduces it between nodes.
-        let mut m = tabulate(&Diffuse::new(Rgb::new(0.2, 0.4, 0.6)));
+        let mut planes = tabulate(&Diffuse::new(Rgb::new(0.2, 0.4, 0.6))).planes();
         for i in 0..N {
-            if m.data[0][i] >= 0.0 {
+            if planes[0][i] >= 0.0 {
                 let i_th = i / (RES_PHI_D * RES_THETA_D);
-                m.data[0][i] = 0.01 * i_th as f32 + 0.1;
+                planes[0][i] = 0.01 * i_th as f32 + 0.1;
             }
         }
+        let m = Merl::from_values(planes).unwrap();
         let p = dir.join("t.binary");
         m.write(&p).unwrap();
         assert_eq!(std::fs::metadata(&p).unwrap().len(), FILE_BYTES);
         let r = Merl::open(&p).unwrap();
         for c in 0..3 {
             for i in (0..N).step_by(997) {
-                assert!((r.data[c][i] - m.data[c][i]).abs() <= 1e-6 * m.data[c][i].abs().max(1.0));
+                let (a, b) = (r.values()[i][c], m.values()[i][c]);
+                assert!((a - b).abs() <= 1e-6 * b.abs().max(1.0));
             }
         }
         // Between θh nodes 10 and 11, at θd = 20 nodes, φd = 30 nodes: linear in the θh node coordinate.

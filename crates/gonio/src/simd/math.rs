@@ -7,7 +7,7 @@
 //! [`crate::simd_dispatch!`]. Accuracy: within 2 ulp of the libm result on the
 //! ranges used by sampling (|x| ≤ 10⁴ for `sincos`).
 
-use std::f32::consts::{FRAC_1_PI, LN_2};
+use std::f32::consts::{FRAC_1_PI, FRAC_PI_2, FRAC_PI_4, LN_2, PI};
 
 /// (sin x, cos x).
 #[inline(always)]
@@ -32,6 +32,33 @@ pub fn sincos(x: f32) -> (f32, f32) {
     let s_neg = (j >= 4.0) != (x < 0.0);
     let c_neg = j == 2.0 || j == 4.0;
     (if s_neg { -s } else { s }, if c_neg { -c } else { c })
+}
+
+/// atan2 with selects only (Cephes' `atanf` polynomial on [0, tan π/8] after
+/// reduction), as libm's on signed zeros; error below 2e-7 rad.
+#[inline(always)]
+pub fn atan2(y: f32, x: f32) -> f32 {
+    let (ax, ay) = (x.abs(), y.abs());
+    let (lo, hi) = (ax.min(ay), ax.max(ay));
+    // r = t or (t − 1)/(t + 1) for t = lo/hi, in one division.
+    let big = lo > 0.414_213_57 * hi;
+    let (num, den) = if big { (lo - hi, lo + hi) } else { (lo, hi) };
+    let r = if hi > 0.0 { num / den } else { 0.0 };
+    let z = r * r;
+    let p = (((8.053_744_5e-2 * z - 1.387_768_6e-1) * z + 1.997_771_1e-1) * z - 3.333_294_9e-1) * z * r + r;
+    let a = if big { FRAC_PI_4 + p } else { p };
+    let a = if ay > ax { FRAC_PI_2 - a } else { a };
+    let a = if x.is_sign_negative() { PI - a } else { a };
+    a.copysign(y)
+}
+
+/// `(x as usize).min(last)` for x ≥ 0 or NaN (NaN gives 0), without the
+/// saturating conversion, which does not vectorize well.
+#[inline(always)]
+pub fn cell_index(x: f32, last: i32) -> i32 {
+    let x = x.max(0.0).min(last as f32);
+    // SAFETY: x is in [0, last] (max turns NaN into 0).
+    unsafe { x.to_int_unchecked::<i32>() }
 }
 
 /// v · 2ⁿ for an integral n in [−149, 128], built from exponent bits in two
@@ -174,6 +201,25 @@ pub fn erfinv(x: f32) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn atan2_matches_libm() {
+        let mut rng = crate::sampling::Pcg32::new(11, 3);
+        let mut worst = 0f32;
+        for k in 0..200_000 {
+            let (y, x) = match k % 4 {
+                0 => (rng.next_f32() * 2.0 - 1.0, rng.next_f32() * 2.0 - 1.0),
+                1 => (1e-6 * (rng.next_f32() - 0.5), rng.next_f32() * 2.0 - 1.0),
+                2 => (rng.next_f32() * 2.0 - 1.0, 1e-6 * (rng.next_f32() - 0.5)),
+                _ => (1e3 * (rng.next_f32() - 0.5), 1e-3 * (rng.next_f32() - 0.5)),
+            };
+            worst = worst.max((atan2(y, x) - y.atan2(x)).abs());
+        }
+        assert!(worst < 4e-7, "worst atan2 error {worst}");
+        for (y, x) in [(0.0f32, 0.0f32), (-0.0, 0.0), (0.0, -0.0), (-0.0, -0.0), (0.0, -1.0), (-0.0, -1.0), (1.0, 0.0), (-1.0, -0.0)] {
+            assert_eq!(atan2(y, x).to_bits(), y.atan2(x).to_bits(), "atan2({y}, {x})");
+        }
+    }
 
     fn ulps(a: f32, b: f32) -> f32 {
         (a - b).abs() / (b.abs().max(f32::MIN_POSITIVE) * f32::EPSILON)

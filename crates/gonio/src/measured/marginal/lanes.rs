@@ -14,7 +14,7 @@
 //! lane holds, NaN included), which is what makes the unchecked reads sound.
 
 use super::{lerp, Marginal2D, COARSE, EPS, ONE_MINUS_EPS};
-use crate::simd::LANES;
+use crate::simd::{math, LANES};
 
 pub type Lanes = [f32; LANES];
 type Index = [i32; LANES];
@@ -69,15 +69,6 @@ fn sample_segment(s: f32, inv_width: f32, v0: f32, v1: f32) -> f32 {
     } else {
         s
     }
-}
-
-/// `(x as usize).min(last)` for x ≥ 0 or NaN (NaN gives 0), without the
-/// saturating conversion, which does not vectorize well.
-#[inline(always)]
-fn cell_index(x: f32, last: i32) -> i32 {
-    let x = x.max(0.0).min(last as f32);
-    // SAFETY: x is in [0, last] (max turns NaN into 0).
-    unsafe { x.to_int_unchecked::<i32>() }
 }
 
 /// Largest power of two ≤ n (n ≥ 1).
@@ -145,8 +136,8 @@ impl Marginal2D {
         for i in 0..LANES {
             let x = pos[0][i].clamp(0.0, 1.0) * inv[0];
             let y = pos[1][i].clamp(0.0, 1.0) * inv[1];
-            let ox = cell_index(x, w - 2);
-            let oy = cell_index(y, h - 2);
+            let ox = math::cell_index(x, w - 2);
+            let oy = math::cell_index(y, h - 2);
             frac[0][i] = x - ox as f32;
             frac[1][i] = y - oy as f32;
             cell[i] = ox + oy * w;

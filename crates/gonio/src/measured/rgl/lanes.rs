@@ -4,7 +4,7 @@
 //! their table coordinates, the sampling Jacobian) and table work (searches
 //! and lookups in the warps of Dupuy & Jakob 2018). Both are straight-line
 //! code over the chunk's lanes, compiled per SIMD variant by `simd_dispatch!`:
-//! the geometry with a branch-free `atan2`, the table work with the lane
+//! the geometry with a branch-free `atan2` ([`math::atan2`]), the table work with the lane
 //! warps of `Marginal2D` (gathers, fixed-count searches) and the interleaved
 //! [`RgbGrid`](crate::measured::rgb_grid::RgbGrid). The slice blend of the
 //! incident angles is computed once per query and shared by the `vndf`,
@@ -16,7 +16,7 @@ use crate::measured::marginal::{LaneBlend, Lanes, UNIT};
 use super::Rgl;
 use crate::bsdf::Lobe;
 use crate::simd::{math, Dirs, Mask, Rgbs, SampleLanes, LANES};
-use std::f32::consts::{FRAC_PI_2, FRAC_PI_4, PI, TAU};
+use std::f32::consts::{FRAC_PI_2, PI, TAU};
 
 /// Per-lane angles of a query in table coordinates.
 #[derive(Clone, Copy)]
@@ -38,24 +38,6 @@ impl Default for Angles {
     }
 }
 
-/// atan2 with selects only (Cephes' `atanf` polynomial on [0, tan π/8] after
-/// reduction), as libm's on signed zeros; error below 2e-7 rad.
-#[inline(always)]
-pub(super) fn atan2(y: f32, x: f32) -> f32 {
-    let (ax, ay) = (x.abs(), y.abs());
-    let (lo, hi) = (ax.min(ay), ax.max(ay));
-    // r = t or (t − 1)/(t + 1) for t = lo/hi, in one division.
-    let big = lo > 0.414_213_57 * hi;
-    let (num, den) = if big { (lo - hi, lo + hi) } else { (lo, hi) };
-    let r = if hi > 0.0 { num / den } else { 0.0 };
-    let z = r * r;
-    let p = (((8.053_744_5e-2 * z - 1.387_768_6e-1) * z + 1.997_771_1e-1) * z - 3.333_294_9e-1) * z * r + r;
-    let a = if big { FRAC_PI_4 + p } else { p };
-    let a = if ay > ax { FRAC_PI_2 - a } else { a };
-    let a = if x.is_sign_negative() { PI - a } else { a };
-    a.copysign(y)
-}
-
 /// Mitsuba's `mulsign_neg`: `a` where `b` is negative (by its sign bit), else −a.
 #[inline(always)]
 fn mulsign_neg(a: f32, b: f32) -> f32 {
@@ -69,7 +51,7 @@ fn mulsign_neg(a: f32, b: f32) -> f32 {
 /// Elevation of a unit vector; equal to the scalar path's 2·asin(|d − ẑ|/2), and as stable at the pole.
 #[inline(always)]
 fn elevation(x: f32, y: f32, z: f32) -> f32 {
-    atan2((x * x + y * y).sqrt(), z)
+    math::atan2((x * x + y * y).sqrt(), z)
 }
 
 #[inline(always)]
@@ -100,9 +82,9 @@ fn pair_angles(reduction: i32, isotropic: bool, a: &Dirs, b: &Dirs, valid: &Mask
         let inv = 1.0 / (hx * hx + hy * hy + hz * hz).sqrt();
         let (mx, my, mz) = (hx * inv, hy * inv, hz * inv);
         let theta_i = elevation(ax, ay, az);
-        let phi_i = atan2(ay, ax);
+        let phi_i = math::atan2(ay, ax);
         let theta_m = elevation(mx, my, mz);
-        let phi_m = atan2(my, mx);
+        let phi_m = math::atan2(my, mx);
         let u_m0 = theta2u(theta_m);
         let u_m1 = phi2u(if isotropic { phi_m - phi_i } else { phi_m });
         let sin_m = (mx * mx + my * my).sqrt();
@@ -131,7 +113,7 @@ fn sample_angles(reduction: i32, wo: &Dirs, valid: &Mask, g: &mut Angles, a: &mu
             ay = mulsign_neg(ay, sy);
         }
         let theta_i = elevation(ax, ay, az);
-        let phi_i = atan2(ay, ax);
+        let phi_i = math::atan2(ay, ax);
         let ok = valid[i] != 0.0 && az > 0.0;
         g.ok[i] = if ok { 1.0 } else { 0.0 };
         g.phi_i[i] = phi_i;
@@ -304,27 +286,5 @@ impl Rgl {
 
     pub(super) fn sample_lanes(&self, wo: &Dirs, u: &Dirs, valid: &Mask, _n: usize, out: &mut SampleLanes) {
         by_slices!(self, sample_kernel(wo, u, valid, out))
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    #[test]
-    fn atan2_matches_libm() {
-        let mut rng = crate::sampling::Pcg32::new(11, 3);
-        let mut worst = 0f32;
-        for k in 0..200_000 {
-            let (y, x) = match k % 4 {
-                0 => (rng.next_f32() * 2.0 - 1.0, rng.next_f32() * 2.0 - 1.0),
-                1 => (1e-6 * (rng.next_f32() - 0.5), rng.next_f32() * 2.0 - 1.0),
-                2 => (rng.next_f32() * 2.0 - 1.0, 1e-6 * (rng.next_f32() - 0.5)),
-                _ => (1e3 * (rng.next_f32() - 0.5), 1e-3 * (rng.next_f32() - 0.5)),
-            };
-            worst = worst.max((super::atan2(y, x) - y.atan2(x)).abs());
-        }
-        assert!(worst < 4e-7, "worst atan2 error {worst}");
-        for (y, x) in [(0.0f32, 0.0f32), (-0.0, 0.0), (0.0, -0.0), (-0.0, -0.0), (0.0, -1.0), (-0.0, -1.0), (1.0, 0.0), (-1.0, -0.0)] {
-            assert_eq!(super::atan2(y, x).to_bits(), y.atan2(x).to_bits(), "atan2({y}, {x})");
-        }
     }
 }
