@@ -198,6 +198,7 @@ def main():
         "gonio is timed through its public Python API (`BSDF.eval(wi, wo)`, `BSDF.sample(wo, u)` on (N, 3) float32 arrays).",
         (f"`measured`: the RGL material {Path(measured_file).name} from ../shared (the same file in both systems)." if measured_file
          else "`measured`: no RGL material found in ../shared/data/measured, so its rows are absent."),
+        "`merl`: a MERL table tabulated from the `roughconductor` row's BSDF; gonio only (Mitsuba 3 has no MERL plugin).",
     ]
     if args.quick:
         lines.append("Quick run: 2^24 pairs are skipped (run `make bench` without `--quick` for them).")

@@ -8,6 +8,7 @@ import json
 import os
 import resource
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -24,6 +25,10 @@ MODELS = {
 MEASURED_FILE = Path(__file__).resolve().parents[2] / "shared" / "data" / "measured" / "cg_sunflower_rgb.bsdf"
 if MEASURED_FILE.is_file():
     MODELS["measured"] = {"type": "measured", "filename": str(MEASURED_FILE)}
+# A MERL table of the gold roughconductor above (gonio only: Mitsuba 3 has no MERL plugin),
+# tabulated by the gonio worker on first use.
+MERL_FILE = Path(tempfile.gettempdir()) / "gonio-bench-roughconductor-au.binary"
+MODELS["merl"] = {"type": "merl", "filename": str(MERL_FILE)}
 
 
 def directions(n: int, seed: int):
@@ -68,6 +73,8 @@ def bench_gonio(models, sizes, scalar_loop_n=None, overhead_n=None):
     import gonio
 
     names = {m["name"] for m in gonio.models()}
+    if "merl" in models and not MERL_FILE.is_file():
+        gonio.measured.write_merl(gonio.load(MODELS["roughconductor"]), MERL_FILE)
     out, loops, overhead = [], [], []
     for name, d in models.items():
         if d["type"] not in names:
