@@ -132,7 +132,7 @@ fn hf_from(h: &PyReadonlyArray2<'_, f32>) -> PyResult<HeightField> {
 #[pyo3(signature = (kind, n, alpha=0.5, corr=1.5, seed=1, threads=4, count=4, radius=0.4, amplitude=0.05))]
 #[allow(clippy::too_many_arguments)]
 fn heightfield<'py>(py: Python<'py>, kind: &str, n: usize, alpha: f64, corr: f64, seed: u64, threads: usize, count: usize, radius: f64, amplitude: f64) -> PyResult<Bound<'py, PyArray2<f32>>> {
-    if n < 2 || n % 2 != 0 || n > 8192 {
+    if n < 2 || !n.is_multiple_of(2) || n > 8192 {
         return Err(PyValueError::new_err(format!("'n' must be even and in [2, 8192], got {n}")));
     }
     let hf = py.detach(|| guard("heightfield", || {

@@ -27,7 +27,7 @@ pub struct RgbGrid {
 impl RgbGrid {
     /// From `slices × 3 × h × w` values (the file's layout).
     pub fn new(planar: &[f32], w: usize, h: usize) -> RgbGrid {
-        assert!(w >= 2 && h >= 2 && planar.len() % (3 * w * h) == 0);
+        assert!(w >= 2 && h >= 2 && planar.len().is_multiple_of(3 * w * h));
         assert!(planar.len() < i32::MAX as usize, "RGB table too large for 32-bit lane indices");
         let n = w * h;
         let slices = planar.len() / (3 * n);

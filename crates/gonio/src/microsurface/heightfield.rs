@@ -60,7 +60,7 @@ pub struct SlopeStats {
 }
 
 fn check_random(n: usize, alpha: f64, corr: f64) -> Result<()> {
-    if n < 2 || n % 2 != 0 {
+    if n < 2 || !n.is_multiple_of(2) {
         return Err(Error::value("heightfield", "n", format!("must be even and ≥ 2, got {n}")));
     }
     if !(alpha > 0.0 && alpha <= 2.0) {
@@ -118,7 +118,7 @@ fn gaussian_noise(n: usize, corr: f64, seed: u64) -> Vec<f64> {
 
 impl HeightField {
     pub fn from_heights(n: usize, h: Vec<f32>) -> Result<HeightField> {
-        if n < 2 || n % 2 != 0 || h.len() != n * n {
+        if n < 2 || !n.is_multiple_of(2) || h.len() != n * n {
             return Err(Error::value("heightfield", "heights", format!("need an n × n array with n even and ≥ 2, got {} values for n = {n}", h.len())));
         }
         if let Some(x) = h.iter().find(|x| !x.is_finite()) {
@@ -243,7 +243,7 @@ impl HeightField {
     /// slope correlation that one fixed diagonal gives (±1/(4 corr²)).
     #[inline]
     pub fn main_diagonal(i: usize, j: usize) -> bool {
-        (i + j) % 2 == 0
+        (i + j).is_multiple_of(2)
     }
 
     /// Corner offsets of triangle `k` of cell (i, j).

@@ -234,7 +234,7 @@ pub fn parse_hdr(data: &[u8]) -> std::result::Result<Image, String> {
     let mut scan = vec![[0u8; 4]; w];
     for y in 0..h {
         let short = |at: usize| format!("scanline {y} of {h}: the pixel data ends at byte {} (expected more at byte {at}; truncated?)", data.len());
-        let rle = w >= 8 && w < 32768 && data.len() >= pos + 4 && data[pos] == 2 && data[pos + 1] == 2 && data[pos + 2] & 0x80 == 0;
+        let rle = (8..32768).contains(&w) && data.len() >= pos + 4 && data[pos] == 2 && data[pos + 1] == 2 && data[pos + 2] & 0x80 == 0;
         if rle {
             let sw = (data[pos + 2] as usize) << 8 | data[pos + 3] as usize;
             if sw != w {

@@ -43,7 +43,7 @@ pub fn parse(data: &[u8], shape_index: usize, name: &str) -> Result<Mesh> {
     };
     let start = off_at(shape_index);
     let end = if shape_index + 1 < count { off_at(shape_index + 1) } else { table };
-    if start.checked_add(4).map_or(true, |s4| s4 > end) || end > data.len() {
+    if start.checked_add(4).is_none_or(|s4| s4 > end) || end > data.len() {
         return Err(bad(format!(
             "the offset table at byte {} puts mesh {shape_index} at bytes {start}..{end}, outside the file's {} bytes before the table (corrupted?)",
             table + w * shape_index,
@@ -81,7 +81,7 @@ pub fn parse(data: &[u8], shape_index: usize, name: &str) -> Result<Mesh> {
     let real = if double { 8 } else { 4 };
     // Checked: the counts come from the file.
     let need = nv.checked_mul(3 * real).and_then(|v| nt.checked_mul(12).and_then(|t| v.checked_add(t)));
-    if nv == 0 || nt == 0 || need.map_or(true, |n| n > raw.len()) {
+    if nv == 0 || nt == 0 || need.is_none_or(|n| n > raw.len()) {
         return Err(bad(format!(
             "mesh {shape_index} (zlib stream at byte {zstart}): byte {counts_at} of the inflated stream claims {nv} vertices and {nt} triangles; expected at least one of each, fitting in its {} bytes",
             raw.len()

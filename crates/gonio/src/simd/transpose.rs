@@ -45,9 +45,9 @@ pub fn store3(d: &Dirs, o: &mut [[f32; 3]], stream: bool) {
         let p = o.as_ptr() as usize;
         match super::level() {
             // SAFETY: as in `load3`; streaming stores only where the alignment allows them.
-            Level::Avx512 if stream && p % 64 == 0 => return unsafe { x86::store3_avx512::<true>(d, o) },
+            Level::Avx512 if stream && p.is_multiple_of(64) => return unsafe { x86::store3_avx512::<true>(d, o) },
             Level::Avx512 => return unsafe { x86::store3_avx512::<false>(d, o) },
-            Level::Avx2 if stream && p % 32 == 0 => return unsafe { x86::store3_avx2::<true>(d, o) },
+            Level::Avx2 if stream && p.is_multiple_of(32) => return unsafe { x86::store3_avx2::<true>(d, o) },
             Level::Avx2 => return unsafe { x86::store3_avx2::<false>(d, o) },
             Level::Portable => {}
         }
