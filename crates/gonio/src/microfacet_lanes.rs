@@ -19,7 +19,7 @@
 use crate::geometry::Vec3;
 use crate::microfacet::{Distribution, Microfacet};
 use crate::simd::math;
-use std::f32::consts::{FRAC_PI_2, FRAC_PI_4, PI};
+use std::f32::consts::PI;
 
 /// A microfacet distribution's constants for lane kernels.
 #[derive(Clone, Copy, Debug)]
@@ -321,24 +321,10 @@ impl MfLanes {
     }
 }
 
-/// Shirley & Chiu's concentric map of (u1, u2) to the unit disk, with selects.
-#[inline(always)]
-pub fn disk_concentric(u1: f32, u2: f32) -> (f32, f32) {
-    let (x, y) = (2.0 * u1 - 1.0, 2.0 * u2 - 1.0);
-    let q = x.abs() < y.abs();
-    let (r, rp) = if q { (y, x) } else { (x, y) };
-    let phi = FRAC_PI_4 * rp / r;
-    let phi = if q { FRAC_PI_2 - phi } else { phi };
-    let zero = x == 0.0 && y == 0.0;
-    let (s, c) = math::sincos(if zero { 0.0 } else { phi });
-    let r = if zero { 0.0 } else { r };
-    (r * c, r * s)
-}
-
 /// Heitz 2017: slopes of the visible normals of the α = 1 GGX distribution.
 #[inline(always)]
 fn ggx_visible_11(cos_theta_i: f32, u1: f32, u2: f32) -> (f32, f32) {
-    let (px, py) = disk_concentric(u1, u2);
+    let (px, py) = crate::sampling::disk_concentric_lane(u1, u2);
     let s = 0.5 * (1.0 + cos_theta_i);
     let h = (1.0 - px * px).max(0.0).sqrt();
     let py = h + (py - h) * s;

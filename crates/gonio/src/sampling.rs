@@ -36,18 +36,25 @@ pub fn square_to_cosine_hemisphere(u: Vec2) -> Vec3 {
     Vec3::new(p.x, p.y, z)
 }
 
-/// [`square_to_cosine_hemisphere`] with selects only and the lane `sincos`,
-/// for lane loops (`x == y == 0` maps to the pole, as the scalar form).
+/// [`square_to_uniform_disk_concentric`] with selects only and the lane
+/// `sincos`, for lane loops.
 #[inline(always)]
-pub fn square_to_cosine_hemisphere_lane(u1: f32, u2: f32) -> (f32, f32, f32) {
+pub fn disk_concentric_lane(u1: f32, u2: f32) -> (f32, f32) {
     let (x, y) = (2.0 * u1 - 1.0, 2.0 * u2 - 1.0);
     let q = x.abs() < y.abs();
     let (r, rp) = if q { (y, x) } else { (x, y) };
     let phi = FRAC_PI_4 * rp / r;
     let phi = if q { FRAC_PI_2 - phi } else { phi };
-    let phi = if x == 0.0 && y == 0.0 { 0.0 } else { phi };
-    let (s, c) = crate::simd::math::sincos(phi);
-    let (px, py) = (r * c, r * s);
+    let zero = x == 0.0 && y == 0.0;
+    let (s, c) = crate::simd::math::sincos(if zero { 0.0 } else { phi });
+    let r = if zero { 0.0 } else { r };
+    (r * c, r * s)
+}
+
+/// [`square_to_cosine_hemisphere`] for lane loops (see [`disk_concentric_lane`]).
+#[inline(always)]
+pub fn square_to_cosine_hemisphere_lane(u1: f32, u2: f32) -> (f32, f32, f32) {
+    let (px, py) = disk_concentric_lane(u1, u2);
     (px, py, (1.0 - (px * px + py * py)).max(0.0).sqrt())
 }
 

@@ -8,7 +8,8 @@ use super::Lobe;
 use crate::color::Rgb;
 use crate::fresnel::dielectric_lane;
 use crate::geometry::Vec3;
-use crate::microfacet_lanes::{disk_concentric, MfLanes};
+use crate::microfacet_lanes::MfLanes;
+use crate::sampling::disk_concentric_lane;
 use crate::simd::{math, Dirs, Mask, Rgbs, SampleLanes, LANES};
 use std::f32::consts::{FRAC_1_PI, TAU};
 
@@ -291,7 +292,7 @@ pub fn sample_lanes<const CC: bool, const ST: bool>(k: &PrincipledLanes, wo: &Di
         let pick_st = !pick_diffuse && !pick_cc && k.has_spec_trans && s1 < p_di + p_cc + p_st;
 
         // Diffuse: cosine-weighted hemisphere.
-        let (dx, dy) = disk_concentric(u1, u2);
+        let (dx, dy) = disk_concentric_lane(u1, u2);
         let w_diff = Vec3::new(dx, dy, (1.0 - (dx * dx + dy * dy)).max(0.0).sqrt());
         // Clearcoat: a GTR1 normal, reflected.
         let (sp, cp) = math::sincos(TAU * u1);
