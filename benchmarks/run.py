@@ -222,14 +222,14 @@ def main():
         lines.append("")
     # Issue #9's targets, judged from this run's medians.
     lines += ["## Targets (issue #9) against Mitsuba llvm_ad_rgb", "", "| model | op | 2^10: ≥ 1× | 2^20: ≥ 2× |", "|---|---|---|---|"]
-    for m in models:
+    for m in [m for m in models if any(k[0] == "llvm_ad_rgb" and k[1] == m for k in table)]:
         for op in ("eval", "sample"):
             cells = []
             for n, goal in ((2**10, 1.0), (2**20, 2.0)):
                 g, o = table.get(("gonio", m, n)), table.get(("llvm_ad_rgb", m, n))
                 if g and o:
                     r = np.median(o[op]) / np.median(g[op])
-                    cells.append(f"{'met' if r >= goal else f'missed by {goal / r:.1f}×'} ({r:.2f}×)")
+                    cells.append(f"{'met' if r >= goal else f'missed by {goal / r:.2f}×'} ({r:.2f}×)")
                 else:
                     cells.append("–")
             lines.append(f"| {m} | {op} | " + " | ".join(cells) + " |")
@@ -347,7 +347,7 @@ def explain_misses(table, scaling, loops, overhead):
             lp = loops.get((m, 1))
             if lp:
                 why.append(f"batch {lp[f'batch_{op}_s'] / lp[f'scalar_{op}_s']:.2f}× the scalar path's time per pair")
-            out.append(f"- {m} {op}: missed by {2.0 / r:.1f}× (gonio at {r:.2f}× Mitsuba's throughput; goal 2×); " + ", ".join(why) + ".")
+            out.append(f"- {m} {op}: missed by {2.0 / r:.2f}× (gonio at {r:.2f}× Mitsuba's throughput; goal 2×); " + ", ".join(why) + ".")
     if not out:
         return []
     return ["## Missed 2^20 targets: by how much, and what this run's profile shows", ""] + out + ["", *PROFILE_NOTES, ""]
@@ -365,13 +365,23 @@ PROFILE_NOTES = [
     "- The arithmetic floor (`cargo run --release --example divider_throughput`): one 16-lane `vdivps` costs "
     "3.1 ns and one `vsqrtps` 3.6 ns of throughput on one core, against 0.16 ns for a multiply. gonio's AVX-512 "
     "kernels (counted in the disassembly) need per 16 lanes: roughconductor eval 9 square roots + 4 divisions, "
-    "45 ns, so at most 355 M pairs/s per core or 710 with both, below the 2× target of about 750 even if all "
-    "other work were free; roughconductor sample 14 + 12 (88 ns: at most 364 M/s on two cores against a target "
-    "near 385); roughdielectric eval 4 + 4 (27 ns: 1190 M/s at most, target near 1140); principled eval "
-    "4 + 8 (39 ns: 810 M/s at most, target near 780). Mitsuba's kernels (counted in their LLVM IR) need more "
-    "of them (roughconductor eval 14 divisions + 10 square roots) and use the same exact instructions. The "
-    "target would need approximate reciprocals (`vrcp14ps` with a Newton step), which change results in the "
-    "last bits and which gonio does not use.",
+    "45 ns, so at most 355 M pairs/s per core or 710 with both, below the 2× target (about 800 in this run) even "
+    "if all other work were free; roughconductor sample 14 + 14 (94 ns: at most 340 M/s on two cores against a "
+    "target near 390); roughdielectric eval 4 + 4 (27 ns: 1190 M/s at most, target near 1085); principled eval "
+    "4 + 8 (39 ns: 810 M/s at most, target near 790). Mitsuba's kernels (counted in their LLVM IR) need more "
+    "of them (roughconductor eval 14 divisions + 10 square roots), use the same exact instructions, and run at "
+    "their divider floor.",
+    "- Approximate reciprocals (`vrcp14ps`/`vrsqrt14ps` with a Newton step, about 1 ulp) would fit the batch "
+    "path's tolerance against the scalar path (2e-4 relative, `tests/batch_kernels.rs`), but stable Rust's exact "
+    "`/` and `sqrt` never compile to them, and `llvm-mca` puts the eval kernels at their port limit (about 2 "
+    "vector instructions per cycle at 512 bits) rather than their divider limit, so trading each division for "
+    "four or five instructions gains little there.",
+    "- The sample kernels are the exception: at 2^10 pairs (all in L1) roughconductor sample takes about 590 "
+    "cycles per 16 lanes against a divider floor of about 300 and a port floor of about 220 (440 instructions). "
+    "Each lane is one long chain of square roots and divisions, and a 64-lane chunk is only four iterations of "
+    "a body that nearly fills the reorder window, so the chains overlap little. Splitting the loop into two "
+    "stages measured 2× slower (2026-12-13; this machine has no hardware counters to say why), LANES = 128 was "
+    "10–15% slower on every kernel, and so did a vector width of 32 on some kernels (earlier session).",
     "- The (N, 3) rows are transposed to and from lanes with permutes (AVX-512 `vpermt2ps`): about 10% of a "
     "roughconductor call, most of it waiting for input lines (prefetched 4 chunks ahead).",
     "- diffuse reads 24 B and writes 12 B per pair; Mitsuba's kernel reads only the two z components, "
