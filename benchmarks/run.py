@@ -381,7 +381,8 @@ PROFILE_NOTES = [
     "Each lane is one long chain of square roots and divisions, and a 64-lane chunk is only four iterations of "
     "a body that nearly fills the reorder window, so the chains overlap little. Splitting the loop into two "
     "stages measured 2× slower (2026-12-13; this machine has no hardware counters to say why), LANES = 128 was "
-    "10–15% slower on every kernel, and so did a vector width of 32 on some kernels (earlier session).",
+    "10–15% slower on every kernel, and a vector width of 32 (crate-wide, an earlier session) was −16% to +25% "
+    "depending on the kernel.",
     "- The (N, 3) rows are transposed to and from lanes with permutes (AVX-512 `vpermt2ps`): about 10% of a "
     "roughconductor call, most of it waiting for input lines (prefetched 4 chunks ahead).",
     "- diffuse reads 24 B and writes 12 B per pair; Mitsuba's kernel reads only the two z components, "
