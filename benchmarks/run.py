@@ -365,10 +365,10 @@ PROFILE_NOTES = [
     "- The arithmetic floor (`cargo run --release --example divider_throughput`): one 16-lane `vdivps` costs "
     "3.1 ns and one `vsqrtps` 3.6 ns of throughput on one core, against 0.16 ns for a multiply. gonio's AVX-512 "
     "kernels (counted in the disassembly) need per 16 lanes: roughconductor eval 9 square roots + 4 divisions, "
-    "45 ns, so at most 355 M pairs/s per core or 710 with both, below the 2× target (about 800 in this run) even "
-    "if all other work were free; roughconductor sample 14 + 14 (94 ns: at most 340 M/s on two cores against a "
-    "target near 390); roughdielectric eval 4 + 4 (27 ns: 1190 M/s at most, target near 1085); principled eval "
-    "4 + 8 (39 ns: 810 M/s at most, target near 790). Mitsuba's kernels (counted in their LLVM IR) need more "
+    "45 ns, so at most 355 M pairs/s per core or 710 with both, below the 2× target (770–810 in today's three runs) even "
+    "if all other work were free; roughconductor sample 14 + 12 (90 ns: at most 355 M/s on two cores against a "
+    "target of 375–390); roughdielectric eval 4 + 4 (27 ns: 1190 M/s at most, target 1010–1200); principled eval "
+    "4 + 8 (39 ns: 810 M/s at most, target 790–800). Mitsuba's kernels (counted in their LLVM IR) need more "
     "of them (roughconductor eval 14 divisions + 10 square roots), use the same exact instructions, and run at "
     "their divider floor.",
     "- Approximate reciprocals (`vrcp14ps`/`vrsqrt14ps` with a Newton step, about 1 ulp) would fit the batch "
@@ -377,12 +377,13 @@ PROFILE_NOTES = [
     "vector instructions per cycle at 512 bits) rather than their divider limit, so trading each division for "
     "four or five instructions gains little there.",
     "- The sample kernels are the exception: at 2^10 pairs (all in L1) roughconductor sample takes about 590 "
-    "cycles per 16 lanes against a divider floor of about 300 and a port floor of about 220 (440 instructions). "
-    "Each lane is one long chain of square roots and divisions, and a 64-lane chunk is only four iterations of "
-    "a body that nearly fills the reorder window, so the chains overlap little. Splitting the loop into two "
-    "stages measured 2× slower (2026-12-13; this machine has no hardware counters to say why), LANES = 128 was "
-    "10–15% slower on every kernel, and a vector width of 32 (crate-wide, an earlier session) was −16% to +25% "
-    "depending on the kernel.",
+    "cycles per 16 lanes against a divider floor of about 300 (14 square roots + 12 divisions) and a port floor "
+    "of about 220 (440 instructions). Where the rest goes is not known: this machine has no hardware counters, "
+    "`perf` samples spread over the instructions that consume square roots and divisions, and the obvious "
+    "latency fixes did not help (2026-12-13): two 16-lane groups interleaved in one loop body (28 + 24 per "
+    "iteration) ran at the same speed (73 and 74 million pairs per second on one thread), the loop split in two "
+    "stages ran 2× slower, and LANES = 128 was 10–15% slower on every kernel; a vector width of 32 (crate-wide, "
+    "an earlier session) was −16% to +25% depending on the kernel.",
     "- The (N, 3) rows are transposed to and from lanes with permutes (AVX-512 `vpermt2ps`): about 10% of a "
     "roughconductor call, most of it waiting for input lines (prefetched 4 chunks ahead).",
     "- diffuse reads 24 B and writes 12 B per pair; Mitsuba's kernel reads only the two z components, "
