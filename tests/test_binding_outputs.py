@@ -171,3 +171,40 @@ def test_streaming_stores_give_the_same_values():
     r = subprocess.run([sys.executable, "-c", "import gonio, numpy as np; gonio.load({'type': 'diffuse'}).eval(np.ones((3, 3), np.float32), np.ones((3, 3), np.float32))"],
                        env=dict(os.environ, GONIO_STREAMING="sometimes"), capture_output=True, text=True)
     assert r.returncode == 0 and "GONIO_STREAMING" in r.stderr and "sometimes" in r.stderr
+
+
+@pytest.mark.parametrize("d", MODELS, ids=lambda d: d["type"])
+def test_fortran_ordered_inputs_are_read_in_place_with_the_same_results(d):
+    """Structure-of-arrays input (an (N, 3) array in Fortran order, e.g. the
+    transpose of the (3, N) arrays Dr.Jit hands out) is read as columns, in
+    place, and gives the same bits as the same values in C order."""
+    b = gonio.load(d)
+    rng = np.random.default_rng(8)
+    for n in (1, 63, 65, 20011):
+        wi, wo, u = _dirs(rng, n), _dirs(rng, n), rng.random((n, 3), dtype=np.float32)
+        f, p, s = b.eval(wi, wo), b.pdf(wi, wo), b.sample(wo, u)
+        assert np.any(f != 0) or n < 4
+        layouts = {
+            "fortran": (np.asfortranarray(wi), np.asfortranarray(wo), np.asfortranarray(u)),
+            "(3, N).T": (np.ascontiguousarray(wi.T).T, np.ascontiguousarray(wo.T).T, np.ascontiguousarray(u.T).T),
+            "mixed": (np.asfortranarray(wi), wo, np.asfortranarray(u)),
+            "fortran float64": (np.asfortranarray(wi, np.float64), np.asfortranarray(wo, np.float64), np.asfortranarray(u, np.float64)),
+        }
+        for name, (a, c, uu) in layouts.items():
+            if n > 1:
+                assert not a.flags.c_contiguous, name
+            g, q, t = b.eval(a, c), b.pdf(a, c), b.sample(c, uu)
+            assert g.flags.c_contiguous and g.shape == (n, 3)
+            for x, y in ((f, g), (p, q), (s.wi, t.wi), (s.weight, t.weight), (s.pdf, t.pdf), (s.lobe, t.lobe), (s.eta, t.eta)):
+                np.testing.assert_array_equal(x, y, err_msg=f"{name}, n = {n}")
+
+
+def test_core_functions_that_read_rows_refuse_fortran_order():
+    """Where the core reads (N, k) rows, a Fortran-ordered array is refused
+    by name rather than read column by column as if it were rows."""
+    w = np.asfortranarray(np.random.default_rng(1).normal(size=(10, 3)).astype(np.float32))
+    with pytest.raises(ValueError, match="'w' must be a C-contiguous array"):
+        gonio._core.grid_cells(4, w)
+    b = gonio.load({"type": "diffuse"})
+    with pytest.raises(ValueError, match="'wi' must be a C-contiguous array"):
+        b._core._eval_scalar_loop(w, np.ascontiguousarray(w))

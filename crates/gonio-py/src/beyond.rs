@@ -310,7 +310,7 @@ fn grid_cells<'py>(py: Python<'py>, n: usize, w: PyReadonlyArray2<'py, f32>) -> 
         return Err(PyValueError::new_err("grid_cells(n, w): n in [1, 1024], w of shape (N, 3)"));
     }
     let g = Grid::new(n);
-    let v: Vec<u64> = w.as_slice()?.chunks(3).map(|c| g.cell(Vec3::new(c[0], c[1], c[2].max(0.0))) as u64).collect();
+    let v: Vec<u64> = crate::c_rows(&w, "w")?.chunks(3).map(|c| g.cell(Vec3::new(c[0], c[1], c[2].max(0.0))) as u64).collect();
     Ok(PyArray1::from_vec(py, v))
 }
 
@@ -326,7 +326,7 @@ fn microfacet_brdf<'py>(py: Python<'py>, distribution: &str, alpha: f64, wi: PyR
     if wi.shape() != wo.shape() || wi.shape()[1] != 3 {
         return Err(PyValueError::new_err("'wi' and 'wo' must both have shape (N, 3)"));
     }
-    let (a, b) = (wi.as_slice()?, wo.as_slice()?);
+    let (a, b) = (crate::c_rows(&wi, "wi")?, crate::c_rows(&wo, "wo")?);
     let v = a
         .chunks(3)
         .zip(b.chunks(3))
@@ -348,7 +348,7 @@ fn eval_uv<'py>(py: Python<'py>, bsdf: &crate::CoreBsdf, wi: PyReadonlyArray2<'p
     if wi.shape()[1] != 3 || wo.shape() != wi.shape() || uv.shape() != [n, 2] {
         return Err(PyValueError::new_err("eval_uv: 'wi' and 'wo' must have shape (N, 3) and 'uv' (N, 2)"));
     }
-    let (a, b, c) = (wi.as_slice()?, wo.as_slice()?, uv.as_slice()?);
+    let (a, b, c) = (crate::c_rows(&wi, "wi")?, crate::c_rows(&wo, "wo")?, crate::c_rows(&uv, "uv")?);
     let bsdf = &*bsdf.inner.bsdf;
     let v = py.detach(|| guard("eval_uv", || {
         Ok((0..n)

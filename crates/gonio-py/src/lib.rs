@@ -113,6 +113,29 @@ fn as_vec3s_mut(a: &mut [f32]) -> &mut [[f32; 3]] {
     unsafe { std::slice::from_raw_parts_mut(a.as_mut_ptr() as *mut [f32; 3], a.len() / 3) }
 }
 
+/// The data of an (N, k) array in C order. `as_slice` alone also accepts a
+/// Fortran-ordered array and would hand its columns over as if they were rows.
+pub(crate) fn c_rows<'a, T: numpy::Element>(a: &'a PyReadonlyArray2<'_, T>, name: &str) -> PyResult<&'a [T]> {
+    if !a.is_c_contiguous() {
+        return Err(PyValueError::new_err(format!("'{name}' must be a C-contiguous array (numpy.ascontiguousarray)")));
+    }
+    Ok(a.as_slice()?)
+}
+
+/// An (N, 3) float32 array as the batch reads it, in place: rows if it is
+/// C-ordered, columns if it is Fortran-ordered (a transposed (3, N) array).
+fn vecs<'a>(a: &'a PyReadonlyArray2<'_, f32>, name: &str) -> PyResult<batch::Vecs<'a>> {
+    let n = a.shape()[0];
+    if a.is_c_contiguous() {
+        return Ok(batch::Vecs::Rows(as_vec3s(a.as_slice()?)));
+    }
+    if a.is_fortran_contiguous() {
+        let d = a.as_slice()?;
+        return Ok(batch::Vecs::cols(&d[..n], &d[n..2 * n], &d[2 * n..3 * n]));
+    }
+    Err(PyValueError::new_err(format!("'{name}' must be contiguous (C or Fortran order)")))
+}
+
 fn check_n3(a: &PyReadonlyArray2<'_, f32>, name: &str) -> PyResult<usize> {
     let s = a.shape();
     if s[1] != 3 {
@@ -158,12 +181,12 @@ impl CoreBsdf {
         let n = check_pair(&wi, &wo, "wi", "wo")?;
         // SAFETY: batch::pdf writes every element before Python sees the array.
         let out = unsafe { pool::column::<f32>(py, n)? };
-        let (a, b) = (wi.as_slice()?, wo.as_slice()?);
+        let (a, b) = (vecs(&wi, "wi")?, vecs(&wo, "wo")?);
         let o = unsafe { out.as_slice_mut()? };
         let bsdf = &*self.inner.bsdf;
         let ctx = context(importance);
         py.detach(|| guard("pdf", || {
-            batch::pdf(bsdf, &ctx, as_vec3s(a), as_vec3s(b), o);
+            batch::pdf_vecs(bsdf, &ctx, a, b, o);
             Ok(())
         }))?;
         Ok(out)
@@ -193,7 +216,7 @@ impl CoreBsdf {
     fn _eval_scalar_loop<'py>(&self, py: Python<'py>, wi: PyReadonlyArray2<'py, f32>, wo: PyReadonlyArray2<'py, f32>) -> PyResult<(Bound<'py, PyArray2<f32>>, f64)> {
         let n = check_pair(&wi, &wo, "wi", "wo")?;
         let out = PyArray2::<f32>::zeros(py, [n, 3], false);
-        let (a, b) = (as_vec3s(wi.as_slice()?), as_vec3s(wo.as_slice()?));
+        let (a, b) = (as_vec3s(c_rows(&wi, "wi")?), as_vec3s(c_rows(&wo, "wo")?));
         let o = as_vec3s_mut(unsafe { out.as_slice_mut()? });
         let bsdf = &*self.inner.bsdf;
         let ctx = Context::default();
@@ -218,7 +241,7 @@ impl CoreBsdf {
         let wi = PyArray2::<f32>::zeros(py, [n, 3], false);
         let weight = PyArray2::<f32>::zeros(py, [n, 3], false);
         let pdf = PyArray1::<f32>::zeros(py, [n], false);
-        let (a, b) = (as_vec3s(wo.as_slice()?), as_vec3s(u.as_slice()?));
+        let (a, b) = (as_vec3s(c_rows(&wo, "wo")?), as_vec3s(c_rows(&u, "u")?));
         let (o_wi, o_w, o_p) = unsafe { (as_vec3s_mut(wi.as_slice_mut()?), as_vec3s_mut(weight.as_slice_mut()?), pdf.as_slice_mut()?) };
         let bsdf = &*self.inner.bsdf;
         let ctx = Context::default();
@@ -251,14 +274,14 @@ impl CoreBsdf {
         // SAFETY: batch::eval writes every element (each lane run stores all
         // of its items) before Python sees the array; on error it is dropped.
         let out = unsafe { pool::rows3(py, n)? };
-        let (a, b) = (wi.as_slice()?, wo.as_slice()?);
+        let (a, b) = (vecs(&wi, "wi")?, vecs(&wo, "wo")?);
         // SAFETY: `out` is new, contiguous and not shared yet.
         let o = unsafe { out.as_slice_mut()? };
         let bsdf = &*self.inner.bsdf;
         let ctx = context(importance);
         let secs = py.detach(|| guard("eval", || {
             let t = std::time::Instant::now();
-            batch::eval(bsdf, &ctx, as_vec3s(a), as_vec3s(b), as_vec3s_mut(o));
+            batch::eval_vecs(bsdf, &ctx, a, b, as_vec3s_mut(o));
             Ok(t.elapsed().as_secs_f64())
         }))?;
         Ok((out, secs))
@@ -266,7 +289,7 @@ impl CoreBsdf {
 
     fn sample_impl<'py>(&self, py: Python<'py>, wo: PyReadonlyArray2<'py, f32>, u: PyReadonlyArray2<'py, f32>, importance: bool) -> PyResult<(SampleArrays<'py>, f64)> {
         let n = check_pair(&wo, &u, "wo", "u")?;
-        let (a, b) = (wo.as_slice()?, u.as_slice()?);
+        let (a, b) = (vecs(&wo, "wo")?, vecs(&u, "u")?);
         let bsdf = &*self.inner.bsdf;
         let ctx = context(importance);
         // SAFETY: batch::sample writes every element of the five arrays
@@ -280,7 +303,7 @@ impl CoreBsdf {
         };
         let secs = py.detach(|| guard("sample", || {
             let t = std::time::Instant::now();
-            batch::sample(bsdf, &ctx, as_vec3s(a), as_vec3s(b), out);
+            batch::sample_vecs(bsdf, &ctx, a, b, out);
             Ok(t.elapsed().as_secs_f64())
         }))?;
         Ok(((wi, weight, pdf, lobe, eta), secs))

@@ -35,7 +35,7 @@ fn merl_write(py: Python<'_>, path: PathBuf, values: PyReadonlyArray2<'_, f32>) 
     if s[0] != merl::N || s[1] != 3 {
         return Err(PyValueError::new_err(format!("{}: MERL values must have shape ({}, 3), got ({}, {})", path.display(), merl::N, s[0], s[1])));
     }
-    let v = values.as_slice()?;
+    let v = crate::c_rows(&values, "values")?;
     let data: [Vec<f32>; 3] = std::array::from_fn(|c| (0..merl::N).map(|i| v[3 * i + c]).collect());
     py.detach(|| guard("merl_write", || merl::write_values(&path, &data).map_err(to_py_err)))
 }

@@ -28,11 +28,67 @@ pub fn sanitize(v: [f32; 3]) -> Option<Vec3> {
     Some(if (l2 - 1.0).abs() < 1e-6 { v } else { v / l2.sqrt() })
 }
 
-/// Load up to LANES directions into SoA form, normalizing them; `valid` marks usable lanes.
+/// What a batch reads, one 3-vector per item: the rows of an (N, 3) array,
+/// or the three columns of a structure-of-arrays one (an (N, 3) array in
+/// Fortran order, such as the transpose of the (3, N) arrays Dr.Jit and
+/// Mitsuba hand out). Both are read in place; the results are the same bits.
+#[derive(Clone, Copy, Debug)]
+pub enum Vecs<'a> {
+    Rows(&'a [[f32; 3]]),
+    Cols([&'a [f32]; 3]),
+}
+
+impl<'a> From<&'a [[f32; 3]]> for Vecs<'a> {
+    fn from(rows: &'a [[f32; 3]]) -> Vecs<'a> {
+        Vecs::Rows(rows)
+    }
+}
+
+impl<'a> Vecs<'a> {
+    /// Three columns of equal length.
+    pub fn cols(x: &'a [f32], y: &'a [f32], z: &'a [f32]) -> Vecs<'a> {
+        assert!(x.len() == y.len() && y.len() == z.len(), "columns of different lengths");
+        Vecs::Cols([x, y, z])
+    }
+
+    pub fn len(&self) -> usize {
+        match self {
+            Vecs::Rows(r) => r.len(),
+            Vecs::Cols(c) => c[0].len(),
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Items s..s+n (n ≤ LANES) into lanes.
+    #[inline(always)]
+    fn load(&self, s: usize, n: usize, d: &mut Dirs) {
+        match self {
+            Vecs::Rows(r) => transpose::load3(&r[s..s + n], d),
+            Vecs::Cols([x, y, z]) => {
+                transpose::load1(&x[s..s + n], &mut d.x);
+                transpose::load1(&y[s..s + n], &mut d.y);
+                transpose::load1(&z[s..s + n], &mut d.z);
+            }
+        }
+    }
+
+    #[inline(always)]
+    fn prefetch(&self, s: usize) {
+        match self {
+            Vecs::Rows(r) => prefetch_ahead(r, s),
+            Vecs::Cols(c) => c.iter().for_each(|col| prefetch_ahead(col, s)),
+        }
+    }
+}
+
+/// Load items s..s+n of `src` into SoA form, normalizing them; `valid` marks usable lanes.
 #[inline(always)]
-fn load_dirs(src: &[[f32; 3]], d: &mut Dirs, valid: &mut Mask) {
-    transpose::load3(src, d);
-    crate::simd_dispatch!(normalize_lanes(d, valid, src.len()));
+fn load_dirs(src: Vecs<'_>, s: usize, n: usize, d: &mut Dirs, valid: &mut Mask) {
+    src.load(s, n, d);
+    crate::simd_dispatch!(normalize_lanes(d, valid, n));
 }
 
 #[inline(always)]
@@ -122,15 +178,15 @@ impl Default for LaneArray {
 /// Drive a per-pair batch in SoA chunks: load and sanitize both directions,
 /// then let `kernel(wi, wo, valid, n, start, out)` handle items start..start+n.
 /// Lane arrays are reused from run to run: a kernel writes every lane below n.
-fn pair_chunks<O: Default>(wi: &[[f32; 3]], wo: &[[f32; 3]], stream: bool, kernel: impl Fn(&Dirs, &Dirs, &Mask, usize, usize, &mut O) + Sync + Send) {
+fn pair_chunks<O: Default>(wi: Vecs<'_>, wo: Vecs<'_>, stream: bool, kernel: impl Fn(&Dirs, &Dirs, &Mask, usize, usize, &mut O) + Sync + Send) {
     assert!(wi.len() == wo.len());
     for_lane_runs(wi.len(), stream, |(a, c, valid, o): &mut (Dirs, Dirs, LaneArray, O), s, n| {
         let valid = &mut valid.0;
         *valid = [1.0; LANES];
-        prefetch_ahead(wi, s);
-        prefetch_ahead(wo, s);
-        load_dirs(&wi[s..s + n], a, valid);
-        load_dirs(&wo[s..s + n], c, valid);
+        wi.prefetch(s);
+        wo.prefetch(s);
+        load_dirs(wi, s, n, a, valid);
+        load_dirs(wo, s, n, c, valid);
         kernel(a, c, valid, n, s, o);
     });
 }
@@ -206,10 +262,10 @@ fn mask_pdf(p: &mut [f32; LANES], valid: &Mask) {
     }
 }
 
-/// Load uniforms, clamped into [0, 1); non-finite ones invalidate the lane.
+/// Load items s..s+n of the uniforms, clamped into [0, 1); non-finite ones invalidate the lane.
 #[inline(always)]
-fn load_uniforms(src: &[[f32; 3]], uu: &mut Dirs, valid: &mut Mask) {
-    transpose::load3(src, uu);
+fn load_uniforms(src: Vecs<'_>, s: usize, n: usize, uu: &mut Dirs, valid: &mut Mask) {
+    src.load(s, n, uu);
     crate::simd_dispatch!(clamp_uniforms(uu, valid));
 }
 
@@ -347,6 +403,11 @@ fn streams(bytes: usize) -> bool {
 
 /// f(wi, wo) for each pair.
 pub fn eval(b: &dyn Bsdf, ctx: &Context, wi: &[[f32; 3]], wo: &[[f32; 3]], out: &mut [[f32; 3]]) {
+    eval_vecs(b, ctx, wi.into(), wo.into(), out)
+}
+
+/// [`eval`] for inputs in either layout.
+pub fn eval_vecs(b: &dyn Bsdf, ctx: &Context, wi: Vecs<'_>, wo: Vecs<'_>, out: &mut [[f32; 3]]) {
     assert!(out.len() == wi.len());
     let stream = streams(36 * out.len());
     let dst = Out::new(out);
@@ -361,6 +422,11 @@ pub fn eval(b: &dyn Bsdf, ctx: &Context, wi: &[[f32; 3]], wo: &[[f32; 3]], out: 
 
 /// pdf(wi, wo) for each pair.
 pub fn pdf(b: &dyn Bsdf, ctx: &Context, wi: &[[f32; 3]], wo: &[[f32; 3]], out: &mut [f32]) {
+    pdf_vecs(b, ctx, wi.into(), wo.into(), out)
+}
+
+/// [`pdf`] for inputs in either layout.
+pub fn pdf_vecs(b: &dyn Bsdf, ctx: &Context, wi: Vecs<'_>, wo: Vecs<'_>, out: &mut [f32]) {
     assert!(out.len() == wi.len());
     let stream = streams(28 * out.len());
     let dst = Out::new(out);
@@ -385,6 +451,11 @@ pub struct SampleOut<'a> {
 
 /// Sample `wi` for each `wo`; failed samples have zero wi, weight, pdf and lobe.
 pub fn sample(b: &dyn Bsdf, ctx: &Context, wo: &[[f32; 3]], u: &[[f32; 3]], out: SampleOut<'_>) {
+    sample_vecs(b, ctx, wo.into(), u.into(), out)
+}
+
+/// [`sample`] for inputs in either layout.
+pub fn sample_vecs(b: &dyn Bsdf, ctx: &Context, wo: Vecs<'_>, u: Vecs<'_>, out: SampleOut<'_>) {
     let n = wo.len();
     assert!(u.len() == n && out.wi.len() == n && out.weight.len() == n && out.pdf.len() == n && out.lobe.len() == n && out.eta.len() == n);
     let stream = streams(60 * n);
@@ -392,10 +463,10 @@ pub fn sample(b: &dyn Bsdf, ctx: &Context, wo: &[[f32; 3]], u: &[[f32; 3]], out:
     for_lane_runs(n, stream, |(w, uu, valid, r): &mut (Dirs, Dirs, LaneArray, SampleLanes), s, len| {
         let valid = &mut valid.0;
         *valid = [1.0; LANES];
-        prefetch_ahead(wo, s);
-        prefetch_ahead(u, s);
-        load_dirs(&wo[s..s + len], w, valid);
-        load_uniforms(&u[s..s + len], uu, valid);
+        wo.prefetch(s);
+        u.prefetch(s);
+        load_dirs(wo, s, len, w, valid);
+        load_uniforms(u, s, len, uu, valid);
         b.sample_chunk(ctx, w, uu, valid, len, r);
         d_wi.prefetch_ahead(s, stream);
         d_weight.prefetch_ahead(s, stream);
@@ -464,6 +535,54 @@ mod tests {
         let plain = run(Streaming::Never);
         assert!(plain.0.iter().any(|&x| x != 0), "the test pairs should give some nonzero f");
         assert!(plain == run(Streaming::Always), "streaming changed a result");
+    }
+
+    #[test]
+    fn columns_give_the_same_bits_as_rows() {
+        use crate::params::{Dict, Value};
+        let mut d = Dict::new();
+        for (k, v) in [("type", "roughdielectric"), ("distribution", "ggx"), ("int_ior", "bk7")] {
+            d.set(k, Value::Str(v.into()));
+        }
+        d.set("alpha", Value::Float(0.2));
+        let b = crate::load(&d).unwrap().bsdf;
+        let ctx = Context::default();
+        let mut rng = Pcg32::new(5, 9);
+        // One partial chunk; and above the parallel threshold with a partial last chunk.
+        for n in [37, 3 * CHUNK + 37] {
+            // Unnormalized and unusable inputs too: the columns go through the same sanitizing.
+            let dirs = |rng: &mut Pcg32| {
+                (0..n)
+                    .map(|i| match i % 11 {
+                        0 => [0.0, 0.0, 0.0],
+                        1 => [f32::NAN, 0.1, 0.9],
+                        2 => [3.0, -1.0, 2.0],
+                        _ => crate::sampling::square_to_uniform_sphere(rng.next_vec2()).to_array(),
+                    })
+                    .collect::<Vec<_>>()
+            };
+            let (wi, wo) = (dirs(&mut rng), dirs(&mut rng));
+            let u: Vec<[f32; 3]> = (0..n).map(|_| rng.next_vec3().to_array()).collect();
+            let cols = |v: &[[f32; 3]]| -> [Vec<f32>; 3] { std::array::from_fn(|k| v.iter().map(|r| r[k]).collect()) };
+            let (ci, co, cu) = (cols(&wi), cols(&wo), cols(&u));
+            fn as_cols(c: &[Vec<f32>; 3]) -> Vecs<'_> {
+                Vecs::cols(&c[0], &c[1], &c[2])
+            }
+            let run = |a: Vecs<'_>, c: Vecs<'_>, uu: Vecs<'_>| {
+                let mut f = vec![[0f32; 3]; n];
+                let mut p = vec![0f32; n];
+                let (mut sw, mut sg, mut sp, mut sl, mut se) = (vec![[0f32; 3]; n], vec![[0f32; 3]; n], vec![0f32; n], vec![0u32; n], vec![0f32; n]);
+                eval_vecs(&*b, &ctx, a, c, &mut f);
+                pdf_vecs(&*b, &ctx, a, c, &mut p);
+                sample_vecs(&*b, &ctx, c, uu, SampleOut { wi: &mut sw, weight: &mut sg, pdf: &mut sp, lobe: &mut sl, eta: &mut se });
+                let bits = |x: &[f32]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                (bits(f.as_flattened()), bits(&p), bits(sw.as_flattened()), bits(sg.as_flattened()), bits(&sp), sl, bits(&se))
+            };
+            let rows = run(wi.as_slice().into(), wo.as_slice().into(), u.as_slice().into());
+            assert!(rows.0.iter().any(|&x| x != 0) && rows.5.iter().any(|&l| l != 0), "the test pairs should give nonzero f and samples");
+            assert!(rows == run(as_cols(&ci), as_cols(&co), as_cols(&cu)), "n = {n}: columns changed a result");
+            assert!(rows == run(as_cols(&ci), wo.as_slice().into(), as_cols(&cu)), "n = {n}: mixed layouts changed a result");
+        }
     }
 
     #[test]

@@ -80,6 +80,20 @@ pub fn store1<T: Copy>(v: &[T; LANES], o: &mut [T], stream: bool) {
     o.copy_from_slice(&v[..n]);
 }
 
+/// `d[i] = src[i]` for i < src.len() (≤ LANES), the rest 0: one column of a
+/// structure-of-arrays input.
+#[inline]
+pub fn load1(src: &[f32], d: &mut [f32; LANES]) {
+    debug_assert!(src.len() <= LANES);
+    match <&[f32; LANES]>::try_from(src) {
+        Ok(full) => store1(full, d, false),
+        Err(_) => {
+            d[..src.len()].copy_from_slice(src);
+            d[src.len()..].fill(0.0);
+        }
+    }
+}
+
 /// Order earlier streaming stores before later stores (and before another
 /// thread reads them): `sfence` after a run of [`store3`]/[`store1`] with `stream`.
 #[inline]
