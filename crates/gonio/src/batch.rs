@@ -494,16 +494,22 @@ mod tests {
         (v, p)
     }
 
-    #[test]
-    fn streaming_stores_give_the_same_bits_as_ordinary_ones() {
+    /// A model from its string and number parameters.
+    fn model(strings: &[(&str, &str)], numbers: &[(&str, f64)]) -> std::sync::Arc<dyn Bsdf> {
         use crate::params::{Dict, Value};
         let mut d = Dict::new();
-        for (k, v) in [("type", "roughconductor"), ("distribution", "ggx"), ("material", "Au")] {
+        for &(k, v) in strings {
             d.set(k, Value::Str(v.into()));
         }
-        d.set("alpha_u", Value::Float(0.1));
-        d.set("alpha_v", Value::Float(0.3));
-        let b = crate::load(&d).unwrap().bsdf;
+        for &(k, v) in numbers {
+            d.set(k, Value::Float(v));
+        }
+        crate::load(&d).unwrap().bsdf
+    }
+
+    #[test]
+    fn streaming_stores_give_the_same_bits_as_ordinary_ones() {
+        let b = model(&[("type", "roughconductor"), ("distribution", "ggx"), ("material", "Au")], &[("alpha_u", 0.1), ("alpha_v", 0.3)]);
         let ctx = Context::default();
         // Above the parallel threshold and with a partial last chunk.
         let n = 3 * CHUNK + 37;
@@ -539,13 +545,7 @@ mod tests {
 
     #[test]
     fn columns_give_the_same_bits_as_rows() {
-        use crate::params::{Dict, Value};
-        let mut d = Dict::new();
-        for (k, v) in [("type", "roughdielectric"), ("distribution", "ggx"), ("int_ior", "bk7")] {
-            d.set(k, Value::Str(v.into()));
-        }
-        d.set("alpha", Value::Float(0.2));
-        let b = crate::load(&d).unwrap().bsdf;
+        let b = model(&[("type", "roughdielectric"), ("distribution", "ggx"), ("int_ior", "bk7")], &[("alpha", 0.2)]);
         let ctx = Context::default();
         let mut rng = Pcg32::new(5, 9);
         // One partial chunk; and above the parallel threshold with a partial last chunk.
