@@ -19,6 +19,7 @@ pub mod microfacet;
 pub mod microfacet_lanes;
 pub mod microsurface;
 pub mod params;
+pub mod real;
 pub mod render;
 pub mod sampling;
 pub mod simd;

@@ -1,0 +1,219 @@
+//! The number type a formula is written over, so that each model's physics
+//! is written once (as Mitsuba 3 writes it once over `Float`).
+//!
+//! A formula generic over [`Real`] is branch-free (comparisons give `bool`,
+//! [`Real::select`] picks), so that:
+//! - with `f32` it is the scalar path, and called per lane inside a
+//!   `for i in 0..LANES` loop under `simd_dispatch!` it is the chunk kernel
+//!   (LLVM vectorizes the monomorphized code);
+//! - with a forward-mode dual number it gives parameter derivatives for the
+//!   fitter from the same code.
+//!
+//! [`V3`] is the three-vector over any `Real` (glam's `Vec3` is `f32` only).
+
+use std::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
+
+/// A real number type: `f32`, or a type carrying `f32` values plus extra
+/// information (derivatives). Comparisons compare values.
+pub trait Real:
+    Copy
+    + Default
+    + PartialEq
+    + PartialOrd
+    + std::fmt::Debug
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + Neg<Output = Self>
+    + AddAssign
+    + SubAssign
+    + MulAssign
+    + Add<f32, Output = Self>
+    + Sub<f32, Output = Self>
+    + Mul<f32, Output = Self>
+    + Div<f32, Output = Self>
+{
+    /// A constant (derivative 0).
+    fn c(v: f32) -> Self;
+    /// The value, without derivatives.
+    fn value(self) -> f32;
+    fn sqrt(self) -> Self;
+    fn abs(self) -> Self;
+    fn exp(self) -> Self;
+    fn ln(self) -> Self;
+    fn sin_cos(self) -> (Self, Self);
+    fn atan2(self, x: Self) -> Self;
+    /// `self · a + b`.
+    fn mul_add(self, a: Self, b: Self) -> Self;
+
+    #[inline(always)]
+    fn recip(self) -> Self {
+        Self::c(1.0) / self
+    }
+    #[inline(always)]
+    fn sqr(self) -> Self {
+        self * self
+    }
+    #[inline(always)]
+    fn powf(self, e: Self) -> Self {
+        (self.ln() * e).exp()
+    }
+    /// `a` where `cond`, else `b` (both are computed: no branch).
+    #[inline(always)]
+    fn select(cond: bool, a: Self, b: Self) -> Self {
+        if cond {
+            a
+        } else {
+            b
+        }
+    }
+    #[inline(always)]
+    fn min(self, o: Self) -> Self {
+        Self::select(self < o, self, o)
+    }
+    #[inline(always)]
+    fn max(self, o: Self) -> Self {
+        Self::select(self > o, self, o)
+    }
+    #[inline(always)]
+    fn clamp(self, lo: f32, hi: f32) -> Self {
+        self.max(Self::c(lo)).min(Self::c(hi))
+    }
+    /// √max(self, 0).
+    #[inline(always)]
+    fn safe_sqrt(self) -> Self {
+        self.max(Self::c(0.0)).sqrt()
+    }
+}
+
+impl Real for f32 {
+    #[inline(always)]
+    fn c(v: f32) -> f32 {
+        v
+    }
+    #[inline(always)]
+    fn value(self) -> f32 {
+        self
+    }
+    #[inline(always)]
+    fn sqrt(self) -> f32 {
+        f32::sqrt(self)
+    }
+    #[inline(always)]
+    fn abs(self) -> f32 {
+        f32::abs(self)
+    }
+    #[inline(always)]
+    fn exp(self) -> f32 {
+        f32::exp(self)
+    }
+    #[inline(always)]
+    fn ln(self) -> f32 {
+        f32::ln(self)
+    }
+    #[inline(always)]
+    fn sin_cos(self) -> (f32, f32) {
+        f32::sin_cos(self)
+    }
+    #[inline(always)]
+    fn atan2(self, x: f32) -> f32 {
+        f32::atan2(self, x)
+    }
+    #[inline(always)]
+    fn mul_add(self, a: f32, b: f32) -> f32 {
+        self * a + b
+    }
+}
+
+/// A three-vector over any [`Real`].
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct V3<R> {
+    pub x: R,
+    pub y: R,
+    pub z: R,
+}
+
+impl<R: Real> V3<R> {
+    #[inline(always)]
+    pub fn new(x: R, y: R, z: R) -> V3<R> {
+        V3 { x, y, z }
+    }
+    #[inline(always)]
+    pub fn from_vec3(v: glam::Vec3) -> V3<R> {
+        V3::new(R::c(v.x), R::c(v.y), R::c(v.z))
+    }
+    #[inline(always)]
+    pub fn value(self) -> glam::Vec3 {
+        glam::Vec3::new(self.x.value(), self.y.value(), self.z.value())
+    }
+    #[inline(always)]
+    pub fn dot(self, o: V3<R>) -> R {
+        self.x * o.x + self.y * o.y + self.z * o.z
+    }
+    #[inline(always)]
+    pub fn cross(self, o: V3<R>) -> V3<R> {
+        V3::new(self.y * o.z - self.z * o.y, self.z * o.x - self.x * o.z, self.x * o.y - self.y * o.x)
+    }
+    #[inline(always)]
+    pub fn length_squared(self) -> R {
+        self.dot(self)
+    }
+    #[inline(always)]
+    pub fn length(self) -> R {
+        self.length_squared().sqrt()
+    }
+    #[inline(always)]
+    pub fn scale(self, s: R) -> V3<R> {
+        V3::new(self.x * s, self.y * s, self.z * s)
+    }
+    #[inline(always)]
+    pub fn normalize(self) -> V3<R> {
+        self.scale(self.length().recip())
+    }
+    #[inline(always)]
+    pub fn select(cond: bool, a: V3<R>, b: V3<R>) -> V3<R> {
+        V3::new(R::select(cond, a.x, b.x), R::select(cond, a.y, b.y), R::select(cond, a.z, b.z))
+    }
+}
+
+impl<R: Real> Add for V3<R> {
+    type Output = V3<R>;
+    #[inline(always)]
+    fn add(self, o: V3<R>) -> V3<R> {
+        V3::new(self.x + o.x, self.y + o.y, self.z + o.z)
+    }
+}
+
+impl<R: Real> Sub for V3<R> {
+    type Output = V3<R>;
+    #[inline(always)]
+    fn sub(self, o: V3<R>) -> V3<R> {
+        V3::new(self.x - o.x, self.y - o.y, self.z - o.z)
+    }
+}
+
+impl<R: Real> Neg for V3<R> {
+    type Output = V3<R>;
+    #[inline(always)]
+    fn neg(self) -> V3<R> {
+        V3::new(-self.x, -self.y, -self.z)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn v3_matches_glam() {
+        let (a, b) = (glam::Vec3::new(0.3, -1.2, 2.0), glam::Vec3::new(-0.7, 0.4, 0.9));
+        let (ga, gb) = (V3::<f32>::from_vec3(a), V3::<f32>::from_vec3(b));
+        assert_eq!(ga.dot(gb), a.dot(b));
+        assert_eq!(ga.cross(gb).value(), a.cross(b));
+        assert!((ga.normalize().value() - a.normalize()).length() < 1e-7);
+        assert_eq!(f32::select(false, 1.0, 2.0), 2.0);
+        assert_eq!(Real::max(1.0f32, 3.0), 3.0);
+        assert_eq!(Real::clamp(-1.0f32, 0.0, 1.0), 0.0);
+    }
+}
