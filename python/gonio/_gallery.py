@@ -6,11 +6,11 @@ from __future__ import annotations
 
 import html
 import os
-import tempfile
 import traceback
 from dataclasses import dataclass, field
 
 from . import _plotbase as pb
+from ._atomic import write_text
 
 
 class Missing(Exception):
@@ -96,10 +96,6 @@ class Gallery:
                     page.items[slot] = ("items", fn[1]())
                     continue
                 fig, caption = fn()
-                path = os.path.join(self.out, "img", f"{page.slug}-{name}.png")
-                pb.save(fig, path)
-                pb.close(fig)
-                page.items[slot] = ("fig", f"img/{page.slug}-{name}.png", caption)
             except Missing as e:
                 page.items[slot] = ("note", str(e))
             except Exception as e:  # a bug: the gallery still gets written, the failure is reported
@@ -107,6 +103,10 @@ class Gallery:
                 page.items[slot] = ("note", f"this figure failed: {type(e).__name__}: {e}")
                 if os.environ.get("GONIO_DEBUG"):
                     traceback.print_exc()
+            else:
+                # outside the figure's own failures: a full disk stops the gallery, it is not a note
+                pb.save(fig, os.path.join(self.out, "img", f"{page.slug}-{name}.png"))
+                page.items[slot] = ("fig", f"img/{page.slug}-{name}.png", caption)
             finally:
                 pb.mpl().close("all")
 
@@ -185,12 +185,4 @@ def _doc(title, nav, body) -> str:
 
 
 def _write(path: str, text: str):
-    fd, tmp = tempfile.mkstemp(prefix=".gonio-", suffix=".html", dir=os.path.dirname(path))
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    write_text(path, text)

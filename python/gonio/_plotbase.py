@@ -6,12 +6,11 @@ from __future__ import annotations
 
 import io
 import os
-import tempfile
 from typing import Mapping, Sequence
 
 import numpy as np
 
-from ._atomic import output_folder_problem
+from ._atomic import opened, output_folder_problem
 
 # Rec.709 luminance weights (the colour space of gonio's RGB).
 LUMINANCE = np.array([0.212671, 0.715160, 0.072169])
@@ -188,16 +187,9 @@ def check_out(path) -> tuple[str, str, str]:
 def save(fig, path: str | os.PathLike, dpi: int | None = None) -> str:
     """Save a figure as PNG, SVG or PDF by the file's extension, atomically
     (a temporary file in the same folder, then renamed)."""
-    path, ext, folder = check_out(path)
-    fd, tmp = tempfile.mkstemp(prefix=".gonio-", suffix="." + ext, dir=folder)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fig.savefig(fh, format=ext, dpi=dpi or fig.dpi)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    path, ext, _ = check_out(path)
+    with opened(path) as fh:
+        fig.savefig(fh, format=ext, dpi=dpi or fig.dpi)
     return path
 
 

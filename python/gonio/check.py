@@ -524,15 +524,13 @@ def _plot_chi2(path, obs, exp, res, title):
     fig.tight_layout()
     d = os.path.dirname(os.path.abspath(path))
     os.makedirs(d, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(suffix=".png", dir=d)
-    os.close(fd)
+    from ._atomic import opened
+
     try:
-        fig.savefig(tmp, dpi=80)
-        os.replace(tmp, path)
+        with opened(path) as fh:
+            fig.savefig(fh, format="png", dpi=80)
     finally:
         plt.close(fig)
-        if os.path.exists(tmp):
-            os.unlink(tmp)
 
 
 def _chi2_one(c: _Ctx, wo, alpha, index):

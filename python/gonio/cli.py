@@ -70,19 +70,33 @@ def _build_parser():
     return parser
 
 
+def _terminated(signum, frame):
+    # SIGTERM as an exception, so that outputs being written are removed on the way out
+    raise SystemExit(128 + signum)
+
+
 def main(argv=None) -> int:
-    parser = _build_parser()
-    args = parser.parse_args(argv)
-    if not getattr(args, "command", None):
-        parser.print_help()
-        return 2
+    import signal
+    import threading
+
+    name = "gonio"
     try:
-        return int(args._module.run(args) or 0)
-    except (UserError, ValueError, TypeError, OSError) as e:
-        print(f"gonio {args.command}: error: {_one_line(e)}", file=sys.stderr)
-        return 2
+        if threading.current_thread() is threading.main_thread():  # handlers can be set from there only
+            signal.signal(signal.SIGTERM, _terminated)
+        parser = _build_parser()
+        args = parser.parse_args(argv)
+        if not getattr(args, "command", None):
+            parser.print_help()
+            return 2
+        name = f"gonio {args.command}"
+        try:
+            return int(args._module.run(args) or 0)
+        except (UserError, ValueError, TypeError, OSError) as e:
+            print(f"{name}: error: {_one_line(e)}", file=sys.stderr)
+            return 2
     except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
+        # one line, no traceback; the status of a process a SIGINT ended (128 + 2)
+        print(f"{name}: interrupted", file=sys.stderr)
         return 130
 
 

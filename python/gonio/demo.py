@@ -87,12 +87,15 @@ def build(out: str, quality: str = "default", progress: bool = True):
     out = os.path.abspath(out)
     if os.path.exists(out) and not os.path.isdir(out):
         raise OSError(f"'{out}' exists and is not a folder")
-    os.makedirs(os.path.join(out, "img"), exist_ok=True)
-    gal = G.Gallery(out, q, quality)
     from . import _demo_pages
+    from ._atomic import building_folder
 
-    _demo_pages.plan(gal)
-    t0 = time.perf_counter()
-    gal.run(progress)
-    gal.write(facts(), time.perf_counter() - t0)
+    # built aside and moved into place: a full disk or Ctrl-C leaves `out` as it was
+    with building_folder(out) as tmp:
+        os.mkdir(os.path.join(tmp, "img"))
+        gal = G.Gallery(tmp, q, quality)
+        _demo_pages.plan(gal)
+        t0 = time.perf_counter()
+        gal.run(progress)
+        gal.write(facts(), time.perf_counter() - t0)
     return os.path.join(out, "index.html"), gal.failures

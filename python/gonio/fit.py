@@ -605,20 +605,37 @@ def _job(args: dict) -> dict:
     try:
         r = fit(args["target"], model=args["model"], metric=args.get("metric", "rms"), lobes=args.get("lobes"),
                 fixed=args.get("fixed"), starts=args.get("starts", 4), samples=args.get("samples", 6000), progress=False)
-        out = r.to_dict()
-        if args.get("report_dir"):
-            d = Path(args["report_dir"]) / f"{Path(args['target']).stem}__{args['model']}"
-            r.save(d, html=args.get("html", True), png=args.get("png", True))
-            out["report"] = os.fspath(d)
-        return out
     except Exception as e:  # a failed fit is a row of the table, not a crash of the batch
         return {"target": os.fspath(args["target"]), "model": args["model"], "failed": f"{type(e).__name__}: {e}",
                 "time": _time.perf_counter() - t0}
+    out = r.to_dict()
+    if args.get("report_dir"):
+        # a report that cannot be written (a full disk) stops the batch: no half-written report folder
+        d = Path(args["report_dir"]) / f"{Path(args['target']).stem}__{args['model']}"
+        r.save(d, html=args.get("html", True), png=args.get("png", True))
+        out["report"] = os.fspath(d)
+    return out
 
 
 def _init_worker():
     # One rayon thread per worker process: the pool already uses every core.
     os.environ.setdefault("RAYON_NUM_THREADS", "1")
+    # Ctrl-C on a terminal reaches the whole process group: the parent stops the
+    # workers (a worker's own KeyboardInterrupt would only print a traceback)
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _stop_workers(ex) -> None:
+    """Cancel what has not started and end the running fits now (Ctrl-C, an error):
+    `shutdown` alone waits for every running fit to finish."""
+    ex.shutdown(wait=False, cancel_futures=True)
+    procs = list((getattr(ex, "_processes", None) or {}).values())  # Python < 3.14 has no terminate_workers()
+    for p in procs:
+        p.terminate()
+    for p in procs:
+        p.join(5)
 
 
 def fit_many(targets: Sequence, models: Sequence, metric: str = "rms", lobes: int | None = None, starts: int = 4,
@@ -626,9 +643,26 @@ def fit_many(targets: Sequence, models: Sequence, metric: str = "rms", lobes: in
              scheduler: Any = None, progress: bool = True, png: bool = True) -> list[dict]:
     """Fit every target × model on all cores (a process pool), or on a Dask
     cluster when `scheduler` is an address or a `dask.distributed.Client`.
-    Returns one dict per fit (as `FitResult.to_dict()`, or with 'failed')."""
+    Returns one dict per fit (as `FitResult.to_dict()`, or with 'failed').
+    `report_dir` is written whole or not at all (built aside, moved into place
+    at the end); Ctrl-C stops the workers at once and leaves it as it was."""
+    if report_dir is None:
+        return _fit_all(targets, models, metric, lobes, starts, samples, fixed, None, workers, scheduler, progress, png)
+    from ._atomic import building_folder
+
+    final = os.fspath(report_dir)
+    os.makedirs(os.path.dirname(os.path.abspath(final)), exist_ok=True)
+    with building_folder(final) as tmp:
+        results = _fit_all(targets, models, metric, lobes, starts, samples, fixed, tmp, workers, scheduler, progress, png)
+    for r in results:
+        if "report" in r:
+            r["report"] = os.path.join(final, os.path.basename(r["report"]))
+    return results
+
+
+def _fit_all(targets, models, metric, lobes, starts, samples, fixed, report_dir, workers, scheduler, progress, png) -> list[dict]:
     jobs = [{"target": os.fspath(t), "model": m, "metric": metric, "lobes": lobes, "starts": starts, "samples": samples,
-             "fixed": dict(fixed or {}), "report_dir": os.fspath(report_dir) if report_dir else None, "png": png, "html": png}
+             "fixed": dict(fixed or {}), "report_dir": report_dir, "png": png, "html": png}
             for t in targets for m in models]
     bar = None
     if progress:
@@ -638,6 +672,7 @@ def fit_many(targets: Sequence, models: Sequence, metric: str = "rms", lobes: in
     if scheduler is not None:
         from dask.distributed import Client, as_completed
         client = scheduler if isinstance(scheduler, Client) else Client(scheduler)
+        futs = []
         try:
             futs = client.map(_job, jobs, pure=False)
             index = {f.key: i for i, f in enumerate(futs)}
@@ -645,6 +680,9 @@ def fit_many(targets: Sequence, models: Sequence, metric: str = "rms", lobes: in
                 results[index[f.key]] = f.result()
                 if bar is not None:
                     bar.update(1)
+        except BaseException:
+            client.cancel(futs)
+            raise
         finally:
             if client is not scheduler:
                 client.close()
@@ -658,13 +696,18 @@ def fit_many(targets: Sequence, models: Sequence, metric: str = "rms", lobes: in
                 if bar is not None:
                     bar.update(1)
         else:
-            with cf.ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=mp.get_context("spawn"),
-                                        initializer=_init_worker) as ex:
+            ex = cf.ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=mp.get_context("spawn"),
+                                        initializer=_init_worker)
+            try:
                 futs = {ex.submit(_job, j): i for i, j in enumerate(jobs)}
                 for f in cf.as_completed(futs):
                     results[futs[f]] = f.result()
                     if bar is not None:
                         bar.update(1)
+            except BaseException:
+                _stop_workers(ex)
+                raise
+            ex.shutdown()
     if bar is not None:
         bar.close()
     return results

@@ -56,23 +56,26 @@ def run(args) -> int:
         F._decls(m)  # unknown model: one clear error before any work
     fixed = _fixed(args.fixed)
     out = Path(args.output) if args.output else None
-    if out:
-        if out.exists() and not out.is_dir():
-            raise ValueError(f"-o/--output '{out}': exists and is not a folder")
-        out.mkdir(parents=True, exist_ok=True)
+    if out and out.exists() and not out.is_dir():
+        raise ValueError(f"-o/--output '{out}': exists and is not a folder")
     for name in ("samples", "starts"):
         if getattr(args, name) < 1:
             raise ValueError(f"--{name} must be at least 1, got {getattr(args, name)}")
-    if len(files) == 1 and len(args.model) == 1 and args.scheduler is None:
-        r = F.fit(files[0], model=args.model[0], metric=args.metric, lobes=args.lobes, fixed=fixed,
-                  starts=args.starts, samples=args.samples, progress=True)
-        if out:
-            r.save(out, html=not args.no_png, png=not args.no_png)
-        results = [r.to_dict()]
+    if out:
+        from ._atomic import building_folder
+
+        out.parent.mkdir(parents=True, exist_ok=True)
+        # the report folder is built aside and moved into place whole: a full disk or Ctrl-C leaves none
+        with building_folder(out) as tmp:
+            results = _fit(F, args, files, fixed, Path(tmp))
+            for r in results:
+                if "report" in r:  # where it will be, not where it is built
+                    r["report"] = os.fspath(out / os.path.basename(r["report"]))
+            tab = F.table(results, args.metric)
+            F._atomic_text(Path(tmp) / "table.md", tab + "\n")
+            F._atomic_text(Path(tmp) / "results.json", json.dumps(results, indent=2))
     else:
-        results = F.fit_many(files, args.model, metric=args.metric, lobes=args.lobes, starts=args.starts,
-                             samples=args.samples, fixed=fixed, report_dir=out, workers=args.workers,
-                             scheduler=args.scheduler, progress=True, png=not args.no_png)
+        results = _fit(F, args, files, fixed, None)
     if args.json:
         print(json.dumps(results, indent=2))
     else:
@@ -88,8 +91,16 @@ def run(args) -> int:
         if len(results) > 1:
             print()
             print(F.table(results, args.metric))
-    if out:
-        tab = F.table(results, args.metric)
-        F._atomic_text(out / "table.md", tab + "\n")
-        F._atomic_text(out / "results.json", json.dumps(results, indent=2))
     return 0 if all("failed" not in r for r in results) else 1
+
+
+def _fit(F, args, files, fixed, report_dir):
+    if len(files) == 1 and len(args.model) == 1 and args.scheduler is None:
+        r = F.fit(files[0], model=args.model[0], metric=args.metric, lobes=args.lobes, fixed=fixed,
+                  starts=args.starts, samples=args.samples, progress=True)
+        if report_dir:
+            r.save(report_dir, html=not args.no_png, png=not args.no_png)
+        return [r.to_dict()]
+    return F.fit_many(files, args.model, metric=args.metric, lobes=args.lobes, starts=args.starts,
+                      samples=args.samples, fixed=fixed, report_dir=report_dir, workers=args.workers,
+                      scheduler=args.scheduler, progress=True, png=not args.no_png)

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._atomic import write_bytes, write_text
+from ._atomic import building_folder, write_bytes, write_text
 
 VIEWS_DEG = (0.0, 30.0, 60.0, 75.0)
 
@@ -74,10 +74,17 @@ def lobes_figure(measured, fitted, title: str = "", views=VIEWS_DEG, res: int = 
 
 
 def save(result, report_dir, html: bool = True, png: bool = True) -> dict:
-    """Write report.json (+ lobes.png, report.html) for a FitResult."""
+    """Write report.json (+ lobes.png, report.html) for a FitResult into
+    `report_dir`, whole or not at all (built aside, then moved into place)."""
     d = Path(report_dir)
-    d.mkdir(parents=True, exist_ok=True)
-    out = {"json": os.fspath(d / "report.json")}
+    d.parent.mkdir(parents=True, exist_ok=True)
+    with building_folder(d) as tmp:
+        names = _write(result, Path(tmp), html, png)
+    return {k: os.fspath(d / v) for k, v in names.items()}
+
+
+def _write(result, d: Path, html: bool, png: bool) -> dict:
+    out = {"json": "report.json"}
     result.to_json(d / "report.json")
     png_bytes = None
     if png:
@@ -93,7 +100,7 @@ def save(result, report_dir, html: bool = True, png: bool = True) -> dict:
         plt.close(fig)
         png_bytes = buf.getvalue()
         write_bytes(d / "lobes.png", png_bytes)
-        out["png"] = os.fspath(d / "lobes.png")
+        out["png"] = "lobes.png"
     if html:
         rows = "".join(f"<tr><td>{_html.escape(k)}</td><td>{v:.5g}</td><td>{result.lambert_error[k]:.5g}</td></tr>" for k, v in result.error.items())
         img = f'<img src="data:image/png;base64,{base64.b64encode(png_bytes).decode()}" style="max-width:100%">' if png_bytes else ""
@@ -107,5 +114,5 @@ evaluations: {result.nfev}, time: {result.time:.2f} s, {result.samples} directio
 <h2>Lobes: measured vs fit, and the difference</h2>{img}
 <p>(A rendered sphere, measured vs fit, is not in this report yet.)</p></body></html>"""
         write_text(d / "report.html", page)
-        out["html"] = os.fspath(d / "report.html")
+        out["html"] = "report.html"
     return out

@@ -48,8 +48,20 @@ def render(scene, spp=None, seed=0, defines=None, progress=False):
 
 
 def write_image(image, path):
-    """Write an (H, W, 3) linear image: .exr linear, .png sRGB (via a temporary file)."""
-    _core.write_image(np.ascontiguousarray(image, dtype=np.float32), os.fspath(path))
+    """Write an (H, W, 3) linear image: .exr linear, .png sRGB. The file appears
+    whole or not at all (a temporary of this call's own, renamed), and an error
+    names `path`."""
+    from ._atomic import replacing
+
+    path = os.fspath(path)
+    ext = os.path.splitext(path)[1]
+    image = np.ascontiguousarray(image, dtype=np.float32)
+    with replacing(path, suffix=ext) as tmp:
+        try:
+            _core.write_image(image, tmp)
+        except ValueError as e:
+            # the core names the file it was given: name the one asked for
+            raise ValueError(str(e).replace(tmp, path)) from None
 
 
 def look_at(origin, target, up=(0, 0, 1)):

@@ -1,9 +1,13 @@
 """The explorer's HTTP server: a FastAPI app (its OpenAPI schema at
 /openapi.json) serving the page from this package and the numbers the page
-plots. Hardening: request bodies are size-capped before they are read,
-every request model caps its work, evaluations run a few at a time, files
-come only from the data folder or the server's own uploads, and no CORS
-header is sent (the browser keeps other sites' pages out)."""
+plots. Hardening: every request passes `guard.Guard` first (Host allow-list,
+no cross-origin writes, JSON or upload content types, size-capped bodies,
+finite numbers only); every request model caps its work; loads and
+evaluations run on a few threads of their own with a bounded queue
+(`work.Work`), so light routes never wait behind them; loaded BSDFs are kept
+in a cache bounded by bytes; files come only from the data folder or the
+server's own uploads, and error texts name them relative to the data folder;
+no CORS header is sent (the browser keeps other sites' pages out)."""
 
 from __future__ import annotations
 
@@ -11,14 +15,12 @@ import base64
 import json
 import math
 import threading
-from collections import OrderedDict
-from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterable
 
 import numpy as np
 from fastapi import FastAPI, HTTPException, Query, Request
-from fastapi.responses import FileResponse, JSONResponse
+from fastapi.responses import FileResponse
 from fastapi.staticfiles import StaticFiles
 from starlette.concurrency import run_in_threadpool
 
@@ -26,136 +28,95 @@ import gonio
 
 from . import views
 from .files import Files, Forbidden
+from .guard import Guard
 from .limits import Limits
 from .schema import (AlbedoOut, AlbedoReq, CheckOut, CheckReq, FilesOut, FresnelOut, FresnelReq, LobeOut, LobeReq, ModelsOut,
                      PolarOut, PolarReq, SliceOut, SliceReq, SphereOut, SphereReq, UploadOut, answers, install)
+from .work import BsdfCache, Work, cost_of
 
 STATIC = Path(__file__).with_name("static")
-
-
-class _BodyLimit:
-    """ASGI middleware: 413 for a body longer than the route's cap, checked on
-    Content-Length and again while the body streams in (chunked uploads),
-    before the app sees a byte of it."""
-
-    def __init__(self, app, limits: Limits, hosts):
-        self.app, self.limits, self.hosts = app, limits, hosts
-
-    async def __call__(self, scope, receive, send):
-        if scope["type"] != "http":
-            return await self.app(scope, receive, send)
-        if self.hosts is not None and _host_of(scope) not in self.hosts:
-            # a page of another site that reached us by DNS rebinding names its own host
-            return await _reject(send, 0, 400, "unexpected Host header: this server answers to " + ", ".join(sorted(self.hosts)))
-        cap = self.limits.max_upload if scope["path"] == "/api/upload" else self.limits.max_body
-        for k, v in scope.get("headers", []):
-            if k == b"content-length":
-                try:
-                    too_big = int(v) > cap
-                except ValueError:
-                    too_big = True
-                if too_big:
-                    return await _reject(send, cap)
-        body = bytearray()
-        while True:
-            msg = await receive()
-            if msg["type"] == "http.disconnect":
-                return
-            body += msg.get("body", b"")
-            if len(body) > cap:
-                return await _reject(send, cap)
-            if not msg.get("more_body", False):
-                break
-        replayed = False
-
-        async def replay():
-            nonlocal replayed
-            if not replayed:
-                replayed = True
-                return {"type": "http.request", "body": bytes(body), "more_body": False}
-            return await receive()
-
-        await self.app(scope, replay, send)
-
-
-def _host_of(scope) -> str:
-    for k, v in scope.get("headers", []):
-        if k == b"host":
-            h = v.decode("latin-1").strip().lower()
-            return h[: h.index("]") + 1] if h.startswith("[") and "]" in h else h.split(":")[0]
-    return ""
-
-
-async def _reject(send, cap, status=413, detail=None):
-    body = json.dumps({"detail": detail or f"request body larger than the server's limit of {cap} bytes"}).encode()
-    await send({"type": "http.response.start", "status": status, "headers": [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode())]})
-    await send({"type": "http.response.body", "body": body})
 
 
 LOOPBACK_NAMES = ("127.0.0.1", "localhost", "[::1]")
 # (model, parameter) of every file parameter: what an upload is for
 _FILE_PARAMS = [(m["name"], p["name"]) for m in gonio.models() for p in m["params"] if p["kind"] == "file"]
-# every evaluating route: bad input, a forbidden file, a body too large, no free slot
-_ERRORS = (400, 403, 413, 503)
+# every evaluating route: bad input, a forbidden file or cross-origin write, a body too large or of the wrong type, no free slot
+_ERRORS = (400, 403, 413, 415, 503)
 _UPLOAD_BODY = {"requestBody": {"required": True, "description": "the file's bytes",
                                 "content": {"application/octet-stream": {"schema": {"type": "string", "format": "binary"}}}}}
 
 
-def create_app(data_dir=None, limits: Limits | None = None, hosts=LOOPBACK_NAMES) -> FastAPI:
-    """The explorer app. `data_dir`: the folder measured files may be chosen
-    from; `hosts`: the Host names it answers to (None: any, for a server
-    bound to a public interface)."""
-    limits = limits or Limits()
-    files = Files(data_dir, limits)
-    slots = threading.BoundedSemaphore(limits.max_concurrent)
-    cache: OrderedDict[str, Any] = OrderedDict()
-    cache_lock = threading.Lock()
-    checks: dict[str, Any] = {}
+class Server:
+    """What the routes share: the files, the work threads, the BSDF cache,
+    the checks already run. Its methods that load or evaluate run on a work
+    thread (`Work.run`)."""
 
+    def __init__(self, data_dir, limits: Limits):
+        self.limits = limits
+        self.files = Files(data_dir, limits)
+        self.work = Work(limits)
+        self.cache = BsdfCache(limits)
+        self.checks: dict[str, Any] = {}  # reports of gonio.check by cache key (small: kept 4 × cache_size)
+        self.checks_lock = threading.Lock()
+
+    def bsdf_of(self, d: dict):
+        """Load (or reuse) the BSDF of a page dictionary: (BSDF, cache key); 400/403 name the problem."""
+        try:
+            resolved = self.files.resolve_bsdf(d)
+        except Forbidden as e:
+            raise HTTPException(403, self.files.public(str(e))) from None
+        except (ValueError, TypeError) as e:
+            raise HTTPException(400, self.files.public(str(e))) from None
+        key = json.dumps(resolved, sort_keys=True, default=str)
+        b = self.cache.get(key)
+        if b is None:
+            try:
+                b = gonio.load(resolved)
+            except (ValueError, TypeError, OSError) as e:
+                raise HTTPException(400, self.files.public(str(e))) from None
+            self.cache.put(key, b, cost_of(resolved))
+        return b, key
+
+    def evaluate(self, fn, *args):
+        """fn(*args); a ValueError / TypeError of the view is a 400."""
+        try:
+            return fn(*args)
+        except (ValueError, TypeError) as e:
+            raise HTTPException(400, self.files.public(str(e))) from None
+
+    def view(self, bsdf: dict, fn, *args):
+        """Load `bsdf` and evaluate fn(BSDF, *args), on a work thread."""
+        return self.work.run(lambda: self.evaluate(fn, self.bsdf_of(bsdf)[0], *args))
+
+
+def create_app(data_dir=None, limits: Limits | None = None, hosts: Iterable[str] = LOOPBACK_NAMES) -> FastAPI:
+    """The explorer app. `data_dir`: the folder measured files may be chosen
+    from; `hosts`: the Host names it answers to (the check never turns off:
+    a server reachable from other machines names them, `--allow-host`)."""
+    if hosts is None or isinstance(hosts, str):
+        raise TypeError("'hosts' must be a list of the names the server answers to, e.g. ['127.0.0.1', 'localhost']")
+    limits = limits or Limits()
+    srv = Server(data_dir, limits)
     # no /docs or /redoc: their pages load scripts from a CDN; the schema stays at /openapi.json
     app = FastAPI(title="gonio explorer", version=gonio.__version__, docs_url=None, redoc_url=None,
                   description="Evaluate gonio's BSDFs for the explorer page: plane-of-incidence plots, lobes, (θh, θd) slices, albedo, Fresnel curves, a lit sphere, checks.")
-    app.state.files = files
+    app.state.files = srv.files
     app.state.limits = limits
+    app.state.server = srv
+    _info_routes(app, srv)
+    _upload_route(app, srv)
+    _view_routes(app, srv)
+    _fresnel_route(app, srv)
+    _check_route(app, srv)
+    app.mount("/static", StaticFiles(directory=STATIC), name="static")
+    install(app)
+    app.add_middleware(Guard, limits=limits, hosts=hosts)
+    return app
 
-    @contextmanager
-    def slot():
-        if not slots.acquire(timeout=limits.queue_timeout):
-            raise HTTPException(503, "the server is busy; try again")
-        try:
-            yield
-        finally:
-            slots.release()
 
-    def bsdf_of(d: dict):
-        """Load (or reuse) the BSDF of a page dictionary; 400/403 name the problem."""
-        try:
-            resolved = files.resolve_bsdf(d)
-        except Forbidden as e:
-            raise HTTPException(403, str(e)) from None
-        except (ValueError, TypeError) as e:
-            raise HTTPException(400, str(e)) from None
-        key = json.dumps(resolved, sort_keys=True, default=str)
-        with cache_lock:
-            if key in cache:
-                cache.move_to_end(key)
-                return cache[key], key
-        try:
-            b = gonio.load(resolved)
-        except (ValueError, TypeError, OSError) as e:
-            raise HTTPException(400, str(e)) from None
-        with cache_lock:
-            cache[key] = b
-            while len(cache) > limits.cache_size:
-                cache.popitem(last=False)
-        return b, key
-
-    def run(fn, *args):
-        with slot():
-            try:
-                return fn(*args)
-            except (ValueError, TypeError) as e:
-                raise HTTPException(400, str(e)) from None
+def _info_routes(app: FastAPI, srv: Server) -> None:
+    """The page and what it lists: light routes, never queued behind evaluations."""
+    files, limits = srv.files, srv.limits
 
     @app.get("/", include_in_schema=False)
     def index():
@@ -168,10 +129,14 @@ def create_app(data_dir=None, limits: Limits | None = None, hosts=LOOPBACK_NAMES
 
     @app.get("/api/files", summary="measured files of the data folder and the uploads", responses=answers(FilesOut, 400))
     def list_files():
-        return {"data_dir": str(files.root) if files.root else None, "files": files.listing(), "uploads": files.uploads(), "max_upload": limits.max_upload}
+        return {"data_dir": files.root.name if files.root else None, "files": files.listing(), "uploads": files.uploads(), "max_upload": limits.max_upload}
+
+
+def _upload_route(app: FastAPI, srv: Server) -> None:
+    files = srv.files
 
     @app.post("/api/upload", summary="upload a file for a model's file parameter; it is parsed before it is kept",
-              responses=answers(UploadOut, 400, 413, 503), openapi_extra=_UPLOAD_BODY)
+              responses=answers(UploadOut, 400, 403, 413, 415, 503), openapi_extra=_UPLOAD_BODY)
     async def upload(request: Request, name: str = Query(..., max_length=200, description="the file's name (its extension is kept)"),
                      model: str = Query(..., max_length=64, json_schema_extra={"enum": sorted({m for m, _ in _FILE_PARAMS})}, description="the model that reads it"),
                      param: str = Query("filename", max_length=64, json_schema_extra={"enum": sorted({p for _, p in _FILE_PARAMS})})):
@@ -184,109 +149,129 @@ def create_app(data_dir=None, limits: Limits | None = None, hosts=LOOPBACK_NAMES
             raise HTTPException(400, str(e)) from None
         if not any(p["name"] == param and p["kind"] == "file" for p in decl["params"]):
             raise HTTPException(400, f"model '{model}' has no file parameter '{param}'")
+
         def parse():
-            # in a worker thread: waiting for a slot and parsing must not block the event loop
-            with slot():
-                gonio.load({"type": model, param: str(files.resolve_upload(uid))})
+            gonio.load({"type": model, param: str(files.resolve_upload(uid))})
 
         uid = await run_in_threadpool(files.store_upload, data, name)
         try:
-            await run_in_threadpool(parse)
+            await srv.work.run(parse)  # parsing is a load: it takes a work thread like any other
         except (ValueError, TypeError, OSError) as e:
             files.drop_upload(uid)
-            raise HTTPException(400, f"'{name}' is not a file '{model}' can read: {e}") from None
+            raise HTTPException(400, f"'{name}' is not a file '{model}' can read: {files.public(str(e))}") from None
+        except HTTPException:
+            files.drop_upload(uid)
+            raise
         return {"ref": "upload:" + uid, "name": name, "size": len(data)}
 
+
+def _view_routes(app: FastAPI, srv: Server) -> None:
+    """The plots of one BSDF: each loads it (or takes it from the cache) and evaluates on a work thread."""
+
     @app.post("/api/polar", summary="f in the plane of incidence (signed viewer angle, degrees)", responses=answers(PolarOut, *_ERRORS))
-    def polar(r: PolarReq):
-        b, _ = bsdf_of(r.bsdf)
-        return run(views.polar, b, math.radians(r.theta_i), math.radians(r.phi_i), r.n)
+    async def polar(r: PolarReq):
+        return await srv.view(r.bsdf, views.polar, math.radians(r.theta_i), math.radians(r.phi_i), r.n)
 
     @app.post("/api/lobe", summary="f over the viewer hemisphere (sphere for BSDFs that transmit)", responses=answers(LobeOut, *_ERRORS))
-    def lobe(r: LobeReq):
-        b, _ = bsdf_of(r.bsdf)
-        return run(views.lobe, b, math.radians(r.theta_i), math.radians(r.phi_i), r.n_theta, r.n_phi)
+    async def lobe(r: LobeReq):
+        return await srv.view(r.bsdf, views.lobe, math.radians(r.theta_i), math.radians(r.phi_i), r.n_theta, r.n_phi)
 
     @app.post("/api/slice", summary="f over (θh, θd) at one φd", responses=answers(SliceOut, *_ERRORS))
-    def slice_(r: SliceReq):
-        b, _ = bsdf_of(r.bsdf)
-        return run(views.half_diff_slice, b, math.radians(r.phi_d), r.n)
+    async def slice_(r: SliceReq):
+        return await srv.view(r.bsdf, views.half_diff_slice, math.radians(r.phi_d), r.n)
 
     @app.post("/api/albedo", summary="directional albedo against the viewer's θ", responses=answers(AlbedoOut, *_ERRORS))
-    def albedo(r: AlbedoReq):
-        b, _ = bsdf_of(r.bsdf)
-        return run(views.albedo, b, r.n_theta, r.spp)
-
-    @app.post("/api/fresnel", summary="Fresnel reflectance of an interface against θ", responses=answers(FresnelOut, *_ERRORS))
-    def fresnel(r: FresnelReq):
-        itf = None
-        if r.interface is not None:
-            itf = dict(r.interface)
-            if itf.get("kind") == "conductor" and "material" in itf:
-                try:
-                    eta, k = gonio.materials.metal(str(itf["material"]))
-                except ValueError as e:
-                    raise HTTPException(400, str(e)) from None
-                itf.update(eta=eta.tolist(), k=k.tolist(), name=str(itf["material"]))
-            elif itf.get("kind") == "dielectric":
-                try:
-                    e = itf.get("eta", 1.5)
-                    itf["eta"] = float(gonio.materials.ior(e)) if isinstance(e, str) else float(e)
-                except (ValueError, TypeError) as e:
-                    raise HTTPException(400, f"interface.eta: {e}") from None
-                if not (1e-3 <= itf["eta"] <= 100):
-                    raise HTTPException(400, "interface.eta must be in [0.001, 100]")
-            elif itf.get("kind") == "conductor":
-                try:
-                    for key in ("eta", "k"):
-                        v = np.broadcast_to(np.asarray(itf[key], dtype=np.float64), (3,))
-                        if not np.all(np.isfinite(v)) or np.any(v < 0) or np.any(v > 100):
-                            raise ValueError(f"interface.{key} must be in [0, 100]")
-                        itf[key] = v.tolist()
-                except (KeyError, ValueError, TypeError) as e:
-                    raise HTTPException(400, f"a conductor interface needs 'material' or 'eta' and 'k' (RGB): {e}") from None
-            else:
-                raise HTTPException(400, "interface.kind must be 'dielectric' or 'conductor'")
-        elif r.bsdf is not None:
-            b, _ = bsdf_of(r.bsdf)
-            itf = views.interface_of(b)
-            if itf is None:
-                return {"available": False, "message": f"'{b.type}' has no Fresnel interface parameters; choose one"}
-        else:
-            raise HTTPException(400, "give 'bsdf' or 'interface'")
-        itf["inside"] = bool(r.inside or itf.get("inside"))
-        out = run(views.fresnel_curve, itf, r.n)
-        out["available"] = True
-        return out
+    async def albedo(r: AlbedoReq):
+        return await srv.view(r.bsdf, views.albedo, r.n_theta, r.spp)
 
     @app.post("/api/sphere", summary="a lit sphere, linear RGB float32 (base64, row-major, NaN outside)", responses=answers(SphereOut, *_ERRORS))
-    def sphere(r: SphereReq):
-        b, _ = bsdf_of(r.bsdf)
-        if r.mode == "point" and hasattr(gonio, "render"):
-            engine, spp = "gonio.render (direct lighting)", max(r.spp, 4)
-            img = run(views.sphere_rendered, b.params, math.radians(r.theta_i), math.radians(r.phi_i), r.res, spp, r.seed)
-        else:
-            engine, spp = "BSDF evaluation per pixel", r.spp if r.mode == "env" else 1
-            img = run(views.sphere, b, math.radians(r.theta_i), math.radians(r.phi_i), r.res, r.spp, r.mode, r.seed)
-        return {"res": r.res, "mode": r.mode, "spp": spp, "seed": r.seed, "engine": engine,
-                "rgb": base64.b64encode(img.astype("<f4").tobytes()).decode()}
+    async def sphere(r: SphereReq):
+        def draw():
+            b, _ = srv.bsdf_of(r.bsdf)
+            if r.mode == "point" and hasattr(gonio, "render"):
+                engine, spp = "gonio.render (direct lighting)", max(r.spp, 4)
+                img = srv.evaluate(views.sphere_rendered, b.params, math.radians(r.theta_i), math.radians(r.phi_i), r.res, spp, r.seed)
+            else:
+                engine, spp = "BSDF evaluation per pixel", r.spp if r.mode == "env" else 1
+                img = srv.evaluate(views.sphere, b, math.radians(r.theta_i), math.radians(r.phi_i), r.res, r.spp, r.mode, r.seed)
+            return {"res": r.res, "mode": r.mode, "spp": spp, "seed": r.seed, "engine": engine,
+                    "rgb": base64.b64encode(img.astype("<f4").tobytes()).decode()}
 
+        return await srv.work.run(draw)
+
+
+def _fresnel_route(app: FastAPI, srv: Server) -> None:
+    @app.post("/api/fresnel", summary="Fresnel reflectance of an interface against θ", responses=answers(FresnelOut, *_ERRORS))
+    async def fresnel(r: FresnelReq):
+        return await srv.work.run(_fresnel, srv, r)
+
+
+def _fresnel(srv: Server, r: FresnelReq) -> dict:
+    itf = None
+    if r.interface is not None:
+        itf = _interface(dict(r.interface))
+    elif r.bsdf is not None:
+        b, _ = srv.bsdf_of(r.bsdf)
+        itf = views.interface_of(b)
+        if itf is None:
+            return {"available": False, "message": f"'{b.type}' has no Fresnel interface parameters; choose one"}
+    else:
+        raise HTTPException(400, "give 'bsdf' or 'interface'")
+    itf["inside"] = bool(r.inside or itf.get("inside"))
+    out = srv.evaluate(views.fresnel_curve, itf, r.n)
+    out["available"] = True
+    return out
+
+
+def _interface(itf: dict) -> dict:
+    """The request's interface with its η (and k) checked and resolved; 400 names the field."""
+    if itf.get("kind") == "conductor" and "material" in itf:
+        try:
+            eta, k = gonio.materials.metal(str(itf["material"]))
+        except ValueError as e:
+            raise HTTPException(400, str(e)) from None
+        itf.update(eta=eta.tolist(), k=k.tolist(), name=str(itf["material"]))
+    elif itf.get("kind") == "dielectric":
+        try:
+            e = itf.get("eta", 1.5)
+            itf["eta"] = float(gonio.materials.ior(e)) if isinstance(e, str) else float(e)
+        except (ValueError, TypeError) as e:
+            raise HTTPException(400, f"interface.eta: {e}") from None
+        if not (1e-3 <= itf["eta"] <= 100):
+            raise HTTPException(400, "interface.eta must be in [0.001, 100]")
+    elif itf.get("kind") == "conductor":
+        try:
+            for key in ("eta", "k"):
+                v = np.broadcast_to(np.asarray(itf[key], dtype=np.float64), (3,))
+                if not np.all(np.isfinite(v)) or np.any(v < 0) or np.any(v > 100):
+                    raise ValueError(f"interface.{key} must be in [0, 100]")
+                itf[key] = v.tolist()
+        except (KeyError, ValueError, TypeError) as e:
+            raise HTTPException(400, f"a conductor interface needs 'material' or 'eta' and 'k' (RGB): {e}") from None
+    else:
+        raise HTTPException(400, "interface.kind must be 'dielectric' or 'conductor'")
+    return itf
+
+
+def _check_route(app: FastAPI, srv: Server) -> None:
     @app.post("/api/check", summary="gonio.check's report of the BSDF (when this build has gonio.check)", responses=answers(CheckOut, *_ERRORS))
-    def check(r: CheckReq):
-        b, key = bsdf_of(r.bsdf)
-        if not hasattr(gonio, "check"):
-            return {"available": False, "message": "this build of gonio has no gonio.check"}
-        if key not in checks:
-            rep = run(_run_check, b)
-            if len(checks) >= 4 * limits.cache_size:
-                checks.pop(next(iter(checks)))
-            checks[key] = {"available": True, "rows": _report_rows(rep), "text": str(rep)[:20000]}
-        return checks[key]
+    async def check(r: CheckReq):
+        def run():
+            b, key = srv.bsdf_of(r.bsdf)
+            if not hasattr(gonio, "check"):
+                return {"available": False, "message": "this build of gonio has no gonio.check"}
+            with srv.checks_lock:
+                done = srv.checks.get(key)
+            if done is None:
+                rep = srv.evaluate(_run_check, b)
+                done = {"available": True, "rows": _report_rows(rep), "text": str(rep)[:20000]}
+                with srv.checks_lock:
+                    if len(srv.checks) >= 4 * srv.limits.cache_size:
+                        srv.checks.pop(next(iter(srv.checks)))
+                    srv.checks[key] = done
+            return done
 
-    app.mount("/static", StaticFiles(directory=STATIC), name="static")
-    install(app)
-    app.add_middleware(_BodyLimit, limits=limits, hosts=None if hosts is None else {h.lower() for h in hosts})
-    return app
+        return await srv.work.run(run)
 
 
 def _run_check(b):

@@ -41,6 +41,17 @@ class Files:
         self._uploads: OrderedDict[str, tuple[Path, str]] = OrderedDict()
         self._lock = threading.Lock()
 
+    def public(self, text: str) -> str:
+        """`text` (an error message) with the server's own paths taken out: a
+        file of the data folder named relative to it, an upload by its
+        reference ('upload:<id>'); no absolute path of the server is shown."""
+        for folder, name in ((self._upload_dir, "upload:"), (self.root, "")):
+            if folder is None:
+                continue
+            for form in {str(folder), os.path.realpath(folder)}:
+                text = text.replace(form + os.sep, name).replace(form, "the data folder" if not name else "the uploads")
+        return text
+
     # -- the data folder -------------------------------------------------
     def listing(self, max_entries: int = 2000) -> list[dict]:
         """Files of the data folder (recursively), relative names, sizes."""

@@ -1,4 +1,5 @@
-"""Bounds on what one request may ask of the explorer server."""
+"""Bounds on what one request, one client and all of them together may ask of
+the explorer server."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ from dataclasses import dataclass
 @dataclass(frozen=True)
 class Limits:
     """Every request's size and work is bounded by these (the request models
-    of `app.py` declare the per-field caps; these are the server-wide ones)."""
+    of `schema.py` declare the per-field caps; these are the server-wide ones)."""
 
     #: largest JSON request body, bytes
     max_body: int = 256 * 1024
@@ -18,9 +19,21 @@ class Limits:
     max_uploads: int = 16
     #: largest file of the data folder the server will open, bytes
     max_file: int = 256 * 1024 * 1024
-    #: evaluations running at once; more requests wait for a slot
+    #: loads and evaluations running at once (threads of their own: light routes never wait for them)
     max_concurrent: int = 4
-    #: seconds a request waits for a slot before 503
+    #: loads and evaluations waiting for one of those; more get 503 with Retry-After at once
+    max_queue: int = 16
+    #: seconds a load or evaluation may wait for a free thread before it is given up (503)
     queue_timeout: float = 30.0
     #: loaded BSDFs kept in memory
     cache_size: int = 32
+    #: bytes the kept BSDFs may take together (estimated from their files; see `work.cost_of`)
+    cache_bytes: int = 512 * 1024 * 1024
+    #: seconds a client has to send a request's headers (from connecting, or from the previous answer)
+    header_timeout: float = 10.0
+    #: seconds a request's body may take to arrive
+    body_timeout: float = 30.0
+    #: open connections of all clients together (beyond: the one idle longest is closed, or the new one refused)
+    max_connections: int = 512
+    #: open connections of one client address
+    max_connections_per_ip: int = 128

@@ -190,8 +190,9 @@ class ModelsOut(BaseModel):
 def answers(model, *codes: int) -> dict:
     """The `responses=` of a route: its answer and the errors it may give."""
     why = {400: "a bad value, dictionary or file (the detail names it), or an unexpected Host header",
-           403: "a file outside the data folder or the uploads", 413: "a body over the server's limit",
-           503: "every evaluation slot stayed busy"}
+           403: "a file outside the data folder or the uploads, or a write sent by another site's page",
+           413: "a body over the server's limit", 415: "a body that is not JSON (an upload: not application/octet-stream)",
+           503: "too many loads and evaluations waiting (Retry-After says when to try again)"}
     out = {200: {"model": model}}
     for c in codes:
         out[c] = {"model": ErrorOut, "description": why[c]}
