@@ -31,6 +31,7 @@ from gonio.explorer.files import Files, Forbidden
 SHARED = Path(__file__).resolve().parents[1].parent / "shared"
 MEASURED = SHARED / "data" / "measured"
 CHROMIUM = "/usr/bin/chromium"
+OCTET = {"content-type": "application/octet-stream"}  # the one body type /api/upload takes
 CHROME_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update", "--disable-sync", "--no-first-run"]
 
 
@@ -207,7 +208,7 @@ def test_oversized_bodies_rejected(http, server):
     # without a Content-Length (chunked): counted while it streams
     r = http.post("/api/polar", content=iter([big[i:i + 65536] for i in range(0, len(big), 65536)]), headers={"content-type": "application/json"})
     assert r.status_code == 413
-    r = http.post("/api/upload", params={"name": "x.bsdf", "model": "diffuse"}, content=b"\0" * (5 * 1024 * 1024))
+    r = http.post("/api/upload", params={"name": "x.bsdf", "model": "diffuse"}, content=b"\0" * (5 * 1024 * 1024), headers=OCTET)
     assert r.status_code == 413
 
 
@@ -218,7 +219,7 @@ def test_bad_requests_name_the_problem(http):
     assert r.status_code == 400 and "diffuse" in r.json()["detail"]
     r = http.post("/api/polar", json={"bsdf": {"type": "diffuse", "reflectance": {"type": "bitmap", "filename": "/etc/passwd"}}})
     assert r.status_code == 403 and "reflectance" in r.json()["detail"]
-    r = http.post("/api/upload", params={"name": "x.bsdf", "model": "diffuse"}, content=b"abc")
+    r = http.post("/api/upload", params={"name": "x.bsdf", "model": "diffuse"}, content=b"abc", headers=OCTET)
     assert r.status_code == 400 and "file parameter" in r.json()["detail"]
 
 
@@ -226,7 +227,7 @@ def test_cors_closed(http, server):
     r = http.options("/api/polar", headers={"Origin": "http://evil.example", "Access-Control-Request-Method": "POST", "Access-Control-Request-Headers": "content-type"})
     assert "access-control-allow-origin" not in r.headers
     r = http.post("/api/polar", json={"bsdf": {"type": "diffuse"}}, headers={"Origin": "http://evil.example"})
-    assert r.status_code == 200 and not any(k.lower().startswith("access-control-") for k in r.headers)
+    assert r.status_code == 403 and not any(k.lower().startswith("access-control-") for k in r.headers)
 
 
 def test_foreign_host_names_refused(http):
@@ -270,7 +271,7 @@ def test_file_models_through_the_api(http, data_dir):
     for ref in ["data:../secret.txt", "data:escape.bsdf", "data:up/secret.txt", "/etc/passwd", "data:/etc/passwd"]:
         r = http.post("/api/polar", json={"bsdf": {"type": model, param: ref}})
         assert r.status_code == 403, (ref, r.text)
-    r = http.post("/api/upload", params={"name": "junk.bsdf", "model": model, "param": param}, content=b"tensor_file\0 this is not one")
+    r = http.post("/api/upload", params={"name": "junk.bsdf", "model": model, "param": param}, content=b"tensor_file\0 this is not one", headers=OCTET)
     assert r.status_code == 400 and "junk.bsdf" in r.json()["detail"]
     assert not any(u["name"] == "junk.bsdf" for u in http.get("/api/files").json()["uploads"])
 
@@ -282,7 +283,7 @@ def test_measured_file_and_upload(http):
     r = http.post("/api/polar", json={"bsdf": {"type": model, param: "data:" + name}, "theta_i": 30})
     assert r.status_code == 200, r.text
     assert max(max(v) for v in r.json()["f"] if v) > 0
-    up = http.post("/api/upload", params={"name": name, "model": model, "param": param}, content=(MEASURED / name).read_bytes())
+    up = http.post("/api/upload", params={"name": name, "model": model, "param": param}, content=(MEASURED / name).read_bytes(), headers=OCTET)
     assert up.status_code == 200, up.text
     r2 = http.post("/api/polar", json={"bsdf": {"type": model, param: up.json()["ref"]}, "theta_i": 30})
     assert r2.json()["f"] == r.json()["f"]

@@ -54,7 +54,8 @@ class Server:
     def __init__(self, data_dir, limits: Limits):
         self.limits = limits
         self.files = Files(data_dir, limits)
-        self.work = Work(limits)
+        self.heavy = Work(limits, limits.max_concurrent, "heavy work")
+        self.quick = Work(limits, limits.max_concurrent_views, "quick views")
         self.cache = BsdfCache(limits)
         self.checks: dict[str, Any] = {}  # reports of gonio.check by cache key (small: kept 4 × cache_size)
         self.checks_lock = threading.Lock()
@@ -85,8 +86,8 @@ class Server:
             raise HTTPException(400, self.files.public(str(e))) from None
 
     def view(self, bsdf: dict, fn, *args):
-        """Load `bsdf` and evaluate fn(BSDF, *args), on a work thread."""
-        return self.work.run(lambda: self.evaluate(fn, self.bsdf_of(bsdf)[0], *args))
+        """Load `bsdf` and evaluate fn(BSDF, *args), on a quick-view thread."""
+        return self.quick.run(lambda: self.evaluate(fn, self.bsdf_of(bsdf)[0], *args))
 
 
 def create_app(data_dir=None, limits: Limits | None = None, hosts: Iterable[str] = LOOPBACK_NAMES) -> FastAPI:
@@ -155,7 +156,7 @@ def _upload_route(app: FastAPI, srv: Server) -> None:
 
         uid = await run_in_threadpool(files.store_upload, data, name)
         try:
-            await srv.work.run(parse)  # parsing is a load: it takes a work thread like any other
+            await srv.heavy.run(parse)  # parsing is a load: it takes a thread like any other
         except (ValueError, TypeError, OSError) as e:
             files.drop_upload(uid)
             raise HTTPException(400, f"'{name}' is not a file '{model}' can read: {files.public(str(e))}") from None
@@ -166,7 +167,8 @@ def _upload_route(app: FastAPI, srv: Server) -> None:
 
 
 def _view_routes(app: FastAPI, srv: Server) -> None:
-    """The plots of one BSDF: each loads it (or takes it from the cache) and evaluates on a work thread."""
+    """The plots of one BSDF: each loads it (or takes it from the cache) and evaluates on a thread of
+    its kind (quick views or heavy work)."""
 
     @app.post("/api/polar", summary="f in the plane of incidence (signed viewer angle, degrees)", responses=answers(PolarOut, *_ERRORS))
     async def polar(r: PolarReq):
@@ -182,7 +184,7 @@ def _view_routes(app: FastAPI, srv: Server) -> None:
 
     @app.post("/api/albedo", summary="directional albedo against the viewer's θ", responses=answers(AlbedoOut, *_ERRORS))
     async def albedo(r: AlbedoReq):
-        return await srv.view(r.bsdf, views.albedo, r.n_theta, r.spp)
+        return await srv.heavy.run(lambda: srv.evaluate(views.albedo, srv.bsdf_of(r.bsdf)[0], r.n_theta, r.spp))
 
     @app.post("/api/sphere", summary="a lit sphere, linear RGB float32 (base64, row-major, NaN outside)", responses=answers(SphereOut, *_ERRORS))
     async def sphere(r: SphereReq):
@@ -197,13 +199,13 @@ def _view_routes(app: FastAPI, srv: Server) -> None:
             return {"res": r.res, "mode": r.mode, "spp": spp, "seed": r.seed, "engine": engine,
                     "rgb": base64.b64encode(img.astype("<f4").tobytes()).decode()}
 
-        return await srv.work.run(draw)
+        return await srv.heavy.run(draw)
 
 
 def _fresnel_route(app: FastAPI, srv: Server) -> None:
     @app.post("/api/fresnel", summary="Fresnel reflectance of an interface against θ", responses=answers(FresnelOut, *_ERRORS))
     async def fresnel(r: FresnelReq):
-        return await srv.work.run(_fresnel, srv, r)
+        return await srv.quick.run(_fresnel, srv, r)
 
 
 def _fresnel(srv: Server, r: FresnelReq) -> dict:
@@ -271,7 +273,7 @@ def _check_route(app: FastAPI, srv: Server) -> None:
                     srv.checks[key] = done
             return done
 
-        return await srv.work.run(run)
+        return await srv.heavy.run(run)
 
 
 def _run_check(b):

@@ -19,9 +19,12 @@ class Limits:
     max_uploads: int = 16
     #: largest file of the data folder the server will open, bytes
     max_file: int = 256 * 1024 * 1024
-    #: loads and evaluations running at once (threads of their own: light routes never wait for them)
+    #: heavy evaluations running at once (spheres, albedo, checks, parsing uploads), on threads of their own
     max_concurrent: int = 4
-    #: loads and evaluations waiting for one of those; more get 503 with Retry-After at once
+    #: quick views running at once (plane of incidence, lobe, slice, Fresnel), on threads of their own:
+    #: they never wait behind heavy work, and the page's lists and files wait behind neither
+    max_concurrent_views: int = 4
+    #: requests waiting for a thread, per kind (heavy, views); more get 503 with Retry-After at once
     max_queue: int = 16
     #: seconds a load or evaluation may wait for a free thread before it is given up (503)
     queue_timeout: float = 30.0

@@ -1,11 +1,14 @@
 """The explorer's heavy work, kept apart from its light routes.
 
-`Work` runs loads and evaluations on `Limits.max_concurrent` threads of its
-own (not the event loop's thread pool, which the light routes, the page and
-its files keep for themselves), with at most `Limits.max_queue` waiting: a
-request beyond that is answered 503 with Retry-After at once, and one that
-waited `Limits.queue_timeout` without a thread is given up the same way. So
-48 heavy requests at once cost the others nothing but CPU.
+A `Work` runs loads and evaluations on a few threads of its own (not the
+event loop's thread pool, which the light routes, the page and its files
+keep for themselves), with at most `Limits.max_queue` waiting: a request
+beyond that is answered 503 with Retry-After at once, and one that waited
+`Limits.queue_timeout` without a thread is given up the same way. The server
+has two: heavy work (spheres, albedo, checks, uploads) and quick views
+(plane, lobe, slice, Fresnel), so 48 heavy requests at once cost the others
+nothing but CPU. Loading a BSDF happens inside the request's work, so loads
+are bounded too.
 
 `BsdfCache` keeps loaded BSDFs, least recently used first out, bounded by
 count and by an estimate of their bytes (`cost_of`): a measured BSDF holds
@@ -38,11 +41,11 @@ def busy(why: str) -> HTTPException:
 
 
 class Work:
-    """Loads and evaluations at most `max_concurrent` at once (see the module's doc)."""
+    """Loads and evaluations, `threads` at once (see the module's doc)."""
 
-    def __init__(self, limits: Limits):
-        self.limits = limits
-        self._pool = cf.ThreadPoolExecutor(limits.max_concurrent, thread_name_prefix="gonio-explore")
+    def __init__(self, limits: Limits, threads: int, name: str):
+        self.limits, self.threads, self.name = limits, threads, name
+        self._pool = cf.ThreadPoolExecutor(threads, thread_name_prefix=f"gonio-explore-{name}")
         self._lock = threading.Lock()
         self._waiting = 0
 
@@ -55,7 +58,7 @@ class Work:
         """fn(*args) on a work thread; 503 when too many wait or the wait is too long."""
         with self._lock:
             if self._waiting >= self.limits.max_queue:
-                raise busy(f"{self._waiting} requests are waiting for one of {self.limits.max_concurrent} evaluation threads")
+                raise busy(f"{self._waiting} requests are waiting for one of the {self.threads} threads for {self.name}")
             self._waiting += 1
         queued = time.monotonic()
 
@@ -63,7 +66,7 @@ class Work:
             with self._lock:
                 self._waiting -= 1
             if time.monotonic() - queued > self.limits.queue_timeout:
-                raise busy(f"no evaluation thread was free for {self.limits.queue_timeout:g} s")
+                raise busy(f"no thread for {self.name} was free for {self.limits.queue_timeout:g} s")
             return fn(*args)
 
         fut = self._pool.submit(job)

@@ -1,0 +1,331 @@
+"""Outputs are whole or absent (issue #19, data loss): concurrent writers of
+one path, the files' mode, full disks and read-only folders (the error names
+the file asked for), temporaries removed on errors, Ctrl-C and SIGTERM and
+swept when a killed writer left them, and the folders of `gonio demo` and
+`gonio fit` built aside and moved into place."""
+
+from __future__ import annotations
+
+import errno
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import gonio
+from gonio import _atomic
+from gonio.cli import main
+
+GONIO = [sys.executable, "-m", "gonio.cli"]
+
+
+def leftovers(folder: Path) -> list[str]:
+    """Temporaries (ours and the Rust writers') anywhere under `folder`."""
+    return sorted(p.name for p in folder.rglob(".*") if _atomic.TMP_MARK in p.name or p.name.endswith(".tmp"))
+
+
+@pytest.fixture
+def umask():
+    """Set a umask for the test, restore the old one after."""
+    old = os.umask(0o022)
+    os.umask(old)
+    yield lambda m: os.umask(m)
+    os.umask(old)
+
+
+# ---------------------------------------------------------------- files
+def test_concurrent_writes_to_one_path_each_whole(tmp_path):
+    """4 threads × 15 rounds of write_image to one path: every write succeeds and
+    the file is always one writer's whole image (the issue: 36 of 60 failed,
+    3 rounds ended with a file that matched no input)."""
+    images = [np.full((48, 64, 3), 0.1 + 0.2 * k, np.float32) * np.linspace(0.2, 1, 64)[None, :, None] for k in range(4)]
+    for ext in (".png", ".exr"):
+        expected = set()
+        for k, img in enumerate(images):
+            one = tmp_path / f"alone{k}{ext}"
+            gonio.render.write_image(img, one)
+            expected.add(one.read_bytes())
+        assert len(expected) == 4
+        target = tmp_path / f"shared{ext}"
+        errors = []
+
+        def writer(k):
+            for _ in range(15):
+                try:
+                    gonio.render.write_image(images[k], target)
+                except Exception as e:  # noqa: BLE001 - every failure is the finding
+                    errors.append(e)
+
+        for _ in range(15 if ext == ".png" else 3):
+            ts = [threading.Thread(target=writer, args=(k,)) for k in range(4)]
+            for t in ts:
+                t.start()
+            for t in ts:
+                t.join()
+            assert not errors, errors[:3]
+            assert target.read_bytes() in expected
+        assert leftovers(tmp_path) == []
+
+
+def test_python_writers_too(tmp_path):
+    """write_bytes from many threads: the final file is one writer's content."""
+    target = tmp_path / "t.bin"
+    blobs = [bytes([k]) * 300_000 for k in range(6)]
+    ts = [threading.Thread(target=lambda b=b: [_atomic.write_bytes(target, b) for _ in range(10)]) for b in blobs]
+    for t in ts:
+        t.start()
+    for t in ts:
+        t.join()
+    assert target.read_bytes() in blobs and leftovers(tmp_path) == []
+
+
+@pytest.mark.parametrize("mask", [0o022, 0o027, 0o002])
+def test_files_get_the_umask_mode(tmp_path, umask, mask):
+    umask(mask)
+    want = 0o666 & ~mask
+    _atomic.write_text(tmp_path / "a.txt", "x")
+    gonio.render.write_image(np.zeros((4, 4, 3), np.float32), tmp_path / "a.png")
+    fig = gonio.plot.fresnel(["water"], out=tmp_path / "f.png")
+    gonio.plot.close(fig)
+    for name in ("a.txt", "a.png", "f.png"):
+        assert (tmp_path / name).stat().st_mode & 0o777 == want, (name, oct((tmp_path / name).stat().st_mode))
+
+
+def _no_space(real_fdopen):
+    """os.fdopen whose files fail to write as a full disk does."""
+
+    class Full:
+        def __init__(self, fh):
+            self.fh = fh
+
+        def write(self, data):
+            raise OSError(errno.ENOSPC, "No space left on device")
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *a):
+            self.fh.close()
+
+        def __getattr__(self, k):
+            return getattr(self.fh, k)
+
+    return lambda *a, **k: Full(real_fdopen(*a, **k))
+
+
+def test_full_disk_names_the_file_and_keeps_the_old_one(tmp_path, monkeypatch):
+    target = tmp_path / "keep.json"
+    target.write_text("old")
+    monkeypatch.setattr(_atomic.os, "fdopen", _no_space(os.fdopen))
+    with pytest.raises(OSError) as e:
+        _atomic.write_text(target, "new")
+    assert e.value.errno == errno.ENOSPC and e.value.filename == str(target)
+    assert "No space left" in str(e.value)
+    assert target.read_text() == "old" and leftovers(tmp_path) == []
+
+
+def test_plot_on_a_full_disk_names_the_output(tmp_path, monkeypatch, capsys):
+    """`gonio plot` on a full disk printed '[Errno 28]' without a file name."""
+    monkeypatch.setattr(_atomic.os, "fdopen", _no_space(os.fdopen))
+    out = tmp_path / "lobe.png"
+    rc = main(["plot", "lobe", '{"type": "diffuse"}', "-o", str(out)])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and len(err.splitlines()) == 1, err
+    assert str(out) in err and "No space left on device" in err and "[Errno" not in err, err
+    assert not out.exists() and leftovers(tmp_path) == []
+
+
+def _mount(args, where: Path) -> bool:
+    if os.geteuid() != 0 or not shutil.which("mount"):
+        return False
+    return subprocess.run(["mount", *args, str(where)], capture_output=True).returncode == 0
+
+
+def test_a_real_full_disk(tmp_path):
+    """A 64 KiB tmpfs (root only; skipped where it cannot be mounted): the plot does not fit."""
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    if not _mount(["-t", "tmpfs", "-o", "size=64k", "tmpfs"], disk):
+        pytest.skip("cannot mount a small tmpfs here (needs root and mount)")
+    try:
+        out = disk / "big.png"
+        r = subprocess.run(GONIO + ["plot", "lobe3d", '{"type": "roughconductor"}', "-o", str(out), "--size", "2400x2400"],
+                           capture_output=True, text=True, timeout=300)
+        err = r.stderr.strip()
+        assert r.returncode == 2 and str(out) in err and "No space left on device" in err and "Traceback" not in err, err
+        assert os.listdir(disk) == []
+    finally:
+        subprocess.run(["umount", str(disk)], capture_output=True)
+
+
+def test_read_only_folder_names_the_output(tmp_path):
+    """It named the temporary file; now the output asked for."""
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    mounted = _mount(["-t", "tmpfs", "-o", "ro,size=64k", "tmpfs"], ro)
+    if not mounted:
+        if os.geteuid() == 0:
+            pytest.skip("root ignores folder permissions and no read-only tmpfs can be mounted here")
+        ro.chmod(0o555)
+    try:
+        out = ro / "x.png"
+        r = subprocess.run(GONIO + ["plot", "fresnel", "-o", str(out)], capture_output=True, text=True, timeout=300)
+        err = r.stderr.strip()
+        assert r.returncode == 2 and len(err.splitlines()) == 1, err
+        assert err.startswith(f"gonio plot: error: {out}: ") and _atomic.TMP_MARK not in err, err
+        assert "Read-only file system" in err or "Permission denied" in err, err
+    finally:
+        if mounted:
+            subprocess.run(["umount", str(ro)], capture_output=True)
+        else:
+            ro.chmod(0o755)
+
+
+def test_errors_and_interrupts_remove_the_temporary(tmp_path):
+    target = tmp_path / "t.txt"
+    for exc in (ValueError("bad"), KeyboardInterrupt(), SystemExit(143)):
+        with pytest.raises(type(exc)):
+            with _atomic.opened(target) as fh:
+                fh.write(b"half")
+                raise exc
+        with pytest.raises(type(exc)):
+            with _atomic.replacing(target, ".png") as tmp:
+                Path(tmp).write_bytes(b"half")
+                raise exc
+    assert not target.exists() and leftovers(tmp_path) == []
+
+
+def test_stale_temporaries_are_swept(tmp_path):
+    """A writer killed outright leaves its temporary: the next write to the same
+    target removes it once it is over an hour old, and leaves a younger one."""
+    old = tmp_path / f".x.png.0123456789ab{_atomic.TMP_MARK}.png"
+    rust = tmp_path / f"..x.png.ba9876543210{_atomic.TMP_MARK}.png.4242.tmp"
+    young = tmp_path / f".x.png.aaaaaaaaaaaa{_atomic.TMP_MARK}.png"
+    other = tmp_path / f".y.png.0123456789ab{_atomic.TMP_MARK}.png"
+    for p in (old, rust, young, other):
+        p.write_bytes(b"\0" * 1000)
+    past = time.time() - 2 * _atomic.STALE_AFTER
+    for p in (old, rust, other):
+        os.utime(p, (past, past))
+    gonio.render.write_image(np.zeros((4, 4, 3), np.float32), tmp_path / "x.png")
+    assert not old.exists() and not rust.exists()
+    assert young.exists() and other.exists()  # a live writer's, and another target's
+
+
+# ---------------------------------------------------------------- folders
+def test_building_folder_whole_or_nothing(tmp_path):
+    out = tmp_path / "out"
+    with pytest.raises(OSError):
+        with _atomic.building_folder(out) as d:
+            (Path(d) / "a.html").write_text("a")
+            raise OSError(errno.ENOSPC, "No space left on device")
+    assert not out.exists() and os.listdir(tmp_path) == []
+    with _atomic.building_folder(out) as d:
+        (Path(d) / "img").mkdir()
+        (Path(d) / "img" / "1.png").write_text("new")
+        (Path(d) / "index.html").write_text("new")
+    assert (out / "index.html").read_text() == "new"
+    # into an existing folder: what the build made is replaced, the rest is left alone
+    (out / "mine.txt").write_text("the user's")
+    (out / "img" / "stale.png").write_text("old")
+    with _atomic.building_folder(out) as d:
+        (Path(d) / "img").mkdir()
+        (Path(d) / "img" / "2.png").write_text("newer")
+        (Path(d) / "index.html").write_text("newer")
+    assert (out / "mine.txt").read_text() == "the user's" and (out / "index.html").read_text() == "newer"
+    assert sorted(os.listdir(out / "img")) == ["2.png"]
+    assert sorted(os.listdir(tmp_path)) == ["out"]
+
+
+def test_demo_on_a_full_disk_leaves_nothing(tmp_path, monkeypatch):
+    """The issue: 4 HTML pages and an empty img/ were left. Now the gallery is
+    built aside; the first picture that cannot be written stops it."""
+    from gonio import _gallery, demo
+
+    calls = []
+
+    def full(fig, path, dpi=None):
+        calls.append(path)
+        raise OSError(errno.ENOSPC, "cannot write: No space left on device", path)
+
+    monkeypatch.setattr(_gallery.pb, "save", full)
+    out = tmp_path / "gallery"
+    with pytest.raises(OSError) as e:
+        demo.build(str(out), quality="draft", progress=False)
+    assert e.value.errno == errno.ENOSPC and len(calls) == 1
+    assert os.listdir(tmp_path) == []
+
+
+def test_fit_on_a_full_disk_leaves_no_report_folder(tmp_path, monkeypatch):
+    """`gonio fit -o DIR` left a partial report folder."""
+    from gonio import fit_report
+
+    src = tmp_path / "src"
+    src.mkdir()
+    target = src / "white.binary"
+    gonio.measured.write_merl(gonio.load({"type": "diffuse", "reflectance": 0.5}), target)
+
+    def full(path, data):
+        raise OSError(errno.ENOSPC, "cannot write: No space left on device", os.fspath(path))
+
+    monkeypatch.setattr(fit_report, "write_bytes", full)
+    out = tmp_path / "report"
+    rc = main(["fit", str(target), "-m", "diffuse", "--lobes", "1", "--samples", "300", "--starts", "1", "-o", str(out)])
+    assert rc == 2 and not out.exists() and sorted(os.listdir(tmp_path)) == ["src"]
+    monkeypatch.undo()
+    assert main(["fit", str(target), "-m", "diffuse", "--lobes", "1", "--samples", "300", "--starts", "1", "-o", str(out)]) == 0
+    assert sorted(os.listdir(out)) == ["lobes.png", "report.html", "report.json", "results.json", "table.md"]
+    assert str(tmp_path / "report") in (out / "results.json").read_text() or "report" not in (out / "results.json").read_text()
+
+
+# ---------------------------------------------------------------- Ctrl-C, SIGTERM
+def _interrupt(argv, sig, after, cwd, timeout=30):
+    """Run gonio, send `sig` `after` seconds later: (returncode, stderr, seconds from signal to exit)."""
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    p = subprocess.Popen(GONIO + argv, cwd=cwd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env)
+    time.sleep(after)
+    assert p.poll() is None, f"gonio {argv[0]} ended before the signal: {p.stderr.read()}"
+    t0 = time.perf_counter()
+    p.send_signal(sig)
+    try:
+        p.wait(timeout)
+    except subprocess.TimeoutExpired:
+        p.kill()
+        raise
+    return p.returncode, p.stderr.read(), time.perf_counter() - t0
+
+
+@pytest.mark.parametrize("sig,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_demo_interrupted_stops_at_once_and_leaves_nothing(tmp_path, sig, code):
+    rc, err, dt = _interrupt(["demo", "--quality", "draft", "--quiet", "--out", "g"], sig, 6.0, tmp_path)
+    assert rc == code, err
+    if sig == signal.SIGINT:
+        assert err.strip() == "gonio demo: interrupted", err
+    assert dt < 2.0, f"took {dt:.2f} s to stop"
+    assert os.listdir(tmp_path) == [], os.listdir(tmp_path)
+
+
+def test_check_interrupted_stops_at_once(tmp_path):
+    rc, err, dt = _interrupt(["check", '{"type": "roughplastic"}', "--samples", "50000000"], signal.SIGINT, 6.0, tmp_path)
+    assert rc == 130 and err.strip().splitlines()[-1] == "gonio check: interrupted" and "Traceback" not in err, err
+    assert dt < 2.0, f"took {dt:.2f} s to stop"
+
+
+def test_fit_interrupted_stops_workers_at_once(tmp_path):
+    """fit over a folder runs a process pool: Ctrl-C ends the workers too, and no report folder is left."""
+    src = tmp_path / "src"
+    src.mkdir()
+    for k in range(2):
+        gonio.measured.write_merl(gonio.load({"type": "roughconductor", "alpha": 0.1 + 0.2 * k}), src / f"m{k}.binary")
+    rc, err, dt = _interrupt(["fit", str(src), "-m", "ward", "-m", "roughconductor", "--samples", "200000", "--workers", "2",
+                              "-o", str(tmp_path / "rep")], signal.SIGINT, 8.0, tmp_path, timeout=60)
+    assert rc == 130 and "gonio fit: interrupted" in err and "Traceback" not in err, err
+    assert dt < 2.0, f"took {dt:.2f} s to stop"
+    assert sorted(os.listdir(tmp_path)) == ["src"]
