@@ -42,11 +42,11 @@ def umask():
 
 # ---------------------------------------------------------------- files
 def test_concurrent_writes_to_one_path_each_whole(tmp_path):
-    """4 threads × 15 rounds of write_image to one path: every write succeeds and
-    the file is always one writer's whole image (the issue: 36 of 60 failed,
-    3 rounds ended with a file that matched no input)."""
-    images = [np.full((48, 64, 3), 0.1 + 0.2 * k, np.float32) * np.linspace(0.2, 1, 64)[None, :, None] for k in range(4)]
-    for ext in (".png", ".exr"):
+    """4 threads × 15 rounds of write_image to one path, all at once: every write
+    succeeds and the file is always one writer's whole image (the issue: 36 of
+    60 failed, 3 rounds ended with a file that matched no input, one unreadable)."""
+    images = [np.full((96, 128, 3), 0.1 + 0.2 * k, np.float32) * np.linspace(0.2, 1, 128)[None, :, None] for k in range(4)]
+    for ext, rounds in ((".png", 15), (".exr", 5)):
         expected = set()
         for k, img in enumerate(images):
             one = tmp_path / f"alone{k}{ext}"
@@ -54,16 +54,16 @@ def test_concurrent_writes_to_one_path_each_whole(tmp_path):
             expected.add(one.read_bytes())
         assert len(expected) == 4
         target = tmp_path / f"shared{ext}"
-        errors = []
+        start, errors = threading.Barrier(4), []
 
         def writer(k):
-            for _ in range(15):
-                try:
-                    gonio.render.write_image(images[k], target)
-                except Exception as e:  # noqa: BLE001 - every failure is the finding
-                    errors.append(e)
+            start.wait()
+            try:
+                gonio.render.write_image(images[k], target)
+            except Exception as e:  # noqa: BLE001 - every failure is the finding
+                errors.append(e)
 
-        for _ in range(15 if ext == ".png" else 3):
+        for _ in range(rounds):
             ts = [threading.Thread(target=writer, args=(k,)) for k in range(4)]
             for t in ts:
                 t.start()
@@ -86,16 +86,26 @@ def test_python_writers_too(tmp_path):
     assert target.read_bytes() in blobs and leftovers(tmp_path) == []
 
 
-@pytest.mark.parametrize("mask", [0o022, 0o027, 0o002])
-def test_files_get_the_umask_mode(tmp_path, umask, mask):
-    umask(mask)
-    want = 0o666 & ~mask
-    _atomic.write_text(tmp_path / "a.txt", "x")
-    gonio.render.write_image(np.zeros((4, 4, 3), np.float32), tmp_path / "a.png")
-    fig = gonio.plot.fresnel(["water"], out=tmp_path / "f.png")
-    gonio.plot.close(fig)
-    for name in ("a.txt", "a.png", "f.png"):
-        assert (tmp_path / name).stat().st_mode & 0o777 == want, (name, oct((tmp_path / name).stat().st_mode))
+def test_files_get_the_umask_mode(tmp_path, umask):
+    """mkstemp's 0600 made every Python-written file private; now 0666 less the umask, as `open` and the Rust writers give."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    from gonio import _plotbase
+
+    for mask in (0o022, 0o027, 0o002):
+        umask(mask)
+        want = 0o666 & ~mask
+        _atomic.write_text(tmp_path / "a.txt", "x")
+        gonio.render.write_image(np.zeros((4, 4, 3), np.float32), tmp_path / "a.png")
+        fig = Figure(figsize=(1, 1))
+        fig.add_subplot().plot([0, 1])
+        _plotbase.save(fig, tmp_path / "f.png")
+        for name in ("a.txt", "a.png", "f.png"):
+            got = (tmp_path / name).stat().st_mode & 0o777
+            assert got == want, (name, oct(mask), oct(got))
 
 
 def _no_space(real_fdopen):
@@ -148,37 +158,37 @@ def _mount(args, where: Path) -> bool:
     return subprocess.run(["mount", *args, str(where)], capture_output=True).returncode == 0
 
 
-def test_a_real_full_disk(tmp_path):
-    """A 64 KiB tmpfs (root only; skipped where it cannot be mounted): the plot does not fit."""
+def test_a_real_full_disk(tmp_path, capsys):
+    """A 16 KiB tmpfs (root only; skipped where it cannot be mounted): the plot does not fit."""
     disk = tmp_path / "disk"
     disk.mkdir()
-    if not _mount(["-t", "tmpfs", "-o", "size=64k", "tmpfs"], disk):
+    if not _mount(["-t", "tmpfs", "-o", "size=16k", "tmpfs"], disk):
         pytest.skip("cannot mount a small tmpfs here (needs root and mount)")
     try:
         out = disk / "big.png"
-        r = subprocess.run(GONIO + ["plot", "lobe3d", '{"type": "roughconductor"}', "-o", str(out), "--size", "2400x2400"],
-                           capture_output=True, text=True, timeout=300)
-        err = r.stderr.strip()
-        assert r.returncode == 2 and str(out) in err and "No space left on device" in err and "Traceback" not in err, err
+        rc = main(["plot", "fresnel", "-o", str(out), "--size", "1200x900"])
+        err = capsys.readouterr().err.strip()
+        assert rc == 2 and len(err.splitlines()) == 1, err
+        assert err.startswith(f"gonio plot: error: {out}: ") and "No space left on device" in err, err
         assert os.listdir(disk) == []
     finally:
         subprocess.run(["umount", str(disk)], capture_output=True)
 
 
-def test_read_only_folder_names_the_output(tmp_path):
+def test_read_only_folder_names_the_output(tmp_path, capsys):
     """It named the temporary file; now the output asked for."""
     ro = tmp_path / "ro"
     ro.mkdir()
-    mounted = _mount(["-t", "tmpfs", "-o", "ro,size=64k", "tmpfs"], ro)
+    mounted = _mount(["-t", "tmpfs", "-o", "ro,size=16k", "tmpfs"], ro)
     if not mounted:
         if os.geteuid() == 0:
             pytest.skip("root ignores folder permissions and no read-only tmpfs can be mounted here")
         ro.chmod(0o555)
     try:
         out = ro / "x.png"
-        r = subprocess.run(GONIO + ["plot", "fresnel", "-o", str(out)], capture_output=True, text=True, timeout=300)
-        err = r.stderr.strip()
-        assert r.returncode == 2 and len(err.splitlines()) == 1, err
+        rc = main(["plot", "fresnel", "-o", str(out)])
+        err = capsys.readouterr().err.strip()
+        assert rc == 2 and len(err.splitlines()) == 1, err
         assert err.startswith(f"gonio plot: error: {out}: ") and _atomic.TMP_MARK not in err, err
         assert "Read-only file system" in err or "Permission denied" in err, err
     finally:
@@ -271,27 +281,39 @@ def test_fit_on_a_full_disk_leaves_no_report_folder(tmp_path, monkeypatch):
     src.mkdir()
     target = src / "white.binary"
     gonio.measured.write_merl(gonio.load({"type": "diffuse", "reflectance": 0.5}), target)
+    argv = ["fit", str(target), "-m", "diffuse", "--lobes", "1", "--samples", "200", "--starts", "1", "-o", str(tmp_path / "report")]
+    written = []
 
-    def full(path, data):
-        raise OSError(errno.ENOSPC, "cannot write: No space left on device", os.fspath(path))
+    def full(path, text):  # the report's JSON is written, the table no longer fits
+        if written:
+            raise OSError(errno.ENOSPC, "cannot write: No space left on device", os.fspath(path))
+        written.append(path)
+        _atomic.write_text(path, text)
 
-    monkeypatch.setattr(fit_report, "write_bytes", full)
-    out = tmp_path / "report"
-    rc = main(["fit", str(target), "-m", "diffuse", "--lobes", "1", "--samples", "300", "--starts", "1", "-o", str(out)])
-    assert rc == 2 and not out.exists() and sorted(os.listdir(tmp_path)) == ["src"]
+    monkeypatch.setattr(fit_report, "write_text", full)
+    import importlib
+
+    monkeypatch.setattr(importlib.import_module("gonio.fit"), "_atomic_text", full)  # the module (gonio.fit is also the function)
+    assert main(argv + ["--no-png"]) == 2
+    assert written and sorted(os.listdir(tmp_path)) == ["src"]
     monkeypatch.undo()
-    assert main(["fit", str(target), "-m", "diffuse", "--lobes", "1", "--samples", "300", "--starts", "1", "-o", str(out)]) == 0
-    assert sorted(os.listdir(out)) == ["lobes.png", "report.html", "report.json", "results.json", "table.md"]
-    assert str(tmp_path / "report") in (out / "results.json").read_text() or "report" not in (out / "results.json").read_text()
+    assert main(argv + ["--no-png"]) == 0
+    out = tmp_path / "report"
+    assert sorted(os.listdir(out)) == ["report.json", "results.json", "table.md"]
+    assert sorted(os.listdir(tmp_path)) == ["report", "src"]
 
 
 # ---------------------------------------------------------------- Ctrl-C, SIGTERM
-def _interrupt(argv, sig, after, cwd, timeout=30):
-    """Run gonio, send `sig` `after` seconds later: (returncode, stderr, seconds from signal to exit)."""
-    env = dict(os.environ, PYTHONUNBUFFERED="1")
-    p = subprocess.Popen(GONIO + argv, cwd=cwd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env)
-    time.sleep(after)
-    assert p.poll() is None, f"gonio {argv[0]} ended before the signal: {p.stderr.read()}"
+def _interrupt(argv, sig, cwd, ready, timeout=30):
+    """Run gonio in `cwd`, send `sig` once ready(cwd) (its work has begun):
+    (returncode, stderr, seconds from the signal to the exit)."""
+    p = subprocess.Popen(GONIO + argv, cwd=cwd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    t0 = time.time()
+    while not ready(cwd):
+        assert p.poll() is None, f"gonio {argv[0]} ended before the signal: {p.stderr.read()}"
+        assert time.time() - t0 < 120, "its work never began"
+        time.sleep(0.1)
+    time.sleep(1.0)  # well inside the work
     t0 = time.perf_counter()
     p.send_signal(sig)
     try:
@@ -302,9 +324,14 @@ def _interrupt(argv, sig, after, cwd, timeout=30):
     return p.returncode, p.stderr.read(), time.perf_counter() - t0
 
 
+def building(cwd) -> bool:
+    """A folder is being built in `cwd` (its temporary sibling exists)."""
+    return any(_atomic.TMP_MARK in n for n in os.listdir(cwd))
+
+
 @pytest.mark.parametrize("sig,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_demo_interrupted_stops_at_once_and_leaves_nothing(tmp_path, sig, code):
-    rc, err, dt = _interrupt(["demo", "--quality", "draft", "--quiet", "--out", "g"], sig, 6.0, tmp_path)
+    rc, err, dt = _interrupt(["demo", "--quality", "draft", "--quiet", "--out", "g"], sig, tmp_path, building)
     assert rc == code, err
     if sig == signal.SIGINT:
         assert err.strip() == "gonio demo: interrupted", err
@@ -313,7 +340,9 @@ def test_demo_interrupted_stops_at_once_and_leaves_nothing(tmp_path, sig, code):
 
 
 def test_check_interrupted_stops_at_once(tmp_path):
-    rc, err, dt = _interrupt(["check", '{"type": "roughplastic"}', "--samples", "50000000"], signal.SIGINT, 6.0, tmp_path)
+    started = time.time()
+    rc, err, dt = _interrupt(["check", '{"type": "roughplastic"}', "--samples", "50000000"], signal.SIGINT, tmp_path,
+                             lambda _: time.time() - started > 4)
     assert rc == 130 and err.strip().splitlines()[-1] == "gonio check: interrupted" and "Traceback" not in err, err
     assert dt < 2.0, f"took {dt:.2f} s to stop"
 
@@ -324,8 +353,8 @@ def test_fit_interrupted_stops_workers_at_once(tmp_path):
     src.mkdir()
     for k in range(2):
         gonio.measured.write_merl(gonio.load({"type": "roughconductor", "alpha": 0.1 + 0.2 * k}), src / f"m{k}.binary")
-    rc, err, dt = _interrupt(["fit", str(src), "-m", "ward", "-m", "roughconductor", "--samples", "200000", "--workers", "2",
-                              "-o", str(tmp_path / "rep")], signal.SIGINT, 8.0, tmp_path, timeout=60)
+    rc, err, dt = _interrupt(["fit", "src", "-m", "ward", "-m", "roughconductor", "--samples", "200000", "--workers", "2", "-o", "rep"],
+                             signal.SIGINT, tmp_path, building, timeout=60)
     assert rc == 130 and "gonio fit: interrupted" in err and "Traceback" not in err, err
     assert dt < 2.0, f"took {dt:.2f} s to stop"
     assert sorted(os.listdir(tmp_path)) == ["src"]

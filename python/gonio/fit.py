@@ -630,8 +630,9 @@ def _init_worker():
 def _stop_workers(ex) -> None:
     """Cancel what has not started and end the running fits now (Ctrl-C, an error):
     `shutdown` alone waits for every running fit to finish."""
+    # the processes, before shutdown forgets them (Python < 3.14 has no terminate_workers())
+    procs = list((getattr(ex, "_processes", None) or {}).values())
     ex.shutdown(wait=False, cancel_futures=True)
-    procs = list((getattr(ex, "_processes", None) or {}).values())  # Python < 3.14 has no terminate_workers()
     for p in procs:
         p.terminate()
     for p in procs:
@@ -669,48 +670,57 @@ def _fit_all(targets, models, metric, lobes, starts, samples, fixed, report_dir,
         from tqdm.auto import tqdm
         bar = tqdm(total=len(jobs), desc="fits", unit="fit")
     results: list = [None] * len(jobs)
-    if scheduler is not None:
-        from dask.distributed import Client, as_completed
-        client = scheduler if isinstance(scheduler, Client) else Client(scheduler)
-        futs = []
-        try:
-            futs = client.map(_job, jobs, pure=False)
-            index = {f.key: i for i, f in enumerate(futs)}
-            for f in as_completed(futs):
-                results[index[f.key]] = f.result()
-                if bar is not None:
-                    bar.update(1)
-        except BaseException:
-            client.cancel(futs)
-            raise
-        finally:
-            if client is not scheduler:
-                client.close()
-    else:
-        import concurrent.futures as cf
-        import multiprocessing as mp
-        workers = workers or os.cpu_count() or 1
-        if workers == 1 or len(jobs) == 1:
-            for i, j in enumerate(jobs):
-                results[i] = _job(j)
-                if bar is not None:
-                    bar.update(1)
+
+    def done(i, r):
+        results[i] = r
+        if bar is not None:
+            bar.update(1)
+
+    try:
+        if scheduler is not None:
+            _on_dask(jobs, scheduler, done)
         else:
-            ex = cf.ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=mp.get_context("spawn"),
-                                        initializer=_init_worker)
-            try:
-                futs = {ex.submit(_job, j): i for i, j in enumerate(jobs)}
-                for f in cf.as_completed(futs):
-                    results[futs[f]] = f.result()
-                    if bar is not None:
-                        bar.update(1)
-            except BaseException:
-                _stop_workers(ex)
-                raise
-            ex.shutdown()
-    if bar is not None:
-        bar.close()
+            workers = workers or os.cpu_count() or 1
+            if workers == 1 or len(jobs) == 1:
+                for i, j in enumerate(jobs):
+                    done(i, _job(j))
+            else:
+                _on_pool(jobs, workers, done)
+    finally:
+        if bar is not None:
+            bar.close()
     return results
+
+
+def _on_dask(jobs, scheduler, done) -> None:
+    from dask.distributed import Client, as_completed
+    client = scheduler if isinstance(scheduler, Client) else Client(scheduler)
+    futs = []
+    try:
+        futs = client.map(_job, jobs, pure=False)
+        index = {f.key: i for i, f in enumerate(futs)}
+        for f in as_completed(futs):
+            done(index[f.key], f.result())
+    except BaseException:
+        client.cancel(futs)
+        raise
+    finally:
+        if client is not scheduler:
+            client.close()
+
+
+def _on_pool(jobs, workers, done) -> None:
+    import concurrent.futures as cf
+    import multiprocessing as mp
+    ex = cf.ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=mp.get_context("spawn"), initializer=_init_worker)
+    try:
+        futs = {ex.submit(_job, j): i for i, j in enumerate(jobs)}
+        for f in cf.as_completed(futs):
+            done(futs[f], f.result())
+    except BaseException:
+        _stop_workers(ex)
+        raise
+    ex.shutdown()
 
 
 def table(results: Sequence[dict], metric: str = "rms") -> str:
