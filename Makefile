@@ -58,9 +58,10 @@ fuzz:
 	@rustup toolchain list | grep -q nightly || rustup toolchain install nightly --profile minimal
 	fuzz/run.sh $(FUZZ_SECONDS) $(FUZZ_TARGETS)
 
-# The explorer server under load: 16 clients on loopback for 30 s, no request may fail.
+# The explorer server under load: 16 clients on loopback for 30 s, no request may fail,
+# beside 70 slow-header connections and 8 clients asking for the heaviest spheres.
 explore-load: build
-	$(PY) benchmarks/explore_load.py --clients 16 --seconds 30
+	$(PY) benchmarks/explore_load.py --clients 16 --slow 70 --heavy 8 --seconds 30
 
 # schemathesis against the explorer's OpenAPI schema, long: its coverage phase
 # (every boundary and type variant of every field) and 500 generated requests per route.

@@ -208,3 +208,33 @@ def test_core_functions_that_read_rows_refuse_fortran_order():
     b = gonio.load({"type": "diffuse"})
     with pytest.raises(ValueError, match="'wi' must be a C-contiguous array"):
         b._core._eval_scalar_loop(w, np.ascontiguousarray(w))
+
+
+def _misaligned(a: np.ndarray) -> np.ndarray:
+    """A copy of float32 `a` whose data starts one byte past an aligned address."""
+    buf = np.zeros(a.nbytes + 1, np.uint8)
+    m = np.frombuffer(buf.data, dtype=a.dtype, count=a.size, offset=1).reshape(a.shape)
+    m[...] = a
+    assert not m.flags.aligned and m.flags.c_contiguous
+    return m
+
+
+def test_misaligned_arrays():
+    """Issue #19: a misaligned float32 array gave numpy's TypeError 'The given array
+    is not contiguous or is misaligned', naming no argument. The core now names
+    it; the Python API copies such an array and gives the same numbers."""
+    b = gonio.load(MODELS[1])
+    rng = np.random.default_rng(3)
+    wi, wo = _dirs(rng, 50), _dirs(rng, 50)
+    u = rng.random((50, 3), dtype=np.float32)
+    for name, call in (("wi", lambda: b._core.eval(_misaligned(wi), wo, False)),
+                       ("wo", lambda: b._core.eval(wi, _misaligned(wo), False)),
+                       ("wo", lambda: b._core.pdf(wi, _misaligned(wo), False)),
+                       ("u", lambda: b._core.sample(wo, _misaligned(u), False)),
+                       ("cos_theta_i", lambda: gonio._core.fresnel_dielectric(_misaligned(np.ones(5)), 1.5))):
+        with pytest.raises(TypeError) as e:
+            call()
+        assert f"'{name}'" in str(e.value) and "misaligned" in str(e.value), str(e.value)
+    assert np.array_equal(b.eval(_misaligned(wi), _misaligned(wo)), b.eval(wi, wo))
+    assert np.array_equal(b.pdf(_misaligned(wi), wo), b.pdf(wi, wo))
+    assert np.array_equal(b.sample(_misaligned(wo), _misaligned(u)).wi, b.sample(wo, u).wi)

@@ -98,6 +98,12 @@ def test_non_finite_in_every_route(client):
     assert r.status_code == 422 and "interface.eta" in r.text
 
 
+def test_deeply_nested_json_is_a_4xx(client):
+    for body in ("[" * 100_000 + "]" * 100_000, '{"bsdf": ' * 50_000 + "1" + "}" * 50_000):
+        r = client.post("/api/polar", content=body, headers={"content-type": "application/json"})
+        assert 400 <= r.status_code < 500, r.text[:200]
+
+
 # ------------------------------------------------------------------ cross-origin writes
 def test_cross_origin_upload_refused_and_nothing_stored(client):
     files = client.app_.state.files

@@ -36,8 +36,11 @@ def as_directions(x: Any, name: str) -> np.ndarray:
         raise TypeError(f"'{name}' must be a float32 or float64 array of shape (..., 3), got dtype {a.dtype}")
     if a.ndim == 0 or a.shape[-1] != 3:
         raise ValueError(f"'{name}' must have shape (..., 3), got shape {a.shape}")
-    # A Fortran-ordered (N, 3) array keeps its layout: the core reads its columns in place.
+    # A Fortran-ordered (N, 3) array keeps its layout: the core reads its columns in place;
+    # a misaligned view (numpy.frombuffer at an odd offset) is copied, as the core reads only aligned data.
     a = np.asarray(a, dtype=np.float32, order="K")
+    if not a.flags.aligned:
+        return np.array(a, order="C")
     return a if a.flags.c_contiguous or (a.ndim == 2 and a.flags.f_contiguous) else np.ascontiguousarray(a)
 
 
@@ -45,7 +48,7 @@ def _ready(x: Any) -> bool:
     """Already what the core takes, read in place: a float32 (N, 3) array in C order
     (rows) or Fortran order (columns, such as the transpose of a (3, N) array)."""
     return (type(x) is np.ndarray and x.ndim == 2 and x.dtype == np.float32 and x.shape[1] == 3
-            and (x.flags.c_contiguous or x.flags.f_contiguous))
+            and (x.flags.c_contiguous or x.flags.f_contiguous) and x.flags.aligned)
 
 
 def _pair(a: np.ndarray, b: np.ndarray, na: str, nb: str):

@@ -113,13 +113,24 @@ fn as_vec3s_mut(a: &mut [f32]) -> &mut [[f32; 3]] {
     unsafe { std::slice::from_raw_parts_mut(a.as_mut_ptr() as *mut [f32; 3], a.len() / 3) }
 }
 
+/// The data of a contiguous array in place, or a TypeError that names the
+/// argument (numpy's own "not contiguous or is misaligned" names none): a view
+/// at an odd byte offset (`numpy.frombuffer(buf, offset=1)`) cannot be read as
+/// floats in place.
+pub(crate) fn data_of<'a, T: numpy::Element, D: numpy::ndarray::Dimension>(a: &'a numpy::PyReadonlyArray<'_, T, D>, name: &str) -> PyResult<&'a [T]> {
+    a.as_slice().map_err(|_| {
+        let why = if a.is_aligned() { "is not contiguous" } else { "is misaligned (its data does not start at a multiple of the element size)" };
+        PyTypeError::new_err(format!("'{name}' {why}: pass an aligned, contiguous copy (numpy.array(x, copy=True))"))
+    })
+}
+
 /// The data of an (N, k) array in C order. `as_slice` alone also accepts a
 /// Fortran-ordered array and would hand its columns over as if they were rows.
 pub(crate) fn c_rows<'a, T: numpy::Element>(a: &'a PyReadonlyArray2<'_, T>, name: &str) -> PyResult<&'a [T]> {
     if !a.is_c_contiguous() {
         return Err(PyValueError::new_err(format!("'{name}' must be a C-contiguous array (numpy.ascontiguousarray)")));
     }
-    Ok(a.as_slice()?)
+    data_of(a, name)
 }
 
 /// An (N, 3) float32 array as the batch reads it, in place: rows if it is
@@ -127,10 +138,10 @@ pub(crate) fn c_rows<'a, T: numpy::Element>(a: &'a PyReadonlyArray2<'_, T>, name
 fn vecs<'a>(a: &'a PyReadonlyArray2<'_, f32>, name: &str) -> PyResult<batch::Vecs<'a>> {
     let n = a.shape()[0];
     if a.is_c_contiguous() {
-        return Ok(batch::Vecs::Rows(as_vec3s(a.as_slice()?)));
+        return Ok(batch::Vecs::Rows(as_vec3s(data_of(a, name)?)));
     }
     if a.is_fortran_contiguous() {
-        let d = a.as_slice()?;
+        let d = data_of(a, name)?;
         return Ok(batch::Vecs::cols(&d[..n], &d[n..2 * n], &d[2 * n..3 * n]));
     }
     Err(PyValueError::new_err(format!("'{name}' must be contiguous (C or Fortran order)")))
@@ -421,14 +432,14 @@ fn map1(a: &[f64], f: impl Fn(f64) -> f64) -> Vec<f64> {
 /// Unpolarized dielectric reflectance R(cos θi, η) (η = η_int/η_ext; cos θi < 0: from inside).
 #[pyfunction]
 fn fresnel_dielectric<'py>(py: Python<'py>, cos_theta_i: PyReadonlyArray1<'py, f64>, eta: f64) -> PyResult<Bound<'py, PyArray1<f64>>> {
-    let v = map1(cos_theta_i.as_slice()?, |c| fresnel::dielectric(c as f32, eta as f32).0 as f64);
+    let v = map1(data_of(&cos_theta_i, "cos_theta_i")?, |c| fresnel::dielectric(c as f32, eta as f32).0 as f64);
     Ok(PyArray1::from_vec(py, v))
 }
 
 /// (Rs, Rp) of a dielectric interface.
 #[pyfunction]
 fn fresnel_dielectric_polarized<'py>(py: Python<'py>, cos_theta_i: PyReadonlyArray1<'py, f64>, eta: f64) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
-    let c = cos_theta_i.as_slice()?;
+    let c = data_of(&cos_theta_i, "cos_theta_i")?;
     let (rs, rp): (Vec<f64>, Vec<f64>) = c.iter().map(|&x| {
         let (a, b) = fresnel::dielectric_polarized(x as f32, eta as f32);
         (a as f64, b as f64)
@@ -439,14 +450,14 @@ fn fresnel_dielectric_polarized<'py>(py: Python<'py>, cos_theta_i: PyReadonlyArr
 /// Signed cosine of the refracted direction (0 under total internal reflection).
 #[pyfunction]
 fn fresnel_cos_theta_t<'py>(py: Python<'py>, cos_theta_i: PyReadonlyArray1<'py, f64>, eta: f64) -> PyResult<Bound<'py, PyArray1<f64>>> {
-    let v = map1(cos_theta_i.as_slice()?, |c| fresnel::dielectric(c as f32, eta as f32).1 as f64);
+    let v = map1(data_of(&cos_theta_i, "cos_theta_i")?, |c| fresnel::dielectric(c as f32, eta as f32).1 as f64);
     Ok(PyArray1::from_vec(py, v))
 }
 
 /// (Rs, Rp) of a conductor with complex IOR η + i k.
 #[pyfunction]
 fn fresnel_conductor_polarized<'py>(py: Python<'py>, cos_theta_i: PyReadonlyArray1<'py, f64>, eta: f64, k: f64) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
-    let c = cos_theta_i.as_slice()?;
+    let c = data_of(&cos_theta_i, "cos_theta_i")?;
     let (rs, rp): (Vec<f64>, Vec<f64>) = c.iter().map(|&x| {
         let (a, b) = fresnel::conductor_polarized(x as f32, eta as f32, k as f32);
         (a as f64, b as f64)
@@ -457,7 +468,7 @@ fn fresnel_conductor_polarized<'py>(py: Python<'py>, cos_theta_i: PyReadonlyArra
 /// Schlick's approximation.
 #[pyfunction]
 fn fresnel_schlick<'py>(py: Python<'py>, cos_theta_i: PyReadonlyArray1<'py, f64>, f0: f64) -> PyResult<Bound<'py, PyArray1<f64>>> {
-    let v = map1(cos_theta_i.as_slice()?, |c| fresnel::schlick(c as f32, f0 as f32) as f64);
+    let v = map1(data_of(&cos_theta_i, "cos_theta_i")?, |c| fresnel::schlick(c as f32, f0 as f32) as f64);
     Ok(PyArray1::from_vec(py, v))
 }
 

@@ -56,7 +56,8 @@ def _finite_float(text: str) -> float:
 
 def non_finite_field(body: bytes) -> tuple[list, str] | None:
     """(location, token) of the first NaN / ±Infinity / overflowing number of a
-    JSON body, or None (also for a body that is not JSON: FastAPI answers that)."""
+    JSON body, or None (also for a body that is not JSON: FastAPI answers that).
+    RecursionError for JSON nested deeper than Python's recursion limit."""
     try:
         json.loads(body, parse_constant=_refuse_constant, parse_float=_finite_float)
         return None
@@ -168,7 +169,11 @@ class Guard:
         except TimeoutError:
             return await reject(send, 408, f"the request body did not arrive within {self.limits.body_timeout:g} s")
         if body and not upload:
-            bad = non_finite_field(bytes(body))
+            try:
+                bad = non_finite_field(bytes(body))
+            except RecursionError:
+                # json.loads itself would give up the same way, in the app: a 500
+                return await reject(send, 400, "the JSON body is nested too deep")
             if bad is not None:
                 loc, token = bad
                 field = ".".join(str(p) for p in loc) or "the body"
