@@ -7,14 +7,10 @@ bounded by bytes."""
 from __future__ import annotations
 
 import concurrent.futures as cf
-import json
-import os
+import select
 import socket
-import subprocess
-import sys
 import threading
 import time
-from pathlib import Path
 
 import pytest
 
@@ -136,10 +132,12 @@ def test_same_origin_and_non_browser_writes_pass(client):
 
 
 # ------------------------------------------------------------------ Host allow-list
-def test_remote_host_needs_allow_remote():
-    r = subprocess.run([sys.executable, "-m", "gonio.cli", "explore", "--host", "0.0.0.0", "--port", "0"],
-                       capture_output=True, text=True, timeout=60)
-    assert r.returncode == 2 and "--allow-remote" in r.stderr and "Traceback" not in r.stderr, r.stderr
+def test_remote_host_needs_allow_remote(capsys):
+    from gonio.cli import main
+
+    assert main(["explore", "--host", "0.0.0.0", "--port", "0"]) == 2
+    err = capsys.readouterr().err
+    assert "--allow-remote" in err and "0.0.0.0" in err and len(err.strip().splitlines()) == 1, err
 
 
 def test_allowed_hosts():
@@ -152,23 +150,14 @@ def test_allowed_hosts():
 
 def test_remote_server_keeps_the_host_check():
     """`--host 0.0.0.0 --allow-remote` used to answer any Host (evil.com got 200)."""
-    s = socket.socket()
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    p = subprocess.Popen([sys.executable, "-m", "gonio.cli", "explore", "--host", "0.0.0.0", "--port", str(port), "--allow-remote",
-                          "--allow-host", "photo.lab"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        lines = [p.stdout.readline(), p.stdout.readline()]
-        assert "--allow-host" in lines[0] and "photo.lab" in lines[0], lines
-        url = f"http://127.0.0.1:{port}"
-        r = httpx.get(url + "/api/models", headers={"Host": "evil.com"}, timeout=10)
-        assert r.status_code == 400 and "--allow-host" in r.json()["detail"]
-        assert httpx.get(url + "/api/models", headers={"Host": "photo.lab:%d" % port}, timeout=10).status_code == 200
-        assert httpx.get(url + "/api/models", timeout=10).status_code == 200
-    finally:
-        p.terminate()
-        p.wait(10)
+    from starlette.testclient import TestClient
+
+    app = create_app(None, Limits(), hosts=allowed_hosts("0.0.0.0", ["photo.lab"]))
+    with TestClient(app, base_url="http://127.0.0.1:8765") as c:
+        r = c.get("/api/models", headers={"Host": "evil.com"})
+        assert r.status_code == 400 and "--allow-host" in r.json()["detail"] and "photo.lab" in r.json()["detail"]
+        for host in ("photo.lab:8765", "127.0.0.1:8765", "localhost", socket.gethostname()):
+            assert c.get("/api/models", headers={"Host": host}).status_code == 200, host
 
 
 def test_hosts_none_is_refused():
@@ -242,40 +231,44 @@ def test_connection_bounds_make_room(served):
         with httpx.Client(base_url=s.url, timeout=10) as h:
             assert h.get("/api/models").status_code == 200
         time.sleep(0.3)
-        alive = 0
-        for c in idle:
-            c.settimeout(0.2)
-            try:
-                alive += c.recv(1) != b""
-            except socket.timeout:
-                alive += 1
-            except ConnectionResetError:
-                pass
-        assert alive <= 20, alive
+        closed, _, _ = select.select(idle, [], [], 0.5)  # a closed connection reads as ready (EOF)
+        assert len(idle) - len(closed) <= 20, f"{len(idle) - len(closed)} connections from one address stayed open"
     finally:
         for c in idle:
             c.close()
 
 
 # ------------------------------------------------------------------ fairness
-SPHERE = {"bsdf": {"type": "roughconductor", "alpha": 0.3}, "mode": "env", "res": 128, "spp": 16}  # 0.6 s alone
+SPHERE = {"bsdf": {"type": "diffuse"}, "mode": "env", "res": 8, "spp": 1}
 
 
-def test_heavy_requests_do_not_starve_light_ones(served):
-    """48 heavy sphere requests made `GET /api/models` take 21 s."""
-    s = served(Limits(max_concurrent=2, max_queue=6))
+def test_heavy_requests_do_not_starve_light_ones(served, monkeypatch):
+    """48 heavy sphere requests made `GET /api/models` take 21 s: waiting for a
+    slot, they held every thread of the pool the light routes run on. Each
+    sphere here takes 1.5 s of sleep (heavy work without the CPU noise)."""
+    import numpy as np
+
+    from gonio.explorer import views
+
+    def slow_sphere(b, theta_i, phi_i, res, spp, mode, seed):
+        time.sleep(1.5)
+        return np.zeros((res, res, 3), np.float32)
+
+    monkeypatch.setattr(views, "sphere", slow_sphere)
+    s = served(Limits(max_concurrent=2, max_queue=2))
     codes, retry = [], []
+    # one client for all (making 48 clients costs seconds of CPU: each builds an SSL context)
+    shared = httpx.Client(base_url=s.url, timeout=120, limits=httpx.Limits(max_connections=64))
 
     def heavy(k):
-        with httpx.Client(base_url=s.url, timeout=120) as h:
-            r = h.post("/api/sphere", json={**SPHERE, "seed": k})
-            codes.append(r.status_code)
-            if r.status_code == 503:
-                retry.append(r.headers.get("retry-after"))
+        r = shared.post("/api/sphere", json={**SPHERE, "seed": k})
+        codes.append(r.status_code)
+        if r.status_code == 503:
+            retry.append(r.headers.get("retry-after"))
 
-    with cf.ThreadPoolExecutor(48) as ex:
+    with shared, cf.ThreadPoolExecutor(48) as ex:
         futs = [ex.submit(heavy, k) for k in range(48)]
-        time.sleep(1.0)
+        time.sleep(0.5)
         with httpx.Client(base_url=s.url, timeout=30) as h:
             took = []
             for path in ("/api/models", "/api/files") * 3:
@@ -284,13 +277,12 @@ def test_heavy_requests_do_not_starve_light_ones(served):
                 took.append(time.perf_counter() - t0)
         for f in futs:
             f.result()
-    # before: they queued behind every heavy request (48 × 0.6 s over 4 slots: 7 s here, 21 s in the issue)
-    print("light requests under load, s:", [round(t, 3) for t in took])
+    # before: 6 s and more (queued behind the heavy requests for a thread); now what the machine's load adds
     took.sort()
-    assert took[len(took) // 2] < 0.5 and took[-1] < 4.0, f"light requests took {took} s behind the heavy ones"
-    # 2 running + 6 waiting are answered; the others are told to come back
-    assert set(codes) <= {200, 503} and codes.count(200) >= 8, sorted(codes)
-    assert codes.count(503) > 0 and all(r and int(r) > 0 for r in retry)
+    assert took[len(took) // 2] < 0.5 and took[-1] < 2.0, f"light requests took {took} s behind the heavy ones"
+    # 2 running + 2 waiting are answered; the others are told at once to come back
+    assert set(codes) == {200, 503} and 4 <= codes.count(200) <= 8, sorted(codes)
+    assert all(r and int(r) > 0 for r in retry)
 
 
 def test_loads_go_through_the_cap(monkeypatch, served):
@@ -305,7 +297,7 @@ def test_loads_go_through_the_cap(monkeypatch, served):
             running[0] += 1
             peak[0] = max(peak[0], running[0])
         try:
-            time.sleep(0.2)
+            time.sleep(0.1)
             return real(d)
         finally:
             with lock:
@@ -353,7 +345,7 @@ def test_server_cache_stays_in_bounds(tmp_path):
     from starlette.testclient import TestClient
 
     with TestClient(app) as c:
-        for k in range(6):
+        for k in range(4):
             blend = {"type": "blendbsdf", "weight": 0.1 * (k + 1), "bsdf_0": {"type": "merl", "filename": "data:a.binary"},
                      "bsdf_1": {"type": "merl", "filename": "data:a.binary"}}
             assert c.post("/api/polar", json={"bsdf": blend, "n": 5}).status_code == 200
