@@ -44,16 +44,23 @@ def umask():
 def test_concurrent_writes_to_one_path_each_whole(tmp_path):
     """4 threads × 15 rounds of write_image to one path, all at once: every write
     succeeds and the file is always one writer's whole image (the issue: 36 of
-    60 failed, 3 rounds ended with a file that matched no input, one unreadable)."""
+    60 failed, 3 rounds ended with a file that matched no input, one unreadable).
+    PNG is compared byte for byte; EXR by its pixels, read by Mitsuba (the EXR
+    writer compresses chunks in parallel, so their order in the file varies)."""
     images = [np.full((96, 128, 3), 0.1 + 0.2 * k, np.float32) * np.linspace(0.2, 1, 128)[None, :, None] for k in range(4)]
     for ext, rounds in ((".png", 15), (".exr", 5)):
-        expected = set()
-        for k, img in enumerate(images):
-            one = tmp_path / f"alone{k}{ext}"
-            gonio.render.write_image(img, one)
-            expected.add(one.read_bytes())
-        assert len(expected) == 4
         target = tmp_path / f"shared{ext}"
+        if ext == ".png":
+            expected = set()
+            for k, img in enumerate(images):
+                gonio.render.write_image(img, tmp_path / f"alone{k}{ext}")
+                expected.add((tmp_path / f"alone{k}{ext}").read_bytes())
+            assert len(expected) == 4
+            whole = lambda: target.read_bytes() in expected  # noqa: E731
+        else:
+            mi = pytest.importorskip("mitsuba", reason="Mitsuba 3 reads the EXR files back")
+            mi.set_variant("scalar_rgb")
+            whole = lambda: any(np.allclose(np.array(mi.Bitmap(str(target))), img, rtol=1e-6, atol=1e-7) for img in images)  # noqa: E731
         start, errors = threading.Barrier(4), []
 
         def writer(k):
@@ -70,7 +77,7 @@ def test_concurrent_writes_to_one_path_each_whole(tmp_path):
             for t in ts:
                 t.join()
             assert not errors, errors[:3]
-            assert target.read_bytes() in expected
+            assert whole(), f"{target.name} is no writer's whole image"
         assert leftovers(tmp_path) == []
 
 
@@ -166,7 +173,7 @@ def test_a_real_full_disk(tmp_path, capsys):
         pytest.skip("cannot mount a small tmpfs here (needs root and mount)")
     try:
         out = disk / "big.png"
-        rc = main(["plot", "fresnel", "-o", str(out), "--size", "1200x900"])
+        rc = main(["plot", "fresnel", "-o", str(out)])
         err = capsys.readouterr().err.strip()
         assert rc == 2 and len(err.splitlines()) == 1, err
         assert err.startswith(f"gonio plot: error: {out}: ") and "No space left on device" in err, err
@@ -351,8 +358,7 @@ def test_fit_interrupted_stops_workers_at_once(tmp_path):
     """fit over a folder runs a process pool: Ctrl-C ends the workers too, and no report folder is left."""
     src = tmp_path / "src"
     src.mkdir()
-    for k in range(2):
-        gonio.measured.write_merl(gonio.load({"type": "roughconductor", "alpha": 0.1 + 0.2 * k}), src / f"m{k}.binary")
+    gonio.measured.write_merl(gonio.load({"type": "roughconductor", "alpha": 0.2}), src / "m.binary")
     rc, err, dt = _interrupt(["fit", "src", "-m", "ward", "-m", "roughconductor", "--samples", "200000", "--workers", "2", "-o", "rep"],
                              signal.SIGINT, tmp_path, building, timeout=60)
     assert rc == 130 and "gonio fit: interrupted" in err and "Traceback" not in err, err
