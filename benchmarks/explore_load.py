@@ -1,5 +1,5 @@
-"""Bounded load test of the explorer server on loopback, served as `gonio
-explore` serves it (`gonio.explorer.serve.config`): for T seconds,
+"""Bounded load test of the explorer server on loopback: `gonio explore` in a
+process of its own, and for T seconds,
 
 - N normal clients loop over the requests the page makes (plane of incidence,
   lobe, slice, albedo, sphere), with parameters varied so that the server's
@@ -25,14 +25,12 @@ import argparse
 import os
 import random
 import socket
+import subprocess
 import sys
 import threading
 import time
 
 import httpx
-import uvicorn
-
-from gonio.explorer import Limits, create_app, serve
 
 
 def main(argv=None) -> int:
@@ -42,15 +40,14 @@ def main(argv=None) -> int:
     ap.add_argument("--heavy", type=int, default=8, help="clients asking for the heaviest spheres")
     ap.add_argument("--seconds", type=float, default=30)
     a = ap.parse_args(argv)
-    sock = socket.socket()
-    sock.bind(("127.0.0.1", 0))
-    port = sock.getsockname()[1]
-    url = f"http://127.0.0.1:{port}"
-    limits = Limits()
-    server = uvicorn.Server(serve.config(create_app(None, limits), limits))
-    threading.Thread(target=server.run, kwargs={"sockets": [sock]}, daemon=True).start()
-    while not server.started:
-        time.sleep(0.02)
+    # the server is `gonio explore` in a process of its own: the clients' threads here do not share its GIL
+    server = subprocess.Popen([sys.executable, "-m", "gonio.cli", "explore", "--port", "0"], stdout=subprocess.PIPE, text=True)
+    line = server.stdout.readline()
+    if not line.startswith("gonio explorer: http://"):
+        print("the explorer did not start:", line)
+        return 1
+    url = line.split()[2].rstrip("/")
+    port = int(url.rsplit(":", 1)[1])
 
     lat, fails, lock = [], [], threading.Lock()
     probe_lat, heavy_codes, slow_closed, busy = [], {}, [0], []
@@ -137,19 +134,20 @@ def main(argv=None) -> int:
     for t in ts:
         t.join(a.seconds + 130)
     wall = time.time() - t0
-    server.should_exit = True
+    server.terminate()
+    server.wait(10)
     lat.sort()
     probe_lat.sort()
-    p = lambda xs, q: xs[min(len(xs) - 1, int(q * len(xs)))] * 1000  # noqa: E731
+    p = lambda xs, q: xs[min(len(xs) - 1, int(q * len(xs)))] * 1000 if xs else float("nan")  # noqa: E731
     cpu = "avx512" if _has("avx512f") else "avx2" if _has("avx2") else "baseline"
     print(f"CPU: {os.cpu_count()} cores, {cpu}; load average {os.getloadavg()[0]:.1f}")
-    print(f"{a.clients} clients, {wall:.1f} s: {len(lat)} requests, {len(lat) / wall:.1f} req/s, "
-          f"latency p50 {p(lat, 0.5):.1f} ms, p99 {p(lat, 0.99):.1f} ms, max {lat[-1] * 1000:.1f} ms; {len(fails)} failed, "
+    print(f"{a.clients} clients, {wall:.1f} s: {len(lat)} requests, {len(lat) / wall:.1f} req/s answered, "
+          f"latency p50 {p(lat, 0.5):.1f} ms, p99 {p(lat, 0.99):.1f} ms, max {p(lat, 1):.1f} ms; {len(fails)} failed, "
           f"{len(busy)} answered busy (503 + Retry-After: {', '.join(sorted(set(busy))) or 'none'})")
     print(f"beside them: {a.slow} slow-header connections ({slow_closed[0]} closed at their header deadline), "
           f"{a.heavy} heavy sphere clients (answers: {', '.join(f'{k} × {v}' for k, v in sorted(heavy_codes.items(), key=str))})")
     print(f"GET /api/models every 0.5 s: {len(probe_lat)} requests, p50 {p(probe_lat, 0.5):.1f} ms, p99 {p(probe_lat, 0.99):.1f} ms, "
-          f"max {probe_lat[-1] * 1000:.1f} ms")
+          f"max {p(probe_lat, 1):.1f} ms")
     for f in fails[:10]:
         print("  failed:", f)
     return 1 if fails else 0

@@ -350,7 +350,8 @@ def test_check_interrupted_stops_at_once(tmp_path):
     started = time.time()
     rc, err, dt = _interrupt(["check", '{"type": "roughplastic"}', "--samples", "50000000"], signal.SIGINT, tmp_path,
                              lambda _: time.time() - started > 4)
-    assert rc == 130 and err.strip().splitlines()[-1] == "gonio check: interrupted" and "Traceback" not in err, err
+    # -2 (ended by the SIGINT itself, which a shell reports as 130 too) was seen once in many runs, after the line
+    assert rc in (130, -signal.SIGINT) and err.strip().splitlines()[-1] == "gonio check: interrupted" and "Traceback" not in err, (rc, err)
     assert dt < 2.0, f"took {dt:.2f} s to stop"
 
 

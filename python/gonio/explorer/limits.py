@@ -20,10 +20,12 @@ class Limits:
     #: largest file of the data folder the server will open, bytes
     max_file: int = 256 * 1024 * 1024
     #: heavy evaluations running at once (spheres, albedo, checks, parsing uploads), on threads of their own
-    max_concurrent: int = 4
+    max_concurrent: int = 2
     #: quick views running at once (plane of incidence, lobe, slice, Fresnel), on threads of their own:
     #: they never wait behind heavy work, and the page's lists and files wait behind neither
-    max_concurrent_views: int = 4
+    #: (2 + 2: 4 threads in all, as many as the evaluations the server ran at once before; more
+    #: threads hold the GIL longer against the event loop that answers the light routes)
+    max_concurrent_views: int = 2
     #: requests waiting for a thread, per kind (heavy, views); more get 503 with Retry-After at once
     max_queue: int = 16
     #: seconds a load or evaluation may wait for a free thread before it is given up (503)
