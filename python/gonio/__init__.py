@@ -16,10 +16,11 @@ from . import plot  # matplotlib is imported on first use
 from .check import Report, check
 from .reflectance import Albedo, AlbedoTable, albedo, albedo_table, bihemispherical_albedo, reflect
 from .fit import FitResult, fit
+from .fit_export import load_fit
 from . import bssrdf, btf, microsurface
 from .render import render
 
 __all__ = ["BSDF", "Lobe", "SampleRecord", "load", "models", "model", "describe", "fresnel", "geometry", "materials", "__version__",
-           "measured", "plot", "fit", "FitResult",
+           "measured", "plot", "fit", "FitResult", "load_fit",
            "protocol", "check", "Report", "albedo", "albedo_table", "bihemispherical_albedo", "reflect", "Albedo", "AlbedoTable",
            "bssrdf", "btf", "microsurface", "render", "simd_variant", "free_cached_memory"]

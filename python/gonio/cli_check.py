@@ -100,9 +100,9 @@ def _parse_input(text: str):
             d = json.load(f)
         except json.JSONDecodeError as e:
             raise ValueError(f"{t}: not valid JSON: {e}") from None
-    if not isinstance(d, dict):
-        raise ValueError(f"{t}: expected a JSON dictionary such as {{\"type\": \"diffuse\"}}, got {type(d).__name__}")
-    return "dict", d
+    from .fit_export import fit_params
+
+    return "dict", fit_params(d, where=t)   # a BSDF dictionary, or the material of a saved fit
 
 
 def sweep_cases(d: dict, n: int, max_cases: int) -> list[dict]:

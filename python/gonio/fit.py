@@ -636,15 +636,11 @@ def fit_many(targets: Sequence, models: Sequence, metric: str = "rms", lobes: in
         bar = tqdm(total=len(jobs), desc="fits", unit="fit")
     results: list = [None] * len(jobs)
     if scheduler is not None:
-        from dask.distributed import Client, as_completed
+        from dask.distributed import Client
         client = scheduler if isinstance(scheduler, Client) else Client(scheduler)
         try:
-            futs = client.map(_job, jobs, pure=False)
-            index = {f.key: i for i, f in enumerate(futs)}
-            for f in as_completed(futs):
-                results[index[f.key]] = f.result()
-                if bar is not None:
-                    bar.update(1)
+            from .fit_jobs import run_on_dask   # ships each target's bytes; reports are written here
+            results = run_on_dask(client, jobs, bar)
         finally:
             if client is not scheduler:
                 client.close()

@@ -1,8 +1,8 @@
-"""The report of a fit: JSON, a PNG of lobes (measured vs fit and their
-difference, four viewing directions) and an HTML page showing both.
-
-A rendered sphere (measured vs fit) is not part of the report yet: it needs
-the renderer, which lives on another branch.
+"""The report of a fit: report.json, the exports (fit_export: JSON, Mitsuba
+XML, glTF, OpenPBR, each with its own error), a PNG of lobes (measured vs fit
+and their difference, four viewing directions), rendered spheres (measured
+vs fit, side by side under an environment map, by gonio's renderer; the
+measured one through the `measured` BSDF) and an HTML page showing them.
 """
 
 from __future__ import annotations
@@ -73,39 +73,158 @@ def lobes_figure(measured, fitted, title: str = "", views=VIEWS_DEG, res: int = 
     return fig
 
 
-def save(result, report_dir, html: bool = True, png: bool = True) -> dict:
-    """Write report.json (+ lobes.png, report.html) for a FitResult."""
+# ----------------------------------------------------------------------------- rendered spheres
+
+def studio_envmap(height: int = 64) -> np.ndarray:
+    """A procedural lat-long studio (row 0 = zenith): a dim blue-grey sky over a
+    darker floor, a large warm soft box and a small bright strip light, so that
+    both rough and sharp lobes show a highlight. No data file needed."""
+    h, w = height, 2 * height
+    th = (np.arange(h) + 0.5) / h * np.pi
+    ph = (np.arange(w) + 0.5) / w * 2 * np.pi
+    T, P = np.meshgrid(th, ph, indexing="ij")
+    img = np.where((T < np.pi / 2)[..., None], [0.30, 0.34, 0.40], [0.08, 0.07, 0.06]) * np.ones((h, w, 3))
+    box = (np.abs(T - 0.75) < 0.32) & (np.abs(P - 4.1) < 0.45)
+    strip = (np.abs(T - 1.25) < 0.05) & (np.abs(P - 2.0) < 0.6)
+    img[box] = [6.0, 5.4, 4.6]
+    img[strip] = [14.0, 14.0, 14.0]
+    return img.astype(np.float32)
+
+
+def sphere_scene(bsdf: dict, envmap: str, res: int, spp: int) -> dict:
+    """A sphere of `bsdf` seen from the side under `envmap` (a Mitsuba scene dictionary)."""
+    from .render import look_at
+
+    return {"type": "scene", "integrator": {"type": "direct"},
+            "sensor": {"type": "perspective", "fov": 24, "to_world": look_at((0, -5, 0.6), (0, 0, 0), (0, 0, 1)),
+                       "film": {"type": "hdrfilm", "width": res, "height": res},
+                       "sampler": {"type": "independent", "sample_count": spp}},
+            "ball": {"type": "sphere", "radius": 1.0, "bsdf": bsdf},
+            "sky": {"type": "envmap", "filename": os.fspath(envmap)}}
+
+
+def _target_dict(result) -> dict | None:
+    """The measured material as a dictionary the renderer takes (None for a Python-only target)."""
+    t = result._target_obj
+    if t is not None and hasattr(t, "params"):
+        return t.params
+    if t is None and os.path.isfile(result.target):
+        from .measured import kind
+        return {"type": kind(result.target), "filename": os.fspath(Path(result.target).resolve())}
+    return None
+
+
+def render_spheres(result, envmap=None, res: int = 128, spp: int = 32) -> dict:
+    """{'measured': image, 'fit': image} (linear RGB), rendered by gonio under `envmap`
+    (a .exr/.hdr path; default `studio_envmap()`). 'measured' is missing for a Python-only target."""
+    import tempfile
+    from .render import render, write_image
+
+    with tempfile.TemporaryDirectory(prefix="gonio-report-") as tmp:
+        if envmap is None:
+            envmap = os.path.join(tmp, "studio.exr")
+            write_image(studio_envmap(), envmap)
+        out = {}
+        src = _target_dict(result)
+        if src is not None:
+            out["measured"] = render(sphere_scene(src, envmap, res, spp), seed=0)
+        out["fit"] = render(sphere_scene(result.params, envmap, res, spp), seed=0)
+    return out
+
+
+def spheres_figure(images: dict, title: str = ""):
+    """The rendered spheres side by side (sRGB, the same exposure for all)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(images), figsize=(3.4 * len(images), 3.7), squeeze=False)
+    for ax, (label, img) in zip(axes[0], images.items()):
+        ax.imshow(_srgb(img))
+        ax.set_title(label)
+        ax.set_axis_off()
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def _srgb(img: np.ndarray) -> np.ndarray:
+    x = np.clip(np.nan_to_num(np.asarray(img, dtype=np.float64)), 0, 1)
+    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * x ** (1 / 2.4) - 0.055)
+
+
+# ----------------------------------------------------------------------------- the report
+
+def save(result, report_dir, html: bool = True, png: bool = True, exports: bool = True, envmap=None) -> dict:
+    """Write report.json, the exports, lobes.png, spheres.png and report.html for a FitResult; returns their paths."""
     d = Path(report_dir)
     d.mkdir(parents=True, exist_ok=True)
     out = {"json": os.fspath(d / "report.json")}
-    result.to_json(d / "report.json")
-    png_bytes = None
+    entries = _exports(result, d) if exports else []
+    data = result.to_dict()
+    data["exports"] = [{**e, "path": os.path.basename(e["path"])} for e in entries]
+    write_text(d / "report.json", json.dumps(data, indent=2))
+    pngs = {}
     if png:
-        import matplotlib.pyplot as plt
-        target = result._target_obj
-        if target is None:
-            from . import measured
-            target = measured.load(result.target)
-        title = f"{result.model} fit to {Path(result.target).name}: " + ", ".join(f"{k} {v:.4g}" for k, v in result.error.items())
-        fig = lobes_figure(target, result.bsdf, title)
-        buf = io.BytesIO()
-        fig.savefig(buf, format="png", dpi=80)
-        plt.close(fig)
-        png_bytes = buf.getvalue()
-        write_bytes(d / "lobes.png", png_bytes)
-        out["png"] = os.fspath(d / "lobes.png")
+        pngs["lobes"] = _png(lobes_figure(_target_bsdf(result), result.bsdf, _title(result)))
+        pngs["spheres"] = _png(spheres_figure(render_spheres(result, envmap=envmap), _title(result)))
+        for k, b in pngs.items():
+            write_bytes(d / f"{k}.png", b)
+            out[k] = os.fspath(d / f"{k}.png")
     if html:
-        rows = "".join(f"<tr><td>{_html.escape(k)}</td><td>{v:.5g}</td><td>{result.lambert_error[k]:.5g}</td></tr>" for k, v in result.error.items())
-        img = f'<img src="data:image/png;base64,{base64.b64encode(png_bytes).decode()}" style="max-width:100%">' if png_bytes else ""
-        page = f"""<!doctype html><html><head><meta charset="utf-8"><title>gonio fit: {_html.escape(result.model)}</title>
+        write_text(d / "report.html", _page(result, data, pngs))
+        out["html"] = os.fspath(d / "report.html")
+    out["exports"] = [e["path"] for e in entries]
+    return out
+
+
+def _exports(result, d: Path) -> list:
+    from . import fit_export
+    return fit_export.export(result, d / "exports", stem=f"{Path(result.target).stem}__{result.model}")
+
+
+def _target_bsdf(result):
+    if result._target_obj is not None:
+        return result._target_obj
+    from . import measured
+    return measured.load(result.target)
+
+
+def _title(result) -> str:
+    return f"{result.model} fit to {Path(result.target).name}: " + ", ".join(f"{k} {v:.4g}" for k, v in result.error.items())
+
+
+def _png(fig) -> bytes:
+    import matplotlib.pyplot as plt
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=80)
+    plt.close(fig)
+    return buf.getvalue()
+
+
+def _img(b: bytes | None) -> str:
+    return f'<img src="data:image/png;base64,{base64.b64encode(b).decode()}" style="max-width:100%">' if b else ""
+
+
+def _exports_table(entries: list, metric: str) -> str:
+    if not entries:
+        return "<p>(no exports written)</p>"
+    rows = "".join(f"<tr><td>{_html.escape(e['format'])}</td><td>{_html.escape(e['path'])}</td>"
+                   f"<td>{e['error'][metric]:.5g}</td><td>{_html.escape('; '.join(e['notes']))}</td></tr>" for e in entries)
+    return f"<table><tr><th>format</th><th>file (exports/)</th><th>{_html.escape(metric)}, read back</th><th>mapping notes</th></tr>{rows}</table>"
+
+
+def _page(result, data: dict, pngs: dict) -> str:
+    e = _html.escape
+    rows = "".join(f"<tr><td>{e(k)}</td><td>{v:.5g}</td><td>{result.lambert_error[k]:.5g}</td></tr>" for k, v in result.error.items())
+    return f"""<!doctype html><html><head><meta charset="utf-8"><title>gonio fit: {e(result.model)}</title>
 <style>body{{font-family:sans-serif;margin:2em}} td,th{{padding:2px 10px;text-align:left}} pre{{background:#f4f4f4;padding:1em}}</style></head><body>
-<h1>{_html.escape(result.model)} fitted to {_html.escape(Path(result.target).name)}</h1>
-<p>metric optimized: <b>{_html.escape(result.metric)}</b>, lobes: {result.lobes}, starts: {result.starts},
+<h1>{e(result.model)} fitted to {e(Path(result.target).name)}</h1>
+<p>metric optimized: <b>{e(result.metric)}</b>, lobes: {result.lobes}, starts: {result.starts},
 evaluations: {result.nfev}, time: {result.time:.2f} s, {result.samples} direction pairs (θ ≤ 80°).</p>
 <table><tr><th>metric</th><th>fit</th><th>Lambert only</th></tr>{rows}</table>
-<h2>Parameters (gonio.load accepts this)</h2><pre>{_html.escape(json.dumps(result.params, indent=2))}</pre>
-<h2>Lobes: measured vs fit, and the difference</h2>{img}
-<p>(A rendered sphere, measured vs fit, is not in this report yet.)</p></body></html>"""
-        write_text(d / "report.html", page)
-        out["html"] = os.fspath(d / "report.html")
-    return out
+<h2>Exports, each read back from its file and compared with the data</h2>{_exports_table(data["exports"], result.metric)}
+<h2>Rendered: measured vs fit, under the same environment map</h2>{_img(pngs.get("spheres"))}
+<h2>Parameters (gonio.load accepts this)</h2><pre>{e(json.dumps(result.params, indent=2))}</pre>
+<h2>Lobes: measured vs fit, and the difference</h2>{_img(pngs.get("lobes"))}
+</body></html>"""

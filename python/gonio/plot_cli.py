@@ -1,6 +1,7 @@
 """`gonio plot KIND BSDF... -o FILE`: the pictures of gonio.plot from the command line.
 
-A BSDF argument is a JSON dictionary ('{"type": "diffuse", "reflectance": 0.3}') or a
+A BSDF argument is a JSON dictionary ('{"type": "diffuse", "reflectance": 0.3}'), a
+.json file holding one or a saved fit (`gonio fit -o DIR` writes DIR/report.json), or a
 model name alone ('diffuse'); for `fresnel` also a material name ('water', 'Au') or a
 relative IOR (1.5).
 """
@@ -40,6 +41,8 @@ def _item(text: str, kind: str):
         if not isinstance(d, dict):
             raise ValueError(f"BSDF argument {text!r} must be a JSON dictionary")
         return d
+    if s.lower().endswith(".json"):
+        return _json_file(s)
     if kind == "fresnel":
         try:
             return float(s)
@@ -50,6 +53,20 @@ def _item(text: str, kind: str):
                 return {"type": s}
             return s
     return {"type": s}
+
+
+def _json_file(path: str) -> dict:
+    """A BSDF dictionary from a file: the dictionary itself or a saved fit (gonio fit -o)."""
+    from pathlib import Path
+    from .fit_export import fit_params
+
+    try:
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise FileNotFoundError(f"{path}: no such file") from None
+    except (UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise ValueError(f"{path}: not valid JSON: {e}") from None
+    return fit_params(data, where=path)
 
 
 def _size(text):
