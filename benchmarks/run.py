@@ -4,6 +4,7 @@ Writes BENCHMARKS.md: machine, versions, medians and min–max over runs, and
 the ratio gonio/Mitsuba for each row. Measurements, never tests.
 Options: --quick (fewer sizes and runs), --runs N, --out FILE, --skip-bsdf /
 --skip-render (one half only; the other half of an existing BENCHMARKS.md is
+kept), --skip-fit (no fitting table, benchmarks/fit_bench.py; an earlier one is
 kept), and the renderer's options (benchmarks/render_bench.py).
 """
 
@@ -20,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+import fit_bench
 import render_bench
 
 HERE = Path(__file__).resolve().parent
@@ -145,6 +147,7 @@ def main():
     ap.add_argument("--out", default=str(REPO / "BENCHMARKS.md"))
     ap.add_argument("--skip-bsdf", action="store_true", help="only the renderer benchmark")
     ap.add_argument("--skip-render", action="store_true", help="only the BSDF benchmarks")
+    ap.add_argument("--skip-fit", action="store_true", help="no fitting benchmark (an earlier section of it is kept)")
     render_bench.add_args(ap)
     args = ap.parse_args()
     if args.skip_bsdf:
@@ -264,13 +267,27 @@ def main():
         # Keep an earlier renderer section.
         old = Path(args.out).read_text() if Path(args.out).exists() else ""
         if render_bench.HEADING in old:
-            lines += old[old.index(render_bench.HEADING):].splitlines()
+            kept = old[old.index(render_bench.HEADING):]
+            lines += kept.split(fit_bench.HEADING)[0].rstrip("\n").splitlines()   # the fit section comes next
     else:
         lines += render_bench.measure(args.quick, args.render_runs or args.runs, args.resolution, args.ref_spp, args.scalar)
+    lines += [""] + fit_lines(args)
     tmp = Path(args.out + ".tmp")
     tmp.write_text("\n".join(lines))
     os.replace(tmp, args.out)
     print("\n".join(lines))
+
+
+def fit_lines(args):
+    """The fitting section (benchmarks/fit_bench.py), or the earlier one with --skip-fit."""
+    if not args.skip_fit:
+        return fit_bench.section(args.quick)
+    old = Path(args.out).read_text() if Path(args.out).exists() else ""
+    if fit_bench.HEADING not in old:
+        return []
+    rest = old[old.index(fit_bench.HEADING):].splitlines()
+    end = next((i for i, l in enumerate(rest[1:], 1) if l.startswith("## ")), len(rest))
+    return rest[:end]
 
 
 def kernel_variants(models):

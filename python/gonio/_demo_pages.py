@@ -789,15 +789,89 @@ def retro(g):
     g.figure(p, "moon", moon)
 
 
-def measured(g):
-    from . import plot
+RGL_MODEL = "principled"   # the model the measured page fits to the real files
 
+
+def shared_rgl_files() -> list:
+    """The real RGL measurements of ../shared/data/measured, next to the repository (empty when absent)."""
+    from pathlib import Path
+
+    d = Path(__file__).resolve().parents[3] / "shared" / "data" / "measured"
+    return sorted(d.glob("*.bsdf")) if d.is_dir() else []
+
+
+def measured(g):
+    files = shared_rgl_files()
+    if files:
+        return measured_rgl(g, files)
     p = g.page("measured", "Measured materials and fits",
                "Measured BRDFs (MERL, RGL) tabulate f over the angles; an analytic model is fitted to them by nonlinear "
-               "least squares (Ngan et al. 2005). The gallery reads no data files: it makes its own measured material by "
-               "exporting an analytic BSDF to MERL's format, then reads and fits it.")
-    q = g.q
+               "least squares (Ngan et al. 2005). The real RGL measurements (../shared/data/measured) were absent when "
+               "this gallery was made, so it makes its own measured material by exporting an analytic BSDF to MERL's "
+               "format, then reads and fits it.")
+    measured_made(g, p)
 
+
+def measured_rgl(g, files):
+    """Each real RGL file fitted, drawn against its fit and rendered side by side with it."""
+    files = files[:g.q["rgl_files"]]
+    p = g.page("measured", "Measured materials and fits",
+               f"Real measurements from the RGL material database (Dupuy & Jakob 2018), read from {len(files)} file(s) of "
+               f"../shared/data/measured, each fitted with {RGL_MODEL} (plus Lambert) by nonlinear least squares "
+               "(Ngan et al. 2005). Errors are on direction pairs the fit did not use; the spheres are gonio renders, "
+               "the measured one through the `measured` BSDF.")
+    for f in files:
+        g.figure(p, f"fit-{f.stem}", lambda f=f: _rgl_fit_figure(g, f))
+
+
+def _rgl_fit_figure(g, path):
+    import gonio
+    from . import fit_export, fit_report
+
+    r = gonio.fit(path, model=RGL_MODEL, progress=False)
+    img = fit_report.render_spheres(r, res=g.q["res"] // 2, spp=g.q["spp"])
+    fig = _lobes_and_spheres(g, r, img, path.name)
+    e = fit_export.validation_error(r, r.bsdf)
+    lam = r.lambert_error["rms"]
+    return fig, (f"{E(path.name)}: {E(RGL_MODEL)} fitted in {r.time:.1f} s, rms error {e['rms']:.4g} on held-out pairs "
+                 f"(Lambert alone {lam:.4g} on the fit's pairs); left, the lobe at θo = 0°, 30°, 60°, 75° (log scale, "
+                 "measured solid, fit dashed); right, the measured file and the fit rendered under the same studio light.")
+
+
+def _lobes_and_spheres(g, r, img, name):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from .fit_report import VIEWS_DEG, _srgb
+
+    fig = plt.figure(figsize=(12 * g.q["scale"], 3.2 * g.q["scale"]))
+    grid = fig.add_gridspec(1, len(VIEWS_DEG) + 2)
+    target = r._target_obj
+    th = np.radians(np.linspace(-89, 89, g.q["lobe_n"] // 2))
+    wi = np.stack([np.sin(th), np.zeros_like(th), np.cos(np.abs(th))], -1)
+    for k, v in enumerate(VIEWS_DEG):
+        ax = fig.add_subplot(grid[0, k])
+        wo = np.broadcast_to([np.sin(np.radians(v)), 0, np.cos(np.radians(v))], wi.shape)
+        for b, ls, lab in ((target, "-", "measured"), (r.bsdf, "--", "fit")):
+            ax.semilogy(np.degrees(th), np.maximum(np.asarray(b.eval(wi, wo)) @ pb.LUMINANCE, 1e-5), ls, label=lab)
+        ax.set_title(f"θo = {v:g}°", fontsize=9)
+        ax.set_xlabel("θi (°), mirror side < 0", fontsize=8)
+        if k == 0:
+            ax.legend(fontsize=7)
+    for k, (lab, im) in enumerate(img.items()):
+        ax = fig.add_subplot(grid[0, len(VIEWS_DEG) + k])
+        ax.imshow(_srgb(im))
+        ax.set_title(lab, fontsize=9)
+        ax.set_axis_off()
+    fig.suptitle(name, fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def measured_made(g, p):
+    from . import plot
+
+    q = g.q
     def setup():
         import gonio
 

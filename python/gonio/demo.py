@@ -5,7 +5,9 @@ caption carrying figures gonio measures while it draws them.
 (default ./gonio-gallery) and one page per topic. Pages are built from
 `gonio.models()`: a model that is not registered in this build (it arrives
 with another issue) makes its figure a note, never a crash. Nothing outside
-the project is read: lighting is procedural (`gonio.plot.sky`).
+the project is needed: lighting is procedural (`gonio.plot.sky`); the
+measured page fits the real RGL files of ../shared/data/measured when they
+are there, and says so and fits a MERL table of its own when they are not.
 """
 
 from __future__ import annotations
@@ -19,10 +21,11 @@ import numpy as np
 from . import _gallery as G
 
 QUALITY = {
-    # spp: sky samples per pixel; res: sphere pixels; n: albedo angles; recip: direction pairs
-    "draft": dict(spp=4, res=64, n=7, recip=2000, lobe_n=241, slice_n=48, check_samples=20_000, scale=0.8),
-    "default": dict(spp=16, res=150, n=13, recip=20000, lobe_n=481, slice_n=96, check_samples=100_000, scale=1.0),
-    "high": dict(spp=64, res=300, n=31, recip=200000, lobe_n=721, slice_n=192, check_samples=1_000_000, scale=1.3),
+    # spp: sky samples per pixel; res: sphere pixels; n: albedo angles; recip: direction pairs;
+    # rgl_files: how many real RGL files of ../shared the measured page fits
+    "draft": dict(spp=4, res=64, n=7, recip=2000, lobe_n=241, slice_n=48, check_samples=20_000, scale=0.8, rgl_files=1),
+    "default": dict(spp=16, res=150, n=13, recip=20000, lobe_n=481, slice_n=96, check_samples=100_000, scale=1.0, rgl_files=4),
+    "high": dict(spp=64, res=300, n=31, recip=200000, lobe_n=721, slice_n=192, check_samples=1_000_000, scale=1.3, rgl_files=4),
 }
 
 
