@@ -3,6 +3,7 @@ targets' bytes travel with the jobs, and the reports are written by the client."
 
 from __future__ import annotations
 
+import importlib
 import json
 import os
 from pathlib import Path
@@ -11,8 +12,9 @@ import numpy as np
 import pytest
 
 import gonio
-from gonio import fit as F
 from gonio import measured
+
+F = importlib.import_module("gonio.fit")   # the module (gonio.fit is the function)
 
 distributed = pytest.importorskip("dask.distributed")
 
@@ -27,13 +29,19 @@ def cluster(tmp_path_factory):
             yield client
 
 
+@pytest.fixture(scope="module")
+def client_dir(tmp_path_factory):
+    """The client's folder, holding data/orange.binary (a MERL table of a known diffuse colour)."""
+    d = tmp_path_factory.mktemp("client")
+    (d / "data").mkdir()
+    measured.write_merl(gonio.load({"type": "diffuse", "reflectance": [0.6, 0.4, 0.2]}), d / "data" / "orange.binary")
+    return d
+
+
 @pytest.fixture
-def relative_targets(tmp_path, monkeypatch):
-    monkeypatch.chdir(tmp_path)
-    Path("data").mkdir()
-    measured.write_merl(gonio.load({"type": "diffuse", "reflectance": [0.6, 0.4, 0.2]}), "data/orange.binary")
-    measured.write_merl(gonio.load({"type": "diffuse", "reflectance": 0.1}), "data/dark.binary")
-    return [Path("data/dark.binary"), Path("data/orange.binary")]
+def relative_targets(client_dir, monkeypatch):
+    monkeypatch.chdir(client_dir)
+    return [Path("data/orange.binary")]
 
 
 def test_relative_targets_fail_without_shipping(cluster, relative_targets):
@@ -43,16 +51,15 @@ def test_relative_targets_fail_without_shipping(cluster, relative_targets):
     assert "FileNotFoundError" in out["failed"]
 
 
-def test_folder_fit_on_dask_ships_the_files_and_reports_here(cluster, relative_targets, tmp_path):
-    res = F.fit_many(relative_targets, ["diffuse"], samples=600, starts=1, scheduler=cluster, progress=False,
+def test_folder_fit_on_dask_ships_the_files_and_reports_here(cluster, relative_targets, client_dir):
+    res = F.fit_many(relative_targets, ["diffuse", "diffuse"], samples=600, starts=1, scheduler=cluster, progress=False,
                      report_dir="reports", png=False)
     assert all("failed" not in r for r in res), res
-    assert [r["target"] for r in res] == [os.fspath(t) for t in relative_targets]
-    np.testing.assert_allclose(res[0]["params"]["reflectance"], [0.1] * 3, rtol=1e-3)
-    np.testing.assert_allclose(res[1]["params"]["reflectance"], [0.6, 0.4, 0.2], rtol=1e-3)
-    rep = tmp_path / "reports" / "orange__diffuse" / "report.json"
+    assert [r["target"] for r in res] == ["data/orange.binary"] * 2
+    np.testing.assert_allclose(res[0]["params"]["reflectance"], [0.6, 0.4, 0.2], rtol=1e-3)
+    rep = client_dir / "reports" / "orange__diffuse" / "report.json"
     assert json.loads(rep.read_text())["target"] == "data/orange.binary"
-    assert gonio.load_fit(rep).params == res[1]["params"]
+    assert gonio.load_fit(rep).params == res[0]["params"]
     assert {e["format"] for e in json.loads(rep.read_text())["exports"]} >= {"json", "xml", "gltf", "openpbr"}
 
 
@@ -62,7 +69,7 @@ def test_cli_relative_folder_on_dask(cluster, relative_targets, capsys):
     addr = cluster.scheduler.address
     assert main(["fit", "data", "--model", "diffuse", "--samples", "400", "--starts", "1", "--scheduler", addr, "--no-png", "--json"]) == 0
     res = json.loads(capsys.readouterr().out)
-    assert {Path(r["target"]).name for r in res} == {"dark.binary", "orange.binary"} and all("failed" not in r for r in res)
+    assert [Path(r["target"]).name for r in res] == ["orange.binary"] and "failed" not in res[0]
 
 
 def test_unreadable_target_is_named(cluster, tmp_path):

@@ -161,7 +161,7 @@ def test_mappings_of_known_values():
     assert p["extensions"]["KHR_materials_clearcoat"]["clearcoatFactor"] == pytest.approx(0.2)
     op = X.openpbr_parameters(CASES[3])
     f0 = ((op["specular_ior"] - 1) / (op["specular_ior"] + 1)) ** 2
-    np.testing.assert_allclose(np.array(op["specular_color"]) * f0, CASES[3]["specular_reflectance"], rtol=1e-6)
+    np.testing.assert_allclose(op["specular_weight"] * np.array(op["specular_color"]) * f0, CASES[3]["specular_reflectance"], rtol=1e-6)
     assert X.gltf_document({"type": "lafortune"}) is None and X.openpbr_parameters({"type": "lafortune"}) is None
 
 

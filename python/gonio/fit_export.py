@@ -97,6 +97,7 @@ def _xml_bsdf(d: dict, name: str | None = None) -> ET.Element:
 def mitsuba_xml(params: dict, comment: str | None = None) -> str:
     """A Mitsuba 3 `<bsdf>` element for a gonio/Mitsuba dictionary (nested BSDFs nested)."""
     e = _xml_bsdf(params)
+    e.set("version", "3.0.0")   # Mitsuba's load_string needs it on the root element
     ET.indent(e)
     text = ET.tostring(e, encoding="unicode")
     if comment:
@@ -389,14 +390,16 @@ def openpbr_parameters(params: dict, extras: dict | None = None) -> dict | None:
     p, notes = pbr_fields(params)
     if p is None:
         return None
-    ior, color = p["ior"], p["spec_color"]
-    if ior == 0.0:      # a Schlick lobe with f0 = specular colour: the dielectric whose F(0) is its maximum
-        f0 = float(np.clip(color.max(), 1e-6, 0.999))
-        ior, color = (1 + math.sqrt(f0)) / (1 - math.sqrt(f0)), color / f0
-        notes = notes + ["the ior = 0 Schlick lobe as specular_ior with F(0) = max(f0) and specular_color = f0/max(f0)"]
+    ior, color, weight = p["ior"], p["spec_color"], p["spec"]
+    if ior == 0.0 and weight > 0:   # a Schlick lobe of f0 = weight·colour: the dielectric whose F(0) is max(f0)
+        f0 = float(np.clip(weight * color.max(), 1e-6, 0.999))
+        ior, color, weight = (1 + math.sqrt(f0)) / (1 - math.sqrt(f0)), weight * color / f0, 1.0
+        notes = notes + ["the ior = 0 Schlick lobe as a dielectric: specular_ior with F(0) = max(f0), specular_color = f0/max(f0)"]
+    elif ior == 0.0:
+        ior = 1.5
     return {"openpbr_version": "1.1",
             "base_weight": 1.0, "base_color": [*map(float, p["base"])], "base_metalness": p["metallic"],
-            "specular_weight": p["spec"], "specular_color": [*map(float, color)],
+            "specular_weight": float(weight), "specular_color": [*map(float, color)],
             "specular_roughness": float(np.clip(math.sqrt(p["alpha"]), 0, 1)), "specular_ior": float(ior),
             "coat_weight": p["coat"], "coat_roughness": float(np.clip(math.sqrt(p["coat_alpha"]), 0, 1)), "coat_ior": 1.5,
             "gonio": {"source": params, "notes": notes, **(extras or {})}}
@@ -455,11 +458,11 @@ def _all_mitsuba(d: dict) -> bool:
 
 def export(result, out_dir, stem: str | None = None, error=None) -> list[dict]:
     """Write every form of `result`'s material into `out_dir`; return one entry per file
-    with its error re-evaluated from the file by `error(bsdf) -> dict` (default: `validation_error`)."""
+    with its error re-evaluated from the file by `error(bsdf) -> dict` (default: `scorer(result)`)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     stem = stem or f"{Path(result.target).stem}__{result.model}"
-    score = error or (lambda b: validation_error(result, b))
+    score = error or scorer(result)
     entries = []
     for fmt, (text, notes) in _texts(result.params, stem).items():
         path = out / (stem + _SUFFIX[fmt])
@@ -471,20 +474,18 @@ def export(result, out_dir, stem: str | None = None, error=None) -> list[dict]:
 def validation_error(result, bsdf, n: int = 20000, seed: int = 1) -> dict:
     """Every metric of `bsdf` against `result`'s target on direction pairs the fit did not use
     (a fresh stratified set, another seed), so the fit and its exports are compared alike."""
-    from . import fit as F
-    target = result._target_obj
-    if target is None:
-        from . import measured
-        target = measured.load(result.target)
-    wi, wo = F.sample_directions(n, isotropic=_isotropic(result), seed=seed)
+    return scorer(result, n, seed)(bsdf)
+
+
+def scorer(result, n: int = 20000, seed: int = 1):
+    """`validation_error` with the target read and evaluated once: a function bsdf -> errors."""
+    from .fit import _target, errors, sample_directions
+
+    target, _, iso = _target(result._target_obj if result._target_obj is not None else result.target)
+    wi, wo = sample_directions(n, isotropic=iso, seed=seed)
     t = np.asarray(target.eval(wi, wo), dtype=np.float64)
-    f = np.asarray(bsdf.eval(wi, wo), dtype=np.float64).reshape(t.shape)
-    return F.errors(f, t, wi[:, 2].astype(np.float64))
-
-
-def _isotropic(result) -> bool:
-    from . import fit as F
-    return F._target(result._target_obj if result._target_obj is not None else result.target)[2]
+    cos_i = wi[:, 2].astype(np.float64)
+    return lambda bsdf: errors(np.asarray(bsdf.eval(wi, wo), dtype=np.float64).reshape(t.shape), t, cos_i)
 
 
 # ----------------------------------------------------------------------------- loading a saved fit

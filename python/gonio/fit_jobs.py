@@ -27,12 +27,12 @@ def read_target(path) -> bytes:
 
 def remote_job(job: dict, data: bytes) -> dict:
     """One fit on a worker, of `data` (the target file's bytes); the result names the client's path."""
-    from . import fit as F
+    from .fit import _job
 
     with tempfile.TemporaryDirectory(prefix="gonio-fit-") as d:
         local = Path(d) / Path(job["target"]).name
         local.write_bytes(data)
-        out = F._job({**job, "target": os.fspath(local), "report_dir": None})
+        out = _job({**job, "target": os.fspath(local), "report_dir": None})
     out["target"] = job["target"]
     out.pop("report", None)
     return out

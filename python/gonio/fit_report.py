@@ -76,27 +76,28 @@ def lobes_figure(measured, fitted, title: str = "", views=VIEWS_DEG, res: int = 
 # ----------------------------------------------------------------------------- rendered spheres
 
 def studio_envmap(height: int = 64) -> np.ndarray:
-    """A procedural lat-long studio (row 0 = zenith): a dim blue-grey sky over a
-    darker floor, a large warm soft box and a small bright strip light, so that
-    both rough and sharp lobes show a highlight. No data file needed."""
+    """A procedural lat-long studio (row 0 = zenith, +y up as Mitsuba's envmap): a dim
+    blue-grey sky over a darker floor, a large warm soft box above and behind the
+    camera of `sphere_scene` (φ = π is toward it) and a narrow bright strip light to
+    its side, so that both rough and sharp lobes show a highlight. No data file needed."""
     h, w = height, 2 * height
     th = (np.arange(h) + 0.5) / h * np.pi
     ph = (np.arange(w) + 0.5) / w * 2 * np.pi
     T, P = np.meshgrid(th, ph, indexing="ij")
     img = np.where((T < np.pi / 2)[..., None], [0.30, 0.34, 0.40], [0.08, 0.07, 0.06]) * np.ones((h, w, 3))
-    box = (np.abs(T - 0.75) < 0.32) & (np.abs(P - 4.1) < 0.45)
-    strip = (np.abs(T - 1.25) < 0.05) & (np.abs(P - 2.0) < 0.6)
+    box = (np.abs(T - 0.8) < 0.3) & (np.abs(P - 3.7) < 0.45)
+    strip = (np.abs(T - 1.3) < 0.05) & (np.abs(P - 2.5) < 0.5)
     img[box] = [6.0, 5.4, 4.6]
     img[strip] = [14.0, 14.0, 14.0]
     return img.astype(np.float32)
 
 
 def sphere_scene(bsdf: dict, envmap: str, res: int, spp: int) -> dict:
-    """A sphere of `bsdf` seen from the side under `envmap` (a Mitsuba scene dictionary)."""
+    """A sphere of `bsdf` under `envmap`, seen from +z with +y up (Mitsuba's envmap frame)."""
     from .render import look_at
 
     return {"type": "scene", "integrator": {"type": "direct"},
-            "sensor": {"type": "perspective", "fov": 24, "to_world": look_at((0, -5, 0.6), (0, 0, 0), (0, 0, 1)),
+            "sensor": {"type": "perspective", "fov": 30, "to_world": look_at((0, 0.6, 5), (0, 0, 0), (0, 1, 0)),
                        "film": {"type": "hdrfilm", "width": res, "height": res},
                        "sampler": {"type": "independent", "sample_count": spp}},
             "ball": {"type": "sphere", "radius": 1.0, "bsdf": bsdf},
@@ -114,7 +115,7 @@ def _target_dict(result) -> dict | None:
     return None
 
 
-def render_spheres(result, envmap=None, res: int = 128, spp: int = 32) -> dict:
+def render_spheres(result, envmap=None, res: int = 96, spp: int = 16) -> dict:
     """{'measured': image, 'fit': image} (linear RGB), rendered by gonio under `envmap`
     (a .exr/.hdr path; default `studio_envmap()`). 'measured' is missing for a Python-only target."""
     import tempfile
@@ -156,21 +157,26 @@ def _srgb(img: np.ndarray) -> np.ndarray:
 # ----------------------------------------------------------------------------- the report
 
 def save(result, report_dir, html: bool = True, png: bool = True, exports: bool = True, envmap=None) -> dict:
-    """Write report.json, the exports, lobes.png, spheres.png and report.html for a FitResult; returns their paths."""
+    """Write report.json, the exports, lobes.png, spheres.png and report.html for a FitResult; returns their paths.
+    A model declared in Python (`UserModel`) gets neither exports nor a rendered sphere: gonio cannot load it."""
     d = Path(report_dir)
     d.mkdir(parents=True, exist_ok=True)
+    loadable = result._build is None
     out = {"json": os.fspath(d / "report.json")}
-    entries = _exports(result, d) if exports else []
+    entries = _exports(result, d) if exports and loadable else []
     data = result.to_dict()
     data["exports"] = [{**e, "path": os.path.basename(e["path"])} for e in entries]
     write_text(d / "report.json", json.dumps(data, indent=2))
     pngs = {}
     if png:
         pngs["lobes"] = _png(lobes_figure(_target_bsdf(result), result.bsdf, _title(result)))
-        pngs["spheres"] = _png(spheres_figure(render_spheres(result, envmap=envmap), _title(result)))
+        if loadable:
+            pngs["spheres"] = _png(spheres_figure(render_spheres(result, envmap=envmap), _title(result)))
         for k, b in pngs.items():
             write_bytes(d / f"{k}.png", b)
-            out[k] = os.fspath(d / f"{k}.png")
+        out["png"] = os.fspath(d / "lobes.png")
+        if "spheres" in pngs:
+            out["spheres"] = os.fspath(d / "spheres.png")
     if html:
         write_text(d / "report.html", _page(result, data, pngs))
         out["html"] = os.fspath(d / "report.html")
@@ -179,8 +185,10 @@ def save(result, report_dir, html: bool = True, png: bool = True, exports: bool 
 
 
 def _exports(result, d: Path) -> list:
+    import re
     from . import fit_export
-    return fit_export.export(result, d / "exports", stem=f"{Path(result.target).stem}__{result.model}")
+    stem = re.sub(r"[^A-Za-z0-9_.-]+", "_", f"{Path(result.target).stem}__{result.model}").strip("_")[:80]
+    return fit_export.export(result, d / "exports", stem=stem)
 
 
 def _target_bsdf(result):
@@ -224,7 +232,7 @@ def _page(result, data: dict, pngs: dict) -> str:
 evaluations: {result.nfev}, time: {result.time:.2f} s, {result.samples} direction pairs (θ ≤ 80°).</p>
 <table><tr><th>metric</th><th>fit</th><th>Lambert only</th></tr>{rows}</table>
 <h2>Exports, each read back from its file and compared with the data</h2>{_exports_table(data["exports"], result.metric)}
-<h2>Rendered: measured vs fit, under the same environment map</h2>{_img(pngs.get("spheres"))}
+<h2>Rendered: measured vs fit, under the same environment map</h2>{_img(pngs.get("spheres")) or "<p>(not rendered: a model declared in Python, or no PNGs asked for)</p>"}
 <h2>Parameters (gonio.load accepts this)</h2><pre>{e(json.dumps(result.params, indent=2))}</pre>
 <h2>Lobes: measured vs fit, and the difference</h2>{_img(pngs.get("lobes"))}
 </body></html>"""
