@@ -829,7 +829,7 @@ def _rgl_fit_figure(g, path):
     from . import fit_export, fit_report
 
     r = gonio.fit(path, model=RGL_MODEL, progress=False)
-    img = fit_report.render_spheres(r, res=g.q["res"] // 2, spp=g.q["spp"])
+    img = fit_report.render_spheres(r, res=g.q["res"], spp=max(16, g.q["spp"]))
     fig = _lobes_and_spheres(g, r, img, path.name)
     e = fit_export.validation_error(r, r.bsdf)
     lam = r.lambert_error["rms"]
@@ -844,10 +844,10 @@ def _lobes_and_spheres(g, r, img, name):
     import matplotlib.pyplot as plt
     from .fit_report import VIEWS_DEG, _srgb
 
-    fig = plt.figure(figsize=(12 * g.q["scale"], 3.2 * g.q["scale"]))
-    grid = fig.add_gridspec(1, len(VIEWS_DEG) + 2)
+    fig = plt.figure(figsize=(13 * g.q["scale"], 3.4 * g.q["scale"]))
+    grid = fig.add_gridspec(1, len(VIEWS_DEG) + 2, width_ratios=[1] * len(VIEWS_DEG) + [1.25, 1.25])
     target = r._target_obj
-    th = np.radians(np.linspace(-89, 89, g.q["lobe_n"] // 2))
+    th = np.radians(np.linspace(-85, 85, g.q["lobe_n"] // 2))
     wi = np.stack([np.sin(th), np.zeros_like(th), np.cos(np.abs(th))], -1)
     for k, v in enumerate(VIEWS_DEG):
         ax = fig.add_subplot(grid[0, k])
@@ -855,6 +855,7 @@ def _lobes_and_spheres(g, r, img, name):
         for b, ls, lab in ((target, "-", "measured"), (r.bsdf, "--", "fit")):
             ax.semilogy(np.degrees(th), np.maximum(np.asarray(b.eval(wi, wo)) @ pb.LUMINANCE, 1e-5), ls, label=lab)
         ax.set_title(f"θo = {v:g}°", fontsize=9)
+        ax.set_xticks([-60, 0, 60])
         ax.set_xlabel("θi (°), mirror side < 0", fontsize=8)
         if k == 0:
             ax.legend(fontsize=7)
