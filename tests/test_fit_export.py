@@ -14,6 +14,7 @@ import pytest
 
 import gonio
 from gonio import fit_export as X
+from gonio import metric
 from gonio.cli import main
 from gonio.geometry import spherical
 
@@ -182,10 +183,11 @@ def test_every_export_is_written_with_its_own_error(fitted):
     assert set(by) == set(X.FORMATS)
     for e in by.values():
         assert (d / "exports" / e["path"]).is_file() and set(e["error"]) == set(r.error)
-    own = X.validation_error(r, r.bsdf)
-    assert by["json"]["error"] == by["xml"]["error"] == pytest.approx(own, rel=1e-6)
-    # Schlick instead of copper's complex Fresnel, and GGX kept: close to the fit, not equal
-    assert by["gltf"]["error"]["rms"] == pytest.approx(own["rms"], abs=0.02) and by["gltf"]["error"]["rms"] != own["rms"]
+    own = metric.dense_error(r.bsdf, r._target_obj)      # the fit's own dense error, computed apart
+    assert by["json"]["error"]["rms"] == by["xml"]["error"]["rms"] == pytest.approx(own.value, rel=1e-9)
+    assert by["json"]["stderr"]["rms"] == pytest.approx(own.stderr, rel=1e-9)
+    # Schlick instead of the fit's Fresnel, and GGX kept: close to the fit, not equal
+    assert by["gltf"]["error"]["rms"] == pytest.approx(own.value, abs=0.02) and by["gltf"]["error"]["rms"] != own.value
     assert gonio.load(json.loads((d / "exports" / by["json"]["path"]).read_text())).params == r.params
     assert "exports" in (d / "report.html").read_text()
 

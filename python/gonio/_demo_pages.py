@@ -833,7 +833,7 @@ def _rgl_fit_figure(g, path):
     fig = _lobes_and_spheres(g, r, img, path.name)
     e = fit_export.validation_error(r, r.bsdf)
     lam = r.lambert_error["rms"]
-    return fig, (f"{E(path.name)}: {E(RGL_MODEL)} fitted in {r.time:.1f} s, rms error {e['rms']:.4g} on held-out pairs "
+    return fig, (f"{E(path.name)}: {E(RGL_MODEL)} fitted in {r.time:.1f} s, dense rms error {e['rms']:.3g} on held-out pairs "
                  f"(Lambert alone {lam:.4g} on the fit's pairs); left, the lobe at θo = 0°, 30°, 60°, 75° (log scale, "
                  "measured solid, fit dashed); right, the measured file and the fit rendered under the same studio light.")
 

@@ -9,8 +9,9 @@
 
 Every export is read back from the text written (the JSON with gonio.load, the
 XML parsed again, the glTF and OpenPBR files through their own BRDFs as
-written below) and compared with the measured data by the same metric as the
-fit, so an approximation costs what it costs, in numbers.
+written below) and compared with the measured data by the fit's dense
+validation error (`gonio.metric`: 60,000 importance-sampled pairs the fit never
+saw, with its standard error), so an approximation costs what it costs, in numbers.
 
 **glTF 2.0** (Khronos, glTF 2.0 specification, Appendix B; KHR_materials_ior,
 KHR_materials_specular, KHR_materials_clearcoat): f = mix(dielectric, metal,
@@ -457,8 +458,9 @@ def _all_mitsuba(d: dict) -> bool:
 
 
 def export(result, out_dir, stem: str | None = None, error=None) -> list[dict]:
-    """Write every form of `result`'s material into `out_dir`; return one entry per file
-    with its error re-evaluated from the file by `error(bsdf) -> dict` (default: `scorer(result)`)."""
+    """Write every form of `result`'s material into `out_dir`; return one entry per file with its
+    error and standard error, re-evaluated from the file by `error(bsdf) -> {metric: Estimate}`
+    (default: `scorer(result)`, the dense error of `gonio.metric`)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     stem = stem or f"{Path(result.target).stem}__{result.model}"
@@ -467,25 +469,28 @@ def export(result, out_dir, stem: str | None = None, error=None) -> list[dict]:
     for fmt, (text, notes) in _texts(result.params, stem).items():
         path = out / (stem + _SUFFIX[fmt])
         write_text(path, text)
-        entries.append({"format": fmt, "path": os.fspath(path), "error": score(read_back(fmt, path)), "notes": notes})
+        e = score(read_back(fmt, path))
+        entries.append({"format": fmt, "path": os.fspath(path), "error": {m: v.value for m, v in e.items()},
+                        "stderr": {m: v.stderr for m, v in e.items()}, "notes": notes})
     return entries
 
 
-def validation_error(result, bsdf, n: int = 20000, seed: int = 1) -> dict:
-    """Every metric of `bsdf` against `result`'s target on direction pairs the fit did not use
-    (a fresh stratified set, another seed), so the fit and its exports are compared alike."""
-    return scorer(result, n, seed)(bsdf)
+def validation_error(result, bsdf) -> dict:
+    """{metric: Estimate} of `bsdf` against `result`'s target: the dense error of
+    `gonio.metric` (60,000 importance-sampled pairs the fit never saw, with standard errors)."""
+    return scorer(result)(bsdf)
 
 
-def scorer(result, n: int = 20000, seed: int = 1):
-    """`validation_error` with the target read and evaluated once: a function bsdf -> errors."""
-    from .fit import _target, errors, sample_directions
+def scorer(result):
+    """`validation_error` with the validation set drawn once: a function bsdf -> {metric: Estimate}."""
+    from . import metric
 
-    target, _, iso = _target(result._target_obj if result._target_obj is not None else result.target)
-    wi, wo = sample_directions(n, isotropic=iso, seed=seed)
-    t = np.asarray(target.eval(wi, wo), dtype=np.float64)
-    cos_i = wi[:, 2].astype(np.float64)
-    return lambda bsdf: errors(np.asarray(bsdf.eval(wi, wo), dtype=np.float64).reshape(t.shape), t, cos_i)
+    vs = metric.validation_set(result._target_obj if result._target_obj is not None else result.target)
+
+    def score(bsdf):
+        f = vs.values(bsdf)
+        return {m: vs.error_of(f, m) for m in metric.METRICS}
+    return score
 
 
 # ----------------------------------------------------------------------------- loading a saved fit

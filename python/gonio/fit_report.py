@@ -218,8 +218,10 @@ def _exports_table(entries: list, metric: str) -> str:
     if not entries:
         return "<p>(no exports written)</p>"
     rows = "".join(f"<tr><td>{_html.escape(e['format'])}</td><td>{_html.escape(e['path'])}</td>"
-                   f"<td>{e['error'][metric]:.5g}</td><td>{_html.escape('; '.join(e['notes']))}</td></tr>" for e in entries)
-    return f"<table><tr><th>format</th><th>file (exports/)</th><th>{_html.escape(metric)}, read back</th><th>mapping notes</th></tr>{rows}</table>"
+                   f"<td>{e['error'][metric]:.5g} ± {e['stderr'][metric]:.2g}</td><td>{_html.escape('; '.join(e['notes']))}</td></tr>"
+                   for e in entries)
+    return (f"<table><tr><th>format</th><th>file (exports/)</th><th>dense {_html.escape(metric)} error, read back</th>"
+            f"<th>mapping notes</th></tr>{rows}</table>")
 
 
 def _page(result, data: dict, pngs: dict) -> str:
