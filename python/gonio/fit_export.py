@@ -500,11 +500,11 @@ def fit_params(data: Any, where: str = "the fit JSON") -> dict:
     `FitResult.to_dict()`), a one-fit `results.json` list, or a plain dictionary."""
     if isinstance(data, list):
         ok = [r for r in data if isinstance(r, dict) and "params" in r]
-        if len(ok) != 1:
-            raise ValueError(f"{where}: a list of {len(data)} fits; load one of them (gonio.load_fit(path, index=N))")
-        data = ok[0]
+        if len(ok) > 1:
+            raise ValueError(f"{where}: a list of {len(ok)} fits; load one of them (gonio.load_fit(path, index=N))")
+        data = ok[0] if ok else data
     if not isinstance(data, dict):
-        raise ValueError(f"{where}: expected a fit report or a BSDF dictionary, got {type(data).__name__}")
+        raise ValueError(f"{where}: expected a JSON dictionary (a BSDF dictionary or a fit report), got {type(data).__name__}")
     if "failed" in data:
         raise ValueError(f"{where}: this fit failed ({data['failed']}); it has no material")
     if "params" in data and "model" in data:
