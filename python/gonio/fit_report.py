@@ -163,8 +163,11 @@ def save(result, report_dir, html: bool = True, png: bool = True, exports: bool 
     d.mkdir(parents=True, exist_ok=True)
     loadable = result._build is None
     out = {"json": os.fspath(d / "report.json")}
-    entries = _exports(result, d) if exports and loadable else []
+    from .fit_export import scorer
+    score = scorer(result)
+    entries = _exports(result, d, score) if exports and loadable else []
     data = result.to_dict()
+    data["validation"] = _validation(result, score)
     data["exports"] = [{**e, "path": os.path.basename(e["path"])} for e in entries]
     write_text(d / "report.json", json.dumps(data, indent=2))
     pngs = {}
@@ -184,11 +187,19 @@ def save(result, report_dir, html: bool = True, png: bool = True, exports: bool 
     return out
 
 
-def _exports(result, d: Path) -> list:
+def _exports(result, d: Path, score) -> list:
     import re
     from . import fit_export
     stem = re.sub(r"[^A-Za-z0-9_.-]+", "_", f"{Path(result.target).stem}__{result.model}").strip("_")[:80]
-    return fit_export.export(result, d / "exports", stem=stem)
+    return fit_export.export(result, d / "exports", stem=stem, error=score)
+
+
+def _validation(result, score) -> dict:
+    """The fit's dense error (gonio.metric, ± standard error) and its in-plane peak ratios fit/measured."""
+    from .metric import peak_ratios
+    e = score(result.bsdf)
+    return {"dense_error": {m: v.value for m, v in e.items()}, "dense_stderr": {m: v.stderr for m, v in e.items()},
+            "peak_ratios": peak_ratios(result.bsdf, _target_bsdf(result))}
 
 
 def _target_bsdf(result):
@@ -224,15 +235,22 @@ def _exports_table(entries: list, metric: str) -> str:
             f"<th>mapping notes</th></tr>{rows}</table>")
 
 
+def _peaks(p: dict) -> str:
+    return ", ".join(f"θo = {k}°: {v:.3g}" for k, v in p.items())
+
+
 def _page(result, data: dict, pngs: dict) -> str:
     e = _html.escape
-    rows = "".join(f"<tr><td>{e(k)}</td><td>{v:.5g}</td><td>{result.lambert_error[k]:.5g}</td></tr>" for k, v in result.error.items())
+    val = data["validation"]
+    rows = "".join(f"<tr><td>{e(k)}</td><td>{v:.5g}</td><td>{result.lambert_error[k]:.5g}</td>"
+                   f"<td>{val['dense_error'][k]:.5g} ± {val['dense_stderr'][k]:.2g}</td></tr>" for k, v in result.error.items())
     return f"""<!doctype html><html><head><meta charset="utf-8"><title>gonio fit: {e(result.model)}</title>
 <style>body{{font-family:sans-serif;margin:2em}} td,th{{padding:2px 10px;text-align:left}} pre{{background:#f4f4f4;padding:1em}}</style></head><body>
 <h1>{e(result.model)} fitted to {e(Path(result.target).name)}</h1>
 <p>metric optimized: <b>{e(result.metric)}</b>, lobes: {result.lobes}, starts: {result.starts},
 evaluations: {result.nfev}, time: {result.time:.2f} s, {result.samples} direction pairs (θ ≤ 80°).</p>
-<table><tr><th>metric</th><th>fit</th><th>Lambert only</th></tr>{rows}</table>
+<table><tr><th>metric</th><th>on the fit's pairs</th><th>Lambert only</th><th>dense, held out (gonio.metric)</th></tr>{rows}</table>
+<p>In-plane peak ratio fit/measured at the mirror direction: {_peaks(data["validation"]["peak_ratios"])}.</p>
 <h2>Exports, each read back from its file and compared with the data</h2>{_exports_table(data["exports"], result.metric)}
 <h2>Rendered: measured vs fit, under the same environment map</h2>{_img(pngs.get("spheres")) or "<p>(not rendered: a model declared in Python, or no PNGs asked for)</p>"}
 <h2>Parameters (gonio.load accepts this)</h2><pre>{e(json.dumps(result.params, indent=2))}</pre>
