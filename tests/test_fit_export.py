@@ -28,6 +28,9 @@ CASES = [
     {"type": "ward", "diffuse_reflectance": [0.4, 0.3, 0.2], "specular_reflectance": [0.05, 0.06, 0.07], "alpha": 0.12},
     {"type": "blendbsdf", "weight": 0.4, "bsdf_0": {"type": "roughconductor", "alpha": 0.1, "material": "Au"},
      "bsdf_1": {"type": "diffuse", "reflectance": [0.2, 0.5, 0.3]}},
+    {"type": "blendbsdf", "weight": 0.3, "bsdf_1": {"type": "diffuse", "reflectance": [0.5, 0.4, 0.1]},       # coat + base + Lambert
+     "bsdf_0": {"type": "blendbsdf", "weight": 0.2, "bsdf_0": {"type": "roughconductor", "alpha": 0.3, "material": "Cu"},
+                "bsdf_1": {"type": "roughconductor", "alpha": 0.02, "material": "none", "specular_reflectance": 0.05}}},
 ]
 
 
@@ -138,7 +141,7 @@ def test_gltf_document_is_structurally_valid(d):
     assert X.gltf_problems(doc) == []
     m = doc["materials"][0]
     assert set(m["extensions"]) <= set(X.GLTF_EXTENSIONS) and m["extras"]["gonio"]["notes"]
-    assert ("KHR_materials_clearcoat" in m["extensions"]) == (d.get("clearcoat", 0) > 0)
+    assert ("KHR_materials_clearcoat" in m["extensions"]) == (d.get("clearcoat", 0) > 0 or "weight" in d.get("bsdf_0", {}))
 
 
 def test_gltf_validator_catches_bad_documents():
@@ -164,6 +167,9 @@ def test_mappings_of_known_values():
     f0 = ((op["specular_ior"] - 1) / (op["specular_ior"] + 1)) ** 2
     np.testing.assert_allclose(op["specular_weight"] * np.array(op["specular_color"]) * f0, CASES[3]["specular_reflectance"], rtol=1e-6)
     assert X.gltf_document({"type": "lafortune"}) is None and X.openpbr_parameters({"type": "lafortune"}) is None
+    cc = X.gltf_document(CASES[5])["materials"][0]["extensions"]["KHR_materials_clearcoat"]
+    # the coat: weight 0.2 of a 5 % mirror-like lobe inside 1 − 0.3 → 0.7·0.2·0.05/0.04, roughness √0.02
+    assert cc["clearcoatFactor"] == pytest.approx(0.7 * 0.2 * 0.05 / 0.04) and cc["clearcoatRoughnessFactor"] == pytest.approx(math.sqrt(0.02))
 
 
 # ----------------------------------------------------------------------------- export() on a fit, load_fit, the commands
@@ -186,8 +192,8 @@ def test_every_export_is_written_with_its_own_error(fitted):
     own = metric.dense_error(r.bsdf, r._target_obj)      # the fit's own dense error, computed apart
     assert by["json"]["error"]["rms"] == by["xml"]["error"]["rms"] == pytest.approx(own.value, rel=1e-9)
     assert by["json"]["stderr"]["rms"] == pytest.approx(own.stderr, rel=1e-9)
-    assert rep["validation"]["dense_error"]["rms"] == pytest.approx(own.value, rel=1e-9)
-    assert set(rep["validation"]["peak_ratios"]) == {"0", "30", "60", "75"}
+    assert rep["dense"]["dense_error"]["rms"] == pytest.approx(own.value, rel=1e-9)
+    assert set(rep["dense"]["peak_ratios"]) == {"0", "30", "60", "75"}
     # Schlick instead of the fit's Fresnel, and GGX kept: close to the fit, not equal
     assert by["gltf"]["error"]["rms"] == pytest.approx(own.value, abs=0.02) and by["gltf"]["error"]["rms"] != own.value
     assert gonio.load(json.loads((d / "exports" / by["json"]["path"]).read_text())).params == r.params

@@ -247,6 +247,22 @@ def _with_lambert(p, w, rho, notes):
     return {**p, "metallic": m2, "base": np.clip(base, 0, 1), "spec": s2, "coat": p["coat"] * (1 - w)}
 
 
+def _two_lobes(d, notes):
+    """(1 − v)·A + v·B, two specular lobes (a coat over a base): the sharper one becomes glTF's clearcoat."""
+    a, b, v = d.get("bsdf_0", {}), d.get("bsdf_1", {}), float(d.get("weight", 0.5))
+    if a.get("type") not in _FROM or b.get("type") not in _FROM:
+        return None
+    pa, pb = _FROM[a["type"]](a, notes), _FROM[b["type"]](b, notes)
+    if pb["alpha"] > pa["alpha"]:
+        pa, pb, v = pb, pa, 1.0 - v
+    f0 = float(np.max(pb["base"])) if pb["metallic"] == 1.0 else pb["spec"] * float(np.max(np.minimum(_f0_ior(pb["ior"]) * pb["spec_color"], 1.0)))
+    coat = v * f0 / 0.04
+    notes.append(f"the sharper lobe (α = {pb['alpha']:.3g}, weight {v:.3g}) as the clearcoat: white, F0 = 4 %, factor v·F0/0.04"
+                 + (f" = {coat:.3g} clamped to 1" if coat > 1 else ""))
+    base = _with_lambert(pa, v, np.zeros(3), notes)
+    return {**base, "coat": float(min(coat, 1.0)), "coat_alpha": pb["alpha"]}
+
+
 _FROM = {"roughconductor": _from_roughconductor, "principled": _from_principled, "cook_torrance": _from_cook_torrance,
          "ward": _from_glossy, "blinn_phong": _from_glossy, "phong": _from_glossy}
 
@@ -261,6 +277,12 @@ def pbr_fields(params: dict) -> tuple[dict | None, list[str]]:
     d = params
     if d.get("type") == "diffuse":
         return _pbr(base=_rgb(d.get("reflectance"), 0.5), spec=0.0), ["Lambert: specularFactor 0"]
+    if d.get("type") == "blendbsdf" and d.get("bsdf_0", {}).get("type") == "blendbsdf":
+        p = _two_lobes(d["bsdf_0"], notes)
+        lam = d.get("bsdf_1", {})
+        if p is None or lam.get("type") != "diffuse":
+            return None, [f"blendbsdf of {d['bsdf_0'].get('type')} and {lam.get('type')}: no mapping"]
+        return _with_lambert(p, float(d.get("weight", 0.5)), lam.get("reflectance", 0.5), notes), notes
     if d.get("type") == "blendbsdf":
         inner, lam = d.get("bsdf_0", {}), d.get("bsdf_1", {})
         if lam.get("type") != "diffuse" or inner.get("type") not in _FROM:

@@ -167,7 +167,7 @@ def save(result, report_dir, html: bool = True, png: bool = True, exports: bool 
     score = scorer(result)
     entries = _exports(result, d, score) if exports and loadable else []
     data = result.to_dict()
-    data["validation"] = _validation(result, score)
+    data["dense"] = _validation(result, score)
     data["exports"] = [{**e, "path": os.path.basename(e["path"])} for e in entries]
     write_text(d / "report.json", json.dumps(data, indent=2))
     pngs = {}
@@ -241,7 +241,7 @@ def _peaks(p: dict) -> str:
 
 def _page(result, data: dict, pngs: dict) -> str:
     e = _html.escape
-    val = data["validation"]
+    val = data["dense"]
     rows = "".join(f"<tr><td>{e(k)}</td><td>{v:.5g}</td><td>{result.lambert_error[k]:.5g}</td>"
                    f"<td>{val['dense_error'][k]:.5g} ± {val['dense_stderr'][k]:.2g}</td></tr>" for k, v in result.error.items())
     return f"""<!doctype html><html><head><meta charset="utf-8"><title>gonio fit: {e(result.model)}</title>
@@ -250,7 +250,7 @@ def _page(result, data: dict, pngs: dict) -> str:
 <p>metric optimized: <b>{e(result.metric)}</b>, lobes: {result.lobes}, starts: {result.starts},
 evaluations: {result.nfev}, time: {result.time:.2f} s, {result.samples} direction pairs (θ ≤ 80°).</p>
 <table><tr><th>metric</th><th>on the fit's pairs</th><th>Lambert only</th><th>dense, held out (gonio.metric)</th></tr>{rows}</table>
-<p>In-plane peak ratio fit/measured at the mirror direction: {_peaks(data["validation"]["peak_ratios"])}.</p>
+<p>In-plane peak ratio fit/measured at the mirror direction: {_peaks(data["dense"]["peak_ratios"])}.</p>
 <h2>Exports, each read back from its file and compared with the data</h2>{_exports_table(data["exports"], result.metric)}
 <h2>Rendered: measured vs fit, under the same environment map</h2>{_img(pngs.get("spheres")) or "<p>(not rendered: a model declared in Python, or no PNGs asked for)</p>"}
 <h2>Parameters (gonio.load accepts this)</h2><pre>{e(json.dumps(result.params, indent=2))}</pre>
