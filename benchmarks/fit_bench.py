@@ -36,7 +36,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT.parent / "shared" / "data" / "measured"
 HEADING = "## Fitting (issue #18)"
-MODELS = ("roughconductor", "principled", "cook_torrance", "ward")
+#: (model, lobes): None = gonio.fit's default (model + Lambert); 3 = the two-specular-lobe form (coat + base + Lambert)
+MODELS = (("roughconductor", None), ("principled", None), ("cook_torrance", None), ("ward", None), ("roughconductor", 3))
 ALBEDO_THETAS = (0.0, 20.0, 40.0, 60.0, 70.0, 80.0, 85.0)
 
 
@@ -136,17 +137,21 @@ def max_albedo(bsdf) -> float:
     return max(float(np.max(gonio.albedo(bsdf, spherical(math.radians(t), 0.0)).value)) for t in ALBEDO_THETAS)
 
 
-def cell(path: Path, model: str, budget_s: float) -> dict:
+def cell(path: Path, model: str, lobes, budget_s: float) -> dict:
     import gonio
     from gonio import measured, metric
 
     target = measured.load(path)
+    label = model if lobes is None else f"{model} ×2 + Lambert"
     load0 = os.getloadavg()[0]
     t = time.perf_counter()
-    r = gonio.fit(path, model=model, progress=False)
+    try:
+        r = gonio.fit(path, model=model, lobes=lobes, progress=False)
+    except (ValueError, TypeError) as e:
+        return {"material": path.name, "model": label, "failed": f"{type(e).__name__}: {e}", "load_avg_1min": load0}
     wall = time.perf_counter() - t
     dense = metric.dense_error(r.bsdf, target)
-    row = {"material": path.name, "model": model, "time_s": wall, "dense": dense.value, "dense_se": dense.stderr,
+    row = {"material": path.name, "model": label, "time_s": wall, "dense": dense.value, "dense_se": dense.stderr,
            "peaks": {str(k): float(v) for k, v in metric.peak_ratios(r.bsdf, target).items()},
            "max_albedo": max_albedo(r.bsdf), "params": r.params, "load_avg_1min": load0}
     trace = baseline(target, r.params, budget_s=budget_s)
@@ -163,6 +168,9 @@ def table(rows: list, budget_s: float) -> list:
     lines = ["| material | model | dense rms ± s.e. | peak ratio 0/30/60/75° | max albedo | gonio time | scipy FD: time to equal error |",
              "|---|---|---|---|---|---|---|"]
     for r in rows:
+        if "failed" in r:
+            lines.append(f"| {r['material']} | {r['model']} | failed: {r['failed'][:120]} | | | | |")
+            continue
         base = (f"{r['baseline_s']:.1f} s" if r["baseline_s"] is not None
                 else f"not reached in {budget_s:.0f} s (best {r['baseline_best']:.4g})")
         lines.append(f"| {r['material']} | {r['model']} | {r['dense']:.4g} ± {r['dense_se']:.1g} | {_fmt_peaks(r['peaks'])} | "
@@ -185,22 +193,20 @@ def section(quick: bool = False, models=None, files=None, budget_s=None) -> list
     files = [Path(f) for f in files] if files else sorted(DATA.glob("*.bsdf"))
     if not files:
         return [HEADING, "", f"Skipped: no RGL files in {DATA} (../shared absent).", ""]
-    models = list(models or MODELS)
+    models = [(m, None) for m in models] if models else list(MODELS)
     budget_s = budget_s or (20.0 if quick else 90.0)
     if quick:
         files = files[:2]
     rows = []
     for f in files:
-        for m in models:
-            rows.append(cell(f, m, budget_s))
-            r = rows[-1]
-            print(f"{f.name:28s} {m:16s} dense {r['dense']:.4g} ± {r['dense_se']:.1g}  {r['time_s']:.2f} s  "
-                  f"baseline {r['baseline_s']}  load {r['load_avg_1min']:.1f}", flush=True)
+        for m, lobes in models:
+            rows.append(cell(f, m, lobes, budget_s))
+            print(json.dumps({k: v for k, v in rows[-1].items() if k != "params"}), flush=True)
     out = ROOT / "benchmarks" / "results" / "fit_bench.json"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps({"cpu": cpu_features(), "cpus": os.cpu_count(), "python": platform.python_version(),
                                "gonio": gonio.__version__, "rows": rows}, indent=2))
-    ts = sorted(r["time_s"] for r in rows)
+    ts = sorted(r["time_s"] for r in rows if "time_s" in r) or [math.nan]
     return [HEADING, "",
             f"Measured {time.strftime('%Y-%m-%d')} by `benchmarks/fit_bench.py`{' --quick' if quick else ''}: {os.cpu_count()} cores, "
             f"{cpu_features()} (no AVX-512), load average {np.mean([r['load_avg_1min'] for r in rows]):.1f} (shared machine). "
@@ -230,7 +236,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="two files, a 20 s baseline budget")
     ap.add_argument("--files", nargs="*", default=None)
-    ap.add_argument("--models", nargs="*", default=None)
+    ap.add_argument("--models", nargs="*", default=None, help="models with gonio.fit's default lobes (default: the table's five forms)")
     ap.add_argument("--budget", type=float, default=None, help="seconds for each baseline fit (default 90, quick 20)")
     ap.add_argument("--write", action="store_true", help="replace the section of BENCHMARKS.md")
     a = ap.parse_args()
