@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
-import sys
 from pathlib import Path
 
 
@@ -21,7 +19,8 @@ def add_parser(sub):
     p.add_argument("--fixed", action="append", default=[], metavar="NAME=VALUE", help="hold a parameter (JSON value)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="Dask scheduler address (tcp://host:8786)")
     p.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores)")
-    p.add_argument("-o", "--output", default=None, metavar="REPORT_DIR", help="write reports (JSON, PNG, HTML) and the table here")
+    p.add_argument("-o", "--output", default=None, metavar="REPORT_DIR",
+                   help="write reports (JSON, PNG, HTML), the exports (gonio JSON, Mitsuba XML, glTF, OpenPBR) and the table here")
     p.add_argument("--no-png", action="store_true", help="JSON reports only (faster)")
     p.add_argument("--json", action="store_true", help="print the results as JSON")
     return p
@@ -40,56 +39,75 @@ def _fixed(items):
     return out
 
 
-def run(args) -> int:
-    import importlib
-
-    F = importlib.import_module("gonio.fit")  # the module (gonio.fit is also the function)
+def _targets(target: str) -> list:
     from .measured import is_measured_file
 
-    t = Path(args.target)
+    t = Path(target)
     if not t.exists():
         raise FileNotFoundError(f"{t}: no such file or folder")
     files = sorted(p for p in t.iterdir() if is_measured_file(p)) if t.is_dir() else [t]
     if not files:
         raise ValueError(f"{t}: no .bsdf or .binary files")
+    return files
+
+
+def _check_args(args, F) -> Path | None:
+    """Every argument checked before any work; returns the report folder (created) or None."""
     for m in args.model:
         F._decls(m)  # unknown model: one clear error before any work
-    fixed = _fixed(args.fixed)
+    for name in ("samples", "starts"):
+        if getattr(args, name) < 1:
+            raise ValueError(f"--{name} must be at least 1, got {getattr(args, name)}")
     out = Path(args.output) if args.output else None
     if out:
         if out.exists() and not out.is_dir():
             raise ValueError(f"-o/--output '{out}': exists and is not a folder")
         out.mkdir(parents=True, exist_ok=True)
-    for name in ("samples", "starts"):
-        if getattr(args, name) < 1:
-            raise ValueError(f"--{name} must be at least 1, got {getattr(args, name)}")
+    return out
+
+
+def _fit_all(args, F, files, fixed, out) -> list:
     if len(files) == 1 and len(args.model) == 1 and args.scheduler is None:
         r = F.fit(files[0], model=args.model[0], metric=args.metric, lobes=args.lobes, fixed=fixed,
                   starts=args.starts, samples=args.samples, progress=True)
+        d = r.to_dict()
         if out:
-            r.save(out, html=not args.no_png, png=not args.no_png)
-        results = [r.to_dict()]
-    else:
-        results = F.fit_many(files, args.model, metric=args.metric, lobes=args.lobes, starts=args.starts,
-                             samples=args.samples, fixed=fixed, report_dir=out, workers=args.workers,
-                             scheduler=args.scheduler, progress=True, png=not args.no_png)
+            d["exports"] = r.save(out, html=not args.no_png, png=not args.no_png)["exports"]
+        return [d]
+    return F.fit_many(files, args.model, metric=args.metric, lobes=args.lobes, starts=args.starts,
+                      samples=args.samples, fixed=fixed, report_dir=out, workers=args.workers,
+                      scheduler=args.scheduler, progress=True, png=not args.no_png)
+
+
+def _print(results: list, metric: str, F) -> None:
+    for r in results:
+        if "failed" in r:
+            print(f"{Path(r['target']).name:<32} {r['model']:<16} FAILED: {r['failed']}")
+            continue
+        e = r["error"]
+        print(f"{Path(r['target']).name:<32} {r['model']:<16} rms {e['rms']:.4g}  log {e['log']:.4g}  cbrt {e['cbrt']:.4g}"
+              f"  (Lambert {r['lambert_error'][metric]:.4g})  {r['time']:.1f} s")
+        if len(results) == 1:
+            print(json.dumps(r["params"], indent=2))
+            for path in r.get("exports", []):
+                print(f"  wrote {path}")
+    if len(results) > 1:
+        print()
+        print(F.table(results, metric))
+
+
+def run(args) -> int:
+    import importlib
+
+    F = importlib.import_module("gonio.fit")  # the module (gonio.fit is also the function)
+    files = _targets(args.target)
+    out = _check_args(args, F)
+    results = _fit_all(args, F, files, _fixed(args.fixed), out)
     if args.json:
         print(json.dumps(results, indent=2))
     else:
-        for r in results:
-            if "failed" in r:
-                print(f"{Path(r['target']).name:<32} {r['model']:<16} FAILED: {r['failed']}")
-            else:
-                e = r["error"]
-                print(f"{Path(r['target']).name:<32} {r['model']:<16} rms {e['rms']:.4g}  log {e['log']:.4g}  cbrt {e['cbrt']:.4g}"
-                      f"  (Lambert {r['lambert_error'][args.metric]:.4g})  {r['time']:.1f} s")
-                if len(results) == 1:
-                    print(json.dumps(r["params"], indent=2))
-        if len(results) > 1:
-            print()
-            print(F.table(results, args.metric))
+        _print(results, args.metric, F)
     if out:
-        tab = F.table(results, args.metric)
-        F._atomic_text(out / "table.md", tab + "\n")
+        F._atomic_text(out / "table.md", F.table(results, args.metric) + "\n")
         F._atomic_text(out / "results.json", json.dumps(results, indent=2))
     return 0 if all("failed" not in r for r in results) else 1
