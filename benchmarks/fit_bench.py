@@ -86,8 +86,8 @@ def _start(leaves) -> np.ndarray:
 
 
 def baseline(target, template: dict, metric: str = "rms", samples: int = 6000, budget_s: float = 60.0) -> list:
-    """scipy least_squares (2-point finite differences) from the declared defaults;
-    [(seconds, dictionary)] at each improvement of the training cost."""
+    """scipy least_squares (2-point finite differences) from the declared defaults:
+    ([(seconds, dictionary)] at each improvement of the training cost, seconds spent, why it stopped)."""
     import gonio
     from gonio.fit import _residual, sample_directions
     from scipy.optimize import least_squares
@@ -110,10 +110,12 @@ def baseline(target, template: dict, metric: str = "rms", samples: int = 6000, b
         return r
 
     try:
-        least_squares(fun, _start(leaves), jac="2-point", bounds=(0.0, 1.0), method="trf", max_nfev=400)
+        # diff_step 1e-3 on the unit box: scipy's default step (√eps) is below float32 resolution of eval
+        r = least_squares(fun, _start(leaves), jac="2-point", diff_step=1e-3, bounds=(0.0, 1.0), method="trf", max_nfev=400)
+        stop = r.message
     except _Budget:
-        pass
-    return trace
+        stop = f"time budget of {budget_s:.0f} s"
+    return trace, time.perf_counter() - t0, stop
 
 
 def time_to_error(trace: list, target, goal: float, points: int = 12):
@@ -154,9 +156,8 @@ def cell(path: Path, model: str, lobes, budget_s: float) -> dict:
     row = {"material": path.name, "model": label, "time_s": wall, "dense": dense.value, "dense_se": dense.stderr,
            "peaks": {str(k): float(v) for k, v in metric.peak_ratios(r.bsdf, target).items()},
            "max_albedo": max_albedo(r.bsdf), "params": r.params, "load_avg_1min": load0}
-    trace = baseline(target, r.params, budget_s=budget_s)
+    trace, row["baseline_spent_s"], row["baseline_stop"] = baseline(target, r.params, budget_s=budget_s)
     row["baseline_s"], row["baseline_best"] = time_to_error(trace, target, dense.value) if trace else (None, math.nan)
-    row["baseline_spent_s"] = trace[-1][0] if trace else 0.0
     return row
 
 
@@ -172,7 +173,7 @@ def table(rows: list, budget_s: float) -> list:
             lines.append(f"| {r['material']} | {r['model']} | failed: {r['failed'][:120]} | | | | |")
             continue
         base = (f"{r['baseline_s']:.1f} s" if r["baseline_s"] is not None
-                else f"not reached in {budget_s:.0f} s (best {r['baseline_best']:.4g})")
+                else f"not reached (best {r['baseline_best']:.4g} after {r['baseline_spent_s']:.0f} s: {r['baseline_stop'][:40]})")
         lines.append(f"| {r['material']} | {r['model']} | {r['dense']:.4g} ± {r['dense_se']:.1g} | {_fmt_peaks(r['peaks'])} | "
                      f"{r['max_albedo']:.3f} | {r['time_s']:.2f} s | {base} |")
     return lines
@@ -212,7 +213,7 @@ def section(quick: bool = False, models=None, files=None, budget_s=None) -> list
             f"{cpu_features()} (no AVX-512), load average {np.mean([r['load_avg_1min'] for r in rows]):.1f} (shared machine). "
             "`gonio.fit` with its defaults; dense rms error on the validation set of `gonio.metric` (± its standard error); "
             "peak ratio = fit/measured in-plane at the mirror direction; max albedo of the fit over θo ≤ 85°. "
-            f"Baseline: scipy `least_squares`, 2-point finite differences, the same free parameters from the declared "
+            f"Baseline: scipy `least_squares`, 2-point finite differences (diff_step 1e-3 on the unit box), the same free parameters from the declared "
             f"defaults on 6,000 stratified pairs, budget {budget_s:.0f} s; its time to reach gonio's dense error (+1 %).",
             "", *table(rows, budget_s), "",
             f"gonio fit time: median {ts[len(ts) // 2]:.2f} s, max {ts[-1]:.2f} s over {len(ts)} fits.", ""]
