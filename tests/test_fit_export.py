@@ -81,18 +81,19 @@ def test_gonio_scene_reader_reads_the_xml_values(d, tmp_path):
 
 
 @pytest.mark.parametrize("d", [CASES[0], CASES[1], CASES[4]], ids=lambda d: d["type"])
-def test_mitsuba_loads_the_xml_and_agrees(d):
+def test_mitsuba_loads_the_xml_and_json_and_agrees(d):
     mi = pytest.importorskip("mitsuba")
     mi.set_variant("scalar_rgb")
-    b = mi.load_string(X.mitsuba_xml(d))
     g = gonio.load(d)
+    np.testing.assert_array_equal(gonio.load(X.mitsuba_dict(d)).eval(*pairs(40)), g.eval(*pairs(40)))
     wi, wo = pairs(40)
     ctx = mi.BSDFContext()
-    for k in range(len(wi)):
-        si = mi.SurfaceInteraction3f()
-        si.wi = mi.Vector3f(*map(float, wo[k]))
-        f = np.array(b.eval(ctx, si, mi.Vector3f(*map(float, wi[k])))) / wi[k, 2]
-        np.testing.assert_allclose(f, g.eval(wi[k], wo[k]), rtol=2e-4, atol=1e-5)
+    for b in (mi.load_string(X.mitsuba_xml(d)), mi.load_dict(X.mitsuba_dict(d))):     # the XML and the JSON export
+        for k in range(len(wi)):
+            si = mi.SurfaceInteraction3f()
+            si.wi = mi.Vector3f(*map(float, wo[k]))
+            f = np.array(b.eval(ctx, si, mi.Vector3f(*map(float, wi[k])))) / wi[k, 2]
+            np.testing.assert_allclose(f, g.eval(wi[k], wo[k]), rtol=2e-4, atol=1e-5)
 
 
 # ----------------------------------------------------------------------------- glTF's BRDF
@@ -196,7 +197,7 @@ def test_every_export_is_written_with_its_own_error(fitted):
     assert set(rep["dense"]["peak_ratios"]) == {"0", "30", "60", "75"}
     # Schlick instead of the fit's Fresnel, and GGX kept: close to the fit, not equal
     assert by["gltf"]["error"]["rms"] == pytest.approx(own.value, abs=0.02) and by["gltf"]["error"]["rms"] != own.value
-    assert gonio.load(json.loads((d / "exports" / by["json"]["path"]).read_text())).params == r.params
+    assert gonio.load(json.loads((d / "exports" / by["json"]["path"]).read_text())).params == X.mitsuba_dict(r.params)
     assert "exports" in (d / "report.html").read_text()
 
 

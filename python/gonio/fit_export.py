@@ -1,7 +1,7 @@
 """The fitted material in the forms renderers read, each with its own error.
 
     entries = gonio.fit_export.export(result, "out/", stem="paper__principled")
-    # out/paper__principled.json          gonio / Mitsuba 3 dictionary (gonio.load, mitsuba.load_dict)
+    # out/paper__principled.json          gonio / Mitsuba 3 dictionary (gonio.load; mitsuba.load_dict for Mitsuba's models)
     # out/paper__principled.xml           a Mitsuba 3 <bsdf> element (mitsuba.load_string, gonio's scene reader)
     # out/paper__principled.gltf          glTF 2.0 material, metallic-roughness + KHR_materials_{ior,specular,clearcoat}
     # out/paper__principled.openpbr.json  OpenPBR Surface 1.1 parameters
@@ -69,7 +69,21 @@ FORMATS = ("json", "xml", "gltf", "openpbr")
 _SUFFIX = {"json": ".json", "xml": ".xml", "gltf": ".gltf", "openpbr": ".openpbr.json"}
 
 
-# ----------------------------------------------------------------------------- Mitsuba XML
+# ----------------------------------------------------------------------------- Mitsuba dictionary and XML
+
+def mitsuba_dict(params: dict) -> dict:
+    """`params` with every RGB list as {"type": "rgb", "value": [...]}: the form both
+    `gonio.load` and Mitsuba 3's `load_dict` accept (Mitsuba refuses a plain list for a colour)."""
+    out = {}
+    for k, v in params.items():
+        if isinstance(v, dict):
+            out[k] = mitsuba_dict(v)
+        elif isinstance(v, (list, tuple)) and len(v) == 3 and all(isinstance(x, (int, float)) for x in v):
+            out[k] = {"type": "rgb", "value": [float(x) for x in v]}
+        else:
+            out[k] = v
+    return out
+
 
 def _xml_value(name: str, v: Any) -> ET.Element:
     if isinstance(v, bool):
@@ -458,7 +472,7 @@ def read_back(fmt: str, path) -> Any:
 
 def _texts(params: dict, stem: str) -> dict:
     """{format: (text, notes)} of every format the model maps to."""
-    out = {"json": (json.dumps(params, indent=2) + "\n", []),
+    out = {"json": (json.dumps(mitsuba_dict(params), indent=2) + "\n", []),
            "xml": (mitsuba_xml(params, comment=f"gonio fit: {stem}"), [])}
     if not _all_mitsuba(params):
         out["xml"] = (out["xml"][0], ["a gonio model: Mitsuba 3 cannot load this snippet, gonio's scene reader can"])
