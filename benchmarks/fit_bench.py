@@ -188,7 +188,7 @@ def cpu_features() -> str:
 
 
 def section(quick: bool = False, models=None, files=None, budget_s=None) -> list:
-    """The BENCHMARKS.md section: run every cell, return its Markdown lines."""
+    """The BENCHMARKS.md section: run every cell, save the rows, return its Markdown lines."""
     import gonio
 
     files = [Path(f) for f in files] if files else sorted(DATA.glob("*.bsdf"))
@@ -203,18 +203,28 @@ def section(quick: bool = False, models=None, files=None, budget_s=None) -> list
         for m, lobes in models:
             rows.append(cell(f, m, lobes, budget_s))
             print(json.dumps({k: v for k, v in rows[-1].items() if k != "params"}), flush=True)
+    run = {"date": time.strftime("%Y-%m-%d"), "quick": quick, "budget_s": budget_s, "cpu": cpu_features(),
+           "cpus": os.cpu_count(), "python": platform.python_version(), "gonio": gonio.__version__, "rows": rows}
     out = ROOT / "benchmarks" / "results" / "fit_bench.json"
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps({"cpu": cpu_features(), "cpus": os.cpu_count(), "python": platform.python_version(),
-                               "gonio": gonio.__version__, "rows": rows}, indent=2))
+    out.write_text(json.dumps(run, indent=2))
+    return lines(run)
+
+
+def lines(run: dict) -> list:
+    """The Markdown section of a saved run (benchmarks/results/fit_bench.json)."""
+    rows, budget_s = run["rows"], run["budget_s"]
     ts = sorted(r["time_s"] for r in rows if "time_s" in r) or [math.nan]
+    load = np.mean([r["load_avg_1min"] for r in rows])
     return [HEADING, "",
-            f"Measured {time.strftime('%Y-%m-%d')} by `benchmarks/fit_bench.py`{' --quick' if quick else ''}: {os.cpu_count()} cores, "
-            f"{cpu_features()} (no AVX-512), load average {np.mean([r['load_avg_1min'] for r in rows]):.1f} (shared machine). "
-            "`gonio.fit` with its defaults; dense rms error on the validation set of `gonio.metric` (± its standard error); "
-            "peak ratio = fit/measured in-plane at the mirror direction; max albedo of the fit over θo ≤ 85°. "
-            f"Baseline: scipy `least_squares`, 2-point finite differences (diff_step 1e-3 on the unit box), the same free parameters from the declared "
-            f"defaults on 6,000 stratified pairs, budget {budget_s:.0f} s; its time to reach gonio's dense error (+1 %).",
+            f"Measured {run['date']} by `benchmarks/fit_bench.py`{' --quick' if run['quick'] else ''}: {run['cpus']} cores, "
+            f"{run['cpu']} (no AVX-512), load average {load:.1f} (a shared machine: times are inflated and noisy). "
+            "`gonio.fit` with its defaults (model + Lambert); dense rms error on the validation set of `gonio.metric` "
+            "(± its standard error); peak ratio = fit/measured in-plane at the mirror direction; max albedo of the fit "
+            "over θo ≤ 85° (`gonio.albedo`). Baseline: scipy `least_squares`, 2-point finite differences (diff_step 1e-3 "
+            "on the unit box), the same free parameters from the declared defaults, on 6,000 stratified pairs, budget "
+            f"{budget_s:.0f} s; its time to reach gonio's dense error (+1 %), at the first of up to 12 recorded "
+            "points that reaches it (an upper bound; 0.0 s: its starting point is already as good).",
             "", *table(rows, budget_s), "",
             f"gonio fit time: median {ts[len(ts) // 2]:.2f} s, max {ts[-1]:.2f} s over {len(ts)} fits.", ""]
 
@@ -240,11 +250,15 @@ def main():
     ap.add_argument("--models", nargs="*", default=None, help="models with gonio.fit's default lobes (default: the table's five forms)")
     ap.add_argument("--budget", type=float, default=None, help="seconds for each baseline fit (default 90, quick 20)")
     ap.add_argument("--write", action="store_true", help="replace the section of BENCHMARKS.md")
+    ap.add_argument("--from-results", action="store_true", help="no fits: the section of the saved run (results/fit_bench.json)")
     a = ap.parse_args()
-    lines = section(a.quick, a.models, a.files, a.budget)
-    print("\n".join(lines))
+    if a.from_results:
+        md = lines(json.loads((ROOT / "benchmarks" / "results" / "fit_bench.json").read_text()))
+    else:
+        md = section(a.quick, a.models, a.files, a.budget)
+    print("\n".join(md))
     if a.write:
-        replace_section(ROOT / "BENCHMARKS.md", lines)
+        replace_section(ROOT / "BENCHMARKS.md", md)
 
 
 if __name__ == "__main__":
