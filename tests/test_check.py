@@ -288,7 +288,7 @@ def test_cli_exit_status_from_a_real_process():
 
 
 def test_cli_sweep_within_declared_ranges(capsys):
-    from gonio.cli_check import sweep_cases
+    from gonio.cli.check import sweep_cases
 
     cases = sweep_cases({"type": "dielectric"}, 3, 27)
     iors = [c["int_ior"] for c in cases if "int_ior" in c]

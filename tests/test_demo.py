@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 import gonio
-from gonio import demo
+from gonio.gallery import demo
 
 PAGES = ["brdf", "lambert", "mirror", "refraction", "fresnel", "glossy", "microfacet", "anisotropy", "retro",
          "measured", "bssrdf", "models"]

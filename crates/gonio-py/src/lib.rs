@@ -13,7 +13,7 @@ use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
 mod measured;
-mod beyond;
+mod bssrdf_microsurface;
 mod render;
 mod pool;
 
@@ -503,7 +503,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(material_tables, m)?)?;
     m.add_function(wrap_pyfunction!(_copy_bandwidth, m)?)?;
     measured::register(m)?;
-    beyond::register(m)?;
+    bssrdf_microsurface::register(m)?;
     render::register(m)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())

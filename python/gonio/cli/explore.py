@@ -19,7 +19,7 @@ def add_parser(sub):
 
 
 def run(args) -> int:
-    from ..cli import UserError
+    from . import UserError
 
     try:
         import fastapi  # noqa: F401
@@ -27,8 +27,8 @@ def run(args) -> int:
     except ImportError as e:
         raise UserError(f"the explorer needs FastAPI and uvicorn ({e.name} is missing): pip install fastapi uvicorn") from None
 
-    from .app import create_app
-    from .limits import Limits
+    from ..explorer.app import create_app
+    from ..explorer.limits import Limits
 
     if not 0 <= args.port <= 65535:
         raise ValueError(f"--port must be in [0, 65535], got {args.port}")
@@ -37,7 +37,7 @@ def run(args) -> int:
     if not args.max_upload_mb > 0:
         raise UserError(f"--max-upload-mb must be positive, got {args.max_upload_mb}")
     limits = Limits(max_upload=int(args.max_upload_mb * 1024 * 1024))
-    from .app import LOOPBACK_NAMES
+    from ..explorer.app import LOOPBACK_NAMES
 
     loopback = args.host in ("127.0.0.1", "localhost", "::1")
     # on loopback, answer only to loopback names (no DNS rebinding); elsewhere, to any name

@@ -1,6 +1,6 @@
 """Make the README's "beyond the BRDF" pictures and print the figures they show.
 
-    python -m gonio.beyond_figures docs/
+    python -m gonio.gallery.readme_figures docs/
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import numpy as np
 
 
 def main(outdir: str = "docs", which: str = "dipole,subsurface,lobes,ggx_lobes,slopes,energy,btf") -> int:
-    from . import btf, bssrdf, microsurface as ms
+    from .. import btf, bssrdf, microsurface as ms
 
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
@@ -39,7 +39,7 @@ def main(outdir: str = "docs", which: str = "dipole,subsurface,lobes,ggx_lobes,s
 
 
 def _dipole(out, facts):
-    from . import bssrdf
+    from .. import bssrdf
 
     bssrdf.plot_profiles(filename=str(out / "beyond_dipole.png"))
     facts["dipole_total_rd"] = {n: [round(float(x), 4) for x in bssrdf.Dipole.preset(n).total_rd] for n in bssrdf.presets()}
@@ -47,8 +47,8 @@ def _dipole(out, facts):
 
 
 def _subsurface(out, facts):
-    from . import bssrdf
-    from .render import write_image
+    from .. import bssrdf
+    from ..render import write_image
 
     img = bssrdf.render_lecture(material="skin1")
     write_image(img, str(out / "beyond_subsurface.png"))
@@ -64,8 +64,8 @@ def _slopes(out, facts):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from . import microsurface as ms
-    from .bssrdf import _save
+    from .. import microsurface as ms
+    from ..bssrdf import _save
 
     a = 0.4
     t = np.linspace(0, 6, 400)
@@ -95,7 +95,7 @@ def _slopes(out, facts):
 
 
 def _energy(facts):
-    from . import microsurface as ms
+    from .. import microsurface as ms
 
     for dist, kind in (("beckmann", "gaussian"), ("ggx", "ggx")):
         rows = []
@@ -112,7 +112,7 @@ def _energy(facts):
 
 
 def _btf(out, facts):
-    from . import btf, microsurface as ms
+    from .. import btf, microsurface as ms
 
     h = ms.heightfield("woven", 128, threads=4, amplitude=0.15)
     with tempfile.TemporaryDirectory() as d:

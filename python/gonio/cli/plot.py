@@ -63,8 +63,8 @@ def _size(text):
 
 
 def run(args) -> int:
-    from . import plot
-    from ._plotbase import check_out
+    from .. import plot
+    from .._plotbase import check_out
 
     check_out(args.out)
     items = [_item(t, args.kind) for t in args.bsdf]

@@ -1,4 +1,4 @@
-//! Python binding of "beyond the BRDF": the dipole BSSRDF, the virtual
+//! Python binding of the models beyond the BRDF: the dipole BSSRDF, the virtual
 //! gonio-reflectometer (height fields, simulation, analytic microfacet
 //! BRDF) and `.gbtf` tables. Python wrappers: gonio.bssrdf,
 //! gonio.microsurface, gonio.btf.

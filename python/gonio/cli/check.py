@@ -41,7 +41,7 @@ def _load_py(spec: str):
     path, _, name = spec.rpartition(":")
     if not os.path.isfile(path):
         raise OSError(f"{path}: no such Python file")
-    from .cli import UserError
+    from . import UserError
 
     modspec = importlib.util.spec_from_file_location("gonio_user_bsdf", path)
     mod = importlib.util.module_from_spec(modspec)

@@ -10,7 +10,7 @@ import tempfile
 import traceback
 from dataclasses import dataclass, field
 
-from . import _plotbase as pb
+from .. import _plotbase as pb
 
 
 class Missing(Exception):

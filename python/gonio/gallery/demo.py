@@ -1,7 +1,7 @@
-"""`gonio demo`: the lecture on reflection as a gallery of pictures, every
+"""The demo: the lecture on reflection as a gallery of pictures, every
 caption carrying figures gonio measures while it draws them.
 
-`gonio demo [--out DIR] [--quality draft|default|high]` writes DIR/index.html
+`build(out)` (the command `gonio demo [--out DIR] [--quality draft|default|high]`) writes DIR/index.html
 (default ./gonio-gallery) and one page per topic. Pages are built from
 `gonio.models()`: a model that is not registered in this build (it arrives
 with another issue) makes its figure a note, never a crash. Nothing outside
@@ -11,12 +11,11 @@ the project is read: lighting is procedural (`gonio.plot.sky`).
 from __future__ import annotations
 
 import os
-import sys
 import time
 
 import numpy as np
 
-from . import _gallery as G
+from . import core as G
 
 QUALITY = {
     # spp: sky samples per pixel; res: sphere pixels; n: albedo angles; recip: direction pairs
@@ -24,15 +23,6 @@ QUALITY = {
     "default": dict(spp=16, res=150, n=13, recip=20000, lobe_n=481, slice_n=96, check_samples=100_000, scale=1.0),
     "high": dict(spp=64, res=300, n=31, recip=200000, lobe_n=721, slice_n=192, check_samples=1_000_000, scale=1.3),
 }
-
-
-def add_parser(sub):
-    p = sub.add_parser("demo", help="the lecture as a gallery of pictures (index.html), measured by gonio")
-    p.add_argument("--out", default="gonio-gallery", help="folder to write the gallery into (./gonio-gallery)")
-    p.add_argument("--quality", choices=tuple(QUALITY), default="default", help="sampling quality (default: under 2 minutes)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.add_argument("--facts", action="store_true", help="print the lecture's facts, measured, and stop")
-    return p
 
 
 def facts() -> list[tuple[str, str]]:
@@ -64,21 +54,6 @@ def facts() -> list[tuple[str, str]]:
     return out
 
 
-def run(args) -> int:
-    if getattr(args, "facts", False):
-        import gonio
-
-        print(f"gonio {gonio.__version__}: the lecture's facts, measured\n")
-        for statement, figure in facts():
-            print(f"  {statement:<62} {figure}")
-        return 0
-    index, failures = build(args.out, quality=args.quality, progress=not args.quiet)
-    for f in failures:
-        print(f"gonio demo: figure failed: {f}", file=sys.stderr)
-    print(os.path.abspath(index))
-    return 1 if failures else 0
-
-
 def build(out: str, quality: str = "default", progress: bool = True):
     """Write the gallery into `out`; returns (path of index.html, [failed figures])."""
     if quality not in QUALITY:
@@ -89,9 +64,9 @@ def build(out: str, quality: str = "default", progress: bool = True):
         raise OSError(f"'{out}' exists and is not a folder")
     os.makedirs(os.path.join(out, "img"), exist_ok=True)
     gal = G.Gallery(out, q, quality)
-    from . import _demo_pages
+    from . import pages
 
-    _demo_pages.plan(gal)
+    pages.plan(gal)
     t0 = time.perf_counter()
     gal.run(progress)
     gal.write(facts(), time.perf_counter() - t0)

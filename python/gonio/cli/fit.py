@@ -44,7 +44,7 @@ def run(args) -> int:
     import importlib
 
     F = importlib.import_module("gonio.fit")  # the module (gonio.fit is also the function)
-    from .measured import is_measured_file
+    from ..measured import is_measured_file
 
     t = Path(args.target)
     if not t.exists():

@@ -11,8 +11,8 @@ import html
 
 import numpy as np
 
-from . import _plotbase as pb
-from ._gallery import Missing, have, load, need
+from .. import _plotbase as pb
+from .core import Missing, have, load, need
 
 E = html.escape
 
@@ -46,7 +46,7 @@ def reciprocity(b, n, seed=0):
 
 
 def albedo_curve(b, n):
-    from . import _albedo_est
+    from .. import _albedo_est
 
     th = np.linspace(0, 89, n)
     R, T = _albedo_est.directional(b, np.radians(th))
@@ -54,7 +54,7 @@ def albedo_curve(b, n):
 
 
 def albedo_curve_out(b, n):
-    from . import _albedo_est
+    from .. import _albedo_est
 
     th = np.linspace(0, 89, n)
     return _albedo_est.directional(b, np.radians(th), integrate="wo")
@@ -135,7 +135,7 @@ def decl(model_name, param):
 # ------------------------------------------------------------------- pages
 
 def brdf(g):
-    from . import plot
+    from .. import plot
 
     p = g.page("brdf", "The BRDF and its properties",
                "The BRDF f(ω<sub>i</sub> → ω<sub>o</sub>) is reflected radiance per unit incident irradiance (sr⁻¹). "
@@ -234,7 +234,7 @@ def brdf(g):
 
 
 def lambert(g):
-    from . import materials, plot
+    from .. import materials, plot
 
     p = g.page("lambert", "Lambert and albedo presets",
                "An ideal diffuse (Lambertian) surface has the constant BRDF f = ρ<sub>d</sub>/π: it looks equally bright "
@@ -266,7 +266,7 @@ def lambert(g):
         for i, n in enumerate(names):
             a = materials.albedo(n)
             b = load({"type": "diffuse", "reflectance": list(map(float, a))})
-            from . import _albedo_est
+            from .. import _albedo_est
 
             r, _ = _albedo_est.estimate(b, np.array([0.0, 0.0, 1.0]), n_samples=1024)
             vals.append((n, r))
@@ -282,7 +282,7 @@ def lambert(g):
         return fig, f"Every albedo preset of gonio.materials as a diffuse BSDF, its albedo integrated by gonio: " + ", ".join(parts) + "."
 
     def whiteout():
-        from .plot import sphere, _to_srgb
+        from ..plot import sphere, _to_srgb
 
         fig = pb.figure(g.size(900, 640))
         rows = []
@@ -314,7 +314,7 @@ def lambert(g):
 
 
 def mirror(g):
-    from . import plot
+    from .. import plot
 
     p = g.page("mirror", "The ideal mirror",
                "A perfectly smooth surface reflects all light into the mirror direction ω<sub>r</sub> = (−x, −y, z): a delta "
@@ -349,7 +349,7 @@ def mirror(g):
 
 
 def refraction(g):
-    from . import fresnel as fr, materials, plot
+    from .. import fresnel as fr, materials, plot
 
     p = g.page("refraction", "Refraction and Snell's window",
                "At a smooth dielectric light is reflected (Fresnel R) or refracted by Snell's law, η<sub>i</sub> sin θ<sub>i</sub> = "
@@ -373,7 +373,7 @@ def refraction(g):
         return fig, "Reflection and refraction lobes of water and glass (both delta). Measured: " + "; ".join(parts) + "."
 
     def window():
-        from .plot import sky, _to_srgb
+        from ..plot import sky, _to_srgb
 
         b = load({"type": "dielectric", "int_ior": "water"})
         res = q["res"] * 2
@@ -440,7 +440,7 @@ def refraction(g):
 
 
 def fresnel_page(g):
-    from . import _albedo_est, fresnel as fr, materials, plot
+    from .. import _albedo_est, fresnel as fr, materials, plot
 
     p = g.page("fresnel", "Fresnel: water, glass, diamond, gold, silver",
                "How much light an interface reflects depends on the angle: Fresnel's equations for s- and p-polarized light. "
@@ -495,7 +495,7 @@ def fresnel_page(g):
 
 
 def glossy(g):
-    from . import plot
+    from .. import plot
 
     p = g.page("glossy", "Glossy reflection: original Phong vs modified Phong",
                "Phong's original model f = k<sub>d</sub> + k<sub>s</sub> cos<sup>n</sup>θ<sub>r</sub> / cos θ<sub>i</sub> is the "
@@ -607,7 +607,7 @@ def _microfacet_model():
 
 
 def microfacet(g):
-    from . import plot
+    from .. import plot
 
     p = g.page("microfacet", "Microfacet models and roughness",
                "A rough surface is a landscape of tiny mirrors (microfacets) with a distribution of normals D (Beckmann, GGX), "
@@ -679,7 +679,7 @@ def _params(name):
 
 
 def anisotropy(g):
-    from . import plot
+    from .. import plot
 
     p = g.page("anisotropy", "Anisotropy",
                "Brushed metal reflects differently along and across the brushing direction: an anisotropic BRDF changes "
@@ -733,8 +733,8 @@ def anisotropy(g):
 
 
 def retro(g):
-    from . import plot
-    from .plot import sphere, _to_srgb, VIEW
+    from .. import plot
+    from ..plot import sphere, _to_srgb, VIEW
 
     p = g.page("retro", "Retro-reflection: rough diffuse (Oren-Nayar)",
                "A rough diffuse surface (the Moon, clay) is made of tiny Lambertian facets; lit from behind the viewer it "
@@ -790,7 +790,7 @@ def retro(g):
 
 
 def measured(g):
-    from . import plot
+    from .. import plot
 
     p = g.page("measured", "Measured materials and fits",
                "Measured BRDFs (MERL, RGL) tabulate f over the angles; an analytic model is fitted to them by nonlinear "
@@ -858,7 +858,7 @@ def bssrdf(g):
             raise Missing("no BSSRDF in this build: it arrives with the subsurface-scattering issue")
         if not names:
             raise Missing("gonio.bssrdf exists but registers no model the gallery can draw yet")
-        from . import plot
+        from .. import plot
 
         bs = [load({"type": n}) for n in names]
         fig = plot.appearance(bs, size=g.size(900, 300 * len(bs)), res=g.q["res"], spp=g.q["spp"])
@@ -870,7 +870,7 @@ def bssrdf(g):
 def all_models(g):
     import gonio
 
-    from . import plot
+    from .. import plot
 
     p = g.page("models", "Every model of this build",
                "Each model of gonio.models() with its default parameters: a sphere under a point light and under the sky, "

@@ -1,0 +1,53 @@
+"""The `gonio` command line.
+
+Each subcommand lives in the module of this package that bears its name
+(`gonio check` in check.py), with `add_parser(subparsers)` and
+`run(args) -> int`; errors a person can act on print one line and exit 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+# The subcommands in the order `gonio --help` lists them; each is a module of this package.
+COMMANDS = ("demo", "plot", "models", "fit", "render", "check", "explore")
+
+
+class UserError(Exception):
+    """An error that is the input's fault: printed without a traceback, exit status 2."""
+
+
+def _one_line(e: BaseException) -> str:
+    """The message of an error, on one line; an OS error as 'FILE: reason'."""
+    if isinstance(e, OSError) and e.filename is not None and e.strerror:
+        msg = f"{e.filename}: {e.strerror}" + (f" (and {e.filename2})" if e.filename2 else "")
+    else:
+        msg = str(e) or type(e).__name__
+    return " ".join(msg.split())
+
+
+def _build_parser():
+    parser = argparse.ArgumentParser(prog="gonio", description="gonio: a virtual gonio-reflectometer")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMANDS:
+        mod = importlib.import_module(f"{__name__}.{name}")
+        mod.add_parser(sub).set_defaults(_module=mod)
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = _build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "command", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args._module.run(args) or 0)
+    except (UserError, ValueError, TypeError, OSError) as e:
+        print(f"gonio {args.command}: error: {_one_line(e)}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
