@@ -5,25 +5,25 @@ from __future__ import annotations
 
 import pytest
 
-from gonio import _demo_pages, _gallery, demo
+from gonio.gallery import core, demo, pages
 
 from conftest import shared_path
 
 
 def _page(tmp_path, files):
     (tmp_path / "img").mkdir(exist_ok=True)
-    g = _gallery.Gallery(str(tmp_path), demo.QUALITY["draft"], "draft")
+    g = core.Gallery(str(tmp_path), demo.QUALITY["draft"], "draft")
     if files is None:
-        _demo_pages.measured(g)
+        pages.measured(g)
     else:
-        _demo_pages.measured_rgl(g, files)
+        pages.measured_rgl(g, files)
     g.run(progress=False)
     assert g.failures == []
     return g._html(g.pages[0])
 
 
 def test_without_shared_the_page_says_so_and_fits_its_own_table(tmp_path, monkeypatch):
-    monkeypatch.setattr(_demo_pages, "shared_rgl_files", lambda: [])
+    monkeypatch.setattr(pages, "shared_rgl_files", lambda: [])
     html = _page(tmp_path, None)
     assert "were absent" in html and "<figure>" in html and "MERL" in html
 

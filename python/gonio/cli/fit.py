@@ -40,7 +40,7 @@ def _fixed(items):
 
 
 def _targets(target: str) -> list:
-    from .measured import is_measured_file
+    from ..measured import is_measured_file
 
     t = Path(target)
     if not t.exists():

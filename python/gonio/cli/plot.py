@@ -58,7 +58,7 @@ def _item(text: str, kind: str):
 def _json_file(path: str) -> dict:
     """A BSDF dictionary from a file: the dictionary itself or a saved fit (gonio fit -o)."""
     from pathlib import Path
-    from .fit_export import fit_params
+    from ..fit_export import fit_params
 
     try:
         data = json.loads(Path(path).read_text(encoding="utf-8"))
@@ -80,8 +80,8 @@ def _size(text):
 
 
 def run(args) -> int:
-    from . import plot
-    from ._plotbase import check_out
+    from .. import plot
+    from .._plotbase import check_out
 
     check_out(args.out)
     items = [_item(t, args.kind) for t in args.bsdf]
