@@ -80,7 +80,7 @@ def test_gonio_scene_reader_reads_the_xml_values(d, tmp_path):
     assert not np.array_equal(gonio.render(_scene_dict(other), seed=1), a)
 
 
-@pytest.mark.parametrize("d", [CASES[0], CASES[1], CASES[4]], ids=lambda d: d["type"])
+@pytest.mark.parametrize("d", [CASES[0], CASES[1], CASES[4], CASES[5]], ids=["roughconductor", "principled", "blend", "two-lobe"])
 def test_mitsuba_loads_the_xml_and_json_and_agrees(d):
     mi = pytest.importorskip("mitsuba")
     mi.set_variant("scalar_rgb")
