@@ -293,7 +293,7 @@ impl MfLanes {
     fn sample_visible_normal(&self, w: Vec3, u1: f32, u2: f32) -> (Vec3, f32) {
         let (au, av) = (self.alpha_u, self.alpha_v);
         let wp = Vec3::new(au * w.x, av * w.y, w.z).normalize();
-        // Mitsuba's Frame3f::sincos_phi: (0, 1) within 2ε² of the pole.
+        // Mitsuba's Frame3f::sincos_phi: (0, 1) where sin²θ ≤ 2ε (4 × Dr.Jit's ε = 2⁻²⁴).
         let s2 = wp.x * wp.x + wp.y * wp.y;
         let pole = s2 <= 2.0 * f32::EPSILON;
         let inv = 1.0 / s2.sqrt();

@@ -197,9 +197,20 @@ pub trait Bsdf: Send + Sync + Debug {
     fn sample_chunk(&self, ctx: &Context, wo: &Dirs, u: &Dirs, valid: &Mask, n: usize, out: &mut SampleLanes) {
         for i in 0..n {
             let s = if valid[i] != 0.0 { self.sample(ctx, wo.get(i), u.get(i)) } else { None };
-            out.set(i, s);
+            store_sample(out, i, s);
         }
     }
+}
+
+/// Store one scalar record (or "no sample": pdf 0, lobe 0, η 1) in lane `i` of a chunk.
+#[inline(always)]
+pub fn store_sample(out: &mut SampleLanes, i: usize, s: Option<Sample>) {
+    let s = s.unwrap_or(Sample { wi: Vec3::ZERO, weight: Rgb::ZERO, pdf: 0.0, lobe: Lobe::NONE, eta: 1.0 });
+    out.wi.set(i, s.wi);
+    out.weight.set(i, s.weight);
+    out.pdf[i] = s.pdf;
+    out.lobe[i] = s.lobe.0;
+    out.eta[i] = s.eta;
 }
 
 /// Shared sample-record constructor for non-delta lobes: weight = f·|cos θi|/pdf.

@@ -3,8 +3,9 @@
 //! Batch work runs in chunks of [`LANES`] pairs held as separate x, y, z (and
 //! r, g, b) arrays. A model's chunk kernel is plain straight-line code over
 //! those arrays (selects, no early returns) that LLVM auto-vectorizes; the
-//! kernel is compiled twice, for the portable baseline and for AVX2 + FMA,
-//! and [`simd_dispatch!`] picks one at run time.
+//! kernel is compiled once per [`Level`] (the portable baseline, AVX2 + FMA
+//! and AVX-512 on x86-64; the baseline alone elsewhere, e.g. aarch64 NEON)
+//! and [`simd_dispatch!`] picks one at run time. Nothing here knows of BSDFs.
 
 /// Pairs per chunk: a multiple of every vector width, small enough for L1.
 pub const LANES: usize = 64;
@@ -185,7 +186,7 @@ pub mod math;
 pub mod transpose;
 
 /// Outputs of `sample` for one chunk (structure of arrays). Lanes that drew
-/// nothing have `pdf == 0` and `lobe == 0`.
+/// nothing have `pdf == 0` and `lobe == 0` (the lobe is a `bsdf::Lobe`'s bits).
 #[derive(Clone, Copy, Debug)]
 #[repr(C, align(64))]
 pub struct SampleLanes {
@@ -202,25 +203,3 @@ impl Default for SampleLanes {
     }
 }
 
-impl SampleLanes {
-    /// Store one scalar record (or "no sample") in lane `i`.
-    #[inline(always)]
-    pub fn set(&mut self, i: usize, s: Option<crate::bsdf::Sample>) {
-        match s {
-            Some(s) => {
-                self.wi.set(i, s.wi);
-                self.weight.set(i, s.weight);
-                self.pdf[i] = s.pdf;
-                self.lobe[i] = s.lobe.0;
-                self.eta[i] = s.eta;
-            }
-            None => {
-                self.wi.set(i, glam::Vec3::ZERO);
-                self.weight.set(i, glam::Vec3::ZERO);
-                self.pdf[i] = 0.0;
-                self.lobe[i] = 0;
-                self.eta[i] = 1.0;
-            }
-        }
-    }
-}
