@@ -7,48 +7,32 @@
 //! as in Mitsuba 3's `fresnel()` (Hecht, *Optics*, §4.6; pbrt-v4 §9.3).
 
 use crate::color::Rgb;
+use crate::real::Real;
 
 /// Unpolarized dielectric reflectance. Returns (R, cos θt, η_it, η_ti):
 /// the signed cosine of the transmitted direction (opposite side to the
 /// incident one), and the relative IORs incident/transmitted and back.
 /// Under total internal reflection R = 1 and cos θt = 0.
-#[inline]
-pub fn dielectric(cos_theta_i: f32, eta: f32) -> (f32, f32, f32, f32) {
-    let outside = cos_theta_i >= 0.0;
-    let (eta_it, eta_ti) = if outside { (eta, 1.0 / eta) } else { (1.0 / eta, eta) };
-    let cos_t2 = 1.0 - (1.0 - cos_theta_i * cos_theta_i) * eta_ti * eta_ti;
-    let ci = cos_theta_i.abs();
-    let ct = cos_t2.max(0.0).sqrt();
-    let r = if eta == 1.0 {
-        0.0
-    } else if ci == 0.0 {
-        1.0
-    } else {
-        let a_s = (ci - eta_it * ct) / (ci + eta_it * ct);
-        let a_p = (ct - eta_it * ci) / (ct + eta_it * ci);
-        0.5 * (a_s * a_s + a_p * a_p)
-    };
-    let cos_t = if cos_theta_i >= 0.0 { -ct } else { ct };
-    (r, cos_t, eta_it, eta_ti)
-}
-
-/// [`dielectric`] with selects only, for lane kernels (same values).
+///
+/// One formulation for the scalar path and the lane kernels (selects only;
+/// ½ (a_s² + a_p²) over one division; 1/η is loop-invariant in a lane loop).
 #[inline(always)]
-pub fn dielectric_lane(cos_theta_i: f32, eta: f32, inv_eta: f32) -> (f32, f32, f32, f32) {
-    let outside = cos_theta_i >= 0.0;
-    let eta_it = if outside { eta } else { inv_eta };
-    let eta_ti = if outside { inv_eta } else { eta };
-    let cos_t2 = 1.0 - (1.0 - cos_theta_i * cos_theta_i) * eta_ti * eta_ti;
+pub fn dielectric<R: Real>(cos_theta_i: R, eta: R) -> (R, R, R, R) {
+    let outside = cos_theta_i >= R::c(0.0);
+    let inv_eta = eta.recip();
+    let eta_it = R::select(outside, eta, inv_eta);
+    let eta_ti = R::select(outside, inv_eta, eta);
+    let cos_t2 = R::c(1.0) - (R::c(1.0) - cos_theta_i * cos_theta_i) * eta_ti * eta_ti;
     let ci = cos_theta_i.abs();
-    let ct = cos_t2.max(0.0).sqrt();
-    // a_s = ns / ds, a_p = np / dp; ½ (a_s² + a_p²) over one division.
+    let ct = cos_t2.safe_sqrt();
+    // a_s = ns / ds, a_p = np / dp.
     let (ns, ds) = (ci - eta_it * ct, ci + eta_it * ct);
     let (np, dp) = (ct - eta_it * ci, ct + eta_it * ci);
     let (ns_dp, np_ds) = (ns * dp, np * ds);
-    let r = 0.5 * (ns_dp * ns_dp + np_ds * np_ds) / ((ds * dp) * (ds * dp));
-    let r = if ci == 0.0 { 1.0 } else { r };
-    let r = if eta == 1.0 { 0.0 } else { r };
-    (r, if outside { -ct } else { ct }, eta_it, eta_ti)
+    let r = (ns_dp * ns_dp + np_ds * np_ds) * 0.5 / ((ds * dp) * (ds * dp));
+    let r = R::select(ci == R::c(0.0), R::c(1.0), r);
+    let r = R::select(eta == R::c(1.0), R::c(0.0), r);
+    (r, R::select(outside, -ct, ct), eta_it, eta_ti)
 }
 
 /// Dielectric reflectances of s- and p-polarized light (Rs, Rp).
@@ -70,39 +54,40 @@ pub fn dielectric_polarized(cos_theta_i: f32, eta: f32) -> (f32, f32) {
 
 /// Unpolarized reflectance of a conductor with complex IOR η + i k relative
 /// to the outside medium, for cos θi in [0, 1] (exact; Born & Wolf).
-#[inline]
-pub fn conductor(cos_theta_i: f32, eta: f32, k: f32) -> f32 {
+#[inline(always)]
+pub fn conductor<R: Real>(cos_theta_i: R, eta: R, k: R) -> R {
     let (rs, rp) = conductor_polarized(cos_theta_i, eta, k);
-    0.5 * (rs + rp)
+    (rs + rp) * 0.5
 }
 
-/// Conductor reflectances (Rs, Rp) for s- and p-polarized light.
-pub fn conductor_polarized(cos_theta_i: f32, eta: f32, k: f32) -> (f32, f32) {
+/// Conductor reflectances (Rs, Rp) for s- and p-polarized light. Selects
+/// only, one division for both; η² − k² and 4η²k² are loop-invariant in a
+/// lane loop.
+#[inline(always)]
+pub fn conductor_polarized<R: Real>(cos_theta_i: R, eta: R, k: R) -> (R, R) {
     let c = cos_theta_i.clamp(0.0, 1.0);
     let c2 = c * c;
-    let s2 = 1.0 - c2;
+    let s2 = R::c(1.0) - c2;
     let s4 = s2 * s2;
     let t1 = eta * eta - k * k - s2;
-    let a2pb2 = (t1 * t1 + 4.0 * k * k * eta * eta).max(0.0).sqrt();
-    let a = (0.5 * (a2pb2 + t1)).max(0.0).sqrt();
+    let a2pb2 = (t1 * t1 + k * k * eta * eta * 4.0).safe_sqrt();
+    let a = ((a2pb2 + t1) * 0.5).safe_sqrt();
     let term1 = a2pb2 + c2;
-    let term2 = 2.0 * c * a;
-    let rs = (term1 - term2) / (term1 + term2);
+    let term2 = c * a * 2.0;
     let term3 = a2pb2 * c2 + s4;
     let term4 = term2 * s2;
-    let rp = rs * (term3 - term4) / (term3 + term4);
-    let fix = |x: f32| if x.is_finite() { x.clamp(0.0, 1.0) } else { 1.0 };
+    // rs = (t1 − t2) / (t1 + t2), rp = rs (t3 − t4) / (t3 + t4).
+    let inv = ((term1 + term2) * (term3 + term4)).recip();
+    let rs = (term1 - term2) * (term3 + term4) * inv;
+    let rp = (term1 - term2) * (term3 - term4) * inv;
+    let fix = |x: R| R::select(x.abs() < R::c(f32::INFINITY), x.clamp(0.0, 1.0), R::c(1.0));
     (fix(rs), fix(rp))
 }
 
 /// RGB conductor reflectance.
-#[inline]
+#[inline(always)]
 pub fn conductor_rgb(cos_theta_i: f32, eta: Rgb, k: Rgb) -> Rgb {
-    Rgb::new(
-        conductor(cos_theta_i, eta.x, k.x),
-        conductor(cos_theta_i, eta.y, k.y),
-        conductor(cos_theta_i, eta.z, k.z),
-    )
+    Rgb::new(conductor(cos_theta_i, eta.x, k.x), conductor(cos_theta_i, eta.y, k.y), conductor(cos_theta_i, eta.z, k.z))
 }
 
 /// Schlick's approximation F0 + (1 − F0)(1 − cos θ)⁵ (Schlick 1994).
@@ -197,9 +182,9 @@ mod tests {
 
     #[test]
     fn water_normal_and_grazing() {
-        let (r, _, _, _) = dielectric(1.0, 1.333);
+        let (r, _, _, _) = dielectric(1.0f32, 1.333);
         assert!((r - 0.0204).abs() < 1e-3, "{r}");
-        let (r, _, _, _) = dielectric(1e-4, 1.333);
+        let (r, _, _, _) = dielectric(1e-4f32, 1.333);
         assert!(r > 0.99, "{r}");
     }
 
@@ -249,15 +234,54 @@ mod tests {
         assert!((i - 2.0 / 7.0).abs() < 1e-12);
     }
 
+    /// The one-division forms against the textbook two-division amplitudes
+    /// in double precision (Hecht §4.6), both sides, TIR and η = 1.
     #[test]
-    fn dielectric_lane_matches_dielectric() {
-        for eta in [1.0f32, 1.5, 1.0 / 1.5, 2.4, 1.0 / 2.4] {
+    fn dielectric_and_conductor_match_textbook_forms() {
+        for eta in [1.0f64, 1.5, 1.0 / 1.5, 2.4, 1.0 / 2.4] {
             for i in -1000..=1000 {
-                let c = i as f32 / 1000.0;
-                let (a, b) = (dielectric_lane(c, eta, 1.0 / eta), dielectric(c, eta));
-                for (x, y) in [(a.0, b.0), (a.1, b.1), (a.2, b.2), (a.3, b.3)] {
-                    assert!((x - y).abs() <= 1e-6 * y.abs().max(1.0), "cos {c} eta {eta}: {a:?} vs {b:?}");
-                }
+                let c = i as f64 / 1000.0;
+                let eta_it = if c >= 0.0 { eta } else { 1.0 / eta };
+                let ci = c.abs();
+                let ct2 = 1.0 - (1.0 - ci * ci) / (eta_it * eta_it);
+                let want = if eta == 1.0 {
+                    0.0
+                } else if ct2 <= 0.0 || ci == 0.0 {
+                    1.0
+                } else {
+                    let ct = ct2.sqrt();
+                    let a_s = (ci - eta_it * ct) / (ci + eta_it * ct);
+                    let a_p = (ct - eta_it * ci) / (ct + eta_it * ci);
+                    0.5 * (a_s * a_s + a_p * a_p)
+                };
+                let (r, cos_t, _, eta_ti) = dielectric(c as f32, eta as f32);
+                // f32 rounding of cos²θt is amplified by the square root near the critical angle.
+                let tol = 2e-6 + 1e-6 / ct2.abs().sqrt().max(1e-3);
+                assert!((r as f64 - want).abs() <= tol, "cos {c} eta {eta}: {r} vs {want}");
+                assert!((cos_t as f64 + ct2.max(0.0).sqrt().copysign(c)).abs() <= tol, "cos θt at cos {c} eta {eta}: {cos_t}");
+                assert!((eta_ti as f64 * eta_it - 1.0).abs() < 1e-6);
+            }
+        }
+        // Conductor: against |r_s|², |r_p|² from complex arithmetic (Born & Wolf).
+        for (eta, k) in [(0.2f64, 3.0f64), (1.5, 0.0), (2.8, 1.5), (0.15, 3.6)] {
+            for i in 0..=200 {
+                let c = i as f64 / 200.0;
+                let (n_re, n_im) = (eta, k);
+                let (s2, ci) = (1.0 - c * c, c);
+                // cos θt · n = sqrt(n² − sin²θ) (complex).
+                let (z_re, z_im) = (n_re * n_re - n_im * n_im - s2, 2.0 * n_re * n_im);
+                let r = (z_re * z_re + z_im * z_im).sqrt().sqrt();
+                let th = z_im.atan2(z_re) * 0.5;
+                let (w_re, w_im) = (r * th.cos(), r * th.sin());
+                let abs2 = |re: f64, im: f64| re * re + im * im;
+                let rs = abs2(ci - w_re, -w_im) / abs2(ci + w_re, w_im);
+                // r_p = (n² cos θ − w) / (n² cos θ + w).
+                let (n2_re, n2_im) = (n_re * n_re - n_im * n_im, 2.0 * n_re * n_im);
+                let rp = abs2(n2_re * ci - w_re, n2_im * ci - w_im) / abs2(n2_re * ci + w_re, n2_im * ci + w_im);
+                let (a, b) = conductor_polarized(c as f32, eta as f32, k as f32);
+                let tol = |x: f64| 3e-5 * x.max(1e-2);
+                assert!((a as f64 - rs).abs() <= tol(rs) || (c == 0.0 && a == 1.0), "rs c {c} η {eta} k {k}: {a} vs {rs}");
+                assert!((b as f64 - rp).abs() <= tol(rp) || (c == 0.0 && b == 1.0), "rp c {c} η {eta} k {k}: {b} vs {rp}");
             }
         }
     }

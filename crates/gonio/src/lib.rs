@@ -16,13 +16,13 @@ pub mod geometry;
 pub mod materials;
 pub mod measured;
 pub mod microfacet;
-pub mod microfacet_lanes;
 pub mod microsurface;
 pub mod params;
 pub mod real;
 pub mod render;
 pub mod sampling;
 pub mod simd;
+pub mod special;
 pub mod texture;
 
 pub use bsdf::{load, models, Bsdf, Context, Lobe, Loaded, Model, Sample, TransportMode};

@@ -32,10 +32,21 @@
 //!   Density D_w(m) = G1(w, m) |w·m| D(m) / cos θw.
 //! - Plain sampling (`sample_visible = false`): density D(m) cos θm (Walter
 //!   et al. 2007 §5.2).
+//!
+//! Each formula is written once, generic over [`Real`] and branch-free in the
+//! data (selects; branches only on the distribution and the two options): the
+//! scalar path is the one-lane instance, a chunk kernel calls the same methods
+//! per lane inside its `for i in 0..LANES` loop (with the options made
+//! constants by [`Microfacet::fixed`] and [`mf_dispatch!`]), and a dual number
+//! gives derivatives in α. Where a product of terms allows it, the forms fold
+//! divisions together (GGX G1 as 2|z| / (|z| + s), the visible-normal pdf),
+//! since divisions and square roots bound the lane kernels.
 
 use crate::fresnel;
-use crate::geometry::{reflect_about, Vec2, Vec3};
-use crate::sampling::square_to_uniform_disk_concentric;
+use crate::geometry::{reflect_about, Vec3};
+use crate::real::{Real, V3};
+use crate::sampling::disk_concentric;
+use crate::special::{erf, erfc_far, erfinv};
 use std::f32::consts::PI;
 
 /// The normal distribution family.
@@ -66,38 +77,59 @@ impl Distribution {
     }
 }
 
-/// A microfacet distribution with its roughness and sampling strategy.
+/// A microfacet distribution with its roughness and sampling strategy, over
+/// any [`Real`] (f32 for the scalar path and lane kernels; dual numbers for
+/// derivatives in α).
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Microfacet {
+pub struct Microfacet<R = f32> {
     pub distribution: Distribution,
-    pub alpha_u: f32,
-    pub alpha_v: f32,
+    pub alpha_u: R,
+    pub alpha_v: R,
     /// Sample visible normals (Heitz & d'Eon 2014) instead of D·cos θm.
     pub sample_visible: bool,
     /// Height-correlated Smith G2 instead of the separable product.
     pub height_correlated: bool,
+    // Kept in step with the α by every constructor and `scale_alpha`.
+    inv_alpha_u: R,
+    inv_alpha_v: R,
+    /// 1 / (π αu αv).
+    d_norm: R,
 }
 
 /// Mitsuba's lower bound on the roughness (smooth surfaces need the delta models).
 pub const MIN_ALPHA: f32 = 1e-4;
 
-impl Microfacet {
+/// The three compile-time choices of a lane kernel: (GGX, visible normals, height-correlated G).
+pub type Variant = (bool, bool, bool);
+
+impl Microfacet<f32> {
     /// A distribution; roughness values are clamped to ≥ 1e-4 as in Mitsuba.
     pub fn new(distribution: Distribution, alpha_u: f32, alpha_v: f32, sample_visible: bool) -> Microfacet {
-        Microfacet {
-            distribution,
-            alpha_u: alpha_u.max(MIN_ALPHA),
-            alpha_v: alpha_v.max(MIN_ALPHA),
-            sample_visible,
-            height_correlated: false,
-        }
+        Microfacet::from_alpha(distribution, alpha_u, alpha_v, sample_visible)
     }
 
     pub fn isotropic(distribution: Distribution, alpha: f32, sample_visible: bool) -> Microfacet {
         Microfacet::new(distribution, alpha, alpha, sample_visible)
     }
+}
 
-    pub fn with_height_correlated(mut self, on: bool) -> Microfacet {
+impl<R: Real> Microfacet<R> {
+    /// [`Microfacet::new`] for any [`Real`] roughness.
+    pub fn from_alpha(distribution: Distribution, alpha_u: R, alpha_v: R, sample_visible: bool) -> Microfacet<R> {
+        let (au, av) = (alpha_u.max(R::c(MIN_ALPHA)), alpha_v.max(R::c(MIN_ALPHA)));
+        Microfacet {
+            distribution,
+            alpha_u: au,
+            alpha_v: av,
+            sample_visible,
+            height_correlated: false,
+            inv_alpha_u: au.recip(),
+            inv_alpha_v: av.recip(),
+            d_norm: (au * av * PI).recip(),
+        }
+    }
+
+    pub fn with_height_correlated(mut self, on: bool) -> Microfacet<R> {
         self.height_correlated = on;
         self
     }
@@ -106,94 +138,186 @@ impl Microfacet {
         self.alpha_u == self.alpha_v
     }
 
-    /// Multiply both roughness values (Walter et al.'s sampling widening).
-    pub fn scale_alpha(&mut self, s: f32) {
-        self.alpha_u *= s;
-        self.alpha_v *= s;
+    #[inline(always)]
+    pub fn is_ggx(&self) -> bool {
+        self.distribution == Distribution::Ggx
     }
 
-    /// The normal distribution D(m), normalized so that ∫ D(m) cos θm dω = 1.
-    pub fn d(&self, m: Vec3) -> f32 {
-        let (au, av) = (self.alpha_u, self.alpha_v);
-        let cos2 = m.z * m.z;
-        let sx = m.x / au;
-        let sy = m.y / av;
-        let r = match self.distribution {
-            Distribution::Beckmann => (-(sx * sx + sy * sy) / cos2).exp() / (PI * au * av * cos2 * cos2),
-            Distribution::Ggx => {
-                let t = sx * sx + sy * sy + cos2;
-                1.0 / (PI * au * av * t * t)
-            }
-        };
-        if r * m.z > 1e-20 {
-            r
-        } else {
-            0.0
+    /// Multiply both roughness values (Walter et al.'s sampling widening).
+    pub fn scale_alpha(&mut self, s: R) {
+        *self = self.scaled(s);
+    }
+
+    /// This distribution with both roughness values multiplied by `s` (one
+    /// division, for a per-lane widening).
+    #[inline(always)]
+    pub fn scaled(&self, s: R) -> Microfacet<R> {
+        let inv = s.recip();
+        Microfacet {
+            alpha_u: self.alpha_u * s,
+            alpha_v: self.alpha_v * s,
+            inv_alpha_u: self.inv_alpha_u * inv,
+            inv_alpha_v: self.inv_alpha_v * inv,
+            d_norm: self.d_norm * inv * inv,
+            ..*self
         }
     }
 
-    /// α² tan²θ of `v` projected on its azimuth: (αu² x² + αv² y²) / z².
-    #[inline]
-    fn tan_theta_alpha_2(&self, v: Vec3) -> (f32, f32) {
+    /// The kernel choices, for [`crate::mf_dispatch!`].
+    pub fn variant(&self) -> Variant {
+        (self.is_ggx(), self.sample_visible, self.height_correlated)
+    }
+
+    /// This distribution with its choices replaced by constants (call inside a
+    /// kernel generic over them; the caller guarantees they equal `variant()`),
+    /// so that the unused forms fold away instead of being computed and discarded.
+    #[inline(always)]
+    pub fn fixed<const GGX: bool, const VIS: bool, const HC: bool>(self) -> Microfacet<R> {
+        let distribution = if GGX { Distribution::Ggx } else { Distribution::Beckmann };
+        Microfacet { distribution, sample_visible: VIS, height_correlated: HC, ..self }
+    }
+
+    /// 1 / (π αu αv).
+    #[inline(always)]
+    pub fn d_norm(&self) -> R {
+        self.d_norm
+    }
+
+    /// The normal distribution D(m), normalized so that ∫ D(m) cos θm dω = 1;
+    /// flushed to 0 where D·cos θm ≤ 1e-20, as Mitsuba does.
+    #[inline(always)]
+    pub fn d(&self, m: impl Into<V3<R>>) -> R {
+        let m = m.into();
+        let cos2 = m.z * m.z;
+        let sx = m.x * self.inv_alpha_u;
+        let sy = m.y * self.inv_alpha_v;
+        let r = if self.is_ggx() {
+            let t = sx * sx + sy * sy + cos2;
+            self.d_norm / (t * t)
+        } else {
+            (-(sx * sx + sy * sy) / cos2).exp() * self.d_norm / (cos2 * cos2)
+        };
+        R::select(r * m.z > R::c(1e-20), r, R::c(0.0))
+    }
+
+    /// GGX's q(H) = Hx²/αu² + Hy²/αv² + Hz² of an unnormalized half vector:
+    /// D(H / |H|) = |H|⁴ / (π αu αv q²).
+    #[inline(always)]
+    pub fn ggx_q(&self, h: impl Into<V3<R>>) -> R {
+        let h = h.into();
+        let (sx, sy) = (h.x * self.inv_alpha_u, h.y * self.inv_alpha_v);
+        sx * sx + sy * sy + h.z * h.z
+    }
+
+    /// s(v) = √(v.z² + αu² v.x² + αv² v.y²): GGX's G1(v) = 2 v.z / (v.z + s(v)) and
+    /// Λ(v) = (s(v) / v.z − 1) / 2 for v.z > 0.
+    #[inline(always)]
+    pub fn ggx_s(&self, v: impl Into<V3<R>>) -> R {
+        let v = v.into();
+        let (ax, ay) = (self.alpha_u * v.x, self.alpha_v * v.y);
+        (v.z * v.z + ax * ax + ay * ay).sqrt()
+    }
+
+    /// GGX's G(wi, wo, m) as a fraction (num, den), so that a kernel can fold
+    /// its division into another: separable 4 |zi zo| / ((|zi| + si)(|zo| + so)),
+    /// height-correlated 2 |zi zo| / (si |zo| + so |zi|) (see `ggx_s`), with the
+    /// checks of `g` (χ⁺ on either side, f32 overflow of α² tan² θ) giving (0, 1).
+    /// `m` may be any positive multiple of the microfacet normal. Needs zi, zo ≠ 0.
+    #[inline(always)]
+    pub fn ggx_g_fraction(&self, wi: impl Into<V3<R>>, wo: impl Into<V3<R>>, m: impl Into<V3<R>>) -> (R, R) {
+        let (wi, wo, m) = (wi.into(), wo.into(), m.into());
+        let (zi, zo) = (wi.z.abs(), wo.z.abs());
+        let (si, so) = (self.ggx_s(wi), self.ggx_s(wo));
+        let (num, den) = if self.height_correlated { (zi * zo * 2.0, si * zo + so * zi) } else { (zi * zo * 4.0, (zi + si) * (zo + so)) };
+        let ok = wi.dot(m) * wi.z > R::c(0.0) && wo.dot(m) * wo.z > R::c(0.0) && !self.ggx_tan_overflows(wi) && !self.ggx_tan_overflows(wo);
+        (R::select(ok, num, R::c(0.0)), R::select(ok, den, R::c(1.0)))
+    }
+
+    /// Whether α² tan² θ of `v`, (αu² x² + αv² y²) / z², overflows f32: there
+    /// G1 and 1 / (1 + Λ) are 0 (as Mitsuba's two-division form gives). The
+    /// one-division forms would give the (tiny) exact value instead.
+    #[inline(always)]
+    pub fn ggx_tan_overflows(&self, v: impl Into<V3<R>>) -> bool {
+        let v = v.into();
+        let (ax, ay) = (self.alpha_u * v.x, self.alpha_v * v.y);
+        !(ax * ax + ay * ay <= v.z * v.z * f32::MAX)
+    }
+
+    /// (αu² x² + αv² y², that over z²).
+    #[inline(always)]
+    fn tan_theta_alpha_2(&self, v: V3<R>) -> (R, R) {
         let ax = self.alpha_u * v.x;
         let ay = self.alpha_v * v.y;
         let xy = ax * ax + ay * ay;
         (xy, xy / (v.z * v.z))
     }
 
-    /// Smith's masking function G1(v, m) as Mitsuba 3 computes it.
-    pub fn smith_g1(&self, v: Vec3, m: Vec3) -> f32 {
-        if v.dot(m) * v.z <= 0.0 {
-            return 0.0;
-        }
-        let (xy, t2) = self.tan_theta_alpha_2(v);
-        if xy == 0.0 {
-            return 1.0;
-        }
-        match self.distribution {
-            Distribution::Beckmann => {
-                let a = 1.0 / t2.sqrt();
-                if a >= 1.6 {
-                    1.0
-                } else {
-                    let a2 = a * a;
-                    (3.535 * a + 2.181 * a2) / (1.0 + 2.276 * a + 2.577 * a2)
-                }
-            }
-            Distribution::Ggx => 2.0 / (1.0 + (1.0 + t2).sqrt()),
-        }
+    /// Smith's masking function G1(v, m) as Mitsuba 3 computes it: GGX exact,
+    /// 2 / (1 + √(1 + α² tan²θ)) (written 2|z| / (|z| + s(v)), one division);
+    /// Beckmann by Walter et al.'s rational approximation in a = 1/(α tan θ)
+    /// (< 0.35 % error), 1 for a ≥ 1.6. 0 where χ⁺ fails.
+    #[inline(always)]
+    pub fn smith_g1(&self, v: impl Into<V3<R>>, m: impl Into<V3<R>>) -> R {
+        let (v, m) = (v.into(), m.into());
+        let (g, flat) = if self.is_ggx() {
+            let az = v.z.abs();
+            let g = az * 2.0 / (az + self.ggx_s(v));
+            let g = R::select(self.ggx_tan_overflows(v), R::c(0.0), g);
+            (g, self.alpha_u * v.x == R::c(0.0) && self.alpha_v * v.y == R::c(0.0))
+        } else {
+            let (xy, t2) = self.tan_theta_alpha_2(v);
+            let a = t2.sqrt().recip();
+            let a2 = a * a;
+            let r = (a * 3.535 + a2 * 2.181) / (a * 2.276 + 1.0 + a2 * 2.577);
+            (R::select(a >= R::c(1.6), R::c(1.0), r), xy == R::c(0.0))
+        };
+        let g = R::select(flat, R::c(1.0), g);
+        R::select(v.dot(m) * v.z <= R::c(0.0), R::c(0.0), g)
     }
 
-    /// Smith's Λ(v) (exact: Heitz 2014 eqs. 72 and 86), so that G1 = 1/(1 + Λ).
-    pub fn lambda(&self, v: Vec3) -> f32 {
-        let (xy, t2) = self.tan_theta_alpha_2(v);
-        if xy == 0.0 {
-            return 0.0;
-        }
-        match self.distribution {
-            Distribution::Beckmann => {
-                let a = 1.0 / (t2 as f64).sqrt();
-                let l = 0.5 * (erf(a) - 1.0) + (-a * a).exp() / (2.0 * a * std::f64::consts::PI.sqrt());
-                l.max(0.0) as f32
-            }
-            Distribution::Ggx => 0.5 * ((1.0 + t2).sqrt() - 1.0),
-        }
+    /// Smith's Λ(v), exact (Heitz 2014 eqs. 72 and 86), so that G1 = 1/(1 + Λ);
+    /// Beckmann's 1 − erf from the fit's tail form, so that it does not cancel.
+    #[inline(always)]
+    pub fn lambda(&self, v: impl Into<V3<R>>) -> R {
+        let (xy, t2) = self.tan_theta_alpha_2(v.into());
+        let l = if self.is_ggx() {
+            ((t2 + 1.0).sqrt() - 1.0) * 0.5
+        } else {
+            let a = t2.sqrt().recip();
+            let erf_m1 = R::select(a < R::c(1.0), erf(a) - 1.0, -erfc_far(a));
+            const INV_2_SQRT_PI: f32 = 0.282_094_8;
+            (erf_m1 * 0.5 + (-a * a).exp() * INV_2_SQRT_PI / a).max(R::c(0.0))
+        };
+        R::select(xy == R::c(0.0), R::c(0.0), l)
     }
 
-    /// Masking-shadowing G(wi, wo, m): separable (Mitsuba) or height-correlated.
-    pub fn g(&self, wi: Vec3, wo: Vec3, m: Vec3) -> f32 {
+    /// Masking-shadowing G(wi, wo, m): separable G1(wi) G1(wo) (Mitsuba's, the
+    /// default), or height-correlated 1 / (1 + Λ(wi) + Λ(wo)) (Heitz 2014).
+    #[inline(always)]
+    pub fn g(&self, wi: impl Into<V3<R>>, wo: impl Into<V3<R>>, m: impl Into<V3<R>>) -> R {
+        let (wi, wo, m) = (wi.into(), wo.into(), m.into());
         if self.height_correlated {
-            if wi.dot(m) * wi.z <= 0.0 || wo.dot(m) * wo.z <= 0.0 {
-                return 0.0;
-            }
-            1.0 / (1.0 + self.lambda(wi) + self.lambda(wo))
+            let ok = wi.dot(m) * wi.z > R::c(0.0) && wo.dot(m) * wo.z > R::c(0.0);
+            let g = if self.is_ggx() {
+                // 1 / (1 + Λi + Λo) with Λ = (s / |z| − 1) / 2: 2 |zi zo| / (si |zo| + so |zi|).
+                let (zi, zo) = (wi.z.abs(), wo.z.abs());
+                let g = zi * zo * 2.0 / (self.ggx_s(wi) * zo + self.ggx_s(wo) * zi);
+                let flat = |v: V3<R>| self.alpha_u * v.x == R::c(0.0) && self.alpha_v * v.y == R::c(0.0);
+                let g = R::select(flat(wi) && flat(wo), R::c(1.0), g);
+                R::select(self.ggx_tan_overflows(wi) || self.ggx_tan_overflows(wo), R::c(0.0), g)
+            } else {
+                (self.lambda(wi) + self.lambda(wo) + 1.0).recip()
+            };
+            R::select(ok, g, R::c(0.0))
         } else {
             self.smith_g1(wi, m) * self.smith_g1(wo, m)
         }
     }
 
     /// Density (solid angle, of `m`) of [`Microfacet::sample`] for the direction `w`.
-    pub fn pdf(&self, w: Vec3, m: Vec3) -> f32 {
+    #[inline(always)]
+    pub fn pdf(&self, w: impl Into<V3<R>>, m: impl Into<V3<R>>) -> R {
+        let (w, m) = (w.into(), m.into());
         let d = self.d(m);
         if self.sample_visible {
             d * self.smith_g1(w, m) * w.dot(m).abs() / w.z
@@ -203,116 +327,131 @@ impl Microfacet {
     }
 
     /// Draw a microfacet normal for the direction `w` (upper hemisphere) with
-    /// the uniforms `u`; returns the normal and its density.
-    pub fn sample(&self, w: Vec3, u: Vec2) -> (Vec3, f32) {
+    /// the uniforms (u1, u2); returns the normal and its density.
+    #[inline(always)]
+    pub fn sample(&self, w: impl Into<V3<R>>, u1: R, u2: R) -> (V3<R>, R) {
         if self.sample_visible {
-            self.sample_visible_normal(w, u)
+            self.sample_visible_normal(w.into(), u1, u2)
         } else {
-            self.sample_d_cos(u)
+            self.sample_d_cos(u1, u2)
         }
     }
 
     /// D(m) cos θm sampling (Walter et al. 2007, eqs. 28, 35; anisotropic
-    /// azimuth as in Mitsuba 3).
-    fn sample_d_cos(&self, u: Vec2) -> (Vec3, f32) {
+    /// azimuth as in Mitsuba 3: tan φ' = (αv/αu) tan 2πu).
+    #[inline(always)]
+    fn sample_d_cos(&self, u1: R, u2: R) -> (V3<R>, R) {
         let (au, av) = (self.alpha_u, self.alpha_v);
-        let (sin_phi, cos_phi, alpha_2) = if self.is_isotropic() {
-            let (s, c) = (2.0 * PI * u.y).sin_cos();
-            (s, c, au * au)
+        let (s, c) = (u2 * (2.0 * PI)).sin_cos();
+        let tmp = av * self.inv_alpha_u * (s / c);
+        let ca = (tmp * tmp + 1.0).sqrt().recip();
+        let ca = R::select((u2 - 0.5).abs() - 0.25 < R::c(0.0), -ca, ca);
+        let sa = ca * tmp;
+        let (cu, sv) = (ca * self.inv_alpha_u, sa * self.inv_alpha_v);
+        let a2_aniso = (cu * cu + sv * sv).recip();
+        let iso = self.is_isotropic();
+        let (sin_phi, cos_phi, alpha_2) = (R::select(iso, s, sa), R::select(iso, c, ca), R::select(iso, au * au, a2_aniso));
+        let (cos_theta, pdf) = if self.is_ggx() {
+            let tan2 = alpha_2 * u1 / (R::c(1.0) - u1);
+            let ct = (tan2 + 1.0).sqrt().recip();
+            let temp = tan2 / alpha_2 + 1.0;
+            let c3 = (ct * ct * ct).max(R::c(1e-20));
+            (ct, self.d_norm / (c3 * temp * temp))
         } else {
-            let ratio = av / au;
-            let tmp = ratio * (2.0 * PI * u.y).tan();
-            let c = (1.0 / (tmp * tmp + 1.0).sqrt()).copysign((u.y - 0.5).abs() - 0.25);
-            let s = c * tmp;
-            let a2 = 1.0 / ((c / au) * (c / au) + (s / av) * (s / av));
-            (s, c, a2)
+            let ct = (R::c(1.0) - alpha_2 * (R::c(1.0) - u1).ln()).sqrt().recip();
+            let c3 = (ct * ct * ct).max(R::c(1e-20));
+            ((ct), (R::c(1.0) - u1) * self.d_norm / c3)
         };
-        let (cos_theta, pdf) = match self.distribution {
-            Distribution::Beckmann => {
-                let ct = 1.0 / (1.0 - alpha_2 * (1.0 - u.x).ln()).sqrt();
-                let c2 = ct * ct;
-                let c3 = (c2 * ct).max(1e-20);
-                (ct, (1.0 - u.x) / (PI * au * av * c3))
-            }
-            Distribution::Ggx => {
-                let tan2 = alpha_2 * u.x / (1.0 - u.x);
-                let ct = 1.0 / (1.0 + tan2).sqrt();
-                let c2 = ct * ct;
-                let temp = 1.0 + tan2 / alpha_2;
-                let c3 = (c2 * ct).max(1e-20);
-                (ct, 1.0 / (PI * au * av * c3 * temp * temp))
-            }
-        };
-        let sin_theta = (1.0 - cos_theta * cos_theta).max(0.0).sqrt();
-        (Vec3::new(cos_phi * sin_theta, sin_phi * sin_theta, cos_theta), pdf)
+        let sin_theta = (R::c(1.0) - cos_theta * cos_theta).safe_sqrt();
+        (V3::new(cos_phi * sin_theta, sin_phi * sin_theta, cos_theta), pdf)
     }
 
     /// Visible-normal sampling (Heitz & d'Eon 2014): stretch, sample the
     /// α = 1 slopes, rotate and unstretch.
-    fn sample_visible_normal(&self, w: Vec3, u: Vec2) -> (Vec3, f32) {
+    #[inline(always)]
+    fn sample_visible_normal(&self, w: V3<R>, u1: R, u2: R) -> (V3<R>, R) {
         let (au, av) = (self.alpha_u, self.alpha_v);
-        let wp = Vec3::new(au * w.x, av * w.y, w.z).normalize();
-        let (sin_phi, cos_phi) = mitsuba_sincos_phi(wp);
-        let slope = self.sample_visible_11(wp.z, u);
-        let sx = (cos_phi * slope.x - sin_phi * slope.y) * au;
-        let sy = (sin_phi * slope.x + cos_phi * slope.y) * av;
-        let m = Vec3::new(-sx, -sy, 1.0).normalize();
-        let pdf = self.d(m) * self.smith_g1(w, m) * w.dot(m).abs() / w.z;
+        let wp = V3::new(au * w.x, av * w.y, w.z).normalize();
+        // Mitsuba's Frame3f::sincos_phi: (0, 1) where sin²θ ≤ 2ε (4 × Dr.Jit's ε = 2⁻²⁴).
+        let s2 = wp.x * wp.x + wp.y * wp.y;
+        let pole = s2 <= R::c(2.0 * f32::EPSILON);
+        let inv = s2.sqrt().recip();
+        let sin_phi = R::select(pole, R::c(0.0), (wp.y * inv).clamp(-1.0, 1.0));
+        let cos_phi = R::select(pole, R::c(1.0), (wp.x * inv).clamp(-1.0, 1.0));
+        let (slope_x, slope_y) = if self.is_ggx() { ggx_visible_11(wp.z, u1, u2) } else { beckmann_visible_11(wp.z, u1, u2) };
+        let sx = (cos_phi * slope_x - sin_phi * slope_y) * au;
+        let sy = (sin_phi * slope_x + cos_phi * slope_y) * av;
+        let m = V3::new(-sx, -sy, R::c(1.0)).normalize();
+        let pdf = if self.is_ggx() {
+            // D(m) G1(w) |w·m| / w.z with D = d_norm / q², G1 = 2 w.z / (w.z + s(w)):
+            // one division instead of three; the checks are those of `d` and `smith_g1`.
+            let q = self.ggx_q(m);
+            let p = self.d_norm * 2.0 * w.dot(m).abs() / (q * q * (w.z + self.ggx_s(w)));
+            let ok = w.z > R::c(0.0) && w.dot(m) > R::c(0.0) && self.d_norm * m.z > q * q * 1e-20 && !self.ggx_tan_overflows(w);
+            R::select(ok, p, R::c(0.0))
+        } else {
+            self.d(m) * self.smith_g1(w, m) * w.dot(m).abs() / w.z
+        };
         (m, pdf)
-    }
-
-    /// Slopes of the visible normals of the α = 1 distribution for incidence cos θ.
-    fn sample_visible_11(&self, cos_theta_i: f32, u: Vec2) -> Vec2 {
-        match self.distribution {
-            Distribution::Beckmann => {
-                // Jakob 2014: Newton inversion of the visible-slope CDF in the
-                // erf() domain, started from the analytic θ = π/2 solution.
-                // Single precision with Dr.Jit's erf/erfinv, as Mitsuba 3.
-                let ct = cos_theta_i;
-                let tan_theta_i = (1.0 - ct * ct).max(0.0).sqrt() / ct;
-                let cot_theta_i = 1.0 / tan_theta_i;
-                let maxval = erf_f32(cot_theta_i);
-                let ux = u.x.clamp(1e-6, 1.0 - 1e-6);
-                let uy = u.y.clamp(1e-6, 1.0 - 1e-6);
-                let mut x = maxval - (maxval + 1.0) * erf_f32((-ux.ln()).sqrt());
-                const INV_SQRT_PI: f32 = 0.564_189_6;
-                let target = ux * (1.0 + maxval + INV_SQRT_PI * tan_theta_i * (-cot_theta_i * cot_theta_i).exp());
-                for _ in 0..3 {
-                    let slope = erfinv_f32(x);
-                    let value = 1.0 + x + INV_SQRT_PI * tan_theta_i * (-slope * slope).exp() - target;
-                    let derivative = 1.0 - slope * tan_theta_i;
-                    x -= value / derivative;
-                }
-                Vec2::new(erfinv_f32(x), erfinv_f32(2.0 * uy - 1.0))
-            }
-            Distribution::Ggx => {
-                // Heitz 2017: a concentric disk sample, squeezed onto the
-                // projected visible hemisphere, lifted and turned into a slope.
-                let mut p = square_to_uniform_disk_concentric(u);
-                let s = 0.5 * (1.0 + cos_theta_i);
-                let h = (1.0 - p.x * p.x).max(0.0).sqrt();
-                p.y = h + (p.y - h) * s;
-                let (x, y) = (p.x, p.y);
-                let z = (1.0 - p.length_squared()).max(0.0).sqrt();
-                let sin_theta_i = (1.0 - cos_theta_i * cos_theta_i).max(0.0).sqrt();
-                let norm = 1.0 / (sin_theta_i * y + cos_theta_i * z);
-                Vec2::new((cos_theta_i * y - sin_theta_i * z) * norm, x * norm)
-            }
-        }
     }
 }
 
-/// (sin φ, cos φ) of `v` as Mitsuba's `Frame3f::sincos_phi`: from x² + y²,
-/// and (0, 1) within 4ε of the pole.
-#[inline]
-fn mitsuba_sincos_phi(v: Vec3) -> (f32, f32) {
-    let s2 = v.x * v.x + v.y * v.y;
-    // Dr.Jit's Epsilon is 2⁻²⁴ (half of f32::EPSILON).
-    if s2 <= 4.0 * 0.5 * f32::EPSILON {
-        return (0.0, 1.0);
-    }
-    let inv = 1.0 / s2.sqrt();
-    ((v.y * inv).clamp(-1.0, 1.0), (v.x * inv).clamp(-1.0, 1.0))
+/// Heitz 2017: slopes of the visible normals of the α = 1 GGX distribution (a
+/// concentric disk sample, squeezed onto the projected visible hemisphere,
+/// lifted and turned into a slope).
+#[inline(always)]
+fn ggx_visible_11<R: Real>(cos_theta_i: R, u1: R, u2: R) -> (R, R) {
+    let (px, py) = disk_concentric(u1, u2);
+    let s = (cos_theta_i + 1.0) * 0.5;
+    let h = (R::c(1.0) - px * px).safe_sqrt();
+    let py = h + (py - h) * s;
+    let z = (R::c(1.0) - (px * px + py * py)).safe_sqrt();
+    let sin_theta_i = (R::c(1.0) - cos_theta_i * cos_theta_i).safe_sqrt();
+    let norm = (sin_theta_i * py + cos_theta_i * z).recip();
+    ((cos_theta_i * py - sin_theta_i * z) * norm, px * norm)
+}
+
+/// Jakob 2014: Newton inversion of the α = 1 Beckmann visible-slope CDF in the
+/// erf() domain, started from the analytic θ = π/2 solution; single precision
+/// with Dr.Jit's erf/erfinv, as Mitsuba 3.
+#[inline(always)]
+fn beckmann_visible_11<R: Real>(ct: R, u1: R, u2: R) -> (R, R) {
+    const INV_SQRT_PI: f32 = 0.564_189_6;
+    let tan_theta_i = (R::c(1.0) - ct * ct).safe_sqrt() / ct;
+    let cot_theta_i = tan_theta_i.recip();
+    let maxval = erf(cot_theta_i);
+    let ux = u1.clamp(1e-6, 1.0 - 1e-6);
+    let uy = u2.clamp(1e-6, 1.0 - 1e-6);
+    let x = maxval - (maxval + 1.0) * erf((-ux.ln()).sqrt());
+    let target = ux * (maxval + 1.0 + tan_theta_i * INV_SQRT_PI * (-cot_theta_i * cot_theta_i).exp());
+    let newton = |x: R| {
+        let slope = erfinv(x);
+        let value = x + 1.0 + tan_theta_i * INV_SQRT_PI * (-slope * slope).exp() - target;
+        let derivative = R::c(1.0) - slope * tan_theta_i;
+        x - value / derivative
+    };
+    // Three steps written out: an inner `for` loop this large is not fully
+    // unrolled, and the lane loop around it then is not innermost and stays scalar.
+    let x = newton(newton(newton(x)));
+    (erfinv(x), erfinv(uy * 2.0 - 1.0))
+}
+
+/// Call a kernel generic over `<GGX, VIS, HC>` with the instance that matches
+/// `variant`, under `simd_dispatch!`: `mf_dispatch!(mf.variant(), kernel(args))`.
+#[macro_export]
+macro_rules! mf_dispatch {
+    ($v:expr, $f:ident ( $($a:expr),* $(,)? )) => {
+        match $v {
+            (false, false, false) => $crate::simd_dispatch!($f::<false, false, false>($($a),*)),
+            (false, false, true) => $crate::simd_dispatch!($f::<false, false, true>($($a),*)),
+            (false, true, false) => $crate::simd_dispatch!($f::<false, true, false>($($a),*)),
+            (false, true, true) => $crate::simd_dispatch!($f::<false, true, true>($($a),*)),
+            (true, false, false) => $crate::simd_dispatch!($f::<true, false, false>($($a),*)),
+            (true, false, true) => $crate::simd_dispatch!($f::<true, false, true>($($a),*)),
+            (true, true, false) => $crate::simd_dispatch!($f::<true, true, false>($($a),*)),
+            (true, true, true) => $crate::simd_dispatch!($f::<true, true, true>($($a),*)),
+        }
+    };
 }
 
 /// Directional albedo of a rough dielectric interface in reflection,
@@ -343,6 +482,7 @@ fn gl_nodes(n: usize) -> (&'static [f32], &'static [f32]) {
 }
 
 fn quadrature(mf: &Microfacet, w: Vec3, eta: f32, transmission: bool) -> f32 {
+    use crate::geometry::Vec2;
     let mut mf = *mf;
     mf.sample_visible = true;
     let (nodes, weights) = if eta > 1.0 { gl_nodes(32) } else { gl_nodes(128) };
@@ -350,7 +490,8 @@ fn quadrature(mf: &Microfacet, w: Vec3, eta: f32, transmission: bool) -> f32 {
     for (&ny, &wy) in nodes.iter().zip(weights) {
         for (&nx, &wx) in nodes.iter().zip(weights) {
             let u = Vec2::new(nx * 0.5 + 0.5, ny * 0.5 + 0.5);
-            let (m, _) = mf.sample(w, u);
+            let (m, _) = mf.sample(w, u.x, u.y);
+            let m = Vec3::from(m);
             let cos_i = w.dot(m);
             let (f, cos_t, _, eta_ti) = fresnel::dielectric(cos_i, eta);
             let v = if transmission {
@@ -372,87 +513,6 @@ fn quadrature(mf: &Microfacet, w: Vec3, eta: f32, transmission: bool) -> f32 {
         }
     }
     acc
-}
-
-/// The error function in double precision (Dr.Jit's minimax fits, ≤ 4 ulp
-/// on [−6, 6]: a polynomial in x² on [0, 1], 1 − 2^(r(|x|)·|x|) beyond).
-pub fn erf(x: f64) -> f64 {
-    const C0: [f64; 12] = [
-        std::f64::consts::FRAC_2_SQRT_PI, -0.37612638903183515, 0.1128379167094418, -0.02686617064311138, 0.005223977606118389,
-        -0.0008548325929314459, 0.00012055293576900698, -1.4924712302009883e-05, 1.6447131571279942e-06,
-        -1.6206313758500694e-07, 1.3710980398062716e-08, -7.779468489026829e-10,
-    ];
-    const N: [f64; 8] = [
-        -1.6279070192506333, -3.091387544190524, -2.778281283727587, -1.4815783978163848, -0.4952607190854153,
-        -0.10079526078777583, -0.010893819805040573, -0.00039123080868543183,
-    ];
-    const D: [f64; 8] = [
-        1.0, 1.334805514456256, 0.862495412855951, 0.31887932626961807, 0.06858112119043447, 0.007545445326131894,
-        0.00027123875407616895, -4.726046337220765e-10,
-    ];
-    let xa = x.abs();
-    if xa < 1.0 {
-        return x * horner64(&C0, x * x);
-    }
-    let xb = 1.0 - (horner64(&N, xa) / horner64(&D, xa) * xa).exp2();
-    (if xb.is_finite() { xb } else { 1.0 }).copysign(x)
-}
-
-/// The error function in single precision, as Dr.Jit (and so Mitsuba 3's
-/// scalar variants) computes it (≤ 3.8 ulp).
-pub fn erf_f32(x: f32) -> f32 {
-    const C0: [f32; 6] = [1.1283791065216064, -0.37612321972846985, 0.11280174553394318, -0.026711273938417435, 0.004917544312775135, -0.0005631422391161323];
-    const C1: [f32; 7] = [
-        -1.6282821893692017, -0.916246235370636, -0.15359553694725037, 0.03469531983137131, -0.005498334299772978,
-        0.0005341702490113676, -2.3643011445528828e-05,
-    ];
-    let xa = x.abs();
-    if xa < 1.0 {
-        return x * horner32(&C0, x * x);
-    }
-    let xb = 1.0 - (horner32(&C1, xa) * xa).exp2();
-    (if xb.is_finite() { xb } else { 1.0 }).copysign(x)
-}
-
-/// The inverse error function in single precision: Giles' approximation
-/// ("Approximating the erfinv function", GPU Computing Gems, 2011), as Dr.Jit.
-pub fn erfinv_f32(x: f32) -> f32 {
-    const P1: [f32; 9] = [1.50140941, 0.246640727, -0.00417768164, -0.00125372503, 0.00021858087, -4.39150654e-06, -3.5233877e-06, 3.43273939e-07, 2.81022636e-08];
-    const P2: [f32; 9] = [2.83297682, 1.00167406, 0.00943887047, -0.0076224613, 0.00573950773, -0.00367342844, 0.00134934322, 0.000100950558, -0.000200214257];
-    let w = -((1.0 - x) * (1.0 + x)).ln();
-    let p = if w < 5.0 { horner32(&P1, w - 2.5) } else { horner32(&P2, w.sqrt() - 3.0) };
-    p * x
-}
-
-/// The inverse error function in double precision on (−1, 1): Giles'
-/// approximation refined by two Newton steps on [`erf`].
-pub fn erfinv(x: f64) -> f64 {
-    if x <= -1.0 {
-        return f64::NEG_INFINITY;
-    }
-    if x >= 1.0 {
-        return f64::INFINITY;
-    }
-    let mut y = erfinv_f32(x as f32) as f64;
-    let c = 2.0 / std::f64::consts::PI.sqrt();
-    for _ in 0..2 {
-        let d = c * (-y * y).exp();
-        if !(d > 0.0) {
-            break;
-        }
-        y -= (erf(y) - x) / d;
-    }
-    y
-}
-
-#[inline]
-fn horner32(c: &[f32], x: f32) -> f32 {
-    c.iter().rev().fold(0.0, |acc, &k| acc * x + k)
-}
-
-#[inline]
-fn horner64(c: &[f64], x: f64) -> f64 {
-    c.iter().rev().fold(0.0, |acc, &k| acc * x + k)
 }
 
 #[cfg(test)]
@@ -497,22 +557,6 @@ pub(crate) mod tests {
             }
         }
         acc
-    }
-
-    #[test]
-    fn erf_and_erfinv() {
-        // Reference values (Abramowitz & Stegun table 7.1).
-        for (x, e) in [(0.1, 0.1124629160), (0.5, 0.5204998778), (1.0, 0.8427007929), (2.0, 0.9953222650), (3.5, 0.9999992569)] {
-            assert!((erf(x) - e).abs() < 1e-9, "erf({x}) = {}", erf(x));
-            assert!((erf(-x) + e).abs() < 1e-9);
-        }
-        for y in [-0.999999, -0.9, -0.3, 0.0, 0.01, 0.5, 0.99, 0.9999] {
-            assert!((erf(erfinv(y)) - y).abs() < 1e-12, "erfinv({y})");
-            let y32 = y as f32;
-            let e = erf_f32(erfinv_f32(y32)) - y32;
-            assert!(e.abs() <= 4e-7 * (1.0 + 1e-6 / (1.0 - y32.abs())), "erfinv_f32({y}): {e}");
-            assert!(((erf_f32(y32 * 2.0) as f64) - erf(y * 2.0)).abs() < 1e-6);
-        }
     }
 
     #[test]
@@ -604,7 +648,9 @@ pub(crate) mod tests {
                 let n = 100_000;
                 let mut hist = vec![0f64; nt * np];
                 for _ in 0..n {
-                    let (m, pdf) = mf.sample(w, rng.next_vec2());
+                    let u = rng.next_vec2();
+                    let (m, pdf) = mf.sample(w, u.x, u.y);
+                    let m = Vec3::from(m);
                     assert!(m.z > 0.0 && pdf > 0.0, "{mf:?}");
                     assert!((pdf - mf.pdf(w, m)).abs() <= 1e-3 * pdf.max(1.0), "{mf:?}: {pdf} vs {}", mf.pdf(w, m));
                     let t = ((1.0 - m.z.min(1.0)).max(0.0).powf(0.25) * nt as f32) as usize;
@@ -650,5 +696,65 @@ pub(crate) mod tests {
                 assert!(chi2 < limit, "{mf:?} θ={theta}: χ² = {chi2:.1} for {dof} cells");
             }
         }
+    }
+
+    /// Every quantity in a LANES-wide loop (the form chunk kernels use, under
+    /// `mf_dispatch!`) against the one-lane calls: the same formulation, so
+    /// the same bits at every dispatch level (no FMA contraction in Rust).
+    #[inline(always)]
+    fn lanes<const GGX: bool, const VIS: bool, const HC: bool>(
+        mf: Microfacet,
+        a: &crate::simd::Dirs,
+        b: &crate::simd::Dirs,
+        u: &crate::simd::Dirs,
+        out: &mut [[f32; 10]; crate::simd::LANES],
+    ) {
+        let mf = mf.fixed::<GGX, VIS, HC>();
+        for i in 0..crate::simd::LANES {
+            out[i] = quantities(&mf, a.get(i), b.get(i), u.x[i], u.y[i]);
+        }
+    }
+
+    #[inline(always)]
+    fn quantities(mf: &Microfacet, wi: Vec3, wo: Vec3, u1: f32, u2: f32) -> [f32; 10] {
+        let h = (wi + wo).normalize();
+        let (m, pdf) = mf.sample(wo, u1, u2);
+        [mf.d(h), mf.smith_g1(wi, h), mf.smith_g1(wo, h), mf.lambda(wi), mf.g(wi, wo, h), mf.pdf(wo, h), m.x, m.y, m.z, pdf]
+    }
+
+    #[test]
+    fn lane_loops_give_the_scalar_bits() {
+        use crate::simd::{Dirs, Level, LANES};
+        let mut rng = Pcg32::new(5, 9);
+        let before = crate::simd::level();
+        for level in [Level::Portable, Level::Avx2, Level::Avx512] {
+            if crate::simd::set_level(level) != level {
+                continue;
+            }
+            for mf in distributions(true) {
+                let (mut a, mut b, mut u) = (Dirs::default(), Dirs::default(), Dirs::default());
+                for i in 0..LANES {
+                    // wo in the upper hemisphere (sampling needs it), some near grazing.
+                    let t = if i % 8 == 0 { 1.5 + 0.07 * rng.next_f32() } else { 1.5 * rng.next_f32() };
+                    a.set(i, crate::sampling::square_to_uniform_sphere(rng.next_vec2()));
+                    b.set(i, spherical_direction(t, 6.283 * rng.next_f32()));
+                    u.set(i, rng.next_vec3());
+                }
+                let mut out = [[0f32; 10]; LANES];
+                crate::mf_dispatch!(mf.variant(), lanes(mf, &a, &b, &u, &mut out));
+                for i in 0..LANES {
+                    let want = quantities(&mf, a.get(i), b.get(i), u.x[i], u.y[i]);
+                    for k in 0..10 {
+                        assert!(
+                            out[i][k].to_bits() == want[k].to_bits() || (out[i][k].is_nan() && want[k].is_nan()),
+                            "{level:?} {mf:?} quantity {k} lane {i}: {} vs {}",
+                            out[i][k],
+                            want[k]
+                        );
+                    }
+                }
+            }
+        }
+        crate::simd::set_level(before);
     }
 }

@@ -47,6 +47,11 @@ pub trait Real:
     /// `self · a + b`.
     fn mul_add(self, a: Self, b: Self) -> Self;
 
+    /// 2^self.
+    #[inline(always)]
+    fn exp2(self) -> Self {
+        (self * std::f32::consts::LN_2).exp()
+    }
     #[inline(always)]
     fn recip(self) -> Self {
         Self::c(1.0) / self
@@ -87,6 +92,10 @@ pub trait Real:
     }
 }
 
+/// `f32`'s transcendental functions are the branch-free polynomials of
+/// [`crate::simd::math`] (within 2 ulp of libm), not libm calls: a libm call
+/// keeps a `for i in 0..LANES` loop over a generic formula from vectorizing,
+/// and the scalar path must be the one-lane instance of the same arithmetic.
 impl Real for f32 {
     #[inline(always)]
     fn c(v: f32) -> f32 {
@@ -106,23 +115,27 @@ impl Real for f32 {
     }
     #[inline(always)]
     fn exp(self) -> f32 {
-        f32::exp(self)
+        crate::simd::math::exp(self)
     }
     #[inline(always)]
     fn ln(self) -> f32 {
-        f32::ln(self)
+        crate::simd::math::ln(self)
     }
     #[inline(always)]
     fn sin_cos(self) -> (f32, f32) {
-        f32::sin_cos(self)
+        crate::simd::math::sincos(self)
     }
     #[inline(always)]
     fn atan2(self, x: f32) -> f32 {
-        f32::atan2(self, x)
+        crate::simd::math::atan2(self, x)
     }
     #[inline(always)]
     fn mul_add(self, a: f32, b: f32) -> f32 {
         self * a + b
+    }
+    #[inline(always)]
+    fn exp2(self) -> f32 {
+        crate::simd::math::exp2(self)
     }
 }
 
@@ -174,6 +187,20 @@ impl<R: Real> V3<R> {
     #[inline(always)]
     pub fn select(cond: bool, a: V3<R>, b: V3<R>) -> V3<R> {
         V3::new(R::select(cond, a.x, b.x), R::select(cond, a.y, b.y), R::select(cond, a.z, b.z))
+    }
+}
+
+impl From<glam::Vec3> for V3<f32> {
+    #[inline(always)]
+    fn from(v: glam::Vec3) -> V3<f32> {
+        V3::new(v.x, v.y, v.z)
+    }
+}
+
+impl From<V3<f32>> for glam::Vec3 {
+    #[inline(always)]
+    fn from(v: V3<f32>) -> glam::Vec3 {
+        glam::Vec3::new(v.x, v.y, v.z)
     }
 }
 

@@ -5,22 +5,37 @@
 //! that the same uniforms give the same directions in both systems.
 
 use crate::geometry::{Vec2, Vec3};
+use crate::real::Real;
 use std::f32::consts::{FRAC_1_PI, FRAC_PI_2, FRAC_PI_4, PI, TAU};
 
-/// Shirley & Chiu's concentric map (1997), in Dave Cline's branch-reduced form.
+/// Shirley & Chiu's concentric map (1997), in Dave Cline's branch-reduced
+/// form, with selects only: the one formulation for the scalar path, lane
+/// loops and dual numbers.
+#[inline(always)]
+pub fn disk_concentric<R: Real>(u1: R, u2: R) -> (R, R) {
+    let (x, y) = (u1 * 2.0 - 1.0, u2 * 2.0 - 1.0);
+    let q = x.abs() < y.abs();
+    let (r, rp) = (R::select(q, y, x), R::select(q, x, y));
+    let phi = rp * FRAC_PI_4 / r;
+    let phi = R::select(q, R::c(FRAC_PI_2) - phi, phi);
+    let zero = x == R::c(0.0) && y == R::c(0.0);
+    let (s, c) = R::select(zero, R::c(0.0), phi).sin_cos();
+    let r = R::select(zero, R::c(0.0), r);
+    (r * c, r * s)
+}
+
+/// Malley's method on the concentric disk: a cosine-weighted direction (x, y, z).
+#[inline(always)]
+pub fn cosine_hemisphere<R: Real>(u1: R, u2: R) -> (R, R, R) {
+    let (px, py) = disk_concentric(u1, u2);
+    (px, py, (R::c(1.0) - (px * px + py * py)).safe_sqrt())
+}
+
+/// [`disk_concentric`] on a `Vec2`.
+#[inline]
 pub fn square_to_uniform_disk_concentric(u: Vec2) -> Vec2 {
-    let x = 2.0 * u.x - 1.0;
-    let y = 2.0 * u.y - 1.0;
-    if x == 0.0 && y == 0.0 {
-        return Vec2::ZERO;
-    }
-    let (r, phi) = if x.abs() < y.abs() {
-        (y, FRAC_PI_2 - FRAC_PI_4 * x / y)
-    } else {
-        (x, FRAC_PI_4 * y / x)
-    };
-    let (s, c) = phi.sin_cos();
-    Vec2::new(r * c, r * s)
+    let (x, y) = disk_concentric(u.x, u.y);
+    Vec2::new(x, y)
 }
 
 pub fn square_to_uniform_disk(u: Vec2) -> Vec2 {
@@ -29,33 +44,11 @@ pub fn square_to_uniform_disk(u: Vec2) -> Vec2 {
     Vec2::new(r * c, r * s)
 }
 
-/// Cosine-weighted hemisphere (Malley's method on the concentric disk).
+/// Cosine-weighted hemisphere ([`cosine_hemisphere`] on a `Vec2`).
+#[inline]
 pub fn square_to_cosine_hemisphere(u: Vec2) -> Vec3 {
-    let p = square_to_uniform_disk_concentric(u);
-    let z = (1.0 - p.length_squared()).max(0.0).sqrt();
-    Vec3::new(p.x, p.y, z)
-}
-
-/// [`square_to_uniform_disk_concentric`] with selects only and the lane
-/// `sincos`, for lane loops.
-#[inline(always)]
-pub fn disk_concentric_lane(u1: f32, u2: f32) -> (f32, f32) {
-    let (x, y) = (2.0 * u1 - 1.0, 2.0 * u2 - 1.0);
-    let q = x.abs() < y.abs();
-    let (r, rp) = if q { (y, x) } else { (x, y) };
-    let phi = FRAC_PI_4 * rp / r;
-    let phi = if q { FRAC_PI_2 - phi } else { phi };
-    let zero = x == 0.0 && y == 0.0;
-    let (s, c) = crate::simd::math::sincos(if zero { 0.0 } else { phi });
-    let r = if zero { 0.0 } else { r };
-    (r * c, r * s)
-}
-
-/// [`square_to_cosine_hemisphere`] for lane loops (see [`disk_concentric_lane`]).
-#[inline(always)]
-pub fn square_to_cosine_hemisphere_lane(u1: f32, u2: f32) -> (f32, f32, f32) {
-    let (px, py) = disk_concentric_lane(u1, u2);
-    (px, py, (1.0 - (px * px + py * py)).max(0.0).sqrt())
+    let (x, y, z) = cosine_hemisphere(u.x, u.y);
+    Vec3::new(x, y, z)
 }
 
 #[inline]

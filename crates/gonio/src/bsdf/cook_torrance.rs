@@ -161,7 +161,7 @@ impl DiffuseGlossy for CookTorrance {
         }
     }
     fn sample_glossy(&self, wo: Vec3, u: Vec2) -> Option<Vec3> {
-        reflect_half(wo, self.distribution.sample(wo, u).0)
+        reflect_half(wo, self.distribution.sample(wo, u.x, u.y).0.into())
     }
 }
 

@@ -15,7 +15,7 @@ use crate::color::Rgb;
 use crate::error::Result;
 use crate::geometry::{Vec2, Vec3};
 use crate::params::{ParamDecl, Params};
-use crate::sampling::{square_to_cosine_hemisphere, square_to_cosine_hemisphere_lane, square_to_cosine_hemisphere_pdf};
+use crate::sampling::{square_to_cosine_hemisphere, cosine_hemisphere, square_to_cosine_hemisphere_pdf};
 use crate::simd::{Dirs, Mask, Rgbs, SampleLanes, LANES};
 use crate::texture::Tex;
 use std::f32::consts::FRAC_1_PI;
@@ -119,7 +119,7 @@ fn pdf_lanes(wi: &Dirs, wo: &Dirs, valid: &Mask, out: &mut [f32; LANES]) {
 #[inline(always)]
 fn sample_lanes(f: Rgb, wo: &Dirs, u: &Dirs, valid: &Mask, out: &mut SampleLanes) {
     for i in 0..LANES {
-        let (px, py, z) = square_to_cosine_hemisphere_lane(u.y[i], u.z[i]);
+        let (px, py, z) = cosine_hemisphere(u.y[i], u.z[i]);
         let pdf = FRAC_1_PI * z;
         let ok = valid[i] != 0.0 && wo.z[i] > 0.0 && pdf > 0.0;
         let k = z / pdf;

@@ -490,7 +490,7 @@ impl Principled {
         let cc_alpha = 0.1 + (0.001 - 0.1) * gloss;
         let cc_a2 = cc_alpha * cc_alpha;
         PrincipledLanes {
-            spec: crate::microfacet_lanes::MfLanes::new(&pt.spec),
+            spec: pt.spec,
             eta: self.eta,
             inv_eta: 1.0 / self.eta,
             radiance: ctx.mode == TransportMode::Radiance,
@@ -604,7 +604,8 @@ impl Bsdf for Principled {
             return None;
         }
         let u2 = Vec2::new(u.y, u.z);
-        let (m_spec, _) = pt.spec.sample(mulsign(mi_wi, ci), u2);
+        let (m_spec, _) = pt.spec.sample(mulsign(mi_wi, ci), u2.x, u2.y);
+        let m_spec = Vec3::from(m_spec);
         let (f_d, cos_t, eta_it, eta_ti) = fresnel::dielectric(mi_wi.dot(m_spec), self.eta);
         let [_, p_st, p_cc, p_di] = self.probabilities(&pt, front, f_d);
         let s1 = u.x;

@@ -6,10 +6,10 @@
 
 use super::Lobe;
 use crate::color::Rgb;
-use crate::fresnel::dielectric_lane;
+use crate::fresnel::dielectric;
 use crate::geometry::Vec3;
-use crate::microfacet_lanes::MfLanes;
-use crate::sampling::disk_concentric_lane;
+use crate::microfacet::Microfacet;
+use crate::sampling::disk_concentric;
 use crate::simd::{math, Dirs, Mask, Rgbs, SampleLanes, LANES};
 use std::f32::consts::{FRAC_1_PI, TAU};
 
@@ -29,7 +29,7 @@ pub(crate) use with_switches;
 /// Everything about a chunk's surface point that the lanes share.
 #[derive(Clone, Copy, Debug)]
 pub struct PrincipledLanes {
-    pub spec: MfLanes,
+    pub spec: Microfacet,
     pub eta: f32,
     pub inv_eta: f32,
     pub radiance: bool,
@@ -129,7 +129,7 @@ impl PrincipledLanes {
         let wh = mulsign(wh, wh.z);
         let dih = mi_wi.dot(wh);
         let doh = mi_wo.dot(wh);
-        let (f_d, _, _, _) = dielectric_lane(dih, self.eta, self.inv_eta);
+        let (f_d, _, _, _) = dielectric(dih, self.eta);
         let ms = mulsign(wh, ci);
         let (a, b) = (mi_wi.dot(ms), mi_wo.dot(ms));
         Half { wh, f_d, reflect, refract, front, eta_path, refl_ok: a > 0.0 && b > 0.0, refr_ok: a > 0.0 && -b > 0.0, dih, doh }
@@ -283,8 +283,9 @@ pub fn sample_lanes<const CC: bool, const ST: bool>(k: &PrincipledLanes, wo: &Di
         let front = ci > 0.0;
         let (u1, u2) = (u.y[i], u.z[i]);
         let (m_spec, _) = spec.sample(mulsign(mi_wi, ci), u1, u2);
+        let m_spec = Vec3::from(m_spec);
         let dot_s = mi_wi.dot(m_spec);
-        let (f_d, cos_t, eta_it, eta_ti) = dielectric_lane(dot_s, k.eta, k.inv_eta);
+        let (f_d, cos_t, eta_it, eta_ti) = dielectric(dot_s, k.eta);
         let [_, p_st, p_cc, p_di] = k.probabilities(front, f_d);
         let s1 = u.x[i];
         let pick_diffuse = s1 < p_di;
@@ -292,7 +293,7 @@ pub fn sample_lanes<const CC: bool, const ST: bool>(k: &PrincipledLanes, wo: &Di
         let pick_st = !pick_diffuse && !pick_cc && k.has_spec_trans && s1 < p_di + p_cc + p_st;
 
         // Diffuse: cosine-weighted hemisphere.
-        let (dx, dy) = disk_concentric_lane(u1, u2);
+        let (dx, dy) = disk_concentric(u1, u2);
         let w_diff = Vec3::new(dx, dy, (1.0 - (dx * dx + dy * dy)).max(0.0).sqrt());
         // Clearcoat: a GTR1 normal, reflected.
         let (sp, cp) = math::sincos(TAU * u1);

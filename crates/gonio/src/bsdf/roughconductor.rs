@@ -31,8 +31,8 @@ use super::{Bsdf, Context, Lobe, Model, Sample};
 use crate::color::Rgb;
 use crate::error::Result;
 use crate::fresnel::conductor_rgb;
-use crate::geometry::{reflect_about, Vec2, Vec3};
-use crate::microfacet_lanes::MfLanes;
+use crate::geometry::Vec3;
+use crate::microfacet::Microfacet;
 use crate::params::{ParamDecl, Params};
 use crate::simd::{Dirs, Mask, Rgbs, SampleLanes, LANES};
 use crate::texture::Tex;
@@ -44,7 +44,12 @@ pub static PARAMS: &[ParamDecl] = &[
     ALPHA_U,
     ALPHA_V,
     SAMPLE_VISIBLE,
-    ParamDecl::choice("material", super::conductor::METAL_NAMES, "none", "named metal (complex IOR from materials::METALS); 'none' = 100 % reflecting"),
+    ParamDecl::choice(
+        "material",
+        super::conductor::METAL_NAMES,
+        "none",
+        "named metal (complex IOR from materials::METALS); 'none' = 100 % reflecting",
+    ),
     ParamDecl::rgb("eta", 0.0, 0.0, 100.0, "real part η of the complex IOR (instead of material)").optional().no_texture().ui(0.0, 5.0),
     ParamDecl::rgb("k", 1.0, 0.0, 100.0, "imaginary part k (absorption) of the complex IOR").optional().no_texture().ui(0.0, 10.0),
     ParamDecl::rgb("specular_reflectance", 1.0, 0.0, 1.0, "tint of the reflection (not physical)"),
@@ -65,7 +70,13 @@ pub static MODEL: Model = Model {
 
 fn build(p: &Params) -> Result<Arc<dyn Bsdf>> {
     let (eta, k) = super::conductor::complex_ior(p)?;
-    let mut b = RoughConductor { rough: Roughness::from_params(p)?, eta, k, specular_reflectance: p.tex("specular_reflectance")?, uniform: ChunkConstants::none() };
+    let mut b = RoughConductor {
+        rough: Roughness::from_params(p)?,
+        eta,
+        k,
+        specular_reflectance: p.tex("specular_reflectance")?,
+        uniform: ChunkConstants::none(),
+    };
     b.uniform = ChunkConstants::new(!b.is_spatially_varying(), |ctx| b.lane_constants(ctx));
     Ok(Arc::new(b))
 }
@@ -80,12 +91,19 @@ pub struct RoughConductor {
     uniform: ChunkConstants<LaneConstants>,
 }
 
-/// A chunk's microfacet and Fresnel constants and its tint.
-type LaneConstants = (MfLanes, ConductorLanes, Rgb);
+/// A chunk's (or a scalar call's) microfacet, complex IOR η + ik and tint.
+/// The Fresnel constants η² − k², 4η²k² are loop-invariant in the lane loops.
+#[derive(Debug, Clone, Copy)]
+struct LaneConstants {
+    mf: Microfacet,
+    eta: Rgb,
+    k: Rgb,
+    tint: Rgb,
+}
 
 impl RoughConductor {
     fn lane_constants(&self, ctx: &Context) -> LaneConstants {
-        (MfLanes::new(&self.rough.at(ctx.uv)), ConductorLanes::new(self.eta, self.k), self.specular_reflectance.eval(ctx.uv))
+        LaneConstants { mf: self.rough.at(ctx.uv), eta: self.eta, k: self.k, tint: self.specular_reflectance.eval(ctx.uv) }
     }
 
     #[inline(always)]
@@ -94,117 +112,28 @@ impl RoughConductor {
     }
 }
 
-/// The exact conductor Fresnel term of `fresnel::conductor` with its
-/// per-channel constants (η² − k², 4η²k²) taken once per chunk (a few
-/// products for 64 lanes; kept out of the struct so that `eta` and `k` stay
-/// plain public fields).
-#[derive(Debug, Clone, Copy)]
-pub struct ConductorLanes {
-    e2mk2: [f32; 3],
-    four_e2k2: [f32; 3],
-}
-
-impl ConductorLanes {
-    pub fn new(eta: Rgb, k: Rgb) -> ConductorLanes {
-        let c = |e: f32, k: f32| (e * e - k * k, 4.0 * k * k * e * e);
-        let (r, g, b) = (c(eta.x, k.x), c(eta.y, k.y), c(eta.z, k.z));
-        ConductorLanes { e2mk2: [r.0, g.0, b.0], four_e2k2: [r.1, g.1, b.1] }
-    }
-
-    /// Unpolarized reflectance per channel for cos θi (clamped to [0, 1]).
-    #[inline(always)]
-    pub fn eval(&self, cos_theta_i: f32) -> Rgb {
-        let c = cos_theta_i.clamp(0.0, 1.0);
-        let c2 = c * c;
-        let s2 = 1.0 - c2;
-        let s4 = s2 * s2;
-        let fix = |x: f32| if x.abs() < f32::INFINITY { x.clamp(0.0, 1.0) } else { 1.0 };
-        let channel = |j: usize| {
-            let t1 = self.e2mk2[j] - s2;
-            let a2pb2 = (t1 * t1 + self.four_e2k2[j]).max(0.0).sqrt();
-            let a = (0.5 * (a2pb2 + t1)).max(0.0).sqrt();
-            let term1 = a2pb2 + c2;
-            let term2 = 2.0 * c * a;
-            let term3 = a2pb2 * c2 + s4;
-            let term4 = term2 * s2;
-            // rs = (t1 − t2) / (t1 + t2), rp = rs (t3 − t4) / (t3 + t4): one division for both.
-            let inv = 1.0 / ((term1 + term2) * (term3 + term4));
-            let rs = (term1 - term2) * (term3 + term4) * inv;
-            let rp = (term1 - term2) * (term3 - term4) * inv;
-            0.5 * (fix(rs) + fix(rp))
-        };
-        Rgb::new(channel(0), channel(1), channel(2))
-    }
-}
-
 impl Bsdf for RoughConductor {
     fn flags(&self) -> Lobe {
         Lobe::GLOSSY_REFLECTION
     }
 
+    // The scalar path is the one-lane instance of the chunk kernels' formulas.
     fn eval(&self, ctx: &Context, wi: Vec3, wo: Vec3) -> Rgb {
-        self.eval_pdf(ctx, wi, wo).0
+        eval_lane(&self.lane_constants(ctx), wi, wo, 1.0)
     }
 
     fn pdf(&self, ctx: &Context, wi: Vec3, wo: Vec3) -> f32 {
-        self.eval_pdf(ctx, wi, wo).1
+        pdf_lane(&self.lane_constants(ctx).mf, wi, wo, 1.0)
     }
 
     fn eval_pdf(&self, ctx: &Context, wi: Vec3, wo: Vec3) -> (Rgb, f32) {
-        if !(wo.z > 0.0 && wi.z > 0.0) {
-            return (Rgb::ZERO, 0.0);
-        }
-        let h = (wi + wo).normalize();
-        let mf = self.rough.at(ctx.uv);
-        let d = mf.d(h);
-        if d == 0.0 {
-            return (Rgb::ZERO, 0.0);
-        }
-        let g1_wo = mf.smith_g1(wo, h);
-        let g = if mf.height_correlated { mf.g(wo, wi, h) } else { g1_wo * mf.smith_g1(wi, h) };
-        let f = conductor_rgb(wo.dot(h), self.eta, self.k) * self.specular_reflectance.eval(ctx.uv) * (d * g / (4.0 * wo.z * wi.z));
-        // The density only exists where both directions see the facet (as in Mitsuba's pdf()).
-        let pdf = if wo.dot(h) > 0.0 && wi.dot(h) > 0.0 {
-            if mf.sample_visible {
-                d * g1_wo / (4.0 * wo.z)
-            } else {
-                mf.pdf(wo, h) / (4.0 * wi.dot(h))
-            }
-        } else {
-            0.0
-        };
-        (f, pdf)
+        let k = self.lane_constants(ctx);
+        (eval_lane(&k, wi, wo, 1.0), pdf_lane(&k.mf, wi, wo, 1.0))
     }
 
     fn sample(&self, ctx: &Context, wo: Vec3, u: Vec3) -> Option<Sample> {
-        if !(wo.z > 0.0) {
-            return None;
-        }
-        let mf = self.rough.at(ctx.uv);
-        let (m, pdf_m) = mf.sample(wo, Vec2::new(u.y, u.z));
-        let wi = reflect_about(wo, m);
-        if !(pdf_m > 0.0) || !(wi.z > 0.0) {
-            return None;
-        }
-        // weight = f cos θi / pdf, simplified as in Mitsuba.
-        let w = if mf.height_correlated {
-            let g1 = mf.smith_g1(wo, m);
-            if mf.sample_visible {
-                mf.g(wo, wi, m) / g1
-            } else {
-                mf.g(wo, wi, m) * wo.dot(m) / (wo.z * m.z)
-            }
-        } else if mf.sample_visible {
-            mf.smith_g1(wi, m)
-        } else {
-            mf.g(wo, wi, m) * wo.dot(m) / (wo.z * m.z)
-        };
-        let pdf = pdf_m / (4.0 * wi.dot(m));
-        let weight = conductor_rgb(wo.dot(m), self.eta, self.k) * self.specular_reflectance.eval(ctx.uv) * w;
-        if !(w > 0.0) || !pdf.is_finite() || !(pdf > 0.0) || !weight.is_finite() {
-            return None;
-        }
-        Some(Sample { wi, weight, pdf, lobe: Lobe::GLOSSY_REFLECTION, eta: 1.0 })
+        let (wi, weight, pdf, ok) = sample_lane(&self.lane_constants(ctx), wo, u.y, u.z, 1.0);
+        ok.then_some(Sample { wi, weight, pdf, lobe: Lobe::GLOSSY_REFLECTION, eta: 1.0 })
     }
 
     fn is_spatially_varying(&self) -> bool {
@@ -214,49 +143,39 @@ impl Bsdf for RoughConductor {
     fn eval_chunk(&self, ctx: &Context, wi: &Dirs, wo: &Dirs, valid: &Mask, _n: usize, out: &mut Rgbs) {
         let mut made = None;
         let k = self.chunk_constants(ctx, &mut made);
-        crate::mf_dispatch!(k.0.variant(), eval_lanes(k, wi, wo, valid, out))
+        crate::mf_dispatch!(k.mf.variant(), eval_lanes(k, wi, wo, valid, out))
     }
 
     fn pdf_chunk(&self, ctx: &Context, wi: &Dirs, wo: &Dirs, valid: &Mask, _n: usize, out: &mut [f32; LANES]) {
         let mut made = None;
         let k = self.chunk_constants(ctx, &mut made);
-        crate::mf_dispatch!(k.0.variant(), pdf_lanes(k, wi, wo, valid, out))
+        crate::mf_dispatch!(k.mf.variant(), pdf_lanes(k, wi, wo, valid, out))
     }
 
     fn sample_chunk(&self, ctx: &Context, wo: &Dirs, u: &Dirs, valid: &Mask, _n: usize, out: &mut SampleLanes) {
         let mut made = None;
         let k = self.chunk_constants(ctx, &mut made);
-        crate::mf_dispatch!(k.0.variant(), sample_lanes(k, wo, u, valid, out))
+        crate::mf_dispatch!(k.mf.variant(), sample_lanes(k, wo, u, valid, out))
     }
 }
 
-/// f and pdf of one pair, as `eval_pdf` (0 where it returns early).
+/// f(wi, wo) = F(wo·h) D(h) G / (4 cos θo cos θi); 0 unless both directions
+/// are above the surface and D(h) ≠ 0.
 #[inline(always)]
-fn eval_pdf_lane(mf: &MfLanes, fresnel: &ConductorLanes, tint: Rgb, wi: Vec3, wo: Vec3, valid: f32) -> (Rgb, f32) {
+fn eval_lane(k: &LaneConstants, wi: Vec3, wo: Vec3, valid: f32) -> Rgb {
+    let mf = &k.mf;
+    if mf.is_ggx() {
+        return ggx_eval_lane(k, wi, wo, valid);
+    }
     let h = (wi + wo).normalize();
     let d = mf.d(h);
-    let g1_wo = mf.smith_g1(wo, h);
-    let g = if mf.height_correlated { mf.g(wo, wi, h) } else { g1_wo * mf.smith_g1(wi, h) };
-    let (dot_o, dot_i) = (wo.dot(h), wi.dot(h));
-    let f = fresnel.eval(dot_o) * tint * (d * g / (4.0 * wo.z * wi.z));
-    let pdf = if mf.visible { d * g1_wo / (4.0 * wo.z) } else { d * h.z / (4.0 * dot_i) };
+    let g = if mf.height_correlated { mf.g(wo, wi, h) } else { mf.smith_g1(wo, h) * mf.smith_g1(wi, h) };
+    let f = conductor_rgb(wo.dot(h), k.eta, k.k) * k.tint * (d * g / (4.0 * wo.z * wi.z));
     let ok = valid != 0.0 && wo.z > 0.0 && wi.z > 0.0 && d != 0.0;
-    let pdf_ok = ok && dot_o > 0.0 && dot_i > 0.0;
-    (if ok { f } else { Rgb::ZERO }, if pdf_ok { pdf } else { 0.0 })
-}
-
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn eval_lanes<const GGX: bool, const VIS: bool, const HC: bool>(k: &LaneConstants, wi: &Dirs, wo: &Dirs, valid: &Mask, out: &mut Rgbs) {
-    let (mf, fresnel, tint) = (k.0.fixed::<GGX, VIS, HC>(), k.1, k.2);
-    for i in 0..LANES {
-        let f = if GGX {
-            ggx_eval_lane(&mf, &fresnel, tint, wi.get(i), wo.get(i), valid[i])
-        } else {
-            // The pdf half is dead code here and is dropped by the optimizer.
-            eval_pdf_lane(&mf, &fresnel, tint, wi.get(i), wo.get(i), valid[i]).0
-        };
-        out.set(i, f);
+    if ok {
+        f
+    } else {
+        Rgb::ZERO
     }
 }
 
@@ -271,7 +190,8 @@ fn eval_lanes<const GGX: bool, const VIS: bool, const HC: bool>(k: &LaneConstant
 /// separable, D / (2 (s(wi) wo.z + s(wo) wi.z)) height-correlated
 /// (Heitz 2014, eq. 99).
 #[inline(always)]
-fn ggx_eval_lane(mf: &MfLanes, fresnel: &ConductorLanes, tint: Rgb, wi: Vec3, wo: Vec3, valid: f32) -> Rgb {
+fn ggx_eval_lane(k: &LaneConstants, wi: Vec3, wo: Vec3, valid: f32) -> Rgb {
+    let mf = &k.mf;
     let h = wi + wo;
     let l = h.length_squared();
     let root_l = l.sqrt();
@@ -279,8 +199,8 @@ fn ggx_eval_lane(mf: &MfLanes, fresnel: &ConductorLanes, tint: Rgb, wi: Vec3, wo
     let (s_i, s_o) = (mf.ggx_s(wi), mf.ggx_s(wo));
     let denom = if mf.height_correlated { 2.0 * (s_i * wo.z + s_o * wi.z) } else { (wo.z + s_o) * (wi.z + s_i) };
     let scale = l * l * mf.d_norm() / (q * q * denom);
-    let f = fresnel.eval(0.5 * root_l) * tint * scale;
-    // As `MfLanes::d`: D·cos θm ≤ 1e-20 flushes to 0 (D·cos θm = L √L d_norm Hz / q²).
+    let f = conductor_rgb(0.5 * root_l, k.eta, k.k) * k.tint * scale;
+    // As `Microfacet::d`: D·cos θm ≤ 1e-20 flushes to 0 (D·cos θm = L √L d_norm Hz / q²).
     let d_ok = l * root_l * mf.d_norm() * h.z > 1e-20 * (q * q);
     let ok = valid != 0.0 && wo.z > 0.0 && wi.z > 0.0 && d_ok && !mf.ggx_tan_overflows(wi) && !mf.ggx_tan_overflows(wo);
     if ok {
@@ -290,63 +210,100 @@ fn ggx_eval_lane(mf: &MfLanes, fresnel: &ConductorLanes, tint: Rgb, wi: Vec3, wo
     }
 }
 
+/// The density of `sample`: it only exists where both directions see the
+/// facet (as in Mitsuba's pdf()).
 #[inline(always)]
-fn pdf_lanes<const GGX: bool, const VIS: bool, const HC: bool>(k: &LaneConstants, wi: &Dirs, wo: &Dirs, valid: &Mask, out: &mut [f32; LANES]) {
-    let mf = k.0.fixed::<GGX, VIS, HC>();
+fn pdf_lane(mf: &Microfacet, wi: Vec3, wo: Vec3, valid: f32) -> f32 {
+    if mf.is_ggx() && mf.sample_visible {
+        // D G1(wo) / (4 wo.z) = L² d_norm / (2 q² (wo.z + s(wo))) with H = wi + wo
+        // unnormalized (see `ggx_eval_lane`): one square root, one division.
+        let h = wi + wo;
+        let l = h.length_squared();
+        let q = mf.ggx_q(h);
+        let p = l * l * mf.d_norm() / (2.0 * q * q * (wo.z + mf.ggx_s(wo)));
+        let d_ok = l * l.sqrt() * mf.d_norm() * h.z > 1e-20 * (q * q);
+        let ok = valid != 0.0 && wo.z > 0.0 && wi.z > 0.0 && d_ok && wo.dot(h) > 0.0 && wi.dot(h) > 0.0 && !mf.ggx_tan_overflows(wo);
+        return if ok { p } else { 0.0 };
+    }
+    let h = (wi + wo).normalize();
+    let d = mf.d(h);
+    let (dot_o, dot_i) = (wo.dot(h), wi.dot(h));
+    let pdf = if mf.sample_visible { d * mf.smith_g1(wo, h) / (4.0 * wo.z) } else { d * h.z / (4.0 * dot_i) };
+    let ok = valid != 0.0 && wo.z > 0.0 && wi.z > 0.0 && d != 0.0 && dot_o > 0.0 && dot_i > 0.0;
+    if ok {
+        pdf
+    } else {
+        0.0
+    }
+}
+
+/// (wi, weight = f cos θi / pdf simplified as in Mitsuba, pdf, drawn?) for
+/// the uniforms (u1, u2): a microfacet normal, `wo` reflected about it.
+#[inline(always)]
+fn sample_lane(k: &LaneConstants, wo: Vec3, u1: f32, u2: f32, valid: f32) -> (Vec3, Rgb, f32, bool) {
+    let mf = &k.mf;
+    let (m, pdf_m) = mf.sample(wo, u1, u2);
+    let m = Vec3::from(m);
+    let dot_o = wo.dot(m);
+    let wi = 2.0 * dot_o * m - wo;
+    let dot_i = wi.dot(m);
+    let w = if mf.sample_visible && !mf.height_correlated {
+        mf.smith_g1(wi, m)
+    } else if mf.sample_visible {
+        mf.g(wo, wi, m) / mf.smith_g1(wo, m)
+    } else {
+        mf.g(wo, wi, m) * dot_o / (wo.z * m.z)
+    };
+    let pdf = pdf_m / (4.0 * dot_i);
+    let weight = conductor_rgb(dot_o, k.eta, k.k) * k.tint * w;
+    let ok = valid != 0.0
+        && wo.z > 0.0
+        && pdf_m > 0.0
+        && wi.z > 0.0
+        && w > 0.0
+        && pdf > 0.0
+        && pdf < f32::INFINITY
+        && (weight.x + weight.y + weight.z).abs() < f32::INFINITY;
+    (if ok { wi } else { Vec3::ZERO }, if ok { weight } else { Rgb::ZERO }, if ok { pdf } else { 0.0 }, ok)
+}
+
+#[inline(always)]
+fn eval_lanes<const GGX: bool, const VIS: bool, const HC: bool>(k: &LaneConstants, wi: &Dirs, wo: &Dirs, valid: &Mask, out: &mut Rgbs) {
+    let k = LaneConstants { mf: k.mf.fixed::<GGX, VIS, HC>(), ..*k };
     for i in 0..LANES {
-        let (wi, wo) = (wi.get(i), wo.get(i));
-        if GGX && VIS {
-            // D G1(wo) / (4 wo.z) = L² d_norm / (2 q² (wo.z + s(wo))) with H = wi + wo
-            // unnormalized (see `ggx_eval_lane`): one square root, one division.
-            let h = wi + wo;
-            let l = h.length_squared();
-            let q = mf.ggx_q(h);
-            let p = l * l * mf.d_norm() / (2.0 * q * q * (wo.z + mf.ggx_s(wo)));
-            let d_ok = l * l.sqrt() * mf.d_norm() * h.z > 1e-20 * (q * q);
-            let ok = valid[i] != 0.0 && wo.z > 0.0 && wi.z > 0.0 && d_ok && wo.dot(h) > 0.0 && wi.dot(h) > 0.0 && !mf.ggx_tan_overflows(wo);
-            out[i] = if ok { p } else { 0.0 };
-            continue;
-        }
-        let h = (wi + wo).normalize();
-        let d = mf.d(h);
-        let (dot_o, dot_i) = (wo.dot(h), wi.dot(h));
-        let pdf = if mf.visible { d * mf.smith_g1(wo, h) / (4.0 * wo.z) } else { d * h.z / (4.0 * dot_i) };
-        let ok = valid[i] != 0.0 && wo.z > 0.0 && wi.z > 0.0 && d != 0.0 && dot_o > 0.0 && dot_i > 0.0;
-        out[i] = if ok { pdf } else { 0.0 };
+        out.set(i, eval_lane(&k, wi.get(i), wo.get(i), valid[i]));
     }
 }
 
 #[inline(always)]
-fn sample_lanes<const GGX: bool, const VIS: bool, const HC: bool>(k: &LaneConstants, wo: &Dirs, u: &Dirs, valid: &Mask, out: &mut SampleLanes) {
-    let (mf, fresnel, tint) = (k.0.fixed::<GGX, VIS, HC>(), k.1, k.2);
+fn pdf_lanes<const GGX: bool, const VIS: bool, const HC: bool>(
+    k: &LaneConstants,
+    wi: &Dirs,
+    wo: &Dirs,
+    valid: &Mask,
+    out: &mut [f32; LANES],
+) {
+    let mf = k.mf.fixed::<GGX, VIS, HC>();
     for i in 0..LANES {
-        let wo_i = wo.get(i);
-        let (m, pdf_m) = mf.sample(wo_i, u.y[i], u.z[i]);
-        let dot_o = wo_i.dot(m);
-        let wi = 2.0 * dot_o * m - wo_i;
-        let dot_i = wi.dot(m);
-        let w = if mf.visible && !mf.height_correlated {
-            mf.smith_g1(wi, m)
-        } else if mf.visible {
-            mf.g(wo_i, wi, m) / mf.smith_g1(wo_i, m)
-        } else {
-            mf.g(wo_i, wi, m) * dot_o / (wo_i.z * m.z)
-        };
-        let pdf = pdf_m / (4.0 * dot_i);
-        let weight = fresnel.eval(dot_o) * tint * w;
-        let ok = valid[i] != 0.0
-            && wo_i.z > 0.0
-            && pdf_m > 0.0
-            && wi.z > 0.0
-            && w > 0.0
-            && pdf > 0.0
-            && pdf < f32::INFINITY
-            && (weight.x + weight.y + weight.z).abs() < f32::INFINITY;
-        out.wi.set(i, if ok { wi } else { Vec3::ZERO });
-        out.weight.set(i, if ok { weight } else { Rgb::ZERO });
-        out.pdf[i] = if ok { pdf } else { 0.0 };
+        out[i] = pdf_lane(&mf, wi.get(i), wo.get(i), valid[i]);
+    }
+}
+
+#[inline(always)]
+fn sample_lanes<const GGX: bool, const VIS: bool, const HC: bool>(
+    k: &LaneConstants,
+    wo: &Dirs,
+    u: &Dirs,
+    valid: &Mask,
+    out: &mut SampleLanes,
+) {
+    let k = LaneConstants { mf: k.mf.fixed::<GGX, VIS, HC>(), ..*k };
+    for i in 0..LANES {
+        let (wi, weight, pdf, ok) = sample_lane(&k, wo.get(i), u.y[i], u.z[i], valid[i]);
+        out.wi.set(i, wi);
+        out.weight.set(i, weight);
+        out.pdf[i] = pdf;
         out.lobe[i] = if ok { Lobe::GLOSSY_REFLECTION.0 } else { 0 };
         out.eta[i] = 1.0;
     }
 }
-

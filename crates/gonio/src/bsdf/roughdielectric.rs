@@ -40,9 +40,8 @@ use super::{Bsdf, Context, Lobe, Model, Sample, TransportMode};
 use crate::color::Rgb;
 use crate::error::Result;
 use crate::fresnel;
-use crate::geometry::{reflect_about, Vec2, Vec3};
+use crate::geometry::{reflect_about, Vec3};
 use crate::microfacet::Microfacet;
-use crate::microfacet_lanes::MfLanes;
 use crate::params::{ParamDecl, Params};
 use crate::simd::{Dirs, Mask, Rgbs, SampleLanes, LANES};
 use crate::texture::Tex;
@@ -190,7 +189,8 @@ impl Bsdf for RoughDielectric {
         }
         let mf = self.rough.at(ctx.uv);
         let sd = self.sampling_distribution(&mf, cos_o);
-        let (m, pdf_m) = sd.sample(upper(wo), Vec2::new(u.y, u.z));
+        let (m, pdf_m) = sd.sample(upper(wo), u.y, u.z);
+        let m = Vec3::from(m);
         if !(pdf_m > 0.0) {
             return None;
         }
@@ -260,7 +260,7 @@ impl Bsdf for RoughDielectric {
 /// What the lane kernels need of a chunk (its `ctx` is shared by every lane).
 #[derive(Clone, Copy, Debug)]
 struct LaneConstants {
-    mf: MfLanes,
+    mf: Microfacet,
     eta: f32,
     inv_eta: f32,
     radiance: bool,
@@ -276,7 +276,7 @@ impl RoughDielectric {
 
     fn lane_constants(&self, ctx: &Context) -> LaneConstants {
         LaneConstants {
-            mf: MfLanes::new(&self.rough.at(ctx.uv)),
+            mf: self.rough.at(ctx.uv),
             eta: self.eta,
             inv_eta: 1.0 / self.eta,
             radiance: ctx.mode == TransportMode::Radiance,
@@ -298,8 +298,8 @@ fn upper_lane(w: Vec3) -> Vec3 {
 
 /// The widened sampling distribution of `sampling_distribution`, per lane.
 #[inline(always)]
-fn sampling_lane(mf: &MfLanes, cos_o: f32) -> MfLanes {
-    if mf.visible {
+fn sampling_lane(mf: &Microfacet, cos_o: f32) -> Microfacet {
+    if mf.sample_visible {
         *mf
     } else {
         mf.scaled(1.2 - 0.2 * cos_o.abs().sqrt())
@@ -331,7 +331,7 @@ fn eval_pdf_lanes<const GGX: bool, const VIS: bool, const HC: bool>(
         let m = upper_lane((wo + wi * if reflect { 1.0 } else { eta }).normalize());
         let d = mf.d(m);
         let (dot_o, dot_i) = (wo.dot(m), wi.dot(m));
-        let (f_r, _, _, _) = fresnel::dielectric_lane(dot_o, k.eta, k.inv_eta);
+        let (f_r, _, _, _) = fresnel::dielectric(dot_o, k.eta);
         let denom = dot_o + eta * dot_i;
         if want_pdf {
             let dwh_dwi = if reflect { 1.0 / (4.0 * dot_i) } else { eta * eta * dot_i / (denom * denom) };
@@ -358,17 +358,17 @@ fn eval_pdf_lanes<const GGX: bool, const VIS: bool, const HC: bool>(
 /// GGX f(wi, wo) of one lane with one square root and three divisions (against
 /// three and seven term by term): with H the generalized half vector (Walter et
 /// al. 2007, eq. 16) left unnormalized, L = |H|², D = L² / (π αu αv q²) (see
-/// `MfLanes::ggx_q`), G a fraction (`MfLanes::ggx_g_fraction`), and
+/// `Microfacet::ggx_q`), G a fraction (`Microfacet::ggx_g_fraction`), and
 /// (wo·m)(wi·m) / (wo·m + η wi·m)² independent of |H|; only Fresnel needs wo·m
 /// itself. The selects and checks are those of the term-by-term path.
 #[inline(always)]
-fn ggx_eval_lane(mf: &MfLanes, k: &LaneConstants, wi: Vec3, wo: Vec3, reflect: bool, eta: f32, inv_eta: f32) -> Rgb {
+fn ggx_eval_lane(mf: &Microfacet, k: &LaneConstants, wi: Vec3, wo: Vec3, reflect: bool, eta: f32, inv_eta: f32) -> Rgb {
     let (cos_o, cos_i) = (wo.z, wi.z);
     let h = upper_lane(wo + wi * if reflect { 1.0 } else { eta });
     let l = h.length_squared();
     let inv_root_l = 1.0 / l.sqrt();
     let (hdo, hdi) = (wo.dot(h), wi.dot(h));
-    let (f_r, _, _, _) = fresnel::dielectric_lane(hdo * inv_root_l, k.eta, k.inv_eta);
+    let (f_r, _, _, _) = fresnel::dielectric(hdo * inv_root_l, k.eta);
     let q = mf.ggx_q(h);
     let d_ok = l * l * inv_root_l * mf.d_norm() * h.z > 1e-20 * (q * q);
     let (g_num, g_den) = mf.ggx_g_fraction(wi, wo, h);
@@ -398,8 +398,9 @@ fn sample_lanes<const GGX: bool, const VIS: bool, const HC: bool>(k: &LaneConsta
         let sd = sampling_lane(&mf, cos_o);
         let w_up = upper_lane(wo);
         let (m, pdf_m) = sd.sample(w_up, u.y[i], u.z[i]);
+        let m = Vec3::from(m);
         let dot_o = wo.dot(m);
-        let (f_r, cos_t, eta_it, eta_ti) = fresnel::dielectric_lane(dot_o, k.eta, k.inv_eta);
+        let (f_r, cos_t, eta_it, eta_ti) = fresnel::dielectric(dot_o, k.eta);
         let selected_r = u.x[i] <= f_r;
         let wi_r = 2.0 * dot_o * m - wo;
         let t = m * (dot_o * eta_ti + cos_t) - wo * eta_ti;
@@ -409,9 +410,9 @@ fn sample_lanes<const GGX: bool, const VIS: bool, const HC: bool>(k: &LaneConsta
         let denom = dot_o + eta_it * dot_i;
         let dwh_dwi = if selected_r { 1.0 / (4.0 * dot_i) } else { eta_it * eta_it * dot_i / (denom * denom) };
         let tint = if selected_r { k.refl } else { k.trans * if k.radiance { eta_ti * eta_ti } else { 1.0 } };
-        let g = if mf.visible && mf.height_correlated {
+        let g = if mf.sample_visible && mf.height_correlated {
             mf.g(wo, wi, m) / mf.smith_g1(w_up, m)
-        } else if mf.visible {
+        } else if mf.sample_visible {
             mf.smith_g1(wi, m)
         } else {
             mf.g(wo, wi, m) * dot_o / (cos_o * m.z) * (mf.d(m) / sd.d(m))

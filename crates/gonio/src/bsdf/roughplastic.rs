@@ -226,7 +226,8 @@ impl Bsdf for RoughPlastic {
         let ps = self.prob_specular(self.transmittance(wo.z));
         let u2 = Vec2::new(u.y, u.z);
         let (wi, lobe) = if u.x < ps {
-            let (m, _) = self.mf.sample(wo, u2);
+            let (m, _) = self.mf.sample(wo, u2.x, u2.y);
+            let m = Vec3::from(m);
             (reflect_about(wo, m), Lobe::GLOSSY_REFLECTION)
         } else {
             (square_to_cosine_hemisphere(u2), Lobe::DIFFUSE_REFLECTION)

@@ -27,7 +27,7 @@ use crate::color::Rgb;
 use crate::error::{Error, Result};
 use crate::geometry::{from_half_diff_angles, half_diff_angles, Vec2, Vec3};
 use crate::params::{ParamDecl, Params};
-use crate::sampling::{square_to_cosine_hemisphere, square_to_cosine_hemisphere_lane, square_to_cosine_hemisphere_pdf};
+use crate::sampling::{square_to_cosine_hemisphere, cosine_hemisphere, square_to_cosine_hemisphere_pdf};
 use crate::simd::{math, Dirs, Mask, Rgbs, SampleLanes, LANES};
 use rayon::prelude::*;
 use std::f64::consts::{FRAC_PI_2, PI};
@@ -426,7 +426,7 @@ fn cosine_pdf_lanes(wi: &Dirs, wo: &Dirs, valid: &Mask, out: &mut [f32; LANES]) 
 #[inline(always)]
 fn cosine_sample_lanes(wo: &Dirs, u: &Dirs, valid: &Mask, out: &mut SampleLanes) {
     for i in 0..LANES {
-        let (x, y, z) = square_to_cosine_hemisphere_lane(u.y[i], u.z[i]);
+        let (x, y, z) = cosine_hemisphere(u.y[i], u.z[i]);
         let pdf = std::f32::consts::FRAC_1_PI * z;
         let ok = valid[i] != 0.0 && wo.z[i] > 0.0 && pdf > 0.0;
         out.wi.x[i] = if ok { x } else { 0.0 };

@@ -146,58 +146,6 @@ pub fn exp2(x: f32) -> f32 {
     }
 }
 
-#[inline(always)]
-fn horner<const N: usize>(c: &[f32; N], x: f32) -> f32 {
-    let mut acc = 0.0;
-    let mut i = N;
-    while i > 0 {
-        i -= 1;
-        acc = acc * x + c[i];
-    }
-    acc
-}
-
-/// The error function with Dr.Jit's single-precision fit (the scalar
-/// `microfacet::erf_f32`), both branches evaluated and selected.
-#[inline(always)]
-pub fn erf(x: f32) -> f32 {
-    const C0: [f32; 6] = [1.1283791065216064, -0.37612321972846985, 0.11280174553394318, -0.026711273938417435, 0.004917544312775135, -0.0005631422391161323];
-    const C1: [f32; 7] = [
-        -1.6282821893692017, -0.916246235370636, -0.15359553694725037, 0.03469531983137131, -0.005498334299772978,
-        0.0005341702490113676, -2.3643011445528828e-05,
-    ];
-    let xa = x.abs();
-    let near = x * horner(&C0, x * x);
-    let far = 1.0 - exp2(horner(&C1, xa) * xa);
-    let far = if far.abs() < f32::INFINITY { far } else { 1.0 };
-    if xa < 1.0 {
-        near
-    } else {
-        far.copysign(x)
-    }
-}
-
-/// 1 − erf(x) for x ≥ 1 without cancellation: 2^(r(x)·x) of the same fit.
-#[inline(always)]
-pub fn erfc_far(x: f32) -> f32 {
-    const C1: [f32; 7] = [
-        -1.6282821893692017, -0.916246235370636, -0.15359553694725037, 0.03469531983137131, -0.005498334299772978,
-        0.0005341702490113676, -2.3643011445528828e-05,
-    ];
-    exp2(horner(&C1, x) * x)
-}
-
-/// The inverse error function (Giles 2011, as the scalar `microfacet::erfinv_f32`).
-#[inline(always)]
-pub fn erfinv(x: f32) -> f32 {
-    const P1: [f32; 9] = [1.50140941, 0.246640727, -0.00417768164, -0.00125372503, 0.00021858087, -4.39150654e-06, -3.5233877e-06, 3.43273939e-07, 2.81022636e-08];
-    const P2: [f32; 9] = [2.83297682, 1.00167406, 0.00943887047, -0.0076224613, 0.00573950773, -0.00367342844, 0.00134934322, 0.000100950558, -0.000200214257];
-    let w = -ln((1.0 - x) * (1.0 + x));
-    let p1 = horner(&P1, w - 2.5);
-    let p2 = horner(&P2, w.sqrt() - 3.0);
-    (if w < 5.0 { p1 } else { p2 }) * x
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -268,28 +216,6 @@ mod tests {
         assert_eq!(ln(0.0), f32::NEG_INFINITY);
         assert!(ln(-1.0).is_nan());
         assert_eq!(ln(1.0), 0.0);
-    }
-
-    #[test]
-    fn erf_and_erfinv_match_the_scalar_fits() {
-        use crate::microfacet::{erf_f32, erfinv_f32};
-        let mut worst_erf: f32 = 0.0;
-        let mut worst_inv: f32 = 0.0;
-        for i in -60_000..=60_000 {
-            let x = i as f32 * 1e-4;
-            worst_erf = worst_erf.max((erf(x) - erf_f32(x)).abs());
-            // Against libm-accurate erf in f64 too, so that both are checked.
-            worst_erf = worst_erf.max((erf(x) as f64 - crate::microfacet::erf(x as f64)).abs() as f32);
-            let y = i as f32 / 60_001.0;
-            let (a, b) = (erfinv(y), erfinv_f32(y));
-            worst_inv = worst_inv.max((a - b).abs() / b.abs().max(1e-3));
-        }
-        assert!(worst_erf < 1e-6, "erf abs error {worst_erf}");
-        assert!(worst_inv < 1e-5, "erfinv rel difference {worst_inv}");
-        for x in [1.0f32, 1.5, 2.5, 3.5] {
-            let exact = 1.0 - crate::microfacet::erf(x as f64);
-            assert!(((erfc_far(x) as f64 - exact) / exact).abs() < 1e-5, "erfc({x})");
-        }
     }
 
     #[test]
