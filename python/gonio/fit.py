@@ -39,7 +39,8 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
-from . import _bsdf
+from . import _bsdf, _core
+from . import metric as _metric
 
 METRICS = ("rms", "log", "cbrt")
 #: The analytic families Ngan et al. 2005 compared (and their Mitsuba relatives), where registered.
@@ -53,6 +54,7 @@ def builtin_fits() -> list[str]:
     names = {m["name"] for m in _bsdf.models()}
     return [m for m in BUILTIN_FITS if m in names]
 MAX_ANGLE_DEG = 80.0
+
 
 
 # ----------------------------------------------------------------------------- models
@@ -88,46 +90,131 @@ def _decls(model) -> tuple[str, list, Callable[[dict], Any]]:
     raise TypeError(f"model must be a registered model name or a gonio.fit.UserModel, got {type(model).__name__}")
 
 
-def free_parameters(model, fixed: Mapping[str, Any] | None = None, free: Sequence[str] | None = None,
-                    isotropic: bool = False) -> list[_Free]:
-    """The parameters the fitter varies: float/rgb parameters with a default
-    (plus any named in `free`), minus those in `fixed`; bounds from the ui range.
-    For an isotropic target, Mitsuba's convention of an optional `P` standing
-    for `P_u` = `P_v` (e.g. alpha for alpha_u, alpha_v) fits `P` alone."""
+#: Parameters that only shape how a model is sampled, never its values.
+_SAMPLING_ONLY = ("sampling_rate", "sample_visible")
+#: Anisotropy parameters, held at 0 against isotropic data.
+_ANISOTROPY = ("anisotropic", "anisotropy")
+#: A conductor's complex IOR (free unless a `material` is fixed) and a dielectric's (free unless fixed).
+_CONDUCTOR = ("eta", "k")
+_IOR_BOUNDS = (1.0, 3.0)
+
+
+def _bounds(p: dict) -> tuple[float, float]:
+    """The fitting range of a parameter: its declared [min, max], with a
+    maximum of at most twice the ui maximum (the ui range of a slope or an
+    IOR is what real materials span; twice it does not bind on them)."""
+    lo, hi = p.get("min"), p.get("max")
+    ui_lo, ui_hi = float(p.get("ui_min", lo)), float(p.get("ui_max", hi))
+    lo = float(lo) if lo is not None and math.isfinite(float(lo)) else ui_lo
+    hi = float(hi) if hi is not None and math.isfinite(float(hi)) else ui_hi
+    hi = min(hi, max(ui_hi, 2.0 * ui_hi))
+    if p["kind"] == "ior":
+        lo, hi = _IOR_BOUNDS
+    if p["kind"] == "float" and lo == 0.0 and ui_lo > 0.0:
+        lo = ui_lo / 10.0                      # a slope of exactly 0 is a delta lobe, not a fit
+    return lo, hi
+
+
+def parameters(model, fixed: Mapping[str, Any] | None = None, free: Sequence[str] | None = None,
+               isotropic: bool = False) -> tuple[list[_Free], dict]:
+    """(the parameters the fitter varies, {parameter: why it is not fitted}).
+
+    Free by default: every float/rgb parameter with a default, a conductor's
+    `eta`/`k` (unless a `material` is fixed), a dielectric's `int_ior`
+    (`ext_ior` stays at its value: only their ratio is observable), minus
+    those in `fixed`; plus any named in `free`. For an isotropic target,
+    Mitsuba's optional `P` standing for `P_u` = `P_v` is fitted alone and
+    anisotropy parameters are held at 0. Bounds: `_bounds`."""
     name, params, _ = _decls(model)
     fixed = dict(fixed or {})
     extra = set(free or ())
-    if isotropic:
-        names = {p["name"]: p for p in params}
-        for p in params:
-            n = p["name"]
-            if p.get("default") is None and f"{n}_u" in names and f"{n}_v" in names \
-                    and f"{n}_u" not in fixed and f"{n}_v" not in fixed and f"{n}_u" not in extra and f"{n}_v" not in extra:
-                extra.add(n)
-                params = [q for q in params if q["name"] not in (f"{n}_u", f"{n}_v")]
-    known = {p["name"] for p in params}
+    names = {p["name"]: p for p in params}
+    known = set(names)
     for n in list(fixed) + list(extra):
         if n not in known:
             import difflib
             close = difflib.get_close_matches(n, known, n=2)
             raise ValueError(f"{name}: unknown parameter '{n}'" + (f" (did you mean {' or '.join(map(repr, close))}?)" if close else ""))
+    why: dict = {}
+    pairs = {}
+    for p in params:
+        n = p["name"]
+        if f"{n}_u" in names and f"{n}_v" in names:
+            pairs[n] = (f"{n}_u", f"{n}_v")
+    conductor = any(c in names for c in _CONDUCTOR) and "material" in names and "int_ior" not in fixed \
+        and not (isinstance(fixed.get("material"), str) and fixed.get("material") != "none")
     out = []
     for p in params:
-        if p["name"] in fixed:
+        n, kind = p["name"], p["kind"]
+        if n in fixed:
+            why[n] = "fixed by the caller"
             continue
-        kind = p["kind"]
-        if kind not in ("float", "rgb", "ior") or (p.get("default") is None and p["name"] not in extra):
+        if any(s in n for s in _SAMPLING_ONLY):
+            why[n] = "changes sampling only, not f"
             continue
-        if kind == "ior" and p["name"] not in extra:
+        if isotropic and n in _ANISOTROPY:
+            why[n] = "held at 0: the target is isotropic"
             continue
-        lo, hi = float(p.get("ui_min", p.get("min"))), float(p.get("ui_max", p.get("max")))
+        if isotropic and any(n in uv for uv in pairs.values()) and n not in extra:
+            why[n] = f"the target is isotropic: '{next(k for k, uv in pairs.items() if n in uv)}' sets both"
+            continue
+        if not isotropic and n in pairs and n not in extra:
+            why[n] = f"the target may be anisotropic: '{pairs[n][0]}' and '{pairs[n][1]}' are fitted"
+            continue
+        if kind not in ("float", "rgb", "ior"):
+            if kind != "bool" and n not in ("distribution", "material"):
+                why[n] = f"a {kind} parameter"
+            continue
+        default = p.get("default")
+        if n in _CONDUCTOR and kind == "rgb" and default is None:
+            if not conductor and n not in extra:
+                why[n] = "a fixed 'material' or dielectric IOR sets the Fresnel term"
+                continue
+            if "int_ior" in names and n not in extra:
+                # cook_torrance: dielectric by default (int_ior); eta/k make it a conductor (fit it with free=['eta', 'k']).
+                why[n] = "the dielectric Fresnel (int_ior) is fitted; pass free=['eta', 'k'] for a conductor"
+                continue
+        elif n == "ext_ior":
+            why[n] = "only the ratio int_ior/ext_ior is observable: int_ior is fitted"
+            continue
+        elif default is None and n not in extra and not (isotropic and n in pairs) \
+                and not (not isotropic and any(n in uv for uv in pairs.values())):
+            why[n] = "optional, without a default"
+            continue
+        if n == "int_ior" and any(c in extra for c in _CONDUCTOR):
+            why[n] = "a conductor (eta, k) is fitted instead"
+            continue
+        lo, hi = _bounds(p)
         if not (math.isfinite(lo) and math.isfinite(hi)) or hi <= lo:
+            why[n] = f"no finite range ({lo}, {hi})"
             continue
-        d = p.get("default")
+        d = default
+        if d is None and n in pairs:                      # alpha for alpha_u = alpha_v
+            d = names[pairs[n][0]].get("default")
+        for k, uv in pairs.items():                       # alpha_u, alpha_v from alpha
+            if d is None and n in uv:
+                d = names[k].get("default")
         if isinstance(d, str) or d is None:
-            d = 0.5 * (lo + hi)
-        out.append(_Free(p["name"], 3 if kind == "rgb" else 1, lo, hi, d, lo > 0 and hi / lo >= 100.0))
-    return out
+            d = _named_default(n, d, lo, hi)
+        out.append(_Free(n, 3 if kind == "rgb" else 1, lo, hi, d, lo > 0 and hi / lo >= 100.0))
+    return out, why
+
+
+def _named_default(name: str, d, lo: float, hi: float):
+    """A numeric starting value for a parameter whose default is a name or absent."""
+    if name == "int_ior":
+        return float(_core.material_tables()[0].get(d, 1.5)) if isinstance(d, str) else 1.5
+    if name == "eta":
+        return 1.0
+    if name == "k":
+        return 2.0
+    return 0.5 * (lo + hi)
+
+
+def free_parameters(model, fixed: Mapping[str, Any] | None = None, free: Sequence[str] | None = None,
+                    isotropic: bool = False) -> list[_Free]:
+    """The parameters the fitter varies (see `parameters`)."""
+    return parameters(model, fixed, free, isotropic)[0]
 
 
 class _Space:
@@ -142,6 +229,12 @@ class _Space:
     def _to(z, f: _Free):
         z = np.clip(z, 0.0, 1.0)
         return f.lo * (f.hi / f.lo) ** z if f.log else f.lo + z * (f.hi - f.lo)
+
+    @staticmethod
+    def _dto(z, f: _Free):
+        """d value / d z."""
+        z = np.clip(z, 0.0, 1.0)
+        return f.lo * (f.hi / f.lo) ** z * math.log(f.hi / f.lo) if f.log else np.full(np.shape(z), f.hi - f.lo)
 
     @staticmethod
     def _from(v, f: _Free):
@@ -212,21 +305,18 @@ def sample_directions(n: int = 8000, max_angle_deg: float = MAX_ANGLE_DEG, isotr
 
 
 def _residual(metric: str, f: np.ndarray, t: np.ndarray, cos_i: np.ndarray) -> np.ndarray:
-    a, b = f * cos_i[:, None], t * cos_i[:, None]
-    if metric == "rms":
-        r = a - b
-    elif metric == "log":
-        r = np.log1p(np.maximum(a, 0)) - np.log1p(np.maximum(b, 0))
-    elif metric == "cbrt":
-        r = np.cbrt(a) - np.cbrt(b)
-    else:
-        raise ValueError(f"unknown metric '{metric}' (one of {', '.join(METRICS)})")
-    return r.ravel()
+    return _metric.residual(metric, f, t, cos_i).ravel()
 
 
-def errors(f: np.ndarray, t: np.ndarray, cos_i: np.ndarray) -> dict:
-    """Every metric of a prediction `f` against the target `t` (both (n, 3))."""
-    return {m: float(np.sqrt(np.mean(_residual(m, f, t, cos_i) ** 2))) for m in METRICS}
+def errors(f: np.ndarray, t: np.ndarray, cos_i: np.ndarray, weight: np.ndarray | None = None) -> dict:
+    """Every metric of a prediction `f` against the target `t` (both (n, 3)),
+    each pair weighted by `weight` (importance weights of `metric.ValidationSet`; default 1)."""
+    w = np.ones(len(cos_i)) if weight is None else np.asarray(weight, dtype=np.float64)
+    out = {}
+    for m in METRICS:
+        r = _metric.residual(m, f, t, cos_i)
+        out[m] = float(np.sqrt(np.mean(w * np.mean(r * r, axis=1))))
+    return out
 
 
 # ----------------------------------------------------------------------------- composite BSDF
@@ -268,21 +358,31 @@ class Blend:
         return f"Blend({self.a!r}, {self.b!r}, weight={self.weight:g})"
 
 
-_LAMBERT = None
-
-
 def _lambert_eval(wi, wo, rho):
     up = ((wi[:, 2] > 0) & (wo[:, 2] > 0)).astype(np.float64)
     return up[:, None] * (np.asarray(rho, dtype=np.float64)[None, :] / np.pi)
 
 
-# ----------------------------------------------------------------------------- the fit
+# ----------------------------------------------------------------------------- the result
 
 @dataclass
 class FitResult:
-    """A fit: `params` (a dictionary gonio.load accepts), `error` (every metric),
-    `lambert_error` (the same for the best Lambert-only fit), timing and the
-    optimizer's record. `bsdf` is the fitted BSDF; `save(dir)` writes the report."""
+    """A fit.
+
+    params: a dictionary gonio.load accepts. error: every metric on the fit's
+    own pairs (what the optimizer minimized). validation: every metric on a
+    dense validation set the optimizer never saw ({metric: {'value', 'stderr'}},
+    `gonio.metric`), the honest figure. peak_ratio: fit/target luminance at the
+    in-plane mirror direction for θo = 0°, 30°, 60°, 75° (keys '0', '30', ...).
+    albedo_max: the fit's largest directional albedo over θo ∈ [0°, 89°] (and
+    the angle, `albedo_theta`); physical: albedo ≤ 1 + 1e-2 and the gonio.check
+    rows in `check` pass; warnings: why not, in words. free: the fitted
+    parameters; not_fitted: {declared parameter: why it was not fitted};
+    distribution: the microfacet distribution kept (when the model has one);
+    jacobian: 'analytic' or 'finite differences'; target_notes: what the target's
+    data hold that a model cannot (e.g. a negative channel). lambert_error/params: the best
+    Lambert-only fit (the floor every fit must beat). `bsdf` is the fitted BSDF;
+    `save(dir)` writes the report."""
 
     target: str
     model: str
@@ -298,8 +398,26 @@ class FitResult:
     success: bool
     message: str
     samples: int
+    validation: dict = field(default_factory=dict)
+    validation_samples: int = 0
+    peak_ratio: dict = field(default_factory=dict)
+    albedo_max: float = float("nan")
+    albedo_theta: float = float("nan")
+    physical: bool = True
+    check: list = field(default_factory=list)
+    warnings: list = field(default_factory=list)
+    free: list = field(default_factory=list)
+    not_fitted: dict = field(default_factory=dict)
+    distribution: str | None = None
+    jacobian: str = "finite differences"
+    target_notes: list = field(default_factory=list)
     _target_obj: Any = field(default=None, repr=False, compare=False)
     _build: Any = field(default=None, repr=False, compare=False)
+
+    _FIELDS = ("target", "model", "metric", "lobes", "params", "error", "lambert_error", "lambert_params", "time", "nfev",
+               "starts", "success", "message", "samples", "validation", "validation_samples", "peak_ratio", "albedo_max",
+               "albedo_theta", "physical", "check", "warnings", "free", "not_fitted", "distribution", "jacobian",
+               "target_notes")
 
     @property
     def bsdf(self):
@@ -313,11 +431,10 @@ class FitResult:
         return Blend(build(self.params["bsdf_0"]), _bsdf.load(self.params["bsdf_1"]), self.params["weight"])
 
     def to_dict(self) -> dict:
-        return {k: getattr(self, k) for k in ("target", "model", "metric", "lobes", "params", "error", "lambert_error",
-                                              "lambert_params", "time", "nfev", "starts", "success", "message", "samples")}
+        return {k: getattr(self, k) for k in self._FIELDS}
 
     def to_json(self, path=None) -> str:
-        s = json.dumps(self.to_dict(), indent=2)
+        s = json.dumps(self.to_dict(), indent=2, default=_json_default)
         if path is not None:
             _atomic_text(path, s)
         return s
@@ -328,14 +445,31 @@ class FitResult:
         return fit_report.save(self, report_dir, html=html, png=png)
 
     def __repr__(self):
-        e = ", ".join(f"{k}={v:.4g}" for k, v in self.error.items())
-        return f"FitResult({self.model} → {Path(self.target).name}: {e}; {self.time:.2f} s)"
+        v = self.validation.get(self.metric)
+        e = f"{self.metric}={v['value']:.4g}±{v['stderr']:.2g} (dense)" if v else \
+            ", ".join(f"{k}={x:.4g}" for k, x in self.error.items())
+        flag = "" if self.physical else "; NOT PHYSICAL"
+        return f"FitResult({self.model} → {Path(self.target).name}: {e}; {self.time:.2f} s{flag})"
+
+
+def _json_default(x):
+    if isinstance(x, (np.floating, np.integer)):
+        return x.item()
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    raise TypeError(f"not JSON serializable: {type(x).__name__}")
 
 
 def _atomic_text(path, s: str):
     from ._atomic import write_text
 
     write_text(path, s)
+
+
+# ----------------------------------------------------------------------------- the target
+
+#: A passive surface reflects at most what it receives; measured albedo above this is bad data (wrong units?).
+MAX_TARGET_ALBEDO = 1.5
 
 
 def _target(target):
@@ -352,97 +486,400 @@ def _target(target):
             iso = len(info.get("phi_i", [0])) <= 2
         return b, os.fspath(p), iso
     if callable(getattr(target, "eval", None)):
-        return target, repr(target), not bool(getattr(target, "model", {}).get("anisotropic", False)) if isinstance(target, _bsdf.BSDF) else True
+        if isinstance(target, _bsdf.BSDF):
+            p = target.params
+            aniso = ("alpha_u" in p and p.get("alpha_u") != p.get("alpha_v")) or float(p.get("anisotropic", 0) or 0) != 0
+            return target, repr(target), not aniso
+        return target, repr(target), True
     raise TypeError(f"a fit target must be a file path or a BSDF, got {type(target).__name__}")
 
 
+def _refuse_bad_target(vs: _metric.ValidationSet, name: str) -> list:
+    """ValueError for values no reflectance can have: non-finite, negative
+    luminance, all zero, or a mean directional albedo above `MAX_TARGET_ALBEDO`.
+    A negative RGB channel with a positive luminance is a saturated colour
+    outside the Rec. 709 gamut (RGL's yellows have a negative blue): kept, and
+    returned as a note (no model can fit below 0)."""
+    t = vs.target
+    if not np.all(np.isfinite(t)):
+        raise ValueError(f"{name}: the target has non-finite values at {int((~np.isfinite(t)).any(1).sum())} of {len(t)} pairs")
+    y = t @ _metric._Y
+    neg = y < -1e-3 * max(float(y.max()), 0.0) - 1e-12
+    if neg.any():
+        raise ValueError(f"{name}: the target has negative luminance at {int(neg.sum())} of {len(t)} pairs "
+                         f"(min {float(y.min()):.3g} sr⁻¹); a BSDF is non-negative")
+    notes = []
+    for c in range(3):
+        if (t[:, c] < 0).any():
+            notes.append(f"channel {'RGB'[c]} is negative at {100 * float((t[:, c] < 0).mean()):.0f}% of pairs "
+                         f"(min {float(t[:, c].min()):.3g}): a colour outside the Rec. 709 gamut, fitted as ≥ 0")
+    if not (t > 0).any():
+        raise ValueError(f"{name}: the target is zero everywhere: nothing to fit")
+    cap = 2 * np.pi * (1 - math.cos(math.radians(vs.max_angle_deg)))
+    albedo = cap * np.mean(vs.weight[:, None] * t * vs.cos_i[:, None], axis=0)
+    if albedo.max() > MAX_TARGET_ALBEDO:
+        raise ValueError(f"{name}: the target reflects {float(albedo.max()):.3g} times the light it receives "
+                         f"(mean directional albedo over θ ≤ {vs.max_angle_deg:g}°, more than {MAX_TARGET_ALBEDO}): "
+                         "absurd values (wrong units or scale?)")
+    return notes
+
+
+# ----------------------------------------------------------------------------- physical plausibility
+
+#: θo (degrees) at which the fit's directional albedo is held ≤ 1 during the optimization.
+PENALTY_THETA = (0.0, 30.0, 50.0, 65.0, 75.0, 85.0)
+ALBEDO_TOL = 1e-2
+_PENALTY_WEIGHT = 3.0
+
+
+class _Albedo:
+    """Directional albedo ρ(θo) = E[f cos θi / pdf] with the BSDF's own sampler
+    and fixed uniforms (common random numbers: a smooth function of the parameters)."""
+
+    def __init__(self, thetas=PENALTY_THETA, n: int = 512, seed: int = 7):
+        t = np.radians(np.asarray(thetas, dtype=np.float64))
+        wo = np.stack([np.sin(t), np.zeros_like(t), np.cos(t)], -1)
+        self.thetas = tuple(thetas)
+        self.wo = np.ascontiguousarray(np.repeat(wo, n, 0), dtype=np.float32)
+        self.u = np.ascontiguousarray(np.random.default_rng(seed).random((len(thetas) * n, 3)), dtype=np.float32)
+        self.n = n
+
+    def __call__(self, b) -> np.ndarray:
+        """Max over RGB of the albedo at each θo."""
+        if not callable(getattr(b, "sample", None)):
+            return np.zeros(len(self.thetas))
+        s = b.sample(self.wo, self.u)
+        w = np.where((np.asarray(s.lobe) != 0)[:, None], np.asarray(s.weight, dtype=np.float64), 0.0)
+        w = np.nan_to_num(w, nan=0.0, posinf=1e3)
+        return w.reshape(len(self.thetas), self.n, 3).mean(1).max(1)
+
+
+def _physical_rows(b, plausible_model: bool) -> tuple[list, list, float, float]:
+    """(gonio.check rows as dicts, warnings, max albedo, its θo) of a fitted BSDF."""
+    from .check import check as _check
+    warnings_ = []
+    rows = []
+    try:
+        # A light check (the fit's own albedo scan below is finer in θo): finite, reciprocal, energy at 5 angles.
+        rep = _check(b, only=("finite", "reciprocity", "energy"), plots=False, energy_theta=(0, 30, 60, 75, 85),
+                     albedo_samples=1 << 12)
+        rows = [{"name": r.name, "verdict": r.verdict, "figure": r.figure, "figure_text": r.figure_text,
+                 "details": r.details} for r in rep.rows]
+        for r in rep.rows:
+            if r.verdict == "FAIL":
+                warnings_.append(f"gonio.check '{r.name}' fails: {r.figure_text} ({r.details})")
+    except Exception as e:   # a user BSDF without the protocol: say so, do not pretend
+        warnings_.append(f"gonio.check could not run: {type(e).__name__}: {e}")
+    fine = _Albedo(thetas=tuple(np.linspace(0.0, 89.0, 18)), n=4096, seed=11)
+    a = fine(b)
+    i = int(np.argmax(a))
+    amax, at = float(a[i]), float(fine.thetas[i])
+    if amax > 1 + ALBEDO_TOL:
+        warnings_.append(f"directional albedo {amax:.3f} > 1 at θo = {at:.0f}°: the fit reflects more light than it receives"
+                         + ("" if plausible_model else " (the model is not energy conserving by construction)"))
+    return rows, warnings_, amax, at
+
+
+# ----------------------------------------------------------------------------- analytic derivatives
+
+def _forms() -> dict:
+    global _FORMS
+    if _FORMS is None:
+        _FORMS = {}
+        for m, v, layout in getattr(_core, "fit_forms", lambda: [])():
+            _FORMS.setdefault(m, {})[v] = [(n, int(s)) for n, s in layout]
+    return _FORMS
+
+
+_FORMS = None
+
+
+class _Analytic:
+    """f and ∂f/∂z of a model point through the Rust dual-number formulas
+    (gonio._core.fit_eval_grad), where the model, its free parameters and its
+    fixed values map onto one of the analytic forms; `get` returns None otherwise."""
+
+    def __init__(self, model: str, variant: str, layout, space: _Space):
+        self.model, self.variant, self.layout, self.space = model, variant, layout, space
+        self.offsets, o = {}, 0
+        for n, s in layout:
+            self.offsets[n] = (o, s)
+            o += s
+        self.p = o
+
+    @classmethod
+    def get(cls, name: str, space: _Space, decls: list):
+        forms = _forms().get(name)
+        if not forms:
+            return None
+        names = ({f.name for f in space.frees} | set(space.fixed)) - {"type"}
+        want = "conductor" if names & set(_CONDUCTOR) else "dielectric"
+        for variant, layout in forms.items():
+            if variant not in ("", want):
+                continue
+            lay = {n for n, _ in layout}
+            allowed = lay | ({"alpha"} if "alpha_u" in lay else set())
+            if space.fixed.get("ext_ior", "air") in ("air", "vacuum", 1.0):
+                allowed |= {"ext_ior"}
+            named = any(isinstance(space.fixed.get(n), (str, dict)) for n in lay)
+            if names <= allowed and not named:
+                a = cls(name, variant, layout, space)
+                a.defaults = {p["name"]: p.get("default") for p in decls}
+                return a
+        return None
+
+    def theta(self, md: dict) -> np.ndarray:
+        t = np.zeros(self.p, dtype=np.float32)
+        for n, (o, s) in self.offsets.items():
+            v = md.get(n)
+            if v is None and n in ("alpha_u", "alpha_v"):
+                v = md.get("alpha")
+            if v is None and n == "int_ior":
+                v = _named_default(n, self.defaults.get(n), 1.0, 3.0)
+            if v is None:
+                v = self.defaults.get(n)
+            t[o:o + s] = np.broadcast_to(np.asarray(v, dtype=np.float32), (s,))
+        return t
+
+    def eval_grad(self, z, wi, wo):
+        """(f (n, 3), ∂f/∂z_model (n, 3, n_model)) at point z."""
+        sp = self.space
+        md = sp.model_dict(z)
+        f, j = _core.fit_eval_grad(self.model, self.variant, self.theta(md), wi, wo)
+        n = wi.shape[0]
+        f = f.reshape(n, 3).astype(np.float64)
+        j = j.reshape(n, 3, self.p)
+        # Chain rule θ ← z: each free parameter's columns, scaled by d value / d z.
+        jz = np.zeros((n, 3, sp.n_model))
+        i = 0
+        for fr in sp.frees:
+            targets = [fr.name] if fr.name in self.offsets else ["alpha_u", "alpha_v"]
+            dv = np.atleast_1d(sp._dto(z[i:i + fr.size], fr))
+            for nm in targets:
+                o, s = self.offsets[nm]
+                if fr.size == s:
+                    jz[:, :, i:i + s] += j[:, :, o:o + s] * dv[None, None, :]
+                else:   # a float free parameter feeding an rgb slot
+                    jz[:, :, i] += j[:, :, o:o + s].sum(-1) * dv[0]
+            i += fr.size
+        return f, jz
+
+
+def _metric_slope(metric: str, f: np.ndarray, cos_i: np.ndarray) -> np.ndarray:
+    """d residual / d f per pair and channel (the residuals of `metric.residual`)."""
+    c = cos_i[:, None]
+    if metric == "rms":
+        return np.broadcast_to(c, f.shape)
+    a = np.maximum(f * c, 0.0)
+    if metric == "log":
+        return c / (1.0 + a)
+    return c / (3.0 * np.cbrt(np.maximum(a, 1e-6)) ** 2)
+
+
+# ----------------------------------------------------------------------------- the fit
+
 def fit(target, model="roughconductor", metric: str = "rms", lobes: int | None = None, fixed: Mapping[str, Any] | None = None,
         starts: int = 4, free: Sequence[str] | None = None, samples: int = 6000, max_nfev: int = 100,
-        progress: bool | None = None, seed: int = 0) -> FitResult:
+        progress: bool | None = None, seed: int = 0, validation: int = 60000, analytic: bool = True) -> FitResult:
     """Fit `model` to `target` (a .bsdf / .binary path or any BSDF).
 
     metric: 'rms' (Ngan et al.'s cosine-weighted RMS), 'log' or 'cbrt'.
     lobes: 1 (the model alone) or 2 (model + Lambert, the default except for
-    `diffuse`; a model's own diffuse term stays free). fixed: parameters held at given values. starts:
-    number of starting points. free: extra parameters to fit (e.g. optional
-    or IOR ones). samples: about how many direction pairs to compare.
-    progress: a tqdm bar over the starts (default: when stderr is a terminal).
-    """
-    from scipy.optimize import least_squares
+    `diffuse`; a model's own diffuse term stays free). fixed: parameters held
+    at given values (e.g. {'distribution': 'ggx'}). starts: number of starting
+    points. free: extra parameters to fit (e.g. free=['eta', 'k'] makes
+    cook_torrance a conductor). samples: fitting pairs, half drawn from the
+    target's own sampler (where its energy is), half uniform (`gonio.metric`).
+    validation: pairs of the dense validation set (never seen by the
+    optimizer). analytic: use the Rust dual-number Jacobian where the model has
+    one (else finite differences). progress: a tqdm bar over the starts.
 
+    Raises ValueError for a target with negative, non-finite or absurd values.
+    A fit whose albedo exceeds 1 or that fails gonio.check comes back with
+    `physical=False` and its reasons in `warnings`, and a RuntimeWarning.
+    """
     if metric not in METRICS:
         raise ValueError(f"unknown metric '{metric}' (one of {', '.join(METRICS)})")
-    name, params, build = _decls(model)
-    if lobes is None:
-        lobes = 1 if name == "diffuse" else 2
+    name, decls, build = _decls(model)
+    lobes = (1 if name == "diffuse" else 2) if lobes is None else lobes
     if lobes not in (1, 2):
         raise ValueError(f"lobes must be 1 or 2, got {lobes}")
-    fixed = dict(fixed or {})
-    starts = max(1, int(starts))
     t0 = _time.perf_counter()
     tb, tname, iso = _target(target)
-    wi, wo = sample_directions(samples, isotropic=iso, seed=seed)
-    tv = np.asarray(tb.eval(wi, wo), dtype=np.float64)
-    if not np.all(np.isfinite(tv)):
-        raise ValueError(f"{tname}: the target evaluates to non-finite values")
-    cos_i = wi[:, 2].astype(np.float64)
-    frees = free_parameters(model, fixed, free, isotropic=iso)
-    frees = _sensitive(frees, name, fixed, build, wi, wo,
-                       reflection_only=not (int(getattr(tb, "flags", 0) or 0) & int(_bsdf.Lobe.TRANSMISSION)))
-    space = _Space(name, frees, fixed or {}, lobes)
-    if space.n == 0:
+    fitset = _metric.validation_set(tb, n=max(200, int(samples)), seed=seed + 1)
+    notes = _refuse_bad_target(fitset, tname)
+    fixed = dict(fixed or {})
+    frees, not_fitted = parameters(model, fixed, free, isotropic=iso)
+    reflection_only = not (int(getattr(tb, "flags", 0) or 0) & int(_bsdf.Lobe.TRANSMISSION))
+    frees, dropped = _sensitive(frees, name, fixed, build, fitset.wi, fitset.wo, reflection_only)
+    not_fitted.update(dropped)
+    if not frees and lobes == 1:
         raise ValueError(f"{name}: no free parameters to fit (all fixed?)")
-    scale = 1.0 / math.sqrt(tv.size)
-    cache: dict = {}
+    lam_rho = _fit_lambert(fitset, metric)
+    lam_err = errors(_lambert_eval(fitset.wi, fitset.wo, lam_rho), fitset.target, fitset.cos_i, fitset.weight)
+    plausible = bool(next((m.get("plausible", True) for m in _bsdf.models() if m["name"] == name), True))
+    dists = _distributions(decls, fixed)
+    best = None
+    for dist in dists:
+        fx = dict(fixed, distribution=dist) if dist is not None else fixed
+        space = _Space(name, frees, fx, lobes)
+        prob = _Problem(space, build, fitset, metric, decls, analytic)
+        r = prob.solve(_starts(space, frees, lam_rho, starts, seed), max_nfev, progress, tname)
+        if best is None or r[0].cost < best[0].cost:
+            best = r + (space, prob, dist)
+    opt, nfev, nstarts, space, prob, dist = best
+    res = FitResult(target=tname, model=name, metric=metric, lobes=lobes, params=space.result_dict(opt.x),
+                    error=errors(prob.predict(opt.x), fitset.target, fitset.cos_i, fitset.weight),
+                    lambert_error=lam_err, lambert_params={"type": "diffuse", "reflectance": [float(x) for x in lam_rho]},
+                    time=0.0, nfev=int(nfev), starts=nstarts, success=bool(opt.status > 0), message=str(opt.message),
+                    samples=fitset.n, free=[f.name for f in frees], not_fitted=not_fitted, distribution=dist,
+                    jacobian="analytic" if prob.analytic is not None else "finite differences", target_notes=notes,
+                    _target_obj=tb,
+                    _build=None if build is _bsdf.load else build)
+    if len(dists) > 1:
+        res.not_fitted.pop("distribution", None)
+    _validate(res, tb, validation, seed, plausible)
+    res.time = _time.perf_counter() - t0
+    return res
 
-    def predict(z):
-        key = z.tobytes()
-        if key in cache:
-            return cache[key]
-        md, w, rho = space.split(z)
+
+def _distributions(decls: list, fixed: Mapping) -> list:
+    """The microfacet distributions to try (the better is kept), or [None] when the model has no choice."""
+    d = next((p for p in decls if p["name"] == "distribution"), None)
+    if d is None or "distribution" in fixed:
+        return [None]
+    return ["beckmann", "ggx"]
+
+
+def _validate(res: FitResult, tb, n: int, seed: int, plausible: bool):
+    """The figures the optimizer never saw: dense validation error, peak ratios, albedo, gonio.check rows."""
+    b = res.bsdf
+    vs = _metric.validation_set(tb, n=n, seed=seed + 0x5eed) if n else None
+    if vs is not None:
+        res.validation = {m: {"value": e.value, "stderr": e.stderr} for m, e in vs.errors(b).items()}
+        res.validation_samples = vs.n
+    res.peak_ratio = _metric.peak_ratios(b, tb)
+    res.check, res.warnings, res.albedo_max, res.albedo_theta = _physical_rows(b, plausible)
+    res.physical = not res.warnings
+    if not res.physical:
+        import warnings
+        warnings.warn(f"{res.model} fit to {Path(res.target).name} is not physical: " + "; ".join(res.warnings),
+                      RuntimeWarning, stacklevel=3)
+
+
+class _Problem:
+    """The least-squares problem of one model, distribution and sample set:
+    residuals √w·(metric residual)/√n on the fit pairs, plus the albedo penalty
+    λ·max(0, ρ(θo) − 1) at `PENALTY_THETA`; its Jacobian analytic (Rust dual
+    numbers) where the model has a form, else forward differences."""
+
+    def __init__(self, space: _Space, build, fs: _metric.ValidationSet, metric: str, decls: list, analytic: bool):
+        self.space, self.build, self.fs, self.metric = space, build, fs, metric
+        self.sw = np.sqrt(fs.weight)[:, None] / math.sqrt(fs.target.size)
+        self.analytic = _Analytic.get(space.name, space, decls) if analytic and build is _bsdf.load else None
+        self.albedo = _Albedo()
+        self.cache: dict = {}
+
+    def bsdf(self, z):
+        md, w, rho = self.space.split(z)
         try:
-            f = np.asarray(build(md).eval(wi, wo), dtype=np.float64)
+            b = self.build(md)
         except (ValueError, TypeError) as e:
-            raise ValueError(f"{name}: cannot evaluate {md}: {e}") from None
-        f = np.nan_to_num(f, nan=0.0, posinf=1e6)
-        if lobes == 2:
-            f = (1 - w) * f + w * _lambert_eval(wi, wo, rho)
-        if len(cache) > 64:
-            cache.clear()
-        cache[key] = f
-        return f
+            raise ValueError(f"{self.space.name}: cannot evaluate {md}: {e}") from None
+        if self.space.lobes == 2:
+            b = Blend(b, _bsdf.load({"type": "diffuse", "reflectance": [float(x) for x in rho]}), w)
+        return b
 
-    def fun(z):
-        return _residual(metric, predict(z), tv, cos_i) * scale
+    def predict(self, z):
+        key = z.tobytes()
+        if key not in self.cache:
+            if len(self.cache) > 64:
+                self.cache.clear()
+            self.cache[key] = np.nan_to_num(np.asarray(self.bsdf(z).eval(self.fs.wi, self.fs.wo), dtype=np.float64),
+                                            nan=0.0, posinf=1e6)
+        return self.cache[key]
 
-    # Forward-difference Jacobian, its columns evaluated concurrently (eval releases the GIL).
-    step = 1e-4
+    def penalty(self, z):
+        return _PENALTY_WEIGHT * np.maximum(0.0, self.albedo(self.bsdf(z)) - 1.0)
+
+    def fun(self, z):
+        r = _metric.residual(self.metric, self.predict(z), self.fs.target, self.fs.cos_i) * self.sw
+        return np.concatenate([r.ravel(), self.penalty(z)])
+
+    def jac(self, z):
+        n_pen = len(PENALTY_THETA)
+        if self.analytic is None:
+            return _fd_jac(self.fun, z)
+        sp, fs = self.space, self.fs
+        fm, jm = self.analytic.eval_grad(z, fs.wi, fs.wo)
+        if sp.lobes == 2:
+            _, w, rho = sp.split(z)
+            lam = _lambert_eval(fs.wi, fs.wo, rho)
+            f = (1 - w) * fm + w * lam
+            jz = np.zeros(fm.shape + (sp.n,))
+            jz[..., :sp.n_model] = (1 - w) * jm
+            jz[..., sp.n_model] = lam - fm
+            up = (fs.wi[:, 2] > 0) & (fs.wo[:, 2] > 0)
+            for c in range(3):
+                jz[:, c, sp.n_model + 1 + c] = w * up / np.pi
+        else:
+            f, jz = fm, jm
+        slope = _metric_slope(self.metric, f, fs.cos_i) * self.sw
+        J = (jz * slope[..., None]).reshape(-1, sp.n)
+        # The penalty's few rows by forward differences (common random numbers keep them smooth).
+        a0 = self.albedo(self.bsdf(z))
+        p0 = _PENALTY_WEIGHT * np.maximum(0.0, a0 - 1.0)
+        Jp = np.zeros((n_pen, sp.n))
+        if a0.max() > 1.0 - 0.02:     # far inside the constraint its rows are 0
+            for j in range(sp.n):
+                zj = z.copy()
+                h = 1e-4 if zj[j] + 1e-4 <= 1.0 else -1e-4
+                zj[j] += h
+                Jp[:, j] = (self.penalty(zj) - p0) / h
+        return np.vstack([J, Jp])
+
+    def solve(self, x0s, max_nfev, progress, tname):
+        from scipy.optimize import least_squares
+        import sys
+        show = progress if progress is not None else bool(getattr(sys.stderr, "isatty", lambda: False)())
+        bar = None
+        if show:
+            from tqdm.auto import tqdm
+            bar = tqdm(x0s, desc=f"{self.space.name} → {Path(tname).name}", unit="start", leave=False)
+        best, nfev = None, 0
+        with _one_blas_thread():
+            for x0 in (bar if bar is not None else x0s):
+                r = least_squares(self.fun, x0, jac=self.jac, bounds=(0.0, 1.0), method="trf", x_scale="jac",
+                                  max_nfev=max_nfev, ftol=1e-6, xtol=1e-6, gtol=1e-8)
+                nfev += r.nfev
+                if best is None or r.cost < best.cost:
+                    best = r
+                if bar is not None:
+                    bar.set_postfix(error=f"{math.sqrt(2 * best.cost):.4g}")
+        if bar is not None:
+            bar.close()
+        return best, nfev, len(x0s)
+
+
+def _fd_jac(fun, z, step: float = 1e-4):
+    """Forward-difference Jacobian, its columns evaluated concurrently (eval releases the GIL)."""
+    r0 = fun(z)
     pool = _pool()
 
-    def jac(z):
-        r0 = fun(z)
-        def col(j):
-            zj = z.copy()
-            h = step if zj[j] + step <= 1.0 else -step
-            zj[j] += h
-            return (_residual(metric, _predict_nocache(zj), tv, cos_i) * scale - r0) / h
-        cols = list(pool.map(col, range(z.size))) if pool is not None else [col(j) for j in range(z.size)]
-        return np.stack(cols, axis=1)
+    def col(j):
+        zj = z.copy()
+        h = step if zj[j] + step <= 1.0 else -step
+        zj[j] += h
+        return (fun(zj) - r0) / h
+    cols = list(pool.map(col, range(z.size))) if pool is not None else [col(j) for j in range(z.size)]
+    return np.stack(cols, axis=1)
 
-    def _predict_nocache(z):
-        md, w, rho = space.split(z)
-        f = np.nan_to_num(np.asarray(build(md).eval(wi, wo), dtype=np.float64), nan=0.0, posinf=1e6)
-        if lobes == 2:
-            f = (1 - w) * f + w * _lambert_eval(wi, wo, rho)
-        return f
 
-    # Lambert-only fit: the floor every fit must beat, and a starting point.
-    lam_rho = _fit_lambert(tv, wi, wo, cos_i, metric)
-    lam_err = errors(_lambert_eval(wi, wo, lam_rho), tv, cos_i)
-
+def _starts(space: _Space, frees, lam_rho, starts: int, seed: int) -> list:
+    """Starting points: the declared defaults, near the Lambert-only fit, then quasi-random points of the box."""
     x0s = [space.default_point()]
     diffuse_names = ("diffuse_reflectance", "reflectance")
-    if lobes == 2:
+    if space.lobes == 2:
         # Near the Lambert-only fit: the model's colours low (its own diffuse off), w = 0.9.
         z, i = space.default_point(), 0
         for f in frees:
@@ -458,35 +895,14 @@ def fit(target, model="roughconductor", metric: str = "rms", lobes: int | None =
             if f.size == 3:
                 z[i:i + 3] = space._from(lam_rho, f) if f.name in diffuse_names else 0.1
             i += f.size
-        if lobes == 2:
+        if space.lobes == 2:
             z[space.n_model:] = [0.05, *np.clip(lam_rho, 0, 1)]
         x0s.append(z)
+    starts = max(1, int(starts))
     if starts > len(x0s):
         for p in _halton(starts - len(x0s), space.n, seed):
             x0s.append(0.05 + 0.9 * p)
-    x0s = x0s[:starts] if starts >= 2 else x0s[:1]
-
-    import sys
-    show = progress if progress is not None else bool(getattr(sys.stderr, "isatty", lambda: False)())
-    it = x0s
-    bar = None
-    if show:
-        from tqdm.auto import tqdm
-        bar = tqdm(x0s, desc=f"{name} → {Path(tname).name}", unit="start", leave=False)
-        it = bar
-    best, nfev, msgs = None, 0, []
-    with _one_blas_thread():
-        best, nfev, msgs = _run_starts(least_squares, fun, jac, it, max_nfev, bar)
-    if bar is not None:
-        bar.close()
-    fv = predict(best.x)
-    err = errors(fv, tv, cos_i)
-    res = FitResult(target=tname, model=name, metric=metric, lobes=lobes, params=space.result_dict(best.x), error=err,
-                    lambert_error=lam_err, lambert_params={"type": "diffuse", "reflectance": [float(x) for x in lam_rho]},
-                    time=_time.perf_counter() - t0, nfev=int(nfev), starts=len(x0s), success=bool(best.status > 0),
-                    message=str(best.message), samples=int(wi.shape[0]), _target_obj=tb,
-                    _build=None if build is _bsdf.load else build)
-    return res
+    return x0s[:starts] if starts >= 2 else x0s[:1]
 
 
 _POOL = None
@@ -523,30 +939,17 @@ class _one_blas_thread:
         return False
 
 
-def _run_starts(least_squares, fun, jac, starts, max_nfev, bar):
-    best, nfev, msgs = None, 0, []
-    for x0 in starts:
-        r = least_squares(fun, x0, jac=jac, bounds=(0.0, 1.0), method="trf", x_scale="jac",
-                          max_nfev=max_nfev, ftol=1e-6, xtol=1e-6, gtol=1e-8)
-        nfev += r.nfev
-        if best is None or r.cost < best.cost:
-            best = r
-        msgs.append(r.message)
-        if bar is not None:
-            bar.set_postfix(error=f"{math.sqrt(2 * best.cost):.4g}")
-    return best, nfev, msgs
-
-
 def _sensitive(frees, name, fixed, build, wi, wo, reflection_only=True):
-    """Probe each parameter at both ends of its range (the rest at defaults):
-    drop those that do not change eval on the sample set (e.g. sampling
-    rates), and, for a reflection-only target, hold those that switch on a
-    transmission lobe (e.g. principled's spec_trans) at their default."""
+    """(the parameters that change f, {dropped: why}). Each parameter is probed
+    at both ends of its range with the others at mid-range (so that a gloss
+    whose lobe is off by default, e.g. clearcoat_gloss with clearcoat 0, is
+    still seen); for a reflection-only target, those that switch on a
+    transmission lobe (e.g. principled's spec_trans) are held at their default."""
     probe = slice(None, None, max(1, wi.shape[0] // 1500))
     base = {"type": name, **fixed}
     for f in frees:
-        base[f.name] = f.default
-    keep = []
+        base[f.name] = 0.5 * (f.lo + f.hi) if f.size == 1 else [0.5 * (f.lo + f.hi)] * 3
+    keep, why = [], {}
     for f in frees:
         vals, trans = [], []
         for v in (f.lo, f.hi):
@@ -560,10 +963,12 @@ def _sensitive(frees, name, fixed, build, wi, wo, reflection_only=True):
                 vals.append(None)
                 trans.append(False)
         if reflection_only and any(trans):
-            continue
-        if vals[0] is None or vals[1] is None or not np.array_equal(vals[0], vals[1]):
+            why[f.name] = "switches on transmission; the target reflects only"
+        elif vals[0] is None or vals[1] is None or not np.array_equal(vals[0], vals[1]):
             keep.append(f)
-    return keep
+        else:
+            why[f.name] = "does not change f on the sample pairs"
+    return keep, why
 
 
 def _halton(n: int, dim: int, seed: int = 0) -> np.ndarray:
@@ -585,14 +990,17 @@ def _halton(n: int, dim: int, seed: int = 0) -> np.ndarray:
     return (out + shift) % 1.0
 
 
-def _fit_lambert(tv, wi, wo, cos_i, metric):
+def _fit_lambert(fs: _metric.ValidationSet, metric: str):
+    wi, wo, tv, cos_i, w = fs.wi, fs.wo, fs.target, fs.cos_i, fs.weight
     up = ((wi[:, 2] > 0) & (wo[:, 2] > 0)).astype(np.float64)
     c = up * cos_i
-    # RMS: closed form ρ = π Σ t c² / Σ c²; other metrics refine from it.
-    rho = np.clip(np.pi * (tv * (c**2)[:, None]).sum(0) / max((c**2).sum(), 1e-30), 0.0, 1.0)
+    # RMS: closed form ρ = π Σ w t c² / Σ w c²; other metrics refine from it.
+    rho = np.clip(np.pi * (tv * (w * c**2)[:, None]).sum(0) / max((w * c**2).sum(), 1e-30), 0.0, 1.0)
     if metric != "rms":
         from scipy.optimize import least_squares
-        r = least_squares(lambda x: _residual(metric, _lambert_eval(wi, wo, x), tv, cos_i), rho, bounds=(0.0, 1.0))
+        sw = np.sqrt(w)[:, None]
+        r = least_squares(lambda x: (_metric.residual(metric, _lambert_eval(wi, wo, x), tv, cos_i) * sw).ravel(), rho,
+                          bounds=(0.0, 1.0))
         rho = r.x
     return rho
 
