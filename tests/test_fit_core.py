@@ -135,3 +135,23 @@ def test_result_carries_validation_peak_ratios_and_record():
     assert r.jacobian == "analytic"
     assert "int_ior" in r.free and "ext_ior" in r.not_fitted
     assert "dense" in repr(r)
+
+
+def two_lobes():
+    """A coat over a base: a narrow and a wide Ward lobe over a diffuse term (no single lobe fits it);
+    a `Blend`, so it samples (the fit's pairs go where its energy is)."""
+    base = gonio.load({"type": "ward", "alpha": 0.3, "diffuse_reflectance": [0.4, 0.3, 0.2], "specular_reflectance": 0.25})
+    coat = gonio.load({"type": "ward", "alpha": 0.04, "diffuse_reflectance": 0.0, "specular_reflectance": 0.3})
+    return F.Blend(base, coat, 0.4)
+
+
+def test_two_specular_lobes_fit_a_coated_target():
+    one = F.fit(two_lobes(), model="ward", lobes=2, **FAST)
+    two = F.fit(two_lobes(), model="ward", lobes=3, samples=3000, validation=4000, starts=3)
+    assert two.lobes == 3 and two.params["bsdf_0"]["type"] == "blendbsdf"
+    assert two.validation["rms"]["value"] < 0.3 * one.validation["rms"]["value"], (one.validation, two.validation)
+    alphas = sorted([two.params["bsdf_0"]["bsdf_0"]["alpha"], two.params["bsdf_0"]["bsdf_1"]["alpha"]])
+    np.testing.assert_allclose(alphas, [0.04, 0.3], rtol=0.1)
+    b = two.bsdf                                   # loadable and evaluable as one BSDF
+    wi, wo = np.float32([[0.1, 0, 0.995]]), np.float32([[-0.1, 0, 0.995]])
+    np.testing.assert_allclose(b.eval(wi, wo), two_lobes().eval(wi, wo), rtol=0.05)

@@ -2,29 +2,42 @@
 
     r = gonio.fit("paper_white_rgb.bsdf", model="roughconductor")
     r.params        # a dictionary gonio.load accepts
-    r.error         # {'rms': ..., 'log': ..., 'cbrt': ...} on the fit's sample set
+    r.validation    # {'rms': {'value': ..., 'stderr': ...}, ...}: dense, on pairs the fit never saw
+    r.error         # {'rms': ..., 'log': ..., 'cbrt': ...} on the fit's own pairs
+    r.physical, r.warnings, r.check, r.peak_ratio, r.not_fitted
     r.save("report/")   # report.json, lobes.png, report.html
 
 The fitter is generic: the free parameters of a model, their bounds and
-starting values come from its declarations (`gonio.models()`: float and rgb
-parameters with a default, bounded by their `ui_min`/`ui_max`), so any
-registered model (or a `UserModel` declared in Python) can be fitted.
+starting values come from its declarations (`gonio.models()`, see
+`parameters`), so any registered model (or a `UserModel` declared in
+Python) can be fitted; every declared parameter left out is listed in
+`FitResult.not_fitted` with the reason.
 
 Metrics (Ngan, Durand & Matusik 2005, "Experimental Analysis of BRDF
-Models"; Forés et al. 2012 for the cube root), over direction pairs with
-both angles ≤ 80°, uniformly spread in solid angle:
+Models"; Forés et al. 2012 for the cube root), means over direction pairs
+with both angles ≤ 80°, uniform in solid angle (`gonio.metric`):
 
 - ``rms``:  √mean(((ρ̂ − ρ) cos θi)²), the cosine-weighted RMS of Ngan et al.;
 - ``log``:  √mean((log(1 + ρ̂ cos θi) − log(1 + ρ cos θi))²);
 - ``cbrt``: √mean((∛(ρ̂ cos θi) − ∛(ρ cos θi))²).
 
+The fitted pairs are importance-sampled like the validation set (half from
+the target's own sampler, half uniform, weighted by p_uniform/p_mixture), so
+the optimizer sees the narrow peaks it must fit.
+
 ``lobes=2`` fits the model plus a Lambertian lobe ("each plus Lambert", as
-Ngan et al.), as the blend (1 − w)·model + w·diffuse(ρ): the result is the
-Mitsuba dictionary {"type": "blendbsdf", "weight": w, ...}; the sum itself is
-evaluated by the fitter, so it works whether or not `blendbsdf` is registered.
+Ngan et al.), as the blend (1 − w)·model + w·diffuse(ρ); ``lobes=3`` the
+two-specular-lobe form (1 − w)·((1 − v)·model + v·model′) + w·diffuse(ρ) for
+coated materials. Results are Mitsuba dictionaries {"type": "blendbsdf", ...};
+the sums are evaluated by the fitter, so it works whether or not `blendbsdf`
+is registered.
+
 Optimization: `scipy.optimize.least_squares` (trust-region reflective,
-bounded, finite-difference Jacobian) from several starts: the declared
-defaults, the Lambert-only fit and quasi-random points of the box.
+bounded) from several starts (declared defaults, the Lambert-only fit,
+quasi-random points of the box), plus the penalty rows λ·max(0, ρ(θo) − 1)
+on the fit's directional albedo. The Jacobian is analytic where the model
+has a dual-number form in Rust (`gonio._core.fit_forms()`: cook_torrance,
+ward), by forward differences elsewhere.
 """
 
 from __future__ import annotations
@@ -217,13 +230,25 @@ def free_parameters(model, fixed: Mapping[str, Any] | None = None, free: Sequenc
     return parameters(model, fixed, free, isotropic)[0]
 
 
+_DIFFUSE_NAMES = ("diffuse_reflectance", "reflectance", "base_color")
+
+
 class _Space:
-    """The box [0, 1]^n of normalized parameters and its map to dictionaries."""
+    """The box [0, 1]^n of normalized parameters and its map to dictionaries.
+
+    z = [model][second lobe (lobes=3)][w, ρ (lobes ≥ 2)][v (lobes=3)]: the
+    model alone; (1 − w)·model + w·Lambert(ρ); or the two-specular-lobe form
+    (1 − w)·((1 − v)·model + v·model′) + w·Lambert(ρ), model′ a second copy of
+    the model without its own diffuse term (a coat over a base, as coated
+    paints and vinyls are measured to be)."""
 
     def __init__(self, name, frees: list[_Free], fixed: Mapping[str, Any], lobes: int):
         self.name, self.frees, self.fixed, self.lobes = name, frees, dict(fixed), lobes
-        self.n_model = sum(f.size for f in frees)
-        self.n = self.n_model + (4 if lobes == 2 else 0)   # + weight w and diffuse ρ (rgb)
+        self.frees_b = [f for f in frees if f.name not in _DIFFUSE_NAMES] if lobes == 3 else []
+        self.fixed_b = dict(self.fixed, **{f.name: 0.0 for f in frees if f.name in _DIFFUSE_NAMES}) if lobes == 3 else {}
+        self.n_a = sum(f.size for f in frees)
+        self.n_model = self.n_a + sum(f.size for f in self.frees_b)
+        self.n = self.n_model + (4 if lobes >= 2 else 0) + (1 if lobes == 3 else 0)
 
     @staticmethod
     def _to(z, f: _Free):
@@ -241,39 +266,63 @@ class _Space:
         v = np.clip(np.asarray(v, dtype=float), f.lo, f.hi)
         return np.log(v / f.lo) / np.log(f.hi / f.lo) if f.log else (v - f.lo) / (f.hi - f.lo)
 
-    def model_dict(self, z) -> dict:
+    def _dict(self, z, frees, fixed) -> dict:
         d = {"type": self.name}
-        d.update(self.fixed)
+        d.update(fixed)
         i = 0
-        for f in self.frees:
+        for f in frees:
             v = self._to(z[i:i + f.size], f)
             d[f.name] = float(v[0]) if f.size == 1 else [float(x) for x in v]
             i += f.size
         return d
+
+    def model_dict(self, z) -> dict:
+        return self._dict(z, self.frees, self.fixed)
+
+    def lobe_dicts(self, z) -> list:
+        """[(model dict, the slice of z it reads, its frees)] of each specular lobe."""
+        out = [(self.model_dict(z), slice(0, self.n_a), self.frees)]
+        if self.lobes == 3:
+            zb = z[self.n_a:self.n_model]
+            out.append((self._dict(zb, self.frees_b, self.fixed_b), slice(self.n_a, self.n_model), self.frees_b))
+        return out
 
     def split(self, z):
         """(model dict, w, ρ) of a point; w = 0 and ρ = None for one lobe."""
         md = self.model_dict(z)
         if self.lobes == 1:
             return md, 0.0, None
-        t = np.clip(z[self.n_model:], 0.0, 1.0)
+        t = np.clip(z[self.n_model:self.n_model + 4], 0.0, 1.0)
         return md, float(t[0]), t[1:4].astype(float)
+
+    def coat_weight(self, z) -> float:
+        """v, the second lobe's share of the specular part (lobes=3)."""
+        return float(np.clip(z[-1], 0.0, 1.0)) if self.lobes == 3 else 0.0
 
     def default_point(self):
         z = []
-        for f in self.frees:
-            d = f.default
-            d = [d] * f.size if np.ndim(d) == 0 else list(d)
-            z += list(self._from(d, f))
-        if self.lobes == 2:
+        for frees in (self.frees, self.frees_b):
+            for f in frees:
+                d = f.default
+                d = [d] * f.size if np.ndim(d) == 0 else list(d)
+                v = list(self._from(d, f))
+                if frees is self.frees_b and f.name.startswith("alpha"):
+                    v = [0.25 * x for x in v]            # the coat starts narrower than the base
+                z += v
+        if self.lobes >= 2:
             z += [0.5, 0.5, 0.5, 0.5]
+        if self.lobes == 3:
+            z += [0.3]
         return np.array(z, dtype=float)
 
     def result_dict(self, z) -> dict:
         md, w, rho = self.split(z)
         if self.lobes == 1:
             return md
-        return {"type": "blendbsdf", "weight": w, "bsdf_0": md,
+        spec = md
+        if self.lobes == 3:
+            spec = {"type": "blendbsdf", "weight": self.coat_weight(z), "bsdf_0": md, "bsdf_1": self.lobe_dicts(z)[1][0]}
+        return {"type": "blendbsdf", "weight": w, "bsdf_0": spec,
                 "bsdf_1": {"type": "diffuse", "reflectance": [float(x) for x in rho]}}
 
 
@@ -428,7 +477,12 @@ class FitResult:
             return build(self.params)
         if "blendbsdf" in names and build is _bsdf.load:
             return _bsdf.load(self.params)
-        return Blend(build(self.params["bsdf_0"]), _bsdf.load(self.params["bsdf_1"]), self.params["weight"])
+        spec = self.params["bsdf_0"]
+        if self.lobes == 3:
+            spec = Blend(build(spec["bsdf_0"]), build(spec["bsdf_1"]), spec["weight"])
+        else:
+            spec = build(spec)
+        return Blend(spec, _bsdf.load(self.params["bsdf_1"]), self.params["weight"])
 
     def to_dict(self) -> dict:
         return {k: getattr(self, k) for k in self._FIELDS}
@@ -545,11 +599,14 @@ class _Albedo:
         self.n = n
 
     def __call__(self, b) -> np.ndarray:
-        """Max over RGB of the albedo at each θo."""
-        if not callable(getattr(b, "sample", None)):
-            return np.zeros(len(self.thetas))
-        s = b.sample(self.wo, self.u)
-        w = np.where((np.asarray(s.lobe) != 0)[:, None], np.asarray(s.weight, dtype=np.float64), 0.0)
+        """Max over RGB of the albedo at each θo (a BSDF without `sample`, e.g. a
+        Python model: the cosine-weighted estimate π·E[f] instead)."""
+        try:
+            s = b.sample(self.wo, self.u)
+            w = np.where((np.asarray(s.lobe) != 0)[:, None], np.asarray(s.weight, dtype=np.float64), 0.0)
+        except AttributeError:
+            wi = _metric._cosine(self.u[:, 1].astype(np.float64), self.u[:, 2].astype(np.float64)).astype(np.float32)
+            w = np.pi * np.asarray(b.eval(wi, self.wo), dtype=np.float64)
         w = np.nan_to_num(w, nan=0.0, posinf=1e3)
         return w.reshape(len(self.thetas), self.n, 3).mean(1).max(1)
 
@@ -559,7 +616,11 @@ def _physical_rows(b, plausible_model: bool) -> tuple[list, list, float, float]:
     from .check import check as _check
     warnings_ = []
     rows = []
+    parts = [b.a, b.b] if isinstance(b, Blend) else [b]
     try:
+        if not all(isinstance(x, _bsdf.BSDF) for x in parts):
+            raise TypeError(f"{type(parts[0]).__name__} is a Python model: gonio.check runs on gonio BSDFs only "
+                            "(the albedo below is the cosine-weighted estimate)")
         # A light check (the fit's own albedo scan below is finer in θo): finite, reciprocal, energy at 5 angles.
         rep = _check(b, only=("finite", "reciprocity", "energy"), plots=False, energy_theta=(0, 30, 60, 75, 85),
                      albedo_samples=1 << 12)
@@ -568,8 +629,8 @@ def _physical_rows(b, plausible_model: bool) -> tuple[list, list, float, float]:
         for r in rep.rows:
             if r.verdict == "FAIL":
                 warnings_.append(f"gonio.check '{r.name}' fails: {r.figure_text} ({r.details})")
-    except Exception as e:   # a user BSDF without the protocol: say so, do not pretend
-        warnings_.append(f"gonio.check could not run: {type(e).__name__}: {e}")
+    except TypeError as e:   # a Python BSDF without pdf/sample: a skipped row, not a verdict
+        rows = [{"name": "check", "verdict": "skip", "figure": None, "figure_text": "", "details": str(e)}]
     fine = _Albedo(thetas=tuple(np.linspace(0.0, 89.0, 18)), n=4096, seed=11)
     a = fine(b)
     i = int(np.argmax(a))
@@ -619,7 +680,7 @@ class _Analytic:
                 continue
             lay = {n for n, _ in layout}
             allowed = lay | ({"alpha"} if "alpha_u" in lay else set())
-            if space.fixed.get("ext_ior", "air") in ("air", "vacuum", 1.0):
+            if not isinstance(space.fixed.get("ext_ior", 1.0), dict):
                 allowed |= {"ext_ior"}
             named = any(isinstance(space.fixed.get(n), (str, dict)) for n in lay)
             if names <= allowed and not named:
@@ -639,22 +700,29 @@ class _Analytic:
             if v is None:
                 v = self.defaults.get(n)
             t[o:o + s] = np.broadcast_to(np.asarray(v, dtype=np.float32), (s,))
+        if "int_ior" in self.offsets:
+            t[self.offsets["int_ior"][0]] /= self.ext_ior(md)    # the form takes the relative IOR, as the model
         return t
 
-    def eval_grad(self, z, wi, wo):
-        """(f (n, 3), ∂f/∂z_model (n, 3, n_model)) at point z."""
+    def ext_ior(self, md: dict) -> float:
+        e = md.get("ext_ior", self.defaults.get("ext_ior", "air"))
+        return float(_core.material_tables()[0][e]) if isinstance(e, str) else float(e)
+
+    def eval_grad(self, md: dict, z, frees, wi, wo):
+        """(f (n, 3), ∂f/∂z (n, 3, len(z))) of the lobe `md` whose free parameters `frees` read `z`."""
         sp = self.space
-        md = sp.model_dict(z)
         f, j = _core.fit_eval_grad(self.model, self.variant, self.theta(md), wi, wo)
         n = wi.shape[0]
         f = f.reshape(n, 3).astype(np.float64)
         j = j.reshape(n, 3, self.p)
         # Chain rule θ ← z: each free parameter's columns, scaled by d value / d z.
-        jz = np.zeros((n, 3, sp.n_model))
+        jz = np.zeros((n, 3, len(z)))
         i = 0
-        for fr in sp.frees:
+        for fr in frees:
             targets = [fr.name] if fr.name in self.offsets else ["alpha_u", "alpha_v"]
             dv = np.atleast_1d(sp._dto(z[i:i + fr.size], fr))
+            if fr.name == "int_ior":
+                dv = dv / self.ext_ior(md)
             for nm in targets:
                 o, s = self.offsets[nm]
                 if fr.size == s:
@@ -684,8 +752,9 @@ def fit(target, model="roughconductor", metric: str = "rms", lobes: int | None =
     """Fit `model` to `target` (a .bsdf / .binary path or any BSDF).
 
     metric: 'rms' (Ngan et al.'s cosine-weighted RMS), 'log' or 'cbrt'.
-    lobes: 1 (the model alone) or 2 (model + Lambert, the default except for
-    `diffuse`; a model's own diffuse term stays free). fixed: parameters held
+    lobes: 1 (the model alone), 2 (model + Lambert, the default except for
+    `diffuse`; a model's own diffuse term stays free) or 3 (two specular lobes
+    of the model + Lambert, for coated materials: see `_Space`). fixed: parameters held
     at given values (e.g. {'distribution': 'ggx'}). starts: number of starting
     points. free: extra parameters to fit (e.g. free=['eta', 'k'] makes
     cook_torrance a conductor). samples: fitting pairs, half drawn from the
@@ -702,8 +771,8 @@ def fit(target, model="roughconductor", metric: str = "rms", lobes: int | None =
         raise ValueError(f"unknown metric '{metric}' (one of {', '.join(METRICS)})")
     name, decls, build = _decls(model)
     lobes = (1 if name == "diffuse" else 2) if lobes is None else lobes
-    if lobes not in (1, 2):
-        raise ValueError(f"lobes must be 1 or 2, got {lobes}")
+    if lobes not in (1, 2, 3):
+        raise ValueError(f"lobes must be 1, 2 or 3 (two specular lobes + Lambert), got {lobes}")
     t0 = _time.perf_counter()
     tb, tname, iso = _target(target)
     fitset = _metric.validation_set(tb, n=max(200, int(samples)), seed=seed + 1)
@@ -781,12 +850,16 @@ class _Problem:
         self.cache: dict = {}
 
     def bsdf(self, z):
-        md, w, rho = self.space.split(z)
-        try:
-            b = self.build(md)
-        except (ValueError, TypeError) as e:
-            raise ValueError(f"{self.space.name}: cannot evaluate {md}: {e}") from None
-        if self.space.lobes == 2:
+        sp = self.space
+        _, w, rho = sp.split(z)
+        lobes = []
+        for md, _, _ in sp.lobe_dicts(z):
+            try:
+                lobes.append(self.build(md))
+            except (ValueError, TypeError) as e:
+                raise ValueError(f"{sp.name}: cannot evaluate {md}: {e}") from None
+        b = lobes[0] if sp.lobes < 3 else Blend(lobes[0], lobes[1], sp.coat_weight(z))
+        if sp.lobes >= 2:
             b = Blend(b, _bsdf.load({"type": "diffuse", "reflectance": [float(x) for x in rho]}), w)
         return b
 
@@ -811,19 +884,29 @@ class _Problem:
         if self.analytic is None:
             return _fd_jac(self.fun, z)
         sp, fs = self.space, self.fs
-        fm, jm = self.analytic.eval_grad(z, fs.wi, fs.wo)
-        if sp.lobes == 2:
+        parts = [(zs,) + self.analytic.eval_grad(md, z[zs], frees, fs.wi, fs.wo) for md, zs, frees in sp.lobe_dicts(z)]
+        jz = np.zeros((fs.n, 3, sp.n))
+        if sp.lobes == 3:
+            v = sp.coat_weight(z)
+            (sa, fa, ja), (sb, fb, jb) = parts
+            fm = (1 - v) * fa + v * fb
+            jz[..., sa], jz[..., sb], jz[..., -1] = (1 - v) * ja, v * jb, fb - fa
+        else:
+            (sa, fm, ja), = parts
+            jz[..., sa] = ja
+        if sp.lobes >= 2:
             _, w, rho = sp.split(z)
             lam = _lambert_eval(fs.wi, fs.wo, rho)
             f = (1 - w) * fm + w * lam
-            jz = np.zeros(fm.shape + (sp.n,))
-            jz[..., :sp.n_model] = (1 - w) * jm
+            jz[..., :sp.n_model] *= 1 - w
+            if sp.lobes == 3:
+                jz[..., -1] *= 1 - w
             jz[..., sp.n_model] = lam - fm
             up = (fs.wi[:, 2] > 0) & (fs.wo[:, 2] > 0)
             for c in range(3):
                 jz[:, c, sp.n_model + 1 + c] = w * up / np.pi
         else:
-            f, jz = fm, jm
+            f = fm
         slope = _metric_slope(self.metric, f, fs.cos_i) * self.sw
         J = (jz * slope[..., None]).reshape(-1, sp.n)
         # The penalty's few rows by forward differences (common random numbers keep them smooth).
@@ -879,14 +962,14 @@ def _starts(space: _Space, frees, lam_rho, starts: int, seed: int) -> list:
     """Starting points: the declared defaults, near the Lambert-only fit, then quasi-random points of the box."""
     x0s = [space.default_point()]
     diffuse_names = ("diffuse_reflectance", "reflectance")
-    if space.lobes == 2:
+    if space.lobes >= 2:
         # Near the Lambert-only fit: the model's colours low (its own diffuse off), w = 0.9.
         z, i = space.default_point(), 0
         for f in frees:
             if f.size == 3:
                 z[i:i + 3] = 0.0 if f.name in diffuse_names else 0.1
             i += f.size
-        z[space.n_model:] = [0.9, *np.clip(lam_rho / 0.9, 0, 1)]
+        z[space.n_model:space.n_model + 4] = [0.9, *np.clip(lam_rho / 0.9, 0, 1)]
         x0s.append(z)
     if any(f.name in diffuse_names for f in frees):
         # Start from the Lambert fit: diffuse colour = its ρ, other colours at a tenth of their range.
@@ -895,8 +978,8 @@ def _starts(space: _Space, frees, lam_rho, starts: int, seed: int) -> list:
             if f.size == 3:
                 z[i:i + 3] = space._from(lam_rho, f) if f.name in diffuse_names else 0.1
             i += f.size
-        if space.lobes == 2:
-            z[space.n_model:] = [0.05, *np.clip(lam_rho, 0, 1)]
+        if space.lobes >= 2:
+            z[space.n_model:space.n_model + 4] = [0.05, *np.clip(lam_rho, 0, 1)]
         x0s.append(z)
     starts = max(1, int(starts))
     if starts > len(x0s):
