@@ -116,11 +116,12 @@ def test_analytic_jacobian_matches_finite_differences(model, lobes, metric_name,
     assert prob.analytic is not None
     z = np.random.default_rng(1).uniform(0.2, 0.8, space.n)
     ja = prob.jac(z)
-    jf = F._fd_jac(prob.fun, z, step=1e-6)
+    h = 1e-3                          # central differences of the float32 model: O(h²) + roundoff ~1e-7·f/h
+    jf = np.stack([(prob.fun(z + h * e) - prob.fun(z - h * e)) / (2 * h) for e in np.eye(space.n)], 1)
     n = fs.target.size
     scale = np.abs(jf[:n]).max(0) + 1e-9
     err = np.abs(ja[:n] - jf[:n]).max(0) / scale
-    assert err.max() < 2e-2, err      # FD of a float32 model at step 1e-6: the analytic side is the exact one
+    assert err.max() < 1e-2, err
     corr = [np.corrcoef(ja[:n, j], jf[:n, j])[0, 1] for j in range(space.n) if scale[j] > 1e-6]
     assert min(corr) > 0.999, corr
 

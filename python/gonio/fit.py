@@ -581,16 +581,18 @@ def _refuse_bad_target(vs: _metric.ValidationSet, name: str) -> list:
 # ----------------------------------------------------------------------------- physical plausibility
 
 #: θo (degrees) at which the fit's directional albedo is held ≤ 1 during the optimization.
-PENALTY_THETA = (0.0, 30.0, 50.0, 65.0, 75.0, 85.0)
+PENALTY_THETA = (0.0, 30.0, 50.0, 65.0, 75.0, 85.0, 89.0)
 ALBEDO_TOL = 1e-2
 _PENALTY_WEIGHT = 3.0
+#: The penalty starts below 1 by the noise of its 1024-sample estimate at grazing angles.
+_PENALTY_CEILING = 0.99
 
 
 class _Albedo:
     """Directional albedo ρ(θo) = E[f cos θi / pdf] with the BSDF's own sampler
     and fixed uniforms (common random numbers: a smooth function of the parameters)."""
 
-    def __init__(self, thetas=PENALTY_THETA, n: int = 512, seed: int = 7):
+    def __init__(self, thetas=PENALTY_THETA, n: int = 1024, seed: int = 7):
         t = np.radians(np.asarray(thetas, dtype=np.float64))
         wo = np.stack([np.sin(t), np.zeros_like(t), np.cos(t)], -1)
         self.thetas = tuple(thetas)
@@ -873,19 +875,17 @@ class _Problem:
         return self.cache[key]
 
     def penalty(self, z):
-        return _PENALTY_WEIGHT * np.maximum(0.0, self.albedo(self.bsdf(z)) - 1.0)
+        return _PENALTY_WEIGHT * np.maximum(0.0, self.albedo(self.bsdf(z)) - _PENALTY_CEILING)
 
     def fun(self, z):
         r = _metric.residual(self.metric, self.predict(z), self.fs.target, self.fs.cos_i) * self.sw
         return np.concatenate([r.ravel(), self.penalty(z)])
 
-    def jac(self, z):
-        n_pen = len(PENALTY_THETA)
-        if self.analytic is None:
-            return _fd_jac(self.fun, z)
-        sp, fs = self.space, self.fs
-        parts = [(zs,) + self.analytic.eval_grad(md, z[zs], frees, fs.wi, fs.wo) for md, zs, frees in sp.lobe_dicts(z)]
-        jz = np.zeros((fs.n, 3, sp.n))
+    def composite(self, z, wi, wo):
+        """(f (n, 3), ∂f/∂z (n, 3, n)) of the whole form (lobes, blend weights, Lambert) on pairs (wi, wo)."""
+        sp = self.space
+        parts = [(zs,) + self.analytic.eval_grad(md, z[zs], frees, wi, wo) for md, zs, frees in sp.lobe_dicts(z)]
+        jz = np.zeros((wi.shape[0], 3, sp.n))
         if sp.lobes == 3:
             v = sp.coat_weight(z)
             (sa, fa, ja), (sb, fb, jb) = parts
@@ -894,32 +894,49 @@ class _Problem:
         else:
             (sa, fm, ja), = parts
             jz[..., sa] = ja
-        if sp.lobes >= 2:
-            _, w, rho = sp.split(z)
-            lam = _lambert_eval(fs.wi, fs.wo, rho)
-            f = (1 - w) * fm + w * lam
-            jz[..., :sp.n_model] *= 1 - w
-            if sp.lobes == 3:
-                jz[..., -1] *= 1 - w
-            jz[..., sp.n_model] = lam - fm
-            up = (fs.wi[:, 2] > 0) & (fs.wo[:, 2] > 0)
-            for c in range(3):
-                jz[:, c, sp.n_model + 1 + c] = w * up / np.pi
-        else:
-            f = fm
+        if sp.lobes == 1:
+            return fm, jz
+        _, w, rho = sp.split(z)
+        lam = _lambert_eval(wi, wo, rho)
+        jz[..., :sp.n_model] *= 1 - w
+        if sp.lobes == 3:
+            jz[..., -1] *= 1 - w
+        jz[..., sp.n_model] = lam - fm
+        up = (wi[:, 2] > 0) & (wo[:, 2] > 0)
+        for c in range(3):
+            jz[:, c, sp.n_model + 1 + c] = w * up / np.pi
+        return (1 - w) * fm + w * lam, jz
+
+    def jac(self, z):
+        if self.analytic is None:
+            return _fd_jac(self.fun, z)
+        sp, fs = self.space, self.fs
+        f, jz = self.composite(z, fs.wi, fs.wo)
         slope = _metric_slope(self.metric, f, fs.cos_i) * self.sw
         J = (jz * slope[..., None]).reshape(-1, sp.n)
-        # The penalty's few rows by forward differences (common random numbers keep them smooth).
-        a0 = self.albedo(self.bsdf(z))
-        p0 = _PENALTY_WEIGHT * np.maximum(0.0, a0 - 1.0)
-        Jp = np.zeros((n_pen, sp.n))
-        if a0.max() > 1.0 - 0.02:     # far inside the constraint its rows are 0
-            for j in range(sp.n):
-                zj = z.copy()
-                h = 1e-4 if zj[j] + 1e-4 <= 1.0 else -1e-4
-                zj[j] += h
-                Jp[:, j] = (self.penalty(zj) - p0) / h
-        return np.vstack([J, Jp])
+        return np.vstack([J, self.penalty_jac(z)])
+
+    def penalty_jac(self, z):
+        """Rows of the albedo penalty: dρ/dz = ∫ ∂f/∂z cos θi dωi, estimated on the
+        fit's own samples at z (E_pdf[∂f/∂z · cos θi / pdf]), for the channel that sets ρ."""
+        al, sp = self.albedo, self.space
+        Jp = np.zeros((len(al.thetas), sp.n))
+        b = self.bsdf(z)
+        s = b.sample(al.wo, al.u)
+        pdf = np.asarray(s.pdf, dtype=np.float64)
+        ok = (np.asarray(s.lobe) != 0) & (pdf > 0)
+        w = np.where(ok[:, None], np.nan_to_num(np.asarray(s.weight, dtype=np.float64), nan=0.0, posinf=1e3), 0.0)
+        a = w.reshape(len(al.thetas), al.n, 3).mean(1)
+        active = a.max(1) > _PENALTY_CEILING
+        if not active.any():
+            return Jp
+        wi = np.ascontiguousarray(np.where(ok[:, None], s.wi, np.float32([0, 0, 1])), dtype=np.float32)
+        _, jz = self.composite(z, wi, al.wo)
+        scale = np.where(ok, np.abs(wi[:, 2]) / np.where(ok, pdf, 1.0), 0.0)
+        g = (jz * scale[:, None, None]).reshape(len(al.thetas), al.n, 3, sp.n).mean(1)
+        for k in np.nonzero(active)[0]:
+            Jp[k] = _PENALTY_WEIGHT * g[k, int(np.argmax(a[k]))]
+        return Jp
 
     def solve(self, x0s, max_nfev, progress, tname):
         from scipy.optimize import least_squares
@@ -1023,31 +1040,38 @@ class _one_blas_thread:
 
 
 def _sensitive(frees, name, fixed, build, wi, wo, reflection_only=True):
-    """(the parameters that change f, {dropped: why}). Each parameter is probed
-    at both ends of its range with the others at mid-range (so that a gloss
-    whose lobe is off by default, e.g. clearcoat_gloss with clearcoat 0, is
-    still seen); for a reflection-only target, those that switch on a
-    transmission lobe (e.g. principled's spec_trans) are held at their default."""
+    """(the parameters that change f, {dropped: why}). For a reflection-only
+    target, those that switch on a transmission lobe (e.g. principled's
+    spec_trans) are held at their default. Each other parameter is probed at
+    both ends of its range with the rest at mid-range (so that a gloss whose
+    lobe is off by default, e.g. clearcoat_gloss with clearcoat 0, is seen)."""
     probe = slice(None, None, max(1, wi.shape[0] // 1500))
-    base = {"type": name, **fixed}
-    for f in frees:
-        base[f.name] = 0.5 * (f.lo + f.hi) if f.size == 1 else [0.5 * (f.lo + f.hi)] * 3
-    keep, why = [], {}
-    for f in frees:
-        vals, trans = [], []
-        for v in (f.lo, f.hi):
-            d = dict(base)
-            d[f.name] = v if f.size == 1 else [v] * 3
-            try:
-                b = build(d)
-                vals.append(np.asarray(b.eval(wi[probe], wo[probe]), dtype=np.float64))
-                trans.append(bool(int(getattr(b, "flags", 0)) & int(_bsdf.Lobe.TRANSMISSION)))
-            except (ValueError, TypeError):
-                vals.append(None)
-                trans.append(False)
-        if reflection_only and any(trans):
-            why[f.name] = "switches on transmission; the target reflects only"
-        elif vals[0] is None or vals[1] is None or not np.array_equal(vals[0], vals[1]):
+    why = {}
+
+    def one(d, f, v):
+        d = dict(d)
+        d[f.name] = v if f.size == 1 else [v] * 3
+        try:
+            b = build(d)
+            return np.asarray(b.eval(wi[probe], wo[probe]), dtype=np.float64), \
+                bool(int(getattr(b, "flags", 0)) & int(_bsdf.Lobe.TRANSMISSION))
+        except (ValueError, TypeError):
+            return None, False
+
+    defaults = {"type": name, **fixed, **{f.name: f.default for f in frees}}
+    if reflection_only:
+        for f in frees:
+            if any(one(defaults, f, v)[1] for v in (f.lo, f.hi)):
+                why[f.name] = "switches on transmission; the target reflects only"
+    rest = [f for f in frees if f.name not in why]
+    base = {"type": name, **fixed, **{f.name: f.default for f in frees if f.name in why},
+            # (a coloured mid-range: a tint toward a grey colour changes nothing)
+            **{f.name: 0.5 * (f.lo + f.hi) if f.size == 1 else [f.lo + t * (f.hi - f.lo) for t in (0.3, 0.5, 0.7)]
+               for f in rest}}
+    keep = []
+    for f in rest:
+        a, b = (one(base, f, v)[0] for v in (f.lo, f.hi))
+        if a is None or b is None or not np.array_equal(a, b):
             keep.append(f)
         else:
             why[f.name] = "does not change f on the sample pairs"
