@@ -12,6 +12,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
+mod fit;
 mod measured;
 mod beyond;
 mod render;
@@ -502,6 +503,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(fresnel_schlick, m)?)?;
     m.add_function(wrap_pyfunction!(material_tables, m)?)?;
     m.add_function(wrap_pyfunction!(_copy_bandwidth, m)?)?;
+    fit::register(m)?;
     measured::register(m)?;
     beyond::register(m)?;
     render::register(m)?;

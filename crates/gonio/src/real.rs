@@ -13,6 +13,9 @@
 
 use std::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
 
+mod dual;
+pub use dual::Dual;
+
 /// A real number type: `f32`, or a type carrying `f32` values plus extra
 /// information (derivatives). Comparisons compare values.
 pub trait Real:

@@ -39,7 +39,7 @@ use super::lobes::{glossy_probability, reflect_half, DiffuseGlossy};
 use super::{Bsdf, Model};
 use crate::color::Rgb;
 use crate::error::{Error, Result};
-use crate::fresnel;
+use crate::real::Real;
 use crate::geometry::{Vec2, Vec3};
 use crate::materials;
 use crate::microfacet::{Distribution, Microfacet};
@@ -82,10 +82,83 @@ pub enum CtFresnel {
 impl CtFresnel {
     fn eval(&self, cos: f32) -> Rgb {
         match *self {
-            CtFresnel::Dielectric(eta) => Rgb::splat(fresnel::dielectric(cos, eta).0),
-            CtFresnel::Conductor(eta, k) => fresnel::conductor_rgb(cos, eta, k),
+            CtFresnel::Dielectric(eta) => Rgb::splat(fresnel_dielectric_real(cos, eta)),
+            CtFresnel::Conductor(eta, k) => Rgb::new(
+                fresnel_conductor_real(cos, eta.x, k.x),
+                fresnel_conductor_real(cos, eta.y, k.y),
+                fresnel_conductor_real(cos, eta.z, k.z),
+            ),
         }
     }
+}
+
+/// The unpolarized Fresnel reflectance of a dielectric of relative IOR `eta`,
+/// seen from outside (0 ≤ `cos` ≤ 1), over any [`Real`] (the same values as
+/// `fresnel::dielectric`): ½(r_s² + r_p²), total reflection where cos θt² ≤ 0.
+#[inline(always)]
+pub fn fresnel_dielectric_real<R: Real>(cos: f32, eta: R) -> R {
+    let ci = R::c(cos);
+    let cos_t2 = R::c(1.0) - (R::c(1.0 - cos * cos)) / (eta * eta);
+    let ct = cos_t2.safe_sqrt();
+    let a_s = (ci - eta * ct) / (ci + eta * ct);
+    let a_p = (ct - eta * ci) / (ct + eta * ci);
+    R::select(cos <= 0.0 || cos_t2 <= R::c(0.0), R::c(1.0), (a_s * a_s + a_p * a_p) * 0.5)
+}
+
+/// The unpolarized Fresnel reflectance of a conductor η + i k at cos θ
+/// (`fresnel::conductor`'s formula over any [`Real`]; Born & Wolf, as pbrt-v3
+/// `FrConductor`).
+#[inline(always)]
+pub fn fresnel_conductor_real<R: Real>(cos: f32, eta: R, k: R) -> R {
+    let c = cos.clamp(0.0, 1.0);
+    let (c2, s2) = (c * c, 1.0 - c * c);
+    let t1 = eta * eta - k * k - s2;
+    let a2pb2 = (t1 * t1 + k * k * eta * eta * 4.0).safe_sqrt();
+    let a = ((a2pb2 + t1) * 0.5).safe_sqrt();
+    let term1 = a2pb2 + c2;
+    let term2 = a * (2.0 * c);
+    let rs = (term1 - term2) / (term1 + term2);
+    let term3 = a2pb2 * c2 + s2 * s2;
+    let term4 = term2 * s2;
+    let rp = rs * (term3 - term4) / (term3 + term4);
+    let fix = |x: R| if x.value().is_finite() { x.clamp(0.0, 1.0) } else { R::c(1.0) };
+    (fix(rs) + fix(rp)) * 0.5
+}
+
+/// The Fresnel term of [`glossy_real`]: a dielectric's relative IOR, or a conductor's η, k per channel.
+#[derive(Debug, Clone, Copy)]
+pub enum FresnelReal<R> {
+    Dielectric(R),
+    Conductor([R; 3], [R; 3]),
+}
+
+/// The glossy term ks·F(wi·h)·G·D(h)/(4 cos θi cos θo) for wi, wo above the
+/// surface, over any [`Real`] (the f32 path of `eval` and, with dual numbers,
+/// its derivatives in ks, α and the Fresnel parameters).
+#[inline(always)]
+pub fn glossy_real<R: Real>(ks: [R; 3], alpha: R, fresnel: FresnelReal<R>, wi: Vec3, wo: Vec3) -> [R; 3] {
+    let h = (wi + wo).normalize_or_zero();
+    let g = v_cavity_g(wi, wo, h);
+    if h.z <= 0.0 || g <= 0.0 {
+        return [R::c(0.0); 3];
+    }
+    // Beckmann D(h) = exp(−tan²θh/α²)/(π α² cos⁴θh), 0 where it underflows (as Microfacet::d).
+    let (c2, t2) = (h.z * h.z, (h.x * h.x + h.y * h.y) / (h.z * h.z));
+    let a2 = alpha * alpha;
+    let d = (-(R::c(t2) / a2)).exp() / (a2 * (std::f32::consts::PI * c2 * c2));
+    let d = R::select(d.value() * h.z > 1e-20, d, R::c(0.0));
+    let s = d * (g / (4.0 * wi.z * wo.z));
+    let c = wi.dot(h);
+    let f = match fresnel {
+        FresnelReal::Dielectric(eta) => {
+            let f = fresnel_dielectric_real(c, eta);
+            [f, f, f]
+        }
+        FresnelReal::Conductor(eta, k) => {
+            [0, 1, 2].map(|j| fresnel_conductor_real(c, eta[j], k[j]))
+        }
+    };
+    [0, 1, 2].map(|j| ks[j] * f[j] * s)
 }
 
 fn build(p: &Params) -> Result<Arc<dyn Bsdf>> {
@@ -138,13 +211,11 @@ impl DiffuseGlossy for CookTorrance {
         (&self.diffuse_reflectance, &self.specular_reflectance)
     }
     fn glossy_f(&self, ks: Rgb, wi: Vec3, wo: Vec3) -> Rgb {
-        let h = (wi + wo).normalize_or_zero();
-        if h.z <= 0.0 {
-            return Rgb::ZERO;
-        }
-        let d = self.distribution.d(h);
-        let g = v_cavity_g(wi, wo, h);
-        ks * self.fresnel.eval(wi.dot(h)) * (d * g / (4.0 * wi.z * wo.z))
+        let fresnel = match self.fresnel {
+            CtFresnel::Dielectric(eta) => FresnelReal::Dielectric(eta),
+            CtFresnel::Conductor(eta, k) => FresnelReal::Conductor(eta.to_array(), k.to_array()),
+        };
+        Rgb::from_array(glossy_real(ks.to_array(), self.distribution.alpha_u, fresnel, wi, wo))
     }
     /// The glossy lobe is weighted by ks·F at the viewing angle.
     fn glossy_probability(&self, kd: Rgb, ks: Rgb, wo: Vec3) -> f32 {

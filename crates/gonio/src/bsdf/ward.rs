@@ -35,7 +35,8 @@ use crate::error::{Error, Result};
 use crate::geometry::{Vec2, Vec3};
 use crate::params::{ParamDecl, Params};
 use crate::texture::Tex;
-use std::f32::consts::{FRAC_1_PI, TAU};
+use crate::real::Real;
+use std::f32::consts::{PI, TAU};
 use std::sync::Arc;
 
 pub static PARAMS: &[ParamDecl] = &[
@@ -84,20 +85,35 @@ pub struct Ward {
     pub alpha_v: f32,
 }
 
+/// Anisotropic Beckmann D(ĥ), normalized so that ∫ D cos θh dω = 1, over any
+/// [`Real`] in the slopes (the f32 path and, with dual numbers, ∂D/∂α).
+#[inline(always)]
+pub fn d_real<R: Real>(alpha_u: R, alpha_v: R, h: Vec3) -> R {
+    if h.z <= 0.0 {
+        return R::c(0.0);
+    }
+    let (x, y) = (R::c(h.x) / alpha_u, R::c(h.y) / alpha_v);
+    let c2 = h.z * h.z;
+    let e = (-(x * x + y * y) / c2).exp();
+    // Near the horizon the exponential wins; without this, 0/0.
+    R::select(e.value() == 0.0, R::c(0.0), e / (alpha_u * alpha_v * (PI * c2 * c2)))
+}
+
+/// The glossy term ρs·D(ĥ)/(4 (wi·ĥ)²) for wi, wo above the surface, over any [`Real`].
+#[inline(always)]
+pub fn glossy_real<R: Real>(ks: [R; 3], alpha_u: R, alpha_v: R, wi: Vec3, wo: Vec3) -> [R; 3] {
+    let h = (wi + wo).normalize_or_zero();
+    let d = wi.dot(h);
+    if d <= 0.0 {
+        return [R::c(0.0); 3];
+    }
+    let s = d_real(alpha_u, alpha_v, h) / (4.0 * d * d);
+    ks.map(|k| k * s)
+}
+
 impl Ward {
-    /// Anisotropic Beckmann D(ĥ), normalized so that ∫ D cos θh dω = 1.
     fn d(&self, h: Vec3) -> f32 {
-        if h.z <= 0.0 {
-            return 0.0;
-        }
-        let (x, y) = (h.x / self.alpha_u, h.y / self.alpha_v);
-        let c2 = h.z * h.z;
-        let e = (-(x * x + y * y) / c2).exp();
-        // Near the horizon the exponential wins; without this, 0/0.
-        if e == 0.0 {
-            return 0.0;
-        }
-        e * FRAC_1_PI / (self.alpha_u * self.alpha_v * c2 * c2)
+        d_real(self.alpha_u, self.alpha_v, h)
     }
     /// ĥ distributed as D(ĥ)·cos θh.
     fn sample_h(&self, u: Vec2) -> Vec3 {
@@ -117,13 +133,7 @@ impl DiffuseGlossy for Ward {
         (&self.diffuse_reflectance, &self.specular_reflectance)
     }
     fn glossy_f(&self, ks: Rgb, wi: Vec3, wo: Vec3) -> Rgb {
-        let h = (wi + wo).normalize_or_zero();
-        let d = wi.dot(h);
-        if d > 0.0 {
-            ks * (self.d(h) / (4.0 * d * d))
-        } else {
-            Rgb::ZERO
-        }
+        Rgb::from_array(glossy_real(ks.to_array(), self.alpha_u, self.alpha_v, wi, wo))
     }
     /// D(ĥ) cos θh, times the Jacobian 1/(4 wo·ĥ) of reflection.
     fn glossy_pdf(&self, wi: Vec3, wo: Vec3) -> f32 {

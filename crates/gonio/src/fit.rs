@@ -1,0 +1,264 @@
+//! Parameter derivatives for the fitter: f(wi, wo) and ∂f/∂θ of a model's
+//! formula over a batch of direction pairs, by forward-mode dual numbers
+//! ([`Dual`]) through the same formula the model's `eval` runs in f32 (so
+//! the derivative is exact for the formula as coded, not a finite difference).
+//!
+//! Each fittable form has a parameter layout ([`Form::params`], the model's
+//! Mitsuba names and their sizes: 3 for rgb), flattened into one θ vector.
+//! The Jacobian is laid out (pair, channel, parameter), row-major.
+
+use crate::bsdf::{cook_torrance, ward};
+use crate::error::{Error, Result};
+use crate::geometry::Vec3;
+use crate::real::{Dual, Real};
+use rayon::prelude::*;
+use std::f32::consts::FRAC_1_PI;
+
+/// A model formula with analytic derivatives.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Form {
+    /// `cook_torrance` with a dielectric Fresnel (relative IOR `int_ior`, `ext_ior` = 1).
+    CookTorranceDielectric,
+    /// `cook_torrance` with a conductor Fresnel (`eta`, `k`).
+    CookTorranceConductor,
+    /// `ward` (αu, αv).
+    Ward,
+}
+
+pub const FORMS: &[(&str, &str, Form)] = &[
+    ("cook_torrance", "dielectric", Form::CookTorranceDielectric),
+    ("cook_torrance", "conductor", Form::CookTorranceConductor),
+    ("ward", "", Form::Ward),
+];
+
+impl Form {
+    /// The form of a model and variant ("" when the model has one), or an error naming them.
+    pub fn get(model: &str, variant: &str) -> Result<Form> {
+        FORMS
+            .iter()
+            .find(|(m, v, _)| *m == model && *v == variant)
+            .map(|x| x.2)
+            .ok_or_else(|| Error::value(model, "variant", format!("no analytic derivatives for '{model}' variant '{variant}'")))
+    }
+
+    /// The parameters θ, in order, with their sizes.
+    pub fn params(self) -> &'static [(&'static str, usize)] {
+        match self {
+            Form::CookTorranceDielectric => &[("diffuse_reflectance", 3), ("specular_reflectance", 3), ("alpha", 1), ("int_ior", 1)],
+            Form::CookTorranceConductor => {
+                &[("diffuse_reflectance", 3), ("specular_reflectance", 3), ("alpha", 1), ("eta", 3), ("k", 3)]
+            }
+            Form::Ward => &[("diffuse_reflectance", 3), ("specular_reflectance", 3), ("alpha_u", 1), ("alpha_v", 1)],
+        }
+    }
+
+    /// The number of scalars in θ.
+    pub fn len(self) -> usize {
+        self.params().iter().map(|p| p.1).sum()
+    }
+
+    /// f(wi, wo) over any Real given θ (already lifted to R).
+    #[inline(always)]
+    fn f<R: Real>(self, t: &[R], wi: Vec3, wo: Vec3) -> [R; 3] {
+        if wi.z <= 0.0 || wo.z <= 0.0 {
+            return [R::c(0.0); 3];
+        }
+        let kd = [t[0], t[1], t[2]];
+        let ks = [t[3], t[4], t[5]];
+        let g = match self {
+            Form::CookTorranceDielectric => {
+                cook_torrance::glossy_real(ks, t[6], cook_torrance::FresnelReal::Dielectric(t[7]), wi, wo)
+            }
+            Form::CookTorranceConductor => cook_torrance::glossy_real(
+                ks,
+                t[6],
+                cook_torrance::FresnelReal::Conductor([t[7], t[8], t[9]], [t[10], t[11], t[12]]),
+                wi,
+                wo,
+            ),
+            Form::Ward => ward::glossy_real(ks, t[6], t[7], wi, wo),
+        };
+        [0, 1, 2].map(|j| kd[j] * FRAC_1_PI + g[j])
+    }
+}
+
+fn run<const N: usize>(form: Form, theta: &[f32], wi: &[Vec3], wo: &[Vec3], f: &mut [f32], jac: &mut [f32]) {
+    let p = theta.len();
+    let t: Vec<Dual<N>> = theta.iter().enumerate().map(|(j, &v)| Dual::var(v, j)).collect();
+    const CHUNK: usize = 1024;
+    f.par_chunks_mut(3 * CHUNK).zip(jac.par_chunks_mut(3 * p * CHUNK)).enumerate().for_each(|(c, (fc, jc))| {
+        let base = c * CHUNK;
+        for i in 0..fc.len() / 3 {
+            let r = form.f(&t, wi[base + i], wo[base + i]);
+            for ch in 0..3 {
+                fc[3 * i + ch] = r[ch].v;
+                jc[(3 * i + ch) * p..(3 * i + ch + 1) * p].copy_from_slice(&r[ch].d[..p]);
+            }
+        }
+    });
+}
+
+/// f (n × 3) and ∂f/∂θ (n × 3 × len) of `form` at θ on the pairs (wi, wo).
+pub fn eval_grad(form: Form, theta: &[f32], wi: &[Vec3], wo: &[Vec3], f: &mut [f32], jac: &mut [f32]) -> Result<()> {
+    let (n, p) = (wi.len(), form.len());
+    let name = FORMS.iter().find(|x| x.2 == form).map_or("fit", |x| x.0);
+    if theta.len() != p {
+        return Err(Error::value(name, "theta", format!("expected {p} parameters, got {}", theta.len())));
+    }
+    if wo.len() != n || f.len() != 3 * n || jac.len() != 3 * n * p {
+        return Err(Error::value(name, "wo", format!("{n} wi but {} wo, {} f and {} jacobian entries", wo.len(), f.len(), jac.len())));
+    }
+    if let Some(j) = theta.iter().position(|v| !v.is_finite()) {
+        return Err(Error::value(name, "theta", format!("parameter {j} is not finite ({})", theta[j])));
+    }
+    if p <= 8 {
+        run::<8>(form, theta, wi, wo, f, jac);
+    } else {
+        run::<16>(form, theta, wi, wo, f, jac);
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bsdf::{load, Context};
+    use crate::geometry::spherical_direction;
+    use crate::params::{Dict, Value};
+
+    fn dirs() -> (Vec<Vec3>, Vec<Vec3>) {
+        let mut wi = vec![];
+        let mut wo = vec![];
+        for a in 0..9 {
+            for b in 0..7 {
+                wo.push(spherical_direction(0.1 + 0.17 * a as f32, 0.3 * b as f32));
+                // Near the mirror direction (the peak) and away from it.
+                wi.push(spherical_direction(0.12 + 0.16 * a as f32 + 0.01 * b as f32, 0.3 * b as f32 + 3.0 + 0.05 * a as f32));
+            }
+        }
+        (wi, wo)
+    }
+
+    /// An independent f64 implementation of the three forms (the papers' closed forms).
+    fn f64_eval(form: Form, t: &[f64], wi: Vec3, wo: Vec3) -> [f64; 3] {
+        let (wi, wo) = (wi.as_dvec3(), wo.as_dvec3());
+        if wi.z <= 0.0 || wo.z <= 0.0 {
+            return [0.0; 3];
+        }
+        let h = (wi + wo).normalize();
+        let pi = std::f64::consts::PI;
+        let (c2, t2) = (h.z * h.z, (h.x * h.x + h.y * h.y) / (h.z * h.z));
+        let g = match form {
+            Form::Ward => {
+                let d = (-((h.x / t[6]).powi(2) + (h.y / t[7]).powi(2)) / c2).exp() / (pi * t[6] * t[7] * c2 * c2);
+                [1.0; 3].map(|_| d / (4.0 * wi.dot(h).powi(2)))
+            }
+            _ => {
+                let d = (-t2 / (t[6] * t[6])).exp() / (pi * t[6] * t[6] * c2 * c2);
+                let vg = (2.0 * h.z * wo.z / wo.dot(h)).min(2.0 * h.z * wi.z / wo.dot(h)).min(1.0);
+                let c = wi.dot(h);
+                let fr = |j: usize| -> f64 {
+                    if form == Form::CookTorranceDielectric {
+                        let eta = t[7];
+                        let ct = (1.0 - (1.0 - c * c) / (eta * eta)).max(0.0).sqrt();
+                        let rs = (c - eta * ct) / (c + eta * ct);
+                        let rp = (ct - eta * c) / (ct + eta * c);
+                        0.5 * (rs * rs + rp * rp)
+                    } else {
+                        // |(n cos − c)/(...)|² with n = η + ik, Born & Wolf: r_s, r_p of the complex IOR.
+                        let (eta, k) = (t[7 + j], t[10 + j]);
+                        let s2 = 1.0 - c * c;
+                        let t0 = eta * eta - k * k - s2;
+                        let a2b2 = (t0 * t0 + 4.0 * eta * eta * k * k).sqrt();
+                        let a = (0.5 * (a2b2 + t0)).sqrt();
+                        let rs = (a2b2 + c * c - 2.0 * a * c) / (a2b2 + c * c + 2.0 * a * c);
+                        let rp = rs * (a2b2 * c * c + s2 * s2 - 2.0 * a * c * s2) / (a2b2 * c * c + s2 * s2 + 2.0 * a * c * s2);
+                        0.5 * (rs + rp)
+                    }
+                };
+                [0, 1, 2].map(|j| fr(j) * d * vg / (4.0 * wi.z * wo.z))
+            }
+        };
+        [0, 1, 2].map(|j| t[j] * std::f64::consts::FRAC_1_PI + t[3 + j] * g[j])
+    }
+
+    /// ∂f/∂θ (f32 duals) against central differences of the f64 closed forms at steps ±h·max(|θ|, 0.1).
+    fn check(form: Form, theta: &[f32]) {
+        let (wi, wo) = dirs();
+        let (n, p) = (wi.len(), theta.len());
+        let mut f = vec![0.0; 3 * n];
+        let mut jac = vec![0.0; 3 * n * p];
+        eval_grad(form, theta, &wi, &wo, &mut f, &mut jac).unwrap();
+        let mut checked = 0;
+        for i in 0..n {
+            for j in 0..p {
+                let h = 1e-3 * (theta[j].abs() as f64).max(0.1);
+                let mut a: Vec<f64> = theta.iter().map(|&x| x as f64).collect();
+                let mut b = a.clone();
+                a[j] += h;
+                b[j] -= h;
+                let (fa, fb) = (f64_eval(form, &a, wi[i], wo[i]), f64_eval(form, &b, wi[i], wo[i]));
+                for ch in 0..3 {
+                    let fd = (fa[ch] - fb[ch]) / (2.0 * h);
+                    let an = jac[(3 * i + ch) * p + j] as f64;
+                    let scale = fd.abs().max(1e-3 * f[3 * i + ch].abs() as f64).max(1e-6);
+                    assert!((an - fd).abs() <= 2e-3 * scale + 1e-5, "{form:?} pair {i} ch {ch} ∂/∂θ{j}: analytic {an}, FD {fd}");
+                    checked += (fd.abs() > 1e-4) as usize;
+                }
+            }
+        }
+        assert!(checked > n, "{form:?}: too few nonzero derivatives ({checked})");
+    }
+
+    #[test]
+    fn derivatives_match_central_differences() {
+        check(Form::CookTorranceDielectric, &[0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.25, 1.6]);
+        check(Form::CookTorranceConductor, &[0.1, 0.05, 0.0, 0.8, 0.7, 0.9, 0.3, 0.2, 0.9, 1.4, 3.9, 2.4, 1.8]);
+        check(Form::Ward, &[0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.15, 0.35]);
+    }
+
+    fn dict(pairs: &[(&str, Value)]) -> Dict {
+        Dict(pairs.iter().map(|(k, v)| (k.to_string(), v.clone())).collect())
+    }
+
+    #[test]
+    fn values_are_the_models_eval() {
+        let (wi, wo) = dirs();
+        let rgb = |a: f32, b: f32, c: f32| Value::List(vec![Value::Float(a as f64), Value::Float(b as f64), Value::Float(c as f64)]);
+        let cases = [
+            (Form::CookTorranceDielectric, vec![0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.25, 1.6], dict(&[
+                ("type", Value::Str("cook_torrance".into())), ("diffuse_reflectance", rgb(0.2, 0.3, 0.4)),
+                ("specular_reflectance", rgb(0.5, 0.6, 0.7)), ("alpha", Value::Float(0.25)), ("int_ior", Value::Float(1.6)),
+                ("ext_ior", Value::Float(1.0))])),
+            (Form::CookTorranceConductor, vec![0.1, 0.05, 0.0, 0.8, 0.7, 0.9, 0.3, 0.2, 0.9, 1.4, 3.9, 2.4, 1.8], dict(&[
+                ("type", Value::Str("cook_torrance".into())), ("diffuse_reflectance", rgb(0.1, 0.05, 0.0)),
+                ("specular_reflectance", rgb(0.8, 0.7, 0.9)), ("alpha", Value::Float(0.3)), ("eta", rgb(0.2, 0.9, 1.4)),
+                ("k", rgb(3.9, 2.4, 1.8))])),
+            (Form::Ward, vec![0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.15, 0.35], dict(&[
+                ("type", Value::Str("ward".into())), ("diffuse_reflectance", rgb(0.2, 0.3, 0.4)),
+                ("specular_reflectance", rgb(0.5, 0.6, 0.7)), ("alpha_u", Value::Float(0.15)), ("alpha_v", Value::Float(0.35))])),
+        ];
+        for (form, theta, d) in cases {
+            let b = load(&d).unwrap();
+            let n = wi.len();
+            let (mut f, mut jac) = (vec![0.0; 3 * n], vec![0.0; 3 * n * theta.len()]);
+            eval_grad(form, &theta, &wi, &wo, &mut f, &mut jac).unwrap();
+            for i in 0..n {
+                let e = b.bsdf.eval(&Context::default(), wi[i], wo[i]);
+                for ch in 0..3 {
+                    assert_eq!(f[3 * i + ch], e[ch], "{form:?} pair {i}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn bad_arguments_are_named() {
+        let (wi, wo) = dirs();
+        let n = wi.len();
+        let e = eval_grad(Form::Ward, &[0.1; 7], &wi, &wo, &mut vec![0.0; 3 * n], &mut vec![0.0; 3 * n * 7]).unwrap_err();
+        assert!(e.to_string().contains("expected 8 parameters"), "{e}");
+        let e = Form::get("ward", "conductor").unwrap_err();
+        assert!(e.to_string().contains("no analytic derivatives"), "{e}");
+    }
+}
