@@ -14,7 +14,7 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 
 mod fit;
 mod measured;
-mod beyond;
+mod bssrdf_microsurface;
 mod render;
 mod pool;
 
@@ -505,7 +505,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(_copy_bandwidth, m)?)?;
     fit::register(m)?;
     measured::register(m)?;
-    beyond::register(m)?;
+    bssrdf_microsurface::register(m)?;
     render::register(m)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
