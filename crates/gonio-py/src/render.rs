@@ -1,15 +1,18 @@
 //! The renderer's binding: `render(scene, spp, seed, defines, progress)`
 //! (scene: an XML path or a scene dictionary) → (H, W, 3) float32, GIL
-//! released; `write_image(array, path)` writes EXR (linear) or PNG (sRGB)
+//! released, Ctrl-C honoured within about 0.1 s (KeyboardInterrupt); `write_image(array, path)` writes EXR (linear) or PNG (sRGB)
 //! through a temporary file.
 
 use crate::{guard, to_dict, to_py_err};
 use gonio::render::{image::Image, Options, Overrides};
 use gonio::render as core;
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray3, PyUntypedArrayMethods};
-use pyo3::exceptions::{PyTypeError, PyValueError};
+use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
 
 #[pyfunction]
 #[pyo3(signature = (scene, spp=None, seed=None, defines=None, progress=false))]
@@ -44,20 +47,46 @@ fn render<'py>(
     } else {
         return Err(PyTypeError::new_err("scene must be an XML file's path or a scene dictionary"));
     };
-    let opts = Options { overrides: ov.clone(), progress };
+    let cancel = Arc::new(AtomicBool::new(false));
+    let opts = Options { overrides: ov.clone(), progress, cancel: Some(cancel.clone()) };
     let img = py.detach(|| {
-        guard("render", || {
-            let scene = match &src {
-                Src::Path(p) => core::load_xml(p, &defines, &ov),
-                Src::Dict(d) => {
-                    if !defines.is_empty() {
-                        return Err(PyValueError::new_err("defines apply to XML scenes only"));
+        let caller = std::thread::current();
+        std::thread::scope(|s| {
+            let worker = s.spawn(|| {
+                let r = guard("render", || {
+                    let scene = match &src {
+                        Src::Path(p) => core::load_xml(p, &defines, &ov),
+                        Src::Dict(d) => {
+                            if !defines.is_empty() {
+                                return Err(PyValueError::new_err("defines apply to XML scenes only"));
+                            }
+                            core::load_dict(d, std::env::current_dir().ok(), &ov)
+                        }
                     }
-                    core::load_dict(d, std::env::current_dir().ok(), &ov)
+                    .map_err(to_py_err)?;
+                    core::render(&scene, &opts).map_err(to_py_err)
+                });
+                caller.unpark();
+                r
+            });
+            // Python's signal handlers (Ctrl-C) run while the render does: a
+            // KeyboardInterrupt sets the cancel flag, and is raised once the
+            // workers have stopped (within a pixel's samples).
+            let mut interrupt = None;
+            while !worker.is_finished() {
+                std::thread::park_timeout(Duration::from_millis(100));
+                if interrupt.is_none() {
+                    if let Err(e) = Python::attach(|py| py.check_signals()) {
+                        cancel.store(true, Ordering::Relaxed);
+                        interrupt = Some(e);
+                    }
                 }
             }
-            .map_err(to_py_err)?;
-            Ok(core::render(&scene, &opts))
+            let r = worker.join().unwrap_or_else(|_| Err(PyRuntimeError::new_err("internal error in render (please report): the render thread panicked")));
+            match interrupt {
+                Some(e) => Err(e),
+                None => r,
+            }
         })
     })?;
     let flat: Vec<f32> = img.data.iter().flat_map(|c| [c.x, c.y, c.z]).collect();

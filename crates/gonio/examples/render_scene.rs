@@ -28,7 +28,10 @@ fn main() {
         std::process::exit(2)
     });
     let t1 = std::time::Instant::now();
-    let img = gonio::render::render(&scene, &gonio::render::Options { overrides: ov, progress: true });
+    let img = gonio::render::render(&scene, &gonio::render::Options { overrides: ov, progress: true, cancel: None }).unwrap_or_else(|e| {
+        eprintln!("error: {e}");
+        std::process::exit(2)
+    });
     let (nodes, packets) = scene.bvh.layout();
     eprintln!("load {:.2}s render {:.2}s, {} triangles ({nodes} BVH nodes, {packets} packets of 4)", (t1 - t0).as_secs_f64(), t1.elapsed().as_secs_f64(), scene.bvh.len());
     if let Err(e) = gonio::render::image::write(&img, std::path::Path::new(&args[1])) {

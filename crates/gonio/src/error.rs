@@ -16,6 +16,8 @@ pub enum Error {
     File { path: String, reason: String },
     /// Anything else, described in full.
     Invalid(String),
+    /// Stopped on request (a render's cancel flag was set).
+    Cancelled,
 }
 
 pub type Result<T> = std::result::Result<T, Error>;
@@ -43,6 +45,7 @@ impl fmt::Display for Error {
             Error::ParameterValue { model, name, reason } => write!(f, "{model}: parameter '{name}': {reason}"),
             Error::File { path, reason } => write!(f, "{path}: {reason}"),
             Error::Invalid(s) => write!(f, "{s}"),
+            Error::Cancelled => write!(f, "cancelled"),
         }
     }
 }

@@ -10,6 +10,7 @@ pub mod bsdf;
 pub mod bssrdf;
 pub mod color;
 pub mod error;
+pub mod files;
 pub mod fresnel;
 pub mod fuzzing;
 pub mod geometry;

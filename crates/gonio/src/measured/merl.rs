@@ -31,7 +31,7 @@ use crate::sampling::{square_to_cosine_hemisphere, square_to_cosine_hemisphere_l
 use crate::simd::{math, Dirs, Mask, Rgbs, SampleLanes, LANES};
 use rayon::prelude::*;
 use std::f64::consts::{FRAC_PI_2, PI};
-use std::io::{Read, Write};
+use std::io::Read;
 use std::path::Path;
 use std::sync::Arc;
 
@@ -102,9 +102,7 @@ impl Merl {
     /// Read a `.binary` file; its size is checked against the header before anything large is allocated.
     pub fn open(path: &Path) -> Result<Merl> {
         let ferr = |r: String| Error::file(path, r);
-        let meta = std::fs::metadata(path).map_err(|e| ferr(format!("cannot read: {e}")))?;
-        let len = meta.len();
-        let mut f = std::fs::File::open(path).map_err(|e| ferr(format!("cannot read: {e}")))?;
+        let (mut f, len) = crate::files::open(path).map_err(|e| ferr(format!("cannot read: {e}")))?;
         let mut head = [0u8; 12];
         if len < 12 {
             return Err(ferr(format!("not a MERL file: it ends at byte {len}, inside the 12-byte header (truncated?)")));
@@ -237,20 +235,7 @@ pub fn write_values(path: &Path, data: &[Vec<f32>; 3]) -> Result<()> {
 
 /// Write `bytes` to a temporary file beside `path`, then rename it into place.
 pub fn atomic_write(path: &Path, bytes: &[u8]) -> Result<()> {
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let name = path.file_name().ok_or_else(|| Error::file(path, "not a file name"))?;
-    let tmp = dir.join(format!(".{}.tmp{}", name.to_string_lossy(), std::process::id()));
-    let res = (|| -> std::io::Result<()> {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    if let Err(e) = res {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(Error::file(path, format!("cannot write: {e}")));
-    }
-    Ok(())
+    crate::files::write_bytes(path, bytes).map_err(|e| Error::file(path, format!("cannot write: {e}")))
 }
 
 /// Evaluate any BSDF on the MERL grid (the table a MERL file of it holds).

@@ -131,14 +131,7 @@ impl TensorFile {
     /// Read and parse `path`.
     pub fn open(path: impl AsRef<Path>) -> Result<TensorFile> {
         let path = path.as_ref();
-        let meta = std::fs::metadata(path).map_err(|e| Error::file(path, format!("cannot read: {e}")))?;
-        if !meta.is_file() {
-            return Err(Error::file(path, "not a regular file"));
-        }
-        if meta.len() > MAX_FILE_BYTES {
-            return Err(Error::file(path, format!("{} bytes is more than the {} byte limit of a tensor file", meta.len(), MAX_FILE_BYTES)));
-        }
-        let bytes = std::fs::read(path).map_err(|e| Error::file(path, format!("cannot read: {e}")))?;
+        let bytes = crate::files::read(path, MAX_FILE_BYTES).map_err(|e| Error::file(path, format!("cannot read the tensor file: {e}")))?;
         TensorFile::parse(path, bytes)
     }
 

@@ -28,7 +28,6 @@ use super::simulate::{simulate_texels, Facet, Settings};
 use crate::color::Rgb;
 use crate::error::{Error, Result};
 use crate::geometry::Vec3;
-use std::io::Write;
 use std::path::Path;
 
 pub const MAGIC: &[u8; 8] = b"GONIOBTF";
@@ -145,24 +144,11 @@ impl BtfTable {
 
     /// Write to `path` (temporary file, then rename).
     pub fn write(&self, path: &Path) -> Result<()> {
-        let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-        let name = path.file_name().ok_or_else(|| Error::file(path, "not a file name"))?.to_string_lossy().to_string();
-        let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
-        let res = (|| -> std::io::Result<()> {
-            let mut f = std::fs::File::create(&tmp)?;
-            f.write_all(&self.to_bytes())?;
-            f.sync_all()?;
-            std::fs::rename(&tmp, path)
-        })();
-        if let Err(e) = res {
-            let _ = std::fs::remove_file(&tmp);
-            return Err(Error::file(path, format!("cannot write: {e}")));
-        }
-        Ok(())
+        crate::files::write_bytes(path, &self.to_bytes()).map_err(|e| Error::file(path, format!("cannot write: {e}")))
     }
 
     pub fn read(path: &Path) -> Result<BtfTable> {
-        let bytes = std::fs::read(path).map_err(|e| Error::file(path, format!("cannot read: {e}")))?;
+        let bytes = crate::files::read(path, crate::files::MAX_FILE_BYTES).map_err(|e| Error::file(path, format!("cannot read: {e}")))?;
         Self::from_bytes(&bytes).map_err(|r| Error::file(path, r))
     }
 

@@ -87,9 +87,22 @@ pub struct Block {
     gauss: (f32, f32, f32),
 }
 
+/// Memory a render holds per film pixel: the full block, the tiles with their
+/// margins (about 1.3 times the film) and the output image.
+pub const BYTES_PER_PIXEL: usize = 16 + 21 + 12;
+
 impl Block {
     pub fn new(x0: i64, y0: i64, w: usize, h: usize) -> Block {
         Block { x0, y0, w, h, data: vec![Vec4::ZERO; w * h], gauss: (f32::NAN, 0.0, 0.0) }
+    }
+
+    /// As [`Block::new`], or an error naming the size when its memory cannot be had.
+    pub fn try_new(x0: i64, y0: i64, w: usize, h: usize) -> crate::error::Result<Block> {
+        let mut data = Vec::new();
+        data.try_reserve_exact(w * h)
+            .map_err(|_| crate::error::Error::Invalid(format!("cannot allocate a film block of {w} × {h} pixels ({} bytes)", w as u128 * h as u128 * 16)))?;
+        data.resize(w * h, Vec4::ZERO);
+        Ok(Block { x0, y0, w, h, data, gauss: (f32::NAN, 0.0, 0.0) })
     }
 
     /// Add a sample at film position (px, py) in pixels.

@@ -20,6 +20,15 @@ impl Image {
     pub fn new(width: usize, height: usize) -> Image {
         Image { width, height, data: vec![Rgb::ZERO; width * height] }
     }
+    /// A black image, or an error naming the size when its memory cannot be had
+    /// (where `new` would abort the process).
+    pub fn try_new(width: usize, height: usize) -> std::result::Result<Image, String> {
+        let n = width.checked_mul(height).ok_or_else(|| format!("{width} × {height} pixels overflow"))?;
+        let mut data = Vec::new();
+        data.try_reserve_exact(n).map_err(|_| format!("cannot allocate {width} × {height} pixels ({} bytes)", n as u128 * 12))?;
+        data.resize(n, Rgb::ZERO);
+        Ok(Image { width, height, data })
+    }
     #[inline]
     pub fn get(&self, x: usize, y: usize) -> Rgb {
         self.data[y * self.width + x]
@@ -34,10 +43,21 @@ pub fn linear_to_srgb(c: f32) -> f32 {
     if c <= 0.0031308 { 12.92 * c } else { 1.055 * c.powf(1.0 / 2.4) - 0.055 }
 }
 
+/// Largest image gonio reads, checked against the header before any pixel is
+/// decoded: 2^27 pixels (16384 × 8192, the largest published panoramas), 1.6 GB
+/// as linear RGB floats; an environment map needs about four times that.
+pub const MAX_PIXELS: u64 = 1 << 27;
+
+/// Pixel values at or above this are not radiance but corruption (their sums and
+/// products overflow float32 in the renderer).
+pub const MAX_PIXEL_VALUE: f32 = 1e30;
+
 /// Read an image by extension: .exr, .hdr/.rgbe, .png. `raw` keeps PNG values as stored (no sRGB decoding).
+/// Pixels must be finite, ≥ 0 and below [`MAX_PIXEL_VALUE`]; otherwise the
+/// error names the file, the first such pixel and how many there are.
 pub fn read(path: &Path, raw: bool) -> Result<Image> {
     let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
-    if !path.is_file() {
+    if !path.exists() {
         return Err(Error::file(path, "image file not found"));
     }
     let img = match ext.as_str() {
@@ -49,10 +69,23 @@ pub fn read(path: &Path, raw: bool) -> Result<Image> {
     if img.width == 0 || img.height == 0 {
         return Err(Error::file(path, "the image is empty"));
     }
-    if let Some(i) = img.data.iter().position(|c| !c.is_finite()) {
-        return Err(Error::file(path, format!("pixel (x {}, y {}) is {:?}; expected finite values", i % img.width, i / img.width, img.data[i].to_array())));
-    }
+    check_pixels(&img).map_err(|e| Error::file(path, e))?;
     Ok(img)
+}
+
+/// Every pixel finite, ≥ 0 and below [`MAX_PIXEL_VALUE`]: a negative texel
+/// makes negative radiance, a huge one infinite renders.
+fn check_pixels(img: &Image) -> std::result::Result<(), String> {
+    let ok = |c: &Rgb| c.to_array().iter().all(|v| (0.0..MAX_PIXEL_VALUE).contains(v));
+    let Some(i) = img.data.iter().position(|c| !ok(c)) else { return Ok(()) };
+    let count = img.data.iter().filter(|c| !ok(c)).count();
+    Err(format!(
+        "pixel (x {}, y {}) is {:?}, and {count} of {} pixels are negative, non-finite or ≥ {MAX_PIXEL_VALUE:e}; expected radiance values in [0, {MAX_PIXEL_VALUE:e}) (clamp the image first)",
+        i % img.width,
+        i / img.width,
+        img.data[i].to_array(),
+        img.data.len()
+    ))
 }
 
 /// A reader that knows how far the decoder got, so that a decoder's error can
@@ -110,9 +143,9 @@ fn plausible_bytes(file_len: u64) -> u64 {
 
 fn read_exr(path: &Path) -> Result<Image> {
     let bad = |e: String| Error::file(path, format!("cannot read the EXR image: {e}"));
-    let file_len = std::fs::metadata(path).map(|m| m.len()).map_err(|e| bad(e.to_string()))?;
+    let (file, file_len) = crate::files::open(path).map_err(bad)?;
     // The header's size claims are checked against a limit and the file before any pixel is allocated.
-    let (r, pos) = Counting::new(std::io::BufReader::new(std::fs::File::open(path).map_err(|e| bad(e.to_string()))?));
+    let (r, pos) = Counting::new(std::io::BufReader::new(file));
     let meta = exr::meta::MetaData::read_from_buffered(r, false).map_err(|e| bad(format!("{e} (in the header, {})", position(&pos, file_len))))?;
     for (k, h) in meta.headers.iter().enumerate() {
         let (w, hh) = (h.layer_size.width() as u64, h.layer_size.height() as u64);
@@ -125,7 +158,7 @@ fn read_exr(path: &Path) -> Result<Image> {
             return Err(bad(format!("layer {k}: the header claims {w} × {hh} pixels ({bytes} bytes), implausible for a file of {file_len} bytes")));
         }
     }
-    let (r, pos) = Counting::new(std::io::BufReader::new(std::fs::File::open(path).map_err(|e| bad(e.to_string()))?));
+    let (r, pos) = Counting::new(std::io::BufReader::new(crate::files::open(path).map_err(bad)?.0));
     use exr::prelude::{ReadChannels, ReadLayers};
     let img = exr::prelude::read()
         .no_deep_data()
@@ -144,13 +177,9 @@ fn read_exr(path: &Path) -> Result<Image> {
     Ok(img.layer_data.channel_data.pixels)
 }
 
-/// Largest image gonio reads (2^28 pixels: 16384 × 16384).
-pub const MAX_PIXELS: u64 = 1 << 28;
-
 fn read_png(path: &Path, raw: bool) -> Result<Image> {
     let bad = |e: String| Error::file(path, format!("cannot read the PNG image: {e}"));
-    let file = std::fs::File::open(path).map_err(|e| bad(e.to_string()))?;
-    let file_len = file.metadata().map(|m| m.len()).unwrap_or(0);
+    let (file, file_len) = crate::files::open(path).map_err(bad)?;
     let (r, pos) = Counting::new(std::io::BufReader::new(file));
     let mut dec = png::Decoder::new(r);
     dec.set_transformations(png::Transformations::EXPAND);
@@ -164,7 +193,9 @@ fn read_png(path: &Path, raw: bool) -> Result<Image> {
     if size as u64 > plausible_bytes(file_len) {
         return Err(bad(format!("the header (IHDR, byte 16) claims {hw} × {hh} pixels ({size} bytes), implausible for a file of {file_len} bytes")));
     }
-    let mut buf = vec![0; size];
+    let mut buf = Vec::new();
+    buf.try_reserve_exact(size).map_err(|_| bad(format!("cannot allocate {size} bytes to decode {hw} × {hh} pixels")))?;
+    buf.resize(size, 0);
     let info = reader.next_frame(&mut buf).map_err(|e| bad(format!("{e} ({})", position(&pos, file_len))))?;
     let (w, h) = (info.width as usize, info.height as usize);
     let ch = info.color_type.samples();
@@ -175,7 +206,7 @@ fn read_png(path: &Path, raw: bool) -> Result<Image> {
         let v = v / max;
         if raw { v } else { srgb_to_linear(v) }
     };
-    let mut img = Image::new(w, h);
+    let mut img = Image::try_new(w, h).map_err(bad)?;
     for k in 0..w * h {
         let base = k * ch;
         img.data[k] = if ch >= 3 { Rgb::new(sample(base), sample(base + 1), sample(base + 2)) } else { Rgb::splat(sample(base)) };
@@ -185,7 +216,7 @@ fn read_png(path: &Path, raw: bool) -> Result<Image> {
 
 /// Radiance RGBE (.hdr), Ward's "Real Pixels" (Graphics Gems II, 1991).
 fn read_hdr(path: &Path) -> Result<Image> {
-    let data = std::fs::read(path).map_err(|e| Error::file(path, format!("cannot read the HDR image: {e}")))?;
+    let data = crate::files::read(path, crate::files::MAX_FILE_BYTES).map_err(|e| Error::file(path, format!("cannot read the HDR image: {e}")))?;
     parse_hdr(&data).map_err(|m| Error::file(path, format!("malformed Radiance HDR image: {m}")))
 }
 
@@ -222,15 +253,15 @@ pub fn parse_hdr(data: &[u8]) -> std::result::Result<Image, String> {
         ),
         _ => return Err(format!("line {n}: unsupported resolution line '{}' (expected '-Y H +X W')", res.chars().take(60).collect::<String>())),
     };
-    if w == 0 || h == 0 || w.saturating_mul(h) > 1 << 28 {
-        return Err(format!("line {n}: size {w}×{h}; expected 1 to 2^28 pixels"));
+    if w == 0 || h == 0 || w.saturating_mul(h) as u64 > MAX_PIXELS {
+        return Err(format!("line {n}: size {w}×{h}; expected 1 to {MAX_PIXELS} pixels (the limit)"));
     }
     // Every pixel takes at least 2 bytes (a run of 127 costs 2 bytes per channel); more is impossible in the bytes left.
     let left = data.len() - pos;
     if (w * h) as u128 > 64 * left as u128 + 64 {
         return Err(format!("line {n}: size {w}×{h} cannot be stored in the {left} bytes after the header (truncated or corrupted)"));
     }
-    let mut img = Image::new(w, h);
+    let mut img = Image::try_new(w, h)?;
     let mut scan = vec![[0u8; 4]; w];
     for y in 0..h {
         let short = |at: usize| format!("scanline {y} of {h}: the pixel data ends at byte {} (expected more at byte {at}; truncated?)", data.len());
@@ -291,35 +322,25 @@ pub fn parse_hdr(data: &[u8]) -> std::result::Result<Image, String> {
     Ok(img)
 }
 
-fn temp_path(path: &Path) -> std::path::PathBuf {
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    path.with_file_name(format!(".{name}.{}.tmp", std::process::id()))
-}
-
 /// Write linear RGB as EXR (.exr) or sRGB PNG (.png), via a temporary file.
 pub fn write(img: &Image, path: &Path) -> Result<()> {
     let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
     if ext != "exr" && ext != "png" {
         return Err(Error::file(path, "output must be .exr (linear) or .png (sRGB)"));
     }
-    let tmp = temp_path(path);
-    let res = if ext == "exr" {
-        exr::prelude::write_rgb_file(&tmp, img.width, img.height, |x, y| {
-            let c = img.get(x, y);
-            (c.x, c.y, c.z)
-        })
-        .map_err(|e| Error::file(path, format!("cannot write the EXR image: {e}")))
-    } else {
-        write_png(img, &tmp).map_err(|e| Error::file(path, format!("cannot write the PNG image: {e}")))
-    };
-    if let Err(e) = res {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(e);
-    }
-    std::fs::rename(&tmp, path).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        Error::file(path, format!("cannot move the image into place: {e}"))
+    let kind = if ext == "exr" { "EXR" } else { "PNG" };
+    crate::files::write_atomic(path, |tmp| {
+        if ext == "exr" {
+            exr::prelude::write_rgb_file(tmp, img.width, img.height, |x, y| {
+                let c = img.get(x, y);
+                (c.x, c.y, c.z)
+            })
+            .map_err(|e| e.to_string())
+        } else {
+            write_png(img, tmp)
+        }
     })
+    .map_err(|e| Error::file(path, format!("cannot write the {kind} image: {e}")))
 }
 
 fn write_png(img: &Image, path: &Path) -> std::result::Result<(), String> {

@@ -2,7 +2,8 @@
 //! first hit, combined by multiple importance sampling with the power
 //! heuristic, Veach & Guibas 1995) and `path` (unidirectional path tracing
 //! with next-event estimation and MIS, Russian roulette from `rr_depth`
-//! with q = min(max(throughput)·η², 0.95), `max_depth` = −1 unbounded; delta
+//! with q = min(max(throughput)·η², 0.95), `max_depth` = −1 unbounded (up to
+//! [`MAX_PATH_DEPTH`], a hard bound); delta
 //! lobes and refraction chains are followed by BSDF sampling). Both carry
 //! light through `subsurface` media (see [`super::subsurface`]): light that
 //! enters at a point leaves at a probe-sampled exit point through Jensen's
@@ -186,106 +187,149 @@ fn direct(scene: &Scene, ray: Ray, rng: &mut Pcg32, es: u32, bs: u32, hide: bool
     result
 }
 
-fn path(scene: &Scene, mut ray: Ray, rng: &mut Pcg32, max_depth: i64, rr_depth: i64, hide: bool) -> Rgb {
+/// Longest path `path` follows, whatever `max_depth` and `rr_depth` say: a
+/// hard bound so that a render always ends (a camera inside a mirror sphere
+/// with `max_depth` −1 and no Russian roulette would bounce for ever). Light
+/// after 1024 bounces is below any image's noise except in such closed mirrors.
+pub const MAX_PATH_DEPTH: i64 = 1024;
+
+/// What a path carries from one vertex to the next.
+struct PathState {
+    ray: Ray,
+    throughput: Rgb,
+    /// Product of the relative IORs crossed (Russian roulette uses throughput·η²).
+    eta: f32,
+    depth: i64,
+    /// The last direction's sampling density and kind, and where it started (for MIS).
+    prev_pdf: f32,
+    prev_delta: bool,
+    prev_p: Vec3,
+}
+
+impl PathState {
+    /// Light the ray finds in the environment, MIS-weighted against the emitter samples.
+    fn env_seen(&self, scene: &Scene) -> Rgb {
+        let n_em = scene.emitters.len() as f32;
+        let mut l = Rgb::ZERO;
+        for &e in &scene.env {
+            let (le, pdf) = scene.emitters[e].eval_pdf_env(self.ray.d);
+            let w = if self.prev_delta { 1.0 } else { mis(self.prev_pdf, pdf / n_em) };
+            l += self.throughput * le * w;
+        }
+        l
+    }
+
+    /// Light emitted at the hit toward the ray's origin, MIS-weighted against the emitter samples.
+    fn emission_seen(&self, scene: &Scene, it: &Interaction) -> Rgb {
+        let le = emitted(scene, it, -self.ray.d);
+        if le == Rgb::ZERO {
+            return Rgb::ZERO;
+        }
+        let w = if self.prev_delta { 1.0 } else { mis(self.prev_pdf, pdf_area(scene, self.prev_p, it)) };
+        self.throughput * le * w
+    }
+
+    /// Continue from `p` (surface normal `ng`) along `d`, sampled with density
+    /// `pdf` (`delta`: from a delta lobe), then Russian roulette from `rr_depth`
+    /// on with q = min(max(throughput)·η², 0.95). False: the path ends.
+    #[allow(clippy::too_many_arguments)]
+    fn advance(&mut self, p: Vec3, ng: Vec3, d: Vec3, pdf: f32, delta: bool, rr_depth: i64, rng: &mut Pcg32) -> bool {
+        self.prev_pdf = pdf;
+        self.prev_delta = delta;
+        self.prev_p = p;
+        self.ray = Ray::new(offset(p, ng, d), d);
+        self.depth += 1;
+        if self.depth >= rr_depth {
+            let q = (self.throughput.max_element() * self.eta * self.eta).min(0.95);
+            if !(rng.next_f32() < q) {
+                return false;
+            }
+            self.throughput /= q;
+        }
+        self.throughput.max_element() > 0.0 && self.throughput.is_finite()
+    }
+}
+
+/// Next-event estimation at `it`: one emitter sample (numbers `u1`, `u2`),
+/// MIS-weighted against the BSDF's density, times `throughput`.
+#[allow(clippy::too_many_arguments)]
+fn next_event(scene: &Scene, it: &Interaction, bsdf: &dyn crate::bsdf::Bsdf, ctx: &Context, wo: Vec3, u1: f32, u2: Vec2, throughput: Rgb) -> Rgb {
+    let Some(ls) = sample_light(scene, it, u1, u2) else { return Rgb::ZERO };
+    let wi = it.frame.to_local(ls.wi);
+    let (f, bpdf) = bsdf.eval_pdf(ctx, wi, wo);
+    if f == Rgb::ZERO || wi.z == 0.0 {
+        return Rgb::ZERO;
+    }
+    ls.prefetch();
+    if occluded(scene, it, ls.wi, ls.dist) {
+        return Rgb::ZERO;
+    }
+    let w = if ls.delta { 1.0 } else { mis(ls.pdf, bpdf) };
+    throughput * f * wi.z.abs() * ls.value() * w
+}
+
+/// Where a path goes on from a subsurface exit: point, normal, direction, density.
+type Exit = (Vec3, Vec3, Vec3, f32);
+
+/// Light entered a `subsurface` medium at `it`: it leaves at a probe-sampled
+/// exit point through Jensen's exit lobe F_t(θ)/π. Returns the light sample
+/// taken at the exit point and where the path goes on (None: it ends);
+/// `st.throughput` takes the exit's weights.
+fn subsurface_step(scene: &Scene, it: &Interaction, dipole: &crate::bssrdf::Dipole, scale: f32, rng: &mut Pcg32, st: &mut PathState) -> (Rgb, Option<Exit>) {
+    let Some(ex) = super::subsurface::exit(scene, it, dipole, scale, rng) else { return (Rgb::ZERO, None) };
+    st.throughput *= ex.weight;
+    let xo = ex.it;
+    let (u1, u2) = (rng.next_f32(), rng.next_vec2());
+    let light = st.throughput * exit_light_sample(scene, &xo, dipole, u1, u2, true);
+    let wl = crate::sampling::square_to_cosine_hemisphere(rng.next_vec2());
+    if wl.z <= 0.0 {
+        return (light, None);
+    }
+    st.throughput *= dipole.ft(wl.z);
+    (light, Some((xo.p, xo.ng, xo.frame.to_world(wl), wl.z * std::f32::consts::FRAC_1_PI)))
+}
+
+fn path(scene: &Scene, ray: Ray, rng: &mut Pcg32, max_depth: i64, rr_depth: i64, hide: bool) -> Rgb {
+    let max_depth = if max_depth < 0 { MAX_PATH_DEPTH } else { max_depth.min(MAX_PATH_DEPTH) };
+    let mut st = PathState { ray, throughput: Rgb::ONE, eta: 1.0, depth: 0, prev_pdf: 1.0, prev_delta: true, prev_p: ray.o };
     let mut result = Rgb::ZERO;
-    let mut throughput = Rgb::ONE;
-    let mut eta = 1.0f32;
-    let mut depth: i64 = 0;
-    let mut prev_pdf = 1.0f32;
-    let mut prev_delta = true;
-    let mut prev_p = ray.o;
-    let n_em = scene.emitters.len() as f32;
-    let unbounded = max_depth < 0;
     loop {
         // This vertex's light sample numbers, drawn before the intersection that precedes their use.
         let (u1, u2) = (rng.next_f32(), rng.next_vec2());
         prefetch_light(scene, u1, u2);
-        let hit = if depth == 0 { first_hit(scene, &ray, hide) } else { scene.intersect(&ray) };
-        let visible = !(hide && depth == 0);
+        let hit = if st.depth == 0 { first_hit(scene, &st.ray, hide) } else { scene.intersect(&st.ray) };
+        let visible = !(hide && st.depth == 0);
         let Some(it) = hit else {
             if visible {
-                for &e in &scene.env {
-                    let (le, pdf) = scene.emitters[e].eval_pdf_env(ray.d);
-                    let w = if prev_delta { 1.0 } else { mis(prev_pdf, pdf / n_em) };
-                    result += throughput * le * w;
-                }
+                result += st.env_seen(scene);
             }
             break;
         };
         if visible {
-            let le = emitted(scene, &it, -ray.d);
-            if le != Rgb::ZERO {
-                let w = if prev_delta { 1.0 } else { mis(prev_pdf, pdf_area(scene, prev_p, &it)) };
-                result += throughput * le * w;
-            }
+            result += st.emission_seen(scene, &it);
         }
-        if !(unbounded || depth + 1 < max_depth) {
+        if st.depth + 1 >= max_depth {
             break;
         }
         let bsdf = &scene.shapes[it.shape].bsdf;
         let ctx = Context { uv: it.uv, ..Default::default() };
-        let wo = it.frame.to_local(-ray.d);
+        let wo = it.frame.to_local(-st.ray.d);
         if bsdf.flags().intersects(Lobe(Lobe::DIFFUSE.0 | Lobe::GLOSSY.0)) {
-            if let Some(ls) = sample_light(scene, &it, u1, u2) {
-                let wi = it.frame.to_local(ls.wi);
-                let (f, bpdf) = bsdf.eval_pdf(&ctx, wi, wo);
-                if f != Rgb::ZERO && wi.z != 0.0 {
-                    ls.prefetch();
-                    if !occluded(scene, &it, ls.wi, ls.dist) {
-                        let w = if ls.delta { 1.0 } else { mis(ls.pdf, bpdf) };
-                        result += throughput * f * wi.z.abs() * ls.value() * w;
-                    }
-                }
-            }
+            result += next_event(scene, &it, bsdf.as_ref(), &ctx, wo, u1, u2, st.throughput);
         }
         let Some(s) = bsdf.sample(&ctx, wo, rng.next_vec3()) else { break };
-        throughput *= s.weight;
-        eta *= s.eta;
-        if let (true, Some((dipole, scale))) = (s.lobe.has_transmission(), bsdf.bssrdf()) {
-            // Light entered a `subsurface` medium: leave at a probe-sampled
-            // exit point through Jensen's exit lobe F_t(θ)/π.
-            let Some(ex) = super::subsurface::exit(scene, &it, dipole, scale, rng) else { break };
-            throughput *= ex.weight;
-            let xo = ex.it;
-            let (u1, u2) = (rng.next_f32(), rng.next_vec2());
-            result += throughput * exit_light_sample(scene, &xo, dipole, u1, u2, true);
-            let wl = crate::sampling::square_to_cosine_hemisphere(rng.next_vec2());
-            if wl.z <= 0.0 {
-                break;
+        st.throughput *= s.weight;
+        st.eta *= s.eta;
+        let (p, ng, d, pdf, delta) = match (s.lobe.has_transmission(), bsdf.bssrdf()) {
+            (true, Some((dipole, scale))) => {
+                let (light, exit) = subsurface_step(scene, &it, dipole, scale, rng, &mut st);
+                result += light;
+                let Some((p, ng, d, pdf)) = exit else { break };
+                (p, ng, d, pdf, false)
             }
-            throughput *= dipole.ft(wl.z);
-            let d = xo.frame.to_world(wl);
-            prev_pdf = wl.z * std::f32::consts::FRAC_1_PI;
-            prev_delta = false;
-            prev_p = xo.p;
-            ray = Ray::new(offset(xo.p, xo.ng, d), d);
-            depth += 1;
-            if depth >= rr_depth {
-                let q = (throughput.max_element() * eta * eta).min(0.95);
-                if !(rng.next_f32() < q) {
-                    break;
-                }
-                throughput /= q;
-            }
-            if throughput.max_element() <= 0.0 || !throughput.is_finite() {
-                break;
-            }
-            continue;
-        }
-        let d = it.frame.to_world(s.wi);
-        prev_pdf = s.pdf;
-        prev_delta = s.lobe.is_delta();
-        prev_p = it.p;
-        ray = Ray::new(offset(it.p, it.ng, d), d);
-        depth += 1;
-        if depth >= rr_depth {
-            let q = (throughput.max_element() * eta * eta).min(0.95);
-            if !(rng.next_f32() < q) {
-                break;
-            }
-            throughput /= q;
-        }
-        if throughput.max_element() <= 0.0 || !throughput.is_finite() {
+            _ => (it.p, it.ng, it.frame.to_world(s.wi), s.pdf, s.lobe.is_delta()),
+        };
+        if !st.advance(p, ng, d, pdf, delta, rr_depth, rng) {
             break;
         }
     }

@@ -35,14 +35,15 @@ pub mod transform;
 pub mod tri4;
 pub mod xml;
 
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::geometry::Vec2;
 use crate::sampling::Pcg32;
 use film::Block;
 use image::Image;
 use rayon::prelude::*;
 pub use scene::{Overrides, Scene};
-use std::sync::atomic::Ordering;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 
 const TILE: usize = 16;
 
@@ -84,6 +85,9 @@ pub struct Options {
     pub overrides: Overrides,
     /// Show a progress bar (only on a terminal).
     pub progress: bool,
+    /// Set by another thread to stop the render: it then returns
+    /// [`Error::Cancelled`] within one pixel's samples per thread.
+    pub cancel: Option<Arc<AtomicBool>>,
 }
 
 /// Load a scene from an XML file with `-D name=value` definitions.
@@ -98,21 +102,29 @@ pub fn load_dict(d: &crate::params::Dict, base_dir: Option<std::path::PathBuf>, 
     Scene::build(&root, ov)
 }
 
-/// Render a scene into a linear RGB image.
-pub fn render(scene: &Scene, opts: &Options) -> Image {
+/// Render a scene into a linear RGB image. Errors: the film's memory cannot
+/// be had (named with its size), or `opts.cancel` was set ([`Error::Cancelled`]).
+pub fn render(scene: &Scene, opts: &Options) -> Result<Image> {
     let (w, h) = (scene.film.width, scene.film.height);
     let margin = scene.film.filter.radius().ceil() as usize;
     let (tx, ty) = (w.div_ceil(TILE), h.div_ceil(TILE));
+    // The output's memory first: a film too large fails here, not after the render.
+    let mut full = Block::try_new(0, 0, w, h)?;
+    let mut img = Image::try_new(w, h).map_err(|e| Error::Invalid(format!("the film: {e}")))?;
+    let cancelled = || opts.cancel.as_ref().is_some_and(|c| c.load(Ordering::Relaxed));
     let progress = progress::Progress::start(tx * ty, opts.progress);
     let done = progress.done.clone();
-    let tiles: Vec<Block> = (0..tx * ty)
+    let tiles: Result<Vec<Block>> = (0..tx * ty)
         .into_par_iter()
         .map(|t| {
             let (x0, y0) = ((t % tx) * TILE, (t / tx) * TILE);
             let (x1, y1) = ((x0 + TILE).min(w), (y0 + TILE).min(h));
-            let mut block = Block::new(x0 as i64 - margin as i64, y0 as i64 - margin as i64, x1 - x0 + 2 * margin, y1 - y0 + 2 * margin);
+            let mut block = Block::try_new(x0 as i64 - margin as i64, y0 as i64 - margin as i64, x1 - x0 + 2 * margin, y1 - y0 + 2 * margin)?;
             for y in y0..y1 {
                 for x in x0..x1 {
+                    if cancelled() {
+                        return Err(Error::Cancelled);
+                    }
                     // One random stream per pixel: deterministic for a seed.
                     let mut rng = Pcg32::new(scene.seed.wrapping_mul(0x9E3779B97F4A7C15) ^ (y * w + x) as u64, (y * w + x) as u64);
                     for _ in 0..scene.spp {
@@ -124,17 +136,15 @@ pub fn render(scene: &Scene, opts: &Options) -> Image {
                 }
             }
             done.fetch_add(1, Ordering::Relaxed);
-            block
+            Ok(block)
         })
         .collect();
     progress.finish();
-    let mut full = Block::new(0, 0, w, h);
-    for b in &tiles {
+    for b in &tiles? {
         b.merge_into(&mut full);
     }
-    let mut img = Image::new(w, h);
     for k in 0..w * h {
         img.data[k] = full.pixel(k);
     }
-    img
+    Ok(img)
 }

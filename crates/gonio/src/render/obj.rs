@@ -9,7 +9,7 @@ use std::collections::HashMap;
 use std::path::Path;
 
 pub fn load(path: &Path) -> Result<Mesh> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::file(path, format!("cannot read the OBJ mesh: {e}")))?;
+    let text = crate::files::read_to_string(path, crate::files::MAX_FILE_BYTES).map_err(|e| Error::file(path, format!("cannot read the OBJ mesh: {e}")))?;
     parse(&text, &path.display().to_string())
 }
 

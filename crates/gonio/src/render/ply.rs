@@ -97,7 +97,7 @@ fn min_item_bytes(e: &Element, fmt: Fmt) -> usize {
 }
 
 pub fn load(path: &Path) -> Result<Mesh> {
-    let data = std::fs::read(path).map_err(|e| Error::file(path, format!("cannot read the PLY mesh: {e}")))?;
+    let data = crate::files::read(path, crate::files::MAX_FILE_BYTES).map_err(|e| Error::file(path, format!("cannot read the PLY mesh: {e}")))?;
     parse(&data, &path.display().to_string())
 }
 

@@ -375,6 +375,16 @@ fn sensor_of(o: &Obj) -> Result<(Camera, Film, u32, u64)> {
         f.check(&["width", "height", "rfilter", "pixel_format", "component_format", "file_format", "sample_border"], &[Category::Rfilter])?;
         film.width = f.int_in("width", 768, 1, 1 << 15)? as usize;
         film.height = f.int_in("height", 576, 1, 1 << 15)? as usize;
+        let pixels = (film.width * film.height) as u64;
+        if pixels > super::image::MAX_PIXELS {
+            return Err(f.err(format!(
+                "a film of {} × {} pixels is more than the limit of {} pixels (it would need about {} GB)",
+                film.width,
+                film.height,
+                super::image::MAX_PIXELS,
+                pixels * super::film::BYTES_PER_PIXEL as u64 >> 30
+            )));
+        }
         f.choice("pixel_format", &["rgb", "rgba"], "rgb")?;
         if let Some(r) = f.children(Category::Rfilter).next() {
             film.filter = match r.ty.as_str() {

@@ -15,7 +15,7 @@ use std::path::Path;
 const MAGIC: u16 = 0x041C;
 
 pub fn load(path: &Path, shape_index: usize) -> Result<Mesh> {
-    let data = std::fs::read(path).map_err(|e| Error::file(path, format!("cannot read the serialized mesh: {e}")))?;
+    let data = crate::files::read(path, crate::files::MAX_FILE_BYTES).map_err(|e| Error::file(path, format!("cannot read the serialized mesh: {e}")))?;
     parse(&data, shape_index, &path.display().to_string())
 }
 

@@ -1,6 +1,13 @@
 //! Mitsuba 3 XML scenes: `<default>` and `$name` substitution, `<ref id>`,
 //! nested objects, typed properties and `<transform>` blocks. Every element
 //! or attribute this loader does not know is an error naming the file and line.
+//!
+//! Hostile scenes are bounded: nesting deeper than [`MAX_DEPTH`] objects, a
+//! `$name` expansion longer than [`MAX_VALUE_BYTES`] or all of them together
+//! beyond [`MAX_EXPANDED_BYTES`] (`<default>`s that repeat each other grow
+//! exponentially), and more than [`MAX_OBJECTS`] objects once every `<ref>` is
+//! expanded (a reference copies the whole object) are errors naming the file,
+//! the line and the limit.
 
 use super::desc::{Category, Entry, Loc, Obj, Prop};
 use super::transform::Transform;
@@ -8,8 +15,21 @@ use crate::error::{Error, Result};
 use crate::geometry::Vec3;
 use glam::Mat4;
 use roxmltree::{Document, Node};
+use std::cell::Cell;
 use std::collections::HashMap;
 use std::path::Path;
+
+/// Largest scene file read (64 MiB; scenes keep their meshes in other files).
+pub const MAX_SCENE_BYTES: u64 = 64 << 20;
+/// Deepest nesting of objects (`<bsdf>` in `<bsdf>` ...); real scenes nest a handful.
+pub const MAX_DEPTH: usize = 64;
+/// Longest value after `$name` substitution (1 MiB).
+pub const MAX_VALUE_BYTES: usize = 1 << 20;
+/// Total bytes produced by `$name` substitution in one scene (64 MiB).
+pub const MAX_EXPANDED_BYTES: usize = 64 << 20;
+/// Objects in a scene once every `<ref>` is expanded (the copies kept for
+/// references included).
+pub const MAX_OBJECTS: usize = 1 << 17;
 
 struct Ctx<'a> {
     file: String,
@@ -17,8 +37,13 @@ struct Ctx<'a> {
     defines: HashMap<String, String>,
     /// Names the scene uses (`$name`) or declares (`<default>`): a `-D` outside them is a typo.
     known: std::cell::RefCell<std::collections::HashSet<String>>,
-    ids: HashMap<String, Obj>,
+    /// Objects by id, with the number of objects each holds (itself included).
+    ids: HashMap<String, (Obj, usize)>,
     base_dir: Option<std::path::PathBuf>,
+    /// Bytes `$name` substitution has produced so far.
+    expanded: Cell<usize>,
+    /// Objects built so far, references expanded.
+    objects: usize,
 }
 
 impl<'a> Ctx<'a> {
@@ -54,8 +79,17 @@ impl<'a> Ctx<'a> {
                 None => return Err(self.err(n, format!("'${name}' is not defined (add <default name=\"{name}\" value=\"...\"/> or -D {name}=...)"))),
             }
             rest = &tail[len..];
+            // Checked at every step: `<default>`s that repeat each other grow exponentially.
+            if out.len() > MAX_VALUE_BYTES {
+                return Err(self.err(n, format!("the value grows beyond {MAX_VALUE_BYTES} bytes (the limit) when '$name' references are substituted")));
+            }
         }
         out.push_str(rest);
+        let total = self.expanded.get() + out.len();
+        if total > MAX_EXPANDED_BYTES {
+            return Err(self.err(n, format!("'$name' substitution has produced more than {MAX_EXPANDED_BYTES} bytes in this scene (the limit)")));
+        }
+        self.expanded.set(total);
         Ok(out)
     }
     fn check_attrs(&self, n: Node, allowed: &[&str]) -> Result<()> {
@@ -74,7 +108,7 @@ fn numbers(s: &str) -> Option<Vec<f64>> {
 
 /// Load a scene file, with `-D name=value` overrides of its `<default>`s.
 pub fn load_file(path: &Path, defines: &[(String, String)]) -> Result<Obj> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::file(path, format!("cannot read the scene: {e}")))?;
+    let text = crate::files::read_to_string(path, MAX_SCENE_BYTES).map_err(|e| Error::file(path, format!("cannot read the scene: {e}")))?;
     let base = path.parent().map(|p| if p.as_os_str().is_empty() { Path::new(".").to_path_buf() } else { p.to_path_buf() });
     load_str(&text, &path.display().to_string(), base, defines)
 }
@@ -83,7 +117,7 @@ pub fn load_file(path: &Path, defines: &[(String, String)]) -> Result<Obj> {
 pub fn load_str(text: &str, file: &str, base_dir: Option<std::path::PathBuf>, defines: &[(String, String)]) -> Result<Obj> {
     let doc = Document::parse(text).map_err(|e| Error::Invalid(format!("{file}: malformed XML: {e}")))?;
     let root = doc.root_element();
-    let mut ctx = Ctx { file: file.to_string(), doc: &doc, defines: defines.iter().cloned().collect(), known: Default::default(), ids: HashMap::new(), base_dir };
+    let mut ctx = Ctx { file: file.to_string(), doc: &doc, defines: defines.iter().cloned().collect(), known: Default::default(), ids: HashMap::new(), base_dir, expanded: Cell::new(0), objects: 0 };
     if root.tag_name().name() != "scene" {
         return Err(ctx.err(root, "the root element must be <scene>"));
     }
@@ -94,7 +128,7 @@ pub fn load_str(text: &str, file: &str, base_dir: Option<std::path::PathBuf>, de
         }
     }
     ctx.check_attrs(root, &["version"])?;
-    let scene = object(&mut ctx, root, Category::Scene)?;
+    let (scene, _) = object(&mut ctx, root, Category::Scene, 0)?;
     let known = ctx.known.borrow();
     let unused: Vec<&str> = defines.iter().map(|(k, _)| k.as_str()).filter(|k| !known.contains(*k)).collect();
     if !unused.is_empty() {
@@ -107,7 +141,13 @@ pub fn load_str(text: &str, file: &str, base_dir: Option<std::path::PathBuf>, de
     Ok(scene)
 }
 
-fn object(ctx: &mut Ctx, n: Node, cat: Category) -> Result<Obj> {
+/// The object at `n`, `depth` objects deep, and the number of objects it holds (itself included).
+fn object(ctx: &mut Ctx, n: Node, cat: Category, depth: usize) -> Result<(Obj, usize)> {
+    if depth > MAX_DEPTH {
+        return Err(ctx.err(n, format!("objects are nested more than {MAX_DEPTH} deep (the limit)")));
+    }
+    ctx.objects += 1;
+    let mut count = 1;
     ctx.check_attrs(n, &["type", "id", "name", "version"])?;
     let ty = if cat == Category::Scene { "scene".to_string() } else { ctx.req(n, "type")? };
     let mut obj = Obj { category: cat, ty, id: ctx.attr(n, "id")?, loc: ctx.loc(n), entries: vec![], base_dir: ctx.base_dir.clone() };
@@ -130,9 +170,12 @@ fn object(ctx: &mut Ctx, n: Node, cat: Category) -> Result<Obj> {
                 return Err(ctx.err(c, "a <scene> cannot be nested"));
             }
             let name = ctx.attr(c, "name")?.unwrap_or_default();
-            let o = object(ctx, c, sub)?;
+            let (o, k) = object(ctx, c, sub, depth + 1)?;
+            count += k;
             if let Some(id) = &o.id {
-                ctx.ids.insert(id.clone(), o.clone());
+                // The copy kept for references counts too.
+                ctx.objects += k;
+                ctx.ids.insert(id.clone(), (o.clone(), k));
             }
             obj.entries.push(Entry { name, value: Prop::Obj(o), loc });
             continue;
@@ -140,12 +183,23 @@ fn object(ctx: &mut Ctx, n: Node, cat: Category) -> Result<Obj> {
         if tag == "ref" {
             ctx.check_attrs(c, &["id", "name"])?;
             let id = ctx.req(c, "id")?;
-            let Some(o) = ctx.ids.get(&id) else {
+            let Some((o, k)) = ctx.ids.get(&id) else {
                 return Err(ctx.err(c, format!("no object with id '{id}' was defined before this reference")));
             };
+            // A reference copies the object: counted before copying, so that
+            // references of references cannot grow exponentially.
+            ctx.objects += k;
+            if ctx.objects > MAX_OBJECTS {
+                return Err(ctx.err(c, format!("the scene holds more than {MAX_OBJECTS} objects (the limit) once its references are expanded")));
+            }
+            count += k;
+            let o = o.clone();
             let name = ctx.attr(c, "name")?.unwrap_or_default();
-            obj.entries.push(Entry { name, value: Prop::Obj(o.clone()), loc });
+            obj.entries.push(Entry { name, value: Prop::Obj(o), loc });
             continue;
+        }
+        if tag == "include" {
+            return Err(ctx.err(c, "<include> is not supported by gonio's scene loader; copy the included file's objects into this scene"));
         }
         let name = ctx.req(c, "name")?;
         let value = property(ctx, c, tag)?;
@@ -154,7 +208,10 @@ fn object(ctx: &mut Ctx, n: Node, cat: Category) -> Result<Obj> {
         }
         obj.entries.push(Entry { name, value, loc });
     }
-    Ok(obj)
+    if ctx.objects > MAX_OBJECTS {
+        return Err(ctx.err(n, format!("the scene holds more than {MAX_OBJECTS} objects (the limit)")));
+    }
+    Ok((obj, count))
 }
 
 fn property(ctx: &Ctx, c: Node, tag: &str) -> Result<Prop> {
