@@ -13,7 +13,7 @@ import gonio
 from gonio import demo
 
 PAGES = ["brdf", "lambert", "mirror", "refraction", "fresnel", "glossy", "microfacet", "anisotropy", "retro",
-         "measured", "bssrdf", "models"]
+         "measured", "acquisition", "bssrdf", "models"]
 
 
 def _links(html: str):

@@ -18,8 +18,9 @@ from .reflectance import Albedo, AlbedoTable, albedo, albedo_table, bihemispheri
 from .fit import FitResult, fit
 from . import bssrdf, btf, microsurface
 from .render import render
+from .acquire import acquire   # the function; its package's classes hang off it (gonio.acquire.Sensor, ...)
 
 __all__ = ["BSDF", "Lobe", "SampleRecord", "load", "models", "model", "describe", "fresnel", "geometry", "materials", "__version__",
            "measured", "plot", "fit", "FitResult",
            "protocol", "check", "Report", "albedo", "albedo_table", "bihemispherical_albedo", "reflect", "Albedo", "AlbedoTable",
-           "bssrdf", "btf", "microsurface", "render", "simd_variant", "free_cached_memory"]
+           "bssrdf", "btf", "microsurface", "render", "acquire", "simd_variant", "free_cached_memory"]

@@ -18,8 +18,10 @@ E = html.escape
 
 
 def plan(g):
+    from .acquire.gallery_page import page as acquisition
+
     for fn in (brdf, lambert, mirror, refraction, fresnel_page, glossy, microfacet, anisotropy, retro, measured,
-               bssrdf, all_models):
+               acquisition, bssrdf, all_models):
         fn(g)
 
 

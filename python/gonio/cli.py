@@ -20,6 +20,7 @@ COMMANDS = [
     ("render", "gonio.render", "render a Mitsuba 3 scene to EXR or PNG"),
     ("check", "gonio.cli_check", "verify a BSDF: reciprocity, energy, chi-square sampling, white furnace"),
     ("explore", "gonio.explorer.command", "every BSDF live in the browser (a local web app)"),
+    ("acquire", "gonio.acquire.cli", "simulate a measurement: gonio-reflectometer, sphere or cylinders"),
 ]
 
 

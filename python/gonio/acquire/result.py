@@ -1,0 +1,248 @@
+"""From readings to a table that loads as a BSDF, its coverage, and the result object.
+
+Outputs go through gonio's own writers: a MERL `.binary` table
+(`gonio.measured.write_merl_table`) or a `tabulated` `.gbtf` table
+(`gonio.btf.write`, one texel).
+
+MERL tables are made in one of two ways:
+
+- a tensor-grid schedule in (θh, θd, φd) is interpolated trilinearly onto MERL's
+  nodes (φd folded into [0, π/2] by the isotropic symmetries); grid nodes the arms
+  cannot reach (below the horizon) take the value of the nearest reached node, and
+  the MERL bins whose stencil touches such a node count as extrapolated;
+- scattered readings (in-plane scans, user lists, the pixels of the image-based
+  setups) are averaged per MERL bin (each reading also fills its mirror bin
+  π − φd, by isotropy); empty bins within `fill_radius` bins of a filled one take
+  the nearest filled bin's value, the rest are holes (no data: the MERL reader
+  interpolates around them, and a bin without any data evaluates to 0).
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..geometry import half_diff
+from ..measured import MERL_SHAPE
+
+#: bin states of a MERL table
+BELOW, MEASURED, EXTRAPOLATED, HOLE = 0, 1, 2, 3
+
+
+def merl_nodes():
+    """(θh, θd, φd) of every MERL node, each (90, 90, 180); and the above-horizon mask."""
+    from .. import measured
+
+    ih, idd, ip = np.meshgrid(np.arange(90), np.arange(90), np.arange(180), indexing="ij")
+    th = (ih / 90.0) ** 2 * np.pi / 2
+    td = idd / 90.0 * np.pi / 2
+    pd = ip / 180.0 * np.pi
+    _, _, ok = measured.merl_grid()
+    return th, td, pd, ok
+
+
+def merl_index(wi, wo):
+    """Nearest MERL bin (iθh, iθd, iφd) of direction pairs, φd folded into [0, π)."""
+    th, _, td, pd = half_diff(wi, wo)
+    pd = np.where(pd < 0, pd + np.pi, pd)
+    ih = np.clip(np.rint(np.sqrt(np.clip(th, 0, None) / (np.pi / 2)) * 90), 0, 89).astype(np.int64)
+    idd = np.clip(np.rint(td / (np.pi / 2) * 90), 0, 89).astype(np.int64)
+    ip = np.rint(pd / np.pi * 180).astype(np.int64) % 180
+    return ih, idd, ip
+
+
+def _nearest_fill(values, have, max_dist=None):
+    """Copy each missing cell the value of its nearest present cell (index space); (filled values, distance)."""
+    from scipy.ndimage import distance_transform_edt
+
+    dist, idx = distance_transform_edt(~have, return_indices=True)
+    out = values[tuple(idx)]
+    if max_dist is not None:
+        out = np.where((dist <= max_dist)[..., None], out, -1.0)
+    return out, dist
+
+
+def merl_from_grid(sched, values):
+    """MERL table (90, 90, 180, 3) and bin states from readings on a tensor-grid schedule."""
+    from scipy.interpolate import RegularGridInterpolator
+
+    th_n, td_n, pd_n = sched.grid
+    shape = (len(th_n), len(td_n), len(pd_n))
+    g = np.zeros(shape + (3,))
+    flat = g.reshape(-1, 3)
+    flat[sched.index] = values
+    have = np.zeros(int(np.prod(shape)), bool)
+    have[sched.index] = True
+    have = have.reshape(shape)
+    g, _ = _nearest_fill(g, have)
+    th, td, pd, ok = merl_nodes()
+    q = np.stack([th[ok], td[ok], np.minimum(pd[ok], np.pi - pd[ok])], -1)
+    q[:, 0] = np.clip(q[:, 0], th_n[0], th_n[-1])
+    q[:, 1] = np.clip(q[:, 1], td_n[0], td_n[-1])
+    table = np.full(MERL_SHAPE + (3,), -1.0)
+    table[ok] = np.maximum(RegularGridInterpolator((th_n, td_n, pd_n), g, method="linear")(q), 0.0)
+    reached = RegularGridInterpolator((th_n, td_n, pd_n), have.astype(float), method="linear")(q)
+    state = np.full(MERL_SHAPE, BELOW, np.uint8)
+    state[ok] = np.where(reached > 1 - 1e-9, MEASURED, EXTRAPOLATED)
+    return table, state
+
+
+def merl_from_scattered(wi, wo, values, weights=None, fill_radius: float = 2.0):
+    """MERL table and bin states from scattered readings: per-bin means, mirrored in φd, holes filled nearby."""
+    ih, idd, ip = merl_index(wi, wo)
+    w = np.ones(len(ih)) if weights is None else np.asarray(weights, dtype=np.float64)
+    # the mirror of bin k (φd = kπ/180) is π − φd: bin (180 − k) mod 180
+    flat = np.concatenate([ip + 180 * (idd + 90 * ih), (180 - ip) % 180 + 180 * (idd + 90 * ih)])
+    ww = np.concatenate([w, w])
+    vv = np.concatenate([values, values])
+    n = int(np.prod(MERL_SHAPE))
+    wsum = np.bincount(flat, ww, minlength=n)
+    acc = np.stack([np.bincount(flat, ww * vv[:, c], minlength=n) for c in range(3)], -1)
+    have = (wsum > 0).reshape(MERL_SHAPE)
+    mean = np.where(wsum[:, None] > 0, acc / np.where(wsum > 0, wsum, 1)[:, None], 0.0).reshape(MERL_SHAPE + (3,))
+    _, _, _, ok = merl_nodes()
+    have &= ok
+    table, dist = _nearest_fill(np.maximum(mean, 0.0), have, max_dist=fill_radius)
+    table[~ok] = -1.0
+    state = np.full(MERL_SHAPE, BELOW, np.uint8)
+    state[ok] = HOLE
+    state[ok & (dist <= fill_radius)] = EXTRAPOLATED
+    state[have] = MEASURED
+    return table, state
+
+
+@dataclass
+class Coverage:
+    """How much of MERL's domain a measurement covers.
+
+    `measured`: fraction of the above-horizon bins that hold readings (or lie
+    between reached grid nodes); `extrapolated`: filled from a neighbour; `holes`:
+    no data. `measured_measure` weighs the bins by their share of the 4D domain,
+    dωi dωo = 4 cos θd dωh dωd (Rusinkiewicz 1998): ∝ cos θd sin θd sin θh over
+    bins of MERL's spacing. `map_theta` is the (θh, θd) map of the fraction of
+    φd bins measured."""
+
+    state: np.ndarray = field(repr=False)
+    measured: float
+    extrapolated: float
+    holes: float
+    measured_measure: float
+
+    @classmethod
+    def of(cls, state) -> "Coverage":
+        ok = state != BELOW
+        n = max(int(ok.sum()), 1)
+        th, td, _, _ = merl_nodes()
+        # bin widths: θh bins square-root spaced (dθh/di = 2 i / 90² · π/2)
+        ih = np.sqrt(th / (np.pi / 2)) * 90
+        w = np.cos(td) * np.sin(td) * np.sin(th) * np.maximum(ih, 0.5) * ok
+        return cls(state=state, measured=float((state == MEASURED).sum() / n),
+                   extrapolated=float((state == EXTRAPOLATED).sum() / n), holes=float((state == HOLE).sum() / n),
+                   measured_measure=float((w * (state == MEASURED)).sum() / max(w.sum(), 1e-30)))
+
+    @property
+    def map_theta(self) -> np.ndarray:
+        ok = self.state != BELOW
+        m = (self.state == MEASURED).sum(axis=2) / np.maximum(ok.sum(axis=2), 1)
+        return np.where(ok.any(axis=2), m, np.nan)
+
+    def __repr__(self):
+        return (f"Coverage(measured {self.measured:.1%} of bins ({self.measured_measure:.1%} of the 4D measure), "
+                f"extrapolated {self.extrapolated:.1%}, holes {self.holes:.1%})")
+
+
+def load_merl_table(table):
+    """A gonio BSDF of a MERL table in memory (written through the writer to a temporary file, read back)."""
+    from .. import _bsdf, measured
+
+    fd, path = tempfile.mkstemp(suffix=".binary", prefix="gonio-acquire-")
+    os.close(fd)
+    try:
+        measured.write_merl_table(table, path)
+        return _bsdf.load({"type": "merl", "filename": path})
+    finally:
+        os.unlink(path)
+
+
+def gbtf_from_full4d(sched, values):
+    """A one-texel `gonio.btf.Table` from a full4d schedule's readings."""
+    from ..btf import Table
+    from ..microsurface import grid_cells
+
+    n = sched.n
+    i = np.asarray(grid_cells(n, sched.wi)).ravel()
+    o = np.asarray(grid_cells(n, sched.wo)).ravel()
+    data = np.zeros((1, 1, n * n, n * n, 3), np.float32)
+    data[0, 0, i, o] = np.maximum(values, 0.0)
+    return Table(1, 1, n, n, data, '{"made_by": "gonio.acquire"}')
+
+
+def load_gbtf_table(tab):
+    from .. import _bsdf, btf
+
+    fd, path = tempfile.mkstemp(suffix=".gbtf", prefix="gonio-acquire-")
+    os.close(fd)
+    try:
+        btf.write(path, tab)
+        return _bsdf.load({"type": "tabulated", "filename": path})
+    finally:
+        os.unlink(path)
+
+
+@dataclass
+class Measurement:
+    """A virtual measurement.
+
+    `bsdf`: the measured table loaded as a gonio BSDF (`merl` or `tabulated`);
+    `samples`: the readings (`gonio.acquire.instrument.Samples`); `time`: seconds
+    the campaign takes (moves, settling, exposures, read-outs); `coverage`: a
+    `Coverage` (MERL output) or None; `table`: the values written."""
+
+    bsdf: Any
+    samples: Any
+    time: float
+    coverage: Coverage | None
+    output: str
+    table: Any = field(repr=False)
+    setup: str = "gonio"
+    info: dict = field(default_factory=dict)
+
+    def save(self, path) -> str:
+        """Write the table: a MERL `.binary` file or a `.gbtf` file (whole or not at all)."""
+        from .. import btf, measured
+
+        path = os.fspath(path)
+        if self.output == "merl":
+            measured.write_merl_table(self.table, path)
+        else:
+            btf.write(path, self.table)
+        return path
+
+    def error(self, truth, pairs: int = 50_000, seed: int = 0):
+        """Dense error of the measured BSDF against the ground truth: (value, standard error)."""
+        from ._metric import dense_error
+
+        return dense_error(truth, self.bsdf, pairs=pairs, seed=seed)
+
+    def table_error(self, truth_table, state=MEASURED) -> dict:
+        """Relative error against a ground-truth MERL table on the bins of one state (e.g. measured ones)."""
+        m = (self.coverage.state == state) & np.all(truth_table >= 0, axis=-1)
+        t = truth_table[m] @ np.array([0.2126, 0.7152, 0.0722])
+        v = self.table[m] @ np.array([0.2126, 0.7152, 0.0722])
+        rel = np.abs(v - t) / np.maximum(t, 1e-3)
+        return {"bins": int(m.sum()), "median": float(np.median(rel)) if rel.size else float("nan"),
+                "p90": float(np.percentile(rel, 90)) if rel.size else float("nan")}
+
+    def fit(self, model="roughconductor", **kw):
+        """`gonio.fit` on the measured BSDF."""
+        from ..fit import fit
+
+        return fit(self.bsdf, model=model, **kw)
+
+    def __repr__(self):
+        return (f"Measurement({self.setup}, {len(self.samples)} readings, {self.time / 3600:.2f} h, output {self.output}"
+                + (f", {self.coverage!r}" if self.coverage is not None else "") + ")")

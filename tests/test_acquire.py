@@ -1,0 +1,212 @@
+"""gonio.acquire, the virtual gonio-reflectometer: against closed forms, brute-force
+quadrature and the declared statistics."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import gonio
+from gonio.acquire import Arms, Optics, Sensor, instrument
+from gonio.acquire import schedule as S
+from gonio.geometry import spherical
+
+GGX = {"type": "roughconductor", "distribution": "ggx", "alpha": 0.3, "material": "Cu"}
+
+
+def _pairs(n, seed, max_deg=75.0):
+    rng = np.random.default_rng(seed)
+    c = np.cos(np.radians(max_deg))
+    def d():
+        z = 1 - rng.random(n) * (1 - c)
+        p = 2 * np.pi * rng.random(n)
+        s = np.sqrt(1 - z * z)
+        return np.stack([s * np.cos(p), s * np.sin(p), z], -1)
+    return d(), d()
+
+
+def test_noiseless_point_optics_dense_schedule_reproduces_the_truth_within_interpolation_error():
+    """Zero noise, zero apertures: the measured table converges to the truth as the grid
+    refines, as trilinear interpolation does (error ∝ h²: halving h divides it by ~4)."""
+    truth = gonio.load(GGX)
+    wi, wo = _pairs(20000, 1)
+    t = np.asarray(truth.eval(wi, wo), np.float64)
+    errs = []
+    for n in (12, 24, 48):
+        m = gonio.acquire(truth, schedule="isotropic", schedule_options=dict(n_theta_h=n, n_theta_d=n, n_phi_d=n // 2),
+                          noise=False)
+        assert m.coverage.extrapolated < 0.05 and m.coverage.holes == 0
+        f = np.asarray(m.bsdf.eval(wi, wo), np.float64)
+        errs.append(float(np.sqrt(np.mean((f - t) ** 2) / np.mean(t ** 2))))
+        # the readings themselves are exact (no noise, no optics, no jitter)
+        np.testing.assert_allclose(m.samples.value, truth.eval(m.samples.wi, m.samples.wo), rtol=2e-6, atol=1e-7)
+    assert errs[2] < 0.03, errs
+    assert errs[1] / errs[2] > 2.5 and errs[0] / errs[1] > 2.0, errs   # second-order convergence
+
+
+def test_finite_aperture_leaves_a_lambertian_unchanged():
+    b = gonio.load({"type": "diffuse", "reflectance": [0.6, 0.4, 0.2]})
+    wi, wo = _pairs(500, 2, max_deg=70)
+    m = gonio.acquire(b, schedule=(wi, wo), noise=False, detector_aperture=math.radians(5),
+                      source_divergence=math.radians(3), optics_samples=32)
+    np.testing.assert_allclose(m.samples.value, np.broadcast_to(np.array([0.6, 0.4, 0.2]) / np.pi, (500, 3)), rtol=1e-6)
+
+
+def test_detector_aperture_blurs_a_gaussian_lobe_as_the_closed_form_predicts():
+    """A narrow Beckmann mirror lobe at normal incidence is, in the small-angle limit, an
+    isotropic Gaussian in the detector's offset x from the mirror direction: h is tilted
+    by |x|/2, so f ∝ exp(−|x|²/(4α²)), variance σ² = 2α² per axis. A detector that
+    averages over a disk of radius a reads at the peak
+    f_peak · ∫_disk G / (π a²) = f_peak · (2σ²/a²) (1 − exp(−a²/(2σ²)))."""
+    alpha, a = 0.02, math.radians(2.0)
+    b = gonio.load({"type": "roughconductor", "distribution": "beckmann", "alpha": alpha})
+    wi = np.array([[0.0, 0.0, 1.0]])
+    peak = float(np.asarray(b.eval(wi, wi))[0, 0])
+    m = gonio.acquire(b, schedule=(wi, wi), noise=False, detector_aperture=a, optics_samples=4096)
+    s2 = 2 * alpha ** 2
+    predicted = peak * (2 * s2 / a ** 2) * (1 - math.exp(-a ** 2 / (2 * s2)))
+    assert predicted / peak < 0.75    # a real blur
+    assert m.samples.value[0, 0] == pytest.approx(predicted, rel=0.015)
+
+
+def _cone_quadrature(w, half, n_t=24, n_p=48):
+    """Gauss-Legendre in cos θ × midpoint in φ over a cone about w: (directions (K, 3), weights (K,))."""
+    x, wx = np.polynomial.legendre.leggauss(n_t)
+    c = 1 - (x + 1) / 2 * (1 - math.cos(half))
+    wc = wx / 2 * (1 - math.cos(half))
+    p = (np.arange(n_p) + 0.5) / n_p * 2 * np.pi
+    C, P = np.meshgrid(c, p, indexing="ij")
+    W = np.repeat(wc[:, None], n_p, 1) * (2 * np.pi / n_p)
+    s = np.sqrt(1 - C ** 2)
+    sv, tv = instrument._frame(w[None])
+    d = C[..., None] * w + (s * np.cos(P))[..., None] * sv[0] + (s * np.sin(P))[..., None] * tv[0]
+    return d.reshape(-1, 3), W.ravel()
+
+
+def test_finite_optics_blur_a_narrow_ggx_lobe_as_brute_force_quadrature_does():
+    """The QMC ratio estimator against an independent tensor-product quadrature of
+    ∫∫ f cos θ'i / (Ω_d ∫ cos θ'i) over both cones, across the specular peak."""
+    b = gonio.load({"type": "roughconductor", "distribution": "ggx", "alpha": 0.03})
+    a, s = math.radians(1.5), math.radians(1.0)
+    wi = spherical(math.radians(30), 0.0)
+    thetas = np.radians(np.linspace(24, 36, 7))
+    wo = spherical(thetas, np.pi)
+    m = gonio.acquire(b, schedule=(np.repeat(wi[None], len(wo), 0), wo), noise=False, detector_aperture=a,
+                      source_divergence=s, optics_samples=2048, seed=3)
+    di, ui = _cone_quadrature(wi, s, 12, 24)
+    ref = []
+    for o in wo:
+        do, uo = _cone_quadrature(o, a)
+        I = np.repeat(di, len(do), 0)
+        O = np.tile(do, (len(di), 1))
+        w = np.repeat(ui * di[:, 2], len(do)) * np.tile(uo, len(di))
+        f = np.asarray(b.eval(I, O), np.float64)[:, 0]
+        ref.append(np.sum(w * f) / (np.sum(ui * di[:, 2]) * np.sum(uo)))
+    ref = np.array(ref)
+    point = np.asarray(b.eval(np.repeat(wi[None], len(wo), 0), wo))[:, 0]
+    assert ref[3] < 0.8 * point[3]           # the peak is lowered...
+    assert ref[0] > point[0]                 # ...and the flanks raised
+    np.testing.assert_allclose(m.samples.value[:, 0], ref, rtol=0.02)
+
+
+def test_positioning_error_is_gaussian_per_arm():
+    sig = math.radians(0.5)
+    wi, wo = _pairs(20000, 4, max_deg=60)
+    m = gonio.acquire({"type": "diffuse"}, schedule=(wi, wo), noise=False, positioning_error=sig, seed=7)
+    for nom, act in ((m.samples.wi, m.samples.wi_actual), (m.samples.wo, m.samples.wo_actual)):
+        ang = np.arccos(np.clip(np.sum(nom * act, 1), -1, 1))
+        # two independent N(0, σ²) tangent tilts: the angle is Rayleigh, E[angle²] = 2σ²
+        assert np.mean(ang ** 2) == pytest.approx(2 * sig ** 2, rel=0.04)
+
+
+def test_noise_has_the_declared_statistics():
+    """Mean and variance over repeated readings of one configuration, for a faint
+    signal (read-noise dominated), a bright one (shot-noise dominated) and one that
+    saturates the first exposures (bracketing: the longest unsaturated one is kept)."""
+    b = gonio.load({"type": "diffuse", "reflectance": 0.5})
+    wi = spherical(math.radians(20), 0.0)
+    wo = spherical(math.radians(40), np.pi)
+    R = 20000
+    f = 0.5 / np.pi
+    cos_i = math.cos(math.radians(20))
+    for sens, expected_t in ((2e4, 0.01), (2e6, 0.01), (2e8, 0.01 / 16)):
+        sensor = Sensor(exposure=0.01, sensitivity=sens, read_noise=4.0, full_well=30000, gain=1.0, bracket_factor=4)
+        m = gonio.acquire(b, schedule=(np.repeat(wi[None], R, 0), np.repeat(wo[None], R, 0)), sensor=sensor, seed=11)
+        v = m.samples.value[:, 1]
+        t = m.samples.exposure[:, 1]
+        assert np.all(t == expected_t)
+        k = expected_t * sens
+        declared_var = (f * cos_i * k + 16 + 1 / 12) / k ** 2 / cos_i ** 2
+        np.testing.assert_allclose(m.samples.sigma[:, 1] ** 2, declared_var, rtol=1e-9)
+        assert abs(v.mean() - f) < 4 * math.sqrt(declared_var / R)
+        assert v.var(ddof=1) == pytest.approx(declared_var, rel=4 * math.sqrt(2 / R))
+        assert not m.samples.saturated.any()
+    # the third case took three exposures per reading: its time says so
+    per = 0.01 + 0.01 / 4 + 0.01 / 16 + 3 * sensor.readout
+    moves = Arms().move_times(m.samples.wi, m.samples.wo)
+    np.testing.assert_allclose(m.samples.time - moves, per, rtol=1e-12)
+
+
+def test_time_model_of_the_arms():
+    arms = Arms(arm_speed=math.radians(10), settle=0.5)
+    wi = spherical(np.radians([0, 30, 30]), 0.0)
+    wo = spherical(np.radians([20, 20, 50]), np.pi)
+    t = arms.move_times(wi, wo)
+    # from the zenith rest: the detector arm moves 20°, then the light arm 30° (detector 0°), then the detector 30°
+    np.testing.assert_allclose(t, [2.0 + 0.5, 3.0 + 0.5, 3.0 + 0.5], rtol=1e-9)
+    m = gonio.acquire({"type": "diffuse"}, schedule=(wi, wo), arms=arms, sensor=Sensor(exposure=0.2, readout=0.1, noise=False))
+    assert m.time == pytest.approx(t.sum() + 3 * 0.3)
+
+
+def test_full4d_schedule_writes_a_tabulated_table():
+    truth = gonio.load(GGX)
+    m = gonio.acquire(truth, schedule="full4d", schedule_options={"n": 6}, output="tabulated", noise=False)
+    assert m.bsdf.type == "tabulated" and len(m.samples) == 6 ** 4
+    # at the bin centres the (symmetrized) table returns what was measured
+    f = np.asarray(m.bsdf.eval(m.samples.wi, m.samples.wo), np.float64)
+    np.testing.assert_allclose(f, m.samples.value, rtol=1e-4, atol=1e-6)
+
+
+def test_adaptive_schedule_beats_the_uniform_one_at_equal_count_on_a_sharp_lobe():
+    truth = {"type": "roughconductor", "distribution": "ggx", "alpha": 0.05, "material": "Au"}
+    opts = dict(n_theta_h=14, n_theta_d=14, n_phi_d=7)
+    u = gonio.acquire(truth, schedule="isotropic", schedule_options=opts, seed=1)
+    a = gonio.acquire(truth, schedule="adaptive", schedule_options=opts, seed=1)
+    assert len(a.samples) == len(u.samples)
+    nodes = a.info["theta_h_nodes"]
+    assert np.sum(nodes < math.radians(10)) > np.sum(S.theta_h_nodes(14) < math.radians(10))   # nodes moved into the lobe
+    b = gonio.load(truth)
+    eu, su = u.error(b)
+    ea, sa = a.error(b)
+    assert ea + 3 * sa < eu - 3 * su, (ea, sa, eu, su)
+
+
+def test_measurement_feeds_the_fitter():
+    truth = {"type": "roughconductor", "distribution": "ggx", "alpha": 0.2, "material": "Cu"}
+    m = gonio.acquire(truth, schedule="isotropic", schedule_options=dict(n_theta_h=20, n_theta_d=16, n_phi_d=8),
+                      detector_aperture=math.radians(0.5), positioning_error=math.radians(0.05), seed=2)
+    r = m.fit("roughconductor", lobes=1, starts=1, samples=3000, fixed={"material": "Cu", "distribution": "ggx"})
+    assert r.params["alpha"] == pytest.approx(0.2, rel=0.08)
+
+
+@pytest.mark.parametrize("call, words", [
+    (lambda: S.from_directions([[0, 0, 1]], [[0.3, 0, -0.9]]), ("wo[0]", "outside the upper hemisphere")),
+    (lambda: S.from_angles([0.1, 1.7], 0, 0.2, 0), ("theta_i[1]", "outside the upper hemisphere")),
+    (lambda: S.inplane(theta_o=np.radians([10, 95])), ("theta_o",)),
+    (lambda: gonio.acquire({"type": "diffuse"}, exposure=0), ("exposure", "> 0")),
+    (lambda: gonio.acquire({"type": "diffuse"}, exposure=-1), ("exposure",)),
+    (lambda: gonio.acquire({"type": "diffuse"}, detector_aperture=math.radians(60)), ("detector_aperture", "impossible")),
+    (lambda: gonio.acquire({"type": "diffuse"}, source_divergence=-0.1), ("source_divergence", "≥ 0")),
+    (lambda: gonio.acquire({"type": "diffuse"}, detector_aperture=float("nan")), ("detector_aperture",)),
+    (lambda: gonio.acquire({"type": "diffuse"}, schedule="spiral"), ("unknown kind 'spiral'",)),
+    (lambda: gonio.acquire({"type": "diffuse"}, output="tabulated"), ("full4d",)),
+    (lambda: gonio.acquire({"type": "diffuse"}, exposur=1), ("unknown keyword", "exposur")),
+    (lambda: gonio.acquire({"type": "diffuse"}, setup="sphere", lights=0), ("lights",)),
+])
+def test_bad_input_names_the_parameter(call, words):
+    with pytest.raises((ValueError, TypeError)) as e:
+        call()
+    for w in words:
+        assert w in str(e.value)
