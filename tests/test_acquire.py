@@ -33,17 +33,20 @@ def test_noiseless_point_optics_dense_schedule_reproduces_the_truth_within_inter
     truth = gonio.load(GGX)
     wi, wo = _pairs(20000, 1)
     t = np.asarray(truth.eval(wi, wo), np.float64)
-    errs = []
+    errs, ext = [], []
     for n in (12, 24, 48):
         m = gonio.acquire(truth, schedule="isotropic", schedule_options=dict(n_theta_h=n, n_theta_d=n, n_phi_d=n // 2),
                           noise=False)
-        assert m.coverage.extrapolated < 0.05 and m.coverage.holes == 0
+        assert m.coverage.holes == 0
+        ext.append(m.coverage.extrapolated)    # bins next to the horizon, whose stencil has unreachable nodes
         f = np.asarray(m.bsdf.eval(wi, wo), np.float64)
         errs.append(float(np.sqrt(np.mean((f - t) ** 2) / np.mean(t ** 2))))
         # the readings themselves are exact (no noise, no optics, no jitter)
         np.testing.assert_allclose(m.samples.value, truth.eval(m.samples.wi, m.samples.wo), rtol=2e-6, atol=1e-7)
-    assert errs[2] < 0.03, errs
-    assert errs[1] / errs[2] > 2.5 and errs[0] / errs[1] > 2.0, errs   # second-order convergence
+    # measured: 0.028, 0.0065, 0.0018 (the MERL table written from the truth itself: 0.0006)
+    assert errs[2] < 0.004, errs
+    assert errs[0] / errs[1] > 3 and errs[1] / errs[2] > 3, errs   # second-order convergence
+    assert ext[0] > ext[1] > ext[2] and ext[2] < 0.05, ext
 
 
 def test_finite_aperture_leaves_a_lambertian_unchanged():
@@ -114,8 +117,9 @@ def test_finite_optics_blur_a_narrow_ggx_lobe_as_brute_force_quadrature_does():
 def test_positioning_error_is_gaussian_per_arm():
     sig = math.radians(0.5)
     wi, wo = _pairs(20000, 4, max_deg=60)
-    m = gonio.acquire({"type": "diffuse"}, schedule=(wi, wo), noise=False, positioning_error=sig, seed=7)
-    for nom, act in ((m.samples.wi, m.samples.wi_actual), (m.samples.wo, m.samples.wo_actual)):
+    m = instrument.measure(gonio.load({"type": "diffuse"}), S.from_directions(wi, wo), Optics(),
+                           Arms(positioning_error=sig), Sensor(noise=False), np.random.default_rng(7))
+    for nom, act in ((m.wi, m.wi_actual), (m.wo, m.wo_actual)):
         ang = np.arccos(np.clip(np.sum(nom * act, 1), -1, 1))
         # two independent N(0, σ²) tangent tilts: the angle is Rayleigh, E[angle²] = 2σ²
         assert np.mean(ang ** 2) == pytest.approx(2 * sig ** 2, rel=0.04)
@@ -133,20 +137,21 @@ def test_noise_has_the_declared_statistics():
     cos_i = math.cos(math.radians(20))
     for sens, expected_t in ((2e4, 0.01), (2e6, 0.01), (2e8, 0.01 / 16)):
         sensor = Sensor(exposure=0.01, sensitivity=sens, read_noise=4.0, full_well=30000, gain=1.0, bracket_factor=4)
-        m = gonio.acquire(b, schedule=(np.repeat(wi[None], R, 0), np.repeat(wo[None], R, 0)), sensor=sensor, seed=11)
-        v = m.samples.value[:, 1]
-        t = m.samples.exposure[:, 1]
+        m = instrument.measure(b, S.from_directions(np.repeat(wi[None], R, 0), np.repeat(wo[None], R, 0)), Optics(),
+                               Arms(), sensor, np.random.default_rng(11))
+        v = m.value[:, 1]
+        t = m.exposure[:, 1]
         assert np.all(t == expected_t)
         k = expected_t * sens
         declared_var = (f * cos_i * k + 16 + 1 / 12) / k ** 2 / cos_i ** 2
-        np.testing.assert_allclose(m.samples.sigma[:, 1] ** 2, declared_var, rtol=1e-9)
+        np.testing.assert_allclose(m.sigma[:, 1] ** 2, declared_var, rtol=1e-6)   # f is float32
         assert abs(v.mean() - f) < 4 * math.sqrt(declared_var / R)
         assert v.var(ddof=1) == pytest.approx(declared_var, rel=4 * math.sqrt(2 / R))
-        assert not m.samples.saturated.any()
+        assert not m.saturated.any()
     # the third case took three exposures per reading: its time says so
     per = 0.01 + 0.01 / 4 + 0.01 / 16 + 3 * sensor.readout
-    moves = Arms().move_times(m.samples.wi, m.samples.wo)
-    np.testing.assert_allclose(m.samples.time - moves, per, rtol=1e-12)
+    moves = Arms().move_times(m.wi, m.wo)
+    np.testing.assert_allclose(m.time - moves, per, rtol=1e-12)
 
 
 def test_time_model_of_the_arms():
@@ -170,17 +175,20 @@ def test_full4d_schedule_writes_a_tabulated_table():
 
 
 def test_adaptive_schedule_beats_the_uniform_one_at_equal_count_on_a_sharp_lobe():
+    """The NDF-driven grid, pilot scan included, against a uniform grid given at least as many readings."""
     truth = {"type": "roughconductor", "distribution": "ggx", "alpha": 0.05, "material": "Au"}
-    opts = dict(n_theta_h=14, n_theta_d=14, n_phi_d=7)
-    u = gonio.acquire(truth, schedule="isotropic", schedule_options=opts, seed=1)
-    a = gonio.acquire(truth, schedule="adaptive", schedule_options=opts, seed=1)
-    assert len(a.samples) == len(u.samples)
+    a = gonio.acquire(truth, schedule="adaptive", schedule_options=dict(n_theta_h=14, n_theta_d=14, n_phi_d=7), seed=1)
+    n_a = a.info["readings"]
+    nh = next(n for n in range(14, 40) if len(S.isotropic(n, 14, 7)) >= n_a)
+    u = gonio.acquire(truth, schedule="isotropic", schedule_options=dict(n_theta_h=nh, n_theta_d=14, n_phi_d=7), seed=1)
+    assert u.info["readings"] >= n_a
     nodes = a.info["theta_h_nodes"]
-    assert np.sum(nodes < math.radians(10)) > np.sum(S.theta_h_nodes(14) < math.radians(10))   # nodes moved into the lobe
+    # the nodes moved into the lobe: the share below 10° more than doubles (measured 11 of 14 vs 6 of 17)
+    assert np.mean(nodes < math.radians(10)) > 2 * np.mean(S.theta_h_nodes(nh) < math.radians(10))
     b = gonio.load(truth)
     eu, su = u.error(b)
     ea, sa = a.error(b)
-    assert ea + 3 * sa < eu - 3 * su, (ea, sa, eu, su)
+    assert ea + 3 * sa < 0.7 * (eu - 3 * su), (ea, sa, eu, su)
 
 
 def test_measurement_feeds_the_fitter():

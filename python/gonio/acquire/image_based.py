@@ -216,7 +216,7 @@ def photograph(bsdf, setup: str, rig: Rig, sensor: Sensor, rng: np.random.Genera
             bt = np.where(closer, t, bt)
             seen = np.where(closer, k, seen)
         full &= seen == which
-    p = cam + best_t[..., None] * centre
+    p = cam + np.where(full, best_t, 0.0)[..., None] * centre
     wo_world = -centre
     bdict = _bsdf_dict(bsdf)
     out = {"wi": [], "wo": [], "value": [], "sigma": [], "truth_pixel": []}
@@ -236,7 +236,7 @@ def photograph(bsdf, setup: str, rig: Rig, sensor: Sensor, rng: np.random.Genera
                      "light": {"type": "point", "position": light.tolist(), "intensity": [intensity] * 3},
                      **shape_dicts}
             img = np.asarray(render(scene, seed=int(rng.integers(2 ** 31))), dtype=np.float64)
-            to_l = light - p
+            to_l = np.where(full[..., None], light - p, 1.0)      # pixels off the shapes: any finite value
             dist = np.linalg.norm(to_l, axis=-1)
             wi_world = to_l / dist[..., None]
             ci = np.sum(wi_world * normal, -1)

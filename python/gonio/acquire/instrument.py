@@ -8,8 +8,8 @@ standard) is the convolution
 
     f̄(wi, wo) = ∫_Cd ∫_Cs f(ω'i, ω'o) cos θ'i dω'i dω'o / (Ω_d ∫_Cs cos θ'i dω'i),
 
-estimated by randomized quasi-Monte Carlo: a scrambled Sobol' set of
-`optics_samples` points in [0, 1)⁴, one Cranley-Patterson shift per reading,
+estimated by randomized quasi-Monte Carlo: `optics_samples` points of the R4
+sequence in [0, 1)⁴ (Roberts 2018), one Cranley-Patterson shift per reading,
 mapped uniformly into the two cones (cos θ uniform in [cos a, 1], φ uniform),
 and the ratio estimator Σ f(ω'i, ω'o) cos θ'i / Σ cos θ'i, whose numerator and
 denominator share the points (exact for a Lambertian). Directions of a cone
@@ -112,15 +112,24 @@ def cone(w, half_angle, u1, u2):
             + (sn * np.sin(phi))[..., None] * t[:, None, :])
 
 
+#: Roberts's generalized golden ratio for four dimensions: the root > 1 of x⁵ = x + 1
+_PHI4 = 1.1673039782614187
+
+
+def kronecker(m: int) -> np.ndarray:
+    """m points of the R4 low-discrepancy sequence in [0, 1)⁴: frac(½ + k·(φ⁻¹, φ⁻², φ⁻³, φ⁻⁴))
+    (M. Roberts 2018, "The unreasonable effectiveness of quasirandom sequences")."""
+    a = _PHI4 ** -np.arange(1, 5)
+    return (0.5 + np.arange(1, m + 1)[:, None] * a[None, :]) % 1.0
+
+
 def convolved(bsdf, wi, wo, optics: Optics, rng: np.random.Generator, batch: int = 1 << 18) -> np.ndarray:
     """f̄ of the optics at actual arm directions (N, 3) each (the ratio estimator of the module doc), (N, 3)."""
     n = wi.shape[0]
     if optics.is_point:
         return _eval(bsdf, wi, wo)
-    from scipy.stats import qmc
-
     m = optics.optics_samples
-    base = qmc.Sobol(4, scramble=True, seed=rng).random(m)        # (m, 4)
+    base = kronecker(m)                                           # (m, 4)
     out = np.empty((n, 3))
     per = max(1, batch // m)
     for a in range(0, n, per):

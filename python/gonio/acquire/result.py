@@ -7,13 +7,16 @@ Outputs go through gonio's own writers: a MERL `.binary` table
 MERL tables are made in one of two ways:
 
 - a tensor-grid schedule in (θh, θd, φd) is interpolated trilinearly onto MERL's
-  nodes (φd folded into [0, π/2] by the isotropic symmetries); grid nodes the arms
-  cannot reach (below the horizon) take the value of the nearest reached node, and
+  nodes (φd folded into [0, π/2] by the isotropic symmetries), as f·cos θi·cos θo,
+  which stays smooth toward grazing where microfacet BRDFs grow as 1/(cos θi cos θo); grid nodes the arms
+  cannot reach (below the horizon) are filled from their reached neighbours,
+  layer by layer, and
   the MERL bins whose stencil touches such a node count as extrapolated;
 - scattered readings (in-plane scans, user lists, the pixels of the image-based
   setups) are averaged per MERL bin (each reading also fills its mirror bin
-  π − φd, by isotropy); empty bins within `fill_radius` bins of a filled one take
-  the nearest filled bin's value, the rest are holes (no data: the MERL reader
+  π − φd, by isotropy); empty bins within `fill_radius` steps (to a face
+  neighbour) of a filled one take the mean of their filled neighbours, layer by
+  layer, the rest are holes (no data: the MERL reader
   interpolates around them, and a bin without any data evaluates to 0).
 """
 
@@ -33,16 +36,22 @@ from ..measured import MERL_SHAPE
 BELOW, MEASURED, EXTRAPOLATED, HOLE = 0, 1, 2, 3
 
 
-def merl_nodes():
-    """(θh, θd, φd) of every MERL node, each (90, 90, 180); and the above-horizon mask."""
-    from .. import measured
+MERL_TH = (np.arange(90) / 90.0) ** 2 * np.pi / 2      # MERL's node angles along each axis
+MERL_TD = np.arange(90) / 90.0 * np.pi / 2
+MERL_PD = np.arange(180) / 180.0 * np.pi
 
-    ih, idd, ip = np.meshgrid(np.arange(90), np.arange(90), np.arange(180), indexing="ij")
-    th = (ih / 90.0) ** 2 * np.pi / 2
-    td = idd / 90.0 * np.pi / 2
-    pd = ip / 180.0 * np.pi
-    _, _, ok = measured.merl_grid()
-    return th, td, pd, ok
+
+def merl_horizon(cosines: bool = False):
+    """(90, 90, 180) mask of the MERL nodes whose wi and wo are both above the horizon
+    (and, with `cosines`, cos θi · cos θo of every node)."""
+    # wi = R_y(θh) d with d = (sin θd cos φd, ·, cos θd), wo its mirror about h = (sin θh, 0, cos θh):
+    # cos θi = cos θh cos θd − sin θh sin θd cos φd, cos θo = cos θh cos θd + sin θh sin θd cos φd
+    th, td, pd = MERL_TH[:, None, None], MERL_TD[None, :, None], MERL_PD[None, None, :]
+    a = np.cos(th) * np.cos(td)
+    b = np.sin(th) * np.sin(td) * np.cos(pd)
+    ci, co = a - b, a + b
+    ok = (ci > 0) & (co > 0)
+    return (ok, ci * co) if cosines else ok
 
 
 def merl_index(wi, wo):
@@ -55,39 +64,72 @@ def merl_index(wi, wo):
     return ih, idd, ip
 
 
-def _nearest_fill(values, have, max_dist=None):
-    """Copy each missing cell the value of its nearest present cell (index space); (filled values, distance)."""
-    from scipy.ndimage import distance_transform_edt
+def _grow_fill(values, have, steps=None):
+    """Fill missing cells layer by layer: each step gives every missing cell with present face neighbours
+    their mean (3-D index space, no wrap). Returns (values, steps at which each cell was filled; 0 = present,
+    inf = never)."""
+    v = np.where(have[..., None], values, 0.0).astype(np.float32)
+    have = have.copy()
+    dist = np.where(have, 0.0, np.inf)
+    k = 0
+    while not have.all() and (steps is None or k < steps):
+        k += 1
+        hv = have.astype(np.float32)
+        vw = v * hv[..., None]
+        acc = np.zeros_like(v)
+        cnt = np.zeros_like(hv)
+        for ax in range(3):
+            lo = [slice(None)] * 3
+            hi = [slice(None)] * 3
+            lo[ax], hi[ax] = slice(0, -1), slice(1, None)
+            lo, hi = tuple(lo), tuple(hi)
+            acc[hi] += vw[lo]
+            acc[lo] += vw[hi]
+            cnt[hi] += hv[lo]
+            cnt[lo] += hv[hi]
+        new = ~have & (cnt > 0)
+        if not new.any():
+            break
+        v[new] = acc[new] / cnt[new][:, None]
+        have |= new
+        dist[new] = k
+    return v.astype(np.float64), dist
 
-    dist, idx = distance_transform_edt(~have, return_indices=True)
-    out = values[tuple(idx)]
-    if max_dist is not None:
-        out = np.where((dist <= max_dist)[..., None], out, -1.0)
-    return out, dist
+
+def _lerp_matrix(nodes, x):
+    """(len(x), len(nodes)) matrix of 1-D linear interpolation from `nodes` to points x (clamped to the ends)."""
+    x = np.clip(x, nodes[0], nodes[-1])
+    i = np.clip(np.searchsorted(nodes, x, side="right") - 1, 0, len(nodes) - 2)
+    t = (x - nodes[i]) / (nodes[i + 1] - nodes[i])
+    m = np.zeros((len(x), len(nodes)))
+    m[np.arange(len(x)), i] = 1 - t
+    m[np.arange(len(x)), i + 1] += t
+    return m
 
 
 def merl_from_grid(sched, values):
     """MERL table (90, 90, 180, 3) and bin states from readings on a tensor-grid schedule."""
-    from scipy.interpolate import RegularGridInterpolator
-
     th_n, td_n, pd_n = sched.grid
     shape = (len(th_n), len(td_n), len(pd_n))
-    g = np.zeros(shape + (3,))
-    flat = g.reshape(-1, 3)
-    flat[sched.index] = values
-    have = np.zeros(int(np.prod(shape)), bool)
-    have[sched.index] = True
-    have = have.reshape(shape)
-    g, _ = _nearest_fill(g, have)
-    th, td, pd, ok = merl_nodes()
-    q = np.stack([th[ok], td[ok], np.minimum(pd[ok], np.pi - pd[ok])], -1)
-    q[:, 0] = np.clip(q[:, 0], th_n[0], th_n[-1])
-    q[:, 1] = np.clip(q[:, 1], td_n[0], td_n[-1])
-    table = np.full(MERL_SHAPE + (3,), -1.0)
-    table[ok] = np.maximum(RegularGridInterpolator((th_n, td_n, pd_n), g, method="linear")(q), 0.0)
-    reached = RegularGridInterpolator((th_n, td_n, pd_n), have.astype(float), method="linear")(q)
-    state = np.full(MERL_SHAPE, BELOW, np.uint8)
-    state[ok] = np.where(reached > 1 - 1e-9, MEASURED, EXTRAPOLATED)
+    g = np.zeros(shape + (4,))
+    flat = g.reshape(-1, 4)
+    # interpolate f·cos θi·cos θo, which is smooth where f grows as 1/(cos θi cos θo) toward grazing
+    # (microfacet models), and divide the node's cosines out again at MERL's nodes
+    flat[sched.index, :3] = values * (sched.wi[:, 2] * sched.wo[:, 2])[:, None]
+    flat[sched.index, 3] = 1.0          # the reach mask rides along as a fourth channel
+    have = g[..., 3] > 0
+    g, _ = _grow_fill(g, have)
+    g[..., 3] = have
+    # MERL's nodes form a tensor grid too: trilinear interpolation is three 1-D interpolations in turn
+    mh = _lerp_matrix(th_n, MERL_TH)
+    md = _lerp_matrix(td_n, MERL_TD)
+    mp = _lerp_matrix(pd_n, np.minimum(MERL_PD, np.pi - MERL_PD))
+    v = np.tensordot(mh, g, axes=(1, 0))                           # (90, nd, np, 4)
+    v = np.moveaxis(np.tensordot(md, v, axes=(1, 1)), 0, 1)         # (90, 90, np, 4)
+    v = np.moveaxis(np.tensordot(mp, v, axes=(1, 2)), 0, 2)         # (90, 90, 180, 4)
+    ok, cc = merl_horizon(cosines=True)
+    table = np.where(ok[..., None], np.maximum(v[..., :3], 0.0) / np.where(ok, cc, 1.0)[..., None], -1.0)
+    state = np.where(ok, np.where(v[..., 3] > 1 - 1e-9, MEASURED, EXTRAPOLATED), BELOW).astype(np.uint8)
     return table, state
 
 
@@ -104,10 +146,10 @@ def merl_from_scattered(wi, wo, values, weights=None, fill_radius: float = 2.0):
     acc = np.stack([np.bincount(flat, ww * vv[:, c], minlength=n) for c in range(3)], -1)
     have = (wsum > 0).reshape(MERL_SHAPE)
     mean = np.where(wsum[:, None] > 0, acc / np.where(wsum > 0, wsum, 1)[:, None], 0.0).reshape(MERL_SHAPE + (3,))
-    _, _, _, ok = merl_nodes()
+    ok = merl_horizon()
     have &= ok
-    table, dist = _nearest_fill(np.maximum(mean, 0.0), have, max_dist=fill_radius)
-    table[~ok] = -1.0
+    table, dist = _grow_fill(np.maximum(mean, 0.0), have, steps=int(fill_radius))
+    table = np.where(np.isfinite(dist)[..., None] & ok[..., None], table, -1.0)
     state = np.full(MERL_SHAPE, BELOW, np.uint8)
     state[ok] = HOLE
     state[ok & (dist <= fill_radius)] = EXTRAPOLATED
@@ -136,9 +178,9 @@ class Coverage:
     def of(cls, state) -> "Coverage":
         ok = state != BELOW
         n = max(int(ok.sum()), 1)
-        th, td, _, _ = merl_nodes()
-        # bin widths: θh bins square-root spaced (dθh/di = 2 i / 90² · π/2)
-        ih = np.sqrt(th / (np.pi / 2)) * 90
+        th, td = MERL_TH[:, None, None], MERL_TD[None, :, None]
+        # bin widths: θh bins square-root spaced (dθh/di ∝ i)
+        ih = np.arange(90)[:, None, None]
         w = np.cos(td) * np.sin(td) * np.sin(th) * np.maximum(ih, 0.5) * ok
         return cls(state=state, measured=float((state == MEASURED).sum() / n),
                    extrapolated=float((state == EXTRAPOLATED).sum() / n), holes=float((state == HOLE).sum() / n),
@@ -244,5 +286,6 @@ class Measurement:
         return fit(self.bsdf, model=model, **kw)
 
     def __repr__(self):
-        return (f"Measurement({self.setup}, {len(self.samples)} readings, {self.time / 3600:.2f} h, output {self.output}"
+        t = f"{self.time / 3600:.2f} h" if self.time >= 3600 else f"{self.time:.0f} s"
+        return (f"Measurement({self.setup}, {len(self.samples)} readings, {t}, output {self.output}"
                 + (f", {self.coverage!r}" if self.coverage is not None else "") + ")")
