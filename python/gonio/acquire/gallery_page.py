@@ -13,9 +13,9 @@ E = html.escape
 #: per gallery quality: study sizes per setup, image resolution, dense-metric pairs
 _PLAN = {
     "draft": dict(sizes={"gonio isotropic": (6, 12), "gonio adaptive": (6, 12), "sphere": (4, 8), "cylinders": (4, 8)},
-                  resolution=64, spp=4, pairs=50_000, truths=2),
+                  resolution=64, spp=4, pairs=60_000, truths=2),
     "default": dict(sizes={"gonio isotropic": (6, 10, 16), "gonio adaptive": (6, 10, 16), "gonio full4d": (4, 6),
-                           "sphere": (4, 8, 16), "cylinders": (4, 8, 16)}, resolution=96, spp=8, pairs=50_000, truths=3),
+                           "sphere": (4, 8, 16), "cylinders": (4, 8, 16)}, resolution=96, spp=8, pairs=60_000, truths=3),
     "high": dict(sizes=None, resolution=160, spp=16, pairs=100_000, truths=None),
 }
 
@@ -121,7 +121,8 @@ def page(g):
             k = (r["truth"], r["setup"])
             if k not in best or r["size"] > best[k]["size"]:
                 best[k] = r
-        cap = ("Dense error (Ngan's cosine-weighted RMS over 50,000+ importance-sampled pairs, with its standard error) "
+        cap = (f"Dense error (gonio.metric: Ngan's cosine-weighted RMS over {plan['pairs']:,} importance-sampled pairs, "
+               "with its standard error) "
                "against the number of readings and against instrument time, per setup. Largest campaign of each: "
                + "; ".join(f"{E(t.split(' (')[0])} / {E(s)}: {r['error']:.3g} after {r['time_s'] / 3600:.2f} h"
                            for (t, s), r in best.items()) + ".")

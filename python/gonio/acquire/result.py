@@ -264,11 +264,12 @@ class Measurement:
             btf.write(path, self.table)
         return path
 
-    def error(self, truth, pairs: int = 50_000, seed: int = 0):
-        """Dense error of the measured BSDF against the ground truth: (value, standard error)."""
-        from ._metric import dense_error
+    def error(self, truth, metric: str = "rms", pairs: int = 60_000):
+        """Dense error of the measured BSDF against the ground truth (`gonio.metric.dense_error`):
+        an `Estimate` (value, stderr)."""
+        from ..metric import dense_error
 
-        return dense_error(truth, self.bsdf, pairs=pairs, seed=seed)
+        return dense_error(self.bsdf, truth, metric=metric, n=pairs)
 
     def table_error(self, truth_table, state=MEASURED) -> dict:
         """Relative error against a ground-truth MERL table on the bins of one state (e.g. measured ones)."""

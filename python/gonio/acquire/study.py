@@ -3,7 +3,7 @@
 For each ground truth and each setup, a series of campaigns of growing size;
 each row records the number of readings, the instrument time (the cost model
 of `instrument` and `image_based`) and the dense error of the measured BSDF
-against the truth (with its standard error). Ground truths: roughconductor
+against the truth (`gonio.metric`, with its standard error). Ground truths: roughconductor
 smooth and rough, principled, and the RGL files of ../shared/data/measured
 when that folder exists. Every campaign draws from its own pinned seed.
 
@@ -57,9 +57,10 @@ def campaign(truth, setup: str, size: int, seed: int, rig=None):
     return acquire(truth, schedule=kind, schedule_options=opts, seed=seed, **INSTRUMENT)
 
 
-def run(truths: dict | None = None, setups=None, sizes: dict | None = None, seed: int = 0, pairs: int = 50_000,
+def run(truths: dict | None = None, setups=None, sizes: dict | None = None, seed: int = 0, pairs: int = 60_000,
         rig: dict | None = None, progress: bool = False) -> list[dict]:
     """Rows {truth, setup, size, readings, time_s, error, se, coverage} for every truth × setup × size."""
+    from ..metric import validation_set
     from . import _as_bsdf
 
     truths = dict(GROUND_TRUTHS if truths is None else truths)
@@ -72,11 +73,13 @@ def run(truths: dict | None = None, setups=None, sizes: dict | None = None, seed
     if progress:
         from tqdm.auto import tqdm
         bar = tqdm(total=len(jobs), desc="acquisition study", unit="campaign")
-    rows = []
+    rows, sets = [], {}
     for k, (tname, setup, n) in enumerate(jobs):
         truth = _as_bsdf(truths[tname])
+        if tname not in sets:    # one validation set per truth: every campaign is scored on the same pairs
+            sets[tname] = validation_set(truth, n=pairs)
         m = campaign(truth, setup, n, seed=seed + k, rig=rig)
-        e, se = m.error(truth, pairs=pairs, seed=seed)
+        e, se = sets[tname].error(m.bsdf)
         rows.append({"truth": tname, "setup": setup, "size": n, "readings": int(m.info["readings"]), "time_s": m.time,
                      "error": e, "se": se,
                      "coverage": None if m.coverage is None else m.coverage.measured_measure})
