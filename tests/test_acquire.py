@@ -218,3 +218,44 @@ def test_bad_input_names_the_parameter(call, words):
         call()
     for w in words:
         assert w in str(e.value)
+
+
+def _cli(args):
+    import contextlib
+    import io
+
+    from gonio.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main(["acquire", *args])
+    return code, out.getvalue(), err.getvalue()
+
+
+def test_cli_measures_writes_the_table_and_reports(tmp_path):
+    import json
+
+    path = tmp_path / "cu.binary"
+    code, out, err = _cli([json.dumps(GGX), "--size", "10x10x5", "--aperture", "0.5", "--jitter", "0.05",
+                           "-o", str(path), "--json", "-q"])
+    assert code == 0, err
+    rep = json.loads(out)
+    assert path.exists() and rep["readings"] > 300 and 0 < rep["dense_error"] < 0.05 and rep["time_s"] > 0
+    t = gonio.measured.read_merl(path)
+    assert (t >= 0).any()
+    assert not list(tmp_path.glob(".*tmp"))
+
+
+@pytest.mark.parametrize("args, words", [
+    (['{"type": "diffuse"}', "--aperture", "60"], ("detector_aperture", "impossible")),
+    (['{"type": "diffuse"}', "--exposure", "0"], ("exposure",)),
+    (['{"type": "diffuse"}', "-o", "x.txt"], (".binary",)),
+    (['{"type": "diffuse"}', "--size", "8x8"], ("NHxNDxNP",)),
+    (['{"type": "diffuse"}', "--fit", "wardd"], ("wardd",)),
+    (["missing.bsdf"], ("missing.bsdf",)),
+])
+def test_cli_bad_input_exits_2_with_one_line(args, words):
+    code, out, err = _cli([*args, "-q"])
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    for w in words:
+        assert w in err

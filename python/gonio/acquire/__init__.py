@@ -79,7 +79,8 @@ def acquire(bsdf, setup: str = "gonio", schedule="isotropic", output: str = "mer
     'full4d', 'inplane', 'adaptive', a `gonio.acquire.schedule.Schedule` or a
     (wi, wo) pair of (N, 3) arrays; `schedule_options` are its keywords (e.g.
     n_theta_h, n for full4d). output: 'merl' or 'tabulated' (full4d only).
-    optics / arms / sensor / rig: `Optics`, `Arms`, `Sensor`, `Rig` (or dicts);
+    optics / arms / sensor / rig: `Optics`, `Arms`, `Sensor`, `Rig` (or dicts; the
+    image-based setups' sensor defaults to `Sensor.camera_defaults()`);
     their fields may also be given as keywords (detector_aperture,
     source_divergence, optics_samples, arm_speed, settle, positioning_error,
     exposure, sensitivity, read_noise, full_well, gain, bits, bracket_factor,
@@ -95,6 +96,8 @@ def acquire(bsdf, setup: str = "gonio", schedule="isotropic", output: str = "mer
     kw = dict(kw)
     optics = _dc(Optics, optics, kw, [f.name for f in dataclasses.fields(Optics)])
     arms = _dc(Arms, arms, kw, [f.name for f in dataclasses.fields(Arms)])
+    if sensor is None and setup != "gonio":
+        sensor = Sensor.camera_defaults()
     sensor = _dc(Sensor, sensor, kw, [f.name for f in dataclasses.fields(Sensor)])
     rig = _dc(Rig, rig, kw, [f.name for f in dataclasses.fields(Rig)])
     if kw:
@@ -152,7 +155,7 @@ def acquire(bsdf, setup: str = "gonio", schedule="isotropic", output: str = "mer
         px, total = image_based.photograph(b, setup, rig, sensor, rng, progress=bar.update if bar else None)
         n = len(px["wi"])
         s = Samples(wi=px["wi"], wo=px["wo"], value=px["value"], sigma=px["sigma"], truth=px["truth_pixel"],
-                    exposure=np.zeros((n, 3)), saturated=np.zeros((n, 3), bool), time=np.full(n, total / max(n, 1)))
+                    exposure=px["exposure"], saturated=px["saturated"].astype(bool), time=np.full(n, total / max(n, 1)))
         table, state = R.merl_from_scattered(s.wi, s.wo, s.value, fill_radius=fill_radius)
         meas = Measurement(R.load_merl_table(table), s, float(total), Coverage.of(state), "merl", table, setup,
                            {"images": px["images"], "pixels_per_image": px["pixels_per_image"], "readings": n})

@@ -57,6 +57,7 @@ def _truth(arg):
 def run(args) -> int:
     from ..cli import UserError
     from . import acquire
+    from .result import fmt_time
 
     opts = {}
     if args.size:
@@ -120,7 +121,7 @@ def run(args) -> int:
         print(json.dumps(summary, indent=2, default=float))
         return 0
     print(f"gonio acquire: {args.setup} ({summary['schedule']}): {summary['readings']:,} readings, "
-          f"{m.time / 3600:.2f} h of instrument time")
+          f"{fmt_time(m.time)} of instrument time")
     if m.coverage is not None:
         print(f"  coverage     {m.coverage!r}")
     print(f"  dense error  {err:.4g} ± {se:.1g} (cosine-weighted RMS vs the ground truth)")

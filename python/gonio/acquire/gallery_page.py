@@ -12,11 +12,12 @@ E = html.escape
 
 #: per gallery quality: study sizes per setup, image resolution, dense-metric pairs
 _PLAN = {
-    "draft": dict(sizes={"gonio isotropic": (6, 12), "gonio adaptive": (6, 12), "sphere": (4, 8), "cylinders": (4, 8)},
-                  resolution=64, spp=4, pairs=60_000, truths=2),
+    "draft": dict(sizes={"gonio isotropic": (6, 12), "gonio adaptive": (6, 12), "sphere": (8,)},
+                  resolution=48, spp=2, pairs=60_000, truths=1, lights=6, fit_rows=2),
     "default": dict(sizes={"gonio isotropic": (6, 10, 16), "gonio adaptive": (6, 10, 16), "gonio full4d": (4, 6),
-                           "sphere": (4, 8, 16), "cylinders": (4, 8, 16)}, resolution=96, spp=8, pairs=60_000, truths=3),
-    "high": dict(sizes=None, resolution=160, spp=16, pairs=100_000, truths=None),
+                           "sphere": (8, 24), "cylinders": (8, 24)}, resolution=64, spp=4, pairs=60_000, truths=2,
+                    lights=12, fit_rows=4),
+    "high": dict(sizes=None, resolution=128, spp=8, pairs=100_000, truths=3, lights=24, fit_rows=4),
 }
 
 
@@ -24,6 +25,7 @@ def page(g):
     from .. import _plotbase as pb
     from ..geometry import half_diff
     from . import acquire, study
+    from .result import fmt_time
 
     p = g.page("acquisition", "Measuring a BRDF: the virtual gonio-reflectometer",
                "A gonio-reflectometer moves a light arm and a detector arm over the hemisphere (Stanford, UTIA, Bonn, "
@@ -75,7 +77,7 @@ def page(g):
         eu, su = u.error(tb, pairs=plan["pairs"])
         ea, sa = a.error(tb, pairs=plan["pairs"])
         cap = (f"Left: the two arms and their cones. Right: a uniform and an NDF-driven schedule of {len(u.samples):,} "
-               f"readings each for gold, GGX α = 0.1 (instrument time {u.time / 3600:.2f} h and {a.time / 3600:.2f} h, "
+               f"readings each for gold, GGX α = 0.1 (instrument time {fmt_time(u.time)} and {fmt_time(a.time)}, "
                f"the adaptive one including its {len(a.info['pilot'])}-reading pilot scan). Dense error against the truth: "
                f"uniform {eu:.4f} ± {su:.1g}, adaptive {ea:.4f} ± {sa:.1g} ({eu / max(ea, 1e-12):.1f}× lower at equal count).")
         return fig, cap
@@ -85,8 +87,10 @@ def page(g):
         runs = [("gonio, isotropic grid", lambda: acquire(truth_d, schedule="isotropic", seed=2,
                                                            schedule_options=dict(n_theta_h=16, n_theta_d=16, n_phi_d=8))),
                 ("gonio, in-plane scan", lambda: acquire(truth_d, schedule="inplane", seed=2)),
-                ("sphere (Matusik)", lambda: acquire(truth_d, setup="sphere", schedule=None, lights=8, seed=2, **rig)),
-                ("cylinders (Ngan)", lambda: acquire(truth_d, setup="cylinders", schedule=None, lights=8, seed=2, **rig))]
+                ("sphere (Matusik)", lambda: acquire(truth_d, setup="sphere", schedule=None, lights=plan["lights"], seed=2,
+                                                     **rig)),
+                ("cylinders (Ngan)", lambda: acquire(truth_d, setup="cylinders", schedule=None, lights=plan["lights"],
+                                                     seed=2, **rig))]
         w, h = g.size(1100, 330)
         fig, axes = plt.subplots(1, len(runs), figsize=(w / 100, h / 100), dpi=100)
         rows = []
@@ -103,15 +107,14 @@ def page(g):
         fig.tight_layout()
         cap = ("Coverage of MERL's (θh, θd) domain: the fraction of φd bins holding readings (yellow: all, dark: none; "
                "white: below the horizon). " + "; ".join(
-                   f"{E(n)}: {len(m.samples):,} readings, {m.time / 3600:.2f} h, {m.coverage.measured_measure:.0%} of the "
+                   f"{E(n)}: {len(m.samples):,} readings, {fmt_time(m.time)}, {m.coverage.measured_measure:.0%} of the "
                    f"4D measure" for n, m in rows) + ". The in-plane scan reaches only φd = 90° and its neighbours: "
                "the hole map is what a campaign must fill.")
         return fig, cap
 
     def study_fig():
-        truths = dict(list(study.GROUND_TRUTHS.items())[: plan["truths"]] if plan["truths"] else study.GROUND_TRUTHS)
-        if plan["truths"] is None:
-            truths.update(study.shared_truths())
+        # analytic truths only: the gallery reads no file outside the project
+        truths = dict(list(study.GROUND_TRUTHS.items())[: plan["truths"]])
         sizes = plan["sizes"] or study.SIZES
         rows = study.run(truths, sizes=sizes, pairs=plan["pairs"], rig=rig, seed=0)
         w, h = g.size(1100, 520)
@@ -124,7 +127,7 @@ def page(g):
         cap = (f"Dense error (gonio.metric: Ngan's cosine-weighted RMS over {plan['pairs']:,} importance-sampled pairs, "
                "with its standard error) "
                "against the number of readings and against instrument time, per setup. Largest campaign of each: "
-               + "; ".join(f"{E(t.split(' (')[0])} / {E(s)}: {r['error']:.3g} after {r['time_s'] / 3600:.2f} h"
+               + "; ".join(f"{E(t.split(' (')[0])} / {E(s)}: {r['error']:.3g} after {fmt_time(r['time_s'])}"
                            for (t, s), r in best.items()) + ".")
         return fig, cap
 
@@ -133,20 +136,25 @@ def page(g):
 
         truth = gonio.load({"type": "roughconductor", "distribution": "ggx", "alpha": 0.2, "material": "Cu"})
         rows = []
-        for name, kw in (("noiseless, point optics", dict(noise=False)),
-                         ("noise, 0.5° aperture, 0.05° jitter", dict(detector_aperture=math.radians(0.5),
-                                                                      positioning_error=math.radians(0.05))),
-                         ("short exposure (1 ms)", dict(exposure=0.001)),
-                         ("sphere, 8 light positions", dict(setup="sphere", schedule=None, lights=8, **rig))):
+        campaigns = [("noiseless, point optics", dict(noise=False)),
+                     ("noise, 0.5° aperture, 0.05° jitter", dict(detector_aperture=math.radians(0.5),
+                                                                 positioning_error=math.radians(0.05))),
+                     ("short exposure (1 ms)", dict(exposure=0.001)),
+                     (f"sphere, {plan['lights']} light positions", dict(setup="sphere", schedule=None,
+                                                                        lights=plan["lights"], **rig))]
+        for name, kw in campaigns[: plan["fit_rows"]]:
             opts = {} if kw.get("setup") else dict(schedule_options=dict(n_theta_h=14, n_theta_d=12, n_phi_d=6))
             m = gonio.acquire(truth, seed=4, **opts, **kw)
             r = m.fit("roughconductor", lobes=1, starts=1, samples=3000, fixed={"material": "Cu", "distribution": "ggx"},
                       progress=False)
-            rows.append((name, f"{len(m.samples):,}", f"{m.time / 3600:.2f}", f"{r.params['alpha']:.4f}",
-                         f"{r.error['rms']:.4f}"))
+            rows.append((name, f"{len(m.samples):,}", fmt_time(m.time), f"{m.coverage.measured_measure:.0%}",
+                         f"{r.params['alpha']:.4f}", f"{r.error['rms']:.4f}"))
         return [("text", "<h2>Measure → fit</h2><p>A roughconductor (GGX α = 0.2, copper) measured by several setups, "
-                         "then fitted with gonio.fit (α free): how noise, optics and coverage move the fitted parameter.</p>"),
-                ("table", ["campaign", "readings", "time (h)", "fitted α (truth 0.2)", "fit rms vs measurement"], rows)]
+                         "then fitted with gonio.fit (α free): how noise, optics and coverage move the fitted parameter. "
+                         "MERL bins without data read as zero, so a campaign with holes pulls the fit toward a wider, "
+                         "dimmer lobe.</p>"),
+                ("table", ["campaign", "readings", "instrument time", "coverage (4D measure)", "fitted α (truth 0.2)",
+                           "fit rms vs measurement"], rows)]
 
     g.figure(p, "instrument", instrument_fig)
     g.figure(p, "coverage", coverage_fig)

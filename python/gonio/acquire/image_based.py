@@ -219,7 +219,7 @@ def photograph(bsdf, setup: str, rig: Rig, sensor: Sensor, rng: np.random.Genera
     p = cam + np.where(full, best_t, 0.0)[..., None] * centre
     wo_world = -centre
     bdict = _bsdf_dict(bsdf)
-    out = {"wi": [], "wo": [], "value": [], "sigma": [], "truth_pixel": []}
+    out = {"wi": [], "wo": [], "value": [], "sigma": [], "truth_pixel": [], "exposure": [], "saturated": []}
     total_time, prev_gamma = 0.0, 0.0
     intensity = D * D                      # irradiance 1 at the centre at normal incidence
     with tempfile.TemporaryDirectory(prefix="gonio-acquire-") as folder:
@@ -246,7 +246,7 @@ def photograph(bsdf, setup: str, rig: Rig, sensor: Sensor, rng: np.random.Genera
             for k, s in enumerate(shapes):
                 t, _, ok = s.hit(p + 1e-4 * normal, wi_world)
                 keep &= ~(ok & (which != k))
-            est, sig, _, taken, _ = sensor.read(img[keep], rng)
+            est, sig, t_used, taken, sat = sensor.read(img[keep], rng)
             scale = (dist[keep] ** 2 / (intensity * ci[keep]))[:, None]
             n_ = normal[keep]
             # local frame: z = n, x = any tangent (isotropic materials)
@@ -259,6 +259,8 @@ def photograph(bsdf, setup: str, rig: Rig, sensor: Sensor, rng: np.random.Genera
             out["value"].append(est * scale)
             out["sigma"].append(sig * scale)
             out["truth_pixel"].append(img[keep] * scale)
+            out["exposure"].append(t_used)
+            out["saturated"].append(sat)
             exposure_time = float(sensor.time(np.array([taken.max() if taken.size else 1]))[0])
             total_time += abs(g - prev_gamma) / rig.light_speed + rig.settle + exposure_time
             prev_gamma = g

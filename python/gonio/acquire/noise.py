@@ -43,6 +43,12 @@ class Sensor:
     def __post_init__(self):
         self.validate()
 
+    @classmethod
+    def camera_defaults(cls) -> dict:
+        """The image-based setups' camera: a pixel collects far less light than a reflectometer's
+        detector (seconds of exposure where the detector needs milliseconds) and reads out slower."""
+        return dict(exposure=2.0, sensitivity=2.0e4, readout=0.5)
+
     def validate(self):
         def pos(name, v, strict=True):
             if not (isinstance(v, (int, float, np.floating, np.integer)) and math.isfinite(v)) or (v <= 0 if strict else v < 0):

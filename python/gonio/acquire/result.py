@@ -117,6 +117,9 @@ def merl_from_grid(sched, values):
     # (microfacet models), and divide the node's cosines out again at MERL's nodes
     flat[sched.index, :3] = values * (sched.wi[:, 2] * sched.wo[:, 2])[:, None]
     flat[sched.index, 3] = 1.0          # the reach mask rides along as a fourth channel
+    # nodes with θh = 0 or θd = 0 were read at φd = 0 only: the value holds along φd
+    zero = (th_n == 0)[:, None] | (td_n == 0)[None, :]
+    g[zero] = g[zero][:, :1]
     have = g[..., 3] > 0
     g, _ = _grow_fill(g, have)
     g[..., 3] = have
@@ -155,6 +158,15 @@ def merl_from_scattered(wi, wo, values, weights=None, fill_radius: float = 2.0):
     state[ok & (dist <= fill_radius)] = EXTRAPOLATED
     state[have] = MEASURED
     return table, state
+
+
+def fmt_time(seconds: float) -> str:
+    """Instrument time for a person: seconds, minutes or hours."""
+    if seconds < 120:
+        return f"{seconds:.0f} s"
+    if seconds < 7200:
+        return f"{seconds / 60:.0f} min"
+    return f"{seconds / 3600:.1f} h"
 
 
 @dataclass
@@ -287,6 +299,5 @@ class Measurement:
         return fit(self.bsdf, model=model, **kw)
 
     def __repr__(self):
-        t = f"{self.time / 3600:.2f} h" if self.time >= 3600 else f"{self.time:.0f} s"
-        return (f"Measurement({self.setup}, {len(self.samples)} readings, {t}, output {self.output}"
+        return (f"Measurement({self.setup}, {len(self.samples)} readings, {fmt_time(self.time)}, output {self.output}"
                 + (f", {self.coverage!r}" if self.coverage is not None else "") + ")")

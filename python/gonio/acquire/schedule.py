@@ -9,7 +9,8 @@ kinds, as a gonio-reflectometer campaign is planned:
 - ``isotropic(n_theta_h, n_theta_d, n_phi_d)``: a tensor grid in Rusinkiewicz's
   (θh, θd, φd) (MERL's parameterization; θh square-root spaced as MERL's), φd in
   [0, π/2] by the symmetries of an isotropic BRDF (period π by reciprocity,
-  f(φd) = f(−φd) by isotropy); interpolated trilinearly onto MERL's grid;
+  f(φd) = f(−φd) by isotropy; where θh = 0 or θd = 0 only φd = 0 is measured);
+  interpolated trilinearly onto MERL's grid;
 - ``inplane(theta_i, theta_o)``: the classic in-plane scan (φo = π on the
   specular side, negative θo on the light's side);
 - ``from_directions(wi, wo)`` / ``from_angles(...)``: a user's list.
@@ -43,6 +44,7 @@ class Schedule:
     #: (θh nodes, θd nodes, φd nodes) of a tensor grid, else None
     grid: tuple | None = None
     #: for a tensor grid: flat grid index of each measured pair, and the mask of reachable nodes
+    #: (nodes with θh = 0 or θd = 0 are measured at φd = 0 only and copied along φd)
     index: np.ndarray | None = None
     reach: np.ndarray | None = None
     #: for full4d: the grid resolution n
@@ -152,11 +154,15 @@ def isotropic(n_theta_h: int = 24, n_theta_d: int = 24, n_phi_d: int = 12, theta
     TH, TD, PD = np.meshgrid(th, td, pd, indexing="ij")
     wi, wo = from_half_diff(TH, 0.0, TD, PD)
     reach = (wi[..., 2] > 1e-6) & (wo[..., 2] > 1e-6)
+    # where θh = 0 or θd = 0, φd only rotates the pair about the normal (or changes nothing):
+    # an isotropic BRDF has the same value, so only φd = 0 is measured there
+    redundant = (TH == 0) | (TD == 0)
+    redundant[..., 0] = False
     # order: θh outer, θd, then φd serpentine, as the arms would sweep
     idx = np.arange(TH.size).reshape(TH.shape)
     idx[:, 1::2, :] = idx[:, 1::2, ::-1]
     idx = idx.ravel()
-    idx = idx[reach.ravel()[idx]]
+    idx = idx[(reach & ~redundant).ravel()[idx]]
     s = Schedule(np.ascontiguousarray(wi.reshape(-1, 3)[idx]), np.ascontiguousarray(wo.reshape(-1, 3)[idx]), kind,
                  grid=(th, td, pd), index=idx, reach=reach)
     return s

@@ -31,12 +31,12 @@ INSTRUMENT = dict(detector_aperture=math.radians(0.5), source_divergence=math.ra
 
 #: campaign sizes per setup: isotropic/adaptive grid n (n × n × n/2), full4d resolution, image-based light count
 SIZES = {"gonio isotropic": (6, 10, 16, 24), "gonio adaptive": (6, 10, 16, 24), "gonio full4d": (4, 6, 8),
-         "sphere": (4, 8, 16, 32), "cylinders": (4, 8, 16, 32)}
+         "sphere": (8, 24, 72), "cylinders": (8, 24, 72)}
 
 
-def shared_truths() -> dict:
-    """The RGL files of ../shared/data/measured (empty when the folder is absent)."""
-    root = Path(__file__).resolve().parents[3].parent / "shared" / "data" / "measured"
+def shared_truths(folder=None) -> dict:
+    """The RGL files of `folder` (default: the project's ../shared/data/measured); empty when absent."""
+    root = Path(folder) if folder else Path(__file__).resolve().parents[3].parent / "shared" / "data" / "measured"
     if not root.is_dir():
         return {}
     return {p.name: os.fspath(p) for p in sorted(root.glob("*.bsdf"))}
@@ -58,14 +58,15 @@ def campaign(truth, setup: str, size: int, seed: int, rig=None):
 
 
 def run(truths: dict | None = None, setups=None, sizes: dict | None = None, seed: int = 0, pairs: int = 60_000,
-        rig: dict | None = None, progress: bool = False) -> list[dict]:
-    """Rows {truth, setup, size, readings, time_s, error, se, coverage} for every truth × setup × size."""
+        rig: dict | None = None, progress: bool = False, shared=None) -> list[dict]:
+    """Rows {truth, setup, size, readings, time_s, error, se, coverage} for every truth × setup × size.
+    Default truths: GROUND_TRUTHS and the RGL files of `shared_truths(shared)`."""
     from ..metric import validation_set
     from . import _as_bsdf
 
-    truths = dict(GROUND_TRUTHS if truths is None else truths)
-    if truths is GROUND_TRUTHS or truths == GROUND_TRUTHS:
-        truths.update(shared_truths())
+    if truths is None:
+        truths = dict(GROUND_TRUTHS)
+        truths.update(shared_truths(shared))
     sizes = dict(SIZES if sizes is None else sizes)
     setups = list(setups or sizes)
     jobs = [(t, s, n) for t in truths for s in setups for n in sizes[s]]
@@ -92,11 +93,13 @@ def run(truths: dict | None = None, setups=None, sizes: dict | None = None, seed
 
 def table(rows) -> str:
     """A Markdown table of the study's rows."""
-    lines = ["| ground truth | setup | size | readings | time (h) | dense error | ± | coverage (4D measure) |",
+    from .result import fmt_time
+
+    lines = ["| ground truth | setup | size | readings | instrument time | dense error | ± | coverage (4D measure) |",
              "|---|---|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
         cov = "" if r["coverage"] is None else f"{r['coverage']:.1%}"
-        lines.append(f"| {r['truth']} | {r['setup']} | {r['size']} | {r['readings']:,} | {r['time_s'] / 3600:.2f} | "
+        lines.append(f"| {r['truth']} | {r['setup']} | {r['size']} | {r['readings']:,} | {fmt_time(r['time_s'])} | "
                      f"{r['error']:.4g} | {r['se']:.1g} | {cov} |")
     return "\n".join(lines)
 
@@ -135,3 +138,29 @@ def plot(rows, out=None, size=(1100, 420)):
     if out:
         pb.save(fig, out)
     return fig
+
+
+def main(argv=None) -> int:
+    """`python -m gonio.acquire.study OUT_DIR [--quick]`: run the study, write study.md, study.json and study.png."""
+    import argparse
+    import json
+
+    from .._atomic import write_text
+
+    ap = argparse.ArgumentParser(prog="python -m gonio.acquire.study")
+    ap.add_argument("out", help="folder for study.md, study.json, study.png")
+    ap.add_argument("--resolution", type=int, default=96)
+    ap.add_argument("--spp", type=int, default=8)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--shared", help="folder of RGL .bsdf ground truths (default: ../shared/data/measured)")
+    a = ap.parse_args(argv)
+    os.makedirs(a.out, exist_ok=True)
+    rows = run(rig={"resolution": a.resolution, "spp": a.spp}, seed=a.seed, progress=True, shared=a.shared)
+    write_text(os.path.join(a.out, "study.json"), json.dumps(rows, indent=1))
+    write_text(os.path.join(a.out, "study.md"), table(rows) + "\n")
+    plot(rows, out=os.path.join(a.out, "study.png"), size=(1800, 700))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
