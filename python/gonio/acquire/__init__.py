@@ -129,7 +129,8 @@ def acquire(bsdf, setup: str = "gonio", schedule="isotropic", output: str = "mer
             bar = tqdm(total=len(sched), desc=f"acquire {setup}/{sched.kind}", unit="reading")
         s = instrument.measure(b, sched, optics, arms, sensor, rng, progress=bar.update if bar else None)
         total = float(s.time.sum()) + (float(pilot.time.sum()) if pilot is not None else 0.0)
-        info = {"schedule": sched.kind, "readings": len(s) + (len(pilot) if pilot is not None else 0)}
+        info = {"schedule": sched.kind, "readings": len(s) + (len(pilot) if pilot is not None else 0),
+                "time_moving": float(s.time_moving.sum()) + (float(pilot.time_moving.sum()) if pilot is not None else 0.0)}
         if pilot is not None:
             info["pilot"] = pilot
             info["theta_h_nodes"] = sched.grid[0]
@@ -155,10 +156,12 @@ def acquire(bsdf, setup: str = "gonio", schedule="isotropic", output: str = "mer
         px, total = image_based.photograph(b, setup, rig, sensor, rng, progress=bar.update if bar else None)
         n = len(px["wi"])
         s = Samples(wi=px["wi"], wo=px["wo"], value=px["value"], sigma=px["sigma"], truth=px["truth_pixel"],
-                    exposure=px["exposure"], saturated=px["saturated"].astype(bool), time=np.full(n, total / max(n, 1)))
+                    exposure=px["exposure"], saturated=px["saturated"].astype(bool), time=np.full(n, total / max(n, 1)),
+                    time_moving=np.full(n, px["time_moving"] / max(n, 1)))
         table, state = R.merl_from_scattered(s.wi, s.wo, s.value, fill_radius=fill_radius)
         meas = Measurement(R.load_merl_table(table), s, float(total), Coverage.of(state), "merl", table, setup,
-                           {"images": px["images"], "pixels_per_image": px["pixels_per_image"], "readings": n})
+                           {"images": px["images"], "pixels_per_image": px["pixels_per_image"], "readings": n,
+                            "time_moving": px["time_moving"]})
     if bar is not None:
         bar.close()
     if out is not None:

@@ -104,12 +104,9 @@ def run(args) -> int:
                 exposure=args.exposure, noise=not args.no_noise, lights=args.lights, resolution=args.resolution,
                 seed=args.seed, progress=not args.quiet and sys.stderr.isatty(), out=out)
     err, se = m.error(truth)
-    summary = {"setup": args.setup, "schedule": m.info.get("schedule", args.setup), "readings": int(m.info["readings"]),
-               "time_s": m.time, "dense_error": err, "dense_error_se": se, "output": out}
-    if m.coverage is not None:
-        c = m.coverage
-        summary["coverage"] = {"measured": c.measured, "extrapolated": c.extrapolated, "holes": c.holes,
-                               "measured_4d_measure": c.measured_measure}
+    summary = m.summary()
+    summary.update({"schedule": m.info.get("schedule", args.setup), "dense_error": err, "dense_error_se": se,
+                    "output": out})
     if args.fit:
         fm, ft = m.fit(args.fit, progress=False), None
         from ..fit import fit
@@ -121,7 +118,10 @@ def run(args) -> int:
         print(json.dumps(summary, indent=2, default=float))
         return 0
     print(f"gonio acquire: {args.setup} ({summary['schedule']}): {summary['readings']:,} readings, "
-          f"{fmt_time(m.time)} of instrument time")
+          f"{fmt_time(m.time)} of instrument time ({fmt_time(summary['time_moving_s'])} moving and settling, "
+          f"{fmt_time(summary['time_exposing_s'])} exposing and reading out)")
+    print(f"  detector     median σ/f {summary['median_relative_sigma']:.2%}, "
+          f"{summary['saturated_readings']:.1%} of the readings saturated even at the shortest exposure")
     if m.coverage is not None:
         print(f"  coverage     {m.coverage!r}")
     print(f"  dense error  {err:.4g} ± {se:.1g} (cosine-weighted RMS vs the ground truth)")

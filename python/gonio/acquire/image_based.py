@@ -220,7 +220,7 @@ def photograph(bsdf, setup: str, rig: Rig, sensor: Sensor, rng: np.random.Genera
     wo_world = -centre
     bdict = _bsdf_dict(bsdf)
     out = {"wi": [], "wo": [], "value": [], "sigma": [], "truth_pixel": [], "exposure": [], "saturated": []}
-    total_time, prev_gamma = 0.0, 0.0
+    total_time, moving, prev_gamma = 0.0, 0.0, 0.0
     intensity = D * D                      # irradiance 1 at the centre at normal incidence
     with tempfile.TemporaryDirectory(prefix="gonio-acquire-") as folder:
         shape_dicts = {f"shape{k}": s.scene(bdict, folder) for k, s in enumerate(shapes)}
@@ -262,11 +262,14 @@ def photograph(bsdf, setup: str, rig: Rig, sensor: Sensor, rng: np.random.Genera
             out["exposure"].append(t_used)
             out["saturated"].append(sat)
             exposure_time = float(sensor.time(np.array([taken.max() if taken.size else 1]))[0])
-            total_time += abs(g - prev_gamma) / rig.light_speed + rig.settle + exposure_time
+            move = abs(g - prev_gamma) / rig.light_speed + rig.settle
+            total_time += move + exposure_time
+            moving += move
             prev_gamma = g
             if progress is not None:
                 progress(1)
     res = {k: np.concatenate(v) if v else np.zeros((0, 3)) for k, v in out.items()}
     res["images"] = int(rig.lights)
     res["pixels_per_image"] = float(len(res["wi"]) / max(rig.lights, 1))
+    res["time_moving"] = moving
     return res, total_time

@@ -165,6 +165,7 @@ class Samples:
     exposure: np.ndarray      # (N, 3) exposure used per channel (s)
     saturated: np.ndarray     # (N, 3) even the shortest exposure saturated
     time: np.ndarray          # (N,) seconds spent on each reading (move, settle, exposures)
+    time_moving: np.ndarray = field(default=None, repr=False)   # (N,) of which moving and settling
     wi_actual: np.ndarray = field(default=None, repr=False)
     wo_actual: np.ndarray = field(default=None, repr=False)
 
@@ -193,9 +194,10 @@ def measure(bsdf, sched: S.Schedule, optics: Optics, arms: Arms, sensor: Sensor,
     signal = fbar * np.maximum(wi_a[:, 2], 0.0)[:, None]
     est, sig, t_used, taken, sat = sensor.read(signal, rng)
     cos_n = wi[:, 2][:, None]
-    t = arms.move_times(wi, wo) + sensor.time(taken)
+    moves = arms.move_times(wi, wo)
+    t = moves + sensor.time(taken)
     return Samples(wi=wi, wo=wo, value=est / cos_n, sigma=sig / cos_n, truth=fbar, exposure=t_used, saturated=sat,
-                   time=t, wi_actual=wi_a, wo_actual=wo_a)
+                   time=t, time_moving=moves, wi_actual=wi_a, wo_actual=wo_a)
 
 
 def adaptive(bsdf, optics: Optics, arms: Arms, sensor: Sensor, rng: np.random.Generator, n_theta_h: int = 24,

@@ -292,6 +292,22 @@ class Measurement:
         return {"bins": int(m.sum()), "median": float(np.median(rel)) if rel.size else float("nan"),
                 "p90": float(np.percentile(rel, 90)) if rel.size else float("nan")}
 
+    def summary(self) -> dict:
+        """What a campaign planner asks first: readings, time and where it goes, saturation, noise, coverage."""
+        s = self.samples
+        v = np.asarray(s.value, np.float64)
+        rel = np.asarray(s.sigma, np.float64) / np.maximum(np.abs(v), 1e-12)
+        out = {"setup": self.setup, "readings": int(self.info.get("readings", len(s))), "time_s": float(self.time),
+               "time_moving_s": float(self.info.get("time_moving", 0.0)),
+               "time_exposing_s": float(self.time - self.info.get("time_moving", 0.0)),
+               "saturated_readings": float(np.mean(np.any(s.saturated, axis=-1))) if len(s) else 0.0,
+               "median_relative_sigma": float(np.median(rel[v > 0])) if np.any(v > 0) else float("nan")}
+        if self.coverage is not None:
+            c = self.coverage
+            out["coverage"] = {"measured": c.measured, "extrapolated": c.extrapolated, "holes": c.holes,
+                               "measured_4d_measure": c.measured_measure}
+        return out
+
     def fit(self, model="roughconductor", **kw):
         """`gonio.fit` on the measured BSDF."""
         from ..fit import fit
