@@ -163,6 +163,7 @@ def test_time_model_of_the_arms():
     np.testing.assert_allclose(t, [2.0 + 0.5, 3.0 + 0.5, 3.0 + 0.5], rtol=1e-9)
     m = gonio.acquire({"type": "diffuse"}, schedule=(wi, wo), arms=arms, sensor=Sensor(exposure=0.2, readout=0.1, noise=False))
     assert m.time == pytest.approx(t.sum() + 3 * 0.3)
+    assert m.summary()["time_moving_s"] == pytest.approx(t.sum())
 
 
 def test_full4d_schedule_writes_a_tabulated_table():

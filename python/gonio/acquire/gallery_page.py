@@ -25,6 +25,7 @@ def page(g):
     from .. import _plotbase as pb
     from ..geometry import half_diff
     from . import acquire, study
+    from . import schedule as schedule_mod
     from .result import fmt_time
 
     p = g.page("acquisition", "Measuring a BRDF: the virtual gonio-reflectometer",
@@ -39,9 +40,10 @@ def page(g):
 
     def instrument_fig():
         plt = pb.mpl()
-        opts = dict(n_theta_h=16, n_theta_d=16, n_phi_d=8)
-        u = acquire(truth_d, schedule="isotropic", schedule_options=opts, seed=1)
-        a = acquire(truth_d, schedule="adaptive", schedule_options=opts, seed=1)
+        a = acquire(truth_d, schedule="adaptive", schedule_options=dict(n_theta_h=16, n_theta_d=16, n_phi_d=8), seed=1)
+        # the uniform grid gets at least as many readings as the adaptive one with its pilot scan
+        nh = next(n for n in range(16, 64) if len(schedule_mod.isotropic(n, 16, 8)) >= a.info["readings"])
+        u = acquire(truth_d, schedule="isotropic", schedule_options=dict(n_theta_h=nh, n_theta_d=16, n_phi_d=8), seed=1)
         w, h = g.size(1000, 360)
         fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(w / 100, h / 100), dpi=100)
         t = np.linspace(0, np.pi, 200)
@@ -76,14 +78,17 @@ def page(g):
         tb = gonio.load(truth_d)
         eu, su = u.error(tb, pairs=plan["pairs"])
         ea, sa = a.error(tb, pairs=plan["pairs"])
-        cap = (f"Left: the two arms and their cones. Right: a uniform and an NDF-driven schedule of {len(u.samples):,} "
-               f"readings each for gold, GGX α = 0.1 (instrument time {fmt_time(u.time)} and {fmt_time(a.time)}, "
-               f"the adaptive one including its {len(a.info['pilot'])}-reading pilot scan). Dense error against the truth: "
-               f"uniform {eu:.4f} ± {su:.1g}, adaptive {ea:.4f} ± {sa:.1g} ({eu / max(ea, 1e-12):.1f}× lower at equal count).")
+        cap = (f"Left: the two arms and their cones. Right: a uniform schedule of {u.info['readings']:,} readings and an "
+               f"NDF-driven one of {a.info['readings']:,} (its {len(a.info['pilot'])}-reading pilot scan included) for "
+               f"gold, GGX α = 0.1; instrument time {fmt_time(u.time)} and {fmt_time(a.time)}. Dense error against the "
+               f"truth: uniform {eu:.4f} ± {su:.1g}, adaptive {ea:.4f} ± {sa:.1g}, {eu / max(ea, 1e-12):.1f}× lower with "
+               f"no more readings.")
         return fig, cap
 
     def coverage_fig():
         plt = pb.mpl()
+        from matplotlib.colors import LogNorm
+
         runs = [("gonio, isotropic grid", lambda: acquire(truth_d, schedule="isotropic", seed=2,
                                                            schedule_options=dict(n_theta_h=16, n_theta_d=16, n_phi_d=8))),
                 ("gonio, in-plane scan", lambda: acquire(truth_d, schedule="inplane", seed=2)),
@@ -96,20 +101,25 @@ def page(g):
         rows = []
         for ax, (name, fn) in zip(axes, runs):
             m = fn()
-            mp = m.coverage.map_theta
+            mp = np.ma.masked_less_equal(m.coverage.map_theta, 0)    # (θh, θd) cells without a reading: grey
             th = (np.arange(90) / 90) ** 2 * 90
-            ax.pcolormesh(np.arange(91) * 1.0, th.tolist() + [90.0], mp, vmin=0, vmax=1, cmap="viridis", shading="flat")
-            ax.set_title(f"{name}\n{m.coverage.measured:.0%} of bins, {m.coverage.holes:.0%} holes", fontsize=7)
+            ax.set_facecolor("#d9d9d9")
+            im = ax.pcolormesh(np.arange(91) * 1.0, th.tolist() + [90.0], mp, cmap="viridis", shading="flat",
+                               norm=LogNorm(vmin=1 / 180, vmax=1))
+            ax.set_title(f"{name}\n{m.coverage.measured:.1%} of bins, {m.coverage.holes:.0%} holes", fontsize=7)
             ax.set_xlabel("θd (°)", fontsize=7)
             ax.tick_params(labelsize=6)
             rows.append((name, m))
         axes[0].set_ylabel("θh (°)", fontsize=7)
         fig.tight_layout()
-        cap = ("Coverage of MERL's (θh, θd) domain: the fraction of φd bins holding readings (yellow: all, dark: none; "
-               "white: below the horizon). " + "; ".join(
-                   f"{E(n)}: {len(m.samples):,} readings, {fmt_time(m.time)}, {m.coverage.measured_measure:.0%} of the "
-                   f"4D measure" for n, m in rows) + ". The in-plane scan reaches only φd = 90° and its neighbours: "
-               "the hole map is what a campaign must fill.")
+        cb = fig.colorbar(im, ax=list(axes), fraction=0.02, pad=0.01)
+        cb.ax.tick_params(labelsize=6)
+        cap = ("Coverage of MERL's (θh, θd) domain: the fraction of the φd bins holding readings, on a log scale "
+               "(yellow: all 180, dark: one; grey: none, a hole). " + "; ".join(
+                   f"{E(n)}: {len(m.samples):,} readings, {fmt_time(m.time)}, {m.coverage.measured_measure:.1%} of the "
+                   f"4D measure" for n, m in rows) + ". The in-plane scan reaches one φd per (θh, θd); each light "
+               "position of the image-based setups gives one θd column (θd ≈ half the light-camera angle), its pixels "
+               "the θh and φd along it: the hole map is what a campaign must fill.")
         return fig, cap
 
     def study_fig():
