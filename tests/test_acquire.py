@@ -114,6 +114,17 @@ def test_finite_optics_blur_a_narrow_ggx_lobe_as_brute_force_quadrature_does():
     np.testing.assert_allclose(m.samples.value[:, 0], ref, rtol=0.02)
 
 
+def test_readings_whose_cones_cross_the_horizon_are_skipped_and_reported():
+    a = math.radians(5)
+    m = gonio.acquire({"type": "diffuse"}, detector_aperture=a, noise=False,
+                      schedule_options=dict(n_theta_h=8, n_theta_d=8, n_phi_d=4))
+    full = S.isotropic(8, 8, 4)
+    expected = int(np.sum(full.wo[:, 2] <= math.sin(a)))
+    assert expected > 0 and m.summary()["dropped_at_horizon"] == expected
+    assert len(m.samples) == len(full) - expected and np.all(m.samples.wo[:, 2] > math.sin(a))
+    assert m.coverage.holes == 0      # the skipped nodes are filled from their neighbours
+
+
 def test_positioning_error_is_gaussian_per_arm():
     sig = math.radians(0.5)
     wi, wo = _pairs(20000, 4, max_deg=60)
@@ -209,6 +220,8 @@ def test_measurement_feeds_the_fitter():
     (lambda: gonio.acquire({"type": "diffuse"}, detector_aperture=math.radians(60)), ("detector_aperture", "impossible")),
     (lambda: gonio.acquire({"type": "diffuse"}, source_divergence=-0.1), ("source_divergence", "≥ 0")),
     (lambda: gonio.acquire({"type": "diffuse"}, detector_aperture=float("nan")), ("detector_aperture",)),
+    (lambda: gonio.acquire({"type": "diffuse"}, schedule=([[0.995, 0, 0.1]], [[0, 0, 1]]),
+                           source_divergence=math.radians(10)), ("source_divergence", "crossing the horizon")),
     (lambda: gonio.acquire({"type": "diffuse"}, schedule="spiral"), ("unknown kind 'spiral'",)),
     (lambda: gonio.acquire({"type": "diffuse"}, output="tabulated"), ("full4d",)),
     (lambda: gonio.acquire({"type": "diffuse"}, exposur=1), ("unknown keyword", "exposur")),

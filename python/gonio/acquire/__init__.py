@@ -122,6 +122,18 @@ def acquire(bsdf, setup: str = "gonio", schedule="isotropic", output: str = "mer
             sched, pilot = instrument.adaptive(b, optics, arms, sensor, rng, **opts)
         else:
             sched = _S.make(schedule, **opts) if isinstance(schedule, str) else _S.make(schedule)
+        clear = optics.clears_horizon(sched.wi, sched.wo)
+        dropped = int((~clear).sum())
+        if dropped == len(sched):
+            raise ValueError(f"optics: every scheduled reading has a cone crossing the horizon (detector_aperture "
+                             f"{math.degrees(optics.detector_aperture):.2f}°, source_divergence "
+                             f"{math.degrees(optics.source_divergence):.2f}°): nothing can be measured")
+        if dropped and output == "tabulated":
+            raise ValueError(f"optics: {dropped} readings of the full4d grid have a cone crossing the horizon; a "
+                             f"tabulated table needs every bin: narrow detector_aperture / source_divergence or use "
+                             f"output='merl'")
+        if dropped:
+            sched = sched.subset(clear)
         if output == "tabulated" and sched.n is None:
             raise ValueError("acquire: output 'tabulated' needs the 'full4d' schedule (its bins are the table's)")
         if progress:
@@ -130,6 +142,7 @@ def acquire(bsdf, setup: str = "gonio", schedule="isotropic", output: str = "mer
         s = instrument.measure(b, sched, optics, arms, sensor, rng, progress=bar.update if bar else None)
         total = float(s.time.sum()) + (float(pilot.time.sum()) if pilot is not None else 0.0)
         info = {"schedule": sched.kind, "readings": len(s) + (len(pilot) if pilot is not None else 0),
+                "dropped_at_horizon": dropped,
                 "time_moving": float(s.time_moving.sum()) + (float(pilot.time_moving.sum()) if pilot is not None else 0.0)}
         if pilot is not None:
             info["pilot"] = pilot

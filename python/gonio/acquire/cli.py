@@ -120,6 +120,8 @@ def run(args) -> int:
     print(f"gonio acquire: {args.setup} ({summary['schedule']}): {summary['readings']:,} readings, "
           f"{fmt_time(m.time)} of instrument time ({fmt_time(summary['time_moving_s'])} moving and settling, "
           f"{fmt_time(summary['time_exposing_s'])} exposing and reading out)")
+    if summary["dropped_at_horizon"]:
+        print(f"  optics       {summary['dropped_at_horizon']:,} scheduled readings skipped: their cones cross the horizon")
     print(f"  detector     median σ/f {summary['median_relative_sigma']:.2%}, "
           f"{summary['saturated_readings']:.1%} of the readings saturated even at the shortest exposure")
     if m.coverage is not None:

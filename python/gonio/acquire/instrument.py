@@ -57,6 +57,11 @@ class Optics:
     def is_point(self) -> bool:
         return self.detector_aperture == 0 and self.source_divergence == 0
 
+    def clears_horizon(self, wi, wo) -> np.ndarray:
+        """(N,) whether both cones stay above the sample's plane (a cone of half-angle a about w does when
+        cos θ > sin a); a detector whose cone crosses it would see past the sample."""
+        return (wi[:, 2] > math.sin(self.source_divergence)) & (wo[:, 2] > math.sin(self.detector_aperture))
+
 
 @dataclass
 class Arms:

@@ -297,7 +297,8 @@ class Measurement:
         s = self.samples
         v = np.asarray(s.value, np.float64)
         rel = np.asarray(s.sigma, np.float64) / np.maximum(np.abs(v), 1e-12)
-        out = {"setup": self.setup, "readings": int(self.info.get("readings", len(s))), "time_s": float(self.time),
+        out = {"setup": self.setup, "readings": int(self.info.get("readings", len(s))),
+               "dropped_at_horizon": int(self.info.get("dropped_at_horizon", 0)), "time_s": float(self.time),
                "time_moving_s": float(self.info.get("time_moving", 0.0)),
                "time_exposing_s": float(self.time - self.info.get("time_moving", 0.0)),
                "saturated_readings": float(np.mean(np.any(s.saturated, axis=-1))) if len(s) else 0.0,

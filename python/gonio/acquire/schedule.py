@@ -54,6 +54,14 @@ class Schedule:
     def __len__(self) -> int:
         return int(self.wi.shape[0])
 
+    def subset(self, keep) -> "Schedule":
+        """The readings where `keep` (N,) is true, in order (a tensor grid keeps its nodes: the others become
+        unreached)."""
+        keep = np.asarray(keep, dtype=bool)
+        return Schedule(self.wi[keep], self.wo[keep], self.kind, grid=self.grid,
+                        index=None if self.index is None else self.index[keep], reach=self.reach, n=self.n,
+                        info=dict(self.info))
+
     def __repr__(self):
         return f"Schedule({self.kind}, {len(self)} pairs)"
 

@@ -31,7 +31,7 @@ INSTRUMENT = dict(detector_aperture=math.radians(0.5), source_divergence=math.ra
 
 #: campaign sizes per setup: isotropic/adaptive grid n (n × n × n/2), full4d resolution, image-based light count
 SIZES = {"gonio isotropic": (6, 10, 16, 24), "gonio adaptive": (6, 10, 16, 24), "gonio full4d": (4, 6, 8),
-         "sphere": (8, 24, 72), "cylinders": (8, 24, 72)}
+         "sphere": (8, 24, 48), "cylinders": (8, 24, 48)}
 
 
 def shared_truths(folder=None) -> dict:
@@ -58,9 +58,10 @@ def campaign(truth, setup: str, size: int, seed: int, rig=None):
 
 
 def run(truths: dict | None = None, setups=None, sizes: dict | None = None, seed: int = 0, pairs: int = 60_000,
-        rig: dict | None = None, progress: bool = False, shared=None) -> list[dict]:
+        rig: dict | None = None, progress: bool = False, shared=None, on_row=None) -> list[dict]:
     """Rows {truth, setup, size, readings, time_s, error, se, coverage} for every truth × setup × size.
-    Default truths: GROUND_TRUTHS and the RGL files of `shared_truths(shared)`."""
+    Default truths: GROUND_TRUTHS and the RGL files of `shared_truths(shared)`. on_row(row) is called
+    as each campaign ends (e.g. to save partial results)."""
     from ..metric import validation_set
     from . import _as_bsdf
 
@@ -84,6 +85,8 @@ def run(truths: dict | None = None, setups=None, sizes: dict | None = None, seed
         rows.append({"truth": tname, "setup": setup, "size": n, "readings": int(m.info["readings"]), "time_s": m.time,
                      "error": e, "se": se,
                      "coverage": None if m.coverage is None else m.coverage.measured_measure})
+        if on_row is not None:
+            on_row(rows[-1])
         if bar is not None:
             bar.update(1)
     if bar is not None:
@@ -141,7 +144,8 @@ def plot(rows, out=None, size=(1100, 420)):
 
 
 def main(argv=None) -> int:
-    """`python -m gonio.acquire.study OUT_DIR [--quick]`: run the study, write study.md, study.json and study.png."""
+    """`python -m gonio.acquire.study OUT_DIR`: run the study, write study.md, study.json and study.png
+    (rows also go to study.partial.jsonl as they come, removed at the end)."""
     import argparse
     import json
 
@@ -149,13 +153,20 @@ def main(argv=None) -> int:
 
     ap = argparse.ArgumentParser(prog="python -m gonio.acquire.study")
     ap.add_argument("out", help="folder for study.md, study.json, study.png")
-    ap.add_argument("--resolution", type=int, default=96)
-    ap.add_argument("--spp", type=int, default=8)
+    ap.add_argument("--resolution", type=int, default=64, help="image width of the image-based setups")
+    ap.add_argument("--spp", type=int, default=4)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--shared", help="folder of RGL .bsdf ground truths (default: ../shared/data/measured)")
     a = ap.parse_args(argv)
     os.makedirs(a.out, exist_ok=True)
-    rows = run(rig={"resolution": a.resolution, "spp": a.spp}, seed=a.seed, progress=True, shared=a.shared)
+    partial = os.path.join(a.out, "study.partial.jsonl")
+    with open(partial, "w") as fh:
+        def save(row):
+            fh.write(json.dumps(row) + "\n")
+            fh.flush()
+        rows = run(rig={"resolution": a.resolution, "spp": a.spp}, seed=a.seed, progress=True, shared=a.shared,
+                   on_row=save)
+    os.unlink(partial)
     write_text(os.path.join(a.out, "study.json"), json.dumps(rows, indent=1))
     write_text(os.path.join(a.out, "study.md"), table(rows) + "\n")
     plot(rows, out=os.path.join(a.out, "study.png"), size=(1800, 700))
