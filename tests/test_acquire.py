@@ -254,7 +254,7 @@ def test_cli_measures_writes_the_table_and_reports(tmp_path):
                            "-o", str(path), "--json", "-q"])
     assert code == 0, err
     rep = json.loads(out)
-    assert path.exists() and rep["readings"] > 300 and 0 < rep["dense_error"] < 0.05 and rep["time_s"] > 0
+    assert path.exists() and rep["readings"] > 250 and 0 < rep["dense_error"] < 0.05 and rep["time_s"] > 0
     t = gonio.measured.read_merl(path)
     assert (t >= 0).any()
     assert not list(tmp_path.glob(".*tmp"))

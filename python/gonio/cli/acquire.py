@@ -15,6 +15,8 @@ import math
 import os
 import sys
 
+from . import UserError
+
 
 def add_parser(sub):
     p = sub.add_parser("acquire", help="simulate a measurement: gonio-reflectometer, sphere or cylinders")
@@ -55,9 +57,8 @@ def _truth(arg):
 
 
 def run(args) -> int:
-    from ..cli import UserError
-    from . import acquire
-    from .result import fmt_time
+    from ..acquire import acquire
+    from ..acquire.result import fmt_time
 
     opts = {}
     if args.size:
