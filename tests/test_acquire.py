@@ -226,6 +226,8 @@ def test_measurement_feeds_the_fitter():
     (lambda: gonio.acquire({"type": "diffuse"}, output="tabulated"), ("full4d",)),
     (lambda: gonio.acquire({"type": "diffuse"}, exposur=1), ("unknown keyword", "exposur")),
     (lambda: gonio.acquire({"type": "diffuse"}, setup="sphere", lights=0), ("lights",)),
+    (lambda: gonio.acquire({"type": "diffuse"}, setup="sphere", schedule="full4d"), ("no arm schedule",)),
+    (lambda: gonio.acquire({"type": "diffuse"}, setup="sphere", output="tabulated"), ("output must be 'merl'",)),
 ])
 def test_bad_input_names_the_parameter(call, words):
     with pytest.raises((ValueError, TypeError)) as e:

@@ -159,7 +159,7 @@ def acquire(bsdf, setup: str = "gonio", schedule="isotropic", output: str = "mer
     else:
         if output != "merl":
             raise ValueError(f"acquire: the {setup} setup bins its pixels into a MERL table: output must be 'merl'")
-        if schedule not in ("isotropic", None):
+        if schedule is not None and not (isinstance(schedule, str) and schedule == "isotropic"):
             raise ValueError(f"acquire: the {setup} setup has no arm schedule (its light positions are rig.lights)")
         from . import image_based
 

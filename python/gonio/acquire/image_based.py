@@ -34,6 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .instrument import _frame
 from .noise import Sensor
 
 
@@ -250,7 +251,6 @@ def photograph(bsdf, setup: str, rig: Rig, sensor: Sensor, rng: np.random.Genera
             scale = (dist[keep] ** 2 / (intensity * ci[keep]))[:, None]
             n_ = normal[keep]
             # local frame: z = n, x = any tangent (isotropic materials)
-            from .instrument import _frame
             s_, t_ = _frame(n_)
             def loc(v):
                 return np.stack([np.sum(v * s_, -1), np.sum(v * t_, -1), np.sum(v * n_, -1)], -1)
