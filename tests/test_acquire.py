@@ -125,6 +125,18 @@ def test_readings_whose_cones_cross_the_horizon_are_skipped_and_reported():
     assert m.coverage.holes == 0      # the skipped nodes are filled from their neighbours
 
 
+def test_scattered_readings_leave_holes_unless_told_to_fill_them():
+    b = gonio.load(GGX)
+    m = gonio.acquire(b, schedule="inplane", noise=False)
+    assert m.coverage.holes > 0.9 and m.coverage.measured < 0.01      # an in-plane scan sees a sliver of MERL's domain
+    f = gonio.acquire(b, schedule="inplane", noise=False, fill_radius=None)
+    assert f.coverage.holes == 0 and f.coverage.measured == m.coverage.measured
+    assert np.all(f.table[f.coverage.state != 0] >= 0)
+    # where both measured, the same bins hold the same values
+    both = m.coverage.state == 1
+    np.testing.assert_allclose(f.table[both], m.table[both], rtol=1e-6)
+
+
 def test_positioning_error_is_gaussian_per_arm():
     sig = math.radians(0.5)
     wi, wo = _pairs(20000, 4, max_deg=60)

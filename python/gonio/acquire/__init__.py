@@ -71,7 +71,7 @@ def _dc(cls, given, kw, names):
 
 
 def acquire(bsdf, setup: str = "gonio", schedule="isotropic", output: str = "merl", *, optics=None, arms=None,
-            sensor=None, rig=None, fill_radius: float = 2.0, seed: int = 0, progress: bool = False, out=None,
+            sensor=None, rig=None, fill_radius: float | None = 2.0, seed: int = 0, progress: bool = False, out=None,
             schedule_options: dict | None = None, **kw) -> Measurement:
     """Measure `bsdf` (a dictionary, a measured file or a BSDF) with a virtual instrument.
 
@@ -84,8 +84,9 @@ def acquire(bsdf, setup: str = "gonio", schedule="isotropic", output: str = "mer
     their fields may also be given as keywords (detector_aperture,
     source_divergence, optics_samples, arm_speed, settle, positioning_error,
     exposure, sensitivity, read_noise, full_well, gain, bits, bracket_factor,
-    brackets, readout, noise, resolution, spp, lights, ...). out: also write the
-    table there. Every random draw comes from `seed`.
+    brackets, readout, noise, resolution, spp, lights, ...). fill_radius: scattered
+    readings fill empty MERL bins this many steps away (None: all of them, no holes).
+    out: also write the table there. Every random draw comes from `seed`.
     """
     if setup not in SETUPS:
         raise ValueError(f"acquire: unknown setup '{setup}' (one of {', '.join(SETUPS)})")

@@ -136,8 +136,9 @@ def merl_from_grid(sched, values):
     return table, state
 
 
-def merl_from_scattered(wi, wo, values, weights=None, fill_radius: float = 2.0):
-    """MERL table and bin states from scattered readings: per-bin means, mirrored in φd, holes filled nearby."""
+def merl_from_scattered(wi, wo, values, weights=None, fill_radius: float | None = 2.0):
+    """MERL table and bin states from scattered readings: per-bin means, mirrored in φd, holes filled nearby
+    (`fill_radius` steps; None: every empty bin from its nearest filled one)."""
     ih, idd, ip = merl_index(wi, wo)
     w = np.ones(len(ih)) if weights is None else np.asarray(weights, dtype=np.float64)
     # the mirror of bin k (φd = kπ/180) is π − φd: bin (180 − k) mod 180
@@ -151,7 +152,15 @@ def merl_from_scattered(wi, wo, values, weights=None, fill_radius: float = 2.0):
     mean = np.where(wsum[:, None] > 0, acc / np.where(wsum > 0, wsum, 1)[:, None], 0.0).reshape(MERL_SHAPE + (3,))
     ok = merl_horizon()
     have &= ok
-    table, dist = _grow_fill(np.maximum(mean, 0.0), have, steps=int(fill_radius))
+    if fill_radius is None:
+        # every bin takes its nearest filled bin's value (Euclidean in bin indices): no holes, only extrapolation
+        from scipy.ndimage import distance_transform_edt
+
+        dist, idx = distance_transform_edt(~have, return_indices=True)
+        table = np.maximum(mean, 0.0)[tuple(idx)]
+        fill_radius = np.inf
+    else:
+        table, dist = _grow_fill(np.maximum(mean, 0.0), have, steps=int(fill_radius))
     table = np.where(np.isfinite(dist)[..., None] & ok[..., None], table, -1.0)
     state = np.full(MERL_SHAPE, BELOW, np.uint8)
     state[ok] = HOLE
