@@ -264,7 +264,8 @@ def test_building_folder_whole_or_nothing(tmp_path):
 def test_demo_on_a_full_disk_leaves_nothing(tmp_path, monkeypatch):
     """The issue: 4 HTML pages and an empty img/ were left. Now the gallery is
     built aside; the first picture that cannot be written stops it."""
-    from gonio import _gallery, demo
+    from gonio.gallery import core as _gallery
+    from gonio.gallery import demo
 
     calls = []
 

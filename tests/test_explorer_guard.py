@@ -21,7 +21,7 @@ httpx = pytest.importorskip("httpx")
 import gonio  # noqa: E402
 from gonio.explorer import Limits, create_app  # noqa: E402
 from gonio.explorer import serve  # noqa: E402
-from gonio.explorer.command import allowed_hosts  # noqa: E402
+from gonio.cli.explore import allowed_hosts  # noqa: E402
 from gonio.explorer.work import BASE_COST, BsdfCache, cost_of  # noqa: E402
 
 

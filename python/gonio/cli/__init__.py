@@ -11,16 +11,9 @@ import importlib
 import json
 import sys
 
-# (name, module, one-line help). A module is imported only when its command runs.
-COMMANDS = [
-    ("demo", "gonio.demo", "the lecture's facts and models, measured by gonio"),
-    ("plot", "gonio.plot_cli", "draw lobes, slices, albedo, Fresnel curves or appearance panels"),
-    ("models", "gonio.cli", "list the models and their parameter declarations"),
-    ("fit", "gonio.fit_cli", "fit analytic models to measured BRDF files"),
-    ("render", "gonio.render", "render a Mitsuba 3 scene to EXR or PNG"),
-    ("check", "gonio.cli_check", "verify a BSDF: reciprocity, energy, chi-square sampling, white furnace"),
-    ("explore", "gonio.explorer.command", "every BSDF live in the browser (a local web app)"),
-]
+# The subcommands in the order `gonio --help` lists them: modules of this package,
+# except `models`, defined here.
+COMMANDS = ("demo", "plot", "models", "fit", "render", "check", "explore", "acquire")
 
 
 def add_parser(sub):
@@ -61,12 +54,9 @@ def _one_line(e: BaseException) -> str:
 def _build_parser():
     parser = argparse.ArgumentParser(prog="gonio", description="gonio: a virtual gonio-reflectometer")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    modules = {}
-    for name, modname, _help in COMMANDS:
-        mod = importlib.import_module(modname)
-        p = mod.add_parser(sub)
-        modules[name] = mod
-        p.set_defaults(_module=mod)
+    for name in COMMANDS:
+        mod = sys.modules[__name__] if name == "models" else importlib.import_module(f"{__name__}.{name}")
+        mod.add_parser(sub).set_defaults(_module=mod)
     return parser
 
 
@@ -98,11 +88,3 @@ def main(argv=None) -> int:
         # one line, no traceback; the status of a process a SIGINT ended (128 + 2)
         print(f"{name}: interrupted", file=sys.stderr)
         return 130
-
-
-if __name__ == "__main__":
-    # `python -m gonio.cli`: run the imported module's main, so that its UserError is
-    # the class the commands raise (this file as __main__ would define a second one)
-    from gonio.cli import main as _main
-
-    sys.exit(_main())

@@ -9,8 +9,8 @@ import os
 import traceback
 from dataclasses import dataclass, field
 
-from . import _plotbase as pb
-from ._atomic import write_text
+from .. import _plotbase as pb
+from .._atomic import write_text
 
 
 class Missing(Exception):

@@ -25,7 +25,7 @@ def add_parser(sub):
 
 
 def run(args) -> int:
-    from ..cli import UserError
+    from . import UserError
 
     try:
         import fastapi  # noqa: F401
@@ -33,9 +33,9 @@ def run(args) -> int:
     except ImportError as e:
         raise UserError(f"the explorer needs FastAPI and uvicorn ({e.name} is missing): pip install fastapi uvicorn") from None
 
-    from . import serve
-    from .app import create_app
-    from .limits import Limits
+    from ..explorer import serve
+    from ..explorer.app import create_app
+    from ..explorer.limits import Limits
 
     if not 0 <= args.port <= 65535:
         raise ValueError(f"--port must be in [0, 65535], got {args.port}")
@@ -80,7 +80,7 @@ def allowed_hosts(host: str, extra) -> list[str]:
     """The Host names a server bound to `host` answers to: the loopback names,
     the bound address itself (unless a wildcard), this machine's name when
     it is reachable from others, and `extra` (--allow-host)."""
-    from .app import LOOPBACK_NAMES
+    from ..explorer.app import LOOPBACK_NAMES
 
     names = list(LOOPBACK_NAMES)
     if host not in LOOPBACK_HOSTS:
@@ -90,7 +90,7 @@ def allowed_hosts(host: str, extra) -> list[str]:
     for n in extra:
         n = n.strip().lower()
         if not n or any(c in n for c in "/ @"):
-            from ..cli import UserError
+            from . import UserError
 
             raise UserError(f"--allow-host {n!r}: give a host name or address, such as myhost.local or 192.168.1.20")
         names.append(f"[{n}]" if ":" in n and not n.startswith("[") else n)
