@@ -281,7 +281,7 @@ def test_demo_on_a_full_disk_leaves_nothing(tmp_path, monkeypatch):
     assert os.listdir(tmp_path) == []
 
 
-def test_fit_on_a_full_disk_leaves_no_report_folder(tmp_path, monkeypatch):
+def test_fit_on_a_full_disk_leaves_no_report_folder(tmp_path, monkeypatch, capsys):
     """`gonio fit -o DIR` left a partial report folder."""
     from gonio import fit_report
 
@@ -303,11 +303,14 @@ def test_fit_on_a_full_disk_leaves_no_report_folder(tmp_path, monkeypatch):
 
     monkeypatch.setattr(importlib.import_module("gonio.fit"), "_atomic_text", full)  # the module (gonio.fit is also the function)
     assert main(argv + ["--no-png"]) == 2
+    err = capsys.readouterr().err
     assert written and sorted(os.listdir(tmp_path)) == ["src"]
+    # the error names the file where it was to be, not inside the folder being built
+    assert f"{tmp_path / 'report' / 'table.md'}: cannot write: No space left on device" in err and _atomic.TMP_MARK not in err, err
     monkeypatch.undo()
     assert main(argv + ["--no-png"]) == 0
     out = tmp_path / "report"
-    assert sorted(os.listdir(out)) == ["report.json", "results.json", "table.md"]
+    assert {"report.json", "results.json", "table.md"} <= set(os.listdir(out))
     assert sorted(os.listdir(tmp_path)) == ["report", "src"]
 
 

@@ -172,7 +172,14 @@ def building_folder(path) -> Iterator[str]:
         except OSError as e:
             raise named_error(e, path, f"cannot create a folder in '{parent}'") from None
     try:
-        yield tmp
+        try:
+            yield tmp
+        except OSError as e:
+            # a file being built is named where it was to be, not in the temporary folder
+            name = os.fspath(e.filename) if e.filename is not None else ""
+            if name == tmp or name.startswith(tmp + os.sep):
+                raise OSError(e.errno, e.strerror or str(e), os.path.join(path, os.path.relpath(name, tmp))) from None
+            raise
         _move_into(tmp, path)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
