@@ -27,7 +27,7 @@ REPO = HERE.parent
 
 
 def llvm_path():
-    """Debian's libLLVM-19, which Mitsuba's llvm variants need (DESIGN.md)."""
+    """Debian's libLLVM-19: Mitsuba 3.9's llvm variants abort with the default LLVM 15 ('Cannot select ... fmaximum')."""
     for p in ("/usr/lib/x86_64-linux-gnu/libLLVM-19.so", "/usr/lib/llvm-19/lib/libLLVM-19.so", "/usr/lib/llvm-19/lib/libLLVM.so.1"):
         if os.path.exists(p):
             return p
@@ -260,6 +260,7 @@ def main():
     for s, mib in peak.items():
         lines.append(f"| {s} | {mib:.0f} |")
     lines.append("")
+    lines += CODE_NOTES
     if args.skip_render:
         # Keep an earlier renderer section.
         old = Path(args.out).read_text() if Path(args.out).exists() else ""
@@ -389,6 +390,24 @@ PROFILE_NOTES = [
     "- diffuse reads 24 B and writes 12 B per pair; Mitsuba's kernel reads only the two z components, "
     "so it moves 20 B or less.",
     "- measured: gathers from the warp and RGB tables (about 50 per eval, 150 per sample).",
+]
+
+
+CODE_NOTES = [
+    "## Notes from the code (measured once when the code was written, not by this run; machine not recorded)",
+    "",
+    "Figures that explain a design choice in the source; a comment there points here.",
+    "",
+    "- `batch.rs`, the store fence after streaming stores: waiting for the task's ordinary stores to drain as "
+    "well cost 10–20% of a 2^20-pair diffuse eval call, so the fence runs only after streaming stores.",
+    "- `batch.rs`, prefetching four chunks ahead (roughconductor eval, 2^20 pairs, one thread): outputs kept "
+    "in cache gave +17%, inputs +11%, prefetching the output lines for ownership +6%.",
+    "- `python/gonio/_bsdf.py`, `BSDF.eval`'s fast path: the general path's input checks cost 5× the kernel "
+    "at 2^10 pairs, so (N, 3) float32 arrays in C or Fortran order skip them.",
+    "- `bsdf/chunk_constants.rs`: remaking a model's chunk constants (microfacet and Fresnel constants, lobe "
+    "weights) for every 64-pair chunk cost 7–10% of a call (scalar divisions, copies through memcpy or stalled "
+    "on store forwarding); they are made once at load.",
+    "",
 ]
 
 

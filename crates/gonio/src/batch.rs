@@ -130,8 +130,8 @@ fn for_lane_runs<S: Default>(n: usize, stream: bool, f: impl Fn(&mut S, usize, u
             s += len;
         }
         // Streaming stores land before the task reports done. Only after them:
-        // an sfence also waits for the task's ordinary stores to drain, which
-        // cost 10-20 % of a 2^20-pair diffuse call.
+        // an sfence also waits for the task's ordinary stores to drain (what
+        // that cost: BENCHMARKS.md, "Notes from the code").
         if stream {
             transpose::store_fence();
         }
@@ -201,9 +201,8 @@ fn prefetch_ahead<T>(rows: &[T], s: usize) {
 
 /// Lines `LANES` items long, four chunks ahead of item `s` of the `len`
 /// items at `p`: for reading, or (`WRITE`) for ownership, so that the
-/// chunk's stores do not each wait for their line's read (measured on
-/// roughconductor eval at 2^20 pairs, one thread: outputs kept in cache
-/// gave +17 %, inputs +11 %; prefetching the outputs' lines +6 %).
+/// chunk's stores do not each wait for their line's read (the gains:
+/// BENCHMARKS.md, "Notes from the code").
 #[inline(always)]
 fn prefetch_rows<T, const WRITE: bool>(p: *const T, len: usize, s: usize) {
     #[cfg(target_arch = "x86_64")]

@@ -1,4 +1,4 @@
-//! Colour: linear Rec.709 RGB in three f32 channels (DESIGN.md).
+//! Colour: linear Rec.709 RGB in three f32 channels (docs/conventions.md).
 
 pub type Rgb = glam::Vec3;
 

@@ -1,7 +1,7 @@
 //! Local shading frames, spherical coordinates, half/difference angles,
 //! reflection and refraction.
 //!
-//! Convention (DESIGN.md): in the local frame `z` is the normal N, `x` the
+//! Convention (docs/conventions.md): in the local frame `z` is the normal N, `x` the
 //! tangent U and `y` the bitangent V = N × U. Directions point away from the
 //! surface and are unit length.
 

@@ -1,6 +1,6 @@
 //! Named materials: dielectric IORs (Hecht, ~589 nm; the names Mitsuba 3 uses),
 //! conductors' complex IOR in linear Rec.709 RGB, and the lecture's diffuse
-//! albedo presets. Source: DESIGN.md's reference facts.
+//! albedo presets. Sources: docs/conventions.md, "Reference data".
 
 use crate::color::Rgb;
 
@@ -45,7 +45,7 @@ pub struct Metal {
     pub k: [f32; 3],
 }
 
-/// Values to f32 precision (DESIGN.md's table rounds them to 4 decimals); the
+/// Values to f32 precision (tables that quote them usually round to 4 decimals); the
 /// same RGB reduction of the Palik/Luxpop spectra that Mitsuba 3's RGB variants load.
 pub const METALS: &[Metal] = &[
     Metal { name: "Au", description: "gold", eta: [0.143036, 0.375307, 1.442045], k: [3.982997, 2.385556, 1.603359] },

@@ -1,8 +1,8 @@
 //! What a model's chunk kernels share across a chunk (microfacet and Fresnel
 //! constants, lobe weights), made once at load where nothing is textured.
-//! Remade for every 64-pair chunk they cost 7–10 % of a call (scalar
-//! divisions, and copies that went through memcpy or stalled on store
-//! forwarding), so kernels get them by reference.
+//! Remade for every 64-pair chunk they cost scalar divisions and copies that
+//! go through memcpy or stall on store forwarding (how much: BENCHMARKS.md,
+//! "Notes from the code"), so kernels get them by reference.
 
 use super::{Context, TransportMode};
 use crate::geometry::Vec2;

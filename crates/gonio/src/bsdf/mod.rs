@@ -1,6 +1,6 @@
 //! The BSDF interface, the sample record, lobe flags, and the registry of models.
 //!
-//! Conventions (DESIGN.md): local frame with z = N; `wi` points toward the
+//! Conventions (docs/conventions.md): local frame with z = N; `wi` points toward the
 //! light, `wo` toward the viewer, both away from the surface; `eval` returns
 //! f(wi, wo) in sr⁻¹ without the cosine; `sample(wo, u)` draws `wi` and
 //! returns `weight = f·|cos θi| / pdf`. Delta lobes evaluate to 0 and are
