@@ -73,7 +73,6 @@ def test_texel_average_is_the_tabulated_brdf(tmp_path):
     assert 0.5 < np.mean(np.where(s.valid, s.weight[:, 0], 0)) < 0.8
 
 
-@pytest.mark.skipif(not hasattr(gonio, "check"), reason="gonio.check lives on branch 'verify' (not merged here)")
 def test_texel_average_passes_gonio_check(tmp_path):
     h = ms.heightfield("woven", 64, threads=4, amplitude=0.25)
     path = tmp_path / "weave.gbtf"
@@ -134,11 +133,10 @@ def test_corrupted_files_are_rejected_with_the_reason(tmp_path):
 
 def test_btf_renders_as_a_texture(tmp_path):
     """A `btf` on a rectangle in the renderer: the texels of a checkerboard base show up where uv says."""
-    render = pytest.importorskip("gonio.render", reason="the renderer is not in this build")
     base = {"type": "diffuse", "reflectance": {"type": "checkerboard", "color0": 0.1, "color1": 0.9}}
     btf.measure(ms.heightfield("flat", 32), base, tmp_path / "c.gbtf", ni=4, no=4, nu=2, nv=2, rays=16_000)
     scene = {"type": "scene", "integrator": {"type": "direct"},
-             "sensor": {"type": "perspective", "fov": 30, "to_world": render.look_at((0, 0, 4), (0, 0, 0), (0, 1, 0)),
+             "sensor": {"type": "perspective", "fov": 30, "to_world": gonio.render.look_at((0, 0, 4), (0, 0, 0), (0, 1, 0)),
                         "film": {"type": "hdrfilm", "width": 32, "height": 32}, "sampler": {"type": "independent", "sample_count": 16}},
              "plane": {"type": "rectangle", "bsdf": {"type": "btf", "filename": str(tmp_path / "c.gbtf")}},
              "sky": {"type": "constant", "radiance": {"type": "rgb", "value": [1, 1, 1]}}}

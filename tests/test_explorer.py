@@ -20,7 +20,7 @@ from urllib.parse import unquote
 import numpy as np
 import pytest
 
-fastapi = pytest.importorskip("fastapi", reason="the explorer needs fastapi (make build installs it)")
+fastapi = pytest.importorskip("fastapi", reason="the explorer needs fastapi (make test installs it: the [explore] extra)")
 uvicorn = pytest.importorskip("uvicorn")
 httpx = pytest.importorskip("httpx")
 
@@ -337,7 +337,6 @@ def test_no_server_error_for_any_request(http):
     assert 200 in seen and (400 in seen or 422 in seen)
 
 
-@pytest.mark.skipif(not hasattr(gonio, "check"), reason="this build has no gonio.check (it comes with the 'verify' branch)")
 def test_check_table_of_a_diffuse(http):
     # the page's test below checks the same dictionary: the server answers it from its cache
     d = http.post("/api/check", json={"bsdf": {"type": "diffuse"}}, timeout=120).json()
@@ -385,7 +384,7 @@ def test_cli_rejects_a_bad_data_folder(tmp_path):
 def browser():
     pw_api = pytest.importorskip("playwright.sync_api")
     if not os.path.exists(CHROMIUM):
-        pytest.skip(f"{CHROMIUM} is missing (apt-get install chromium; .ci/run does)")
+        pytest.skip(f"{CHROMIUM} is missing (apt-get install chromium; make test does)")
     pw = pw_api.sync_playwright().start()
     try:
         b = pw.chromium.launch(executable_path=CHROMIUM, args=CHROME_ARGS)
@@ -617,7 +616,6 @@ def test_readout_under_the_cursor(page):
     assert "f = (" in text
 
 
-@pytest.mark.skipif(not hasattr(gonio, "check"), reason="this build has no gonio.check (it comes with the 'verify' branch)")
 def test_check_table_in_the_page(page):
     open_page(page)
     choose_model(page, "diffuse")

@@ -19,7 +19,7 @@ import sys
 
 import pytest
 
-schemathesis = pytest.importorskip("schemathesis", reason="make build installs schemathesis")
+schemathesis = pytest.importorskip("schemathesis", reason="make test installs schemathesis (the [test] extra)")
 from hypothesis import HealthCheck, settings  # noqa: E402
 
 from gonio.explorer import Limits, create_app  # noqa: E402

@@ -217,9 +217,6 @@ def test_appearance_takes_a_renderer():
     assert data[("diffuse", "point")] == pytest.approx(0.25)
     with pytest.raises(ValueError, match="'renderer'"):
         gp.appearance({"type": "diffuse"}, renderer="blender")
-    if not hasattr(gonio, "render"):
-        with pytest.raises(ValueError, match="gonio.render is not in this build"):
-            gp.appearance({"type": "diffuse"}, renderer="render")
 
 
 def test_save_formats_atomic_and_errors(tmp_path):

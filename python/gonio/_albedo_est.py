@@ -1,5 +1,5 @@
-"""Directional albedo for the pictures: gonio.albedo when the verification
-module provides it, otherwise this estimator.
+"""Directional albedo for the pictures: reflection and transmission apart
+(gonio.albedo integrates one component at a time), for any BSDF.
 
 ρ(wo) = ∫ f(wi, wo) |cos θi| dωi, split into reflection (wi above the surface)
 and transmission (below). Smooth lobes converge fast under Gauss-Legendre
@@ -105,12 +105,11 @@ def outgoing(b, wi, n_theta=96, n_phi=192):
 
 def directional(b, theta_o, integrate="wi", **kw):
     """Reflectance and transmittance (each (N, 3)) for viewing angles theta_o (radians,
-    in the x-z plane). Uses gonio.albedo for the reflectance when it exists."""
+    in the x-z plane); the reflectance is gonio.albedo's (its error bound is the tighter)."""
     import gonio
 
     theta_o = np.atleast_1d(np.asarray(theta_o, np.float64))
     R, T = [], []
-    ext = getattr(gonio, "albedo", None)
     if integrate not in ("wi", "wo"):
         raise ValueError(f"'integrate' must be 'wi' (ρ(wo) = ∫ f |cos θi| dωi) or 'wo' (∫ f |cos θo| dωo), got {integrate!r}")
     if integrate == "wo":
@@ -121,26 +120,7 @@ def directional(b, theta_o, integrate="wi", **kw):
         return np.array(R), np.array(T)
     for t in theta_o:
         wo = np.array([np.sin(t), 0.0, np.cos(t)])
-        r, tt = estimate(b, wo, **kw)
-        if ext is not None:
-            try:
-                r = _as_rgb(ext(getattr(b, "obj", b), wo))
-            except Exception as e:  # a verification module that disagrees with this call: say so, keep ours
-                import warnings
-
-                warnings.warn(f"gonio.albedo failed ({e}); using the plot module's estimator")
-        R.append(r)
+        _, tt = estimate(b, wo, **kw)
+        R.append(np.asarray(gonio.albedo(getattr(b, "obj", b), wo).value, np.float64))
         T.append(tt)
     return np.array(R), np.array(T)
-
-
-def _as_rgb(a) -> np.ndarray:
-    for attr in ("value", "albedo", "mean", "rgb"):
-        v = getattr(a, attr, None)
-        if v is not None and not callable(v):
-            a = v
-            break
-    if isinstance(a, tuple):
-        a = a[0]
-    a = np.asarray(a, np.float64).reshape(-1)
-    return np.repeat(a[:1], 3) if a.size == 1 else a[:3]

@@ -137,18 +137,10 @@ def plot_profiles(names=None, filename=None, r_max: float = 20.0):
     fig.suptitle("Dipole diffusion profiles (Jensen et al. 2001), η = 1.3", fontsize=10)
     fig.tight_layout()
     if filename:
-        _save(fig, filename)
+        from ._plotbase import save
+
+        save(fig, filename, dpi=110)
     return fig
-
-
-def _save(fig, filename):
-    import io
-
-    from ._atomic import write_bytes
-
-    buf = io.BytesIO()
-    fig.savefig(buf, dpi=110, format=str(filename).rsplit(".", 1)[-1].lower() if "." in str(filename) else "png")
-    write_bytes(filename, buf.getvalue())
 
 
 def lecture_scene(material: str = "skin1", *, scale: float = 25.0, size=(400, 200), spp: int = 64) -> dict:

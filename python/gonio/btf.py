@@ -113,7 +113,7 @@ def plot(filename, directions=None, out=None):
     fig.suptitle(f"BTF {tab.nu}×{tab.nv} texels: f·cos θi per texel ({tab.meta.get('facet', {}).get('type', '?')} facets)", fontsize=9)
     fig.tight_layout()
     if out:
-        from .bssrdf import _save
+        from ._plotbase import save
 
-        _save(fig, out)
+        save(fig, out, dpi=110)
     return fig

@@ -195,7 +195,7 @@ def plot_lobes(alpha: float = 0.5, thetas_deg=(0, 30, 60, 80), *, n: int = 1024,
     fig.suptitle(f"Virtual gonio-reflectometer: {name} height field α = {alpha}, white mirror facets, {rays:,} rays per θi", fontsize=10)
     fig.tight_layout()
     if filename:
-        from .bssrdf import _save
+        from ._plotbase import save
 
-        _save(fig, filename)
+        save(fig, filename, dpi=110)
     return fig

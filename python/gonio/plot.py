@@ -11,7 +11,7 @@ it as PNG, SVG or PDF by the file's extension.
 >>> import gonio.plot as gp
 >>> fig = gp.lobe([{"type": "diffuse"}, {"type": "dielectric"}], out="lobes.png")
 
-Directions follow DESIGN.md: z = normal, wi toward the light, wo toward the
+Directions follow docs/conventions.md: z = normal, wi toward the light, wo toward the
 viewer; eval is f without the cosine.
 """
 
@@ -276,7 +276,7 @@ def albedo(bsdfs, *, mode="luminance", scale="linear", labels=None, size=(700, 4
            n=19, transmission=True, integrate="wi", out=None, data=None):
     """Directional albedo ρ(θo) = ∫ f |cos θi| dωi against the viewing angle θo, reflection
     (solid) and, for BSDFs that transmit, transmission (dashed) and their sum (dotted).
-    gonio.albedo is used when the verification module provides it. integrate='wo' plots
+    The reflection is gonio.albedo's. integrate='wo' plots
     instead the share of light from θi that leaves, ∫ f(wi, wo) |cos θo| dωo (by
     quadrature): the energy bound for BSDFs that are not reciprocal. `data` (a dict)
     receives the measured curves: {label: (theta_deg, R, T)}."""
@@ -708,7 +708,7 @@ def appearance(bsdfs, *, mode="rgb", scale="linear", labels=None, size=None, tit
                theta_o=45.0, render=None, renderer="auto", out=None, data=None):
     """The appearance panel: for each BSDF a sphere under a point light and under the
     procedural sky (the reflection equation evaluated directly in numpy; renderer='auto' uses
-    gonio.render's path tracer when it exists, for gonio.BSDF values; `render` can be any
+    gonio.render's path tracer for gonio.BSDF values; `render` can be any
     function (bsdf, res, light) -> (image, mask) instead), beside its lobe
     at θo. `data` (a dict) receives per-BSDF mean sphere radiance under each light."""
     import gonio
@@ -717,8 +717,6 @@ def appearance(bsdfs, *, mode="rgb", scale="linear", labels=None, size=None, tit
     mode, scale = pb.check_mode(mode), pb.check_scale(scale)
     if renderer not in ("auto", "numpy", "render"):
         raise ValueError(f"'renderer' must be 'auto', 'numpy' or 'render', got {renderer!r}")
-    if renderer == "render" and not hasattr(gonio, "render"):
-        raise ValueError("'renderer': gonio.render is not in this build")
     names = pb.labels(bs, labels)
     rows = len(bs)
     w, h = pb.check_size(size or (900, 300 * rows))
@@ -727,8 +725,8 @@ def appearance(bsdfs, *, mode="rgb", scale="linear", labels=None, size=None, tit
     colors = _colors(rows)
     for i, (b, name) in enumerate(zip(bs, names)):
         imgs = []
-        # renderer='auto': gonio.render's path tracer where it exists and can read the BSDF (a gonio.BSDF)
-        use_renderer = renderer == "render" or (renderer == "auto" and hasattr(gonio, "render") and isinstance(b, gonio.BSDF))
+        # renderer='auto': gonio.render's path tracer where it can read the BSDF (a gonio.BSDF)
+        use_renderer = renderer == "render" or (renderer == "auto" and isinstance(b, gonio.BSDF))
         for light in ("point", "environment"):
             if render is not None:
                 img, mask = render(b, res, light)

@@ -1,6 +1,7 @@
 """The `gonio` command line.
 
-Each subcommand lives in its own module with `add_parser(subparsers)` and
+Each subcommand lives in the module of this package that bears its name
+(`gonio check` in check.py), with `add_parser(subparsers)` and
 `run(args) -> int`; errors a person can act on print one line and exit 2.
 """
 
@@ -8,34 +9,10 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import json
 import sys
 
-# The subcommands in the order `gonio --help` lists them: modules of this package,
-# except `models`, defined here.
+# The subcommands, in the order `gonio --help` lists them.
 COMMANDS = ("demo", "plot", "models", "fit", "render", "check", "explore")
-
-
-def add_parser(sub):
-    p = sub.add_parser("models", help="list the models and their parameter declarations")
-    p.add_argument("name", nargs="?", help="one model to describe in full")
-    p.add_argument("--json", action="store_true", help="machine-readable output")
-    return p
-
-
-def run(args) -> int:
-    import gonio
-
-    if args.json:
-        data = gonio.model(args.name) if args.name else gonio.models()
-        print(json.dumps(data, indent=2))
-    elif args.name:
-        print(gonio.describe(args.name))
-    else:
-        for m in gonio.models():
-            flags = ("aniso" if m["anisotropic"] else "iso") + ("" if m["plausible"] else ", not plausible")
-            print(f"{m['name']:<20} {m['summary']}  [{flags}]")
-    return 0
 
 
 class UserError(Exception):
@@ -52,10 +29,13 @@ def _one_line(e: BaseException) -> str:
 
 
 def _build_parser():
+    from .. import __version__
+
     parser = argparse.ArgumentParser(prog="gonio", description="gonio: a virtual gonio-reflectometer")
+    parser.add_argument("--version", action="version", version=f"gonio {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMANDS:
-        mod = sys.modules[__name__] if name == "models" else importlib.import_module(f"{__name__}.{name}")
+        mod = importlib.import_module(f"{__name__}.{name}")
         mod.add_parser(sub).set_defaults(_module=mod)
     return parser
 

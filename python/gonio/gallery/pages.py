@@ -93,16 +93,12 @@ def run_check(g, b):
     if key not in cache:
         n = g.q["check_samples"]
         obj = getattr(b, "obj", b)  # a user object goes to gonio.check as itself
-        try:
-            cache[key] = gonio.check(obj, samples=n, consistency_samples=n, furnace_samples=n, plots=False)
-        except TypeError:  # a gonio.check without these options
-            cache[key] = gonio.check(obj)
+        cache[key] = gonio.check(obj, samples=n, consistency_samples=n, furnace_samples=n, plots=False)
     return cache[key]
 
 
 def check_rows(rep, label):
-    return [(label, getattr(r, "name", "?"), getattr(r, "verdict", "?"), getattr(r, "figure_text", ""), getattr(r, "details", ""))
-            for r in getattr(rep, "rows", [])]
+    return [(label, r.name, r.verdict, r.figure_text, r.details) for r in rep.rows]
 
 
 def first(*names):
@@ -216,11 +212,6 @@ def brdf(g):
                      "transmits) against the viewing angle. " + "; ".join(parts) + ".")
 
     def checks():
-        import gonio
-
-        if not hasattr(gonio, "check"):
-            return [("note", "gonio.check (the full verification report: reciprocity, energy, χ² sampling test, white furnace) "
-                     "is not in this build; the figures above are computed by the gallery itself.")]
         rows = []
         names = [n for n in ("diffuse", "phong", "phong_original", "roughconductor") if have(n)]
         for n in names:
@@ -576,10 +567,6 @@ def glossy(g):
                      + (f" (not in this build: {', '.join(missing)})" if missing else "") + ".")
 
     def checks():
-        import gonio
-
-        if not hasattr(gonio, "check"):
-            return [("note", "gonio.check is not in this build: its verdicts on both models appear here once it is merged.")]
         need("phong_original", "phong")
         rows = []
         for b, n in zip(pair(), names):
@@ -802,21 +789,14 @@ def measured(g):
         import gonio
 
         need("merl")
-        wm = getattr(getattr(gonio, "measured", None), "write_merl", None)
-        if wm is None:
-            raise Missing("gonio.measured.write_merl is not in this build")
         import os
 
         src_d = {"type": "roughconductor", "alpha": 0.2, "material": "Cu"} if have("roughconductor") else {"type": "diffuse", "reflectance": 0.4}
         src = load(src_d)
         path = os.path.join(g.out, "data", "gallery-made.binary")
         os.makedirs(os.path.dirname(path), exist_ok=True)
-        try:
-            wm(src, path)
-            meas = gonio.load({"type": "merl", "filename": path})
-        except (TypeError, AttributeError) as e:
-            raise Missing(f"the measured-data interface differs from what the gallery expects ({e})")
-        return src, meas
+        gonio.measured.write_merl(src, path)
+        return src, gonio.load({"type": "merl", "filename": path})
 
     def lobes():
         src, meas = setup()
@@ -833,38 +813,31 @@ def measured(g):
         import gonio
 
         src, meas = setup()
-        if not hasattr(gonio, "fit"):
-            raise Missing("gonio.fit is not in this build")
         model = src.type
         r = gonio.fit(meas, model=model)
-        fb = getattr(r, "bsdf", None) or gonio.load(r.params)
-        fig = plot.lobe([meas, fb], labels=["measured (MERL)", f"fit: {model}"], size=g.size(1000, 320), n=q["lobe_n"], scale="log")
-        return fig, E(f"Fitted {model}: {r.params}; error {getattr(r, 'error', '?')}.")
+        fig = plot.lobe([meas, r.bsdf], labels=["measured (MERL)", f"fit: {model}"], size=g.size(1000, 320), n=q["lobe_n"], scale="log")
+        return fig, E(f"Fitted {model}: {r.params}; error {r.error}.")
 
     g.figure(p, "roundtrip", lobes)
     g.figure(p, "fit", fit)
 
 
 def bssrdf(g):
-    import gonio
-
     p = g.page("bssrdf", "Beyond the BRDF: subsurface scattering",
                "Skin, milk and marble scatter light under the surface: it leaves at another point than it entered, which a "
                "BRDF cannot describe. The BSSRDF (dipole diffusion, Jensen et al. 2001) does.")
 
-    def page():
-        names = [m["name"] for m in gonio.models() if any(k in m["name"] for k in ("dipole", "bssrdf", "subsurface"))]
-        if not names and not hasattr(gonio, "bssrdf"):
-            raise Missing("no BSSRDF in this build: it arrives with the subsurface-scattering issue")
-        if not names:
-            raise Missing("gonio.bssrdf exists but registers no model the gallery can draw yet")
-        from .. import plot
+    def profiles():
+        from .. import bssrdf as ss
 
-        bs = [load({"type": n}) for n in names]
-        fig = plot.appearance(bs, size=g.size(900, 300 * len(bs)), res=g.q["res"], spp=g.q["spp"])
-        return fig, "Subsurface models of this build: " + ", ".join(E(n) for n in names) + "."
+        names = ("skin1", "marble", "wholemilk", "ketchup", "apple")
+        fig = ss.plot_profiles(names)
+        rd = ", ".join(f"{n} ({', '.join(f'{x:.2f}' for x in ss.Dipole.preset(n).total_rd)})" for n in names)
+        return fig, ("Radial profiles R_d(r) of the dipole (red, green, blue), from Jensen et al.'s measured coefficients. "
+                     f"Total diffuse reflectance R, G, B, measured by gonio: {E(rd)}. Diffuse mean free path of skin1: "
+                     + ", ".join(f"{x:.2f}" for x in ss.Dipole.preset("skin1").mfp) + " mm (red light travels farthest).")
 
-    g.figure(p, "appearance", page)
+    g.figure(p, "profiles", profiles)
 
 
 def all_models(g):

@@ -65,7 +65,7 @@ def _slopes(out, facts):
     import matplotlib.pyplot as plt
 
     from .. import microsurface as ms
-    from ..bssrdf import _save
+    from .._plotbase import save
 
     a = 0.4
     t = np.linspace(0, 6, 400)
@@ -91,7 +91,7 @@ def _slopes(out, facts):
     axes[0].set_ylabel("density")
     fig.suptitle(f"Facet slopes of 1024² height fields, α = {a} (one facet in 16, all four triangle kinds)", fontsize=10)
     fig.tight_layout()
-    _save(fig, str(out / "beyond_slopes.png"))
+    save(fig, out / "beyond_slopes.png", dpi=110)
 
 
 def _energy(facts):
