@@ -10,32 +10,52 @@ export PATH := $(abspath $(VENV))/bin:$(PATH)
 
 .PHONY: demo test dev build bench adversarial fuzz clean explore-load explore-schema
 
-# The virtual environment with the build and test dependencies.
-$(VENV)/.deps: pyproject.toml Makefile
+# The virtual environment, in two layers read from pyproject.toml: what building
+# and running gonio needs (make demo), then the [test] extra (make test, make bench:
+# Mitsuba 3, dask, the explorer's server, the browser driver, notebooks).
+define REQUIREMENTS
+import sys, tomllib
+toml = tomllib.load(open("pyproject.toml", "rb"))
+extras = toml["project"]["optional-dependencies"]
+def expand(names):
+    for name in names:
+        for r in extras[name]:
+            yield from expand(r[len("gonio["):-1].split(",")) if r.startswith("gonio[") else [r]
+print("\n".join([*toml["build-system"]["requires"], *toml["project"]["dependencies"], *expand(sys.argv[1:])]))
+endef
+export REQUIREMENTS
+
+$(VENV)/.deps-demo: pyproject.toml Makefile
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PIP) install -q --upgrade pip
-	$(PIP) install -q "maturin>=1.7,<2" "numpy>=1.24" "scipy>=1.10" "matplotlib>=3.7" "tqdm>=4.60" \
-		"pytest>=8" "hypothesis>=6" "mitsuba==3.9.1" "dask[distributed]>=2024.1" "threadpoolctl>=3" \
-		"fastapi>=0.110" "uvicorn>=0.29" "httpx>=0.27" "playwright>=1.40" "schemathesis>=4,<5"
+	$(PY) -c "$$REQUIREMENTS" > $(VENV)/requirements-demo.txt
+	$(PIP) install -q -r $(VENV)/requirements-demo.txt
+	touch $@
+
+$(VENV)/.deps-test: $(VENV)/.deps-demo
+	$(PY) -c "$$REQUIREMENTS" test > $(VENV)/requirements-test.txt
+	$(PIP) install -q -r $(VENV)/requirements-test.txt
 	touch $@
 
 # Release build of the Rust core into the venv.
-build: $(VENV)/.deps
+build: $(VENV)/.deps-demo
 	$(MATURIN) develop --release -q
 
 # Editable debug install for developers.
-dev: $(VENV)/.deps
+dev: $(VENV)/.deps-demo
 	$(MATURIN) develop -q
 
 demo: build
 	$(VENV)/bin/gonio demo
 
-test: build
+# The explorer's browser tests drive Debian's Chromium: installed when missing.
+test: build $(VENV)/.deps-test
+	@command -v chromium >/dev/null || (apt-get update -qq && apt-get install -y -qq chromium)
 	cargo test --release --workspace --exclude gonio-py -q
 	$(PY) -m pytest -q
 
 # Side-by-side benchmarks against Mitsuba 3 (needs Debian's libllvm19 for llvm_ad_rgb).
-bench: build
+bench: build $(VENV)/.deps-test
 	@dpkg -s libllvm19 >/dev/null 2>&1 || (apt-get update -qq && apt-get install -y -qq libllvm19)
 	$(PY) benchmarks/run.py $(BENCH_ARGS)
 
@@ -59,12 +79,12 @@ fuzz:
 	fuzz/run.sh $(FUZZ_SECONDS) $(FUZZ_TARGETS)
 
 # The explorer server under load: 16 clients on loopback for 30 s, no request may fail.
-explore-load: build
+explore-load: build $(VENV)/.deps-test
 	$(PY) benchmarks/explore_load.py --clients 16 --seconds 30
 
 # schemathesis against the explorer's OpenAPI schema, long: its coverage phase
 # (every boundary and type variant of every field) and 500 generated requests per route.
-explore-schema: build
+explore-schema: build $(VENV)/.deps-test
 	GONIO_SCHEMATHESIS_FULL=1 GONIO_SCHEMATHESIS_EXAMPLES=500 $(PY) -m pytest -q tests/test_explorer_schema.py
 
 clean:

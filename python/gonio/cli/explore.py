@@ -25,7 +25,7 @@ def run(args) -> int:
         import fastapi  # noqa: F401
         import uvicorn
     except ImportError as e:
-        raise UserError(f"the explorer needs FastAPI and uvicorn ({e.name} is missing): pip install fastapi uvicorn") from None
+        raise UserError(f"the explorer needs FastAPI and uvicorn ({e.name} is missing): pip install 'gonio[explore]'") from None
 
     from ..explorer.app import create_app
     from ..explorer.limits import Limits
