@@ -123,7 +123,7 @@ class BSDF:
     def eval(self, wi, wo, *, importance: bool = False) -> np.ndarray:
         """f(wi, wo) in sr⁻¹ without the cosine, RGB, shape (..., 3), float32."""
         if _ready(wi) and _ready(wo) and wi.shape == wo.shape:
-            # The common case without the general path's checks: at 2^10 pairs they cost 5× the kernel.
+            # The common case without the general path's checks (their cost at small batches: BENCHMARKS.md).
             return self._core.eval(wi, wo, importance)
         a, b, lead = _pair(as_directions(wi, "wi"), as_directions(wo, "wo"), "wi", "wo")
         return self._core.eval(a, b, importance).reshape(lead + (3,))
@@ -214,11 +214,7 @@ def model(name: str) -> dict:
     for m in models():
         if m["name"] == name:
             return m
-    import difflib
-
-    close = difflib.get_close_matches(name, [m["name"] for m in models()], n=3)
-    hint = f" (did you mean {' or '.join(repr(c) for c in close)}?)" if close else ""
-    raise ValueError(f"unknown BSDF type '{name}'{hint}")
+    raise ValueError(f"unknown BSDF type '{name}'{_core.did_you_mean(name, [m['name'] for m in models()])}")
 
 
 def describe(name: str) -> str:

@@ -1,9 +1,7 @@
 """Named materials: dielectric IORs, metals' complex IOR (linear Rec.709 RGB)
-and the lecture's diffuse albedo presets (see DESIGN.md for the sources)."""
+and the lecture's diffuse albedo presets (sources: docs/conventions.md, "Reference data")."""
 
 from __future__ import annotations
-
-import difflib
 
 import numpy as np
 
@@ -16,9 +14,7 @@ IOR, METALS, ALBEDO = _core.material_tables()
 def _lookup(table: dict, name: str, what: str):
     key = name if name in table else next((k for k in table if k.lower() == name.strip().lower()), None)
     if key is None:
-        close = difflib.get_close_matches(name, list(table), n=3)
-        hint = f" (did you mean {' or '.join(repr(c) for c in close)}?)" if close else ""
-        raise ValueError(f"unknown {what} '{name}'{hint}")
+        raise ValueError(f"unknown {what} '{name}'{_core.did_you_mean(name, list(table))}")
     return table[key]
 
 

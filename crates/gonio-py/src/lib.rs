@@ -378,6 +378,13 @@ fn default_to_py<'py>(py: Python<'py>, d: &PDefault) -> PyResult<Bound<'py, PyAn
     })
 }
 
+/// The core's "did you mean" hint for `name` among `candidates` ("" when none is
+/// close), so that Python's errors suggest what the core's would.
+#[pyfunction]
+fn did_you_mean(name: &str, candidates: Vec<String>) -> String {
+    gonio::error::did_you_mean(name, candidates.iter().map(String::as_str))
+}
+
 /// Every registered model and its parameter declarations, as plain data.
 #[pyfunction]
 fn models(py: Python<'_>) -> PyResult<Bound<'_, PyList>> {
@@ -495,6 +502,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(pool::_cached_bytes, m)?)?;
     m.add_class::<pool::PooledBuffer>()?;
     m.add_function(wrap_pyfunction!(models, m)?)?;
+    m.add_function(wrap_pyfunction!(did_you_mean, m)?)?;
     m.add_function(wrap_pyfunction!(fresnel_dielectric, m)?)?;
     m.add_function(wrap_pyfunction!(fresnel_dielectric_polarized, m)?)?;
     m.add_function(wrap_pyfunction!(fresnel_cos_theta_t, m)?)?;

@@ -58,6 +58,12 @@ impl Error {
     }
 }
 
+/// " (did you mean 'a' or 'b'?)" for the candidates closest to `name`
+/// ([`closest_names`]), or "" when none is close: the hint of every error here.
+pub fn did_you_mean<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) -> String {
+    suggest(&closest_names(name, candidates))
+}
+
 /// Names within edit distance 2 (or sharing a prefix), closest first.
 pub fn closest_names<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) -> Vec<String> {
     let key = name.to_ascii_lowercase();
