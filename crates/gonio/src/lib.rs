@@ -24,6 +24,8 @@ pub mod render;
 pub mod sampling;
 pub mod simd;
 pub mod texture;
+#[cfg(test)]
+mod test_support;
 
 pub use bsdf::{load, models, Bsdf, Context, Lobe, Loaded, Model, Sample, TransportMode};
 pub use color::Rgb;

@@ -149,7 +149,7 @@ impl DiffuseGlossy for AshikhminShirley {
 
 #[cfg(test)]
 mod tests {
-    use super::super::lobes::testing::*;
+    use crate::test_support::*;
     use super::*;
     use crate::geometry::spherical_direction;
 

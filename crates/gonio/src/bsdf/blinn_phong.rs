@@ -109,7 +109,7 @@ impl DiffuseGlossy for BlinnPhong {
 
 #[cfg(test)]
 mod tests {
-    use super::super::lobes::testing::*;
+    use crate::test_support::*;
     use super::*;
     use crate::geometry::spherical_direction;
     use std::f32::consts::PI;

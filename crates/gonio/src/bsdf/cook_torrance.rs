@@ -167,7 +167,7 @@ impl DiffuseGlossy for CookTorrance {
 
 #[cfg(test)]
 mod tests {
-    use super::super::lobes::testing::*;
+    use crate::test_support::*;
     use super::*;
     use crate::geometry::spherical_direction;
 

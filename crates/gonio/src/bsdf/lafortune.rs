@@ -213,7 +213,7 @@ impl Bsdf for Lafortune {
 
 #[cfg(test)]
 mod tests {
-    use super::super::lobes::testing::*;
+    use crate::test_support::*;
     use super::*;
     use crate::geometry::spherical_direction;
 

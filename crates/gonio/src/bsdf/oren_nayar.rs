@@ -139,7 +139,7 @@ impl Bsdf for OrenNayar {
 
 #[cfg(test)]
 mod tests {
-    use super::super::lobes::testing::*;
+    use crate::test_support::*;
     use super::*;
     use crate::geometry::spherical_direction;
 

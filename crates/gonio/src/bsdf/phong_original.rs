@@ -92,7 +92,7 @@ impl DiffuseGlossy for PhongOriginal {
 
 #[cfg(test)]
 mod tests {
-    use super::super::lobes::testing::*;
+    use crate::test_support::*;
     use super::*;
     use crate::geometry::spherical_direction;
 

@@ -679,7 +679,7 @@ impl Bsdf for Principled {
 
 #[cfg(test)]
 mod tests {
-    use super::super::lobes::testing::*;
+    use crate::test_support::*;
     use super::*;
     use crate::params::{Dict, Value};
 
