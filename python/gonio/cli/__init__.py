@@ -12,7 +12,7 @@ import importlib
 import sys
 
 # The subcommands, in the order `gonio --help` lists them.
-COMMANDS = ("demo", "plot", "models", "fit", "render", "check", "explore")
+COMMANDS = ("demo", "plot", "models", "fit", "render", "check", "explore", "acquire")
 
 
 class UserError(Exception):
