@@ -13,7 +13,7 @@ import sys
 
 # The subcommands in the order `gonio --help` lists them: modules of this package,
 # except `models`, defined here.
-COMMANDS = ("demo", "plot", "models", "fit", "render", "check", "explore")
+COMMANDS = ("demo", "plot", "models", "fit", "render", "check", "explore", "acquire")
 
 
 def add_parser(sub):
