@@ -193,8 +193,7 @@ def test_every_export_is_written_with_its_own_error(fitted):
     own = metric.dense_error(r.bsdf, r._target_obj)      # the fit's own dense error, computed apart
     assert by["json"]["error"]["rms"] == by["xml"]["error"]["rms"] == pytest.approx(own.value, rel=1e-9)
     assert by["json"]["stderr"]["rms"] == pytest.approx(own.stderr, rel=1e-9)
-    assert rep["dense"]["dense_error"]["rms"] == pytest.approx(own.value, rel=1e-9)
-    assert set(rep["dense"]["peak_ratios"]) == {"0", "30", "60", "75"}
+    assert rep["validation"]["rms"]["value"] == pytest.approx(own.value, rel=1e-9)   # the fit's own figure, same set
     # Schlick instead of the fit's Fresnel, and GGX kept: close to the fit, not equal
     assert by["gltf"]["error"]["rms"] == pytest.approx(own.value, abs=0.02) and by["gltf"]["error"]["rms"] != own.value
     assert gonio.load(json.loads((d / "exports" / by["json"]["path"]).read_text())).params == X.mitsuba_dict(r.params)

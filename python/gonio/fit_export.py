@@ -511,14 +511,9 @@ def export(result, out_dir, stem: str | None = None, error=None) -> list[dict]:
     return entries
 
 
-def validation_error(result, bsdf) -> dict:
-    """{metric: Estimate} of `bsdf` against `result`'s target: the dense error of
-    `gonio.metric` (60,000 importance-sampled pairs the fit never saw, with standard errors)."""
-    return scorer(result)(bsdf)
-
-
 def scorer(result):
-    """`validation_error` with the validation set drawn once: a function bsdf -> {metric: Estimate}."""
+    """A function bsdf -> {metric: Estimate}: the dense error of `gonio.metric` against `result`'s
+    target (60,000 importance-sampled pairs, the set `gonio.fit` validates on), drawn once."""
     from . import metric
 
     vs = metric.validation_set(result._target_obj if result._target_obj is not None else result.target)

@@ -163,13 +163,10 @@ def save(result, report_dir, html: bool = True, png: bool = True, exports: bool 
     d.mkdir(parents=True, exist_ok=True)
     loadable = result._build is None
     out = {"json": os.fspath(d / "report.json")}
-    from .fit_export import scorer
-    score = scorer(result)
-    entries = _exports(result, d, score) if exports and loadable else []
+    entries = _exports(result, d) if exports and loadable else []
     data = result.to_dict()
-    data["dense"] = _validation(result, score)
     data["exports"] = [{**e, "path": os.path.basename(e["path"])} for e in entries]
-    write_text(d / "report.json", json.dumps(data, indent=2))
+    write_text(d / "report.json", json.dumps(data, indent=2, default=_json_default))
     pngs = {}
     if png:
         pngs["lobes"] = _png(lobes_figure(_target_bsdf(result), result.bsdf, _title(result)))
@@ -187,19 +184,11 @@ def save(result, report_dir, html: bool = True, png: bool = True, exports: bool 
     return out
 
 
-def _exports(result, d: Path, score) -> list:
+def _exports(result, d: Path) -> list:
     import re
     from . import fit_export
     stem = re.sub(r"[^A-Za-z0-9_.-]+", "_", f"{Path(result.target).stem}__{result.model}").strip("_")[:80]
-    return fit_export.export(result, d / "exports", stem=stem, error=score)
-
-
-def _validation(result, score) -> dict:
-    """The fit's dense error (gonio.metric, ± standard error) and its in-plane peak ratios fit/measured."""
-    from .metric import peak_ratios
-    e = score(result.bsdf)
-    return {"dense_error": {m: v.value for m, v in e.items()}, "dense_stderr": {m: v.stderr for m, v in e.items()},
-            "peak_ratios": peak_ratios(result.bsdf, _target_bsdf(result))}
+    return fit_export.export(result, d / "exports", stem=stem)
 
 
 def _target_bsdf(result):
@@ -236,21 +225,45 @@ def _exports_table(entries: list, metric: str) -> str:
 
 
 def _peaks(p: dict) -> str:
-    return ", ".join(f"θo = {k}°: {v:.3g}" for k, v in p.items())
+    return ", ".join(f"θo = {k}°: {v:.3g}" for k, v in p.items()) or "not measured"
+
+
+def _dense(result, metric: str) -> str:
+    v = result.validation.get(metric)
+    return f"{v['value']:.5g} ± {v['stderr']:.2g}" if v else "not measured"
+
+
+def _physical(result) -> str:
+    """Plausibility, warnings and the parameters left out, as the fit reports them."""
+    e = _html.escape
+    head = (f"<p>Largest directional albedo of the fit: {result.albedo_max:.4g} at θo = {result.albedo_theta:.3g}°; "
+            f"<b>{'physically plausible' if result.physical else 'NOT physically plausible'}</b>.</p>")
+    warn = "".join(f"<li>{e(w)}</li>" for w in result.warnings)
+    left = "".join(f"<li>{e(k)}: {e(str(v))}</li>" for k, v in result.not_fitted.items())
+    return (head + (f"<p>Warnings:</p><ul>{warn}</ul>" if warn else "")
+            + (f"<p>Declared parameters not fitted, and why:</p><ul>{left}</ul>" if left else ""))
+
+
+def _json_default(x):
+    if isinstance(x, (np.floating, np.integer, np.bool_)):
+        return x.item()
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    raise TypeError(f"not JSON serializable: {type(x).__name__}")
 
 
 def _page(result, data: dict, pngs: dict) -> str:
     e = _html.escape
-    val = data["dense"]
-    rows = "".join(f"<tr><td>{e(k)}</td><td>{v:.5g}</td><td>{result.lambert_error[k]:.5g}</td>"
-                   f"<td>{val['dense_error'][k]:.5g} ± {val['dense_stderr'][k]:.2g}</td></tr>" for k, v in result.error.items())
+    rows = "".join(f"<tr><td>{e(k)}</td><td>{v:.5g}</td><td>{result.lambert_error[k]:.5g}</td><td>{_dense(result, k)}</td></tr>"
+                   for k, v in result.error.items())
     return f"""<!doctype html><html><head><meta charset="utf-8"><title>gonio fit: {e(result.model)}</title>
 <style>body{{font-family:sans-serif;margin:2em}} td,th{{padding:2px 10px;text-align:left}} pre{{background:#f4f4f4;padding:1em}}</style></head><body>
 <h1>{e(result.model)} fitted to {e(Path(result.target).name)}</h1>
 <p>metric optimized: <b>{e(result.metric)}</b>, lobes: {result.lobes}, starts: {result.starts},
 evaluations: {result.nfev}, time: {result.time:.2f} s, {result.samples} direction pairs (θ ≤ 80°).</p>
-<table><tr><th>metric</th><th>on the fit's pairs</th><th>Lambert only</th><th>dense, held out (gonio.metric)</th></tr>{rows}</table>
-<p>In-plane peak ratio fit/measured at the mirror direction: {_peaks(data["dense"]["peak_ratios"])}.</p>
+<table><tr><th>metric</th><th>on the fit's pairs</th><th>Lambert only</th><th>dense, held out (FitResult.validation)</th></tr>{rows}</table>
+<p>In-plane peak ratio fit/measured at the mirror direction: {_peaks(result.peak_ratio)}.</p>
+{_physical(result)}
 <h2>Exports, each read back from its file and compared with the data</h2>{_exports_table(data["exports"], result.metric)}
 <h2>Rendered: measured vs fit, under the same environment map</h2>{_img(pngs.get("spheres")) or "<p>(not rendered: a model declared in Python, or no PNGs asked for)</p>"}
 <h2>Parameters (gonio.load accepts this)</h2><pre>{e(json.dumps(result.params, indent=2))}</pre>

@@ -13,7 +13,8 @@ def add_parser(sub):
     p.add_argument("target", help="a .bsdf / .binary file, or a folder of them")
     p.add_argument("--model", "-m", action="append", required=True, help="model to fit (repeat for several)")
     p.add_argument("--metric", default="rms", choices=("rms", "log", "cbrt"), help="metric to minimize (default rms)")
-    p.add_argument("--lobes", type=int, choices=(1, 2), default=None, help="1: the model alone; 2: model + Lambert (default)")
+    p.add_argument("--lobes", type=int, choices=(1, 2, 3), default=None,
+                   help="1: the model alone; 2: model + Lambert (default); 3: two lobes of the model (coat + base) + Lambert")
     p.add_argument("--starts", type=int, default=4, help="starting points per fit (default 4)")
     p.add_argument("--samples", type=int, default=6000, help="direction pairs compared (default 6000)")
     p.add_argument("--fixed", action="append", default=[], metavar="NAME=VALUE", help="hold a parameter (JSON value)")
@@ -104,10 +105,10 @@ def run(args) -> int:
     out = _check_args(args, F)
     results = _fit_all(args, F, files, _fixed(args.fixed), out)
     if args.json:
-        print(json.dumps(results, indent=2))
+        print(json.dumps(results, indent=2, default=F._json_default))
     else:
         _print(results, args.metric, F)
     if out:
         F._atomic_text(out / "table.md", F.table(results, args.metric) + "\n")
-        F._atomic_text(out / "results.json", json.dumps(results, indent=2))
+        F._atomic_text(out / "results.json", json.dumps(results, indent=2, default=F._json_default))
     return 0 if all("failed" not in r for r in results) else 1

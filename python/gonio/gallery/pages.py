@@ -828,14 +828,15 @@ def measured_rgl(g, files):
 
 def _rgl_fit_figure(g, path):
     import gonio
-    from .. import fit_export, fit_report
+    from .. import fit_report
 
     r = gonio.fit(path, model=RGL_MODEL, progress=False)
     img = fit_report.render_spheres(r, res=g.q["res"], spp=max(16, g.q["spp"]))
     fig = _lobes_and_spheres(g, r, img, path.name)
-    e = fit_export.validation_error(r, r.bsdf)
+    e = r.validation["rms"]
     lam = r.lambert_error["rms"]
-    return fig, (f"{E(path.name)}: {E(RGL_MODEL)} fitted in {r.time:.1f} s, dense rms error {e['rms']:.3g} on held-out pairs "
+    return fig, (f"{E(path.name)}: {E(RGL_MODEL)} fitted in {r.time:.1f} s, dense rms error {e['value']:.3g} ± {e['stderr']:.1g} "
+                 f"on held-out pairs, largest albedo {r.albedo_max:.3f}{'' if r.physical else ' (NOT physically plausible)'} "
                  f"(Lambert alone {lam:.4g} on the fit's pairs); left, the lobe at θo = 0°, 30°, 60°, 75° (log scale, "
                  "measured solid, fit dashed); right, the measured file and the fit rendered under the same studio light.")
 
