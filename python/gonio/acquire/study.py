@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 import os
+import zlib
 from pathlib import Path
 
 #: analytic ground truths (Mitsuba dictionaries)
@@ -46,9 +47,8 @@ def campaign(truth, setup: str, size: int, seed: int, rig=None):
     """One campaign of the study (a `Measurement`)."""
     from . import acquire
 
-    if setup in ("sphere", "cylinders"):
-        kw = {k: v for k, v in INSTRUMENT.items() if k in ("exposure",)}
-        return acquire(truth, setup=setup, schedule=None, lights=int(size), seed=seed, **(rig or {}), **kw)
+    if setup in ("sphere", "cylinders"):     # the camera keeps its own exposure (Sensor.camera_defaults)
+        return acquire(truth, setup=setup, schedule=None, lights=int(size), seed=seed, **(rig or {}))
     kind = setup.split()[1]
     if kind == "full4d":
         return acquire(truth, schedule="full4d", output="tabulated", schedule_options={"n": int(size)}, seed=seed,
@@ -76,11 +76,12 @@ def run(truths: dict | None = None, setups=None, sizes: dict | None = None, seed
         from tqdm.auto import tqdm
         bar = tqdm(total=len(jobs), desc="acquisition study", unit="campaign")
     rows, sets = [], {}
-    for k, (tname, setup, n) in enumerate(jobs):
+    for tname, setup, n in jobs:
         truth = _as_bsdf(truths[tname])
         if tname not in sets:    # one validation set per truth: every campaign is scored on the same pairs
             sets[tname] = validation_set(truth, n=pairs)
-        m = campaign(truth, setup, n, seed=seed + k, rig=rig)
+        # each campaign's seed depends on what it is, not on its place in the list: any subset reproduces it
+        m = campaign(truth, setup, n, seed=seed + zlib.crc32(f"{tname}|{setup}|{n}".encode()), rig=rig)
         e, se = sets[tname].error(m.bsdf)
         rows.append({"truth": tname, "setup": setup, "size": n, "readings": int(m.info["readings"]), "time_s": m.time,
                      "error": e, "se": se,

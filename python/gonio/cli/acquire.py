@@ -28,7 +28,8 @@ def add_parser(sub):
     p.add_argument("--aperture", type=float, default=0.0, help="detector half-angle, degrees (0)")
     p.add_argument("--divergence", type=float, default=0.0, help="source half-angle, degrees (0)")
     p.add_argument("--jitter", type=float, default=0.0, help="positioning error σ of each arm, degrees (0)")
-    p.add_argument("--exposure", type=float, default=0.01, help="longest exposure, seconds (0.01)")
+    p.add_argument("--exposure", type=float, default=None,
+                   help="longest exposure, seconds (0.01 for the gonio's detector, 2 for the image setups' camera)")
     p.add_argument("--no-noise", action="store_true", help="a noiseless detector with unlimited range")
     p.add_argument("--lights", type=int, default=24, help="light positions of the image-based setups (24)")
     p.add_argument("--resolution", type=int, default=160, help="image width of the image-based setups (160)")
