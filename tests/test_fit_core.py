@@ -38,6 +38,8 @@ def test_synthetic_targets_recover_their_parameters(truth, rtol):
             continue
         _close(r.params[k], v, rtol, k)
     assert r.validation["rms"]["value"] < 1e-3 and r.physical, r
+    declared = {p["name"] for p in gonio.model(truth["type"])["params"]}
+    assert declared == set(r.free) | set(r.not_fitted), declared ^ (set(r.free) | set(r.not_fitted))
 
 
 def test_principled_recovers_and_keeps_every_parameter_accounted_for():
@@ -105,12 +107,13 @@ def test_bad_targets_are_refused(target, match):
     ("cook_torrance", 2, "rms", None),
     ("cook_torrance", 1, "log", ["eta", "k"]),
     ("ward", 1, "cbrt", None),
+    ("roughconductor", 3, "rms", None),
 ])
 def test_analytic_jacobian_matches_finite_differences(model, lobes, metric_name, free):
     target = gonio.load({"type": "roughconductor", "alpha": 0.3, "material": "Au"})
     fs = metric.validation_set(target, n=1500, seed=3)
     frees, _ = F.parameters(model, free=free, isotropic=True)
-    space = F._Space(model, frees, {}, lobes)
+    space = F._Space(model, frees, {"distribution": "ggx"} if model == "roughconductor" else {}, lobes)
     decls = gonio.model(model)["params"]
     prob = F._Problem(space, gonio.load, fs, metric_name, decls, analytic=True)
     assert prob.analytic is not None

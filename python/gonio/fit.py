@@ -37,7 +37,7 @@ bounded) from several starts (declared defaults, the Lambert-only fit,
 quasi-random points of the box), plus the penalty rows λ·max(0, ρ(θo) − 1)
 on the fit's directional albedo. The Jacobian is analytic where the model
 has a dual-number form in Rust (`gonio._core.fit_forms()`: cook_torrance,
-ward), by forward differences elsewhere.
+ward, roughconductor), by forward differences elsewhere.
 """
 
 from __future__ import annotations
@@ -175,8 +175,10 @@ def parameters(model, fixed: Mapping[str, Any] | None = None, free: Sequence[str
             why[n] = f"the target may be anisotropic: '{pairs[n][0]}' and '{pairs[n][1]}' are fitted"
             continue
         if kind not in ("float", "rgb", "ior"):
-            if kind != "bool" and n not in ("distribution", "material"):
-                why[n] = f"a {kind} parameter"
+            if n == "material":
+                why[n] = "a named metal: the Fresnel term is fitted from its IOR parameters instead"
+            elif n != "distribution":    # the distribution is fitted by trying each (FitResult.distribution)
+                why[n] = f"a {kind} switch, held at its default {p.get('default')!r}"
             continue
         default = p.get("default")
         if n in _CONDUCTOR and kind == "rgb" and default is None:
@@ -676,12 +678,15 @@ class _Analytic:
         if not forms:
             return None
         names = ({f.name for f in space.frees} | set(space.fixed)) - {"type"}
-        want = "conductor" if names & set(_CONDUCTOR) else "dielectric"
+        # A form's variant: its Fresnel (cook_torrance) or its distribution (roughconductor), else "".
+        want = ("", "conductor" if names & set(_CONDUCTOR) else "dielectric", str(space.fixed.get("distribution", "beckmann")))
         for variant, layout in forms.items():
-            if variant not in ("", want):
+            if variant not in want:
                 continue
             lay = {n for n, _ in layout}
-            allowed = lay | ({"alpha"} if "alpha_u" in lay else set())
+            allowed = lay | ({"alpha"} if "alpha_u" in lay else set()) | {"distribution", "sample_visible"}
+            if space.fixed.get("height_correlated") is False:
+                allowed |= {"height_correlated"}
             if not isinstance(space.fixed.get("ext_ior", 1.0), dict):
                 allowed |= {"ext_ior"}
             named = any(isinstance(space.fixed.get(n), (str, dict)) for n in lay)
@@ -808,7 +813,9 @@ def fit(target, model="roughconductor", metric: str = "rms", lobes: int | None =
                     _target_obj=tb,
                     _build=None if build is _bsdf.load else build)
     if len(dists) > 1:
-        res.not_fitted.pop("distribution", None)
+        res.free.append("distribution")
+    elif dist is not None:
+        res.not_fitted["distribution"] = "fixed by the caller"
     _validate(res, tb, validation, seed, plausible)
     res.time = _time.perf_counter() - t0
     return res

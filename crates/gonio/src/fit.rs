@@ -10,7 +10,9 @@
 use crate::bsdf::{cook_torrance, ward};
 use crate::error::{Error, Result};
 use crate::geometry::Vec3;
-use crate::real::{Dual, Real};
+use crate::fresnel;
+use crate::microfacet::{Distribution, Microfacet};
+use crate::real::{Dual, Real, V3};
 use rayon::prelude::*;
 use std::f32::consts::FRAC_1_PI;
 
@@ -23,12 +25,16 @@ pub enum Form {
     CookTorranceConductor,
     /// `ward` (αu, αv).
     Ward,
+    /// `roughconductor` with the separable Smith G (`height_correlated` false), Beckmann or GGX.
+    RoughConductor(Distribution),
 }
 
 pub const FORMS: &[(&str, &str, Form)] = &[
     ("cook_torrance", "dielectric", Form::CookTorranceDielectric),
     ("cook_torrance", "conductor", Form::CookTorranceConductor),
     ("ward", "", Form::Ward),
+    ("roughconductor", "beckmann", Form::RoughConductor(Distribution::Beckmann)),
+    ("roughconductor", "ggx", Form::RoughConductor(Distribution::Ggx)),
 ];
 
 impl Form {
@@ -49,6 +55,7 @@ impl Form {
                 &[("diffuse_reflectance", 3), ("specular_reflectance", 3), ("alpha", 1), ("eta", 3), ("k", 3)]
             }
             Form::Ward => &[("diffuse_reflectance", 3), ("specular_reflectance", 3), ("alpha_u", 1), ("alpha_v", 1)],
+            Form::RoughConductor(_) => &[("specular_reflectance", 3), ("alpha_u", 1), ("alpha_v", 1), ("eta", 3), ("k", 3)],
         }
     }
 
@@ -62,6 +69,9 @@ impl Form {
     fn f<R: Real>(self, t: &[R], wi: Vec3, wo: Vec3) -> [R; 3] {
         if wi.z <= 0.0 || wo.z <= 0.0 {
             return [R::c(0.0); 3];
+        }
+        if let Form::RoughConductor(dist) = self {
+            return rough_conductor(dist, t, wi, wo);
         }
         let kd = [t[0], t[1], t[2]];
         let ks = [t[3], t[4], t[5]];
@@ -77,9 +87,27 @@ impl Form {
                 wo,
             ),
             Form::Ward => ward::glossy_real(ks, t[6], t[7], wi, wo),
+            Form::RoughConductor(_) => unreachable!("handled above"),
         };
         [0, 1, 2].map(|j| kd[j] * FRAC_1_PI + g[j])
     }
+}
+
+/// roughconductor's f = F(wo·h)·D(h)·G1(wo)·G1(wi)/(4 cos θo cos θi)·tint
+/// (Walter et al. 2007) from the generic building blocks (microfacet, Fresnel)
+/// the model's own kernels are made of; θ = [tint (3), αu, αv, η (3), k (3)].
+#[inline(always)]
+fn rough_conductor<R: Real>(dist: Distribution, t: &[R], wi: Vec3, wo: Vec3) -> [R; 3] {
+    let mf = Microfacet::from_alpha(dist, t[3], t[4], false);
+    let h = (wi + wo).normalize();
+    let hv = V3::<R>::from_vec3(h);
+    let d = mf.d(hv);
+    let g = mf.smith_g1(V3::<R>::from_vec3(wo), hv) * mf.smith_g1(V3::<R>::from_vec3(wi), hv);
+    let s = d * g / (4.0 * wo.z * wi.z);
+    let c = R::c(wo.dot(h));
+    let f = [0, 1, 2].map(|j| fresnel::conductor(c, t[5 + j], t[8 + j]) * t[j] * s);
+    let zero = d.value() == 0.0;
+    f.map(|x| R::select(zero, R::c(0.0), x))
 }
 
 fn run<const N: usize>(form: Form, theta: &[f32], wi: &[Vec3], wo: &[Vec3], f: &mut [f32], jac: &mut [f32]) {
@@ -148,6 +176,38 @@ mod tests {
         let h = (wi + wo).normalize();
         let pi = std::f64::consts::PI;
         let (c2, t2) = (h.z * h.z, (h.x * h.x + h.y * h.y) / (h.z * h.z));
+        let conductor = |c: f64, eta: f64, k: f64| -> f64 {
+            // Born & Wolf: r_s, r_p of the complex IOR η + ik (pbrt-v3 FrConductor).
+            let s2 = 1.0 - c * c;
+            let t0 = eta * eta - k * k - s2;
+            let a2b2 = (t0 * t0 + 4.0 * eta * eta * k * k).sqrt();
+            let a = (0.5 * (a2b2 + t0)).sqrt();
+            let rs = (a2b2 + c * c - 2.0 * a * c) / (a2b2 + c * c + 2.0 * a * c);
+            let rp = rs * (a2b2 * c * c + s2 * s2 - 2.0 * a * c * s2) / (a2b2 * c * c + s2 * s2 + 2.0 * a * c * s2);
+            0.5 * (rs + rp)
+        };
+        if let Form::RoughConductor(dist) = form {
+            // Isotropic α = t[3] (the test's αu = αv): Walter et al. 2007's D and G1
+            // (Beckmann's G1 by their rational approximation, as Mitsuba).
+            let al = t[3];
+            let g1 = |v: glam::DVec3| -> f64 {
+                let tan = (1.0 - v.z * v.z).sqrt() / v.z;
+                if dist == Distribution::Ggx {
+                    2.0 / (1.0 + (1.0 + al * al * tan * tan).sqrt())
+                } else {
+                    let a = 1.0 / (al * tan);
+                    if a >= 1.6 { 1.0 } else { (3.535 * a + 2.181 * a * a) / (1.0 + 2.276 * a + 2.577 * a * a) }
+                }
+            };
+            let d = if dist == Distribution::Ggx {
+                let q = t2 / (al * al) + 1.0;
+                1.0 / (pi * al * al * c2 * c2 * q * q)
+            } else {
+                (-t2 / (al * al)).exp() / (pi * al * al * c2 * c2)
+            };
+            let s = d * g1(wi) * g1(wo) / (4.0 * wi.z * wo.z);
+            return [0, 1, 2].map(|j| t[j] * conductor(wo.dot(h), t[5 + j], t[8 + j]) * s);
+        }
         let g = match form {
             Form::Ward => {
                 let d = (-((h.x / t[6]).powi(2) + (h.y / t[7]).powi(2)) / c2).exp() / (pi * t[6] * t[7] * c2 * c2);
@@ -165,15 +225,7 @@ mod tests {
                         let rp = (ct - eta * c) / (ct + eta * c);
                         0.5 * (rs * rs + rp * rp)
                     } else {
-                        // |(n cos − c)/(...)|² with n = η + ik, Born & Wolf: r_s, r_p of the complex IOR.
-                        let (eta, k) = (t[7 + j], t[10 + j]);
-                        let s2 = 1.0 - c * c;
-                        let t0 = eta * eta - k * k - s2;
-                        let a2b2 = (t0 * t0 + 4.0 * eta * eta * k * k).sqrt();
-                        let a = (0.5 * (a2b2 + t0)).sqrt();
-                        let rs = (a2b2 + c * c - 2.0 * a * c) / (a2b2 + c * c + 2.0 * a * c);
-                        let rp = rs * (a2b2 * c * c + s2 * s2 - 2.0 * a * c * s2) / (a2b2 * c * c + s2 * s2 + 2.0 * a * c * s2);
-                        0.5 * (rs + rp)
+                        conductor(c, t[7 + j], t[10 + j])
                     }
                 };
                 [0, 1, 2].map(|j| fr(j) * d * vg / (4.0 * wi.z * wo.z))
@@ -215,6 +267,9 @@ mod tests {
         check(Form::CookTorranceDielectric, &[0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.25, 1.6]);
         check(Form::CookTorranceConductor, &[0.1, 0.05, 0.0, 0.8, 0.7, 0.9, 0.3, 0.2, 0.9, 1.4, 3.9, 2.4, 1.8]);
         check(Form::Ward, &[0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.15, 0.35]);
+        for d in [Distribution::Beckmann, Distribution::Ggx] {
+            check(Form::RoughConductor(d), &[0.9, 0.8, 0.7, 0.3, 0.3, 0.2, 0.9, 1.4, 3.9, 2.4, 1.8]);
+        }
     }
 
     fn dict(pairs: &[(&str, Value)]) -> Dict {
@@ -237,6 +292,14 @@ mod tests {
             (Form::Ward, vec![0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.15, 0.35], dict(&[
                 ("type", Value::Str("ward".into())), ("diffuse_reflectance", rgb(0.2, 0.3, 0.4)),
                 ("specular_reflectance", rgb(0.5, 0.6, 0.7)), ("alpha_u", Value::Float(0.15)), ("alpha_v", Value::Float(0.35))])),
+            (Form::RoughConductor(Distribution::Beckmann), vec![0.9, 0.8, 0.7, 0.15, 0.35, 0.2, 0.9, 1.4, 3.9, 2.4, 1.8], dict(&[
+                ("type", Value::Str("roughconductor".into())), ("distribution", Value::Str("beckmann".into())),
+                ("specular_reflectance", rgb(0.9, 0.8, 0.7)), ("alpha_u", Value::Float(0.15)), ("alpha_v", Value::Float(0.35)),
+                ("eta", rgb(0.2, 0.9, 1.4)), ("k", rgb(3.9, 2.4, 1.8))])),
+            (Form::RoughConductor(Distribution::Ggx), vec![0.9, 0.8, 0.7, 0.15, 0.35, 0.2, 0.9, 1.4, 3.9, 2.4, 1.8], dict(&[
+                ("type", Value::Str("roughconductor".into())), ("distribution", Value::Str("ggx".into())),
+                ("specular_reflectance", rgb(0.9, 0.8, 0.7)), ("alpha_u", Value::Float(0.15)), ("alpha_v", Value::Float(0.35)),
+                ("eta", rgb(0.2, 0.9, 1.4)), ("k", rgb(3.9, 2.4, 1.8))])),
         ];
         for (form, theta, d) in cases {
             let b = load(&d).unwrap();
@@ -246,7 +309,9 @@ mod tests {
             for i in 0..n {
                 let e = b.bsdf.eval(&Context::default(), wi[i], wo[i]);
                 for ch in 0..3 {
-                    assert_eq!(f[3 * i + ch], e[ch], "{form:?} pair {i}");
+                    // roughconductor's kernels use their own algebra of the same blocks (GGX: fewer roots): ~ulps.
+                    let tol = if matches!(form, Form::RoughConductor(_)) { 1e-5 * e[ch].abs() + 1e-9 } else { 0.0 };
+                    assert!((f[3 * i + ch] - e[ch]).abs() <= tol, "{form:?} pair {i}: {} vs {}", f[3 * i + ch], e[ch]);
                 }
             }
         }

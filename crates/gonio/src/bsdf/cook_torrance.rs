@@ -39,6 +39,7 @@ use super::lobes::{glossy_probability, reflect_half, DiffuseGlossy};
 use super::{Bsdf, Model};
 use crate::color::Rgb;
 use crate::error::{Error, Result};
+use crate::fresnel;
 use crate::real::Real;
 use crate::geometry::{Vec2, Vec3};
 use crate::materials;
@@ -82,47 +83,10 @@ pub enum CtFresnel {
 impl CtFresnel {
     fn eval(&self, cos: f32) -> Rgb {
         match *self {
-            CtFresnel::Dielectric(eta) => Rgb::splat(fresnel_dielectric_real(cos, eta)),
-            CtFresnel::Conductor(eta, k) => Rgb::new(
-                fresnel_conductor_real(cos, eta.x, k.x),
-                fresnel_conductor_real(cos, eta.y, k.y),
-                fresnel_conductor_real(cos, eta.z, k.z),
-            ),
+            CtFresnel::Dielectric(eta) => Rgb::splat(fresnel::dielectric(cos, eta).0),
+            CtFresnel::Conductor(eta, k) => fresnel::conductor_rgb(cos, eta, k),
         }
     }
-}
-
-/// The unpolarized Fresnel reflectance of a dielectric of relative IOR `eta`,
-/// seen from outside (0 ≤ `cos` ≤ 1), over any [`Real`] (the same values as
-/// `fresnel::dielectric`): ½(r_s² + r_p²), total reflection where cos θt² ≤ 0.
-#[inline(always)]
-pub fn fresnel_dielectric_real<R: Real>(cos: f32, eta: R) -> R {
-    let ci = R::c(cos);
-    let cos_t2 = R::c(1.0) - (R::c(1.0 - cos * cos)) / (eta * eta);
-    let ct = cos_t2.safe_sqrt();
-    let a_s = (ci - eta * ct) / (ci + eta * ct);
-    let a_p = (ct - eta * ci) / (ct + eta * ci);
-    R::select(cos <= 0.0 || cos_t2 <= R::c(0.0), R::c(1.0), (a_s * a_s + a_p * a_p) * 0.5)
-}
-
-/// The unpolarized Fresnel reflectance of a conductor η + i k at cos θ
-/// (`fresnel::conductor`'s formula over any [`Real`]; Born & Wolf, as pbrt-v3
-/// `FrConductor`).
-#[inline(always)]
-pub fn fresnel_conductor_real<R: Real>(cos: f32, eta: R, k: R) -> R {
-    let c = cos.clamp(0.0, 1.0);
-    let (c2, s2) = (c * c, 1.0 - c * c);
-    let t1 = eta * eta - k * k - s2;
-    let a2pb2 = (t1 * t1 + k * k * eta * eta * 4.0).safe_sqrt();
-    let a = ((a2pb2 + t1) * 0.5).safe_sqrt();
-    let term1 = a2pb2 + c2;
-    let term2 = a * (2.0 * c);
-    let rs = (term1 - term2) / (term1 + term2);
-    let term3 = a2pb2 * c2 + s2 * s2;
-    let term4 = term2 * s2;
-    let rp = rs * (term3 - term4) / (term3 + term4);
-    let fix = |x: R| if x.value().is_finite() { x.clamp(0.0, 1.0) } else { R::c(1.0) };
-    (fix(rs) + fix(rp)) * 0.5
 }
 
 /// The Fresnel term of [`glossy_real`]: a dielectric's relative IOR, or a conductor's η, k per channel.
@@ -150,13 +114,8 @@ pub fn glossy_real<R: Real>(ks: [R; 3], alpha: R, fresnel: FresnelReal<R>, wi: V
     let s = d * (g / (4.0 * wi.z * wo.z));
     let c = wi.dot(h);
     let f = match fresnel {
-        FresnelReal::Dielectric(eta) => {
-            let f = fresnel_dielectric_real(c, eta);
-            [f, f, f]
-        }
-        FresnelReal::Conductor(eta, k) => {
-            [0, 1, 2].map(|j| fresnel_conductor_real(c, eta[j], k[j]))
-        }
+        FresnelReal::Dielectric(eta) => [fresnel::dielectric(R::c(c), eta).0; 3],
+        FresnelReal::Conductor(eta, k) => [0, 1, 2].map(|j| fresnel::conductor(R::c(c), eta[j], k[j])),
     };
     [0, 1, 2].map(|j| ks[j] * f[j] * s)
 }
