@@ -187,23 +187,23 @@ mod tests {
             0.5 * (rs + rp)
         };
         if let Form::RoughConductor(dist) = form {
-            // Isotropic α = t[3] (the test's αu = αv): Walter et al. 2007's D and G1
-            // (Beckmann's G1 by their rational approximation, as Mitsuba).
-            let al = t[3];
+            // Walter et al. 2007's anisotropic D and G1 (α² tan²θ projected on the azimuth; Beckmann's
+            // G1 by their rational approximation, as Mitsuba), αu = t[3], αv = t[4].
+            let (au, av) = (t[3], t[4]);
             let g1 = |v: glam::DVec3| -> f64 {
-                let tan = (1.0 - v.z * v.z).sqrt() / v.z;
+                let at2 = (au * au * v.x * v.x + av * av * v.y * v.y) / (v.z * v.z);
                 if dist == Distribution::Ggx {
-                    2.0 / (1.0 + (1.0 + al * al * tan * tan).sqrt())
+                    2.0 / (1.0 + (1.0 + at2).sqrt())
                 } else {
-                    let a = 1.0 / (al * tan);
+                    let a = 1.0 / at2.sqrt();
                     if a >= 1.6 { 1.0 } else { (3.535 * a + 2.181 * a * a) / (1.0 + 2.276 * a + 2.577 * a * a) }
                 }
             };
+            let e = (h.x / au).powi(2) + (h.y / av).powi(2);
             let d = if dist == Distribution::Ggx {
-                let q = t2 / (al * al) + 1.0;
-                1.0 / (pi * al * al * c2 * c2 * q * q)
+                1.0 / (pi * au * av * (e + c2).powi(2))
             } else {
-                (-t2 / (al * al)).exp() / (pi * al * al * c2 * c2)
+                (-e / c2).exp() / (pi * au * av * c2 * c2)
             };
             let s = d * g1(wi) * g1(wo) / (4.0 * wi.z * wo.z);
             return [0, 1, 2].map(|j| t[j] * conductor(wo.dot(h), t[5 + j], t[8 + j]) * s);
@@ -309,8 +309,9 @@ mod tests {
             for i in 0..n {
                 let e = b.bsdf.eval(&Context::default(), wi[i], wo[i]);
                 for ch in 0..3 {
-                    // roughconductor's kernels use their own algebra of the same blocks (GGX: fewer roots): ~ulps.
-                    let tol = if matches!(form, Form::RoughConductor(_)) { 1e-5 * e[ch].abs() + 1e-9 } else { 0.0 };
+                    // The same formula (an ulp from glam's vector ops); roughconductor's kernels use their own
+                    // algebra of the same blocks (GGX: fewer roots).
+                    let tol = if matches!(form, Form::RoughConductor(_)) { 1e-5 } else { 1e-6 } * e[ch].abs() + 1e-9;
                     assert!((f[3 * i + ch] - e[ch]).abs() <= tol, "{form:?} pair {i}: {} vs {}", f[3 * i + ch], e[ch]);
                 }
             }
