@@ -10,12 +10,12 @@
 //!
 //! Reference: J. H. Lambert, *Photometria*, 1760; pbrt-v4 §9.2.
 
-use super::{weighted, Bsdf, Context, Lobe, Model, Sample};
+use super::{Bsdf, Context, Lobe, Model, Sample};
 use crate::color::Rgb;
 use crate::error::Result;
-use crate::geometry::{Vec2, Vec3};
+use crate::geometry::Vec3;
 use crate::params::{ParamDecl, Params};
-use crate::sampling::{square_to_cosine_hemisphere, cosine_hemisphere, square_to_cosine_hemisphere_pdf};
+use crate::sampling::cosine_hemisphere;
 use crate::simd::{Dirs, Mask, Rgbs, SampleLanes, LANES};
 use crate::texture::Tex;
 use std::f32::consts::FRAC_1_PI;
@@ -55,27 +55,18 @@ impl Bsdf for Diffuse {
         Lobe::DIFFUSE_REFLECTION
     }
 
+    // The scalar path is the one-lane instance of the chunk kernels' formulas.
     fn eval(&self, ctx: &Context, wi: Vec3, wo: Vec3) -> Rgb {
-        if wi.z <= 0.0 || wo.z <= 0.0 {
-            return Rgb::ZERO;
-        }
-        self.reflectance.eval(ctx.uv) * FRAC_1_PI
+        eval_lane(self.reflectance.eval(ctx.uv) * FRAC_1_PI, wi.z, wo.z, 1.0)
     }
 
     fn pdf(&self, _ctx: &Context, wi: Vec3, wo: Vec3) -> f32 {
-        if wi.z <= 0.0 || wo.z <= 0.0 {
-            return 0.0;
-        }
-        square_to_cosine_hemisphere_pdf(wi)
+        pdf_lane(wi.z, wo.z, 1.0)
     }
 
     fn sample(&self, ctx: &Context, wo: Vec3, u: Vec3) -> Option<Sample> {
-        if wo.z <= 0.0 {
-            return None;
-        }
-        let wi = square_to_cosine_hemisphere(Vec2::new(u.y, u.z));
-        let pdf = square_to_cosine_hemisphere_pdf(wi);
-        weighted(wi, self.reflectance.eval(ctx.uv) * FRAC_1_PI, pdf, Lobe::DIFFUSE_REFLECTION, 1.0)
+        let (wi, weight, pdf, ok) = sample_lane(self.reflectance.eval(ctx.uv) * FRAC_1_PI, wo.z, u.y, u.z, 1.0);
+        ok.then_some(Sample { wi, weight, pdf, lobe: Lobe::DIFFUSE_REFLECTION, eta: 1.0 })
     }
 
     fn is_spatially_varying(&self) -> bool {
@@ -97,39 +88,51 @@ impl Bsdf for Diffuse {
     }
 }
 
+/// f = ρ/π where both directions are above the surface.
+#[inline(always)]
+fn eval_lane(f: Rgb, wi_z: f32, wo_z: f32, valid: f32) -> Rgb {
+    let m = if wi_z > 0.0 && wo_z > 0.0 { valid } else { 0.0 };
+    f * m
+}
+
+/// cos θi / π where both directions are above the surface.
+#[inline(always)]
+fn pdf_lane(wi_z: f32, wo_z: f32, valid: f32) -> f32 {
+    let m = if wi_z > 0.0 && wo_z > 0.0 { valid } else { 0.0 };
+    wi_z * FRAC_1_PI * m
+}
+
+/// (wi, weight, pdf, drawn?): Malley's method on the concentric disk.
+#[inline(always)]
+fn sample_lane(f: Rgb, wo_z: f32, u1: f32, u2: f32, valid: f32) -> (Vec3, Rgb, f32, bool) {
+    let (px, py, z) = cosine_hemisphere(u1, u2);
+    let pdf = FRAC_1_PI * z;
+    let ok = valid != 0.0 && wo_z > 0.0 && pdf > 0.0;
+    let k = z / pdf;
+    (if ok { Vec3::new(px, py, z) } else { Vec3::ZERO }, if ok { f * k } else { Rgb::ZERO }, if ok { pdf } else { 0.0 }, ok)
+}
+
 #[inline(always)]
 fn eval_lanes(f: Rgb, wi: &Dirs, wo: &Dirs, valid: &Mask, out: &mut Rgbs) {
     for i in 0..LANES {
-        let m = if wi.z[i] > 0.0 && wo.z[i] > 0.0 { valid[i] } else { 0.0 };
-        out.x[i] = f.x * m;
-        out.y[i] = f.y * m;
-        out.z[i] = f.z * m;
+        out.set(i, eval_lane(f, wi.z[i], wo.z[i], valid[i]));
     }
 }
 
 #[inline(always)]
 fn pdf_lanes(wi: &Dirs, wo: &Dirs, valid: &Mask, out: &mut [f32; LANES]) {
     for i in 0..LANES {
-        let m = if wi.z[i] > 0.0 && wo.z[i] > 0.0 { valid[i] } else { 0.0 };
-        out[i] = wi.z[i] * FRAC_1_PI * m;
+        out[i] = pdf_lane(wi.z[i], wo.z[i], valid[i]);
     }
 }
 
-/// `sample` per lane: the concentric map of `square_to_cosine_hemisphere`, with selects.
 #[inline(always)]
 fn sample_lanes(f: Rgb, wo: &Dirs, u: &Dirs, valid: &Mask, out: &mut SampleLanes) {
     for i in 0..LANES {
-        let (px, py, z) = cosine_hemisphere(u.y[i], u.z[i]);
-        let pdf = FRAC_1_PI * z;
-        let ok = valid[i] != 0.0 && wo.z[i] > 0.0 && pdf > 0.0;
-        let k = z / pdf;
-        out.wi.x[i] = if ok { px } else { 0.0 };
-        out.wi.y[i] = if ok { py } else { 0.0 };
-        out.wi.z[i] = if ok { z } else { 0.0 };
-        out.weight.x[i] = if ok { f.x * k } else { 0.0 };
-        out.weight.y[i] = if ok { f.y * k } else { 0.0 };
-        out.weight.z[i] = if ok { f.z * k } else { 0.0 };
-        out.pdf[i] = if ok { pdf } else { 0.0 };
+        let (wi, weight, pdf, ok) = sample_lane(f, wo.z[i], u.y[i], u.z[i], valid[i]);
+        out.wi.set(i, wi);
+        out.weight.set(i, weight);
+        out.pdf[i] = pdf;
         out.lobe[i] = if ok { Lobe::DIFFUSE_REFLECTION.0 } else { 0 };
         out.eta[i] = 1.0;
     }

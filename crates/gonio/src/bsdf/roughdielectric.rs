@@ -40,7 +40,7 @@ use super::{Bsdf, Context, Lobe, Model, Sample, TransportMode};
 use crate::color::Rgb;
 use crate::error::Result;
 use crate::fresnel;
-use crate::geometry::{reflect_about, Vec3};
+use crate::geometry::Vec3;
 use crate::microfacet::Microfacet;
 use crate::params::{ParamDecl, Params};
 use crate::simd::{Dirs, Mask, Rgbs, SampleLanes, LANES};
@@ -101,135 +101,32 @@ pub struct RoughDielectric {
     uniform: ChunkConstants<LaneConstants>,
 }
 
-impl RoughDielectric {
-    /// The distribution that `sample` draws from (Walter's widening without
-    /// visible-normal sampling).
-    fn sampling_distribution(&self, mf: &Microfacet, cos_o: f32) -> Microfacet {
-        let mut s = *mf;
-        if !s.sample_visible {
-            s.scale_alpha(1.2 - 0.2 * cos_o.abs().sqrt());
-        }
-        s
-    }
-}
-
-/// `w` flipped to the upper hemisphere (Mitsuba's mulsign(w, cos θ)).
-#[inline]
-fn upper(w: Vec3) -> Vec3 {
-    if w.z.is_sign_negative() {
-        -w
-    } else {
-        w
-    }
-}
-
 impl Bsdf for RoughDielectric {
     fn flags(&self) -> Lobe {
         Lobe::GLOSSY_REFLECTION | Lobe::GLOSSY_TRANSMISSION
     }
 
+    // The scalar path is the one-lane instance of the chunk kernels' formulas.
+    // In Mitsuba's terms its si.wi is our `wo` and its wo our `wi`.
     fn eval(&self, ctx: &Context, wi: Vec3, wo: Vec3) -> Rgb {
-        self.eval_pdf(ctx, wi, wo).0
+        let k = self.lane_constants(ctx);
+        eval_lane(&k, &k.mf, wi, wo, 1.0)
     }
 
     fn pdf(&self, ctx: &Context, wi: Vec3, wo: Vec3) -> f32 {
-        self.eval_pdf(ctx, wi, wo).1
+        let k = self.lane_constants(ctx);
+        pdf_lane(&k, &k.mf, wi, wo, 1.0)
     }
 
-    // In Mitsuba's terms its si.wi is our `wo` and its wo our `wi`.
     fn eval_pdf(&self, ctx: &Context, wi: Vec3, wo: Vec3) -> (Rgb, f32) {
-        let (cos_o, cos_i) = (wo.z, wi.z);
-        if cos_o == 0.0 || cos_i == 0.0 {
-            return (Rgb::ZERO, 0.0);
-        }
-        let reflect = cos_o * cos_i > 0.0;
-        let (eta, inv_eta) = if cos_o > 0.0 { (self.eta, 1.0 / self.eta) } else { (1.0 / self.eta, self.eta) };
-        let m = upper((wo + wi * if reflect { 1.0 } else { eta }).normalize());
-        let mf = self.rough.at(ctx.uv);
-        let d = mf.d(m);
-        let (dot_o, dot_i) = (wo.dot(m), wi.dot(m));
-        let (f_r, _, _, _) = fresnel::dielectric(dot_o, self.eta);
-        let g = mf.g(wo, wi, m);
-        let value = if reflect {
-            self.specular_reflectance.eval(ctx.uv) * (f_r * d * g / (4.0 * cos_o.abs()))
-        } else {
-            let scale = if ctx.mode == TransportMode::Radiance { inv_eta * inv_eta } else { 1.0 };
-            let denom = dot_o + eta * dot_i;
-            let v = (scale * (1.0 - f_r) * d * g * eta * eta * dot_o * dot_i / (cos_o * denom * denom)).abs();
-            self.specular_transmittance.eval(ctx.uv) * v
-        };
-        let f = value / cos_i.abs();
-        let f = if f.is_finite() { f } else { Rgb::ZERO };
-
-        // Density: both directions must agree with the facet on their side.
-        let pdf = if dot_o * cos_o > 0.0 && dot_i * cos_i > 0.0 {
-            let dwh_dwi = if reflect {
-                1.0 / (4.0 * dot_i)
-            } else {
-                let denom = dot_o + eta * dot_i;
-                eta * eta * dot_i / (denom * denom)
-            };
-            let prob = self.sampling_distribution(&mf, cos_o).pdf(upper(wo), m) * if reflect { f_r } else { 1.0 - f_r };
-            let p = prob * dwh_dwi.abs();
-            if p.is_finite() {
-                p
-            } else {
-                0.0
-            }
-        } else {
-            0.0
-        };
-        (f, pdf)
+        let k = self.lane_constants(ctx);
+        (eval_lane(&k, &k.mf, wi, wo, 1.0), pdf_lane(&k, &k.mf, wi, wo, 1.0))
     }
 
     fn sample(&self, ctx: &Context, wo: Vec3, u: Vec3) -> Option<Sample> {
-        let cos_o = wo.z;
-        if cos_o == 0.0 {
-            return None;
-        }
-        let mf = self.rough.at(ctx.uv);
-        let sd = self.sampling_distribution(&mf, cos_o);
-        let (m, pdf_m) = sd.sample(upper(wo), u.y, u.z);
-        let m = Vec3::from(m);
-        if !(pdf_m > 0.0) {
-            return None;
-        }
-        let dot_o = wo.dot(m);
-        let (f_r, cos_t, eta_it, eta_ti) = fresnel::dielectric(dot_o, self.eta);
-        let selected_r = u.x <= f_r;
-        let mut pdf = pdf_m * if selected_r { f_r } else { 1.0 - f_r };
-        let (wi, mut weight, dwh_dwi, lobe, eta) = if selected_r {
-            let wi = reflect_about(wo, m);
-            (wi, self.specular_reflectance.eval(ctx.uv), 1.0 / (4.0 * wi.dot(m)), Lobe::GLOSSY_REFLECTION, 1.0)
-        } else {
-            // Refraction about m (Mitsuba's refract(wi, m, cos θt, η_ti)), renormalized:
-            // for η far from 1 the two terms cancel in f32 and the length drifts from 1.
-            let t = m * (dot_o * eta_ti + cos_t) - wo * eta_ti;
-            let wi = t * (1.0 / t.length());
-            let mut w = self.specular_transmittance.eval(ctx.uv);
-            if ctx.mode == TransportMode::Radiance {
-                w *= eta_ti * eta_ti;
-            }
-            let denom = dot_o + eta_it * wi.dot(m);
-            (wi, w, eta_it * eta_it * wi.dot(m) / (denom * denom), Lobe::GLOSSY_TRANSMISSION, eta_it)
-        };
-        let g = if mf.sample_visible {
-            if mf.height_correlated {
-                mf.g(wo, wi, m) / mf.smith_g1(upper(wo), m)
-            } else {
-                mf.smith_g1(wi, m)
-            }
-        } else {
-            // D/D_s: the normal was drawn from the widened distribution.
-            // (Mitsuba 3 omits this ratio, so its weight is not f cos/pdf there.)
-            mf.g(wo, wi, m) * dot_o / (cos_o * m.z) * (mf.d(m) / sd.d(m))
-        };
-        weight *= g;
-        pdf *= dwh_dwi.abs();
-        if !(g > 0.0) || !(pdf > 0.0) || !pdf.is_finite() || !weight.is_finite() || wi.z == 0.0 {
-            return None;
-        }
-        Some(Sample { wi, weight, pdf, lobe, eta })
+        let k = self.lane_constants(ctx);
+        let s = sample_lane(&k, &k.mf, wo, u, 1.0);
+        s.ok.then_some(Sample { wi: s.wi, weight: s.weight, pdf: s.pdf, lobe: s.lobe, eta: s.eta })
     }
 
     fn is_spatially_varying(&self) -> bool {
@@ -239,15 +136,13 @@ impl Bsdf for RoughDielectric {
     fn eval_chunk(&self, ctx: &Context, wi: &Dirs, wo: &Dirs, valid: &Mask, _n: usize, out: &mut Rgbs) {
         let mut made = None;
         let k = self.chunk_constants(ctx, &mut made);
-        let mut pdf = [0.0; LANES];
-        crate::mf_dispatch!(k.mf.variant(), eval_pdf_lanes(k, wi, wo, valid, out, &mut pdf, false))
+        crate::mf_dispatch!(k.mf.variant(), eval_lanes(k, wi, wo, valid, out))
     }
 
     fn pdf_chunk(&self, ctx: &Context, wi: &Dirs, wo: &Dirs, valid: &Mask, _n: usize, out: &mut [f32; LANES]) {
         let mut made = None;
         let k = self.chunk_constants(ctx, &mut made);
-        let mut f = Rgbs::default();
-        crate::mf_dispatch!(k.mf.variant(), eval_pdf_lanes(k, wi, wo, valid, &mut f, out, true))
+        crate::mf_dispatch!(k.mf.variant(), pdf_lanes(k, wi, wo, valid, out))
     }
 
     fn sample_chunk(&self, ctx: &Context, wo: &Dirs, u: &Dirs, valid: &Mask, _n: usize, out: &mut SampleLanes) {
@@ -286,9 +181,9 @@ impl RoughDielectric {
     }
 }
 
-/// `upper` with a select.
+/// `w` flipped to the upper hemisphere (Mitsuba's mulsign(w, cos θ)).
 #[inline(always)]
-fn upper_lane(w: Vec3) -> Vec3 {
+fn upper(w: Vec3) -> Vec3 {
     if w.z.is_sign_negative() {
         -w
     } else {
@@ -296,7 +191,8 @@ fn upper_lane(w: Vec3) -> Vec3 {
     }
 }
 
-/// The widened sampling distribution of `sampling_distribution`, per lane.
+/// The distribution that `sample` draws from (Walter's widening without
+/// visible-normal sampling).
 #[inline(always)]
 fn sampling_lane(mf: &Microfacet, cos_o: f32) -> Microfacet {
     if mf.sample_visible {
@@ -306,52 +202,85 @@ fn sampling_lane(mf: &Microfacet, cos_o: f32) -> Microfacet {
     }
 }
 
-/// `eval_pdf` per lane; with `want_pdf` false the pdf half is dead code (and the reverse).
+/// The generalized half vector (Walter et al. 2007, eq. 16) on the upper side,
+/// normalized, and the relative IOR η (and 1/η) seen from `wo`'s side.
 #[inline(always)]
-fn eval_pdf_lanes<const GGX: bool, const VIS: bool, const HC: bool>(
-    k: &LaneConstants,
-    wi: &Dirs,
-    wo: &Dirs,
-    valid: &Mask,
-    out: &mut Rgbs,
-    pdf_out: &mut [f32; LANES],
-    want_pdf: bool,
-) {
+fn half_vector(k: &LaneConstants, wi: Vec3, wo: Vec3) -> (Vec3, bool, f32, f32) {
+    let reflect = wo.z * wi.z > 0.0;
+    let front = wo.z > 0.0;
+    let eta = if front { k.eta } else { k.inv_eta };
+    let inv_eta = if front { k.inv_eta } else { k.eta };
+    (upper((wo + wi * if reflect { 1.0 } else { eta }).normalize()), reflect, eta, inv_eta)
+}
+
+/// f(wi, wo): Walter et al.'s reflection and refraction terms; 0 where either
+/// direction is in the plane or the value is not finite.
+#[inline(always)]
+fn eval_lane(k: &LaneConstants, mf: &Microfacet, wi: Vec3, wo: Vec3, valid: f32) -> Rgb {
+    let (cos_o, cos_i) = (wo.z, wi.z);
+    let ok = valid != 0.0 && cos_o != 0.0 && cos_i != 0.0;
+    let reflect = cos_o * cos_i > 0.0;
+    if mf.is_ggx() {
+        let eta = if cos_o > 0.0 { k.eta } else { k.inv_eta };
+        let inv_eta = if cos_o > 0.0 { k.inv_eta } else { k.eta };
+        let f = ggx_eval_lane(mf, k, wi, wo, reflect, eta, inv_eta);
+        return if ok { f } else { Rgb::ZERO };
+    }
+    let (m, _, eta, inv_eta) = half_vector(k, wi, wo);
+    let d = mf.d(m);
+    let (dot_o, dot_i) = (wo.dot(m), wi.dot(m));
+    let (f_r, _, _, _) = fresnel::dielectric(dot_o, k.eta);
+    let denom = dot_o + eta * dot_i;
+    let g = mf.g(wo, wi, m);
+    let scale = if k.radiance { inv_eta * inv_eta } else { 1.0 };
+    // One division for the lobe taken (v_r, v_t and the 1 / |cos θi| in one).
+    let inv = 1.0 / (cos_i.abs() * if reflect { 4.0 * cos_o.abs() } else { cos_o * denom * denom });
+    let v_r = f_r * d * g * inv;
+    let v_t = (scale * (1.0 - f_r) * d * g * eta * eta * dot_o * dot_i * inv).abs();
+    let f = if reflect { k.refl * v_r } else { k.trans * v_t };
+    let ok = ok && (f.x + f.y + f.z).abs() < f32::INFINITY;
+    if ok {
+        f
+    } else {
+        Rgb::ZERO
+    }
+}
+
+/// The density of `sample`: both directions must agree with the facet on their side.
+#[inline(always)]
+fn pdf_lane(k: &LaneConstants, mf: &Microfacet, wi: Vec3, wo: Vec3, valid: f32) -> f32 {
+    let (cos_o, cos_i) = (wo.z, wi.z);
+    let (m, reflect, eta, _) = half_vector(k, wi, wo);
+    let (dot_o, dot_i) = (wo.dot(m), wi.dot(m));
+    let (f_r, _, _, _) = fresnel::dielectric(dot_o, k.eta);
+    let denom = dot_o + eta * dot_i;
+    let dwh_dwi = if reflect { 1.0 / (4.0 * dot_i) } else { eta * eta * dot_i / (denom * denom) };
+    let prob = sampling_lane(mf, cos_o).pdf(upper(wo), m) * if reflect { f_r } else { 1.0 - f_r };
+    let p = prob * dwh_dwi.abs();
+    let ok = valid != 0.0 && cos_o != 0.0 && cos_i != 0.0 && dot_o * cos_o > 0.0 && dot_i * cos_i > 0.0 && p < f32::INFINITY;
+    if ok {
+        p
+    } else {
+        0.0
+    }
+}
+
+#[inline(always)]
+fn eval_lanes<const GGX: bool, const VIS: bool, const HC: bool>(k: &LaneConstants, wi: &Dirs, wo: &Dirs, valid: &Mask, out: &mut Rgbs) {
     // A local copy: its fields live in registers across the lane loop.
     let k = *k;
     let mf = k.mf.fixed::<GGX, VIS, HC>();
     for i in 0..LANES {
-        let (wi, wo) = (wi.get(i), wo.get(i));
-        let (cos_o, cos_i) = (wo.z, wi.z);
-        let ok = valid[i] != 0.0 && cos_o != 0.0 && cos_i != 0.0;
-        let reflect = cos_o * cos_i > 0.0;
-        let front = cos_o > 0.0;
-        let eta = if front { k.eta } else { k.inv_eta };
-        let inv_eta = if front { k.inv_eta } else { k.eta };
-        let m = upper_lane((wo + wi * if reflect { 1.0 } else { eta }).normalize());
-        let d = mf.d(m);
-        let (dot_o, dot_i) = (wo.dot(m), wi.dot(m));
-        let (f_r, _, _, _) = fresnel::dielectric(dot_o, k.eta);
-        let denom = dot_o + eta * dot_i;
-        if want_pdf {
-            let dwh_dwi = if reflect { 1.0 / (4.0 * dot_i) } else { eta * eta * dot_i / (denom * denom) };
-            let prob = sampling_lane(&mf, cos_o).pdf(upper_lane(wo), m) * if reflect { f_r } else { 1.0 - f_r };
-            let p = prob * dwh_dwi.abs();
-            let ok = ok && dot_o * cos_o > 0.0 && dot_i * cos_i > 0.0 && p < f32::INFINITY;
-            pdf_out[i] = if ok { p } else { 0.0 };
-        } else if GGX {
-            out.set(i, if ok { ggx_eval_lane(&mf, &k, wi, wo, reflect, eta, inv_eta) } else { Rgb::ZERO });
-        } else {
-            let g = mf.g(wo, wi, m);
-            let scale = if k.radiance { inv_eta * inv_eta } else { 1.0 };
-            // One division for the lobe taken (v_r, v_t and the 1 / |cos θi| in one).
-            let inv = 1.0 / (cos_i.abs() * if reflect { 4.0 * cos_o.abs() } else { cos_o * denom * denom });
-            let v_r = f_r * d * g * inv;
-            let v_t = (scale * (1.0 - f_r) * d * g * eta * eta * dot_o * dot_i * inv).abs();
-            let f = if reflect { k.refl * v_r } else { k.trans * v_t };
-            let ok = ok && (f.x + f.y + f.z).abs() < f32::INFINITY;
-            out.set(i, if ok { f } else { Rgb::ZERO });
-        }
+        out.set(i, eval_lane(&k, &mf, wi.get(i), wo.get(i), valid[i]));
+    }
+}
+
+#[inline(always)]
+fn pdf_lanes<const GGX: bool, const VIS: bool, const HC: bool>(k: &LaneConstants, wi: &Dirs, wo: &Dirs, valid: &Mask, out: &mut [f32; LANES]) {
+    let k = *k;
+    let mf = k.mf.fixed::<GGX, VIS, HC>();
+    for i in 0..LANES {
+        out[i] = pdf_lane(&k, &mf, wi.get(i), wo.get(i), valid[i]);
     }
 }
 
@@ -364,7 +293,7 @@ fn eval_pdf_lanes<const GGX: bool, const VIS: bool, const HC: bool>(
 #[inline(always)]
 fn ggx_eval_lane(mf: &Microfacet, k: &LaneConstants, wi: Vec3, wo: Vec3, reflect: bool, eta: f32, inv_eta: f32) -> Rgb {
     let (cos_o, cos_i) = (wo.z, wi.z);
-    let h = upper_lane(wo + wi * if reflect { 1.0 } else { eta });
+    let h = upper(wo + wi * if reflect { 1.0 } else { eta });
     let l = h.length_squared();
     let inv_root_l = 1.0 / l.sqrt();
     let (hdo, hdi) = (wo.dot(h), wi.dot(h));
@@ -387,52 +316,79 @@ fn ggx_eval_lane(mf: &Microfacet, k: &LaneConstants, wi: Vec3, wo: Vec3, reflect
     }
 }
 
+/// One sample record; `ok` false means "no sample" (the other fields are then
+/// zero, lobe 0 and η 1).
+struct LaneSample {
+    wi: Vec3,
+    weight: Rgb,
+    pdf: f32,
+    lobe: Lobe,
+    eta: f32,
+    ok: bool,
+}
+
+/// Draw a normal from the (widened) distribution, choose reflection or
+/// refraction by Fresnel with u.x, and weight by G (and D/D_s when widened:
+/// Mitsuba 3 omits this ratio, so its weight is not f cos/pdf there).
+#[inline(always)]
+fn sample_lane(k: &LaneConstants, mf: &Microfacet, wo: Vec3, u: Vec3, valid: f32) -> LaneSample {
+    let cos_o = wo.z;
+    let sd = sampling_lane(mf, cos_o);
+    let w_up = upper(wo);
+    let (m, pdf_m) = sd.sample(w_up, u.y, u.z);
+    let m = Vec3::from(m);
+    let dot_o = wo.dot(m);
+    let (f_r, cos_t, eta_it, eta_ti) = fresnel::dielectric(dot_o, k.eta);
+    let selected_r = u.x <= f_r;
+    let wi_r = 2.0 * dot_o * m - wo;
+    // Refraction about m (Mitsuba's refract(wi, m, cos θt, η_ti)), renormalized:
+    // for η far from 1 the two terms cancel in f32 and the length drifts from 1.
+    let t = m * (dot_o * eta_ti + cos_t) - wo * eta_ti;
+    let wi_t = t * (1.0 / t.length());
+    let wi = if selected_r { wi_r } else { wi_t };
+    let dot_i = wi.dot(m);
+    let denom = dot_o + eta_it * dot_i;
+    let dwh_dwi = if selected_r { 1.0 / (4.0 * dot_i) } else { eta_it * eta_it * dot_i / (denom * denom) };
+    let tint = if selected_r { k.refl } else { k.trans * if k.radiance { eta_ti * eta_ti } else { 1.0 } };
+    let g = if mf.sample_visible && mf.height_correlated {
+        mf.g(wo, wi, m) / mf.smith_g1(w_up, m)
+    } else if mf.sample_visible {
+        mf.smith_g1(wi, m)
+    } else {
+        mf.g(wo, wi, m) * dot_o / (cos_o * m.z) * (mf.d(m) / sd.d(m))
+    };
+    let weight = tint * g;
+    let pdf = pdf_m * if selected_r { f_r } else { 1.0 - f_r } * dwh_dwi.abs();
+    let ok = valid != 0.0
+        && cos_o != 0.0
+        && pdf_m > 0.0
+        && g > 0.0
+        && pdf > 0.0
+        && pdf < f32::INFINITY
+        && (weight.x + weight.y + weight.z).abs() < f32::INFINITY
+        && wi.z != 0.0;
+    let lobe = if selected_r { Lobe::GLOSSY_REFLECTION } else { Lobe::GLOSSY_TRANSMISSION };
+    LaneSample {
+        wi: if ok { wi } else { Vec3::ZERO },
+        weight: if ok { weight } else { Rgb::ZERO },
+        pdf: if ok { pdf } else { 0.0 },
+        lobe: if ok { lobe } else { Lobe::NONE },
+        eta: if ok && !selected_r { eta_it } else { 1.0 },
+        ok,
+    }
+}
+
 #[inline(always)]
 fn sample_lanes<const GGX: bool, const VIS: bool, const HC: bool>(k: &LaneConstants, wo: &Dirs, u: &Dirs, valid: &Mask, out: &mut SampleLanes) {
     // A local copy: its fields live in registers across the lane loop.
     let k = *k;
     let mf = k.mf.fixed::<GGX, VIS, HC>();
     for i in 0..LANES {
-        let wo = wo.get(i);
-        let cos_o = wo.z;
-        let sd = sampling_lane(&mf, cos_o);
-        let w_up = upper_lane(wo);
-        let (m, pdf_m) = sd.sample(w_up, u.y[i], u.z[i]);
-        let m = Vec3::from(m);
-        let dot_o = wo.dot(m);
-        let (f_r, cos_t, eta_it, eta_ti) = fresnel::dielectric(dot_o, k.eta);
-        let selected_r = u.x[i] <= f_r;
-        let wi_r = 2.0 * dot_o * m - wo;
-        let t = m * (dot_o * eta_ti + cos_t) - wo * eta_ti;
-        let wi_t = t * (1.0 / t.length());
-        let wi = if selected_r { wi_r } else { wi_t };
-        let dot_i = wi.dot(m);
-        let denom = dot_o + eta_it * dot_i;
-        let dwh_dwi = if selected_r { 1.0 / (4.0 * dot_i) } else { eta_it * eta_it * dot_i / (denom * denom) };
-        let tint = if selected_r { k.refl } else { k.trans * if k.radiance { eta_ti * eta_ti } else { 1.0 } };
-        let g = if mf.sample_visible && mf.height_correlated {
-            mf.g(wo, wi, m) / mf.smith_g1(w_up, m)
-        } else if mf.sample_visible {
-            mf.smith_g1(wi, m)
-        } else {
-            mf.g(wo, wi, m) * dot_o / (cos_o * m.z) * (mf.d(m) / sd.d(m))
-        };
-        let weight = tint * g;
-        let pdf = pdf_m * if selected_r { f_r } else { 1.0 - f_r } * dwh_dwi.abs();
-        let ok = valid[i] != 0.0
-            && cos_o != 0.0
-            && pdf_m > 0.0
-            && g > 0.0
-            && pdf > 0.0
-            && pdf < f32::INFINITY
-            && (weight.x + weight.y + weight.z).abs() < f32::INFINITY
-            && wi.z != 0.0;
-        out.wi.set(i, if ok { wi } else { Vec3::ZERO });
-        out.weight.set(i, if ok { weight } else { Rgb::ZERO });
-        out.pdf[i] = if ok { pdf } else { 0.0 };
-        let lobe = if selected_r { Lobe::GLOSSY_REFLECTION.0 } else { Lobe::GLOSSY_TRANSMISSION.0 };
-        out.lobe[i] = if ok { lobe } else { 0 };
-        out.eta[i] = if ok && !selected_r { eta_it } else { 1.0 };
+        let s = sample_lane(&k, &mf, wo.get(i), u.get(i), valid[i]);
+        out.wi.set(i, s.wi);
+        out.weight.set(i, s.weight);
+        out.pdf[i] = s.pdf;
+        out.lobe[i] = s.lobe.0;
+        out.eta[i] = s.eta;
     }
 }
-
