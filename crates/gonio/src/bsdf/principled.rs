@@ -54,18 +54,16 @@
 //! Mitsuba 3 `principled` plugin.
 
 use super::chunk_constants::ChunkConstants;
-use super::{weighted, Bsdf, Context, Lobe, Model, Sample, TransportMode};
+use super::{Bsdf, Context, Lobe, Model, Sample, TransportMode};
 use crate::color::{luminance, Rgb};
 use crate::error::{Error, Result};
-use crate::fresnel;
-use crate::geometry::{Vec2, Vec3};
+use crate::geometry::Vec3;
 use crate::microfacet::{Distribution, Microfacet};
 use crate::params::{ParamDecl, Params, Parsed};
-use crate::sampling::{square_to_cosine_hemisphere, square_to_cosine_hemisphere_pdf};
 use crate::simd::{Dirs, Mask, Rgbs, SampleLanes, LANES};
 use crate::texture::Tex;
 use super::principled_lanes::{self as lanes, eval_lanes, pdf_lanes, sample_lanes, PrincipledLanes};
-use std::f32::consts::{FRAC_1_PI, PI, TAU};
+use std::f32::consts::PI;
 use std::sync::Arc;
 
 pub static PARAMS: &[ParamDecl] = &[
@@ -187,116 +185,10 @@ pub struct Principled {
     uniform_lanes: ChunkConstants<PrincipledLanes>,
 }
 
-/// (1 − cos)⁵ with the argument clamped to [0, 1].
-#[inline]
-fn schlick_weight(c: f32) -> f32 {
-    let m = (1.0 - c).clamp(0.0, 1.0);
-    let m2 = m * m;
-    m2 * m2 * m
-}
-
-/// Schlick's approximation with F0 = `r0`; for η_it < 1 it uses the cosine of
-/// the transmitted direction (Mitsuba's `calc_schlick`).
-fn calc_schlick<T>(r0: T, cos_i: f32, eta: f32) -> T
-where
-    T: Copy + std::ops::Mul<f32, Output = T> + std::ops::Add<T, Output = T> + std::ops::Sub<T, Output = T> + From1,
-{
-    let outside = cos_i >= 0.0;
-    let (eta_it, eta_ti) = if outside { (eta, 1.0 / eta) } else { (1.0 / eta, eta) };
-    let cos_t2 = 1.0 - (1.0 - cos_i * cos_i) * eta_ti * eta_ti;
-    let cos_t = cos_t2.max(0.0).sqrt();
-    let w = if eta_it > 1.0 { schlick_weight(cos_i.abs()) } else { schlick_weight(cos_t) };
-    // lerp(w, 1, r0) = w(1 − r0) + r0
-    r0 + (T::one() - r0) * w
-}
-
-/// A unit constant for `calc_schlick` over f32 and Rgb.
-trait From1 {
-    fn one() -> Self;
-}
-impl From1 for f32 {
-    fn one() -> f32 {
-        1.0
-    }
-}
-impl From1 for Rgb {
-    fn one() -> Rgb {
-        Rgb::ONE
-    }
-}
-
 #[inline]
 fn schlick_r0_eta(eta: f32) -> f32 {
     let r = (eta - 1.0) / (eta + 1.0);
     r * r
-}
-
-/// m oriented to the side of `cos_i` (Mitsuba's mulsign).
-#[inline]
-fn mulsign(m: Vec3, s: f32) -> Vec3 {
-    if s.is_sign_negative() {
-        -m
-    } else {
-        m
-    }
-}
-
-/// Whether the micro- and macro-surface agree on the sides of wi and wo
-/// (Mitsuba's `mac_mic_compatibility`; wi here is Mitsuba's si.wi).
-#[inline]
-fn mac_mic(m: Vec3, wi: Vec3, wo: Vec3, cos_i: f32, reflection: bool) -> bool {
-    let ms = mulsign(m, cos_i);
-    if reflection {
-        wi.dot(ms) > 0.0 && wo.dot(ms) > 0.0
-    } else {
-        wi.dot(ms) > 0.0 && wo.dot(-ms) > 0.0
-    }
-}
-
-/// Burley's GTR1 distribution of the clearcoat (isotropic, normalized).
-#[derive(Clone, Copy)]
-struct Gtr1 {
-    alpha: f32,
-}
-
-impl Gtr1 {
-    fn d(&self, m: Vec3) -> f32 {
-        let a2 = self.alpha * self.alpha;
-        let r = (a2 - 1.0) / (PI * a2.ln() * (1.0 + (a2 - 1.0) * m.z * m.z));
-        if r * m.z > 1e-20 {
-            r
-        } else {
-            0.0
-        }
-    }
-    fn pdf(&self, m: Vec3) -> f32 {
-        if m.z < 0.0 {
-            0.0
-        } else {
-            m.z * self.d(m)
-        }
-    }
-    fn sample(&self, u: Vec2) -> Vec3 {
-        let (sp, cp) = (TAU * u.x).sin_cos();
-        let a2 = self.alpha * self.alpha;
-        let cos2 = (1.0 - a2.powf(1.0 - u.y)) / (1.0 - a2);
-        let sin_t = (1.0 - cos2).max(0.0).sqrt();
-        let cos_t = cos2.max(0.0).sqrt();
-        Vec3::new(cp * sin_t, sp * sin_t, cos_t)
-    }
-}
-
-/// Separable Smith masking of GGX for the clearcoat (Mitsuba's `smith_ggx1`).
-fn smith_ggx1(v: Vec3, m: Vec3, alpha: f32) -> f32 {
-    if v.dot(m) * v.z <= 0.0 {
-        return 0.0;
-    }
-    if v.z == 1.0 {
-        return 1.0;
-    }
-    let c2 = v.z * v.z;
-    let t2 = (1.0 - c2) / c2;
-    2.0 / (1.0 + (1.0 + alpha * alpha * t2).sqrt())
 }
 
 /// Per-point values of the parameters.
@@ -311,7 +203,7 @@ struct Point {
 }
 
 impl Principled {
-    fn point(&self, ctx: &Context, for_sample: bool) -> Point {
+    fn point(&self, ctx: &Context) -> Point {
         let uv = ctx.uv;
         let anisotropic = if self.has_anisotropic { self.anisotropic.eval_f(uv) } else { 0.0 };
         let roughness = self.roughness.eval_f(uv);
@@ -319,8 +211,8 @@ impl Principled {
         let metallic = if self.has_metallic { self.metallic.eval_f(uv) } else { 0.0 };
         let clearcoat = if self.has_clearcoat { self.clearcoat.eval_f(uv) } else { 0.0 };
         let brdf = (1.0 - metallic) * (1.0 - spec_trans);
-        // Mitsuba's sample() zeroes the bsdf weight without a transmission lobe; eval/pdf get 0 from spec_trans = 0 anyway.
-        let bsdf = if for_sample && !self.has_spec_trans { 0.0 } else { (1.0 - metallic) * spec_trans };
+        // Without a transmission lobe spec_trans = 0, so bsdf = 0 (Mitsuba's sample() zeroes it explicitly).
+        let bsdf = (1.0 - metallic) * spec_trans;
         let r2 = roughness * roughness;
         let (ax, ay) = if self.has_anisotropic {
             let aspect = (1.0 - 0.9 * anisotropic).sqrt();
@@ -339,141 +231,6 @@ impl Principled {
         }
     }
 
-    /// The four lobe probabilities (spec reflect, spec trans, clearcoat,
-    /// diffuse), normalized, for the side `front` and dielectric Fresnel `f`.
-    fn probabilities(&self, pt: &Point, front: bool, f: f32) -> [f32; 4] {
-        let (bsdf, brdf) = (pt.bsdf, pt.brdf);
-        let mut sr = if front { self.spec_srate * (1.0 - bsdf * (1.0 - f)) } else { f };
-        let mut st = if self.has_spec_trans {
-            if front {
-                self.spec_srate * bsdf * (1.0 - f)
-            } else {
-                1.0 - f
-            }
-        } else {
-            0.0
-        };
-        let mut cc = if self.has_clearcoat && front { 0.25 * pt.clearcoat * self.clearcoat_srate } else { 0.0 };
-        let mut di = if front { brdf * self.diff_refl_srate } else { 0.0 };
-        let rcp = 1.0 / (sr + st + cc + di);
-        sr *= rcp;
-        st *= rcp;
-        cc *= rcp;
-        di *= rcp;
-        [sr, st, cc, di]
-    }
-
-    /// The principled Fresnel of the main lobe (Mitsuba's `principled_fresnel`).
-    #[allow(clippy::too_many_arguments)]
-    fn principled_fresnel(&self, f_d: f32, metallic: f32, spec_tint: f32, base: Rgb, lum: f32, cos_i: f32, front: bool, bsdf: f32) -> Rgb {
-        let eta_it = if cos_i >= 0.0 { self.eta } else { 1.0 / self.eta };
-        let mut fs = Rgb::ZERO;
-        if self.has_metallic {
-            fs += calc_schlick(base, cos_i, self.eta) * metallic;
-        }
-        if self.has_spec_tint {
-            let c_tint = if lum > 0.0 { base / lum } else { Rgb::ONE };
-            let f0 = c_tint * schlick_r0_eta(eta_it);
-            fs += calc_schlick(f0, cos_i, self.eta) * ((1.0 - metallic) * spec_tint);
-        }
-        if front {
-            Rgb::splat((1.0 - metallic) * (1.0 - spec_tint) * f_d) + fs
-        } else {
-            Rgb::splat(bsdf * f_d)
-        }
-    }
-
-    /// f in gonio's convention; `mi_wi` is Mitsuba's si.wi (our wo), `mi_wo` Mitsuba's wo (our wi).
-    fn eval_mi(&self, ctx: &Context, mi_wi: Vec3, mi_wo: Vec3) -> Rgb {
-        let ci = mi_wi.z;
-        let co = mi_wo.z;
-        if ci == 0.0 {
-            return Rgb::ZERO;
-        }
-        let uv = ctx.uv;
-        let pt = self.point(ctx, false);
-        let flatness = if self.has_flatness { self.flatness.eval_f(uv) } else { 0.0 };
-        let sheen = if self.has_sheen { self.sheen.eval_f(uv) } else { 0.0 };
-        let (brdf, bsdf, metallic, base) = (pt.brdf, pt.bsdf, pt.metallic, pt.base);
-        let reflect = ci * co > 0.0;
-        let refract = ci * co < 0.0;
-        let front = ci > 0.0;
-        let eta_path = if front { self.eta } else { 1.0 / self.eta };
-        let inv_eta_path = 1.0 / eta_path;
-        let wh = (mi_wi + mi_wo * if reflect { 1.0 } else { eta_path }).normalize();
-        let wh = mulsign(wh, wh.z);
-        let (f_d, _, _, _) = fresnel::dielectric(mi_wi.dot(wh), self.eta);
-        let refl_ok = mac_mic(wh, mi_wi, mi_wo, ci, true);
-        let refr_ok = mac_mic(wh, mi_wi, mi_wo, ci, false);
-        let spec_reflect_active = reflect && refl_ok && f_d > 0.0;
-        let clearcoat_active = self.has_clearcoat && pt.clearcoat > 0.0 && reflect && refl_ok && front;
-        let spec_trans_active = self.has_spec_trans && bsdf > 0.0 && refract && refr_ok && f_d < 1.0;
-        let diffuse_active = brdf > 0.0 && reflect && front;
-        let sheen_active = self.has_sheen && sheen > 0.0 && reflect && 1.0 - metallic > 0.0 && front;
-
-        let d = pt.spec.d(wh);
-        let g = pt.spec.g(mi_wi, mi_wo, wh);
-        let mut value = Rgb::ZERO;
-        let (aci, aco) = (ci.abs(), co.abs());
-
-        if spec_reflect_active {
-            let lum = if self.has_spec_tint { luminance(base) } else { 1.0 };
-            let spec_tint = if self.has_spec_tint { self.spec_tint.eval_f(uv) } else { 0.0 };
-            let fp = self.principled_fresnel(f_d, metallic, spec_tint, base, lum, mi_wi.dot(wh), front, bsdf);
-            value += fp * (d * g / (4.0 * aci * aco));
-        }
-        if spec_trans_active {
-            let scale = if ctx.mode == TransportMode::Radiance { inv_eta_path * inv_eta_path } else { 1.0 };
-            let (dih, doh) = (mi_wi.dot(wh), mi_wo.dot(wh));
-            let den = dih + eta_path * doh;
-            let t = (scale * (1.0 - f_d) * d * g * eta_path * eta_path * dih * doh / (ci * den * den)).abs();
-            value += Rgb::new(base.x.sqrt(), base.y.sqrt(), base.z.sqrt()) * (bsdf * t / aco);
-        }
-        if clearcoat_active {
-            let gloss = self.clearcoat_gloss.eval_f(uv);
-            let fcc = calc_schlick(0.04f32, mi_wi.dot(wh), self.eta);
-            let dcc = Gtr1 { alpha: 0.1 + (0.001 - 0.1) * gloss }.d(wh);
-            let gcc = smith_ggx1(mi_wi, wh, 0.25) * smith_ggx1(mi_wo, wh, 0.25);
-            // Mitsuba multiplies this by |cos θo| in its cosine-weighted eval: f itself has no cosine factors.
-            value += Rgb::splat(pt.clearcoat * 0.25 * fcc * dcc * gcc);
-        }
-        if diffuse_active {
-            let fo = schlick_weight(aco);
-            let fi = schlick_weight(aci);
-            let f_diff = (1.0 - 0.5 * fi) * (1.0 - 0.5 * fo);
-            let cos_d = wh.dot(mi_wo);
-            let rr = 2.0 * pt.roughness * cos_d * cos_d;
-            let f_retro = rr * (fo + fi + fo * fi * (rr - 1.0));
-            let lobe = if self.has_flatness {
-                let fss90 = rr / 2.0;
-                let fss = (1.0 + (fss90 - 1.0) * fo) * (1.0 + (fss90 - 1.0) * fi);
-                let f_ss = 1.25 * (fss * (1.0 / (aco + aci) - 0.5) + 0.5);
-                (f_diff + f_retro) + (f_ss - (f_diff + f_retro)) * flatness
-            } else {
-                f_diff + f_retro
-            };
-            value += base * (brdf * FRAC_1_PI * lobe);
-            if sheen_active {
-                let fd = schlick_weight(cos_d.abs());
-                let c_sheen = if self.has_sheen_tint {
-                    let st = self.sheen_tint.eval_f(uv);
-                    let lum = luminance(base);
-                    let c_tint = if lum > 0.0 { base / lum } else { Rgb::ONE };
-                    Rgb::ONE + (c_tint - Rgb::ONE) * st
-                } else {
-                    Rgb::ONE
-                };
-                value += c_sheen * (sheen * (1.0 - metallic) * fd);
-            }
-        }
-        if value.is_finite() {
-            value
-        } else {
-            Rgb::ZERO
-        }
-    }
-
-    /// The chunk constants of the lane kernels (every lane shares `ctx`).
     #[inline(always)]
     fn chunk_constants<'a>(&'a self, ctx: &Context, made: &'a mut Option<PrincipledLanes>) -> &'a PrincipledLanes {
         self.uniform_lanes.get(ctx, made, |c| self.lane_constants(c))
@@ -481,7 +238,7 @@ impl Principled {
 
     fn lane_constants(&self, ctx: &Context) -> PrincipledLanes {
         let uv = ctx.uv;
-        let pt = self.point(ctx, false);
+        let pt = self.point(ctx);
         let base = pt.base;
         let lum = luminance(base);
         let c_tint = if lum > 0.0 { base / lum } else { Rgb::ONE };
@@ -522,57 +279,6 @@ impl Principled {
         }
     }
 
-    fn pdf_mi(&self, ctx: &Context, mi_wi: Vec3, mi_wo: Vec3) -> f32 {
-        let ci = mi_wi.z;
-        if ci == 0.0 {
-            return 0.0;
-        }
-        let pt = self.point(ctx, false);
-        let front = ci > 0.0;
-        if !front && !(self.has_spec_trans && pt.bsdf > 0.0) {
-            // sample() draws nothing from below without transmission (see the doc block).
-            return 0.0;
-        }
-        let eta_path = if front { self.eta } else { 1.0 / self.eta };
-        let co = mi_wo.z;
-        let reflect = ci * co > 0.0;
-        let refract = ci * co < 0.0;
-        let wh = (mi_wi + mi_wo * if reflect { 1.0 } else { eta_path }).normalize();
-        let wh = mulsign(wh, wh.z);
-        let (f_d, _, _, _) = fresnel::dielectric(mi_wi.dot(wh), self.eta);
-        let [p_sr, p_st, p_cc, p_di] = self.probabilities(&pt, front, f_d);
-        let (dih, doh) = (mi_wi.dot(wh), mi_wo.dot(wh));
-        let dwh_dwo = if self.has_spec_trans {
-            if reflect {
-                (1.0 / (4.0 * doh)).abs()
-            } else {
-                (eta_path * eta_path * doh / ((dih + eta_path * doh) * (dih + eta_path * doh))).abs()
-            }
-        } else {
-            (1.0 / (4.0 * doh)).abs()
-        };
-        let w_up = mulsign(mi_wi, ci);
-        let mut pdf = 0.0;
-        let refl_macmic = mac_mic(wh, mi_wi, mi_wo, ci, true) && reflect;
-        if refl_macmic {
-            pdf += p_sr * pt.spec.pdf(w_up, wh) * dwh_dwo;
-        }
-        if reflect {
-            pdf += p_di * square_to_cosine_hemisphere_pdf(mi_wo);
-        }
-        if self.has_spec_trans && mac_mic(wh, mi_wi, mi_wo, ci, false) && refract {
-            pdf += p_st * pt.spec.pdf(w_up, wh) * dwh_dwo;
-        }
-        if self.has_clearcoat && refl_macmic {
-            let gloss = self.clearcoat_gloss.eval_f(ctx.uv);
-            pdf += p_cc * Gtr1 { alpha: 0.1 + (0.001 - 0.1) * gloss }.pdf(wh) * dwh_dwo;
-        }
-        if pdf.is_finite() {
-            pdf
-        } else {
-            0.0
-        }
-    }
 }
 
 impl Bsdf for Principled {
@@ -584,61 +290,18 @@ impl Bsdf for Principled {
         f
     }
 
+    // The scalar path is the one-lane instance of the chunk kernels' formulas.
     fn eval(&self, ctx: &Context, wi: Vec3, wo: Vec3) -> Rgb {
-        self.eval_mi(ctx, wo, wi)
+        self.lane_constants(ctx).eval_mi(wo, wi)
     }
 
     fn pdf(&self, ctx: &Context, wi: Vec3, wo: Vec3) -> f32 {
-        self.pdf_mi(ctx, wo, wi)
+        self.lane_constants(ctx).pdf_mi(wo, wi)
     }
 
     fn sample(&self, ctx: &Context, wo: Vec3, u: Vec3) -> Option<Sample> {
-        let mi_wi = wo;
-        let ci = mi_wi.z;
-        if ci == 0.0 {
-            return None;
-        }
-        let pt = self.point(ctx, true);
-        let front = ci > 0.0;
-        if !(front || pt.bsdf > 0.0) {
-            return None;
-        }
-        let u2 = Vec2::new(u.y, u.z);
-        let (m_spec, _) = pt.spec.sample(mulsign(mi_wi, ci), u2.x, u2.y);
-        let m_spec = Vec3::from(m_spec);
-        let (f_d, cos_t, eta_it, eta_ti) = fresnel::dielectric(mi_wi.dot(m_spec), self.eta);
-        let [_, p_st, p_cc, p_di] = self.probabilities(&pt, front, f_d);
-        let s1 = u.x;
-        let (wi, lobe, eta) = if s1 < p_di {
-            let w = square_to_cosine_hemisphere(u2);
-            if ci * w.z <= 0.0 {
-                return None;
-            }
-            (w, Lobe::DIFFUSE_REFLECTION, 1.0)
-        } else if self.has_clearcoat && s1 < p_di + p_cc {
-            let gloss = self.clearcoat_gloss.eval_f(ctx.uv);
-            let m = Gtr1 { alpha: 0.1 + (0.001 - 0.1) * gloss }.sample(u2);
-            let w = 2.0 * mi_wi.dot(m) * m - mi_wi;
-            if !(mac_mic(m, mi_wi, w, ci, true) && ci * w.z > 0.0) {
-                return None;
-            }
-            (w, Lobe::GLOSSY_REFLECTION, 1.0)
-        } else if self.has_spec_trans && s1 < p_di + p_cc + p_st {
-            let w = m_spec * (mi_wi.dot(m_spec) * eta_ti + cos_t) - mi_wi * eta_ti;
-            if !(mac_mic(m_spec, mi_wi, w, ci, false) && ci * w.z < 0.0) {
-                return None;
-            }
-            (w, Lobe::GLOSSY_TRANSMISSION, eta_it)
-        } else {
-            let w = 2.0 * mi_wi.dot(m_spec) * m_spec - mi_wi;
-            if !(mac_mic(m_spec, mi_wi, w, ci, true) && ci * w.z > 0.0) {
-                return None;
-            }
-            (w, Lobe::GLOSSY_REFLECTION, 1.0)
-        };
-        let pdf = self.pdf_mi(ctx, mi_wi, wi);
-        let f = self.eval_mi(ctx, mi_wi, wi);
-        weighted(wi, f, pdf, lobe, eta)
+        let s = self.lane_constants(ctx).sample_mi(wo, u, 1.0);
+        s.ok.then_some(Sample { wi: s.wi, weight: s.weight, pdf: s.pdf, lobe: Lobe(s.lobe), eta: s.eta })
     }
 
     fn eval_chunk(&self, ctx: &Context, wi: &Dirs, wo: &Dirs, valid: &Mask, _n: usize, out: &mut Rgbs) {

@@ -1,8 +1,9 @@
-//! Lane kernels of the `principled` BSDF: its `eval`, `pdf` and `sample` for
-//! a chunk of pairs, branch-free, with every texture and per-point value
-//! taken once per chunk in [`PrincipledLanes`]. Each lobe is computed for
-//! every lane and masked by its activity, exactly as the scalar code in
-//! `principled.rs` (the reference, Mitsuba 3.9's `principled.cpp`) decides it.
+//! The formulas of the `principled` BSDF, once: `eval_mi`, `pdf_mi` and
+//! `sample_mi` of one pair, branch-free, with every texture and per-point value
+//! taken once (per call or per chunk) in [`PrincipledLanes`]. The scalar
+//! `eval`/`pdf`/`sample` in `principled.rs` call them once; the chunk kernels
+//! call them per lane. Each lobe is computed for every lane and masked by its
+//! activity as Mitsuba 3.9's `principled.cpp` decides it.
 
 use super::Lobe;
 use crate::color::Rgb;
@@ -159,9 +160,10 @@ impl PrincipledLanes {
         [sr * rcp, st * rcp, cc * rcp, di * rcp]
     }
 
-    /// `eval_mi` of one pair.
+    /// f in gonio's convention; `mi_wi` is Mitsuba's si.wi (our wo), `mi_wo`
+    /// Mitsuba's wo (our wi). The scalar `eval` is this, once.
     #[inline(always)]
-    fn eval_mi(&self, mi_wi: Vec3, mi_wo: Vec3) -> Rgb {
+    pub(super) fn eval_mi(&self, mi_wi: Vec3, mi_wo: Vec3) -> Rgb {
         let (ci, co) = (mi_wi.z, mi_wo.z);
         let h = self.half(mi_wi, mi_wo);
         let (wh, f_d, front) = (h.wh, h.f_d, h.front);
@@ -229,9 +231,9 @@ impl PrincipledLanes {
         }
     }
 
-    /// `pdf_mi` of one pair.
+    /// The density of `sample_mi` (Mitsuba's argument order, as `eval_mi`).
     #[inline(always)]
-    fn pdf_mi(&self, mi_wi: Vec3, mi_wo: Vec3) -> f32 {
+    pub(super) fn pdf_mi(&self, mi_wi: Vec3, mi_wo: Vec3) -> f32 {
         let ci = mi_wi.z;
         let h = self.half(mi_wi, mi_wo);
         let [p_sr, p_st, p_cc, p_di] = self.probabilities(h.front, h.f_d);
@@ -273,31 +275,41 @@ pub fn pdf_lanes<const CC: bool, const ST: bool>(k: &PrincipledLanes, wi: &Dirs,
     }
 }
 
-#[inline(always)]
-pub fn sample_lanes<const CC: bool, const ST: bool>(k: &PrincipledLanes, wo: &Dirs, u: &Dirs, valid: &Mask, out: &mut SampleLanes) {
-    let k = (*k).fixed::<CC, ST>();
-    let spec = k.spec;
-    for i in 0..LANES {
-        let mi_wi = wo.get(i);
+/// One sample record; `ok` false means "no sample" (zeros, lobe 0, η 1).
+pub(super) struct LaneSample {
+    pub wi: Vec3,
+    pub weight: Rgb,
+    pub pdf: f32,
+    pub lobe: u32,
+    pub eta: f32,
+    pub ok: bool,
+}
+
+impl PrincipledLanes {
+    /// Draw a lobe with u.x by its probability, then a direction from it with
+    /// (u.y, u.z); weight = f |cos θi| / pdf. `mi_wi` is our `wo`. The scalar
+    /// `sample` is this, once.
+    #[inline(always)]
+    pub(super) fn sample_mi(&self, mi_wi: Vec3, u: Vec3, valid: f32) -> LaneSample {
         let ci = mi_wi.z;
         let front = ci > 0.0;
-        let (u1, u2) = (u.y[i], u.z[i]);
-        let (m_spec, _) = spec.sample(mulsign(mi_wi, ci), u1, u2);
+        let (u1, u2) = (u.y, u.z);
+        let (m_spec, _) = self.spec.sample(mulsign(mi_wi, ci), u1, u2);
         let m_spec = Vec3::from(m_spec);
         let dot_s = mi_wi.dot(m_spec);
-        let (f_d, cos_t, eta_it, eta_ti) = dielectric(dot_s, k.eta);
-        let [_, p_st, p_cc, p_di] = k.probabilities(front, f_d);
-        let s1 = u.x[i];
+        let (f_d, cos_t, eta_it, eta_ti) = dielectric(dot_s, self.eta);
+        let [_, p_st, p_cc, p_di] = self.probabilities(front, f_d);
+        let s1 = u.x;
         let pick_diffuse = s1 < p_di;
-        let pick_cc = !pick_diffuse && k.has_clearcoat && s1 < p_di + p_cc;
-        let pick_st = !pick_diffuse && !pick_cc && k.has_spec_trans && s1 < p_di + p_cc + p_st;
+        let pick_cc = !pick_diffuse && self.has_clearcoat && s1 < p_di + p_cc;
+        let pick_st = !pick_diffuse && !pick_cc && self.has_spec_trans && s1 < p_di + p_cc + p_st;
 
         // Diffuse: cosine-weighted hemisphere.
         let (dx, dy) = disk_concentric(u1, u2);
         let w_diff = Vec3::new(dx, dy, (1.0 - (dx * dx + dy * dy)).max(0.0).sqrt());
         // Clearcoat: a GTR1 normal, reflected.
         let (sp, cp) = math::sincos(TAU * u1);
-        let cos2 = (1.0 - math::exp((1.0 - u2) * k.cc_ln_a2)) / (1.0 - k.cc_a2);
+        let cos2 = (1.0 - math::exp((1.0 - u2) * self.cc_ln_a2)) / (1.0 - self.cc_a2);
         let sin_t = (1.0 - cos2).max(0.0).sqrt();
         let m_cc = Vec3::new(cp * sin_t, sp * sin_t, cos2.max(0.0).sqrt());
         // Main lobe: the visible GGX normal, reflected or refracted.
@@ -317,12 +329,12 @@ pub fn sample_lanes<const CC: bool, const ST: bool>(k: &PrincipledLanes, wo: &Di
         let facet_ok = if pick_st { a > 0.0 && -b > 0.0 && ci * wi.z < 0.0 } else { a > 0.0 && b > 0.0 && ci * wi.z > 0.0 };
         let dir_ok = if pick_diffuse { ci * wi.z > 0.0 } else { facet_ok };
 
-        let pdf = k.pdf_mi(mi_wi, wi);
-        let f = k.eval_mi(mi_wi, wi);
+        let pdf = self.pdf_mi(mi_wi, wi);
+        let f = self.eval_mi(mi_wi, wi);
         let weight = f * (wi.z.abs() / pdf);
-        let ok = valid[i] != 0.0
+        let ok = valid != 0.0
             && ci != 0.0
-            && (front || k.bsdf > 0.0)
+            && (front || self.bsdf > 0.0)
             && dir_ok
             && pdf > 0.0
             && pdf < f32::INFINITY
@@ -334,10 +346,26 @@ pub fn sample_lanes<const CC: bool, const ST: bool>(k: &PrincipledLanes, wo: &Di
         } else {
             Lobe::GLOSSY_REFLECTION.0
         };
-        out.wi.set(i, if ok { wi } else { Vec3::ZERO });
-        out.weight.set(i, if ok { weight } else { Rgb::ZERO });
-        out.pdf[i] = if ok { pdf } else { 0.0 };
-        out.lobe[i] = if ok { lobe } else { 0 };
-        out.eta[i] = if ok && pick_st { eta_it } else { 1.0 };
+        LaneSample {
+            wi: if ok { wi } else { Vec3::ZERO },
+            weight: if ok { weight } else { Rgb::ZERO },
+            pdf: if ok { pdf } else { 0.0 },
+            lobe: if ok { lobe } else { 0 },
+            eta: if ok && pick_st { eta_it } else { 1.0 },
+            ok,
+        }
+    }
+}
+
+#[inline(always)]
+pub fn sample_lanes<const CC: bool, const ST: bool>(k: &PrincipledLanes, wo: &Dirs, u: &Dirs, valid: &Mask, out: &mut SampleLanes) {
+    let k = (*k).fixed::<CC, ST>();
+    for i in 0..LANES {
+        let s = k.sample_mi(wo.get(i), u.get(i), valid[i]);
+        out.wi.set(i, s.wi);
+        out.weight.set(i, s.weight);
+        out.pdf[i] = s.pdf;
+        out.lobe[i] = s.lobe;
+        out.eta[i] = s.eta;
     }
 }
