@@ -12,8 +12,9 @@ use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
+mod fit;
 mod measured;
-mod beyond;
+mod bssrdf_microsurface;
 mod render;
 mod pool;
 
@@ -378,6 +379,13 @@ fn default_to_py<'py>(py: Python<'py>, d: &PDefault) -> PyResult<Bound<'py, PyAn
     })
 }
 
+/// The core's "did you mean" hint for `name` among `candidates` ("" when none is
+/// close), so that Python's errors suggest what the core's would.
+#[pyfunction]
+fn did_you_mean(name: &str, candidates: Vec<String>) -> String {
+    gonio::error::did_you_mean(name, candidates.iter().map(String::as_str))
+}
+
 /// Every registered model and its parameter declarations, as plain data.
 #[pyfunction]
 fn models(py: Python<'_>) -> PyResult<Bound<'_, PyList>> {
@@ -495,6 +503,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(pool::_cached_bytes, m)?)?;
     m.add_class::<pool::PooledBuffer>()?;
     m.add_function(wrap_pyfunction!(models, m)?)?;
+    m.add_function(wrap_pyfunction!(did_you_mean, m)?)?;
     m.add_function(wrap_pyfunction!(fresnel_dielectric, m)?)?;
     m.add_function(wrap_pyfunction!(fresnel_dielectric_polarized, m)?)?;
     m.add_function(wrap_pyfunction!(fresnel_cos_theta_t, m)?)?;
@@ -502,8 +511,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(fresnel_schlick, m)?)?;
     m.add_function(wrap_pyfunction!(material_tables, m)?)?;
     m.add_function(wrap_pyfunction!(_copy_bandwidth, m)?)?;
+    fit::register(m)?;
     measured::register(m)?;
-    beyond::register(m)?;
+    bssrdf_microsurface::register(m)?;
     render::register(m)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())

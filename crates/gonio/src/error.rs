@@ -16,6 +16,8 @@ pub enum Error {
     File { path: String, reason: String },
     /// Anything else, described in full.
     Invalid(String),
+    /// Stopped on request (a render's cancel flag was set).
+    Cancelled,
 }
 
 pub type Result<T> = std::result::Result<T, Error>;
@@ -43,6 +45,7 @@ impl fmt::Display for Error {
             Error::ParameterValue { model, name, reason } => write!(f, "{model}: parameter '{name}': {reason}"),
             Error::File { path, reason } => write!(f, "{path}: {reason}"),
             Error::Invalid(s) => write!(f, "{s}"),
+            Error::Cancelled => write!(f, "cancelled"),
         }
     }
 }
@@ -56,6 +59,12 @@ impl Error {
     pub fn file(path: impl AsRef<std::path::Path>, reason: impl Into<String>) -> Error {
         Error::File { path: path.as_ref().display().to_string(), reason: reason.into() }
     }
+}
+
+/// " (did you mean 'a' or 'b'?)" for the candidates closest to `name`
+/// ([`closest_names`]), or "" when none is close: the hint of every error here.
+pub fn did_you_mean<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) -> String {
+    suggest(&closest_names(name, candidates))
 }
 
 /// Names within edit distance 2 (or sharing a prefix), closest first.

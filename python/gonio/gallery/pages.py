@@ -11,15 +11,17 @@ import html
 
 import numpy as np
 
-from . import _plotbase as pb
-from ._gallery import Missing, have, load, need
+from .. import _plotbase as pb
+from .core import Missing, have, load, need
 
 E = html.escape
 
 
 def plan(g):
+    from ..acquire.gallery_page import page as acquisition
+
     for fn in (brdf, lambert, mirror, refraction, fresnel_page, glossy, microfacet, anisotropy, retro, measured,
-               bssrdf, all_models):
+               acquisition, bssrdf, all_models):
         fn(g)
 
 
@@ -46,7 +48,7 @@ def reciprocity(b, n, seed=0):
 
 
 def albedo_curve(b, n):
-    from . import _albedo_est
+    from .. import _albedo_est
 
     th = np.linspace(0, 89, n)
     R, T = _albedo_est.directional(b, np.radians(th))
@@ -54,7 +56,7 @@ def albedo_curve(b, n):
 
 
 def albedo_curve_out(b, n):
-    from . import _albedo_est
+    from .. import _albedo_est
 
     th = np.linspace(0, 89, n)
     return _albedo_est.directional(b, np.radians(th), integrate="wo")
@@ -93,16 +95,12 @@ def run_check(g, b):
     if key not in cache:
         n = g.q["check_samples"]
         obj = getattr(b, "obj", b)  # a user object goes to gonio.check as itself
-        try:
-            cache[key] = gonio.check(obj, samples=n, consistency_samples=n, furnace_samples=n, plots=False)
-        except TypeError:  # a gonio.check without these options
-            cache[key] = gonio.check(obj)
+        cache[key] = gonio.check(obj, samples=n, consistency_samples=n, furnace_samples=n, plots=False)
     return cache[key]
 
 
 def check_rows(rep, label):
-    return [(label, getattr(r, "name", "?"), getattr(r, "verdict", "?"), getattr(r, "figure_text", ""), getattr(r, "details", ""))
-            for r in getattr(rep, "rows", [])]
+    return [(label, r.name, r.verdict, r.figure_text, r.details) for r in rep.rows]
 
 
 def first(*names):
@@ -135,7 +133,7 @@ def decl(model_name, param):
 # ------------------------------------------------------------------- pages
 
 def brdf(g):
-    from . import plot
+    from .. import plot
 
     p = g.page("brdf", "The BRDF and its properties",
                "The BRDF f(ω<sub>i</sub> → ω<sub>o</sub>) is reflected radiance per unit incident irradiance (sr⁻¹). "
@@ -216,11 +214,6 @@ def brdf(g):
                      "transmits) against the viewing angle. " + "; ".join(parts) + ".")
 
     def checks():
-        import gonio
-
-        if not hasattr(gonio, "check"):
-            return [("note", "gonio.check (the full verification report: reciprocity, energy, χ² sampling test, white furnace) "
-                     "is not in this build; the figures above are computed by the gallery itself.")]
         rows = []
         names = [n for n in ("diffuse", "phong", "phong_original", "roughconductor") if have(n)]
         for n in names:
@@ -234,7 +227,7 @@ def brdf(g):
 
 
 def lambert(g):
-    from . import materials, plot
+    from .. import materials, plot
 
     p = g.page("lambert", "Lambert and albedo presets",
                "An ideal diffuse (Lambertian) surface has the constant BRDF f = ρ<sub>d</sub>/π: it looks equally bright "
@@ -266,7 +259,7 @@ def lambert(g):
         for i, n in enumerate(names):
             a = materials.albedo(n)
             b = load({"type": "diffuse", "reflectance": list(map(float, a))})
-            from . import _albedo_est
+            from .. import _albedo_est
 
             r, _ = _albedo_est.estimate(b, np.array([0.0, 0.0, 1.0]), n_samples=1024)
             vals.append((n, r))
@@ -282,7 +275,7 @@ def lambert(g):
         return fig, f"Every albedo preset of gonio.materials as a diffuse BSDF, its albedo integrated by gonio: " + ", ".join(parts) + "."
 
     def whiteout():
-        from .plot import sphere, _to_srgb
+        from ..plot import sphere, _to_srgb
 
         fig = pb.figure(g.size(900, 640))
         rows = []
@@ -314,7 +307,7 @@ def lambert(g):
 
 
 def mirror(g):
-    from . import plot
+    from .. import plot
 
     p = g.page("mirror", "The ideal mirror",
                "A perfectly smooth surface reflects all light into the mirror direction ω<sub>r</sub> = (−x, −y, z): a delta "
@@ -349,7 +342,7 @@ def mirror(g):
 
 
 def refraction(g):
-    from . import fresnel as fr, materials, plot
+    from .. import fresnel as fr, materials, plot
 
     p = g.page("refraction", "Refraction and Snell's window",
                "At a smooth dielectric light is reflected (Fresnel R) or refracted by Snell's law, η<sub>i</sub> sin θ<sub>i</sub> = "
@@ -373,7 +366,7 @@ def refraction(g):
         return fig, "Reflection and refraction lobes of water and glass (both delta). Measured: " + "; ".join(parts) + "."
 
     def window():
-        from .plot import sky, _to_srgb
+        from ..plot import sky, _to_srgb
 
         b = load({"type": "dielectric", "int_ior": "water"})
         res = q["res"] * 2
@@ -440,7 +433,7 @@ def refraction(g):
 
 
 def fresnel_page(g):
-    from . import _albedo_est, fresnel as fr, materials, plot
+    from .. import _albedo_est, fresnel as fr, materials, plot
 
     p = g.page("fresnel", "Fresnel: water, glass, diamond, gold, silver",
                "How much light an interface reflects depends on the angle: Fresnel's equations for s- and p-polarized light. "
@@ -495,7 +488,7 @@ def fresnel_page(g):
 
 
 def glossy(g):
-    from . import plot
+    from .. import plot
 
     p = g.page("glossy", "Glossy reflection: original Phong vs modified Phong",
                "Phong's original model f = k<sub>d</sub> + k<sub>s</sub> cos<sup>n</sup>θ<sub>r</sub> / cos θ<sub>i</sub> is the "
@@ -576,10 +569,6 @@ def glossy(g):
                      + (f" (not in this build: {', '.join(missing)})" if missing else "") + ".")
 
     def checks():
-        import gonio
-
-        if not hasattr(gonio, "check"):
-            return [("note", "gonio.check is not in this build: its verdicts on both models appear here once it is merged.")]
         need("phong_original", "phong")
         rows = []
         for b, n in zip(pair(), names):
@@ -607,7 +596,7 @@ def _microfacet_model():
 
 
 def microfacet(g):
-    from . import plot
+    from .. import plot
 
     p = g.page("microfacet", "Microfacet models and roughness",
                "A rough surface is a landscape of tiny mirrors (microfacets) with a distribution of normals D (Beckmann, GGX), "
@@ -679,7 +668,7 @@ def _params(name):
 
 
 def anisotropy(g):
-    from . import plot
+    from .. import plot
 
     p = g.page("anisotropy", "Anisotropy",
                "Brushed metal reflects differently along and across the brushing direction: an anisotropic BRDF changes "
@@ -733,8 +722,8 @@ def anisotropy(g):
 
 
 def retro(g):
-    from . import plot
-    from .plot import sphere, _to_srgb, VIEW
+    from .. import plot
+    from ..plot import sphere, _to_srgb, VIEW
 
     p = g.page("retro", "Retro-reflection: rough diffuse (Oren-Nayar)",
                "A rough diffuse surface (the Moon, clay) is made of tiny Lambertian facets; lit from behind the viewer it "
@@ -789,34 +778,103 @@ def retro(g):
     g.figure(p, "moon", moon)
 
 
-def measured(g):
-    from . import plot
+RGL_MODEL = "principled"   # the model the measured page fits to the real files
 
+
+def shared_rgl_files() -> list:
+    """The real RGL measurements of ../shared/data/measured, next to the repository (empty when absent)."""
+    from pathlib import Path
+
+    d = Path(__file__).resolve().parents[4] / "shared" / "data" / "measured"   # gonio/gallery/ -> the repo's parent
+    return sorted(d.glob("*.bsdf")) if d.is_dir() else []
+
+
+def measured(g):
+    files = shared_rgl_files()
+    if files:
+        return measured_rgl(g, files)
     p = g.page("measured", "Measured materials and fits",
                "Measured BRDFs (MERL, RGL) tabulate f over the angles; an analytic model is fitted to them by nonlinear "
-               "least squares (Ngan et al. 2005). The gallery reads no data files: it makes its own measured material by "
-               "exporting an analytic BSDF to MERL's format, then reads and fits it.")
-    q = g.q
+               "least squares (Ngan et al. 2005). The real RGL measurements (../shared/data/measured) were absent when "
+               "this gallery was made, so it makes its own measured material by exporting an analytic BSDF to MERL's "
+               "format, then reads and fits it.")
+    measured_made(g, p)
 
+
+def measured_rgl(g, files):
+    """Each real RGL file fitted, drawn against its fit and rendered side by side with it."""
+    files = files[:g.q["rgl_files"]]
+    p = g.page("measured", "Measured materials and fits",
+               f"Real measurements from the RGL material database (Dupuy & Jakob 2018), read from {len(files)} file(s) of "
+               f"../shared/data/measured, each fitted with {RGL_MODEL} (plus Lambert) by nonlinear least squares "
+               "(Ngan et al. 2005). Errors are on direction pairs the fit did not use; the spheres are gonio renders, "
+               "the measured one through the `measured` BSDF.")
+    for f in files:
+        g.figure(p, f"fit-{f.stem}", lambda f=f: _rgl_fit_figure(g, f))
+
+
+def _rgl_fit_figure(g, path):
+    import gonio
+    from .. import fit_report
+
+    r = gonio.fit(path, model=RGL_MODEL, progress=False)
+    img = fit_report.render_spheres(r, res=g.q["res"], spp=max(16, g.q["spp"]))
+    fig = _lobes_and_spheres(g, r, img, path.name)
+    e = r.validation["rms"]
+    lam = r.lambert_error["rms"]
+    return fig, (f"{E(path.name)}: {E(RGL_MODEL)} fitted in {r.time:.1f} s, dense rms error {e['value']:.3g} ± {e['stderr']:.1g} "
+                 f"on held-out pairs, largest albedo {r.albedo_max:.3f}{'' if r.physical else ' (NOT physically plausible)'} "
+                 f"(Lambert alone {lam:.4g} on the fit's pairs); left, the lobe at θo = 0°, 30°, 60°, 75° (log scale, "
+                 "measured solid, fit dashed); right, the measured file and the fit rendered under the same studio light.")
+
+
+def _lobes_and_spheres(g, r, img, name):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from ..fit_report import VIEWS_DEG, _srgb
+
+    fig = plt.figure(figsize=(13 * g.q["scale"], 3.4 * g.q["scale"]))
+    grid = fig.add_gridspec(1, len(VIEWS_DEG) + 2, width_ratios=[1] * len(VIEWS_DEG) + [1.25, 1.25])
+    target = r._target_obj
+    th = np.radians(np.linspace(-85, 85, g.q["lobe_n"] // 2))
+    wi = np.stack([np.sin(th), np.zeros_like(th), np.cos(np.abs(th))], -1)
+    for k, v in enumerate(VIEWS_DEG):
+        ax = fig.add_subplot(grid[0, k])
+        wo = np.broadcast_to([np.sin(np.radians(v)), 0, np.cos(np.radians(v))], wi.shape)
+        for b, ls, lab in ((target, "-", "measured"), (r.bsdf, "--", "fit")):
+            ax.semilogy(np.degrees(th), np.maximum(np.asarray(b.eval(wi, wo)) @ pb.LUMINANCE, 1e-5), ls, label=lab)
+        ax.set_title(f"θo = {v:g}°", fontsize=9)
+        ax.set_xticks([-60, 0, 60])
+        ax.set_xlabel("θi (°), mirror side < 0", fontsize=8)
+        if k == 0:
+            ax.legend(fontsize=7)
+    for k, (lab, im) in enumerate(img.items()):
+        ax = fig.add_subplot(grid[0, len(VIEWS_DEG) + k])
+        ax.imshow(_srgb(im))
+        ax.set_title(lab, fontsize=9)
+        ax.set_axis_off()
+    fig.suptitle(name, fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def measured_made(g, p):
+    from .. import plot
+
+    q = g.q
     def setup():
         import gonio
 
         need("merl")
-        wm = getattr(getattr(gonio, "measured", None), "write_merl", None)
-        if wm is None:
-            raise Missing("gonio.measured.write_merl is not in this build")
         import os
 
         src_d = {"type": "roughconductor", "alpha": 0.2, "material": "Cu"} if have("roughconductor") else {"type": "diffuse", "reflectance": 0.4}
         src = load(src_d)
         path = os.path.join(g.out, "data", "gallery-made.binary")
         os.makedirs(os.path.dirname(path), exist_ok=True)
-        try:
-            wm(src, path)
-            meas = gonio.load({"type": "merl", "filename": path})
-        except (TypeError, AttributeError) as e:
-            raise Missing(f"the measured-data interface differs from what the gallery expects ({e})")
-        return src, meas
+        gonio.measured.write_merl(src, path)
+        return src, gonio.load({"type": "merl", "filename": path})
 
     def lobes():
         src, meas = setup()
@@ -833,44 +891,37 @@ def measured(g):
         import gonio
 
         src, meas = setup()
-        if not hasattr(gonio, "fit"):
-            raise Missing("gonio.fit is not in this build")
         model = src.type
         r = gonio.fit(meas, model=model)
-        fb = getattr(r, "bsdf", None) or gonio.load(r.params)
-        fig = plot.lobe([meas, fb], labels=["measured (MERL)", f"fit: {model}"], size=g.size(1000, 320), n=q["lobe_n"], scale="log")
-        return fig, E(f"Fitted {model}: {r.params}; error {getattr(r, 'error', '?')}.")
+        fig = plot.lobe([meas, r.bsdf], labels=["measured (MERL)", f"fit: {model}"], size=g.size(1000, 320), n=q["lobe_n"], scale="log")
+        return fig, E(f"Fitted {model}: {r.params}; error {r.error}.")
 
     g.figure(p, "roundtrip", lobes)
     g.figure(p, "fit", fit)
 
 
 def bssrdf(g):
-    import gonio
-
     p = g.page("bssrdf", "Beyond the BRDF: subsurface scattering",
                "Skin, milk and marble scatter light under the surface: it leaves at another point than it entered, which a "
                "BRDF cannot describe. The BSSRDF (dipole diffusion, Jensen et al. 2001) does.")
 
-    def page():
-        names = [m["name"] for m in gonio.models() if any(k in m["name"] for k in ("dipole", "bssrdf", "subsurface"))]
-        if not names and not hasattr(gonio, "bssrdf"):
-            raise Missing("no BSSRDF in this build: it arrives with the subsurface-scattering issue")
-        if not names:
-            raise Missing("gonio.bssrdf exists but registers no model the gallery can draw yet")
-        from . import plot
+    def profiles():
+        from .. import bssrdf as ss
 
-        bs = [load({"type": n}) for n in names]
-        fig = plot.appearance(bs, size=g.size(900, 300 * len(bs)), res=g.q["res"], spp=g.q["spp"])
-        return fig, "Subsurface models of this build: " + ", ".join(E(n) for n in names) + "."
+        names = ("skin1", "marble", "wholemilk", "ketchup", "apple")
+        fig = ss.plot_profiles(names)
+        rd = ", ".join(f"{n} ({', '.join(f'{x:.2f}' for x in ss.Dipole.preset(n).total_rd)})" for n in names)
+        return fig, ("Radial profiles R_d(r) of the dipole (red, green, blue), from Jensen et al.'s measured coefficients. "
+                     f"Total diffuse reflectance R, G, B, measured by gonio: {E(rd)}. Diffuse mean free path of skin1: "
+                     + ", ".join(f"{x:.2f}" for x in ss.Dipole.preset("skin1").mfp) + " mm (red light travels farthest).")
 
-    g.figure(p, "appearance", page)
+    g.figure(p, "profiles", profiles)
 
 
 def all_models(g):
     import gonio
 
-    from . import plot
+    from .. import plot
 
     p = g.page("models", "Every model of this build",
                "Each model of gonio.models() with its default parameters: a sphere under a point light and under the sky, "
