@@ -39,13 +39,16 @@ def main():
     put("merl", "header.binary", struct.pack("<3i", 90, 90, 180))
     # RGL tensor container with two small fields.
     def tensor(fields):
+        # Fields packed in order, 8-byte aligned, as the reader requires.
         head = b"tensor_file\0" + bytes([1, 0]) + struct.pack("<I", len(fields))
-        offset = len(head) + sum(2 + len(n) + 2 + 1 + 8 + 8 * a.ndim for n, a in fields)
+        hsize = len(head) + sum(2 + len(n) + 2 + 1 + 8 + 8 * a.ndim for n, a in fields)
+        offset = (hsize + 7) // 8 * 8
         meta, data = b"", b""
         for n, a in fields:
             meta += struct.pack("<H", len(n)) + n + struct.pack("<HBQ", a.ndim, 10, offset + len(data)) + b"".join(struct.pack("<Q", s) for s in a.shape)
             data += a.astype("<f4").tobytes()
-        return head + meta + data
+            data += b"\0" * ((-len(data)) % 8)
+        return head + meta + b"\0" * (offset - hsize) + data
     put("tensor", "two_fields.bsdf", tensor([(b"theta_i", np.linspace(0, 1.5, 4)), (b"phi_i", np.zeros(1))]))
     import gonio
     from gonio.measured import write_tensor

@@ -45,9 +45,12 @@ fn tensor_bytes(fields: &[(&str, u8, &[u64])]) -> (Vec<u8>, Vec<usize>) {
     head.extend_from_slice(&[1, 0]);
     head.extend_from_slice(&(fields.len() as u32).to_le_bytes());
     let meta: usize = fields.iter().map(|(n, _, s)| 2 + n.len() + 2 + 1 + 8 + 8 * s.len()).sum();
-    let mut offset = head.len() + meta;
+    // Fields packed in order, 8-byte aligned (the layout the reader requires).
+    let start = (head.len() + meta).div_ceil(8) * 8;
     let (mut body, mut header_at) = (vec![], vec![]);
     for (n, dt, shape) in fields {
+        body.resize(body.len().div_ceil(8) * 8, 0);
+        let offset = start + body.len();
         header_at.push(head.len());
         head.extend_from_slice(&(n.len() as u16).to_le_bytes());
         head.extend_from_slice(n.as_bytes());
@@ -59,8 +62,8 @@ fn tensor_bytes(fields: &[(&str, u8, &[u64])]) -> (Vec<u8>, Vec<usize>) {
         }
         let len = shape.iter().product::<u64>() as usize * 4;
         body.extend(std::iter::repeat(0u8).take(len));
-        offset += len;
     }
+    head.resize(start, 0);
     head.extend_from_slice(&body);
     (head, header_at)
 }
@@ -302,8 +305,8 @@ fn hdr_errors_give_lines_and_bytes() {
     let p = tmp("fmt.hdr", bad.as_bytes());
     says(&image::read(&p, false).unwrap_err().to_string(), "fmt.hdr", &["line 2", "expected 32-bit_rle_rgbe"]);
     // A size no file of this length can hold: refused before the image is allocated.
-    let p = tmp("huge.hdr", b"#?RADIANCE\n\n-Y 16384 +X 16384\n\x02\x02\x40\x00");
-    says(&image::read(&p, false).unwrap_err().to_string(), "huge.hdr", &["line 3", "16384×16384", "cannot be stored"]);
+    let p = tmp("huge.hdr", b"#?RADIANCE\n\n-Y 8192 +X 8192\n\x02\x02\x20\x00");
+    says(&image::read(&p, false).unwrap_err().to_string(), "huge.hdr", &["line 3", "8192×8192", "cannot be stored"]);
     // Run-length data with a bad run: the byte of the run.
     let mut rle = b"#?RADIANCE\n\n-Y 1 +X 8\n".to_vec();
     let start = rle.len();

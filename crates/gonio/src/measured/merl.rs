@@ -109,11 +109,12 @@ impl Merl {
         }
         f.read_exact(&mut head).map_err(|e| ferr(format!("cannot read the header: {e}")))?;
         let dims: [i32; 3] = std::array::from_fn(|i| i32::from_le_bytes(head[4 * i..4 * i + 4].try_into().unwrap()));
-        let prod = dims.iter().try_fold(1i64, |a, &d| if d > 0 { a.checked_mul(d as i64) } else { None });
-        let Some(prod) = prod else {
-            return Err(ferr(format!("not a MERL file: the dimensions {dims:?} at bytes 0..12 are not positive (expected [90, 90, 180])")));
-        };
-        let claimed = 12u128 + 24u128 * prod as u128;
+        if let Some(k) = dims.iter().position(|&d| d <= 0) {
+            return Err(ferr(format!("not a MERL file: dimension {k} at byte {} is {}, not positive (expected [90, 90, 180])", 4 * k, dims[k])));
+        }
+        // Positive int32s: their product fits in 128 bits.
+        let prod: u128 = dims.iter().map(|&d| d as u128).product();
+        let claimed = 12 + 24 * prod;
         if dims != [RES_THETA_H as i32, RES_THETA_D as i32, RES_PHI_D as i32] {
             return Err(ferr(format!(
                 "not a MERL file: the dimensions at bytes 0..12 are {dims:?} (product {prod}, {claimed} bytes); expected [90, 90, 180] (product {N})"
@@ -140,7 +141,17 @@ impl Merl {
                         ["R", "G", "B"][c]
                     )));
                 }
-                rgb[i][c] = if x < 0.0 { -1.0 } else { (x * SCALE[c]) as f32 };
+                let v = x * SCALE[c];
+                if v > super::MAX_MEASURED_VALUE {
+                    let (ip, it, ih) = (i % RES_PHI_D, (i / RES_PHI_D) % RES_THETA_D, i / (RES_PHI_D * RES_THETA_D));
+                    return Err(ferr(format!(
+                        "byte {}: value {x:e} in channel {} at bin (θh {ih}, θd {it}, φd {ip}) gives a BRDF value of {v:e}, above the limit of {:e} (corrupted data)",
+                        12 + 8 * (c * N + i),
+                        ["R", "G", "B"][c],
+                        super::MAX_MEASURED_VALUE
+                    )));
+                }
+                rgb[i][c] = if x < 0.0 { -1.0 } else { v as f32 };
             }
         }
         Ok(Merl { rgb, path: path.display().to_string() })
@@ -218,6 +229,9 @@ pub fn write_values(path: &Path, data: &[Vec<f32>; 3]) -> Result<()> {
     for (c, p) in data.iter().enumerate() {
         if let Some(i) = p.iter().position(|x| !x.is_finite()) {
             return Err(Error::file(path, format!("cannot write a non-finite value ({}) in channel {c} at index {i}", p[i])));
+        }
+        if let Some(i) = p.iter().position(|&x| x as f64 > super::MAX_MEASURED_VALUE) {
+            return Err(Error::file(path, format!("cannot write {:e} in channel {c} at index {i}: above the limit of {:e} a reader accepts", p[i], super::MAX_MEASURED_VALUE)));
         }
     }
     let mut buf = Vec::with_capacity(FILE_BYTES as usize);

@@ -8,6 +8,11 @@ pub mod rgl;
 pub mod spectrum;
 pub mod tensor;
 
+/// Largest BRDF value a measured table (MERL, `.gbtf`) may hold: far above any
+/// measured peak (a mirror-like MERL material reaches ~10⁴), far below where
+/// float32 sums of interpolation weights overflow. Larger values are corruption.
+pub const MAX_MEASURED_VALUE: f64 = 1e10;
+
 pub use merl::Merl;
 pub use rgl::Rgl;
 pub use tensor::TensorFile;

@@ -117,6 +117,43 @@ fn shape_err(path: &Path, what: impl Into<String>) -> Error {
     Error::file(path, format!("invalid RGL material file: {}", what.into()))
 }
 
+/// Largest |value| of the reflectance table (`rgb`, `spectra`): measured
+/// reflectances are of order 1 (the RGL materials reach ~5).
+pub const MAX_RGB: f32 = 1e4;
+/// Largest value of the microfacet distribution `ndf` (the RGL materials reach ~600).
+pub const MAX_NDF: f32 = 1e8;
+/// Largest share of negative values in the reflectance table, by magnitude:
+/// small negative values from out-of-gamut spectra are legitimate (as in
+/// Mitsuba; the RGL materials have up to 2 %), a table mostly negative is not.
+pub const MAX_NEGATIVE_SHARE: f64 = 0.25;
+
+/// `data` (field `name`) holds only values `ok` accepts; otherwise the first
+/// one, its byte and how many there are, against `expected`.
+fn check_values(tf: &TensorFile, name: &str, data: &[f32], ok: impl Fn(f32) -> bool, expected: &str) -> Result<()> {
+    let Some(i) = data.iter().position(|&x| !ok(x)) else { return Ok(()) };
+    let count = data.iter().filter(|&&x| !ok(x)).count();
+    let f = tf.field(name)?;
+    Err(shape_err(&tf.path, format!("'{name}' holds {:e} at byte {} (element {i}), and {count} of its {} values are out of range; expected {expected}", data[i], f.offset + 4 * i, data.len())))
+}
+
+/// Each of the `slices` conditional densities of `data` (field `name`) has a positive integral.
+fn check_slices(tf: &TensorFile, name: &str, data: &[f32], slice: usize) -> Result<()> {
+    match data.chunks_exact(slice).position(|s| !(s.iter().map(|&x| x as f64).sum::<f64>() > 0.0)) {
+        None => Ok(()),
+        Some(k) => Err(shape_err(&tf.path, format!("'{name}' slice {k} (from byte {}) is zero everywhere; expected a density with a positive integral", tf.field(name)?.offset + 4 * k * slice))),
+    }
+}
+
+/// Small negative values are legitimate; a table whose negative values weigh
+/// more than [`MAX_NEGATIVE_SHARE`] of all is not.
+fn check_negative_share(tf: &TensorFile, name: &str, data: &[f32]) -> Result<()> {
+    let (neg, all) = data.iter().fold((0f64, 0f64), |(n, a), &x| (n + (x as f64).min(0.0).abs(), a + (x as f64).abs()));
+    if all > 0.0 && neg / all <= MAX_NEGATIVE_SHARE {
+        return Ok(());
+    }
+    Err(shape_err(&tf.path, format!("'{name}' is {:.0} % negative by magnitude (the limit is {:.0} %; out-of-gamut spectra give a few %): corrupted data", 100.0 * neg / all.max(f64::MIN_POSITIVE), 100.0 * MAX_NEGATIVE_SHARE)))
+}
+
 impl Rgl {
     pub fn open(path: &Path) -> Result<Rgl> {
         let tf = TensorFile::open(path)?;
@@ -158,13 +195,24 @@ impl Rgl {
 
         let isotropic = np <= 2;
         let reduction = if isotropic { 0 } else { (TAU / (phi_i[np - 1] - phi_i[0])).round() as i32 };
-        let ndf = Marginal2D::new(&tf.f32s("ndf")?, ndf_s[1], ndf_s[0], vec![], false, false);
-        let sigma = Marginal2D::new(&tf.f32s("sigma")?, sigma_s[1], sigma_s[0], vec![], false, false);
+        // The values, before any table is built from them: a negative density
+        // makes a non-monotone CDF, a zero σ an infinite f, a huge value an absurd one.
+        let (ndf_v, sigma_v, vndf_v, lum_v) = (tf.f32s("ndf")?, tf.f32s("sigma")?, tf.f32s("vndf")?, tf.f32s("luminance")?);
+        check_values(tf, "ndf", &ndf_v, |x| (0.0..=MAX_NDF).contains(&x), &format!("0 ≤ D ≤ {MAX_NDF:e}"))?;
+        check_values(tf, "sigma", &sigma_v, |x| x > 0.0, "a projected area > 0")?;
+        check_values(tf, "vndf", &vndf_v, |x| x >= 0.0, "a density ≥ 0")?;
+        check_values(tf, "luminance", &lum_v, |x| x >= 0.0, "a density ≥ 0")?;
+        check_slices(tf, "vndf", &vndf_v, vndf_s[2] * vndf_s[3])?;
+        check_slices(tf, "luminance", &lum_v, lum_s[2] * lum_s[3])?;
+        let ndf = Marginal2D::new(&ndf_v, ndf_s[1], ndf_s[0], vec![], false, false);
+        let sigma = Marginal2D::new(&sigma_v, sigma_s[1], sigma_s[0], vec![], false, false);
         let params = vec![phi_i.clone(), theta_i.clone()];
-        let vndf = Marginal2D::new(&tf.f32s("vndf")?, vndf_s[3], vndf_s[2], params.clone(), true, true);
-        let luminance = Marginal2D::new(&tf.f32s("luminance")?, lum_s[3], lum_s[2], params.clone(), true, true);
+        let vndf = Marginal2D::new(&vndf_v, vndf_s[3], vndf_s[2], params.clone(), true, true);
+        let luminance = Marginal2D::new(&lum_v, lum_s[3], lum_s[2], params.clone(), true, true);
         let (h, w) = (spec_s[3], spec_s[4]);
         let mut spec = tf.f32s(spec_name)?;
+        check_values(tf, spec_name, &spec, |x| x.abs() <= MAX_RGB, &format!("|value| ≤ {MAX_RGB:e}"))?;
+        check_negative_share(tf, spec_name, &spec)?;
         if spectral {
             let wl = tf.f32s("wavelengths")?;
             need(wl.windows(2).all(|p| p[0] < p[1]), format!("'wavelengths'{} must be increasing", at("wavelengths")))?;

@@ -9,7 +9,9 @@
 //! Every size in the header is checked against the real file size (and
 //! `MAX_FILE_BYTES`) before anything is allocated, so a corrupted or hostile
 //! header gives an error naming the file and the field, never a huge
-//! allocation or a panic.
+//! allocation or a panic; every field's extent is checked against the others
+//! (packed in header order, 8-byte aligned), so no corrupted offset reads
+//! padding or another field as data.
 
 use crate::error::{Error, Result};
 use std::path::{Path, PathBuf};
@@ -127,6 +129,32 @@ impl<'a> Cursor<'a> {
     }
 }
 
+/// The fields' data are packed in header order, each at the first multiple of
+/// 8 bytes after the header or the previous field (the layout Mitsuba's and
+/// gonio's writers produce and every RGL file has). Checked exactly: a
+/// corrupted offset or shape would otherwise read padding, another field's
+/// bytes or the header's as data (a 1-byte shift of `jacobian` into its padding
+/// turned it off).
+fn check_extents(path: &Path, fields: &[Field], header_end: usize) -> Result<()> {
+    let mut end = header_end;
+    let mut prev = "the header".to_string();
+    for f in fields.iter().filter(|f| f.len > 0) {
+        let expected = end.div_ceil(8) * 8;
+        if f.offset != expected {
+            return Err(Error::file(
+                path,
+                format!(
+                    "corrupted tensor file: field '{}' claims its data at byte {}, but {prev} ends at byte {end}, so it must start at byte {expected} (8-byte aligned, fields packed in header order)",
+                    f.name, f.offset
+                ),
+            ));
+        }
+        end = f.offset + f.len * f.dtype.size();
+        prev = format!("field '{}'", f.name);
+    }
+    Ok(())
+}
+
 impl TensorFile {
     /// Read and parse `path`.
     pub fn open(path: impl AsRef<Path>) -> Result<TensorFile> {
@@ -194,6 +222,7 @@ impl TensorFile {
             }
             fields.push(Field { name, dtype, offset: offset as usize, shape: shape.iter().map(|&s| s as usize).collect(), len: len as usize });
         }
+        check_extents(path, &fields, c.pos)?;
         Ok(TensorFile { path: path.to_path_buf(), version, fields, bytes })
     }
 
@@ -265,24 +294,24 @@ mod tests {
     #[test]
     fn header_sizes_are_checked_before_allocation() {
         let p = Path::new("t.bsdf");
-        let ok = file(&[("a", 10, 64, &[4, 2])], 64);
+        let ok = file(&[("a", 10, 48, &[4, 2])], 64);
         let t = TensorFile::parse(p, ok).unwrap();
         assert_eq!(t.f32s("a").unwrap().len(), 8);
         // Gigabytes claimed, a few bytes present.
-        let e = TensorFile::parse(p, file(&[("a", 10, 64, &[1 << 30, 1 << 10])], 64)).unwrap_err().to_string();
+        let e = TensorFile::parse(p, file(&[("a", 10, 48, &[1 << 30, 1 << 10])], 64)).unwrap_err().to_string();
         assert!(e.contains("t.bsdf") && e.contains("'a'") && e.contains("truncated or corrupted"), "{e}");
         // A shape whose product overflows 64 bits.
-        let e = TensorFile::parse(p, file(&[("a", 10, 64, &[u64::MAX, 3])], 64)).unwrap_err().to_string();
+        let e = TensorFile::parse(p, file(&[("a", 10, 48, &[u64::MAX, 3])], 64)).unwrap_err().to_string();
         assert!(e.contains("overflow") || e.contains("2^64"), "{e}");
         // An offset past the end, an unknown type, a field count beyond the file.
         assert!(TensorFile::parse(p, file(&[("a", 10, 1 << 40, &[1])], 64)).is_err());
         assert!(TensorFile::parse(p, file(&[("a", 42, 64, &[1])], 64)).unwrap_err().to_string().contains("unknown element type"));
-        let mut many = file(&[("a", 10, 64, &[1])], 64);
+        let mut many = file(&[("a", 10, 40, &[1])], 64);
         many[14..18].copy_from_slice(&u32::MAX.to_le_bytes());
         assert!(TensorFile::parse(p, many).unwrap_err().to_string().contains("fields"));
         // NaN in the data.
-        let mut nan = file(&[("a", 10, 64, &[2])], 64);
-        nan[68..72].copy_from_slice(&f32::NAN.to_le_bytes());
+        let mut nan = file(&[("a", 10, 40, &[2])], 64);
+        nan[44..48].copy_from_slice(&f32::NAN.to_le_bytes());
         assert!(TensorFile::parse(p, nan).unwrap().f32s("a").unwrap_err().to_string().contains("non-finite"));
     }
 }

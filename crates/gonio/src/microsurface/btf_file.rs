@@ -192,8 +192,8 @@ impl BtfTable {
         let mut data = Vec::with_capacity(values);
         for (k, c) in body.chunks_exact(4).enumerate() {
             let x = f32::from_le_bytes(c.try_into().unwrap());
-            if !(x.is_finite() && x >= 0.0) {
-                return Err(format!("byte {}: value {k} is {x}; expected a finite BRDF value ≥ 0", HEADER + dl + 4 * k));
+            if !(x.is_finite() && x >= 0.0 && x as f64 <= crate::measured::MAX_MEASURED_VALUE) {
+                return Err(format!("byte {}: value {k} is {x}; expected a finite BRDF value ≥ 0 and ≤ {:e} (the limit)", HEADER + dl + 4 * k, crate::measured::MAX_MEASURED_VALUE));
             }
             data.push(x);
         }

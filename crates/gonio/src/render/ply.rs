@@ -103,8 +103,21 @@ pub fn load(path: &Path) -> Result<Mesh> {
 
 pub fn parse(data: &[u8], name: &str) -> Result<Mesh> {
     let bad = |m: String| Error::file(name, format!("malformed PLY: {m}"));
-    let end = data.windows(10).position(|w| w == b"end_header").ok_or_else(|| bad(format!("no 'end_header' line in its {} bytes (expected a text header ending in 'end_header')", data.len())))?;
-    let header = std::str::from_utf8(&data[..end]).map_err(|e| bad(format!("the header is not text (byte {} is not UTF-8)", e.valid_up_to())))?;
+    let (fmt, elements, body) = parse_header(data).map_err(bad)?;
+    check_counts(&elements, fmt, data.len(), body).map_err(bad)?;
+    let text = if fmt == Fmt::Ascii {
+        std::str::from_utf8(&data[body..]).map_err(|e| bad(format!("the ASCII body is not text (byte {} is not UTF-8)", body + e.valid_up_to())))?
+    } else {
+        ""
+    };
+    let mut r = Reader { data, pos: body, fmt, tokens: text.split_ascii_whitespace() };
+    read_body(&mut r, &elements, name).map_err(bad)
+}
+
+/// The header: the body's format, the elements it declares and the byte where the body starts.
+fn parse_header(data: &[u8]) -> std::result::Result<(Fmt, Vec<Element>, usize), String> {
+    let end = data.windows(10).position(|w| w == b"end_header").ok_or_else(|| format!("no 'end_header' line in its {} bytes (expected a text header ending in 'end_header')", data.len()))?;
+    let header = std::str::from_utf8(&data[..end]).map_err(|e| format!("the header is not text (byte {} is not UTF-8)", e.valid_up_to()))?;
     let mut body = end + 10;
     while body < data.len() && (data[body] == b'\r' || data[body] == b'\n') {
         body += 1;
@@ -114,14 +127,13 @@ pub fn parse(data: &[u8], name: &str) -> Result<Mesh> {
     }
     let mut lines = header.lines();
     if lines.next().map(str::trim) != Some("ply") {
-        return Err(bad("line 1: expected 'ply'".into()));
+        return Err("line 1: expected 'ply'".into());
     }
     let mut fmt = None;
     let mut elements: Vec<Element> = vec![];
-    const TYPES: &str = "char, uchar, short, ushort, int, uint, float, double or int8 ... float64";
     for (k, l) in lines.enumerate() {
         let ln = k + 2;
-        let at = |m: String| bad(format!("line {ln}: {m}"));
+        let at = |m: String| format!("line {ln}: {m}");
         let t: Vec<&str> = l.split_whitespace().collect();
         match t.as_slice() {
             ["format", f, _] => {
@@ -138,61 +150,69 @@ pub fn parse(data: &[u8], name: &str) -> Result<Mesh> {
                 props: vec![],
                 line: ln,
             }),
-            ["property", "list", ct, it, n] => {
-                let e = elements.last_mut().ok_or_else(|| at("a property before any 'element' line".into()))?;
-                for ty in [ct, it] {
-                    if size_of(ty).is_none() {
-                        return Err(at(format!("property '{n}': unknown type '{ty}' (expected {TYPES})")));
-                    }
-                }
-                e.props.push((n.to_string(), PropT::List(ct.to_string(), it.to_string())));
-            }
-            ["property", ty, n] => {
-                let e = elements.last_mut().ok_or_else(|| at("a property before any 'element' line".into()))?;
-                if size_of(ty).is_none() {
-                    return Err(at(format!("property '{n}': unknown type '{ty}' (expected {TYPES})")));
-                }
-                e.props.push((n.to_string(), PropT::Scalar(ty.to_string())));
-            }
+            ["property", "list", ct, it, n] => add_property(&mut elements, n, &[ct, it], PropT::List(ct.to_string(), it.to_string())).map_err(at)?,
+            ["property", ty, n] => add_property(&mut elements, n, &[ty], PropT::Scalar(ty.to_string())).map_err(at)?,
             ["comment", ..] | ["obj_info", ..] | [] => {}
             _ => return Err(at(format!("unknown header line '{}' (expected format, element, property, comment or end_header)", l.chars().take(60).collect::<String>()))),
         }
     }
-    let fmt = fmt.ok_or_else(|| bad("no 'format' line in the header".into()))?;
-    let text = if fmt == Fmt::Ascii {
-        std::str::from_utf8(&data[body..]).map_err(|e| bad(format!("the ASCII body is not text (byte {} is not UTF-8)", body + e.valid_up_to())))?
-    } else {
-        ""
-    };
-    // Every count the header claims must fit in the bytes that follow it, before anything is read.
+    let fmt = fmt.ok_or("no 'format' line in the header")?;
+    Ok((fmt, elements, body))
+}
+
+/// Add property `n` of `types` to the last element declared.
+fn add_property(elements: &mut [Element], n: &str, types: &[&str], p: PropT) -> std::result::Result<(), String> {
+    const TYPES: &str = "char, uchar, short, ushort, int, uint, float, double or int8 ... float64";
+    let e = elements.last_mut().ok_or("a property before any 'element' line")?;
+    if let Some(ty) = types.iter().find(|ty| size_of(ty).is_none()) {
+        return Err(format!("property '{n}': unknown type '{ty}' (expected {TYPES})"));
+    }
+    e.props.push((n.to_string(), p));
+    Ok(())
+}
+
+/// Every count the header claims must fit in the bytes that follow it, before anything is read.
+fn check_counts(elements: &[Element], fmt: Fmt, len: usize, body: usize) -> std::result::Result<(), String> {
     let mut need = 0usize;
-    for e in &elements {
+    for e in elements {
         let per = min_item_bytes(e, fmt);
-        let total = e.count.checked_mul(per).and_then(|n| n.checked_add(need));
-        match total {
-            Some(t) if t <= data.len() - body + 1 => need = t,
+        match e.count.checked_mul(per).and_then(|n| n.checked_add(need)) {
+            Some(t) if t <= len - body + 1 => need = t,
             _ => {
-                return Err(bad(format!(
+                return Err(format!(
                     "line {}: element '{}' claims {} items of at least {per} bytes each, but only {} bytes follow the header (byte {body} on): the file is truncated",
                     e.line,
                     e.name,
                     e.count,
-                    data.len() - body
-                )))
+                    len - body
+                ))
             }
         }
     }
-    let mut r = Reader { data, pos: body, fmt, tokens: text.split_ascii_whitespace() };
+    Ok(())
+}
+
+/// A vertex index as read (a number of any PLY type): a whole number in [0, 2³²).
+fn vertex_index(i: f64, face: usize, k: usize) -> std::result::Result<u32, String> {
+    if i >= 0.0 && i <= u32::MAX as f64 && i.fract() == 0.0 {
+        Ok(i as u32)
+    } else {
+        Err(format!("face {face}: vertex index {k} is {i}; expected a whole number ≥ 0"))
+    }
+}
+
+/// The elements' items: vertices (position, normal, uv), faces (fan-triangulated); others skipped.
+fn read_body(r: &mut Reader, elements: &[Element], name: &str) -> std::result::Result<Mesh, String> {
     let mut mesh = Mesh { name: name.to_string(), ..Default::default() };
     let (mut normals, mut uvs) = (vec![], vec![]);
-    for e in &elements {
+    for e in elements {
         let find = |names: &[&str]| e.props.iter().position(|(n, _)| names.contains(&n.as_str()));
         let (ix, iy, iz) = (find(&["x"]), find(&["y"]), find(&["z"]));
         let (inx, iny, inz) = (find(&["nx"]), find(&["ny"]), find(&["nz"]));
         let (iu, iv) = (find(&["u", "s", "texture_u", "texture_s"]), find(&["v", "t", "texture_v", "texture_t"]));
         let iface = find(&["vertex_indices", "vertex_index"]);
         if e.name == "vertex" && (ix.is_none() || iy.is_none() || iz.is_none()) {
-            return Err(bad(format!("line {}: element 'vertex' needs properties x, y and z", e.line)));
+            return Err(format!("line {}: element 'vertex' needs properties x, y and z", e.line));
         }
         if e.props.is_empty() {
             continue; // its items hold nothing
@@ -201,15 +221,15 @@ pub fn parse(data: &[u8], name: &str) -> Result<Mesh> {
         for item in 0..e.count {
             let mut face: Vec<u32> = vec![];
             for (k, (pname, p)) in e.props.iter().enumerate() {
-                let ctx = |m: String| bad(format!("element '{}' item {item} of {}, property '{pname}': {m}", e.name, e.count));
+                let ctx = |m: String| format!("element '{}' item {item} of {}, property '{pname}': {m}", e.name, e.count);
                 match p {
                     PropT::Scalar(t) => vals[k] = r.read(t).map_err(ctx)?,
                     PropT::List(ct, it) => {
                         let n = r.read(ct).map_err(ctx)? as usize;
-                        for _ in 0..n {
+                        for j in 0..n {
                             let i = r.read(it).map_err(ctx)?;
                             if Some(k) == iface {
-                                face.push(i as u32);
+                                face.push(vertex_index(i, item, j)?);
                             }
                         }
                     }
@@ -226,7 +246,7 @@ pub fn parse(data: &[u8], name: &str) -> Result<Mesh> {
                 }
             } else if e.name == "face" {
                 if face.len() < 3 {
-                    return Err(bad(format!("face {item} has {} vertex indices (expected at least 3)", face.len())));
+                    return Err(format!("face {item} has {} vertex indices (expected at least 3)", face.len()));
                 }
                 for k in 1..face.len() - 1 {
                     mesh.tri.push([face[0], face[k], face[k + 1]]);
