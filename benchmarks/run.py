@@ -4,6 +4,7 @@ Writes BENCHMARKS.md: machine, versions, medians and min–max over runs, and
 the ratio gonio/Mitsuba for each row. Measurements, never tests.
 Options: --quick (fewer sizes and runs), --runs N, --out FILE, --skip-bsdf /
 --skip-render (one half only; the other half of an existing BENCHMARKS.md is
+kept), --skip-fit (no fitting table, benchmarks/fit_bench.py; an earlier one is
 kept), and the renderer's options (benchmarks/render_bench.py).
 """
 
@@ -20,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+import fit_bench
 import render_bench
 
 HERE = Path(__file__).resolve().parent
@@ -27,7 +29,7 @@ REPO = HERE.parent
 
 
 def llvm_path():
-    """Debian's libLLVM-19, which Mitsuba's llvm variants need (DESIGN.md)."""
+    """Debian's libLLVM-19: Mitsuba 3.9's llvm variants abort with the default LLVM 15 ('Cannot select ... fmaximum')."""
     for p in ("/usr/lib/x86_64-linux-gnu/libLLVM-19.so", "/usr/lib/llvm-19/lib/libLLVM-19.so", "/usr/lib/llvm-19/lib/libLLVM.so.1"):
         if os.path.exists(p):
             return p
@@ -145,6 +147,7 @@ def main():
     ap.add_argument("--out", default=str(REPO / "BENCHMARKS.md"))
     ap.add_argument("--skip-bsdf", action="store_true", help="only the renderer benchmark")
     ap.add_argument("--skip-render", action="store_true", help="only the BSDF benchmarks")
+    ap.add_argument("--skip-fit", action="store_true", help="no fitting benchmark (an earlier section of it is kept)")
     render_bench.add_args(ap)
     args = ap.parse_args()
     if args.skip_bsdf:
@@ -260,17 +263,32 @@ def main():
     for s, mib in peak.items():
         lines.append(f"| {s} | {mib:.0f} |")
     lines.append("")
+    lines += CODE_NOTES
     if args.skip_render:
         # Keep an earlier renderer section.
         old = Path(args.out).read_text() if Path(args.out).exists() else ""
         if render_bench.HEADING in old:
-            lines += old[old.index(render_bench.HEADING):].splitlines()
+            kept = old[old.index(render_bench.HEADING):]
+            lines += kept.split(fit_bench.HEADING)[0].rstrip("\n").splitlines()   # the fit section comes next
     else:
         lines += render_bench.measure(args.quick, args.render_runs or args.runs, args.resolution, args.ref_spp, args.scalar)
+    lines += [""] + fit_lines(args)
     tmp = Path(args.out + ".tmp")
     tmp.write_text("\n".join(lines))
     os.replace(tmp, args.out)
     print("\n".join(lines))
+
+
+def fit_lines(args):
+    """The fitting section (benchmarks/fit_bench.py), or the earlier one with --skip-fit."""
+    if not args.skip_fit:
+        return fit_bench.section(args.quick)
+    old = Path(args.out).read_text() if Path(args.out).exists() else ""
+    if fit_bench.HEADING not in old:
+        return []
+    rest = old[old.index(fit_bench.HEADING):].splitlines()
+    end = next((i for i, l in enumerate(rest[1:], 1) if l.startswith("## ")), len(rest))
+    return rest[:end]
 
 
 def kernel_variants(models):
@@ -389,6 +407,24 @@ PROFILE_NOTES = [
     "- diffuse reads 24 B and writes 12 B per pair; Mitsuba's kernel reads only the two z components, "
     "so it moves 20 B or less.",
     "- measured: gathers from the warp and RGB tables (about 50 per eval, 150 per sample).",
+]
+
+
+CODE_NOTES = [
+    "## Notes from the code (measured once when the code was written, not by this run; machine not recorded)",
+    "",
+    "Figures that explain a design choice in the source; a comment there points here.",
+    "",
+    "- `batch.rs`, the store fence after streaming stores: waiting for the task's ordinary stores to drain as "
+    "well cost 10–20% of a 2^20-pair diffuse eval call, so the fence runs only after streaming stores.",
+    "- `batch.rs`, prefetching four chunks ahead (roughconductor eval, 2^20 pairs, one thread): outputs kept "
+    "in cache gave +17%, inputs +11%, prefetching the output lines for ownership +6%.",
+    "- `python/gonio/_bsdf.py`, `BSDF.eval`'s fast path: the general path's input checks cost 5× the kernel "
+    "at 2^10 pairs, so (N, 3) float32 arrays in C or Fortran order skip them.",
+    "- `bsdf/chunk_constants.rs`: remaking a model's chunk constants (microfacet and Fresnel constants, lobe "
+    "weights) for every 64-pair chunk cost 7–10% of a call (scalar divisions, copies through memcpy or stalled "
+    "on store forwarding); they are made once at load.",
+    "",
 ]
 
 

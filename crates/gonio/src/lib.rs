@@ -11,6 +11,7 @@ pub mod bssrdf;
 pub mod color;
 pub mod error;
 pub mod files;
+pub mod fit;
 pub mod fresnel;
 pub mod fuzzing;
 pub mod geometry;
@@ -25,6 +26,8 @@ pub mod sampling;
 pub mod simd;
 pub mod special;
 pub mod texture;
+#[cfg(test)]
+mod test_support;
 
 pub use bsdf::{load, models, Bsdf, Context, Lobe, Loaded, Model, Sample, TransportMode};
 pub use color::Rgb;
