@@ -309,3 +309,36 @@ def test_near_delta_lobe_is_not_a_false_failure():
     assert rep.passed, rep.to_text()
     assert "too few" in rep["chi2"].details
     assert rep["energy"].figure > 0.99
+
+
+# ---------------------------------------------------------------------------
+# reciprocity against float32 noise
+
+
+@pytest.mark.parametrize("alpha, seed", [(0.3, 5), (0.5, 4), (0.5, 5)])
+def test_roughdielectric_is_reciprocal_despite_float32_noise(alpha, seed):
+    """GGX roughdielectric: f·η² is symmetric (an independent float64 re-derivation finds p99 ≤ 2e-5),
+    but in float32 its tail, where h = −(η wi + wo) nearly cancels, differs by up to 0.19 between
+    f(wi, wo) and f(wo, wi). These seeds failed before the noise floor; the raw difference stays in
+    the details."""
+    if "roughdielectric" not in NAMES:
+        pytest.skip("model 'roughdielectric' is not registered on this branch")
+    b = gonio.load({"type": "roughdielectric", "distribution": "ggx", "alpha": alpha})
+    row = gonio.check(b, only=["reciprocity"], seed=seed)["reciprocity"]
+    assert row.verdict == "pass", row.details
+    assert row.data["transmission_raw_worst"] > 0.05, "these seeds must hit the float32 tail (else the test shows nothing)"
+    assert row.figure < 0.01
+
+
+class SlightlyAsymmetric(ub.Lambert):
+    """ρ/π (1 + 0.02 (cos θo − cos θi)): non-reciprocal by up to 2 %, everywhere and smoothly,
+    far above float32 noise but small enough that a loose allowance would let it through."""
+
+    def eval(self, wi, wo):
+        return super().eval(wi, wo) * (1 + 0.02 * (wo[:, 2:3] - wi[:, 2:3]))
+
+
+def test_small_real_asymmetry_still_fails_reciprocity():
+    row = gonio.check(SlightlyAsymmetric(0.5), only=["reciprocity"])["reciprocity"]
+    assert row.verdict == "FAIL", row.details
+    assert 0.02 < row.figure < 0.05  # the formula's 0.04·|cos θo − cos θi| / f, noise not taken for it

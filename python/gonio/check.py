@@ -9,6 +9,8 @@ finite         f, pdf and sample records are finite and non-negative on a
 reciprocity    Helmholtz reciprocity f(wi, wo) = f(wo, wi) for reflection;
                for transmission its generalized form f(wi, wo)·η(wi)²
                symmetric (Veach 1997, §5.2); figure: worst relative error
+               beyond float32 noise (each value's change under ulp-sized
+               moves of its directions, `_f32_noise`)
 energy         directional albedo ρ(wo) ≤ 1 (adjoint, all lobes) over a grid
                of wo; figure: the largest albedo and where
 weight         sample weight·pdf = f·|cos θi| for non-delta samples
@@ -269,7 +271,41 @@ def _robust_verdict(err, rtol):
     return (worst <= 50 * rtol and p99 <= rtol), worst, p99
 
 
+# Jitter of the directions for the float32 noise floor of reciprocity: 4 ulps of a unit vector's
+# components in float32 (2^-21), small enough that a real asymmetry of the formula does not move.
+_ULP_JITTER = 2.0 ** -21
+_NOISE_DRAWS = 3
+_NOISE_K = 4.0
+
+
+def _f32_noise(ad, a, b, f, rng):
+    """|f(a', b') − f(a, b)| at its largest over a few copies of (a, b) moved by float32 ulps:
+    how much f changes under rounding alone (inputs and, through them, every intermediate). A
+    difference f(a, b) − f(b, a) within a few times this is float32 noise, not an asymmetry: where f
+    is tiny (e.g. far in a rough dielectric's tail, where h = −(η wi + wo) nearly cancels) it is
+    large relative to f; where the formula is not reciprocal the difference is that of the formula,
+    orders of magnitude above it."""
+    dev = np.zeros_like(f)
+    for _ in range(_NOISE_DRAWS):
+        a2 = a + _ULP_JITTER * rng.standard_normal(a.shape)
+        b2 = b + _ULP_JITTER * rng.standard_normal(b.shape)
+        a2 /= np.linalg.norm(a2, axis=1, keepdims=True)
+        b2 /= np.linalg.norm(b2, axis=1, keepdims=True)
+        g = np.asarray(ad.eval(a2, b2), np.float64)
+        dev = np.maximum(dev, np.abs(np.nan_to_num(g, nan=np.inf, posinf=np.inf) - f))
+    return dev
+
+
+def _beyond_noise(x, y, nx, ny, floor):
+    """Relative asymmetry |x − y| / max(|x|, |y|) with the float32 noise of both sides taken off."""
+    d = np.maximum(np.abs(x - y) - _NOISE_K * (nx + ny), 0.0)
+    return d / np.maximum(np.maximum(np.abs(x), np.abs(y)), floor)
+
+
 def _check_reciprocity(c: _Ctx) -> Row:
+    """f(wi, wo) = f(wo, wi) (reflection), f·η(wi)² symmetric (transmission), compared beyond the
+    float32 noise of each value (`_f32_noise`): the figure is the worst relative asymmetry that
+    rounding cannot explain; the raw worst relative difference is in the details."""
     ad = c.ad
     rtol = c.o["rtol"]
     d = _direction_set()
@@ -279,8 +315,8 @@ def _check_reciprocity(c: _Ctx) -> Row:
     b = np.concatenate([d[j.ravel()], _random_dirs(c.rng, 20000)])
     keep = (np.abs(a[:, 2]) > 1e-3) & (np.abs(b[:, 2]) > 1e-3)
     a, b = a[keep], b[keep]
-    fab = ad.eval(a, b)
-    fba = ad.eval(b, a)
+    fab = np.asarray(ad.eval(a, b), np.float64)
+    fba = np.asarray(ad.eval(b, a), np.float64)
     ok = np.all(np.isfinite(fab), 1) & np.all(np.isfinite(fba), 1)
     a, b, fab, fba = a[ok], b[ok], fab[ok], fba[ok]
     refl = a[:, 2] * b[:, 2] > 0
@@ -288,13 +324,18 @@ def _check_reciprocity(c: _Ctx) -> Row:
     if scale == 0:
         return Row("reciprocity", "skip", None, "—", "eval is 0 everywhere (delta lobes only): nothing to compare")
     floor = 1e-6 * scale + 1e-30
-    parts, errs, data = [], [], {}
+    nab = _f32_noise(ad, a, b, fab, c.rng)
+    nba = _f32_noise(ad, b, a, fba, c.rng)
+    parts, data = [], {}
     worst_at = None
     # Reflection.
-    e_r = _rel(fab[refl], fba[refl], floor).max(axis=1) if refl.any() else np.zeros(0)
+    e_r = _beyond_noise(fab[refl], fba[refl], nab[refl], nba[refl], floor).max(axis=1) if refl.any() else np.zeros(0)
+    raw_r = _rel(fab[refl], fba[refl], floor).max(axis=1) if refl.any() else np.zeros(0)
     ok_r, w_r, p_r = _robust_verdict(e_r, rtol)
-    parts.append(f"reflection: worst {w_r:.2g} over {int(refl.sum()):,} pairs")
+    parts.append(f"reflection: worst {w_r:.2g} beyond float32 noise over {int(refl.sum()):,} pairs "
+                 f"(raw worst {float(np.max(raw_r, initial=0)):.2g})")
     data["reflection_worst"] = w_r
+    data["reflection_raw_worst"] = float(np.max(raw_r, initial=0))
     if len(e_r):
         k = int(np.argmax(e_r))
         worst_at = (w_r, a[refl][k], b[refl][k], fab[refl][k], fba[refl][k])
@@ -308,13 +349,16 @@ def _check_reciprocity(c: _Ctx) -> Row:
         if eta is None:
             parts.append("transmission: skipped (η unknown: give the BSDF an 'eta' attribute or sample(...).eta)")
         else:
-            ea = np.where(a[tr, 2] < 0, eta, 1.0) ** 2
-            eb = np.where(b[tr, 2] < 0, eta, 1.0) ** 2
-            ga, gb = fab[tr] * ea[:, None], fba[tr] * eb[:, None]
-            e_t = _rel(ga, gb, floor * eta * eta).max(axis=1)
+            ea = (np.where(a[tr, 2] < 0, eta, 1.0) ** 2)[:, None]
+            eb = (np.where(b[tr, 2] < 0, eta, 1.0) ** 2)[:, None]
+            ga, gb = fab[tr] * ea, fba[tr] * eb
+            e_t = _beyond_noise(ga, gb, nab[tr] * ea, nba[tr] * eb, floor * eta * eta).max(axis=1)
+            raw_t = float(np.max(_rel(ga, gb, floor * eta * eta), initial=0))
             ok_t, w_t, p_t = _robust_verdict(e_t, rtol)
-            parts.append(f"transmission (f·η², η = {eta:.4g}): worst {w_t:.2g} over {int(tr.sum()):,} pairs")
+            parts.append(f"transmission (f·η², η = {eta:.4g}): worst {w_t:.2g} beyond float32 noise over {int(tr.sum()):,} pairs "
+                         f"(raw worst {raw_t:.2g})")
             data["transmission_worst"] = w_t
+            data["transmission_raw_worst"] = raw_t
             passed = passed and ok_t
             if w_t > worst:
                 k = int(np.argmax(e_t))
