@@ -126,6 +126,59 @@ def test_albedo_of_diffuse_and_conductor(http):
     np.testing.assert_allclose(np.array(d["total"]), gonio.fresnel.conductor(np.cos(th), eta, k), rtol=1e-4)
 
 
+def test_glass_energy_is_energy_everywhere(http):
+    """Smooth BK7: the explorer's δ energies and albedo are shares of energy, the numbers
+    gonio.plot/the gallery show (the same `_plotbase.delta_lobes`) and gonio.albedo(importance=True)
+    integrates; the radiance-mode weight T/η² comes beside them, labelled."""
+    from gonio import _plotbase
+
+    bk7 = {"type": "dielectric", "int_ior": "bk7"}
+    b = gonio.load(bk7)
+    d = http.post("/api/polar", json={"bsdf": bk7, "theta_i": 45, "n": 91}).json()
+    wi = np.array([math.sin(math.radians(45)), 0, math.cos(math.radians(45))])
+    lib = _plotbase.delta_lobes(b, wi)
+    assert len(d["deltas"]) == len(lib) == 2
+    for dl in d["deltas"]:
+        w, e = min(lib, key=lambda x: np.abs(x[0] - dl["wi"]).max())
+        np.testing.assert_allclose(dl["energy"], e, rtol=1e-6)
+    refl = next(x for x in d["deltas"] if x["wi"][2] > 0)
+    tran = next(x for x in d["deltas"] if x["wi"][2] < 0)
+    # R + T = 1 (lossless), R is Fresnel's, and the radiance weight is T/η²
+    eta = float(gonio.materials.ior("bk7")) / float(gonio.materials.ior("air"))  # Mitsuba's default ext_ior is air
+    assert abs(refl["energy"][0] + tran["energy"][0] - 1) < 1e-5
+    assert abs(refl["energy"][0] - float(gonio.fresnel.dielectric(math.cos(math.radians(45)), eta))) < 2e-3
+    assert abs(tran["radiance"][0] - tran["energy"][0] / eta**2) < 1e-4
+    a = http.post("/api/albedo", json={"bsdf": bk7, "n_theta": 4, "spp": 64}).json()
+    np.testing.assert_allclose(np.array(a["total"]), 1.0, atol=1e-5)
+    ref = gonio.albedo(b, [0, 0, 1], importance=True, component="all")
+    assert abs(a["total"][0][0] - float(np.asarray(ref.value)[0])) < 1e-5
+
+
+def test_rough_glass_albedo_agrees_with_gonio_albedo(http):
+    """roughdielectric: the page's estimate within its error bar of gonio.albedo(importance=True)."""
+    if "roughdielectric" not in {m["name"] for m in gonio.models()}:
+        pytest.skip("roughdielectric is not registered")
+    rd = {"type": "roughdielectric", "distribution": "ggx", "alpha": 0.3}
+    a = http.post("/api/albedo", json={"bsdf": rd, "n_theta": 2, "spp": 4096}).json()
+    ref = gonio.albedo(gonio.load(rd), [0, 0, 1], importance=True, component="all")
+    lum = float(np.asarray(ref.value) @ [0.2126, 0.7152, 0.0722])
+    got = float(np.asarray(a["total"][0]) @ [0.2126, 0.7152, 0.0722])
+    assert 0 < a["err"][0] < 0.02
+    assert abs(got - lum) < a["err"][0] + 2 * float(np.max(ref.error)), (got, lum, a["err"][0])
+
+
+def test_subsurface_entry_is_not_drawn_as_a_direction(http):
+    """subsurface's transmitted δ is light entering the medium (it leaves elsewhere): flagged."""
+    if "subsurface" not in {m["name"] for m in gonio.models()}:
+        pytest.skip("subsurface is not registered")
+    d = http.post("/api/polar", json={"bsdf": {"type": "subsurface"}, "theta_i": 30, "n": 91}).json()
+    enters = [x for x in d["deltas"] if x["enters"]]
+    assert len(enters) == 1 and enters[0]["wi"][2] < 0
+    assert not any(x["enters"] for x in d["deltas"] if x["wi"][2] > 0)
+    glass = http.post("/api/polar", json={"bsdf": {"type": "dielectric"}, "theta_i": 30, "n": 91}).json()
+    assert not any(x["enters"] for x in glass["deltas"])
+
+
 def test_slice_of_diffuse_and_horizon(http):
     d = http.post("/api/slice", json={"bsdf": {"type": "diffuse", "reflectance": 1.0}, "phi_d": 0, "n": 16}).json()
     f = d["f"]

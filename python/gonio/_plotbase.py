@@ -238,7 +238,9 @@ def frame(n: np.ndarray):
 def delta_lobes(b, wo: np.ndarray, n: int = 64):
     """The delta lobes of `b` seen from `wo` (3,): [(wi, strength RGB)], where strength
     is the share of the light each exact direction carries (Fresnel R or T, with tint):
-    the mean sample weight over n stratified lobe choices counted for that direction."""
+    weight × pdf of a sample of that lobe (the pdf of a delta sample is the discrete
+    probability of choosing it, so the product is exact; counting how often n stratified
+    lobe choices land on it would quantize it to 1/n)."""
     if not has_delta(b):
         return []
     u = np.stack([(np.arange(n) + 0.5) / n, np.full(n, 0.5), np.full(n, 0.5)], -1)
@@ -250,11 +252,11 @@ def delta_lobes(b, wo: np.ndarray, n: int = 64):
     if not d.any():
         return out
     wi = np.asarray(s.wi, np.float64)[d]
-    w = np.asarray(s.weight, np.float64)[d]
+    w = np.asarray(s.weight, np.float64)[d] * np.asarray(s.pdf, np.float64)[d][:, None]
     key = np.round(wi, 4)
     uniq, inv = np.unique(key, axis=0, return_inverse=True)
     inv = np.asarray(inv).ravel()
     for k in range(len(uniq)):
         sel = inv == k
-        out.append((wi[sel][0], w[sel].sum(axis=0) / n))
+        out.append((wi[sel][0], w[sel].mean(axis=0)))
     return out

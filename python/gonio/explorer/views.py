@@ -16,6 +16,7 @@ import math
 import numpy as np
 
 import gonio
+from gonio import _plotbase
 from gonio.geometry import from_half_diff, spherical
 
 LUMA = np.array([0.2126, 0.7152, 0.0722])  # Rec.709 luminance of linear RGB
@@ -43,20 +44,32 @@ def _plane(theta_i, phi_i, t):
     return wi, wo
 
 
+# Models whose transmitted delta lobe is light entering a medium, not a direction it leaves in:
+# it re-emerges elsewhere (a BSSRDF's business, drawn by the renderer), so no arrow is drawn for it.
+_ENTERS_MEDIUM = {"subsurface"}
+
+
 def delta_lobes(b, wi, n=64):
-    """Delta lobes seen from the light direction: (direction, RGB weight·probability).
-    By reciprocity sample(wo = wi) draws the mirror / refracted directions."""
+    """Delta lobes of light arriving from wi: [{wi: direction it leaves in, energy: RGB share of the
+    arriving energy (importance mode: Fresnel R or T with tint, no η² scaling), radiance: the
+    radiance-mode weight (T/η² for refraction into the denser side), enters: True for light that
+    enters a medium and leaves elsewhere}]. The energies are `gonio.plot`'s (`_plotbase.delta_lobes`)."""
     if not (b.flags & gonio.Lobe.DELTA):
         return []
+    energy = _plotbase.delta_lobes(b, wi, n)
+    # the radiance-mode weights of the same lobes (same stratified lobe choices)
     u = np.stack([(np.arange(n) + 0.5) / n, np.full(n, 0.5), np.full(n, 0.5)], -1)
     s = b.sample(np.broadcast_to(wi, (n, 3)), u)
-    out = {}
-    for k in np.nonzero(s.is_delta)[0]:
-        key = tuple(np.round(s.wi[k], 4))
-        # weight = (Fresnel · tint) / P(lobe) and pdf = P(lobe): their product is the lobe's energy
-        out.setdefault(key, s.weight[k] * s.pdf[k])
-    return [{"wi": list(map(float, k)), "energy": [float(x) for x in np.nan_to_num(v, nan=0.0, posinf=0.0, neginf=0.0)]}
-            for k, v in out.items() if all(math.isfinite(c) for c in k)]
+    out = []
+    for w, e in energy:
+        if not np.all(np.isfinite(w)):
+            continue
+        sel = np.asarray(s.is_delta) & np.all(np.abs(np.asarray(s.wi) - w) < 1e-3, axis=1)
+        rad = (np.asarray(s.weight, np.float64)[sel] * np.asarray(s.pdf, np.float64)[sel][:, None]).mean(0) if sel.any() else np.zeros(3)
+        enters = b.type in _ENTERS_MEDIUM and w[2] * wi[2] < 0
+        out.append({"wi": [float(x) for x in w], "energy": [float(x) for x in np.nan_to_num(e)],
+                    "radiance": [float(x) for x in np.nan_to_num(rad)], "enters": bool(enters)})
+    return out
 
 
 def polar(b, theta_i, phi_i, n):
@@ -69,7 +82,7 @@ def polar(b, theta_i, phi_i, n):
         w = np.array(dl["wi"])
         # signed angle of the direction in the plane of incidence
         dx = -(w[0] * math.cos(phi_i) + w[1] * math.sin(phi_i))
-        deltas.append({"angle": float(math.degrees(math.atan2(dx, w[2]))), "energy": dl["energy"]})
+        deltas.append({**dl, "angle": float(math.degrees(math.atan2(dx, w[2])))})
     return {"angle": _r(np.degrees(t), 4), "f": _r(f), "full": full, "deltas": deltas}
 
 
@@ -108,18 +121,22 @@ def _stratified(n, seed):
 
 
 def albedo(b, n_theta, spp):
-    """Directional albedo ρ(θo) = ∫ f |cos θi| dωi, estimated from the sample
-    weights (exact for delta lobes), split into reflection and transmission."""
+    """Energy albedo against the viewing angle: the share of the energy arriving from θ that the
+    surface scatters, ∫ f(wo, wi) |cos θi| dωi, estimated from importance-mode sample weights
+    (what `gonio.albedo(importance=True)` integrates; exact for delta lobes, no η² radiance
+    scaling of refraction), split into reflection and transmission, with `err`: two standard
+    errors of the total."""
     th = np.linspace(0, math.radians(89), n_theta)
     u = _stratified(spp, 1)
     k = len(u)
     wo = np.repeat(spherical(th, 0.0), k, axis=0)
-    s = b.sample(wo, np.tile(u, (n_theta, 1)))
-    w = np.where(s.valid[:, None], np.nan_to_num(s.weight), 0.0).reshape(n_theta, k, 3)
+    s = b.sample(wo, np.tile(u, (n_theta, 1)), importance=True)
+    w = np.where(s.valid[:, None], np.nan_to_num(np.asarray(s.weight, np.float64)), 0.0).reshape(n_theta, k, 3)
     refl = (s.wi[:, 2] > 0).reshape(n_theta, k, 1)
     R = (w * refl).mean(1)
     T = (w * ~refl).mean(1)
-    return {"theta": _r(np.degrees(th), 4), "reflection": _r(R), "transmission": _r(T), "total": _r(R + T), "spp": k}
+    err = 2 * (w @ LUMA).std(1) / math.sqrt(k)
+    return {"theta": _r(np.degrees(th), 4), "reflection": _r(R), "transmission": _r(T), "total": _r(R + T), "err": _r(err, 3), "spp": k}
 
 
 def fresnel_curve(interface, n):

@@ -5,10 +5,10 @@ import { polarPlot, lineChart, lobe3d, imageToCanvas, toneRGB, diverging } from 
 
 const PALETTE = ['#d1495b', '#2e6fd8', '#3f9b45', '#9b4fb0', '#e08e0b', '#1aa3a3', '#6b5a3e', '#555'];
 const VIEWS = [
-  { id: 'polar', title: 'Plane of incidence', hint: 'f(ωi, ωo) in sr⁻¹ for viewers ωo in the plane of the light and the normal (0° = overhead). δ: energy of an ideal mirror reflection or refraction.' },
+  { id: 'polar', title: 'Plane of incidence', hint: 'f(ωi, ωo) in sr⁻¹ for viewers ωo in the plane of the light and the normal (0° = overhead). δ: the share of the arriving energy an ideal mirror reflection or refraction carries (the radiance-mode weight T/η² of a refraction is given beside it, labelled).' },
   { id: 'lobe', title: '3D lobe', hint: 'f for every viewing direction: distance from the centre = value. Drag to rotate, wheel to zoom.' },
   { id: 'sphere', title: 'Lit sphere', hint: 'Each material on a sphere. Drag on a sphere to move the light. Ideal mirrors and glass reflect a point light in one direction only: choose the environment to see them.' },
-  { id: 'albedo', title: 'Albedo', hint: 'Fraction of the light reflected (solid) and transmitted (dashed) for a viewer at angle θ from the normal.' },
+  { id: 'albedo', title: 'Albedo', hint: 'Share of the energy arriving from angle θ that leaves reflected or transmitted (energy, not radiance: refraction carries T, not T/η²); the readout gives ± two standard errors of the estimate.' },
   { id: 'slice', title: '(θh, θd) slice', hint: 'f over the half-vector angle θh (across) and the difference angle θd (down), as in MERL data: highlights sit at the left.' },
   { id: 'fresnel', title: 'Fresnel', hint: 'Reflectance of a smooth interface against the angle of incidence.' },
   { id: 'diff', title: 'Difference', hint: 'Material A − material B: in the plane of incidence, and over (θh, θd) (red: A larger, blue: B larger).' },
@@ -329,7 +329,7 @@ const UPDATERS = {
     const full = res.some((r) => r.d.full);
     const series = res.map(({ m, d }) => ({
       id: state.mats.indexOf(m), color: m.color, angle: d.angle, val: d.f.map((f, i) => val(f, d.angle[i])),
-      deltas: d.deltas.map((x) => ({ angle: x.angle, e: channel(x.energy, state.opts.channel) })),
+      deltas: d.deltas.map((x) => ({ angle: x.angle, e: channel(x.energy, state.opts.channel), rad: x.radiance && channel(x.radiance, state.opts.channel), enters: x.enters })),
     }));
     const svg = panels.polar.body.querySelector('svg') || panels.polar.body.appendChild(document.createElementNS('http://www.w3.org/2000/svg', 'svg'));
     const plot = polarPlot(svg, series, { full, thetaI: state.theta_i, log: state.opts.log, note: `φi = ${state.phi_i}°, ${state.opts.cos ? 'f·cos θo' : 'f'} [sr⁻¹]` });
@@ -414,7 +414,7 @@ const UPDATERS = {
     legend('albedo', res.map((r) => r.m), [el('span', {}, '— total  - - transmitted  ··· reflected (when it transmits)')]);
     svg.onmousemove = (e) => {
       const q = plot.pick(e); if (!q) return;
-      panels.albedo.readout.textContent = [`θ = ${q.x.toFixed(1)}°`, ...res.map(({ m, d }) => { const i = nearest(d.theta, q.x); return `● ${label(m)}: total ${fmt3(d.total[i])}, transmitted ${fmt3(d.transmission[i])}`; })].join('\n');
+      panels.albedo.readout.textContent = [`θ = ${q.x.toFixed(1)}°`, ...res.map(({ m, d }) => { const i = nearest(d.theta, q.x); return `● ${label(m)}: total ${fmt3(d.total[i])}${d.err ? ` ± ${fmt(d.err[i], 2)}` : ''}, transmitted ${fmt3(d.transmission[i])}`; })].join('\n');
     };
   },
 
@@ -585,7 +585,7 @@ function imagesBox(view, k) {
 function drawLobe() {
   const c = panels.lobe.body.querySelector('canvas');
   const L = data.lobe || [];
-  const meshes = L.map((d) => ({ color: d.color, theta: d.theta, phi: d.phi, val: d.f.map((row, i) => row.map((f) => val(f, d.theta[i]))), deltas: (d.deltas || []).map((x) => ({ wi: x.wi, e: channel(x.energy, state.opts.channel) })) }));
+  const meshes = L.map((d) => ({ color: d.color, theta: d.theta, phi: d.phi, val: d.f.map((row, i) => row.map((f) => val(f, d.theta[i]))), deltas: (d.deltas || []).map((x) => ({ wi: x.wi, e: channel(x.energy, state.opts.channel), enters: x.enters })) }));
   const plot = lobe3d(c, meshes, state.lobe, { thetaI: state.theta_i, phiI: state.phi_i, log: state.opts.log, full: L.some((d) => d.full) });
   c.onmousemove = (e) => {
     if (e.buttons) return;

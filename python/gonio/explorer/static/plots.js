@@ -62,11 +62,18 @@ export function polarPlot(svg, series, { full, thetaI, log, note }) {
     });
     svg.append(s('path', { d, fill: 'none', stroke: se.color, 'stroke-width': 2, 'stroke-dasharray': se.dash || null, class: 'curve', 'data-mat': se.id }));
     (se.deltas || []).forEach((dl, k) => {
+      if (dl.enters) {
+        // light entering a medium leaves elsewhere (subsurface): no direction to draw, only its share
+        svg.append(s('text', { x: 8, y: H - 8 - 13 * k, fill: se.color, 'font-size': 11, class: 'delta-enters' }, `${fmt(dl.e, 3)} of the energy enters the medium (re-emerges elsewhere: BSSRDF)`));
+        return;
+      }
       const t = (dl.angle * Math.PI) / 180;
       const [x, y] = P(t, 0.35 + 0.6 * Math.min(1, dl.e));
       svg.append(s('line', { x1: cx, y1: cy, x2: x, y2: y, stroke: se.color, 'stroke-width': 3.5, class: 'delta' }));
       svg.append(s('circle', { cx: x, cy: y, r: 4, fill: se.color }));
-      svg.append(s('text', { x: x + 6, y: y + 4 + 12 * k, fill: se.color, 'font-size': 11 }, `δ ${fmt(dl.e, 3)}`));
+      const rad = dl.rad !== undefined && Math.abs(dl.rad - dl.e) > 1e-4 * Math.max(1, dl.e) ? ` (radiance ×1/η²: ${fmt(dl.rad, 3)})` : '';
+      const right = x > cx;
+      svg.append(s('text', { x: right ? x - 6 : x + 6, y: y + 4 + 12 * k, fill: se.color, 'font-size': 11, 'text-anchor': right ? 'end' : 'start', class: 'delta-label' }, `δ energy ${fmt(dl.e, 3)}${rad}`));
     });
   }
   if (note) svg.append(s('text', { x: 8, y: 14, 'font-size': 11, fill: '#666' }, note));
@@ -174,10 +181,11 @@ export function lobe3d(canvas, meshes, view, { thetaI, phiI, log, full }) {
     P.forEach((row, i) => row.forEach((q, j) => picked.push({ x: q[0], y: q[1], mesh: m, i, j })));
   }
   for (const m of meshes) for (const dl of m.deltas || []) {
+    if (dl.enters) continue;  // light entering a medium leaves elsewhere: no direction to draw
     // an ideal (delta) lobe: a spike toward its direction, length by its energy
     const len = 0.35 + 0.6 * Math.min(1, dl.e);
     line([0, 0, 0], dl.wi.map((x) => len * x), m.color, 4);
-    lab(dl.wi.map((x) => len * x), `δ ${fmt(dl.e, 3)}`, m.color);
+    lab(dl.wi.map((x) => len * x), `δ energy ${fmt(dl.e, 3)}`, m.color);
   }
   const ti = (thetaI * Math.PI) / 180, pi = (phiI * Math.PI) / 180;
   const Ld = [Math.sin(ti) * Math.cos(pi), Math.sin(ti) * Math.sin(pi), Math.cos(ti)];
