@@ -342,3 +342,14 @@ def test_small_real_asymmetry_still_fails_reciprocity():
     row = gonio.check(SlightlyAsymmetric(0.5), only=["reciprocity"])["reciprocity"]
     assert row.verdict == "FAIL", row.details
     assert 0.02 < row.figure < 0.05  # the formula's 0.04·|cos θo − cos θi| / f, noise not taken for it
+
+
+def test_plastic_with_a_white_base_fails_energy_and_says_why():
+    """Mitsuba 3's plastic at ρ = 1 reflects ~1.0012 (the F_dr fit): a true FAIL, named as known."""
+    if "plastic" not in NAMES:
+        pytest.skip("model 'plastic' is not registered on this branch")
+    row = gonio.check(gonio.load({"type": "plastic", "diffuse_reflectance": 1.0}), only=["energy"])["energy"]
+    assert row.verdict == "FAIL" and 1.0008 < row.figure < 1.002, row.details
+    assert "known" in row.details and "Mitsuba" in row.details
+    ok = gonio.check(gonio.load({"type": "plastic"}), only=["energy"])["energy"]
+    assert ok.verdict == "pass" and "known" not in ok.details

@@ -4,9 +4,11 @@ here) fill their pages in without a crash."""
 
 from __future__ import annotations
 
+import math
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import gonio
@@ -77,11 +79,59 @@ def test_captions_carry_measured_figures(gallery):
 
 
 def test_every_model_gets_a_card(gallery):
+    """Every model has a card, nested and file models too (the gallery makes its own MERL and
+    microsurface files); only the RGL `measured` needs a real measurement and says so."""
     out, _, _ = gallery
     html = (out / "models.html").read_text(encoding="utf-8")
     for m in gonio.models():
-        if not m["nested"]:
-            assert f"<b>{m['name']}</b>" in html or m["name"] in html
+        if m["name"] == "measured":
+            assert "measured: reads an RGL .bsdf file" in html
+        else:
+            assert f"<b>{m['name']}</b>" in html, m["name"]
+    assert "nested BSDF(s)" not in html  # blendbsdf and twosided load with their default children
+
+
+def _caption_numbers(html, name):
+    m = re.search(re.escape(name) + r": max ρ = ([0-9.]+) ± ([0-9.e+-]+) at θo = ([0-9]+)°[^(]*\((conserves energy|<b class=fail>creates energy</b>)\)", html)
+    assert m, f"no energy figure for {name}"
+    return float(m.group(1)), float(m.group(2)), float(m.group(3)), "creates" in m.group(4)
+
+
+def test_energy_verdicts_are_gonio_albedos(gallery):
+    """The BRDF page's energy figures are gonio.albedo(importance=True) with its error bar: rough glass
+    conserves energy (it was flagged at 1.0055 by a coarse estimate)."""
+    out, _, _ = gallery
+    html = (out / "brdf.html").read_text(encoding="utf-8")
+    names = {m["name"] for m in gonio.models()}
+    if "roughdielectric" in names:
+        rho, err, th, bad = _caption_numbers(html, "roughdielectric")
+        assert not bad and abs(rho - 1) < 2e-3
+        t = math.radians(th)
+        ref = gonio.albedo(gonio.load({"type": "roughdielectric"}), [math.sin(t), 0, math.cos(t)], component="all", importance=True)
+        assert abs(rho - float(np.asarray(ref.value) @ [0.2126, 0.7152, 0.0722])) <= err + float(np.max(ref.error)) + 1e-4
+    # every model of the page has its figure and verdict
+    for n in ("diffuse", "dielectric", "blendbsdf", "twosided"):
+        if n in names:
+            assert not _caption_numbers(html, n)[3]
+
+
+def test_glossy_caption_names_the_checks_figure(gallery):
+    """The glossy page's caption and its gonio.check table quote the same energy figure."""
+    out, _, _ = gallery
+    html = (out / "glossy.html").read_text(encoding="utf-8")
+    if "phong_original" not in {m["name"] for m in gonio.models()}:
+        pytest.skip("phong_original is not registered")
+    m = re.search(r"reports max ρ = ([0-9.]+)", html)
+    assert m, "the caption must quote gonio.check's energy figure"
+    assert f"<td>phong_original</td><td>energy</td><td>FAIL</td><td>max ρ = {m.group(1)}" in html.replace("original Phong", "phong_original")
+
+
+def test_gold_luminance_is_said_to_differ_from_the_lecture(gallery):
+    out, _, _ = gallery
+    html = (out / "fresnel.html").read_text(encoding="utf-8")
+    f0 = gonio.materials.metal_f0("Au")
+    lum = float(np.asarray(f0) @ [0.2126, 0.7152, 0.0722])
+    assert f"luminance {lum:.3f} (the lecture quotes 0.82" in html and abs(lum - 0.80) < 0.01
 
 
 def test_missing_models_are_notes_not_crashes(gallery):

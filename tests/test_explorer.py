@@ -468,8 +468,12 @@ def open_page(pg, hash_=""):
     settle(pg)
 
 
-def settle(pg):
-    pg.wait_for_function("window.gonioExplorer.idle && document.body.dataset.busy === '0'", timeout=30000)
+def settle(pg, refined=True):
+    """Every view current (busy "0"); with `refined`, also the refinement done (full grids, rendered sphere)."""
+    js = "window.gonioExplorer.idle && document.body.dataset.busy === '0'"
+    if refined:
+        js += " && document.body.dataset.refining !== '1'"
+    pg.wait_for_function(js, timeout=30000)
 
 
 def state_of(pg):

@@ -60,6 +60,29 @@ def albedo_curve_out(b, n):
     return _albedo_est.directional(b, np.radians(th), integrate="wo")
 
 
+def energy_share(b, th_deg, beam=False):
+    """(luminance, two-standard-error bar) of the share of the energy arriving from each θ in
+    th_deg (x-z plane) that leaves: gonio.albedo(importance=True, component="all"), the estimator of
+    `gonio check` (beam=True: ∫ f(wi, ·) |cos θo| dωo, the bound for a non-reciprocal BSDF)."""
+    import gonio
+
+    t = np.radians(np.asarray(th_deg, np.float64))
+    wo = np.stack([np.sin(t), np.zeros_like(t), np.cos(t)], -1)
+    obj = getattr(b, "obj", b)
+    a = gonio.albedo(obj, wo, component="all", beam=True) if beam else gonio.albedo(obj, wo, component="all", importance=True)
+    return np.asarray(a.value, np.float64) @ pb.LUMINANCE, np.max(np.atleast_2d(np.asarray(a.error, np.float64)), axis=-1)
+
+
+def creates_energy(v, e) -> bool:
+    """A verdict the estimate can carry: more than 1 by more than its error bar (and 1e-4)."""
+    return bool(np.any(np.asarray(v) - np.asarray(e) > 1 + 1e-4))
+
+
+# gonio's gold F(0) luminance (Rec.709 weights of its η + ik at the RGB primaries) is 0.80; the
+# lecture's 0.82 comes from another data set and colour conversion. Said where the number is shown.
+GOLD_NOTE = " (the lecture quotes 0.82; gonio's η + ik data for gold give 0.80 in linear Rec.709)"
+
+
 def y(rgb) -> float:
     return float(np.asarray(rgb, np.float64) @ pb.LUMINANCE)
 
@@ -69,19 +92,52 @@ def name_of(b) -> str:
 
 
 def loadable():
-    """[(name, BSDF)] of every non-nested model that loads with its defaults, and notes for the rest."""
+    """[(name, BSDF)] of every model that loads with its defaults (nested ones included: blendbsdf and
+    twosided have default children), and notes for the rest."""
     import gonio
 
     ok, notes = [], []
     for m in gonio.models():
-        if m["nested"]:
-            notes.append(f"{m['name']}: takes {m['nested']} nested BSDF(s); shown where a page builds one")
-            continue
         try:
             ok.append((m["name"], pb.as_bsdf(gonio.load({"type": m["name"]}))))
         except (ValueError, TypeError, OSError) as e:
             notes.append(f"{m['name']}: does not load without parameters ({e})")
     return ok, notes
+
+
+def made_files(g) -> dict:
+    """{model: (dictionary, how the file was made)} for the file models, from files the gallery writes
+    itself (it reads no data): a MERL table of rough copper, and a microsurface's tabulated BRDF and
+    BTF traced by gonio.microsurface / gonio.btf. An RGL `.bsdf` needs a real measurement: none."""
+    import os
+
+    import gonio
+
+    cache = g.__dict__.setdefault("_made_files", None)
+    if cache is not None:
+        return cache
+    out = {}
+    d = os.path.join(g.out, "data")
+    os.makedirs(d, exist_ok=True)
+    if have("merl") and have("roughconductor") and hasattr(getattr(gonio, "measured", None), "write_merl"):
+        path = os.path.join(d, "gallery-copper.binary")
+        gonio.measured.write_merl(gonio.load({"type": "roughconductor", "alpha": 0.2, "material": "Cu"}), path)
+        out["merl"] = ({"type": "merl", "filename": path}, "a MERL table gonio wrote from roughconductor (Cu, α = 0.2)")
+    if have("tabulated") or have("btf"):
+        from . import btf, microsurface as ms
+
+        h = ms.heightfield("gaussian", 64, alpha=0.4, corr=1.5, seed=3)
+        if have("tabulated"):
+            path = os.path.join(d, "gallery-microsurface.gbtf")
+            ms.measure_brdf(h, {"type": "mirror"}, path, n=6, rays=20000)
+            out["tabulated"] = ({"type": "tabulated", "filename": path},
+                                "the BRDF of a mirror-faceted Gaussian height field (α = 0.4) traced by gonio.microsurface, 6² × 6² bins, 20,000 rays per bin")
+        if have("btf"):
+            path = os.path.join(d, "gallery-microsurface-btf.gbtf")
+            btf.measure(h, {"type": "mirror"}, path, ni=4, no=4, nu=4, nv=4, rays=5000)
+            out["btf"] = ({"type": "btf", "filename": path}, "the BTF of the same height field traced by gonio.btf, 4 × 4 texels, 4² × 4² bins")
+    g.__dict__["_made_files"] = out
+    return out
 
 
 def run_check(g, b):
@@ -199,21 +255,21 @@ def brdf(g):
         parts = []
         plausible = {m["name"]: m["plausible"] for m in gonio.models()}
         for (name, b), (label, (th, R, T)) in zip(ms, data.items()):
-            tot = (R + T) @ pb.LUMINANCE
-            k = int(np.argmax(tot))
-            worst = tot[k]
+            v, e = energy_share(b, th)
+            k = int(np.argmax(v - e))
+            bad = creates_energy(v, e)
             extra = ""
             if not plausible.get(name, True):  # not reciprocal: ρ(wo) is not the energy bound, integrate over wo too
-                Ro, To = albedo_curve_out(b, q["n"])
-                tout = (Ro + To) @ pb.LUMINANCE
-                j = int(np.argmax(tout))
-                extra = f", ∫ f cos θo dωo = {tout[j]:.4f} at θi = {th[j]:.0f}°"
-                worst = max(worst, tout[j])
-            ok = worst <= 1 + 2e-3
-            parts.append(f"{E(name)}: max ρ = {tot[k]:.4f} at θo = {th[k]:.0f}°{extra} "
-                         f"({'conserves energy' if ok else '<b class=fail>creates energy</b>'})")
+                vo, eo = energy_share(b, th, beam=True)
+                j = int(np.argmax(vo - eo))
+                extra = f", ∫ f cos θo dωo = {vo[j]:.4f} ± {eo[j]:.1g} at θi = {th[j]:.0f}°"
+                bad = bad or creates_energy(vo, eo)
+            parts.append(f"{E(name)}: max ρ = {v[k]:.4f} ± {e[k]:.1g} at θo = {th[k]:.0f}°{extra} "
+                         f"({'conserves energy' if not bad else '<b class=fail>creates energy</b>'})")
         return fig, ("Energy conservation, checked live: directional albedo (reflection, and transmission where the BSDF "
-                     "transmits) against the viewing angle. " + "; ".join(parts) + ".")
+                     "transmits) against the viewing angle. The verdicts use gonio.albedo(importance=True), the share of the "
+                     "energy arriving from θ that leaves (± two standard errors; \"creates energy\" only beyond the error bar): "
+                     + "; ".join(parts) + ".")
 
     def checks():
         import gonio
@@ -460,7 +516,8 @@ def fresnel_page(g):
                 parts.append(f"{E(name)} from inside: θc = {d['critical']:.2f}°, θB = {d['Brewster']:.2f}°")
         for m in ("Au", "Ag"):
             f0 = materials.metal_f0(m)
-            parts.append(f"{m}: F(0) = ({f0[0]:.3f}, {f0[1]:.3f}, {f0[2]:.3f}), luminance {y(f0):.3f}")
+            parts.append(f"{m}: F(0) = ({f0[0]:.3f}, {f0[1]:.3f}, {f0[2]:.3f}), luminance {y(f0):.3f}"
+                         + (GOLD_NOTE if m == "Au" else ""))
         return fig, "Rs (dashed), Rp (dotted), R (solid), computed by gonio.fresnel. " + "; ".join(parts) + "."
 
     def agree():
@@ -540,6 +597,8 @@ def glossy(g):
         return fig, "Reciprocity over random direction pairs: " + "; ".join(parts) + "."
 
     def energy():
+        import gonio
+
         bs = pair() + [load({"type": "phong", "diffuse_reflectance": 0.5, "specular_reflectance": 0.7, "exponent": 20.0})]
         labels = ["phong_original", "phong (ρd + ρs = 0.9)", "phong (ρd + ρs = 1.2)"]
         data, rho = {}, {}
@@ -555,8 +614,15 @@ def glossy(g):
             parts.append(f"{E(k)}: max {tot[i]:.3f} at θi = {th[i]:.0f}°"
                          + (" (<b class=fail>creates energy</b>)" if tot[i] > 1.002 else "")
                          + f", while ρ(wo) = ∫ f cos θi dωi peaks at {rho[k]:.3f}")
+        tail = ""
+        if hasattr(gonio, "check"):
+            # the table below quotes gonio.check's energy row: say why its figure is larger than the curve's
+            row = run_check(g, bs[0])["energy"]
+            tail = (f" The curve stops at θ = {max(th):.0f}°; gonio.check (table below) also evaluates θ = 89.9°, where the "
+                    f"original's 1/cos θi grows without bound, and reports {E(row.figure_text)} for phong_original there: the same "
+                    "integral, nearer to grazing.")
         return fig, ("Energy conservation: ∫ f(ωi, ωo) cos θo dωo, the light scattered for light arriving from θi, by quadrature. "
-                     + "; ".join(parts) + ". A model that is not reciprocal can pass one integral and fail the other.")
+                     + "; ".join(parts) + ". A model that is not reciprocal can pass one integral and fail the other." + tail)
 
     def spheres():
         bs = pair()
@@ -877,10 +943,23 @@ def all_models(g):
                "and its lobe at θo = 45°. This page grows by itself as models are added.")
     q = g.q
     ms, notes = loadable()
+    try:
+        files = made_files(g)
+    except (OSError, ValueError, RuntimeError) as e:  # the cards of the file models only: say so, draw the rest
+        files = {}
+        g.note(p, f"the gallery could not make its own measured files ({type(e).__name__}: {e})")
+    for name, (d, how) in files.items():
+        ms.append((name, load(d)))
+        notes = [n for n in notes if not n.startswith(name + ":")]
     for n in notes:
+        if n.startswith("measured:"):
+            n = ("measured: reads an RGL .bsdf file (Dupuy & Jakob 2018), a real measurement the gallery does not ship; "
+                 "`gonio explore --data FOLDER` shows one")
         g.note(p, n)
     for name, b in ms:
-        def card(name=name, b=b):
+        how = files.get(name, (None, ""))[1]
+
+        def card(name=name, b=b, how=how):
             m = gonio.model(name)
             data = {}
             fig = plot.appearance(b, size=g.size(900, 300), res=int(q["res"] * 0.8), spp=q["spp"], data=data)
@@ -888,7 +967,8 @@ def all_models(g):
             err = reciprocity(b, max(500, q["recip"] // 10))[0] if int(b.flags) & 0xC else 0.0
             cap = (f"<b>{E(name)}</b>: {E(m['summary'])} ({E(m['paper'])}; "
                    f"{'anisotropic' if m['anisotropic'] else 'isotropic'}, "
-                   f"{'physically plausible' if m['plausible'] else 'not physically plausible'}). Measured: ρ(0°) = {y(R[0] + T[0]):.3f}, "
+                   f"{'physically plausible' if m['plausible'] else 'not physically plausible'})"
+                   + (f"; shown with {E(how)}" if how else "") + f". Measured: ρ(0°) = {y(R[0] + T[0]):.3f}, "
                    f"ρ(45°) = {y(R[1] + T[1]):.3f}, ρ(89°) = {y(R[2] + T[2]):.3f}; reciprocity error {err:.1e}; mean radiance "
                    + ", ".join(f"{k[1]} {v:.3f}" for k, v in data.items()) + ".")
             return fig, cap

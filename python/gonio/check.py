@@ -371,6 +371,15 @@ def _check_reciprocity(c: _Ctx) -> Row:
     return Row("reciprocity", "pass" if passed else "FAIL", worst, f"worst rel. err {worst:.2g}", details, data)
 
 
+# Measured, known excesses of Mitsuba-compatible models, named in the verdict so that a FAIL is not
+# taken for a gonio bug (the verdict stays FAIL: the model does reflect more than it receives).
+_KNOWN_EXCESS = {
+    "plastic": ("known: with diffuse_reflectance near 1, Mitsuba 3's plastic reflects 1.0011–1.0013 (Mitsuba 3.9.1 "
+                "gives the same): the d'Eon & Irving fit of the internal diffuse Fresnel reflectance F_dr is about "
+                "1e-3 off; gonio keeps Mitsuba's formula"),
+}
+
+
 def _check_energy(c: _Ctx) -> Row:
     """Both forms: ρ(wo) = ∫ f(wi, wo)|cos θi| dωi (what sampling wi integrates; a white furnace
     gets no brighter) and E(wi) = ∫ f(wi, wo)|cos θo| dωo (a beam from wi loses energy). They agree
@@ -400,6 +409,9 @@ def _check_energy(c: _Ctx) -> Row:
             best = (rho, err)
     rho, err = best
     details = "; ".join(parts) + f"; {len(wos)} directions"
+    model = (c.ad.declaration or {}).get("name")
+    if failed and model in _KNOWN_EXCESS and rho - 1 < 2e-3:
+        details += "; " + _KNOWN_EXCESS[model]
     return Row("energy", "FAIL" if failed else "pass", rho, f"max ρ = {rho:.4f} ± {err:.1g}", details, data)
 
 

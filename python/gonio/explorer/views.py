@@ -24,10 +24,12 @@ LUMA = np.array([0.2126, 0.7152, 0.0722])  # Rec.709 luminance of linear RGB
 
 def _r(a, nd=6):
     """A float array as nested lists with `nd` significant digits; NaN/inf → None."""
-    a = np.asarray(a, dtype=np.float64)
-    out = np.round(a, nd)  # relative rounding is not needed at plot precision
+    out = np.round(np.asarray(a, dtype=np.float64), nd)  # relative rounding is not needed at plot precision
+    fin = np.isfinite(out)
+    if fin.all():
+        return out.tolist()  # plain floats: json.dumps writes them without a detour
     obj = out.astype(object)
-    obj[~np.isfinite(out)] = None
+    obj[~fin] = None
     return obj.tolist()
 
 

@@ -1,7 +1,7 @@
 // gonio explorer: state (mirrored in the URL), the views, and their updates.
-import { post, cached, getJSON, el, channel, fmt, fmt3, download, csvBlob, svgToPng, canvasesToPng, toast, toSRGB } from './util.js';
+import { post, cached, getJSON, el, channel, fmt, fmt3, download, csvBlob, svgToPng, canvasesToPng, toast, toSRGB, b64f32 } from './util.js';
 import { setContext, buildEditor, freshDict, modelByName } from './controls.js';
-import { polarPlot, lineChart, lobe3d, imageToCanvas, toneRGB, diverging } from './plots.js';
+import { polarPlot, lineChart, lobe3d, imageToCanvas, toneRGB, gammaTone, diverging } from './plots.js';
 
 const PALETTE = ['#d1495b', '#2e6fd8', '#3f9b45', '#9b4fb0', '#e08e0b', '#1aa3a3', '#6b5a3e', '#555'];
 const VIEWS = [
@@ -40,10 +40,10 @@ function defaultState() {
   return {
     mats, sel: 0, theta_i: 45, phi_i: 0,
     views: { polar: true, lobe: true, sphere: true, albedo: true, slice: true, fresnel: true, diff: mats.length > 1, check: false },
-    opts: { log: false, cos: false, channel: 'lum' },
+    opts: { log: false, cos: false, channel: 'lum', norm: false },
     lobe: { yaw: -35, pitch: 70, zoom: 1 },
     sphere: { mode: 'point', exposure: 1 },
-    slice: { phi_d: 90 },
+    slice: { phi_d: 90, tone: 'log', exposure: 0, gamma: 2.2, theta_d: 30 },
     fresnel: { src: 'auto', eta: 1.5, inside: false },
     diff: [0, 1],
   };
@@ -80,11 +80,17 @@ function label(m) {
   for (const p of decl.params) {
     const v = d[p.name];
     if (v === undefined || p.kind === 'bsdf') continue;
-    if (p.kind === 'file') parts.push(String(v).replace(/^(data|upload):/, '').replace(/^.*\//, ''));
+    if (p.kind === 'file') parts.push(fileName(String(v)));
     else if (p.kind === 'enum' || p.kind === 'ior' || p.kind === 'string') parts.push(String(v));
     else if (typeof v === 'number') parts.push(`${p.name} ${fmt(v, 3)}`);
   }
   return parts.join(' · ');
+}
+
+/** The name a file reference is shown by: an upload by the name it was uploaded with. */
+function fileName(ref) {
+  const f = FILES.find((x) => x.ref === ref);
+  return f ? f.name : ref.replace(/^(data|upload):/, '').replace(/^.*\//, '');
 }
 
 // ---------------------------------------------------------------- sidebar
@@ -131,6 +137,7 @@ function renderEditor() {
 
 function renderLabels() {
   document.querySelectorAll('#mat-list li').forEach((li, i) => { li.querySelector('.label').textContent = label(state.mats[i]); });
+  if (panels.diff && panels.diff.sync) panels.diff.sync();  // the A/B menus name the materials as they are now
   const m = edited();
   document.getElementById('edit-name').replaceChildren(el('span', { style: `color:${m.color}` }, '●'), ' ' + label(m));
 }
@@ -225,8 +232,27 @@ function buildTools() {
   const pdo = el('output');
   pd.addEventListener('input', () => { state.slice.phi_d = +pd.value; pdo.textContent = `${pd.value}°`; changed(false); });
   pd.addEventListener('change', () => changed());
-  panels.slice.tools.append(el('label', {}, 'φd ', pd, pdo));
-  panels.slice.sync = () => { pd.value = state.slice.phi_d; pdo.textContent = `${state.slice.phi_d}°`; };
+  // the image's tone: log (3 decades) or linear with exposure and display gamma; θd of the θh line plot
+  const tone = el('select', { 'aria-label': 'slice tone' }, el('option', { value: 'log' }, 'log'), el('option', { value: 'linear' }, 'linear + gamma'));
+  const sx = el('input', { type: 'range', min: -6, max: 6, step: 0.25, 'aria-label': 'slice exposure' });
+  const sg = el('input', { type: 'number', min: 0.2, max: 5, step: 0.1, 'aria-label': 'slice gamma', class: 'num' });
+  const td = el('input', { type: 'range', min: 0, max: 89, step: 1, 'aria-label': 'theta_d' });
+  const tdo = el('output');
+  const redraw = () => { if (data.slice) UPDATERS.slice(gen, data.slice.map((d) => ({ m: d.mat, d }))); writeHash(); };
+  tone.addEventListener('change', () => { state.slice.tone = tone.value; redraw(); });
+  sx.addEventListener('input', () => { state.slice.exposure = +sx.value; redraw(); });
+  sg.addEventListener('change', () => {
+    const v = +sg.value;
+    if (sg.value === '' || !Number.isFinite(v) || v < 0.2 || v > 5) { sg.setCustomValidity('gamma must be a number in [0.2, 5]'); sg.reportValidity(); return; }
+    sg.setCustomValidity(''); state.slice.gamma = v; redraw();
+  });
+  td.addEventListener('input', () => { state.slice.theta_d = +td.value; tdo.textContent = `${td.value}°`; if (data.slice) drawHalfDiff(data.slice.map((d) => ({ m: d.mat, d }))); writeHash(); });
+  panels.slice.tools.append(el('label', {}, 'φd ', pd, pdo), el('label', {}, 'tone ', tone), el('label', {}, 'exposure ', sx), el('label', {}, 'gamma ', sg),
+    el('label', {}, 'θd of the θh plot ', td, tdo));
+  panels.slice.sync = () => {
+    pd.value = state.slice.phi_d; pdo.textContent = `${state.slice.phi_d}°`; tone.value = state.slice.tone; sx.value = state.slice.exposure;
+    sg.value = state.slice.gamma; td.value = state.slice.theta_d; tdo.textContent = `${state.slice.theta_d}°`;
+  };
   // fresnel: interface
   const src = el('select', { 'aria-label': 'interface' },
     el('option', { value: 'auto' }, 'from the edited material'),
@@ -278,17 +304,61 @@ function renderAll() {
   document.getElementById('opt-log').checked = state.opts.log;
   document.getElementById('opt-cos').checked = state.opts.cos;
   document.getElementById('opt-channel').value = state.opts.channel;
+  document.getElementById('opt-norm').checked = !!state.opts.norm;
   changed();
 }
 
-let timer = null;
-/** Something changed: write the URL and recompute the views (debounced). */
+// ---------------------------------------------------------------- updates
+// One cycle at a time: an input while a cycle runs only marks it stale, and the cycle that follows
+// computes the newest state (a drag is coalesced). Each material's light-dependent views come in one
+// /api/state request ("preview" grids first); once the page is idle they are refined ("full" grids,
+// then the rendered sphere), and a new input aborts the refinement (AbortController; the server skips
+// the superseded state's remaining views by its seq). document.body.dataset.busy is "1" from an input
+// until every view shows the current state, data-refining "1" while the refinement runs.
+const CLIENT = Math.random().toString(36).slice(2, 12);
+let running = false;
+let refining = null;   // AbortController of the refinement in progress
+const stateCache = new Map();  // view key -> answer (LRU)
+window.gonioExplorer.timing = [];  // [ms from input to current] per cycle (benchmarks/explore_latency.py)
+let inputAt = null;
+
+function setBusy(on) { document.body.dataset.busy = on ? '1' : '0'; }
+function setRefining(on) { document.body.dataset.refining = on ? '1' : '0'; }
+
+/** Something changed: write the URL and recompute the views. */
 function changed(final = true) {
   gen++;
+  if (inputAt === null) inputAt = performance.now();
   window.gonioExplorer.idle = false;
+  setBusy(true);
   writeHash();
-  clearTimeout(timer);
-  timer = setTimeout(update, final ? 0 : 30);
+  if (refining) { refining.abort(); refining = null; setRefining(false); }
+  if (!running) { running = true; queueMicrotask(cycle); }
+}
+
+async function cycle() {
+  for (;;) {
+    const g = gen;
+    await update(g, 'preview');
+    if (g !== gen) continue;  // inputs came meanwhile: compute the newest state now
+    running = false;
+    if (inputAt !== null) { window.gonioExplorer.timing.push(performance.now() - inputAt); inputAt = null; }
+    window.gonioExplorer.idle = true;
+    setBusy(false);
+    refine(g);
+    return;
+  }
+}
+
+async function refine(g) {
+  const ctrl = new AbortController();
+  refining = ctrl;
+  setRefining(true);
+  try {
+    await update(g, 'full', ctrl.signal);
+    if (g === gen && !ctrl.signal.aborted && state.views.sphere) await UPDATERS.sphereRefine(g, ctrl.signal);
+  } catch (e) { if (e.name !== 'AbortError') console.error(e); }
+  if (refining === ctrl) { refining = null; setRefining(false); }
 }
 
 function legend(view, mats, extra = []) {
@@ -310,30 +380,84 @@ function noteErrors(res) {
   return res.filter((r) => !r.e);
 }
 
-async function update() {
-  const g = gen;
+/** The key of one view's answer: what it depends on. */
+function viewKey(m, v, q) {
+  const b = JSON.stringify(m.bsdf);
+  if (v === 'slice') return `${q} slice ${state.slice.phi_d} ${b}`;
+  if (v === 'albedo') return `${q} albedo ${b}`;
+  return `${q} ${v} ${state.theta_i} ${state.phi_i} ${b}`;
+}
+
+/** Per material, the answers of `vs` at quality q: one /api/state request for the views not cached. */
+async function fetchStates(g, mats, vs, q, signal) {
+  const out = new Map();
+  await Promise.all([...new Set(mats)].map(async (m) => {
+    const need = vs.filter((v) => !stateCache.has(viewKey(m, v, q)));
+    if (need.length) {
+      const body = { bsdf: m.bsdf, theta_i: state.theta_i, phi_i: state.phi_i, phi_d: state.slice.phi_d, views: need, quality: q, client: CLIENT, seq: g };
+      let d;
+      try {
+        const r = await fetch('/api/state', { method: 'POST', headers: { 'Content-Type': 'application/json' }, body: JSON.stringify(body), signal });
+        d = await r.json().catch(() => ({ detail: r.statusText }));
+        if (r.status === 409) return;  // superseded: a newer cycle follows
+        if (!r.ok) throw new Error(Array.isArray(d.detail) ? d.detail.map((e) => `${(e.loc || []).slice(1).join('.')}: ${e.msg}`).join('; ') : String(d.detail));
+      } catch (e) {
+        if (e.name === 'AbortError') return;
+        out.set(m, { e: e.message });
+        return;
+      }
+      for (const v of need) {
+        stateCache.set(viewKey(m, v, q), d[v]);
+        while (stateCache.size > 600) stateCache.delete(stateCache.keys().next().value);
+      }
+    }
+    const S = {};
+    for (const v of vs) S[v] = stateCache.get(viewKey(m, v, q));
+    out.set(m, S);
+  }));
+  return out;
+}
+
+async function update(g, q, signal) {
+  const want = ['polar', 'lobe', 'sphere', 'albedo', 'slice'].filter((v) => state.views[v]);
+  const diffMats = state.views.diff ? state.diff.map((k) => state.mats[Math.min(k, state.mats.length - 1)]) : [];
+  const stateViews = [...new Set([...want, ...(diffMats.length ? ['polar', 'slice'] : [])])];
+  const mats = [...new Set([...shown(), ...diffMats])];
   const jobs = [];
-  for (const v of VIEWS) if (state.views[v.id]) jobs.push(UPDATERS[v.id](g).catch((e) => { console.error(e); panels[v.id].readout.textContent = 'error: ' + e.message; }));
+  if (stateViews.length) {
+    jobs.push(fetchStates(g, mats, stateViews, q, signal).then((S) => {
+      if (g !== gen || !S.size && mats.length) return;
+      const res = (m, v) => { const x = S.get(m); return !x ? null : x.e ? { m, e: x.e } : x[v] ? { m, d: x[v] } : null; };
+      noteErrors(mats.map((m) => res(m, stateViews[0])).filter(Boolean));
+      for (const v of want) {
+        try { UPDATERS[v](g, shown().map((m) => res(m, v)).filter(Boolean), q); } catch (e) { console.error(e); panels[v].readout.textContent = 'error: ' + e.message; }
+      }
+      if (diffMats.length) UPDATERS.diff(g, diffMats.map((m) => [res(m, 'polar'), res(m, 'slice')]));
+    }));
+  }
+  if (q === 'preview') for (const v of ['fresnel', 'check']) if (state.views[v]) jobs.push(UPDATERS[v](g).catch((e) => { console.error(e); panels[v].readout.textContent = 'error: ' + e.message; }));
   await Promise.all(jobs);
-  if (g === gen) window.gonioExplorer.idle = true;  // every view shows the current state (tests wait for this)
 }
 
 const cosOf = (deg) => Math.abs(Math.cos((deg * Math.PI) / 180));
 const val = (f, deg) => channel(f, state.opts.channel) * (state.opts.cos ? cosOf(deg) : 1);
 
+/** The value that maps to a plot's full radius for each material: one shared maximum, or each its own (normalized). */
+const peakOf = (vals) => vals.reduce((a, v) => (Number.isFinite(v) && v > a ? v : a), 0);
+
 const UPDATERS = {
-  async polar(g) {
-    const res = noteErrors(await fetchAll('/api/polar', shown(), () => ({ theta_i: state.theta_i, phi_i: state.phi_i, n: 361 })));
-    if (g !== gen) return;
+  polar(g, all) {
+    const res = all.filter((r) => !r.e);
     data.polar = res.map(({ m, d }) => ({ label: label(m), color: m.color, ...d }));
     const full = res.some((r) => r.d.full);
-    const series = res.map(({ m, d }) => ({
+    let series = res.map(({ m, d }) => ({
       id: state.mats.indexOf(m), color: m.color, angle: d.angle, val: d.f.map((f, i) => val(f, d.angle[i])),
       deltas: d.deltas.map((x) => ({ angle: x.angle, e: channel(x.energy, state.opts.channel), rad: x.radiance && channel(x.radiance, state.opts.channel), enters: x.enters })),
     }));
+    if (state.opts.norm) series = series.map((se) => { const k = peakOf(se.val); return { ...se, val: k > 0 ? se.val.map((v) => v / k) : se.val, scale: k }; });
     const svg = panels.polar.body.querySelector('svg') || panels.polar.body.appendChild(document.createElementNS('http://www.w3.org/2000/svg', 'svg'));
-    const plot = polarPlot(svg, series, { full, thetaI: state.theta_i, log: state.opts.log, note: `φi = ${state.phi_i}°, ${state.opts.cos ? 'f·cos θo' : 'f'} [sr⁻¹]` });
-    legend('polar', res.map((r) => r.m));
+    const plot = polarPlot(svg, series, { full, thetaI: state.theta_i, log: state.opts.log, note: `φi = ${state.phi_i}°, ${state.opts.cos ? 'f·cos θo' : 'f'}${state.opts.norm ? ' / its peak (each material its own scale)' : ' [sr⁻¹]'}` });
+    legend('polar', res.map((r) => r.m), state.opts.norm ? series.map((se) => el('span', {}, `peak ${fmt(se.scale)} sr⁻¹`)) : []);
     svg.onmousemove = (e) => {
       const q = plot.pick(e);
       if (!q) return;
@@ -346,15 +470,14 @@ const UPDATERS = {
     };
   },
 
-  async lobe(g) {
-    const res = noteErrors(await fetchAll('/api/lobe', shown(), (m) => ({ theta_i: state.theta_i, phi_i: state.phi_i, n_theta: 24, n_phi: 49 })));
-    if (g !== gen) return;
+  lobe(g, all) {
+    const res = all.filter((r) => !r.e);
     data.lobe = res.map(({ m, d }) => ({ label: label(m), color: m.color, ...d }));
     legend('lobe', res.map((r) => r.m));
     drawLobe();
   },
 
-  async sphere(g) {
+  sphereFigs() {
     const mats = shown();
     const body = panels.sphere.body;
     let box = body.querySelector('.images');
@@ -369,26 +492,53 @@ const UPDATERS = {
         lightDrag(c, discOf(c));
         c.addEventListener('mousemove', (e) => sphereReadout(k, e));
       }
-      f.querySelector('figcaption').replaceChildren(el('span', { style: `color:${m.color}` }, '● '), label(m));
       return f;
     });
     while (box.children.length > mats.length) box.lastChild.remove();
+    return figs;
+  },
+
+  sphere(g, all) {
+    const mats = shown();
+    const figs = UPDATERS.sphereFigs();
+    const env = state.sphere.mode === 'env';
     data.sphere = mats.map((m) => ({ label: label(m), res: 0, sum: null, passes: 0, mat: m }));
     legend('sphere', []);
+    mats.forEach((m, k) => {
+      const r = all.find((x) => x.m === m);
+      const cap = figs[k].querySelector('figcaption'), c = figs[k].querySelector('canvas');
+      if (!r || r.e) {
+        // a material that fails: no stale picture of another one, and why
+        c.getContext('2d').clearRect(0, 0, c.width, c.height);
+        cap.replaceChildren(el('span', { style: `color:${m.color}` }, '● '), label(m), el('br'), el('span', { class: 'error' }, r ? r.e : 'no answer'));
+        return;
+      }
+      cap.replaceChildren(el('span', { style: `color:${m.color}` }, '● '), label(m));
+      if (env) return;  // the environment sphere comes from the refinement's passes
+      const S = data.sphere[k];
+      S.sum = b64f32(r.d.rgb); S.res = r.d.res; S.passes = 1;
+      drawSphere(c, S);
+    });
+    panels.sphere.readout.textContent = env ? 'environment: refining…' : 'point light · BSDF evaluation per pixel';
+  },
+
+  async sphereRefine(g, signal) {
+    const mats = shown();
+    const figs = UPDATERS.sphereFigs();
     const env = state.sphere.mode === 'env';
-    const plan = env ? Array.from({ length: 16 }, (_, i) => ({ res: 128, spp: 4, seed: i, acc: true })) : [{ res: 64, spp: 1, seed: 0 }, { res: 192, spp: 1, seed: 0 }];
+    const plan = env ? Array.from({ length: 16 }, (_, i) => ({ res: 128, spp: 4, seed: i, acc: true })) : [{ res: 192, spp: 4, seed: 0 }];
     await Promise.all(mats.map(async (m, k) => {
+      if (errors.has(m)) return;
       for (const step of plan) {
-        if (g !== gen) return;
+        if (g !== gen || signal.aborted) return;
         let d;
         try {
-          d = await post('/api/sphere', { bsdf: m.bsdf, theta_i: env ? 0 : state.theta_i, phi_i: env ? 0 : state.phi_i, mode: state.sphere.mode, res: step.res, spp: step.spp, seed: step.seed });
-        } catch (e) { noteErrors([{ m, e: e.message }]); return; }
-        if (g !== gen) return;
-        const bin = atob(d.rgb), bytes = new Uint8Array(bin.length);
-        for (let i = 0; i < bin.length; i++) bytes[i] = bin.charCodeAt(i);
-        const img = new Float32Array(bytes.buffer);
+          d = await post('/api/sphere', { bsdf: m.bsdf, theta_i: env ? 0 : state.theta_i, phi_i: env ? 0 : state.phi_i, mode: state.sphere.mode, res: step.res, spp: step.spp, seed: step.seed }, signal);
+        } catch (e) { if (e.name !== 'AbortError') noteErrors([{ m, e: e.message }]); return; }
+        if (g !== gen || signal.aborted) return;
+        const img = b64f32(d.rgb);
         const S = data.sphere[k];
+        if (!S) return;
         if (step.acc && S.sum && S.res === d.res) { for (let i = 0; i < img.length; i++) S.sum[i] += img[i]; S.passes++; }
         else { S.sum = img; S.passes = 1; S.res = d.res; }
         drawSphere(figs[k].querySelector('canvas'), S);
@@ -397,9 +547,8 @@ const UPDATERS = {
     }));
   },
 
-  async albedo(g) {
-    const res = noteErrors(await fetchAll('/api/albedo', shown(), () => ({ n_theta: 30, spp: 1024 })));
-    if (g !== gen) return;
+  albedo(g, all) {
+    const res = all.filter((r) => !r.e);
     data.albedo = res.map(({ m, d }) => ({ label: label(m), color: m.color, ...d }));
     const series = [];
     for (const { m, d } of res) {
@@ -410,7 +559,7 @@ const UPDATERS = {
       }
     }
     const svg = svgIn('albedo');
-    const plot = lineChart(svg, series, { xlabel: 'viewing angle θ from the normal', ylabel: 'albedo', ymax: Math.max(1, ...series.flatMap((x) => x.y.filter(Number.isFinite))) });
+    const plot = lineChart(svg, series, { xlabel: 'angle θ of the arriving light from the normal', ylabel: 'share of the energy', ymax: Math.max(1, ...series.flatMap((x) => x.y.filter(Number.isFinite))) });
     legend('albedo', res.map((r) => r.m), [el('span', {}, '— total  - - transmitted  ··· reflected (when it transmits)')]);
     svg.onmousemove = (e) => {
       const q = plot.pick(e); if (!q) return;
@@ -418,11 +567,11 @@ const UPDATERS = {
     };
   },
 
-  async slice(g) {
-    const res = noteErrors(await fetchAll('/api/slice', shown(), () => ({ phi_d: state.slice.phi_d, n: 64 })));
-    if (g !== gen) return;
-    data.slice = res.map(({ m, d }) => ({ label: label(m), color: m.color, ...d }));
-    // each image on its own log scale: 3 decades below its 99th percentile (one sharp peak would hide the rest)
+  slice(g, all) {
+    const res = all.filter((r) => !r.e);
+    data.slice = res.map(({ m, d }) => ({ label: label(m), color: m.color, mat: m, ...d }));
+    const ex = state.slice.exposure, gam = state.slice.gamma;
+    // each image on its own scale: its 99th percentile is white before exposure (one sharp peak would hide the rest)
     const tops = res.map(({ d }) => {
       const l = d.f.flat().map((v) => channel(v, 'lum')).filter((x) => Number.isFinite(x) && x > 0).sort((p, q) => p - q);
       return l.length ? l[Math.min(l.length - 1, Math.floor(0.99 * l.length))] : 1;
@@ -431,8 +580,8 @@ const UPDATERS = {
     res.forEach(({ m, d }, k) => {
       const fig = box.children[k], c = fig.querySelector('canvas');
       const n = d.f.length;
-      imageToCanvas(c, n, n, (x, y) => d.f[x][y], toneRGB(tops[k] > 0 ? 1 / tops[k] : 1, true));
-      c.title = `white: ${fmt(tops[k])} sr⁻¹ and above; black: 1000 times less`;
+      imageToCanvas(c, n, n, (x, y) => d.f[x][y], state.slice.tone === 'log' ? toneRGB((tops[k] > 0 ? 1 / tops[k] : 1) * 2 ** ex, true) : gammaTone((tops[k] > 0 ? 1 / tops[k] : 1) * 2 ** ex, gam));
+      c.title = state.slice.tone === 'log' ? `white: ${fmt(tops[k] / 2 ** ex)} sr⁻¹ and above; black: 1000 times less` : `white: ${fmt(tops[k] / 2 ** ex)} sr⁻¹; display gamma ${gam}`;
       fig.querySelector('figcaption').replaceChildren(el('span', { style: `color:${m.color}` }, '● '), label(m));
       c.onmousemove = (e) => {
         const r = c.getBoundingClientRect(), x = Math.floor(((e.clientX - r.left) / r.width) * n), y = Math.floor(((e.clientY - r.top) / r.height) * n);
@@ -440,7 +589,10 @@ const UPDATERS = {
         panels.slice.readout.textContent = `θh = ${d.theta_h[x].toFixed(1)}°, θd = ${d.theta_d[y].toFixed(1)}°, φd = ${state.slice.phi_d}°\n● ${label(m)}: f = ${fmt3(d.f[x][y])}`;
       };
     });
-    legend('slice', [], [el('span', {}, `θh → across 0–90°, θd ↓ down 0–90°; brightness: log, each image from its 99th percentile (white) down 3 decades (black); grey checks: below the horizon`)]);
+    legend('slice', [], [el('span', {}, state.slice.tone === 'log'
+      ? `θh → across 0–90°, θd ↓ down 0–90°; brightness: log, each image from its 99th percentile × 2^${ex} (white) down 3 decades (black); grey checks: below the horizon`
+      : `θh → across 0–90°, θd ↓ down 0–90°; brightness: linear × 2^${ex} of each image's 99th percentile, display gamma ${gam}; grey checks: below the horizon`)]);
+    drawHalfDiff(res);
   },
 
   async fresnel(g) {
@@ -480,18 +632,20 @@ const UPDATERS = {
     };
   },
 
-  async diff(g) {
+  diff(g, pairs) {
     const [ia, ib] = state.diff.map((k) => Math.min(k, state.mats.length - 1));
     const A = state.mats[ia], B = state.mats[ib];
-    const pol = noteErrors(await fetchAll('/api/polar', [A, B], () => ({ theta_i: state.theta_i, phi_i: state.phi_i, n: 361 })));
-    const sl = noteErrors(await fetchAll('/api/slice', [A, B], () => ({ phi_d: state.slice.phi_d, n: 64 })));
-    if (g !== gen) return;
-    if (pol.length < 2 || sl.length < 2) { panels.diff.readout.textContent = 'choose two materials that load'; return; }
-    const [pa, pb] = [pol[0].d, pol[1].d];
+    const bad = pairs.flat().filter((r) => !r || r.e);
+    if (bad.length) {
+      const why = bad.filter(Boolean).map((r) => `${label(r.m)}: ${r.e}`);
+      panels.diff.readout.textContent = why.length ? `cannot compare: ${why.join('; ')}` : 'waiting for both materials';
+      return;
+    }
+    const [[pa, sa], [pb, sb]] = pairs.map(([p, s]) => [p.d, s.d]);
     const full = pa.full || pb.full;
     // same angle grid only when both are full or both half
     const grid = full ? (pa.full ? pa : pb).angle : pa.angle;
-    const at = (d, a) => { const i = nearest(d.angle, a); return Math.abs(d.angle[i] - a) < 0.6 ? val(d.f[i], a) : 0; };
+    const at = (d, a) => { const i = nearest(d.angle, a); return Math.abs(d.angle[i] - a) < 1.1 ? val(d.f[i], a) : 0; };
     const dA = grid.map((a) => at(pa, a)), dB = grid.map((a) => at(pb, a));
     const dd = grid.map((a, i) => dA[i] - dB[i]);
     let se = 0, sw = 0;
@@ -508,7 +662,7 @@ const UPDATERS = {
     ], { xlabel: `θo in the plane of incidence (mirror at +${state.theta_i}°, light at −${state.theta_i}°)`, ylabel: 'f  and  A − B', xmin: -x0, xmax: x0, ymin: niceFloor(lo), ymax: hi * 1.05 });
     // slice difference image
     const box = imagesBox('diff', 1);
-    const fa = sl[0].d.f, fb = sl[1].d.f, n = fa.length;
+    const fa = sa.f, fb = sb.f, n = fa.length;
     const D = fa.map((row, x) => row.map((v, y) => channel(v, state.opts.channel) - channel(fb[x][y], state.opts.channel)));
     // colour scale: the 98th percentile of |A − B|, so that one sharp peak does not wash out the rest
     const mags = D.flat().filter(Number.isFinite).map(Math.abs).sort((p, q) => p - q);
@@ -516,7 +670,8 @@ const UPDATERS = {
     const c = box.children[0].querySelector('canvas');
     imageToCanvas(c, n, n, (x, y) => (Number.isFinite(D[x][y]) ? [D[x][y]] : null), diverging(mx > 0 ? 1 / mx : 1));
     box.children[0].querySelector('figcaption').textContent = `(θh, θd) slice: A − B, full colour at ±${fmt(mx)} sr⁻¹`;
-    panels.diff.legend.replaceChildren(el('span', {}, el('i', { style: `background:${A.color}` }), 'A (dashed)'), el('span', {}, el('i', { style: `background:${B.color}` }), 'B (dotted)'), el('span', {}, el('i', { style: 'background:#111' }), 'A − B'), el('span', {}, `RMS of (A − B)·cos θo in the plane: ${fmt(rms)} sr⁻¹`));
+    panels.diff.legend.replaceChildren(el('span', {}, el('i', { style: `background:${A.color}` }), `A (dashed): ${label(A)}`), el('span', {}, el('i', { style: `background:${B.color}` }), `B (dotted): ${label(B)}`), el('span', {}, el('i', { style: 'background:#111' }), 'A − B'), el('span', {}, `RMS of (A − B)·cos θo in the plane: ${fmt(rms)} sr⁻¹`));
+    panels.diff.readout.textContent = '';
     svg.onmousemove = (e) => {
       const q = plot.pick(e); if (!q) return;
       const i = nearest(grid, q.x);
@@ -524,7 +679,7 @@ const UPDATERS = {
     };
     c.onmousemove = (e) => {
       const r = c.getBoundingClientRect(), x = Math.floor(((e.clientX - r.left) / r.width) * n), y = Math.floor(((e.clientY - r.top) / r.height) * n);
-      if (x >= 0 && y >= 0 && x < n && y < n) panels.diff.readout.textContent = `θh = ${sl[0].d.theta_h[x].toFixed(1)}°, θd = ${sl[0].d.theta_d[y].toFixed(1)}°: A − B = ${fmt(D[x][y])}`;
+      if (x >= 0 && y >= 0 && x < n && y < n) panels.diff.readout.textContent = `θh = ${sa.theta_h[x].toFixed(1)}°, θd = ${sa.theta_d[y].toFixed(1)}°: A − B = ${fmt(D[x][y])}`;
     };
   },
 
@@ -582,10 +737,35 @@ function imagesBox(view, k) {
   return box;
 }
 
+/** θh and θd line plots (BRDF Explorer's): f against θh at the chosen θd, and against θd at θh = 0, from the slice. */
+function drawHalfDiff(res) {
+  let box = panels.slice.body.querySelector('.hd-plots');
+  if (!box) {
+    box = el('div', { class: 'hd-plots' });
+    box.append(document.createElementNS('http://www.w3.org/2000/svg', 'svg'), document.createElementNS('http://www.w3.org/2000/svg', 'svg'));
+    panels.slice.body.append(box);
+  }
+  const [sh, sd] = box.children;
+  if (!res.length) { sh.replaceChildren(); sd.replaceChildren(); return; }
+  const td = state.slice.theta_d;
+  const curves = res.map(({ m, d }) => {
+    const j = nearest(d.theta_d, td);
+    return { m, d, j, h: d.f.map((row) => channel(row[j], state.opts.channel)), dd: d.f[0].map((v) => channel(v, state.opts.channel)) };
+  });
+  const fit = (ys) => (state.opts.log ? ys.map((v) => (v > 0 ? Math.log10(v) : NaN)) : ys);
+  const yl = state.opts.log ? 'log₁₀ f' : 'f [sr⁻¹]';
+  const lo = (arr) => { if (!state.opts.log) return 0; const v = Math.min(...arr.flat().filter(Number.isFinite)); return Number.isFinite(v) ? Math.floor(v) : 0; };
+  const hs = curves.map((c) => fit(c.h)), ds = curves.map((c) => fit(c.dd));
+  lineChart(sh, curves.map((c, k) => ({ color: c.m.color, x: c.d.theta_h, y: hs[k] })), { xlabel: `θh at θd = ${curves[0].d.theta_d[curves[0].j].toFixed(1)}°, φd = ${state.slice.phi_d}°`, ylabel: yl, ymin: lo(hs) });
+  lineChart(sd, curves.map((c, k) => ({ color: c.m.color, x: c.d.theta_d, y: ds[k] })), { xlabel: `θd at θh = ${curves[0].d.theta_h[0].toFixed(1)}° (Fresnel and shadowing)`, ylabel: yl, ymin: lo(ds) });
+  data.halfdiff = curves.map((c) => ({ label: label(c.m), theta_d: c.d.theta_d[c.j], theta_h: c.d.theta_h, f_of_theta_h: c.h, theta_d_axis: c.d.theta_d, f_of_theta_d: c.dd }));
+}
+
 function drawLobe() {
   const c = panels.lobe.body.querySelector('canvas');
   const L = data.lobe || [];
-  const meshes = L.map((d) => ({ color: d.color, theta: d.theta, phi: d.phi, val: d.f.map((row, i) => row.map((f) => val(f, d.theta[i]))), deltas: (d.deltas || []).map((x) => ({ wi: x.wi, e: channel(x.energy, state.opts.channel), enters: x.enters })) }));
+  let meshes = L.map((d) => ({ color: d.color, theta: d.theta, phi: d.phi, val: d.f.map((row, i) => row.map((f) => val(f, d.theta[i]))), deltas: (d.deltas || []).map((x) => ({ wi: x.wi, e: channel(x.energy, state.opts.channel), enters: x.enters })) }));
+  if (state.opts.norm) meshes = meshes.map((me) => { const k = peakOf(me.val.flat()); return { ...me, val: k > 0 ? me.val.map((row) => row.map((v) => v / k)) : me.val }; });
   const plot = lobe3d(c, meshes, state.lobe, { thetaI: state.theta_i, phiI: state.phi_i, log: state.opts.log, full: L.some((d) => d.full) });
   c.onmousemove = (e) => {
     if (e.buttons) return;
@@ -627,17 +807,26 @@ function sphereReadout(k, e) {
 }
 
 // ---------------------------------------------------------------- export
+/** The legend of a view as [{color, text}] (what its PNG carries below the plot). */
+function legendItems(view) {
+  return [...panels[view].legend.children].map((sp) => {
+    const i = sp.querySelector('i');
+    return { color: i ? i.style.background : null, text: sp.textContent.trim() };
+  }).filter((x) => x.text);
+}
+
 async function exportPng(view) {
   const p = panels[view];
-  const svg = p.body.querySelector('svg');
+  const svg = p.body.querySelector(':scope > svg');
+  const leg = legendItems(view);
   let blob;
-  if (svg && svg.childNodes.length) blob = await svgToPng(svg);
+  if (svg && svg.childNodes.length) blob = await svgToPng(svg, leg);
   else {
     const cs = [...p.body.querySelectorAll('canvas')];
     if (!cs.length) { toast('nothing to export yet'); return; }
-    blob = await canvasesToPng(cs, [...p.body.querySelectorAll('figcaption')].map((f) => f.textContent));
-    if (view === 'diff' && svg) blob = await svgToPng(svg);
+    blob = await canvasesToPng(cs, cs.map((c) => { const f = c.closest('figure'); return f ? f.querySelector('figcaption').textContent : ''; }), leg);
   }
+  window.gonioExplorer.lastExport = { view, size: blob.size };
   download(`gonio-${view}.png`, blob);
 }
 
@@ -693,7 +882,8 @@ async function uploadFile(file, model, param) {
 async function main() {
   INFO = await getJSON('/api/models');
   await refreshFiles();
-  setContext({ models: INFO.models, materials: INFO.materials, files: () => FILES, upload: uploadFile });
+  setContext({ models: INFO.models, materials: INFO.materials, files: () => FILES, upload: uploadFile,
+    refuse: (why) => { const e = document.getElementById('mat-error'); e.hidden = false; e.textContent = `refused: ${why}`; } });
   state = readHash() || defaultState();
   buildPanels();
   document.getElementById('model-select').addEventListener('change', (e) => {
@@ -716,6 +906,12 @@ async function main() {
   document.getElementById('opt-log').addEventListener('change', (e) => { state.opts.log = e.target.checked; changed(); });
   document.getElementById('opt-cos').addEventListener('change', (e) => { state.opts.cos = e.target.checked; changed(); });
   document.getElementById('opt-channel').addEventListener('change', (e) => { state.opts.channel = e.target.value; changed(); });
+  document.getElementById('opt-norm').addEventListener('change', (e) => { state.opts.norm = e.target.checked; changed(); });
+  document.getElementById('copy-dict').addEventListener('click', async () => {
+    const txt = JSON.stringify(edited().bsdf, null, 1);
+    window.gonioExplorer.copied = txt;
+    try { await navigator.clipboard.writeText(txt); toast('dictionary copied: gonio.load(...) or Mitsuba\'s load_dict takes it'); } catch { prompt('Copy this dictionary:', txt); }
+  });
   document.getElementById('share').addEventListener('click', async () => {
     writeHash();
     try { await navigator.clipboard.writeText(location.href); toast('link copied: it reopens this exact view'); } catch { prompt('Copy this link:', location.href); }

@@ -6,13 +6,24 @@ export function setContext(ctx) { CTX = ctx; }
 
 export function modelByName(name) { return CTX.models.find((m) => m.name === name); }
 
+// The file formats each file model reads (by the extensions gonio's readers recognise): the file
+// menu lists only those, and a fresh material takes the first matching file, not any file.
+const FORMATS = { measured: ['.bsdf'], merl: ['.binary'], tabulated: ['.gbtf'], btf: ['.gbtf'] };
+
+/** The files (data folder and uploads) that model `name` can read. */
+export function filesFor(name) {
+  const ext = FORMATS[name];
+  const fs = CTX.files();
+  return ext ? fs.filter((f) => ext.some((e) => f.name.toLowerCase().endsWith(e))) : fs;
+}
+
 /** A fresh dictionary for a model: its type plus what must be chosen (files, nested BSDFs). */
 export function freshDict(name) {
   const m = modelByName(name);
   const d = { type: name };
   for (const p of m.params) {
     if (p.kind === 'file' && p.default === null) {
-      const f = CTX.files()[0];
+      const f = filesFor(name)[0];
       if (f) d[p.name] = f.ref;
     }
     if (p.kind === 'bsdf' && p.default === null) d[p.name] = { type: 'diffuse' };
@@ -60,9 +71,19 @@ function paramControl(p, d, onChange, depth) {
       const x = typeof cur === 'number' ? cur : (p.ui_min + p.ui_max) / 2;
       const range = el('input', { type: 'range', min: p.ui_min, max: p.ui_max, step, value: x, 'aria-label': p.name });
       const num = el('input', { type: 'number', min: p.min, max: p.max, step, value: +x.toPrecision(5), class: 'num' });
-      range.addEventListener('input', () => { num.value = +(+range.value).toPrecision(5); set(+range.value, false); });
+      range.addEventListener('input', () => { num.value = +(+range.value).toPrecision(5); num.setCustomValidity(''); num.classList.remove('invalid'); set(+range.value, false); });
       range.addEventListener('change', () => set(+range.value, true));
-      num.addEventListener('change', () => { range.value = num.value; set(+num.value, true); });
+      num.addEventListener('change', () => {
+        // a number input hands "abc" over as "": refuse it (and out-of-range values) visibly, keep the value
+        const v = num.value.trim() === '' ? NaN : +num.value;
+        const why = !Number.isFinite(v) ? `${p.name}: not a number` : v < p.min || v > p.max ? `${p.name} must be in [${p.min}, ${p.max}]`
+          : p.kind === 'int' && !Number.isInteger(v) ? `${p.name} must be an integer` : '';
+        num.setCustomValidity(why);
+        num.classList.toggle('invalid', !!why);
+        num.title = why || '';
+        if (why) { num.reportValidity(); CTX.refuse && CTX.refuse(why); return; }
+        range.value = v; set(v, true);
+      });
       input = [range, num];
       break;
     }
@@ -112,13 +133,13 @@ function paramControl(p, d, onChange, depth) {
     case 'file': {
       const sel = el('select', { 'aria-label': p.name });
       const fill = (now) => {
-        const fs = CTX.files();
-        sel.replaceChildren(el('option', { value: '' }, fs.length ? 'choose a file…' : 'no files: upload one'),
+        const fs = filesFor(d.type);
+        sel.replaceChildren(el('option', { value: '' }, fs.length ? 'choose a file…' : `no ${(FORMATS[d.type] || ['']).join('/')} files: upload one`),
           ...fs.map((f) => el('option', { value: f.ref, selected: f.ref === now }, f.name + (f.ref.startsWith('upload:') ? ' (uploaded)' : ''))));
       };
       fill(cur);
       sel.addEventListener('change', () => set(sel.value || undefined));
-      const fileIn = el('input', { type: 'file', hidden: true, 'aria-label': `upload ${p.name}` });
+      const fileIn = el('input', { type: 'file', hidden: true, 'aria-label': `upload ${p.name}`, accept: (FORMATS[d.type] || []).join(',') || undefined });
       const up = el('button', { type: 'button', title: 'upload a measured file from this computer' }, 'Upload…');
       up.addEventListener('click', () => fileIn.click());
       fileIn.addEventListener('change', async () => {

@@ -224,6 +224,9 @@ export const toneRGB = (scale, log) => (v) => v.map((x) => {
   return Math.round(255 * toSRGB(Math.min(1, q)));
 });
 
+/** Linear tone map with exposure `scale` and display gamma `gamma` (the slice image's other mode). */
+export const gammaTone = (scale, gamma) => (v) => v.map((x) => Math.round(255 * Math.pow(Math.min(1, Math.max(0, x * scale)), 1 / gamma)));
+
 export const diverging = (scale) => (v) => {
   const q = Math.max(-1, Math.min(1, v[0] * scale));
   // blue (B larger) - white - red (A larger)

@@ -2,50 +2,46 @@
 
 const cache = new Map();          // request key -> Promise of parsed JSON
 const CACHE_MAX = 400;
-let busy = 0;
-
-function setBusy(d) {
-  busy += d;
-  document.body.dataset.busy = String(busy);
-}
 
 /** The answer to an identical earlier request, if one is kept. */
 export function cached(url, body) {
   return cache.get(url + ' ' + JSON.stringify(body));
 }
 
-/** POST JSON to the server; identical requests share one answer. */
-export function post(url, body) {
+/** POST JSON to the server; identical requests share one answer (an aborted one is not kept). */
+export function post(url, body, signal) {
   const key = url + ' ' + JSON.stringify(body);
   if (cache.has(key)) {
     const p = cache.get(key);
     cache.delete(key); cache.set(key, p);  // LRU order
     return p;
   }
-  setBusy(1);
-  const p = fetch(url, { method: 'POST', headers: { 'Content-Type': 'application/json' }, body: JSON.stringify(body) })
+  const p = fetch(url, { method: 'POST', headers: { 'Content-Type': 'application/json' }, body: JSON.stringify(body), signal })
     .then(async (r) => {
       const j = await r.json().catch(() => ({ detail: r.statusText }));
       if (!r.ok) {
-        cache.delete(key);  // errors are not kept
         let msg = j.detail;
         if (Array.isArray(msg)) msg = msg.map((e) => `${(e.loc || []).slice(1).join('.')}: ${e.msg}`).join('; ');
         throw new Error(String(msg));
       }
       return j;
-    })
-    .finally(() => setBusy(-1));
+    });
+  p.catch(() => { if (cache.get(key) === p) cache.delete(key); });  // errors and aborts are not kept
   cache.set(key, p);
   while (cache.size > CACHE_MAX) cache.delete(cache.keys().next().value);
   return p;
 }
 
 export async function getJSON(url) {
-  setBusy(1);
-  try {
-    const r = await fetch(url);
-    return await r.json();
-  } finally { setBusy(-1); }
+  const r = await fetch(url);
+  return await r.json();
+}
+
+/** A float32 array from base64 (the server's little-endian images). */
+export function b64f32(s) {
+  const bin = atob(s), bytes = new Uint8Array(bin.length);
+  for (let i = 0; i < bin.length; i++) bytes[i] = bin.charCodeAt(i);
+  return new Float32Array(bytes.buffer);
 }
 
 export function el(tag, attrs = {}, ...children) {
@@ -93,8 +89,43 @@ export function csvBlob(rows) {
   return new Blob([rows.map((r) => r.map((x) => (typeof x === 'string' && /[",\n]/.test(x) ? '"' + x.replace(/"/g, '""') + '"' : x ?? '')).join(',')).join('\n') + '\n'], { type: 'text/csv' });
 }
 
-/** PNG of an SVG element (drawn at 2x), via an image and a canvas. */
-export function svgToPng(svg) {
+/** Lines of legend text wrapped to width w on context g: [[{color, text}]]. */
+function legendLines(g, items, w) {
+  const lines = [[]];
+  let x = 0;
+  for (const it of items) {
+    const iw = g.measureText(it.text).width + (it.color ? 20 : 0) + 14;
+    if (x + iw > w && lines[lines.length - 1].length) { lines.push([]); x = 0; }
+    lines[lines.length - 1].push(it); x += iw;
+  }
+  return lines.filter((l) => l.length);
+}
+
+/** A canvas with `draw(g)` filling a w×h area at scale k and the legend below it, as a PNG blob. */
+function withLegend(w, h, k, draw, legend) {
+  const font = `${12 * k}px sans-serif`;
+  const probe = document.createElement('canvas').getContext('2d');
+  probe.font = font;
+  const W = w * k, lines = legendLines(probe, legend || [], W - 16 * k), lh = 18 * k;
+  const c = document.createElement('canvas');
+  c.width = W; c.height = h * k + (lines.length ? lines.length * lh + 10 * k : 0);
+  const g = c.getContext('2d');
+  g.fillStyle = '#fff'; g.fillRect(0, 0, c.width, c.height);
+  draw(g);
+  g.font = font; g.textBaseline = 'middle';
+  lines.forEach((line, i) => {
+    let x = 8 * k;
+    const y = h * k + 6 * k + lh * (i + 0.5);
+    for (const it of line) {
+      if (it.color) { g.fillStyle = it.color; g.fillRect(x, y - 2 * k, 14 * k, 4 * k); x += 20 * k; }
+      g.fillStyle = '#222'; g.fillText(it.text, x, y); x += g.measureText(it.text).width + 14 * k;
+    }
+  });
+  return new Promise((resolve) => c.toBlob(resolve, 'image/png'));
+}
+
+/** PNG of an SVG element (drawn at 2x) with its legend ([{color, text}]) below, via an image and a canvas. */
+export function svgToPng(svg, legend = []) {
   return new Promise((resolve, reject) => {
     const vb = svg.viewBox.baseVal;
     const w = vb && vb.width ? vb.width : svg.clientWidth, h = vb && vb.height ? vb.height : svg.clientHeight;
@@ -102,36 +133,41 @@ export function svgToPng(svg) {
     clone.setAttribute('xmlns', 'http://www.w3.org/2000/svg');
     clone.setAttribute('width', w); clone.setAttribute('height', h);
     const img = new Image();
-    img.onload = () => {
-      const c = document.createElement('canvas');
-      c.width = 2 * w; c.height = 2 * h;
-      const g = c.getContext('2d');
-      g.fillStyle = '#fff'; g.fillRect(0, 0, c.width, c.height);
-      g.drawImage(img, 0, 0, c.width, c.height);
-      c.toBlob(resolve, 'image/png');
-    };
+    img.onload = () => withLegend(w, h, 2, (g) => g.drawImage(img, 0, 0, 2 * w, 2 * h), legend).then(resolve);
     img.onerror = reject;
     img.src = 'data:image/svg+xml;charset=utf-8,' + encodeURIComponent(new XMLSerializer().serializeToString(clone));
   });
 }
 
-export function canvasesToPng(canvases, labels) {
-  // side by side on one image, with labels below
-  const pad = 8, lab = 18;
-  const w = canvases.reduce((s, c) => s + c.width + pad, pad);
-  const h = Math.max(...canvases.map((c) => c.height)) + 2 * pad + lab;
-  const out = document.createElement('canvas');
-  out.width = w; out.height = h;
-  const g = out.getContext('2d');
-  g.fillStyle = '#fff'; g.fillRect(0, 0, w, h);
-  let x = pad;
-  canvases.forEach((c, i) => {
-    g.drawImage(c, x, pad);
-    g.fillStyle = '#222'; g.font = '12px sans-serif';
-    g.fillText(labels[i] || '', x, pad + c.height + 14);
-    x += c.width + pad;
-  });
-  return new Promise((resolve) => out.toBlob(resolve, 'image/png'));
+/** Canvases side by side at their displayed size (×2), each label below its canvas (wrapped, never cut), then the legend. */
+export function canvasesToPng(canvases, labels, legend = []) {
+  const pad = 8, k = 2;
+  const sizes = canvases.map((c) => [c.clientWidth || c.width, c.clientHeight || c.height]);
+  const w = Math.max(sizes.reduce((s, [cw]) => s + cw + pad, pad), 360);
+  const probe = document.createElement('canvas').getContext('2d');
+  probe.font = `${12 * k}px sans-serif`;
+  const wrap = (text, width) => {
+    const words = String(text || '').split(' '), out = [''];
+    for (const wd of words) {
+      const t = out[out.length - 1] ? out[out.length - 1] + ' ' + wd : wd;
+      if (probe.measureText(t).width > width * k && out[out.length - 1]) out.push(wd); else out[out.length - 1] = t;
+    }
+    return out;
+  };
+  const wrapped = canvases.map((c, i) => wrap(labels[i], sizes[i][0]));
+  const labH = 16 * Math.max(1, ...wrapped.map((l) => l.length));
+  const h = Math.max(...sizes.map(([, ch]) => ch)) + 2 * pad + labH;
+  return withLegend(w, h, k, (g) => {
+    g.imageSmoothingEnabled = false;
+    let x = pad;
+    canvases.forEach((c, i) => {
+      const [cw, ch] = sizes[i];
+      g.drawImage(c, x * k, pad * k, cw * k, ch * k);
+      g.fillStyle = '#222'; g.font = `${12 * k}px sans-serif`; g.textBaseline = 'top';
+      wrapped[i].forEach((t, j) => g.fillText(t, x * k, (pad + ch + 4 + 16 * j) * k));
+      x += cw + pad;
+    });
+  }, legend);
 }
 
 export function toast(msg) {
