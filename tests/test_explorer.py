@@ -623,7 +623,7 @@ def test_export_png_and_csv(page, tmp_path):
     head = p.read_bytes()[:24]
     assert head[:8] == b"\x89PNG\r\n\x1a\n"
     w, h = struct.unpack(">II", head[16:24])
-    assert w == 880 and h == 500  # the 440 × 250 plot at 2x
+    assert w == 880 and h >= 500 + 2 * 18  # the 440 × 250 plot at 2x, its legend below
     with page.expect_download() as dl:
         page.click("#view-sphere button[data-export=png]")
     dl.value.save_as(tmp_path / "sphere.png")
@@ -701,3 +701,92 @@ def test_readout_on_the_3d_lobe(page):
             break
     text = page.inner_text("#view-lobe .readout")
     assert "viewer θo" in text and "f = (" in text
+
+
+def test_busy_flag_and_a_coalesced_drag(page):
+    """busy is "1" from an input until every view is current; 30 moves 16 ms apart send far fewer
+    state requests than moves (one cycle in flight, the newest state next), and the page ends on
+    the last move's state."""
+    open_page(page)
+    sent = []
+    page.on("request", lambda r: sent.append(r.url) if r.url.endswith("/api/state") else None)
+    busy = page.evaluate("""() => { const e = document.querySelector('#theta-i'); e.value = 12; e.dispatchEvent(new Event('input', {bubbles: true}));
+                                    return document.body.dataset.busy; }""")
+    assert busy == "1"
+    settle(page, refined=False)
+    n0 = len(sent)
+    page.evaluate("""async () => { const e = document.querySelector('#theta-i');
+        for (let i = 0; i < 30; i++) { e.value = 30 + i; e.dispatchEvent(new Event('input', {bubbles: true})); await new Promise((r) => setTimeout(r, 16)); } }""")
+    settle(page)
+    mats = len(state_of(page)["mats"])
+    assert len(sent) - n0 < 30 * mats / 2, f"{len(sent) - n0} state requests for 30 moves of {mats} materials"
+    assert state_of(page)["theta_i"] == 59
+    # the views show the last move's state, not an older one
+    m = state_of(page)["mats"][0]["bsdf"]
+    want = httpx.post(page.base + "/api/state", json={"bsdf": m, "theta_i": 59, "views": ["polar"], "quality": "full"}).json()["polar"]["f"]
+    assert polar_data(page)[0]["f"] == want
+
+
+def test_page_defects_fixed(page, data_dir):
+    """File menus by format, a failing material's sphere cleared with the reason, "abc" refused,
+    A/B labels refreshed, uploads named by file, copy dictionary, normalized scale, θh/θd plots."""
+    if "merl" not in {m["name"] for m in gonio.models()} or not hasattr(gonio.measured, "write_merl"):
+        pytest.skip("merl or write_merl missing")
+    merl = data_dir / "made.binary"
+    if not merl.exists():
+        gonio.measured.write_merl(gonio.load({"type": "diffuse", "reflectance": 0.4}), str(merl))
+    open_page(page)
+    choose_model(page, "merl")
+    st = state_of(page)
+    assert st["mats"][st["sel"]]["bsdf"]["filename"] == "data:made.binary"  # not the first file of the folder
+    opts = page.eval_on_selector_all('#params [data-param="filename"] select option', "os => os.map(o => o.textContent)")
+    assert all(o.endswith(".binary") or o.startswith(("choose", "no ")) for o in opts), opts
+    # a material that fails: its sphere is cleared and says why
+    page.evaluate("""() => { const s = window.gonioExplorer.state; s.mats[s.sel].bsdf = {type: 'roughconductor', alpha: 0.2, material: 'nope'};
+                             location.hash = '#' + encodeURIComponent(JSON.stringify(s)); }""")
+    settle(page)
+    cap = page.inner_text("#view-sphere figure:nth-child(1) figcaption") + page.inner_text("#view-sphere figure:nth-child(2) figcaption")
+    assert "nope" in cap, cap
+    # "abc" as α is refused visibly; the dictionary keeps its value
+    choose_model(page, "diffuse")
+    choose_model(page, "roughconductor")
+    num = '#params [data-param="alpha"] input[type=number]'
+    before = state_of(page)["mats"][state_of(page)["sel"]]["bsdf"].get("alpha")
+    # what a typed "abc" leaves in a number input: an empty value (the browser drops what does not parse)
+    page.eval_on_selector(num, "e => { e.value = 'abc'; e.dispatchEvent(new Event('change', {bubbles: true})); }")
+    assert page.eval_on_selector(num, "e => e.classList.contains('invalid') && !!e.validationMessage")
+    assert "refused" in page.inner_text("#mat-error")
+    assert state_of(page)["mats"][state_of(page)["sel"]]["bsdf"].get("alpha") == before
+    # A/B menus follow a parameter edit without a reload
+    set_range(page, '#params [data-param="alpha"] input[type=range]', 0.37)
+    assert any("alpha 0.37" in o for o in page.eval_on_selector_all("#view-diff select option", "os => os.map(o => o.textContent)"))
+    # copy dictionary, normalized scale, θh/θd plots
+    page.click("#copy-dict")
+    assert abs(json.loads(page.evaluate("window.gonioExplorer.copied"))["alpha"] - 0.37) < 1e-3  # the slider's step
+    page.check("#opt-norm")
+    settle(page)
+    assert "its own scale" in page.text_content("#view-polar svg")
+    assert page.eval_on_selector_all("#view-slice .hd-plots svg path", "ps => ps.length") >= 2
+    # an upload is named by its file name (a small tabulated table: a MERL file is 35 MB)
+    if "tabulated" not in {m["name"] for m in gonio.models()}:
+        return
+    from gonio import microsurface as ms
+
+    tab = data_dir.parent / "tiny-table.gbtf"
+    ms.measure_brdf(ms.heightfield("gaussian", 32, alpha=0.3, corr=1.5, seed=1), {"type": "mirror"}, str(tab), n=3, rays=2000)
+    choose_model(page, "tabulated")
+    page.set_input_files('#params [data-param="filename"] input[type=file]', str(tab))
+    page.wait_for_function("(window.gonioExplorer.state.mats[window.gonioExplorer.state.sel].bsdf.filename || '').startsWith('upload:')", timeout=30000)
+    settle(page)
+    assert "tiny-table.gbtf" in page.inner_text("#mat-list li.sel")
+
+
+def test_no_sideways_scroll_on_a_phone(browser, server):
+    ctx = browser.new_context(viewport={"width": 390, "height": 844})
+    pg = ctx.new_page()
+    try:
+        pg.base = server.url
+        open_page(pg)
+        assert pg.evaluate("document.documentElement.scrollWidth") <= 390
+    finally:
+        ctx.close()

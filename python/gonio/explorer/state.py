@@ -33,7 +33,7 @@ VIEWS = ("polar", "lobe", "slice", "albedo", "sphere")
 GRIDS = {
     # polar n, lobe (n_theta, n_phi), slice n, albedo (n_theta, spp), sphere res
     "preview": {"polar": 181, "lobe": (16, 33), "slice": 32, "albedo": (16, 256), "sphere": 64},
-    "full": {"polar": 361, "lobe": (24, 49), "slice": 64, "albedo": (30, 1024), "sphere": 128},
+    "full": {"polar": 361, "lobe": (24, 49), "slice": 64, "albedo": (30, 1024), "sphere": 192},
 }
 _CLIENTS = 256  # pages remembered for stale-request skipping
 

@@ -380,6 +380,16 @@ function noteErrors(res) {
   return res.filter((r) => !r.e);
 }
 
+// What each view last drew: its answers (by identity) and the options it drew them with.
+const drawn = {};
+function unchanged(v, rs) {
+  const sig = JSON.stringify([state.opts, state.slice, state.sphere.mode, rs.map((r) => [r.e || '', r.m.color, label(r.m)])]);
+  const refs = rs.map((r) => r.d);
+  const last = drawn[v];
+  drawn[v] = { sig, refs };
+  return !!last && last.sig === sig && last.refs.length === refs.length && last.refs.every((d, i) => d === refs[i]);
+}
+
 /** The key of one view's answer: what it depends on. */
 function viewKey(m, v, q) {
   const b = JSON.stringify(m.bsdf);
@@ -391,6 +401,7 @@ function viewKey(m, v, q) {
 /** Per material, the answers of `vs` at quality q: one /api/state request for the views not cached. */
 async function fetchStates(g, mats, vs, q, signal) {
   const out = new Map();
+  const t0 = performance.now();
   await Promise.all([...new Set(mats)].map(async (m) => {
     const need = vs.filter((v) => !stateCache.has(viewKey(m, v, q)));
     if (need.length) {
@@ -415,6 +426,7 @@ async function fetchStates(g, mats, vs, q, signal) {
     for (const v of vs) S[v] = stateCache.get(viewKey(m, v, q));
     out.set(m, S);
   }));
+  window.gonioExplorer.fetchMs = performance.now() - t0;
   return out;
 }
 
@@ -429,9 +441,15 @@ async function update(g, q, signal) {
       if (g !== gen || !S.size && mats.length) return;
       const res = (m, v) => { const x = S.get(m); return !x ? null : x.e ? { m, e: x.e } : x[v] ? { m, d: x[v] } : null; };
       noteErrors(mats.map((m) => res(m, stateViews[0])).filter(Boolean));
+      const t0 = performance.now();
       for (const v of want) {
-        try { UPDATERS[v](g, shown().map((m) => res(m, v)).filter(Boolean), q); } catch (e) { console.error(e); panels[v].readout.textContent = 'error: ' + e.message; }
+        const t1 = performance.now();
+        const rs = shown().map((m) => res(m, v)).filter(Boolean);
+        if (unchanged(v, rs)) continue;  // e.g. the albedo and the slice while the light moves
+        try { UPDATERS[v](g, rs, q); } catch (e) { console.error(e); panels[v].readout.textContent = 'error: ' + e.message; }
+        (window.gonioExplorer.drawBy ||= {})[v] = performance.now() - t1;
       }
+      window.gonioExplorer.drawMs = performance.now() - t0;  // the page's own share of a cycle (benchmarks)
       if (diffMats.length) UPDATERS.diff(g, diffMats.map((m) => [res(m, 'polar'), res(m, 'slice')]));
     }));
   }
@@ -526,7 +544,10 @@ const UPDATERS = {
     const mats = shown();
     const figs = UPDATERS.sphereFigs();
     const env = state.sphere.mode === 'env';
-    const plan = env ? Array.from({ length: 16 }, (_, i) => ({ res: 128, spp: 4, seed: i, acc: true })) : [{ res: 192, spp: 4, seed: 0 }];
+    // point light: the "full" state's 192-pixel image is final (exact per-pixel evaluation, no noise);
+    // gonio.render's antialiased image is not waited for: a render cannot be stopped once started
+    if (!env) return;
+    const plan = Array.from({ length: 16 }, (_, i) => ({ res: 128, spp: 4, seed: i, acc: true }));
     await Promise.all(mats.map(async (m, k) => {
       if (errors.has(m)) return;
       for (const step of plan) {
@@ -610,6 +631,7 @@ const UPDATERS = {
       try { d = { ...(await post("/api/fresnel", { interface: { kind: "dielectric", eta: "bk7" }, inside: f.inside, n: 181 })), why: `${why}: showing glass (bk7) instead` }; } catch (e) { d = { available: false, message: why }; }
     }
     if (g !== gen) return;
+    if (data.fresnel === d && !d.why) return;  // the same (cached) answer is on screen
     data.fresnel = d;
     const svg = svgIn('fresnel');
     if (!d.available) {
