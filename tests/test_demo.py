@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 
 import gonio
-from gonio import demo
+from gonio.gallery import demo
 
 PAGES = ["brdf", "lambert", "mirror", "refraction", "fresnel", "glossy", "microfacet", "anisotropy", "retro",
-         "measured", "bssrdf", "models"]
+         "measured", "acquisition", "bssrdf", "models"]
 
 
 def _links(html: str):

@@ -12,8 +12,9 @@ use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
+mod fit;
 mod measured;
-mod beyond;
+mod bssrdf_microsurface;
 mod render;
 mod pool;
 
@@ -502,8 +503,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(fresnel_schlick, m)?)?;
     m.add_function(wrap_pyfunction!(material_tables, m)?)?;
     m.add_function(wrap_pyfunction!(_copy_bandwidth, m)?)?;
+    fit::register(m)?;
     measured::register(m)?;
-    beyond::register(m)?;
+    bssrdf_microsurface::register(m)?;
     render::register(m)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())

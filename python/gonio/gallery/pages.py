@@ -11,15 +11,17 @@ import html
 
 import numpy as np
 
-from . import _plotbase as pb
-from ._gallery import Missing, have, load, need
+from .. import _plotbase as pb
+from .core import Missing, have, load, need
 
 E = html.escape
 
 
 def plan(g):
+    from ..acquire.gallery_page import page as acquisition
+
     for fn in (brdf, lambert, mirror, refraction, fresnel_page, glossy, microfacet, anisotropy, retro, measured,
-               bssrdf, all_models):
+               acquisition, bssrdf, all_models):
         fn(g)
 
 
@@ -46,7 +48,7 @@ def reciprocity(b, n, seed=0):
 
 
 def albedo_curve(b, n):
-    from . import _albedo_est
+    from .. import _albedo_est
 
     th = np.linspace(0, 89, n)
     R, T = _albedo_est.directional(b, np.radians(th))
@@ -54,7 +56,7 @@ def albedo_curve(b, n):
 
 
 def albedo_curve_out(b, n):
-    from . import _albedo_est
+    from .. import _albedo_est
 
     th = np.linspace(0, 89, n)
     return _albedo_est.directional(b, np.radians(th), integrate="wo")
@@ -191,7 +193,7 @@ def decl(model_name, param):
 # ------------------------------------------------------------------- pages
 
 def brdf(g):
-    from . import plot
+    from .. import plot
 
     p = g.page("brdf", "The BRDF and its properties",
                "The BRDF f(ω<sub>i</sub> → ω<sub>o</sub>) is reflected radiance per unit incident irradiance (sr⁻¹). "
@@ -290,7 +292,7 @@ def brdf(g):
 
 
 def lambert(g):
-    from . import materials, plot
+    from .. import materials, plot
 
     p = g.page("lambert", "Lambert and albedo presets",
                "An ideal diffuse (Lambertian) surface has the constant BRDF f = ρ<sub>d</sub>/π: it looks equally bright "
@@ -322,7 +324,7 @@ def lambert(g):
         for i, n in enumerate(names):
             a = materials.albedo(n)
             b = load({"type": "diffuse", "reflectance": list(map(float, a))})
-            from . import _albedo_est
+            from .. import _albedo_est
 
             r, _ = _albedo_est.estimate(b, np.array([0.0, 0.0, 1.0]), n_samples=1024)
             vals.append((n, r))
@@ -338,7 +340,7 @@ def lambert(g):
         return fig, f"Every albedo preset of gonio.materials as a diffuse BSDF, its albedo integrated by gonio: " + ", ".join(parts) + "."
 
     def whiteout():
-        from .plot import sphere, _to_srgb
+        from ..plot import sphere, _to_srgb
 
         fig = pb.figure(g.size(900, 640))
         rows = []
@@ -370,7 +372,7 @@ def lambert(g):
 
 
 def mirror(g):
-    from . import plot
+    from .. import plot
 
     p = g.page("mirror", "The ideal mirror",
                "A perfectly smooth surface reflects all light into the mirror direction ω<sub>r</sub> = (−x, −y, z): a delta "
@@ -405,7 +407,7 @@ def mirror(g):
 
 
 def refraction(g):
-    from . import fresnel as fr, materials, plot
+    from .. import fresnel as fr, materials, plot
 
     p = g.page("refraction", "Refraction and Snell's window",
                "At a smooth dielectric light is reflected (Fresnel R) or refracted by Snell's law, η<sub>i</sub> sin θ<sub>i</sub> = "
@@ -429,7 +431,7 @@ def refraction(g):
         return fig, "Reflection and refraction lobes of water and glass (both delta). Measured: " + "; ".join(parts) + "."
 
     def window():
-        from .plot import sky, _to_srgb
+        from ..plot import sky, _to_srgb
 
         b = load({"type": "dielectric", "int_ior": "water"})
         res = q["res"] * 2
@@ -496,7 +498,7 @@ def refraction(g):
 
 
 def fresnel_page(g):
-    from . import _albedo_est, fresnel as fr, materials, plot
+    from .. import _albedo_est, fresnel as fr, materials, plot
 
     p = g.page("fresnel", "Fresnel: water, glass, diamond, gold, silver",
                "How much light an interface reflects depends on the angle: Fresnel's equations for s- and p-polarized light. "
@@ -552,7 +554,7 @@ def fresnel_page(g):
 
 
 def glossy(g):
-    from . import plot
+    from .. import plot
 
     p = g.page("glossy", "Glossy reflection: original Phong vs modified Phong",
                "Phong's original model f = k<sub>d</sub> + k<sub>s</sub> cos<sup>n</sup>θ<sub>r</sub> / cos θ<sub>i</sub> is the "
@@ -673,7 +675,7 @@ def _microfacet_model():
 
 
 def microfacet(g):
-    from . import plot
+    from .. import plot
 
     p = g.page("microfacet", "Microfacet models and roughness",
                "A rough surface is a landscape of tiny mirrors (microfacets) with a distribution of normals D (Beckmann, GGX), "
@@ -745,7 +747,7 @@ def _params(name):
 
 
 def anisotropy(g):
-    from . import plot
+    from .. import plot
 
     p = g.page("anisotropy", "Anisotropy",
                "Brushed metal reflects differently along and across the brushing direction: an anisotropic BRDF changes "
@@ -799,8 +801,8 @@ def anisotropy(g):
 
 
 def retro(g):
-    from . import plot
-    from .plot import sphere, _to_srgb, VIEW
+    from .. import plot
+    from ..plot import sphere, _to_srgb, VIEW
 
     p = g.page("retro", "Retro-reflection: rough diffuse (Oren-Nayar)",
                "A rough diffuse surface (the Moon, clay) is made of tiny Lambertian facets; lit from behind the viewer it "
@@ -855,15 +857,90 @@ def retro(g):
     g.figure(p, "moon", moon)
 
 
-def measured(g):
-    from . import plot
+RGL_MODEL = "principled"   # the model the measured page fits to the real files
 
+
+def shared_rgl_files() -> list:
+    """The real RGL measurements of ../shared/data/measured, next to the repository (empty when absent)."""
+    from pathlib import Path
+
+    d = Path(__file__).resolve().parents[4] / "shared" / "data" / "measured"   # gonio/gallery/ -> the repo's parent
+    return sorted(d.glob("*.bsdf")) if d.is_dir() else []
+
+
+def measured(g):
+    files = shared_rgl_files()
+    if files:
+        return measured_rgl(g, files)
     p = g.page("measured", "Measured materials and fits",
                "Measured BRDFs (MERL, RGL) tabulate f over the angles; an analytic model is fitted to them by nonlinear "
-               "least squares (Ngan et al. 2005). The gallery reads no data files: it makes its own measured material by "
-               "exporting an analytic BSDF to MERL's format, then reads and fits it.")
-    q = g.q
+               "least squares (Ngan et al. 2005). The real RGL measurements (../shared/data/measured) were absent when "
+               "this gallery was made, so it makes its own measured material by exporting an analytic BSDF to MERL's "
+               "format, then reads and fits it.")
+    measured_made(g, p)
 
+
+def measured_rgl(g, files):
+    """Each real RGL file fitted, drawn against its fit and rendered side by side with it."""
+    files = files[:g.q["rgl_files"]]
+    p = g.page("measured", "Measured materials and fits",
+               f"Real measurements from the RGL material database (Dupuy & Jakob 2018), read from {len(files)} file(s) of "
+               f"../shared/data/measured, each fitted with {RGL_MODEL} (plus Lambert) by nonlinear least squares "
+               "(Ngan et al. 2005). Errors are on direction pairs the fit did not use; the spheres are gonio renders, "
+               "the measured one through the `measured` BSDF.")
+    for f in files:
+        g.figure(p, f"fit-{f.stem}", lambda f=f: _rgl_fit_figure(g, f))
+
+
+def _rgl_fit_figure(g, path):
+    import gonio
+    from .. import fit_export, fit_report
+
+    r = gonio.fit(path, model=RGL_MODEL, progress=False)
+    img = fit_report.render_spheres(r, res=g.q["res"], spp=max(16, g.q["spp"]))
+    fig = _lobes_and_spheres(g, r, img, path.name)
+    e = fit_export.validation_error(r, r.bsdf)
+    lam = r.lambert_error["rms"]
+    return fig, (f"{E(path.name)}: {E(RGL_MODEL)} fitted in {r.time:.1f} s, dense rms error {e['rms']:.3g} on held-out pairs "
+                 f"(Lambert alone {lam:.4g} on the fit's pairs); left, the lobe at θo = 0°, 30°, 60°, 75° (log scale, "
+                 "measured solid, fit dashed); right, the measured file and the fit rendered under the same studio light.")
+
+
+def _lobes_and_spheres(g, r, img, name):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from ..fit_report import VIEWS_DEG, _srgb
+
+    fig = plt.figure(figsize=(13 * g.q["scale"], 3.4 * g.q["scale"]))
+    grid = fig.add_gridspec(1, len(VIEWS_DEG) + 2, width_ratios=[1] * len(VIEWS_DEG) + [1.25, 1.25])
+    target = r._target_obj
+    th = np.radians(np.linspace(-85, 85, g.q["lobe_n"] // 2))
+    wi = np.stack([np.sin(th), np.zeros_like(th), np.cos(np.abs(th))], -1)
+    for k, v in enumerate(VIEWS_DEG):
+        ax = fig.add_subplot(grid[0, k])
+        wo = np.broadcast_to([np.sin(np.radians(v)), 0, np.cos(np.radians(v))], wi.shape)
+        for b, ls, lab in ((target, "-", "measured"), (r.bsdf, "--", "fit")):
+            ax.semilogy(np.degrees(th), np.maximum(np.asarray(b.eval(wi, wo)) @ pb.LUMINANCE, 1e-5), ls, label=lab)
+        ax.set_title(f"θo = {v:g}°", fontsize=9)
+        ax.set_xticks([-60, 0, 60])
+        ax.set_xlabel("θi (°), mirror side < 0", fontsize=8)
+        if k == 0:
+            ax.legend(fontsize=7)
+    for k, (lab, im) in enumerate(img.items()):
+        ax = fig.add_subplot(grid[0, len(VIEWS_DEG) + k])
+        ax.imshow(_srgb(im))
+        ax.set_title(lab, fontsize=9)
+        ax.set_axis_off()
+    fig.suptitle(name, fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def measured_made(g, p):
+    from .. import plot
+
+    q = g.q
     def setup():
         import gonio
 
@@ -924,7 +1001,7 @@ def bssrdf(g):
             raise Missing("no BSSRDF in this build: it arrives with the subsurface-scattering issue")
         if not names:
             raise Missing("gonio.bssrdf exists but registers no model the gallery can draw yet")
-        from . import plot
+        from .. import plot
 
         bs = [load({"type": n}) for n in names]
         fig = plot.appearance(bs, size=g.size(900, 300 * len(bs)), res=g.q["res"], spp=g.q["spp"])
@@ -936,7 +1013,7 @@ def bssrdf(g):
 def all_models(g):
     import gonio
 
-    from . import plot
+    from .. import plot
 
     p = g.page("models", "Every model of this build",
                "Each model of gonio.models() with its default parameters: a sphere under a point light and under the sky, "
