@@ -790,3 +790,21 @@ def test_no_sideways_scroll_on_a_phone(browser, server):
         assert pg.evaluate("document.documentElement.scrollWidth") <= 390
     finally:
         ctx.close()
+
+
+def test_saved_fit_json_and_a_fit_from_the_page(http, tmp_path):
+    """/api/fit-json reads what `gonio fit` saves (fit-io's fit_params); /api/fit fits a measurement
+    made from a known BSDF and the fit reproduces it (validation RMS small)."""
+    d = {"type": "roughconductor", "alpha": 0.3, "material": "Cu"}
+    r = http.post("/api/fit-json", json={"data": {"params": d, "model": "roughconductor"}, "name": "report.json"})
+    assert r.status_code == 200, r.text
+    assert r.json()["bsdf"] == d
+    bad = http.post("/api/fit-json", json={"data": [1, 2], "name": "nope.json"})
+    assert bad.status_code == 400 and "nope.json" in bad.json()["detail"]
+    if not (hasattr(gonio, "fit") and "merl" in {m["name"] for m in gonio.models()}):
+        pytest.skip("gonio.fit or merl missing")
+    r = http.post("/api/fit", json={"bsdf": {"type": "diffuse", "reflectance": 0.4}, "model": "diffuse", "lobes": 1}, timeout=300)
+    assert r.status_code == 200, r.text
+    f = r.json()
+    np.testing.assert_allclose(gonio.load(f["bsdf"]).eval(np.array([[0, 0, 1.0]]), np.array([[0.3, 0, 0.954]]))[0], 0.4 / math.pi, rtol=0.02)
+    assert f["validation_rms"] < 0.01

@@ -24,7 +24,7 @@ from starlette.concurrency import run_in_threadpool
 
 import gonio
 
-from . import state, views
+from . import fitting, state, views
 from .files import Files, Forbidden
 from .limits import Limits
 from .schema import (AlbedoOut, AlbedoReq, CheckOut, CheckReq, FilesOut, FresnelOut, FresnelReq, LobeOut, LobeReq, ModelsOut,
@@ -284,6 +284,7 @@ def create_app(data_dir=None, limits: Limits | None = None, hosts=LOOPBACK_NAMES
         return checks[key]
 
     state.install(app, bsdf_of, run)
+    fitting.install(app, bsdf_of, run)
     app.mount("/static", StaticFiles(directory=STATIC), name="static")
     install(app)
     app.add_middleware(_BodyLimit, limits=limits, hosts=None if hosts is None else {h.lower() for h in hosts})

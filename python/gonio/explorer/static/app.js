@@ -886,6 +886,44 @@ function exportCsv(view) {
   download(`gonio-${view}.csv`, csvBlob(rows));
 }
 
+// ---------------------------------------------------------------- fits
+/** Add a material (a loaded or fitted dictionary) and compare it with material `against` in Difference. */
+function addMaterial(bsdf, against) {
+  const used = new Set(state.mats.map((m) => m.color));
+  state.mats.push({ bsdf, color: PALETTE.find((c) => !used.has(c)) || PALETTE[state.mats.length % PALETTE.length], visible: true, solo: false });
+  state.sel = state.mats.length - 1;
+  if (against !== undefined) { state.diff = [against, state.sel]; state.views.diff = true; }
+  renderAll();
+}
+
+function buildFit() {
+  const status = document.getElementById('fit-status'), file = document.getElementById('fit-file'), model = document.getElementById('fit-model');
+  const fitModels = ['roughconductor', 'principled', 'cook_torrance', 'ward', 'blinn_phong', 'phong', 'ashikhmin_shirley', 'diffuse'].filter((n) => modelByName(n));
+  model.replaceChildren(...fitModels.map((n) => el('option', { value: n }, n)));
+  document.getElementById('open-fit').addEventListener('click', () => file.click());
+  file.addEventListener('change', async () => {
+    const f = file.files[0];
+    if (!f) return;
+    try {
+      const d = await post('/api/fit-json', { data: JSON.parse(await f.text()), name: f.name });
+      status.textContent = `opened ${f.name}: ${d.model}`;
+      addMaterial(d.bsdf);
+    } catch (e) { status.textContent = `${f.name}: ${e.message}`; status.classList.add('error'); }
+    file.value = '';
+  });
+  document.getElementById('run-fit').addEventListener('click', async () => {
+    const src = state.sel, m = edited();
+    status.classList.remove('error');
+    status.textContent = `fitting ${model.value} to ${label(m)}… (tens of seconds)`;
+    try {
+      const d = await post('/api/fit', { bsdf: m.bsdf, model: model.value });
+      window.gonioExplorer.lastFit = d;
+      status.textContent = `fit: ${d.model}, validation RMS ${fmt(d.validation_rms)} ± ${fmt(d.validation_stderr, 2)} (${fmt(d.seconds, 3)} s)` + (d.warnings.length ? `; ${d.warnings.join('; ')}` : '');
+      addMaterial(d.bsdf, src);
+    } catch (e) { status.textContent = `the fit failed: ${e.message}`; status.classList.add('error'); }
+  });
+}
+
 // ---------------------------------------------------------------- start
 async function refreshFiles() {
   const f = await getJSON('/api/files');
@@ -913,6 +951,7 @@ async function main() {
     errors.delete(edited());
     renderAll();
   });
+  buildFit();
   document.getElementById('add-mat').addEventListener('click', () => {
     const src = edited();
     const used = new Set(state.mats.map((m) => m.color));
