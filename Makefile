@@ -8,7 +8,7 @@ MATURIN := $(VENV)/bin/maturin
 export VIRTUAL_ENV := $(abspath $(VENV))
 export PATH := $(abspath $(VENV))/bin:$(PATH)
 
-.PHONY: demo test dev build bench adversarial fuzz clean explore-load explore-schema
+.PHONY: demo test dev build bench adversarial fuzz clean explore-load explore-schema explore-latency
 
 # The virtual environment with the build and test dependencies.
 $(VENV)/.deps: pyproject.toml Makefile
@@ -61,6 +61,10 @@ fuzz:
 # The explorer server under load: 16 clients on loopback for 30 s, no request may fail.
 explore-load: build
 	$(PY) benchmarks/explore_load.py --clients 16 --seconds 30
+
+# Input-to-current latency of the explorer page in Chromium (a measurement for BENCHMARKS.md, not a test).
+explore-latency: build
+	$(PY) benchmarks/explore_latency.py --moves 40 --json benchmarks/results/explore_latency.json
 
 # schemathesis against the explorer's OpenAPI schema, long: its coverage phase
 # (every boundary and type variant of every field) and 500 generated requests per route.

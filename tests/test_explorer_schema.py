@@ -43,7 +43,8 @@ def _schema(coverage: bool):
     return s
 
 
-others = _schema(FULL).exclude(path="/api/check")
+# /api/fit runs gonio.fit (tens of seconds per valid body): its answers are tested in test_explorer.py
+others = _schema(FULL).exclude(path="/api/check").exclude(path="/api/fit")
 # gonio.check takes seconds per valid BSDF: fewer examples, and never the coverage phase
 check_only = _schema(False).include(path="/api/check")
 
