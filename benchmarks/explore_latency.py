@@ -14,7 +14,11 @@ its refinement not), for
 A measurement, not a test: prints the figures (median, p95) with the CPU's
 feature level and load average, and writes them as JSON with --json FILE.
 
-    python benchmarks/explore_latency.py [--moves 40] [--json out.json]
+    python benchmarks/explore_latency.py [--moves 40] [--json out.json] [--app MODULE]
+
+`--app` names another package with a `create_app` (e.g. an older explorer
+exported with `git archive`), for a before/after comparison on the same
+machine state.
 """
 
 from __future__ import annotations
@@ -28,10 +32,10 @@ import sys
 import threading
 import time
 
+import importlib
+
 import numpy as np
 import uvicorn
-
-from gonio.explorer import create_app
 
 CHROMIUM = "/usr/bin/chromium"
 ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update", "--disable-sync", "--no-first-run"]
@@ -93,7 +97,9 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--moves", type=int, default=40)
     ap.add_argument("--json", help="also write the figures to this file")
+    ap.add_argument("--app", default="gonio.explorer", help="the package whose create_app serves the page")
     a = ap.parse_args(argv)
+    create_app = importlib.import_module(a.app).create_app
     from playwright.sync_api import sync_playwright
 
     sock = socket.socket()
@@ -103,7 +109,7 @@ def main(argv=None) -> int:
     threading.Thread(target=server.run, kwargs={"sockets": [sock]}, daemon=True).start()
     while not server.started:
         time.sleep(0.02)
-    out = {"cpu": cpu_features(), "load_average_before": os.getloadavg()}
+    out = {"app": a.app, "cpu": cpu_features(), "load_average_before": os.getloadavg()}
     with sync_playwright() as pw:
         br = pw.chromium.launch(executable_path=CHROMIUM, args=ARGS)
         pg = br.new_page(viewport={"width": 1500, "height": 1000})
