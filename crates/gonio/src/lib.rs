@@ -26,6 +26,8 @@ pub mod sampling;
 pub mod simd;
 pub mod special;
 pub mod texture;
+#[cfg(test)]
+mod test_support;
 
 pub use bsdf::{load, models, Bsdf, Context, Lobe, Loaded, Model, Sample, TransportMode};
 pub use color::Rgb;
