@@ -126,7 +126,7 @@ def made_files(g) -> dict:
         gonio.measured.write_merl(gonio.load({"type": "roughconductor", "alpha": 0.2, "material": "Cu"}), path)
         out["merl"] = ({"type": "merl", "filename": path}, "a MERL table gonio wrote from roughconductor (Cu, α = 0.2)")
     if have("tabulated") or have("btf"):
-        from . import btf, microsurface as ms
+        from .. import btf, microsurface as ms
 
         h = ms.heightfield("gaussian", 64, alpha=0.4, corr=1.5, seed=3)
         if have("tabulated"):
