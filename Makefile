@@ -78,9 +78,10 @@ fuzz:
 	@rustup toolchain list | grep -q nightly || rustup toolchain install nightly --profile minimal
 	fuzz/run.sh $(FUZZ_SECONDS) $(FUZZ_TARGETS)
 
-# The explorer server under load: 16 clients on loopback for 30 s, no request may fail.
+# The explorer server under load: 16 clients on loopback for 30 s, no request may fail,
+# beside 70 slow-header connections and 8 clients asking for the heaviest spheres.
 explore-load: build $(VENV)/.deps-test
-	$(PY) benchmarks/explore_load.py --clients 16 --seconds 30
+	$(PY) benchmarks/explore_load.py --clients 16 --slow 70 --heavy 8 --seconds 30
 
 # Input-to-current latency of the explorer page in Chromium (a measurement for BENCHMARKS.md, not a test).
 explore-latency: build

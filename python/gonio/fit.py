@@ -37,7 +37,7 @@ bounded) from several starts (declared defaults, the Lambert-only fit,
 quasi-random points of the box), plus the penalty rows λ·max(0, ρ(θo) − 1)
 on the fit's directional albedo. The Jacobian is analytic where the model
 has a dual-number form in Rust (`gonio._core.fit_forms()`: cook_torrance,
-ward), by forward differences elsewhere.
+ward, roughconductor), by forward differences elsewhere.
 """
 
 from __future__ import annotations
@@ -175,8 +175,10 @@ def parameters(model, fixed: Mapping[str, Any] | None = None, free: Sequence[str
             why[n] = f"the target may be anisotropic: '{pairs[n][0]}' and '{pairs[n][1]}' are fitted"
             continue
         if kind not in ("float", "rgb", "ior"):
-            if kind != "bool" and n not in ("distribution", "material"):
-                why[n] = f"a {kind} parameter"
+            if n == "material":
+                why[n] = "a named metal: the Fresnel term is fitted from its IOR parameters instead"
+            elif n != "distribution":    # the distribution is fitted by trying each (FitResult.distribution)
+                why[n] = f"a {kind} switch, held at its default {p.get('default')!r}"
             continue
         default = p.get("default")
         if n in _CONDUCTOR and kind == "rgb" and default is None:
@@ -676,12 +678,15 @@ class _Analytic:
         if not forms:
             return None
         names = ({f.name for f in space.frees} | set(space.fixed)) - {"type"}
-        want = "conductor" if names & set(_CONDUCTOR) else "dielectric"
+        # A form's variant: its Fresnel (cook_torrance) or its distribution (roughconductor), else "".
+        want = ("", "conductor" if names & set(_CONDUCTOR) else "dielectric", str(space.fixed.get("distribution", "beckmann")))
         for variant, layout in forms.items():
-            if variant not in ("", want):
+            if variant not in want:
                 continue
             lay = {n for n, _ in layout}
-            allowed = lay | ({"alpha"} if "alpha_u" in lay else set())
+            allowed = lay | ({"alpha"} if "alpha_u" in lay else set()) | {"distribution", "sample_visible"}
+            if space.fixed.get("height_correlated") is False:
+                allowed |= {"height_correlated"}
             if not isinstance(space.fixed.get("ext_ior", 1.0), dict):
                 allowed |= {"ext_ior"}
             named = any(isinstance(space.fixed.get(n), (str, dict)) for n in lay)
@@ -808,7 +813,9 @@ def fit(target, model="roughconductor", metric: str = "rms", lobes: int | None =
                     _target_obj=tb,
                     _build=None if build is _bsdf.load else build)
     if len(dists) > 1:
-        res.not_fitted.pop("distribution", None)
+        res.free.append("distribution")
+    elif dist is not None:
+        res.not_fitted["distribution"] = "fixed by the caller"
     _validate(res, tb, validation, seed, plausible)
     res.time = _time.perf_counter() - t0
     return res
@@ -1120,20 +1127,38 @@ def _job(args: dict) -> dict:
     try:
         r = fit(args["target"], model=args["model"], metric=args.get("metric", "rms"), lobes=args.get("lobes"),
                 fixed=args.get("fixed"), starts=args.get("starts", 4), samples=args.get("samples", 6000), progress=False)
-        out = r.to_dict()
-        if args.get("report_dir"):
-            d = Path(args["report_dir"]) / f"{Path(args['target']).stem}__{args['model']}"
-            r.save(d, html=args.get("html", True), png=args.get("png", True))
-            out["report"] = os.fspath(d)
-        return out
     except Exception as e:  # a failed fit is a row of the table, not a crash of the batch
         return {"target": os.fspath(args["target"]), "model": args["model"], "failed": f"{type(e).__name__}: {e}",
                 "time": _time.perf_counter() - t0}
+    out = r.to_dict()
+    if args.get("report_dir"):
+        # a report that cannot be written (a full disk) stops the batch: no half-written report folder
+        d = Path(args["report_dir"]) / f"{Path(args['target']).stem}__{args['model']}"
+        r.save(d, html=args.get("html", True), png=args.get("png", True))
+        out["report"] = os.fspath(d)
+    return out
 
 
 def _init_worker():
     # One rayon thread per worker process: the pool already uses every core.
     os.environ.setdefault("RAYON_NUM_THREADS", "1")
+    # Ctrl-C on a terminal reaches the whole process group: the parent stops the
+    # workers (a worker's own KeyboardInterrupt would only print a traceback)
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _stop_workers(ex) -> None:
+    """Cancel what has not started and end the running fits now (Ctrl-C, an error):
+    `shutdown` alone waits for every running fit to finish."""
+    # the processes, before shutdown forgets them (Python < 3.14 has no terminate_workers())
+    procs = list((getattr(ex, "_processes", None) or {}).values())
+    ex.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        p.terminate()
+    for p in procs:
+        p.join(5)
 
 
 def fit_many(targets: Sequence, models: Sequence, metric: str = "rms", lobes: int | None = None, starts: int = 4,
@@ -1141,44 +1166,77 @@ def fit_many(targets: Sequence, models: Sequence, metric: str = "rms", lobes: in
              scheduler: Any = None, progress: bool = True, png: bool = True) -> list[dict]:
     """Fit every target × model on all cores (a process pool), or on a Dask
     cluster when `scheduler` is an address or a `dask.distributed.Client`.
-    Returns one dict per fit (as `FitResult.to_dict()`, or with 'failed')."""
+    Returns one dict per fit (as `FitResult.to_dict()`, or with 'failed').
+    `report_dir` is written whole or not at all (built aside, moved into place
+    at the end); Ctrl-C stops the workers at once and leaves it as it was."""
+    if report_dir is None:
+        return _fit_all(targets, models, metric, lobes, starts, samples, fixed, None, workers, scheduler, progress, png)
+    from ._atomic import building_folder
+
+    final = os.fspath(report_dir)
+    os.makedirs(os.path.dirname(os.path.abspath(final)), exist_ok=True)
+    with building_folder(final) as tmp:
+        results = _fit_all(targets, models, metric, lobes, starts, samples, fixed, tmp, workers, scheduler, progress, png)
+    for r in results:
+        if "report" in r:
+            r["report"] = os.path.join(final, os.path.basename(r["report"]))
+    return results
+
+
+def _fit_all(targets, models, metric, lobes, starts, samples, fixed, report_dir, workers, scheduler, progress, png) -> list[dict]:
     jobs = [{"target": os.fspath(t), "model": m, "metric": metric, "lobes": lobes, "starts": starts, "samples": samples,
-             "fixed": dict(fixed or {}), "report_dir": os.fspath(report_dir) if report_dir else None, "png": png, "html": png}
+             "fixed": dict(fixed or {}), "report_dir": report_dir, "png": png, "html": png}
             for t in targets for m in models]
     bar = None
     if progress:
         from tqdm.auto import tqdm
         bar = tqdm(total=len(jobs), desc="fits", unit="fit")
     results: list = [None] * len(jobs)
-    if scheduler is not None:
-        from dask.distributed import Client
-        client = scheduler if isinstance(scheduler, Client) else Client(scheduler)
-        try:
-            from .fit_jobs import run_on_dask   # ships each target's bytes; reports are written here
-            results = run_on_dask(client, jobs, bar)
-        finally:
-            if client is not scheduler:
-                client.close()
-    else:
-        import concurrent.futures as cf
-        import multiprocessing as mp
-        workers = workers or os.cpu_count() or 1
-        if workers == 1 or len(jobs) == 1:
-            for i, j in enumerate(jobs):
-                results[i] = _job(j)
-                if bar is not None:
-                    bar.update(1)
+
+    def done(i, r):
+        results[i] = r
+        if bar is not None:
+            bar.update(1)
+
+    try:
+        if scheduler is not None:
+            results = _on_dask(jobs, scheduler, bar)
         else:
-            with cf.ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=mp.get_context("spawn"),
-                                        initializer=_init_worker) as ex:
-                futs = {ex.submit(_job, j): i for i, j in enumerate(jobs)}
-                for f in cf.as_completed(futs):
-                    results[futs[f]] = f.result()
-                    if bar is not None:
-                        bar.update(1)
-    if bar is not None:
-        bar.close()
+            workers = workers or os.cpu_count() or 1
+            if workers == 1 or len(jobs) == 1:
+                for i, j in enumerate(jobs):
+                    done(i, _job(j))
+            else:
+                _on_pool(jobs, workers, done)
+    finally:
+        if bar is not None:
+            bar.close()
     return results
+
+
+def _on_dask(jobs, scheduler, bar) -> list:
+    from dask.distributed import Client
+    client = scheduler if isinstance(scheduler, Client) else Client(scheduler)
+    try:
+        from .fit_jobs import run_on_dask   # ships each target's bytes; reports are written here
+        return run_on_dask(client, jobs, bar)
+    finally:
+        if client is not scheduler:
+            client.close()   # Ctrl-C included: closing our client cancels its futures
+
+
+def _on_pool(jobs, workers, done) -> None:
+    import concurrent.futures as cf
+    import multiprocessing as mp
+    ex = cf.ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=mp.get_context("spawn"), initializer=_init_worker)
+    try:
+        futs = {ex.submit(_job, j): i for i, j in enumerate(jobs)}
+        for f in cf.as_completed(futs):
+            done(futs[f], f.result())
+    except BaseException:
+        _stop_workers(ex)
+        raise
+    ex.shutdown()
 
 
 def table(results: Sequence[dict], metric: str = "rms") -> str:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 
@@ -13,7 +14,8 @@ def add_parser(sub):
     p.add_argument("target", help="a .bsdf / .binary file, or a folder of them")
     p.add_argument("--model", "-m", action="append", required=True, help="model to fit (repeat for several)")
     p.add_argument("--metric", default="rms", choices=("rms", "log", "cbrt"), help="metric to minimize (default rms)")
-    p.add_argument("--lobes", type=int, choices=(1, 2), default=None, help="1: the model alone; 2: model + Lambert (default)")
+    p.add_argument("--lobes", type=int, choices=(1, 2, 3), default=None,
+                   help="1: the model alone; 2: model + Lambert (default); 3: two lobes of the model (coat + base) + Lambert")
     p.add_argument("--starts", type=int, default=4, help="starting points per fit (default 4)")
     p.add_argument("--samples", type=int, default=6000, help="direction pairs compared (default 6000)")
     p.add_argument("--fixed", action="append", default=[], metavar="NAME=VALUE", help="hold a parameter (JSON value)")
@@ -52,17 +54,15 @@ def _targets(target: str) -> list:
 
 
 def _check_args(args, F) -> Path | None:
-    """Every argument checked before any work; returns the report folder (created) or None."""
+    """Every argument checked before any work; returns the report folder or None."""
     for m in args.model:
         F._decls(m)  # unknown model: one clear error before any work
     for name in ("samples", "starts"):
         if getattr(args, name) < 1:
             raise ValueError(f"--{name} must be at least 1, got {getattr(args, name)}")
     out = Path(args.output) if args.output else None
-    if out:
-        if out.exists() and not out.is_dir():
-            raise ValueError(f"-o/--output '{out}': exists and is not a folder")
-        out.mkdir(parents=True, exist_ok=True)
+    if out and out.exists() and not out.is_dir():
+        raise ValueError(f"-o/--output '{out}': exists and is not a folder")
     return out
 
 
@@ -102,12 +102,33 @@ def run(args) -> int:
     F = importlib.import_module("gonio.fit")  # the module (gonio.fit is also the function)
     files = _targets(args.target)
     out = _check_args(args, F)
-    results = _fit_all(args, F, files, _fixed(args.fixed), out)
+    fixed = _fixed(args.fixed)
+    if out:
+        from .._atomic import building_folder
+
+        out.parent.mkdir(parents=True, exist_ok=True)
+        # the report folder is built aside and moved into place whole: a full disk or Ctrl-C leaves none
+        with building_folder(out) as tmp:
+            results = _fit_all(args, F, files, fixed, Path(tmp))
+            _moved(results, tmp, out)
+            F._atomic_text(Path(tmp) / "table.md", F.table(results, args.metric) + "\n")
+            F._atomic_text(Path(tmp) / "results.json", json.dumps(results, indent=2, default=F._json_default))
+    else:
+        results = _fit_all(args, F, files, fixed, None)
     if args.json:
-        print(json.dumps(results, indent=2))
+        print(json.dumps(results, indent=2, default=F._json_default))
     else:
         _print(results, args.metric, F)
-    if out:
-        F._atomic_text(out / "table.md", F.table(results, args.metric) + "\n")
-        F._atomic_text(out / "results.json", json.dumps(results, indent=2))
     return 0 if all("failed" not in r for r in results) else 1
+
+
+def _moved(results: list, tmp: str, out: Path) -> None:
+    """The results' file paths as they will be once the folder built in `tmp` is `out`."""
+    def moved(p):
+        return os.fspath(out / os.path.relpath(p, tmp))
+
+    for r in results:
+        if "report" in r:
+            r["report"] = moved(r["report"])
+        if "exports" in r:
+            r["exports"] = [moved(p) for p in r["exports"]]

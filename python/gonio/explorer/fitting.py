@@ -43,7 +43,8 @@ class FitOut(BaseModel):
     warnings: list[str] = []
 
 
-def install(app, bsdf_of, run):
+def install(app, srv):
+    """Add the fitting routes to `app`; `srv` is the app's `Server` (loader, evaluation, work threads)."""
     @app.post("/api/fit-json", summary="the material dictionary of a saved fit JSON", responses={200: {"model": FitOut}, 400: {"model": ErrorOut}, 413: {"model": ErrorOut}})
     def fit_json(r: FitJsonReq):
         from gonio.fit_export import fit_params
@@ -57,17 +58,15 @@ def install(app, bsdf_of, run):
 
     @app.post("/api/fit", summary="fit an analytic model to a (measured) material: a preview fit, tens of seconds",
               responses={200: {"model": FitOut}, 400: {"model": ErrorOut}, 403: {"model": ErrorOut}, 413: {"model": ErrorOut}, 503: {"model": ErrorOut}})
-    def fit(r: FitReq):
-        b, _ = bsdf_of(r.bsdf)
-
+    async def fit(r: FitReq):
         def go():
             import warnings
 
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                return gonio.fit(b, model=r.model, lobes=r.lobes, starts=1, samples=2000, validation=20000, progress=False)
+                return gonio.fit(srv.bsdf_of(r.bsdf)[0], model=r.model, lobes=r.lobes, starts=1, samples=2000, validation=20000, progress=False)
 
-        res = run(go)
+        res = await srv.heavy.run(srv.evaluate, go)
         v = (res.validation or {}).get("rms", {})
         val = v.get("value")
         return {"bsdf": res.params, "model": r.model, "validation_rms": val if val is None or math.isfinite(val) else None,

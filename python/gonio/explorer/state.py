@@ -61,9 +61,9 @@ class Superseded(Exception):
     pass
 
 
-def install(app, bsdf_of, run):
-    """Add /api/state to `app`; `bsdf_of(dict) -> (BSDF, key)` and `run(fn, *args)` are the app's
-    loader (cached, errors as 400/403) and its slot-limited runner."""
+def install(app, srv):
+    """Add /api/state to `app`; `srv` is the app's `Server`: its cached loader `bsdf_of` and
+    `evaluate` (errors as 400/403) run on its quick-view threads (`srv.quick`)."""
     newest: OrderedDict[str, int] = OrderedDict()
     lock = threading.Lock()
 
@@ -87,14 +87,18 @@ def install(app, bsdf_of, run):
               responses={200: {"model": StateOut}, 400: {"model": ErrorOut}, 403: {"model": ErrorOut},
                          409: {"model": ErrorOut, "description": "superseded: the page sent a newer state"},
                          413: {"model": ErrorOut}, 503: {"model": ErrorOut}})
-    def state(r: StateReq):
+    async def state(r: StateReq):
         see(r.client, r.seq)
+        return await srv.quick.run(compute, r)
+
+    def compute(r: StateReq):
+        run = srv.evaluate
         g = GRIDS[r.quality]
         ti, pi = math.radians(r.theta_i), math.radians(r.phi_i)
         try:
             if stale(r.client, r.seq):
                 raise Superseded
-            b, _ = bsdf_of(r.bsdf)
+            b, _ = srv.bsdf_of(r.bsdf)
             out = {"quality": r.quality, "seq": r.seq}
             for v in dict.fromkeys(r.views):
                 if stale(r.client, r.seq):
