@@ -707,8 +707,21 @@ def test_busy_flag_and_a_coalesced_drag(page):
     state requests than moves (one cycle in flight, the newest state next), and the page ends on
     the last move's state."""
     open_page(page)
-    sent = []
-    page.on("request", lambda r: sent.append(r.url) if r.url.endswith("/api/state") else None)
+    sent, live = [], {"now": 0, "max": 0}
+
+    def start(r):
+        if r.url.endswith("/api/state"):
+            sent.append(r.url)
+            live["now"] += 1
+            live["max"] = max(live["max"], live["now"])
+
+    def end(r):
+        if r.url.endswith("/api/state"):
+            live["now"] -= 1
+
+    page.on("request", start)
+    page.on("requestfinished", end)
+    page.on("requestfailed", end)
     busy = page.evaluate("""() => { const e = document.querySelector('#theta-i'); e.value = 12; e.dispatchEvent(new Event('input', {bubbles: true}));
                                     return document.body.dataset.busy; }""")
     assert busy == "1"
@@ -718,7 +731,10 @@ def test_busy_flag_and_a_coalesced_drag(page):
         for (let i = 0; i < 30; i++) { e.value = 30 + i; e.dispatchEvent(new Event('input', {bubbles: true})); await new Promise((r) => setTimeout(r, 16)); } }""")
     settle(page)
     mats = len(state_of(page)["mats"])
-    assert len(sent) - n0 < 30 * mats / 2, f"{len(sent) - n0} state requests for 30 moves of {mats} materials"
+    # one cycle in flight at a time (one request per material; a refinement is aborted first), so
+    # moves that come while it runs are merged into the next: fewer requests than moves × materials
+    assert live["max"] <= 2 * mats, live
+    assert len(sent) - n0 < 30 * mats, f"{len(sent) - n0} state requests for 30 moves of {mats} materials"
     assert state_of(page)["theta_i"] == 59
     # the views show the last move's state, not an older one
     m = state_of(page)["mats"][0]["bsdf"]
