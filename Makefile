@@ -8,7 +8,7 @@ MATURIN := $(VENV)/bin/maturin
 export VIRTUAL_ENV := $(abspath $(VENV))
 export PATH := $(abspath $(VENV))/bin:$(PATH)
 
-.PHONY: demo test dev build bench adversarial fuzz clean explore-load explore-schema
+.PHONY: demo test dev build bench adversarial fuzz clean explore-load explore-schema explore-latency
 
 # The virtual environment, in two layers read from pyproject.toml: what building
 # and running gonio needs (make demo), then the [test] extra (make test, make bench:
@@ -82,6 +82,10 @@ fuzz:
 # beside 70 slow-header connections and 8 clients asking for the heaviest spheres.
 explore-load: build $(VENV)/.deps-test
 	$(PY) benchmarks/explore_load.py --clients 16 --slow 70 --heavy 8 --seconds 30
+
+# Input-to-current latency of the explorer page in Chromium (a measurement for BENCHMARKS.md, not a test).
+explore-latency: build
+	$(PY) benchmarks/explore_latency.py --moves 40 --json benchmarks/results/explore_latency.json
 
 # schemathesis against the explorer's OpenAPI schema, long: its coverage phase
 # (every boundary and type variant of every field) and 500 generated requests per route.

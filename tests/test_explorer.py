@@ -127,6 +127,59 @@ def test_albedo_of_diffuse_and_conductor(http):
     np.testing.assert_allclose(np.array(d["total"]), gonio.fresnel.conductor(np.cos(th), eta, k), rtol=1e-4)
 
 
+def test_glass_energy_is_energy_everywhere(http):
+    """Smooth BK7: the explorer's δ energies and albedo are shares of energy, the numbers
+    gonio.plot/the gallery show (the same `_plotbase.delta_lobes`) and gonio.albedo(importance=True)
+    integrates; the radiance-mode weight T/η² comes beside them, labelled."""
+    from gonio import _plotbase
+
+    bk7 = {"type": "dielectric", "int_ior": "bk7"}
+    b = gonio.load(bk7)
+    d = http.post("/api/polar", json={"bsdf": bk7, "theta_i": 45, "n": 91}).json()
+    wi = np.array([math.sin(math.radians(45)), 0, math.cos(math.radians(45))])
+    lib = _plotbase.delta_lobes(b, wi)
+    assert len(d["deltas"]) == len(lib) == 2
+    for dl in d["deltas"]:
+        w, e = min(lib, key=lambda x: np.abs(x[0] - dl["wi"]).max())
+        np.testing.assert_allclose(dl["energy"], e, rtol=1e-6)
+    refl = next(x for x in d["deltas"] if x["wi"][2] > 0)
+    tran = next(x for x in d["deltas"] if x["wi"][2] < 0)
+    # R + T = 1 (lossless), R is Fresnel's, and the radiance weight is T/η²
+    eta = float(gonio.materials.ior("bk7")) / float(gonio.materials.ior("air"))  # Mitsuba's default ext_ior is air
+    assert abs(refl["energy"][0] + tran["energy"][0] - 1) < 1e-5
+    assert abs(refl["energy"][0] - float(gonio.fresnel.dielectric(math.cos(math.radians(45)), eta))) < 2e-3
+    assert abs(tran["radiance"][0] - tran["energy"][0] / eta**2) < 1e-4
+    a = http.post("/api/albedo", json={"bsdf": bk7, "n_theta": 4, "spp": 64}).json()
+    np.testing.assert_allclose(np.array(a["total"]), 1.0, atol=1e-5)
+    ref = gonio.albedo(b, [0, 0, 1], importance=True, component="all")
+    assert abs(a["total"][0][0] - float(np.asarray(ref.value)[0])) < 1e-5
+
+
+def test_rough_glass_albedo_agrees_with_gonio_albedo(http):
+    """roughdielectric: the page's estimate within its error bar of gonio.albedo(importance=True)."""
+    if "roughdielectric" not in {m["name"] for m in gonio.models()}:
+        pytest.skip("roughdielectric is not registered")
+    rd = {"type": "roughdielectric", "distribution": "ggx", "alpha": 0.3}
+    a = http.post("/api/albedo", json={"bsdf": rd, "n_theta": 2, "spp": 4096}).json()
+    ref = gonio.albedo(gonio.load(rd), [0, 0, 1], importance=True, component="all")
+    lum = float(np.asarray(ref.value) @ [0.2126, 0.7152, 0.0722])
+    got = float(np.asarray(a["total"][0]) @ [0.2126, 0.7152, 0.0722])
+    assert 0 < a["err"][0] < 0.02
+    assert abs(got - lum) < a["err"][0] + 2 * float(np.max(ref.error)), (got, lum, a["err"][0])
+
+
+def test_subsurface_entry_is_not_drawn_as_a_direction(http):
+    """subsurface's transmitted δ is light entering the medium (it leaves elsewhere): flagged."""
+    if "subsurface" not in {m["name"] for m in gonio.models()}:
+        pytest.skip("subsurface is not registered")
+    d = http.post("/api/polar", json={"bsdf": {"type": "subsurface"}, "theta_i": 30, "n": 91}).json()
+    enters = [x for x in d["deltas"] if x["enters"]]
+    assert len(enters) == 1 and enters[0]["wi"][2] < 0
+    assert not any(x["enters"] for x in d["deltas"] if x["wi"][2] > 0)
+    glass = http.post("/api/polar", json={"bsdf": {"type": "dielectric"}, "theta_i": 30, "n": 91}).json()
+    assert not any(x["enters"] for x in glass["deltas"])
+
+
 def test_slice_of_diffuse_and_horizon(http):
     d = http.post("/api/slice", json={"bsdf": {"type": "diffuse", "reflectance": 1.0}, "phi_d": 0, "n": 16}).json()
     f = d["f"]
@@ -415,8 +468,12 @@ def open_page(pg, hash_=""):
     settle(pg)
 
 
-def settle(pg):
-    pg.wait_for_function("window.gonioExplorer.idle && document.body.dataset.busy === '0'", timeout=30000)
+def settle(pg, refined=True):
+    """Every view current (busy "0"); with `refined`, also the refinement done (full grids, rendered sphere)."""
+    js = "window.gonioExplorer.idle && document.body.dataset.busy === '0'"
+    if refined:
+        js += " && document.body.dataset.refining !== '1'"
+    pg.wait_for_function(js, timeout=30000)
 
 
 def state_of(pg):
@@ -566,7 +623,7 @@ def test_export_png_and_csv(page, tmp_path):
     head = p.read_bytes()[:24]
     assert head[:8] == b"\x89PNG\r\n\x1a\n"
     w, h = struct.unpack(">II", head[16:24])
-    assert w == 880 and h == 500  # the 440 × 250 plot at 2x
+    assert w == 880 and h >= 500 + 2 * 18  # the 440 × 250 plot at 2x, its legend below
     with page.expect_download() as dl:
         page.click("#view-sphere button[data-export=png]")
     dl.value.save_as(tmp_path / "sphere.png")
@@ -643,3 +700,126 @@ def test_readout_on_the_3d_lobe(page):
             break
     text = page.inner_text("#view-lobe .readout")
     assert "viewer θo" in text and "f = (" in text
+
+
+def test_busy_flag_and_a_coalesced_drag(page):
+    """busy is "1" from an input until every view is current; 30 moves 16 ms apart send far fewer
+    state requests than moves (one cycle in flight, the newest state next), and the page ends on
+    the last move's state."""
+    open_page(page)
+    sent, live = [], {"now": 0, "max": 0}
+
+    def start(r):
+        if r.url.endswith("/api/state"):
+            sent.append(r.url)
+            live["now"] += 1
+            live["max"] = max(live["max"], live["now"])
+
+    def end(r):
+        if r.url.endswith("/api/state"):
+            live["now"] -= 1
+
+    page.on("request", start)
+    page.on("requestfinished", end)
+    page.on("requestfailed", end)
+    busy = page.evaluate("""() => { const e = document.querySelector('#theta-i'); e.value = 12; e.dispatchEvent(new Event('input', {bubbles: true}));
+                                    return document.body.dataset.busy; }""")
+    assert busy == "1"
+    settle(page, refined=False)
+    n0 = len(sent)
+    page.evaluate("""async () => { const e = document.querySelector('#theta-i');
+        for (let i = 0; i < 30; i++) { e.value = 30 + i; e.dispatchEvent(new Event('input', {bubbles: true})); await new Promise((r) => setTimeout(r, 16)); } }""")
+    settle(page)
+    mats = len(state_of(page)["mats"])
+    # one cycle in flight at a time (one request per material; a refinement is aborted first), so
+    # moves that come while it runs are merged into the next: fewer requests than moves × materials
+    assert live["max"] <= 2 * mats, live
+    assert len(sent) - n0 < 30 * mats, f"{len(sent) - n0} state requests for 30 moves of {mats} materials"
+    assert state_of(page)["theta_i"] == 59
+    # the views show the last move's state, not an older one
+    m = state_of(page)["mats"][0]["bsdf"]
+    want = httpx.post(page.base + "/api/state", json={"bsdf": m, "theta_i": 59, "views": ["polar"], "quality": "full"}).json()["polar"]["f"]
+    assert polar_data(page)[0]["f"] == want
+
+
+def test_page_defects_fixed(page, data_dir):
+    """File menus by format, a failing material's sphere cleared with the reason, "abc" refused,
+    A/B labels refreshed, uploads named by file, copy dictionary, normalized scale, θh/θd plots."""
+    if "merl" not in {m["name"] for m in gonio.models()} or not hasattr(gonio.measured, "write_merl"):
+        pytest.skip("merl or write_merl missing")
+    merl = data_dir / "made.binary"
+    if not merl.exists():
+        gonio.measured.write_merl(gonio.load({"type": "diffuse", "reflectance": 0.4}), str(merl))
+    open_page(page)
+    choose_model(page, "merl")
+    st = state_of(page)
+    assert st["mats"][st["sel"]]["bsdf"]["filename"] == "data:made.binary"  # not the first file of the folder
+    opts = page.eval_on_selector_all('#params [data-param="filename"] select option', "os => os.map(o => o.textContent)")
+    assert all(o.endswith(".binary") or o.startswith(("choose", "no ")) for o in opts), opts
+    # a material that fails: its sphere is cleared and says why
+    page.evaluate("""() => { const s = window.gonioExplorer.state; s.mats[s.sel].bsdf = {type: 'roughconductor', alpha: 0.2, material: 'nope'};
+                             location.hash = '#' + encodeURIComponent(JSON.stringify(s)); }""")
+    settle(page)
+    cap = page.inner_text("#view-sphere figure:nth-child(1) figcaption") + page.inner_text("#view-sphere figure:nth-child(2) figcaption")
+    assert "nope" in cap, cap
+    # "abc" as α is refused visibly; the dictionary keeps its value
+    choose_model(page, "diffuse")
+    choose_model(page, "roughconductor")
+    num = '#params [data-param="alpha"] input[type=number]'
+    before = state_of(page)["mats"][state_of(page)["sel"]]["bsdf"].get("alpha")
+    # what a typed "abc" leaves in a number input: an empty value (the browser drops what does not parse)
+    page.eval_on_selector(num, "e => { e.value = 'abc'; e.dispatchEvent(new Event('change', {bubbles: true})); }")
+    assert page.eval_on_selector(num, "e => e.classList.contains('invalid') && !!e.validationMessage")
+    assert "refused" in page.inner_text("#mat-error")
+    assert state_of(page)["mats"][state_of(page)["sel"]]["bsdf"].get("alpha") == before
+    # A/B menus follow a parameter edit without a reload
+    set_range(page, '#params [data-param="alpha"] input[type=range]', 0.37)
+    assert any("alpha 0.37" in o for o in page.eval_on_selector_all("#view-diff select option", "os => os.map(o => o.textContent)"))
+    # copy dictionary, normalized scale, θh/θd plots
+    page.click("#copy-dict")
+    assert abs(json.loads(page.evaluate("window.gonioExplorer.copied"))["alpha"] - 0.37) < 1e-3  # the slider's step
+    page.check("#opt-norm")
+    settle(page)
+    assert "its own scale" in page.text_content("#view-polar svg")
+    assert page.eval_on_selector_all("#view-slice .hd-plots svg path", "ps => ps.length") >= 2
+    # an upload is named by its file name (a small tabulated table: a MERL file is 35 MB)
+    if "tabulated" not in {m["name"] for m in gonio.models()}:
+        return
+    from gonio import microsurface as ms
+
+    tab = data_dir.parent / "tiny-table.gbtf"
+    ms.measure_brdf(ms.heightfield("gaussian", 32, alpha=0.3, corr=1.5, seed=1), {"type": "mirror"}, str(tab), n=3, rays=2000)
+    choose_model(page, "tabulated")
+    page.set_input_files('#params [data-param="filename"] input[type=file]', str(tab))
+    page.wait_for_function("(window.gonioExplorer.state.mats[window.gonioExplorer.state.sel].bsdf.filename || '').startsWith('upload:')", timeout=30000)
+    settle(page)
+    assert "tiny-table.gbtf" in page.inner_text("#mat-list li.sel")
+
+
+def test_no_sideways_scroll_on_a_phone(browser, server):
+    ctx = browser.new_context(viewport={"width": 390, "height": 844})
+    pg = ctx.new_page()
+    try:
+        pg.base = server.url
+        open_page(pg)
+        assert pg.evaluate("document.documentElement.scrollWidth") <= 390
+    finally:
+        ctx.close()
+
+
+def test_saved_fit_json_and_a_fit_from_the_page(http, tmp_path):
+    """/api/fit-json reads what `gonio fit` saves (fit-io's fit_params); /api/fit fits a measurement
+    made from a known BSDF and the fit reproduces it (validation RMS small)."""
+    d = {"type": "roughconductor", "alpha": 0.3, "material": "Cu"}
+    r = http.post("/api/fit-json", json={"data": {"params": d, "model": "roughconductor"}, "name": "report.json"})
+    assert r.status_code == 200, r.text
+    assert r.json()["bsdf"] == d
+    bad = http.post("/api/fit-json", json={"data": [1, 2], "name": "nope.json"})
+    assert bad.status_code == 400 and "nope.json" in bad.json()["detail"]
+    if not (hasattr(gonio, "fit") and "merl" in {m["name"] for m in gonio.models()}):
+        pytest.skip("gonio.fit or merl missing")
+    r = http.post("/api/fit", json={"bsdf": {"type": "diffuse", "reflectance": 0.4}, "model": "diffuse", "lobes": 1}, timeout=300)
+    assert r.status_code == 200, r.text
+    f = r.json()
+    np.testing.assert_allclose(gonio.load(f["bsdf"]).eval(np.array([[0, 0, 1.0]]), np.array([[0.3, 0, 0.954]]))[0], 0.4 / math.pi, rtol=0.02)
+    assert f["validation_rms"] < 0.01

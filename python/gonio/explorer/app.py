@@ -26,7 +26,7 @@ from starlette.concurrency import run_in_threadpool
 
 import gonio
 
-from . import views
+from . import fitting, state, views
 from .files import Files, Forbidden
 from .guard import Guard
 from .limits import Limits
@@ -109,6 +109,8 @@ def create_app(data_dir=None, limits: Limits | None = None, hosts: Iterable[str]
     _view_routes(app, srv)
     _fresnel_route(app, srv)
     _check_route(app, srv)
+    state.install(app, srv)
+    fitting.install(app, srv)
     app.mount("/static", StaticFiles(directory=STATIC), name="static")
     install(app)
     app.add_middleware(Guard, limits=limits, hosts=hosts)
