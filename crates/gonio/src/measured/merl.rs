@@ -110,7 +110,7 @@ impl Merl {
         f.read_exact(&mut head).map_err(|e| ferr(format!("cannot read the header: {e}")))?;
         let dims: [i32; 3] = std::array::from_fn(|i| i32::from_le_bytes(head[4 * i..4 * i + 4].try_into().unwrap()));
         if let Some(k) = dims.iter().position(|&d| d <= 0) {
-            return Err(ferr(format!("not a MERL file: dimension {k} at byte {} is {}, not positive (expected [90, 90, 180])", 4 * k, dims[k])));
+            return Err(ferr(format!("not a MERL file: the dimensions {dims:?} at bytes 0..12: dimension {k} at byte {} is {}, not positive (expected [90, 90, 180])", 4 * k, dims[k])));
         }
         // Positive int32s: their product fits in 128 bits.
         let prod: u128 = dims.iter().map(|&d| d as u128).product();
