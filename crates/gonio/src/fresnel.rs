@@ -30,7 +30,11 @@ pub fn dielectric<R: Real>(cos_theta_i: R, eta: R) -> (R, R, R, R) {
     let (np, dp) = (ct - eta_it * ci, ct + eta_it * ci);
     let (ns_dp, np_ds) = (ns * dp, np * ds);
     let r = (ns_dp * ns_dp + np_ds * np_ds) * 0.5 / ((ds * dp) * (ds * dp));
-    let r = R::select(ci == R::c(0.0), R::c(1.0), r);
+    // Total internal reflection, grazing incidence, and a denominator that
+    // underflows (ci² ≈ 0 at TIR: 0/0) all reflect everything. `!(r <= 1)`
+    // also catches NaN.
+    let full = ci == R::c(0.0) || cos_t2 <= R::c(0.0) || !(r <= R::c(1.0));
+    let r = R::select(full, R::c(1.0), r);
     let r = R::select(eta == R::c(1.0), R::c(0.0), r);
     (r, R::select(outside, -ct, ct), eta_it, eta_ti)
 }
@@ -236,6 +240,21 @@ mod tests {
 
     /// The one-division forms against the textbook two-division amplitudes
     /// in double precision (Hecht §4.6), both sides, TIR and η = 1.
+    #[test]
+    fn dielectric_at_near_grazing_total_internal_reflection_is_one() {
+        // cos θi so small that its square underflows: the amplitudes' 0/0 must not leak (was NaN).
+        for eta in [1.5f32, 1.0 / 1.5, 0.9999, 1.0001] {
+            for c in [1e-20f32, -1e-20, 1e-30, -1e-30, 1e-45, -1e-45] {
+                let (r, cos_t, _, _) = dielectric(c, eta);
+                assert!((0.0..=1.0).contains(&r) && cos_t.is_finite(), "eta {eta} cos {c}: R = {r}, cos_t = {cos_t}");
+                let tir = 1.0 - (1.0 - c * c) * if c >= 0.0 { 1.0 / (eta * eta) } else { eta * eta } <= 0.0;
+                if tir {
+                    assert_eq!(r, 1.0, "eta {eta} cos {c}: total internal reflection");
+                }
+            }
+        }
+    }
+
     #[test]
     fn dielectric_and_conductor_match_textbook_forms() {
         for eta in [1.0f64, 1.5, 1.0 / 1.5, 2.4, 1.0 / 2.4] {
