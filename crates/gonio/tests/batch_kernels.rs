@@ -131,6 +131,8 @@ fn write_synthetic_rgl(path: &std::path::Path, phi_min: f32, phi_max: f32, seed:
     ];
     // Header: magic, version 1.0, field count; per field name, ndim, dtype, offset, shape.
     let header_len = 18 + fields.iter().map(|(k, s, _)| 2 + k.len() + 2 + 1 + 8 + 8 * s.len()).sum::<usize>() + (2 + 8 + 2 + 1 + 8 + 8);
+    // Fields start 8-byte aligned, packed in header order (as RGL's files and the reader require).
+    let body_start = header_len.div_ceil(8) * 8;
     let mut head = b"tensor_file\0".to_vec();
     head.extend_from_slice(&[1, 0]);
     head.extend_from_slice(&(fields.len() as u32 + 1).to_le_bytes());
@@ -140,11 +142,12 @@ fn write_synthetic_rgl(path: &std::path::Path, phi_min: f32, phi_max: f32, seed:
         head.extend_from_slice(name.as_bytes());
         head.extend_from_slice(&(shape.len() as u16).to_le_bytes());
         head.push(dtype);
-        head.extend_from_slice(&((header_len + body.len()) as u64).to_le_bytes());
+        head.extend_from_slice(&((body_start + body.len()) as u64).to_le_bytes());
         for s in shape {
             head.extend_from_slice(&s.to_le_bytes());
         }
         body.extend_from_slice(bytes);
+        body.resize(body.len().div_ceil(8) * 8, 0);
     };
     for (name, shape, v) in &fields {
         let bytes: Vec<u8> = v.iter().flat_map(|x| x.to_le_bytes()).collect();
@@ -152,6 +155,7 @@ fn write_synthetic_rgl(path: &std::path::Path, phi_min: f32, phi_max: f32, seed:
     }
     put(&mut head, "jacobian", 1, &[1], &[1]);
     assert_eq!(head.len(), header_len);
+    head.resize(body_start, 0);
     head.extend_from_slice(&body);
     std::fs::write(path, head).unwrap();
 }
