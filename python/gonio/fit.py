@@ -857,6 +857,7 @@ class _Problem:
         self.analytic = _Analytic.get(space.name, space, decls) if analytic and build is _bsdf.load else None
         self.albedo = _Albedo()
         self.cache: dict = {}
+        self._n_residuals: int | None = None
 
     def bsdf(self, z):
         sp = self.space
@@ -885,8 +886,18 @@ class _Problem:
         return _PENALTY_WEIGHT * np.maximum(0.0, self.albedo(self.bsdf(z)) - _PENALTY_CEILING)
 
     def fun(self, z):
-        r = _metric.residual(self.metric, self.predict(z), self.fs.target, self.fs.cos_i) * self.sw
-        return np.concatenate([r.ravel(), self.penalty(z)])
+        try:
+            f = self.predict(z)
+        except ValueError:
+            # A step into parameters the model refuses (e.g. a Lafortune lobe that
+            # overflows f32) costs more than any real one: the trust region rejects it.
+            if self._n_residuals is None:
+                raise
+            return np.full(self._n_residuals, 1e3)
+        r = _metric.residual(self.metric, f, self.fs.target, self.fs.cos_i) * self.sw
+        out = np.concatenate([r.ravel(), self.penalty(z)])
+        self._n_residuals = out.size
+        return out
 
     def composite(self, z, wi, wo):
         """(f (n, 3), ∂f/∂z (n, 3, n)) of the whole form (lobes, blend weights, Lambert) on pairs (wi, wo)."""

@@ -131,7 +131,10 @@ def merl_from_grid(sched, values):
     v = np.moveaxis(np.tensordot(md, v, axes=(1, 1)), 0, 1)         # (90, 90, np, 4)
     v = np.moveaxis(np.tensordot(mp, v, axes=(1, 2)), 0, 2)         # (90, 90, 180, 4)
     ok, cc = merl_horizon(cosines=True)
-    table = np.where(ok[..., None], np.maximum(v[..., :3], 0.0) / np.where(ok, cc, 1.0)[..., None], -1.0)
+    # Nodes a hair above the horizon have cos θi·cos θo down to 1e-17: dividing the interpolated
+    # f·cos·cos by it there gives f up to 1e16 (no reader accepts it). Below 1e-4 (both cosines
+    # ≈ 0.01, 89.4°) the cosines are held at 1e-4.
+    table = np.where(ok[..., None], np.maximum(v[..., :3], 0.0) / np.where(ok, np.maximum(cc, 1e-4), 1.0)[..., None], -1.0)
     state = np.where(ok, np.where(v[..., 3] > 1 - 1e-9, MEASURED, EXTRAPOLATED), BELOW).astype(np.uint8)
     return table, state
 
