@@ -12,6 +12,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import textwrap
 import threading
 import time
 from pathlib import Path
@@ -369,3 +370,33 @@ def test_fit_interrupted_stops_workers_at_once(tmp_path):
     assert rc == 130 and "gonio fit: interrupted" in err and "Traceback" not in err, err
     assert dt < 2.0, f"took {dt:.2f} s to stop"
     assert sorted(os.listdir(tmp_path)) == ["src"]
+
+
+def test_termination_during_first_matplotlib_import_exits_cleanly(tmp_path):
+    """CI saw this once: SIGTERM arrived while the gallery's first figure was importing
+    matplotlib, and the gallery's clean-up imported the half-made module again, so
+    `gonio demo` died of an AttributeError (exit 1) instead of exiting 143. Here the
+    SIGTERM handler's exception is raised at that same import, every time."""
+    script = tmp_path / "race.py"
+    script.write_text(textwrap.dedent("""
+        import sys
+        from gonio.cli import _terminated
+
+        class TerminateAtColors:
+            def find_spec(self, name, path=None, target=None):
+                if name == "matplotlib.colors":
+                    sys.meta_path.remove(self)
+                    _terminated(15, None)
+                return None
+
+        sys.meta_path.insert(0, TerminateAtColors())
+        from gonio.gallery.core import Gallery
+        from gonio import _plotbase as pb
+        g = Gallery(sys.argv[1], {"scale": 1.0}, "draft")
+        page = g.page("p", "P", "")
+        g.figure(page, "f", lambda: (pb.figure((100, 100)), ""))
+        g.run(progress=False)
+    """))
+    r = subprocess.run([sys.executable, str(script), str(tmp_path / "g")], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 143, r.stderr
+    assert "AttributeError" not in r.stderr, r.stderr

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import io
 import os
+import sys
 from typing import Mapping, Sequence
 
 import numpy as np
@@ -26,6 +27,15 @@ def mpl():
     import matplotlib.pyplot as plt
 
     return plt
+
+
+def close_all():
+    """Close every open figure, without importing matplotlib: a SIGTERM that
+    arrived during its first import leaves a half-made module that a second
+    import would trip over, turning a clean exit into an AttributeError."""
+    plt = sys.modules.get("matplotlib.pyplot")
+    if plt is not None:
+        plt.close("all")
 
 
 class UserBSDF:

@@ -108,7 +108,7 @@ class Gallery:
                 pb.save(fig, os.path.join(self.out, "img", f"{page.slug}-{name}.png"))
                 page.items[slot] = ("fig", f"img/{page.slug}-{name}.png", caption)
             finally:
-                pb.mpl().close("all")
+                pb.close_all()
 
     # ------------------------------------------------------------ HTML
     def write(self, facts, seconds: float):
