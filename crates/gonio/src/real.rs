@@ -9,7 +9,9 @@
 //! - with a forward-mode dual number it gives parameter derivatives for the
 //!   fitter from the same code.
 //!
-//! [`V3`] is the three-vector over any `Real` (glam's `Vec3` is `f32` only).
+//! [`V3`] is the three-vector over any `Real` (glam's `Vec3` is `f32` only);
+//! [`Rgb`] is the same type read as linear Rec.709 RGB (as `color::Rgb` is
+//! glam's `Vec3`), with channel-wise products for a model's colour formula.
 
 use std::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
 
@@ -193,6 +195,24 @@ impl<R: Real> V3<R> {
     }
 }
 
+/// Linear Rec.709 RGB over any [`Real`] (x, y, z = r, g, b, as
+/// `color::Rgb`): a model's colour formula written once for the scalar path,
+/// the lane kernels and dual numbers. `a * b` is channel-wise, `a * s` scales.
+pub type Rgb<R> = V3<R>;
+
+impl<R: Real> V3<R> {
+    /// All three channels `v`.
+    #[inline(always)]
+    pub fn splat(v: R) -> V3<R> {
+        V3::new(v, v, v)
+    }
+    /// The sum of the three channels.
+    #[inline(always)]
+    pub fn sum(self) -> R {
+        self.x + self.y + self.z
+    }
+}
+
 impl From<glam::Vec3> for V3<f32> {
     #[inline(always)]
     fn from(v: glam::Vec3) -> V3<f32> {
@@ -231,6 +251,37 @@ impl<R: Real> Neg for V3<R> {
     }
 }
 
+impl<R: Real> Mul for V3<R> {
+    type Output = V3<R>;
+    /// Channel-wise (Hadamard) product.
+    #[inline(always)]
+    fn mul(self, o: V3<R>) -> V3<R> {
+        V3::new(self.x * o.x, self.y * o.y, self.z * o.z)
+    }
+}
+
+impl<R: Real> Mul<R> for V3<R> {
+    type Output = V3<R>;
+    #[inline(always)]
+    fn mul(self, s: R) -> V3<R> {
+        self.scale(s)
+    }
+}
+
+impl<R: Real> AddAssign for V3<R> {
+    #[inline(always)]
+    fn add_assign(&mut self, o: V3<R>) {
+        *self = *self + o;
+    }
+}
+
+impl<R: Real> MulAssign for V3<R> {
+    #[inline(always)]
+    fn mul_assign(&mut self, o: V3<R>) {
+        *self = *self * o;
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -245,5 +296,23 @@ mod tests {
         assert_eq!(f32::select(false, 1.0, 2.0), 2.0);
         assert_eq!(Real::max(1.0f32, 3.0), 3.0);
         assert_eq!(Real::clamp(-1.0f32, 0.0, 1.0), 0.0);
+    }
+
+    #[test]
+    fn rgb_is_channel_wise_as_glam() {
+        let (a, b) = (glam::Vec3::new(0.3, 0.5, 0.9), glam::Vec3::new(0.2, 0.7, 1.5));
+        let (ra, rb) = (Rgb::<f32>::from(a), Rgb::<f32>::from(b));
+        assert_eq!(glam::Vec3::from(ra * rb), a * b);
+        assert_eq!(glam::Vec3::from(ra * 2.5f32), a * 2.5);
+        let mut c = ra;
+        c += rb;
+        c *= rb;
+        assert_eq!(c.value(), (a + b) * b);
+        assert_eq!(Rgb::splat(2.0f32).sum(), 6.0);
+        // Over dual numbers the derivative goes through each channel: d(x·(2, 3, 4))/dx = (2, 3, 4).
+        let x = Dual::<1>::var(1.5, 0);
+        let y = Rgb::new(Dual::c(2.0), Dual::c(3.0), Dual::c(4.0)) * x;
+        assert_eq!((y.x.d[0], y.y.d[0], y.z.d[0]), (2.0, 3.0, 4.0));
+        assert_eq!(y.value(), glam::Vec3::new(3.0, 4.5, 6.0));
     }
 }
