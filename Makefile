@@ -51,6 +51,7 @@ demo: build
 # The explorer's browser tests drive Debian's Chromium: installed when missing.
 test: build $(VENV)/.deps-test
 	@command -v chromium >/dev/null || (apt-get update -qq && apt-get install -y -qq chromium)
+	@dpkg -s libllvm19 >/dev/null 2>&1 || (apt-get update -qq && apt-get install -y -qq libllvm19)
 	cargo test --release --workspace --exclude gonio-py -q
 	$(PY) -m pytest -q
 

@@ -62,6 +62,10 @@ CASES = [
     (["check", "{d}/bad.json"], ["bad.json", "not valid JSON", "line 1"]),
     (["check", "{d}/list.json"], ["list.json", "JSON dictionary"]),
     (["check", "[1, 2]"], ["JSON dictionary"]),
+    (["check", "{d}/none.json"], ["none.json", "no such file"]),
+    (["plot", "lobe", "[1, 2]", "-o", "{d}/x.png"], ["JSON dictionary"]),
+    (["plot", "lobe", "{d}/bad.json", "-o", "{d}/x.png"], ["bad.json", "not valid JSON", "line 1"]),
+    (["plot", "lobe", "{d}/list.json", "-o", "{d}/x.png"], ["list.json", "JSON dictionary"]),
     (["check", '{"type": 1}'], ["'type'", "string"]),
     (["check", '{"type": "diffuse"}', "--grid", "5xq"], ["--grid", "50x101"]),
     (["check", '{"type": "diffuse"}', "--only", "nope"], ["unknown check 'nope'"]),
@@ -137,3 +141,29 @@ def test_fit_report_files_are_written_whole(files, capsys):
     assert [p.name for p in files.iterdir() if p.name.startswith(".busy")] == []
     F._atomic_text(files / "ok.md", "x" * 100_000)
     assert (files / "ok.md").read_text() == "x" * 100_000
+
+
+def test_one_parser_for_a_bsdf_argument(files):
+    """gonio.load, `gonio check` and `gonio plot` read a BSDF argument with one function
+    (gonio._bsdf.bsdf_dict): the same dictionary from JSON text, a JSON file and a saved fit,
+    and the same message for JSON that does not parse."""
+    import json
+
+    import gonio
+    from gonio.cli import check as cli_check, plot as cli_plot
+
+    d = {"type": "roughconductor", "alpha": 0.3, "material": "Au"}
+    (files / "mat.json").write_text(json.dumps(d))
+    (files / "report.json").write_text(json.dumps({"model": "roughconductor", "params": d, "loss": 0.1}))
+    for arg in (json.dumps(d), str(files / "mat.json"), str(files / "report.json")):
+        assert gonio.load(arg).params == gonio.load(d).params, arg
+        assert cli_check._parse_input(arg) == ("dict", d), arg
+        assert cli_plot._item(arg, "lobe") == d, arg
+    msgs = []
+    for call in (gonio.load, cli_check._parse_input, lambda t: cli_plot._item(t, "lobe")):
+        with pytest.raises(ValueError) as e:
+            call(str(files / "bad.json"))
+        msgs.append(str(e.value))
+    assert len(set(msgs)) == 1 and "bad.json: not valid JSON" in msgs[0] and "line 1" in msgs[0], msgs
+    with pytest.raises(FileNotFoundError, match="nope.json: no such file"):
+        gonio.load(str(files / "nope.json"))

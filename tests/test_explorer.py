@@ -823,3 +823,191 @@ def test_saved_fit_json_and_a_fit_from_the_page(http, tmp_path):
     f = r.json()
     np.testing.assert_allclose(gonio.load(f["bsdf"]).eval(np.array([[0, 0, 1.0]]), np.array([[0.3, 0, 0.954]]))[0], 0.4 / math.pi, rtol=0.02)
     assert f["validation_rms"] < 0.01
+
+
+# ------------------------------------------------------------------ rendered views: lit object, envmaps, busy server
+FOV, DIST = 30.0, 4.5  # the object's camera (gonio.explorer.scene), restated: the framing is tested, not copied
+
+
+def uv_sphere_obj(n_lat=48, n_lon=96) -> str:
+    """A unit sphere as an OBJ with vertex normals (an independent mesh writer)."""
+    lines, faces = [], []
+    for i in range(n_lat + 1):
+        t = math.pi * i / n_lat
+        for j in range(n_lon):
+            p = 2 * math.pi * j / n_lon
+            v = (math.sin(t) * math.cos(p), math.cos(t), math.sin(t) * math.sin(p))
+            lines.append("v %.6f %.6f %.6f" % v)
+            lines.append("vn %.6f %.6f %.6f" % v)
+    for i in range(n_lat):
+        for j in range(n_lon):
+            a, b = i * n_lon + j + 1, i * n_lon + (j + 1) % n_lon + 1
+            c, d = a + n_lon, b + n_lon
+            faces += [f"f {a}//{a} {c}//{c} {d}//{d}", f"f {a}//{a} {d}//{d} {b}//{b}"]
+    return "\n".join(lines + faces) + "\n"
+
+
+def assert_mean(v, want):
+    """The pixels' mean is `want` within 3 standard errors (path tracing with MIS is not exact per sample)."""
+    v = np.asarray(v, float)[..., 0].ravel()  # one channel: r = g = b here, not independent
+    assert abs(v.mean() - want) < 3 * v.std() / math.sqrt(v.size) + 1e-5 and v.std() < 0.3 * want, (v.mean(), v.std(), v.size)
+
+
+def _image(d):
+    return np.frombuffer(base64.b64decode(d["rgb"]), dtype="<f4").reshape(d["height"], d["width"], 3)
+
+
+def _upload(http, name, data, kind):
+    return http.post("/api/upload", params={"name": name, "kind": kind}, content=data, headers=OCTET)
+
+
+@pytest.fixture(scope="module")
+def scene_uploads(http, tmp_path_factory):
+    """A unit-sphere OBJ and a constant envmap of radiance 0.25 (EXR), uploaded."""
+    d = tmp_path_factory.mktemp("scene")
+    gonio.render.write_image(np.full((8, 16, 3), 0.25, np.float32), d / "grey.exr")
+    mesh = _upload(http, "ball.obj", uv_sphere_obj().encode(), "mesh")
+    env = _upload(http, "grey.exr", (d / "grey.exr").read_bytes(), "envmap")
+    assert mesh.status_code == 200 and env.status_code == 200, (mesh.text, env.text)
+    return {"mesh": mesh.json()["ref"], "envmap": env.json()["ref"], "exr": d / "grey.exr"}
+
+
+def test_lit_object_is_rho_cos_and_framed(http, scene_uploads):
+    """A diffuse unit sphere (mesh) lit along the camera axis by a distant light of irradiance π:
+    radiance ρ·cos at every pixel it covers (convex: nothing else reaches it), black around it; it
+    fills the disc of half-angle asin(1/D) of a camera at distance D (the mesh scaled into the unit sphere)."""
+    w = h = 121
+    r = http.post("/api/object", json={"bsdf": {"type": "diffuse", "reflectance": 0.5}, "theta_i": 0, "mesh": scene_uploads["mesh"],
+                                       "width": w, "height": h, "spp": 4})
+    assert r.status_code == 200, r.text
+    img = _image(r.json())[..., 0]
+    assert abs(img[h // 2, w // 2] - 0.5) < 5e-3
+    # where the pixel's ray meets the unit sphere, ρ·(n·view); the camera on +z, y up, fov 30° vertical
+    t = math.tan(math.radians(FOV / 2))
+    y, x = np.mgrid[0:h, 0:w]
+    d = np.stack([((x + 0.5) / w * 2 - 1) * t, (1 - (y + 0.5) / h * 2) * t, -np.ones_like(x, float)], -1)
+    d /= np.linalg.norm(d, axis=-1, keepdims=True)
+    o = np.array([0, 0, DIST])
+    b = d @ o
+    disc = b**2 - (DIST**2 - 1)
+    hit = disc > 0
+    tt = -b - np.sqrt(np.where(hit, disc, 0))
+    n = o + tt[..., None] * d
+    want = np.where(hit, 0.5 * np.maximum(n[..., 2], 0), 0)
+    inner = hit & (n[..., 2] > 0.2)  # away from the silhouette's partly covered pixels
+    assert np.median(np.abs(img - want)[inner]) < 5e-3
+    assert abs((img > 0.01).sum() - (want > 0.01).sum()) < 0.03 * (want > 0.01).sum()
+    assert img[b**2 - (DIST**2 - 1.05**2) < 0].max() == 0  # black beyond the silhouette's pixels
+
+
+def test_lit_object_and_sphere_under_a_user_envmap(http, scene_uploads):
+    """White furnace: under a constant envmap L = 0.25, a diffuse ρ = 0.5 sphere (the sphere view's, and the
+    mesh of the lit object) has radiance ρ·L = 0.125 everywhere; the object's background is the envmap."""
+    bsdf = {"type": "diffuse", "reflectance": 0.5}
+    s = http.post("/api/sphere", json={"bsdf": bsdf, "mode": "env", "envmap": scene_uploads["envmap"], "res": 32, "spp": 4}).json()
+    img = np.frombuffer(base64.b64decode(s["rgb"]), dtype="<f4").reshape(32, 32, 3)
+    assert "gonio.render" in s["engine"] and np.isnan(img[0, 0]).all()
+    x = (np.arange(32) + 0.5) / 32 * 2 - 1
+    inner = np.add.outer(x**2, x**2) < 0.85  # pixels whose box filter's samples all hit the sphere
+    assert_mean(img[inner], 0.125)
+    o = http.post("/api/object", json={"bsdf": bsdf, "mode": "env", "envmap": scene_uploads["envmap"], "mesh": scene_uploads["mesh"],
+                                       "width": 40, "height": 30, "spp": 2}).json()
+    img = _image(o)
+    assert_mean(img[11:19, 16:24], 0.125)  # inside the ball
+    assert np.abs(img[:3, :3] - 0.25).max() < 1e-4  # the envmap behind it
+    # the default object (the torus knot) and the studio: something lit, nothing invalid
+    k = _image(http.post("/api/object", json={"bsdf": {"type": "roughconductor"}, "mode": "env", "width": 32, "height": 24, "spp": 1}).json())
+    assert np.isfinite(k).all() and k.max() > 0.1
+
+
+def test_bad_meshes_and_envmaps_are_named(http, data_dir):
+    """The core's parsers judge an upload: its error names the file the user chose and the line."""
+    bad = _upload(http, "tri.obj", b"v 0 0 0\nv 1 0 0\n# only two\nf 1 2 3\n", "mesh")
+    assert bad.status_code == 400 and "tri.obj" in bad.json()["detail"] and "line 4" in bad.json()["detail"], bad.text
+    assert "gonio-explore-uploads" not in bad.json()["detail"]
+    png = _upload(http, "sky.png", b"\x89PNG\r\n\x1a\n" + b"\0" * 40, "envmap")
+    assert png.status_code == 400 and "sky.png" in png.json()["detail"], png.text
+    wrong = _upload(http, "sky.jpg", b"x", "envmap")
+    assert wrong.status_code == 400 and ".exr" in wrong.json()["detail"]
+    assert not any(f["name"] in ("tri.obj", "sky.png", "sky.jpg") for f in http.get("/api/files").json()["uploads"])
+    # a file of the data folder that is no mesh: a 400 naming it, relative to the folder
+    (data_dir / "sub" / "note.obj").write_text("v 0 0\n")
+    r = http.post("/api/object", json={"bsdf": {"type": "diffuse"}, "mesh": "data:sub/note.obj", "width": 8, "height": 8})
+    assert r.status_code == 400 and "sub/note.obj" in r.json()["detail"] and "/tmp" not in r.json()["detail"], r.text
+    assert http.post("/api/object", json={"bsdf": {"type": "diffuse"}, "mesh": "data:../secret.txt"}).status_code == 403
+
+
+def test_superseded_object_render_is_skipped(http):
+    http.post("/api/state", json={"bsdf": {"type": "diffuse"}, "views": ["polar"], "quality": "preview", "client": "pg-obj", "seq": 7})
+    r = http.post("/api/object", json={"bsdf": {"type": "diffuse"}, "width": 8, "height": 8, "client": "pg-obj", "seq": 6})
+    assert r.status_code == 409 and "superseded" in r.json()["detail"]
+    assert http.post("/api/object", json={"bsdf": {"type": "diffuse"}, "width": 8, "height": 8, "client": "pg-obj", "seq": 7}).status_code == 200
+
+
+def test_lit_object_and_envmap_in_the_page(page, tmp_path, scene_uploads):
+    """The lit object view renders the edited material, refines it pass by pass, and takes an uploaded
+    OBJ; a bad OBJ or envmap is refused in the page with the core's message and the default stays;
+    an uploaded envmap lights the sphere."""
+    open_page(page, "#" + json.dumps({"mats": [{"bsdf": {"type": "diffuse", "reflectance": 0.5}, "color": "#d1495b", "visible": True}],
+                                      "views": {"object": True, "lobe": False, "albedo": False, "fresnel": False, "slice": False}}))
+    O = page.evaluate("({passes: window.gonioExplorer.data.object.passes, n: window.gonioExplorer.data.object.n, w: window.gonioExplorer.data.object.w})")
+    assert O["passes"] == 13 and O["n"] == 12 and O["w"] == 240, O
+    assert "torus knot" in page.text_content("#view-object figcaption")
+    # a bad OBJ: the message of the core's parser, naming the file and line; the mesh stays the default
+    (tmp_path / "tri.obj").write_text("v 0 0 0\nv 1 0 0\n# only two\nf 1 2 3\n")
+    page.set_input_files('#view-object input[data-upload=mesh]', str(tmp_path / "tri.obj"))
+    page.wait_for_selector('#view-object [data-status=mesh]:not([hidden])', timeout=20000)
+    msg = page.text_content('#view-object [data-status=mesh]')
+    assert "tri.obj" in msg and "line 4" in msg, msg
+    assert state_of(page)["object"]["mesh"] is None
+    # a good one: rendered, named in the caption
+    (tmp_path / "ball.obj").write_text(uv_sphere_obj(12, 24))
+    page.set_input_files('#view-object input[data-upload=mesh]', str(tmp_path / "ball.obj"))
+    page.wait_for_function("(window.gonioExplorer.state.object.mesh || '').startsWith('upload:')", timeout=20000)
+    settle(page)
+    assert "ball.obj" in page.text_content("#view-object figcaption")
+    # the sphere under an uploaded envmap (the white furnace: ρ·L = 0.125 over the sphere)
+    page.select_option('#view-sphere select[aria-label="sphere lighting"]', "env")
+    (tmp_path / "bad.hdr").write_bytes(b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 4 +X 4\n\x01")
+    page.set_input_files('#view-sphere input[data-upload=envmap]', str(tmp_path / "bad.hdr"))
+    page.wait_for_selector('#view-sphere [data-status=envmap]:not([hidden])', timeout=20000)
+    assert "bad.hdr" in page.text_content('#view-sphere [data-status=envmap]') and state_of(page)["envmap"] is None
+    page.set_input_files('#view-sphere input[data-upload=envmap]', str(scene_uploads["exr"]))
+    page.wait_for_function("(window.gonioExplorer.state.envmap || '').startsWith('upload:')", timeout=20000)
+    settle(page)
+    assert "grey.exr" in page.text_content("#view-sphere .readout")
+    S = page.evaluate("(() => { const S = window.gonioExplorer.data.sphere[0]; return {res: S.res, v: Array.from(S.sum).map((v) => v / S.passes)}; })()")
+    n = S["res"]
+    v = np.array([np.nan if x is None else x for x in S["v"]], float).reshape(n, n, 3)
+    x = (np.arange(n) + 0.5) / n * 2 - 1
+    inner = np.add.outer(x**2, x**2) < 0.85
+    assert_mean(v[inner], 0.125)
+
+
+def test_busy_server_is_retried_not_an_error(page):
+    """A 503 (the server's queue is full) is sent again after Retry-After while the page says "busy";
+    the views then show the state, and no material is marked as failing."""
+    open_page(page)
+    refused = {"n": 0}
+
+    def busy_twice(route):
+        if refused["n"] < 2:
+            # first without Retry-After (the page's own backoff, 0.25 s), then with it (1 s)
+            refused["n"] += 1
+            route.fulfill(status=503, headers={"Content-Type": "application/json", **({"Retry-After": "1"} if refused["n"] == 2 else {})},
+                          body=json.dumps({"detail": "the server is busy (test); try again in a moment"}))
+        else:
+            route.continue_()
+
+    page.route("**/api/state", busy_twice)
+    set_range_now = "() => { const e = document.querySelector('#theta-i'); e.value = 21; e.dispatchEvent(new Event('input', {bubbles: true})); }"
+    page.evaluate(set_range_now)
+    page.wait_for_selector("#server-busy:not([hidden])", timeout=5000)
+    assert "busy" in page.text_content("#server-busy") and page.evaluate("document.body.dataset.busy") == "1"
+    settle(page)
+    assert refused["n"] == 2 and page.evaluate("window.gonioExplorer.retries") >= 2
+    assert page.is_hidden("#server-busy") and page.evaluate("window.gonioExplorer.errors.size") == 0
+    assert page.is_hidden("#mat-error")
+    m = state_of(page)["mats"][0]["bsdf"]
+    want = httpx.post(page.base + "/api/state", json={"bsdf": m, "theta_i": 21, "views": ["polar"], "quality": "full"}).json()["polar"]["f"]
+    assert polar_data(page)[0]["f"] == want

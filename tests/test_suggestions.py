@@ -49,3 +49,16 @@ def test_material_suggestions():
 def test_binding_function():
     assert gonio._core.did_you_mean("gld", ["gold", "silver"]) == " (did you mean 'gold'?)"
     assert gonio._core.did_you_mean("x", []) == ""
+
+
+def test_fit_parameter_suggestions_are_the_cores():
+    """gonio.fit's unknown fixed/free parameter suggests what the core's loader does for that name."""
+    from gonio.fit import parameters
+
+    with pytest.raises(ValueError) as e:
+        gonio.load({"type": "roughconductor", "alpah": 0.1})
+    core = _hint(str(e.value))
+    assert core == " (did you mean 'alpha'?)"
+    with pytest.raises(ValueError) as e:
+        parameters("roughconductor", fixed={"alpah": 0.1})
+    assert str(e.value) == "roughconductor: unknown parameter 'alpah'" + core

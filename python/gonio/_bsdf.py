@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import enum
 import json
+import os
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
@@ -181,18 +183,52 @@ def _short(v: Any) -> str:
     return repr(v)
 
 
-def load(d: Mapping[str, Any] | str) -> BSDF:
-    """Build a BSDF from a Mitsuba-3-style dictionary (or its JSON text).
+def bsdf_dict(arg: str | os.PathLike, where: str = "the BSDF argument") -> dict:
+    """The BSDF dictionary a text argument gives, the one parser of `gonio.load`, `gonio check`
+    and `gonio plot`: JSON text ('{"type": "diffuse"}'), or the path of a JSON file holding a
+    dictionary or a saved fit (`report.json`, a one-fit `results.json`, a material JSON).
+
+    ValueError for JSON that does not parse or holds no dictionary (naming `where` or the
+    file, and the line), FileNotFoundError for a missing file; the dictionary itself is not
+    checked here (`load` does that, naming the parameter)."""
+    if isinstance(arg, str) and arg.strip().startswith(("{", "[")):
+        try:
+            d = json.loads(arg)
+        except json.JSONDecodeError as e:
+            raise ValueError(f"{where} is not valid JSON: {e}") from None
+        if not isinstance(d, dict):
+            raise ValueError(f"{where} must be a JSON dictionary such as {{\"type\": \"diffuse\"}}, got a {type(d).__name__}")
+        return d
+    path = os.fspath(arg).strip() if isinstance(arg, str) else os.fspath(arg)
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise FileNotFoundError(f"{path}: no such file (give a JSON dictionary such as '{{\"type\": \"diffuse\"}}' or a .json file)") from None
+    except UnicodeDecodeError as e:
+        raise ValueError(f"{path}: not valid JSON: {e}") from None
+    except OSError as e:
+        raise OSError(f"{path}: {e.strerror or e}") from None
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as e:
+        raise ValueError(f"{path}: not valid JSON: {e}") from None
+    from .fit_export import fit_params
+
+    return fit_params(data, where=path)
+
+
+def load(d: Mapping[str, Any] | str | os.PathLike) -> BSDF:
+    """Build a BSDF from a Mitsuba-3-style dictionary, its JSON text, or a JSON
+    file of one (or of a saved fit: see `bsdf_dict`).
 
     >>> b = load({"type": "diffuse", "reflectance": 0.3})
-    Raises ValueError (unknown type or parameter, value out of range) or
-    TypeError (a value of the wrong kind), each naming the parameter.
+    >>> b = load("fit/report.json")
+    Raises ValueError (unknown type or parameter, value out of range, JSON that
+    does not parse) or TypeError (a value of the wrong kind), each naming the
+    parameter or the file.
     """
-    if isinstance(d, str):
-        try:
-            d = json.loads(d)
-        except json.JSONDecodeError as e:
-            raise ValueError(f"not a JSON dictionary: {e}") from None
+    if isinstance(d, (str, os.PathLike)):
+        d = bsdf_dict(d, where="gonio.load's text")
     if not isinstance(d, Mapping):
         raise TypeError(f"gonio.load takes a dictionary such as {{'type': 'diffuse'}}, got {type(d).__name__}")
     d = dict(d)

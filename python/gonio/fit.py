@@ -142,12 +142,9 @@ def parameters(model, fixed: Mapping[str, Any] | None = None, free: Sequence[str
     fixed = dict(fixed or {})
     extra = set(free or ())
     names = {p["name"]: p for p in params}
-    known = set(names)
     for n in list(fixed) + list(extra):
-        if n not in known:
-            import difflib
-            close = difflib.get_close_matches(n, known, n=2)
-            raise ValueError(f"{name}: unknown parameter '{n}'" + (f" (did you mean {' or '.join(map(repr, close))}?)" if close else ""))
+        if n not in names:
+            raise ValueError(f"{name}: unknown parameter '{n}'{_core.did_you_mean(n, list(names))}")
     why: dict = {}
     pairs = {}
     for p in params:

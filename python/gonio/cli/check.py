@@ -78,31 +78,14 @@ def _where(e: BaseException, path: str) -> str:
 
 def _parse_input(text: str):
     """-> ('dict', dict) or ('object', obj)."""
+    from .._bsdf import bsdf_dict
+
     t = text.strip()
-    if t.startswith("["):
-        raise ValueError(f"{text!r}: expected a JSON dictionary such as {{\"type\": \"diffuse\"}}, FILE.json or FILE.py:NAME")
-    if t.startswith("{"):
-        try:
-            d = json.loads(t)
-        except json.JSONDecodeError as e:
-            raise ValueError(f"the BSDF argument is not a JSON dictionary: {e}") from None
-        if not isinstance(d, dict):
-            raise ValueError(f"the BSDF argument must be a JSON dictionary, got {type(d).__name__}")
-        return "dict", d
     if ":" in t and t.rpartition(":")[0].endswith(".py"):
         return "object", _load_py(t)
     if t.endswith(".py"):
         raise ValueError(f"{t}: say which BSDF in it to check, as {t}:NAME (a class or an object)")
-    if not os.path.isfile(t):
-        raise OSError(f"{t}: no such file (give a JSON dictionary, FILE.json or FILE.py:NAME)")
-    with open(t, encoding="utf-8") as f:
-        try:
-            d = json.load(f)
-        except json.JSONDecodeError as e:
-            raise ValueError(f"{t}: not valid JSON: {e}") from None
-    from ..fit_export import fit_params
-
-    return "dict", fit_params(d, where=t)   # a BSDF dictionary, or the material of a saved fit
+    return "dict", bsdf_dict(t)   # a BSDF dictionary, or the material of a saved fit
 
 
 def sweep_cases(d: dict, n: int, max_cases: int) -> list[dict]:

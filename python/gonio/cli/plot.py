@@ -8,8 +8,6 @@ relative IOR (1.5).
 
 from __future__ import annotations
 
-import json
-
 KINDS = ("lobe", "lobe3d", "slice", "albedo", "fresnel", "appearance")
 
 
@@ -32,17 +30,11 @@ def add_parser(sub):
 
 
 def _item(text: str, kind: str):
+    from .._bsdf import bsdf_dict
+
     s = text.strip()
-    if s.startswith("{"):
-        try:
-            d = json.loads(s)
-        except json.JSONDecodeError as e:
-            raise ValueError(f"BSDF argument {text!r} is not valid JSON: {e}") from None
-        if not isinstance(d, dict):
-            raise ValueError(f"BSDF argument {text!r} must be a JSON dictionary")
-        return d
-    if s.lower().endswith(".json"):
-        return _json_file(s)
+    if s.startswith(("{", "[")) or s.lower().endswith(".json"):
+        return bsdf_dict(s, where=f"BSDF argument {text!r}")
     if kind == "fresnel":
         try:
             return float(s)
@@ -53,20 +45,6 @@ def _item(text: str, kind: str):
                 return {"type": s}
             return s
     return {"type": s}
-
-
-def _json_file(path: str) -> dict:
-    """A BSDF dictionary from a file: the dictionary itself or a saved fit (gonio fit -o)."""
-    from pathlib import Path
-    from ..fit_export import fit_params
-
-    try:
-        data = json.loads(Path(path).read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise FileNotFoundError(f"{path}: no such file") from None
-    except (UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise ValueError(f"{path}: not valid JSON: {e}") from None
-    return fit_params(data, where=path)
 
 
 def _size(text):

@@ -12,11 +12,16 @@ no CORS header is sent (the browser keeps other sites' pages out)."""
 from __future__ import annotations
 
 import base64
+import functools
 import json
 import math
+import os
+import shutil
+import tempfile
 import threading
+import weakref
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any, Iterable, Literal, Optional
 
 import numpy as np
 from fastapi import FastAPI, HTTPException, Query, Request
@@ -26,13 +31,13 @@ from starlette.concurrency import run_in_threadpool
 
 import gonio
 
-from . import fitting, state, views
+from . import fitting, scene, state, views
 from .files import Files, Forbidden
 from .guard import Guard
 from .limits import Limits
 from .schema import (AlbedoOut, AlbedoReq, CheckOut, CheckReq, FilesOut, FresnelOut, FresnelReq, LobeOut, LobeReq, ModelsOut,
-                     PolarOut, PolarReq, SliceOut, SliceReq, SphereOut, SphereReq, UploadOut, answers, install)
-from .work import BsdfCache, Work, cost_of
+                     ErrorOut, ObjectOut, ObjectReq, PolarOut, PolarReq, SliceOut, SliceReq, SphereOut, SphereReq, UploadOut, answers, install)
+from .work import BsdfCache, Newest, Work, cost_of
 
 STATIC = Path(__file__).with_name("static")
 
@@ -42,6 +47,9 @@ LOOPBACK_NAMES = ("127.0.0.1", "localhost", "[::1]")
 _FILE_PARAMS = [(m["name"], p["name"]) for m in gonio.models() for p in m["params"] if p["kind"] == "file"]
 # every evaluating route: bad input, a forbidden file or cross-origin write, a body too large or of the wrong type, no free slot
 _ERRORS = (400, 403, 413, 415, 503)
+# uploads for the rendered views, by kind: the extensions the core's readers take
+SCENE_FILES = {"mesh": (".obj",), "envmap": (".exr", ".hdr", ".png")}
+_SUPERSEDED = {409: {"model": ErrorOut, "description": "superseded: the page sent a newer state"}}
 _UPLOAD_BODY = {"requestBody": {"required": True, "description": "the file's bytes",
                                 "content": {"application/octet-stream": {"schema": {"type": "string", "format": "binary"}}}}}
 
@@ -59,6 +67,16 @@ class Server:
         self.cache = BsdfCache(limits)
         self.checks: dict[str, Any] = {}  # reports of gonio.check by cache key (small: kept 4 × cache_size)
         self.checks_lock = threading.Lock()
+        self.newest = Newest()
+        # the rendered views' defaults, written once: the torus knot and the studio as an envmap
+        assets = Path(tempfile.mkdtemp(prefix="gonio-explore-assets-"))
+        weakref.finalize(self, shutil.rmtree, str(assets), True)
+        self.default_mesh, self.studio = assets / "torus_knot.obj", assets / "studio.exr"
+        self.default_mesh.write_text(scene.torus_knot())
+        scene.studio_envmap(self.studio)
+        # (centre, radius) of a mesh by (path, size, mtime), once the core has read it (a file of the
+        # data folder was never checked): framing costs one pass over its lines per version of the file
+        self._bounds = functools.lru_cache(maxsize=64)(lambda path, size, mtime: (scene.check_mesh(path), scene.bounds(path))[1])
 
     def bsdf_of(self, d: dict):
         """Load (or reuse) the BSDF of a page dictionary: (BSDF, cache key); 400/403 name the problem."""
@@ -77,6 +95,19 @@ class Server:
                 raise HTTPException(400, self.files.public(str(e))) from None
             self.cache.put(key, b, cost_of(resolved))
         return b, key
+
+    def scene_file(self, ref: str | None, default: Path, where: str) -> str:
+        """The path of a mesh or envmap reference ('data:…', 'upload:…'), or the default's; 403 names it."""
+        if ref is None:
+            return str(default)
+        try:
+            return self.files.resolve_ref(ref, where)
+        except Forbidden as e:
+            raise HTTPException(403, self.files.public(str(e))) from None
+
+    def fit_of(self, mesh: str):
+        st = os.stat(mesh)
+        return self._bounds(mesh, st.st_size, st.st_mtime_ns)
 
     def evaluate(self, fn, *args):
         """fn(*args); a ValueError / TypeError of the view is a 400."""
@@ -127,7 +158,7 @@ def _info_routes(app: FastAPI, srv: Server) -> None:
 
     @app.get("/api/models", summary="every model with its parameter declarations", responses=answers(ModelsOut, 400))
     def models():
-        return {"models": gonio.models(), "version": gonio.__version__, "features": {"check": hasattr(gonio, "check")},
+        return {"models": gonio.models(), "version": gonio.__version__,
                 "materials": {"ior": gonio.materials.IOR, "metals": sorted(gonio.materials.METALS)}}
 
     @app.get("/api/files", summary="measured files of the data folder and the uploads", responses=answers(FilesOut, 400))
@@ -138,34 +169,55 @@ def _info_routes(app: FastAPI, srv: Server) -> None:
 def _upload_route(app: FastAPI, srv: Server) -> None:
     files = srv.files
 
-    @app.post("/api/upload", summary="upload a file for a model's file parameter; it is parsed before it is kept",
-              responses=answers(UploadOut, 400, 403, 413, 415, 503), openapi_extra=_UPLOAD_BODY)
+    @app.post("/api/upload", summary="upload a file for a model's file parameter, or a mesh or envmap for the rendered views; "
+              "it is read by the core's parser before it is kept", responses=answers(UploadOut, 400, 403, 413, 415, 503), openapi_extra=_UPLOAD_BODY)
     async def upload(request: Request, name: str = Query(..., max_length=200, description="the file's name (its extension is kept)"),
-                     model: str = Query(..., max_length=64, json_schema_extra={"enum": sorted({m for m, _ in _FILE_PARAMS})}, description="the model that reads it"),
+                     kind: Literal["bsdf", "mesh", "envmap"] = Query("bsdf", description="bsdf: a file a model reads (give 'model'); "
+                                                                     "mesh: an OBJ for the lit object; envmap: a latitude-longitude EXR, HDR or PNG"),
+                     model: Optional[str] = Query(None, max_length=64, json_schema_extra={"enum": sorted({m for m, _ in _FILE_PARAMS})}, description="the model that reads it (kind bsdf)"),
                      param: str = Query("filename", max_length=64, json_schema_extra={"enum": sorted({p for _, p in _FILE_PARAMS})})):
         data = await request.body()
         if not data:
             raise HTTPException(400, "empty upload")
-        try:
-            decl = gonio.model(model)
-        except ValueError as e:
-            raise HTTPException(400, str(e)) from None
-        if not any(p["name"] == param and p["kind"] == "file" for p in decl["params"]):
-            raise HTTPException(400, f"model '{model}' has no file parameter '{param}'")
+        if kind == "bsdf":
+            parse, what = _bsdf_upload_parser(model, param, files)
+        elif not name.lower().endswith(SCENE_FILES[kind]):
+            raise HTTPException(400, f"'{name}': a {kind} upload is a {' or '.join(SCENE_FILES[kind])} file")
+        else:
+            check = scene.check_mesh if kind == "mesh" else scene.check_envmap
+            what = "an OBJ mesh gonio can read" if kind == "mesh" else "an environment map gonio can read (EXR, Radiance HDR or PNG)"
 
-        def parse():
-            gonio.load({"type": model, param: str(files.resolve_upload(uid))})
+            def parse(uid):
+                check(str(files.resolve_upload(uid)))
 
         uid = await run_in_threadpool(files.store_upload, data, name)
         try:
-            await srv.heavy.run(parse)  # parsing is a load: it takes a thread like any other
+            await srv.heavy.run(parse, uid)  # parsing is a load: it takes a thread like any other
         except (ValueError, TypeError, OSError) as e:
             files.drop_upload(uid)
-            raise HTTPException(400, f"'{name}' is not a file '{model}' can read: {files.public(str(e))}") from None
+            # the core names the stored file: name the one the user chose
+            raise HTTPException(400, f"'{name}' is not {what}: {files.public(str(e)).replace('upload:' + uid, name)}") from None
         except HTTPException:
             files.drop_upload(uid)
             raise
         return {"ref": "upload:" + uid, "name": name, "size": len(data)}
+
+
+def _bsdf_upload_parser(model: str | None, param: str, files: Files):
+    """(parse(uid), what it must be) of an upload for `model`'s file parameter `param`; 400 for a bad pair."""
+    if model is None:
+        raise HTTPException(400, "an upload of kind 'bsdf' names the model that reads it ('model')")
+    try:
+        decl = gonio.model(model)
+    except ValueError as e:
+        raise HTTPException(400, str(e)) from None
+    if not any(p["name"] == param and p["kind"] == "file" for p in decl["params"]):
+        raise HTTPException(400, f"model '{model}' has no file parameter '{param}'")
+
+    def parse(uid):
+        gonio.load({"type": model, param: str(files.resolve_upload(uid))})
+
+    return parse, f"a file '{model}' can read"
 
 
 def _view_routes(app: FastAPI, srv: Server) -> None:
@@ -192,15 +244,36 @@ def _view_routes(app: FastAPI, srv: Server) -> None:
     async def sphere(r: SphereReq):
         def draw():
             b, _ = srv.bsdf_of(r.bsdf)
-            if r.mode == "point" and hasattr(gonio, "render"):
+            if r.mode == "point":
                 engine, spp = "gonio.render (direct lighting)", max(r.spp, 4)
                 img = srv.evaluate(views.sphere_rendered, b.params, math.radians(r.theta_i), math.radians(r.phi_i), r.res, spp, r.seed)
+            elif r.envmap is not None:
+                engine, spp = "gonio.render (path tracing, your environment map)", r.spp
+                env = srv.scene_file(r.envmap, srv.studio, "envmap")  # never the studio here: the studio sphere is evaluated per pixel
+                img = srv.evaluate(scene.render_sphere_env, b.params, env, r.res, spp, r.seed)
             else:
-                engine, spp = "BSDF evaluation per pixel", r.spp if r.mode == "env" else 1
+                engine, spp = "BSDF evaluation per pixel", r.spp
                 img = srv.evaluate(views.sphere, b, math.radians(r.theta_i), math.radians(r.phi_i), r.res, r.spp, r.mode, r.seed)
             return {"res": r.res, "mode": r.mode, "spp": spp, "seed": r.seed, "engine": engine,
                     "rgb": base64.b64encode(img.astype("<f4").tobytes()).decode()}
 
+        return await srv.heavy.run(draw)
+
+    @app.post("/api/object", summary="a lit object: an OBJ mesh with the material, rendered by gonio.render (linear RGB float32, base64)",
+              responses=answers(ObjectOut, *_ERRORS) | _SUPERSEDED)
+    async def lit_object(r: ObjectReq):
+        def draw():
+            srv.newest.skip_if_stale(r.client, r.seq)
+            b, _ = srv.bsdf_of(r.bsdf)
+            mesh = srv.scene_file(r.mesh, srv.default_mesh, "mesh")
+            env = srv.scene_file(r.envmap, srv.studio, "envmap")
+            img = srv.evaluate(lambda: scene.render_object(b.params, mesh, srv.fit_of(mesh), r.mode, math.radians(r.theta_i),
+                                                           math.radians(r.phi_i), env, r.width, r.height, r.spp, r.seed))
+            return {"width": r.width, "height": r.height, "mode": r.mode, "spp": r.spp, "seed": r.seed,
+                    "engine": f"gonio.render (path tracing, {r.spp} spp per pass)",
+                    "rgb": base64.b64encode(img.astype("<f4").tobytes()).decode()}
+
+        srv.newest.see(r.client, r.seq)
         return await srv.heavy.run(draw)
 
 
@@ -258,12 +331,10 @@ def _interface(itf: dict) -> dict:
 
 
 def _check_route(app: FastAPI, srv: Server) -> None:
-    @app.post("/api/check", summary="gonio.check's report of the BSDF (when this build has gonio.check)", responses=answers(CheckOut, *_ERRORS))
+    @app.post("/api/check", summary="gonio.check's report of the BSDF", responses=answers(CheckOut, *_ERRORS))
     async def check(r: CheckReq):
         def run():
             b, key = srv.bsdf_of(r.bsdf)
-            if not hasattr(gonio, "check"):
-                return {"available": False, "message": "this build of gonio has no gonio.check"}
             with srv.checks_lock:
                 done = srv.checks.get(key)
             if done is None:
@@ -279,35 +350,12 @@ def _check_route(app: FastAPI, srv: Server) -> None:
 
 
 def _run_check(b):
-    """gonio.check without its failure plots (the page shows the table)."""
-    import inspect
-
-    params = inspect.signature(gonio.check).parameters
-    kw = {"plots": False} if "plots" in params else {}
-    if "samples" in params:
-        kw["samples"] = 250_000  # χ² keeps its meaning with fewer samples; a few seconds, not twenty
-    return gonio.check(b, **kw)
+    """gonio.check without its failure plots (the page shows the table); χ² keeps its meaning with
+    250,000 samples per direction: a few seconds, not twenty."""
+    return gonio.check(b, plots=False, samples=250_000)
 
 
 def _report_rows(rep) -> list[dict]:
-    """Rows {name, title, verdict, figure, details} of a check report, whatever its exact shape."""
-    if hasattr(rep, "to_dict"):
-        items = rep.to_dict()
-        items = items.get("checks", items.get("rows", [])) if isinstance(items, dict) else items
-    elif isinstance(rep, dict):
-        items = rep.get("checks", rep)
-    else:
-        items = getattr(rep, "rows", None) or getattr(rep, "checks", None) or list(rep)
-    if isinstance(items, dict):
-        items = [{"name": k, **(v if isinstance(v, dict) else {"value": v})} for k, v in items.items()]
-    rows = []
-    for it in list(items)[:200]:
-        d = it if isinstance(it, dict) else dict(getattr(it, "__dict__", {"value": it}))
-        verdict = d.get("verdict")
-        if verdict is None:
-            p = d.get("passed", getattr(it, "passed", None))
-            verdict = "—" if p is None else "pass" if p else "FAIL"
-        fig = d.get("figure_text") or d.get("figure")
-        rows.append({"name": str(d.get("name", "?")), "title": str(d.get("title", d.get("name", ""))), "verdict": str(verdict),
-                     "figure": "" if fig is None else str(fig), "details": str(d.get("details", ""))[:2000]})
-    return rows
+    """Rows {name, title, verdict, figure, details} of a check report."""
+    return [{"name": r.name, "title": r.title, "verdict": r.verdict, "figure": r.figure_text, "details": r.details[:2000]}
+            for r in rep.rows]

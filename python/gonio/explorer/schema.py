@@ -58,10 +58,32 @@ class FresnelReq(BaseModel):
     n: int = Field(181, ge=3, le=1001)
 
 
+class Superseding(BaseModel):
+    """A request the page may supersede: one that waits for a thread is skipped (409) once the page
+    (`client`) sent a state with a larger `seq` (/api/state's numbering)."""
+    client: str = Field("", max_length=64, description="an id of the page (random), for skipping its superseded requests")
+    seq: int = Field(0, ge=0, le=2**53, description="the state's number on that page; older ones are skipped")
+
+
 class SphereReq(Incident):
     mode: Literal["point", "env"] = "point"
     res: int = Field(96, ge=8, le=256)
     spp: int = Field(4, ge=1, le=64)
+    seed: int = Field(0, ge=0, le=2**31)
+    envmap: Optional[str] = Field(None, max_length=300, pattern=r"^(data|upload):",
+                                  description="env mode: a latitude-longitude EXR, HDR or PNG ('data:<name>' or 'upload:<id>') "
+                                              "rendered by gonio.render; none: the procedural studio")
+
+
+class ObjectReq(Incident, Superseding):
+    mesh: Optional[str] = Field(None, max_length=300, pattern=r"^(data|upload):",
+                                description="an OBJ mesh ('data:<name>' or 'upload:<id>'); none: the default torus knot")
+    mode: Literal["point", "env"] = "point"
+    envmap: Optional[str] = Field(None, max_length=300, pattern=r"^(data|upload):",
+                                  description="env mode: a latitude-longitude EXR, HDR or PNG; none: the studio")
+    width: int = Field(160, ge=8, le=320)
+    height: int = Field(120, ge=8, le=240)
+    spp: int = Field(2, ge=1, le=4, description="samples per pixel of this pass (the page averages passes of different seeds)")
     seed: int = Field(0, ge=0, le=2**31)
 
 
@@ -141,6 +163,16 @@ class SphereOut(BaseModel):
     rgb: str = Field(description="res × res × 3 float32, little endian, base64; NaN outside the sphere")
 
 
+class ObjectOut(BaseModel):
+    width: int
+    height: int
+    mode: Literal["point", "env"]
+    spp: int
+    seed: int
+    engine: str
+    rgb: str = Field(description="height × width × 3 float32, little endian, base64, row-major from the top")
+
+
 class CheckRow(BaseModel):
     name: str
     title: str
@@ -183,7 +215,6 @@ class MaterialsOut(BaseModel):
 class ModelsOut(BaseModel):
     models: list[dict[str, Any]]
     version: str
-    features: dict[str, bool]
     materials: MaterialsOut
 
 

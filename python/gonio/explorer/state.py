@@ -18,16 +18,13 @@ from __future__ import annotations
 import base64
 import json
 import math
-import threading
-from collections import OrderedDict
 from typing import Literal
 
-from fastapi import HTTPException
 from fastapi.responses import Response
 from pydantic import BaseModel, Field
 
 from . import views
-from .schema import ErrorOut, Incident
+from .schema import ErrorOut, Incident, Superseding
 
 VIEWS = ("polar", "lobe", "slice", "albedo", "sphere")
 GRIDS = {
@@ -35,16 +32,11 @@ GRIDS = {
     "preview": {"polar": 181, "lobe": (16, 33), "slice": 32, "albedo": (16, 256), "sphere": 64},
     "full": {"polar": 361, "lobe": (24, 49), "slice": 64, "albedo": (30, 1024), "sphere": 192},
 }
-_CLIENTS = 256  # pages remembered for stale-request skipping
-
-
-class StateReq(Incident):
+class StateReq(Incident, Superseding):
     views: list[Literal["polar", "lobe", "slice", "albedo", "sphere"]] = Field(
         default_factory=lambda: list(VIEWS), max_length=5, description="the views to compute")
     quality: Literal["preview", "full"] = "full"
     phi_d: float = Field(90.0, ge=0.0, le=180.0, description="φd of the slice, degrees")
-    client: str = Field("", max_length=64, description="an id of the page (random), for skipping its superseded states")
-    seq: int = Field(0, ge=0, le=2**53, description="the state's number on that page; older ones are skipped")
 
 
 class StateOut(BaseModel):
@@ -57,63 +49,37 @@ class StateOut(BaseModel):
     sphere: dict | None = Field(None, description="{res, rgb}: a point-lit sphere by per-pixel evaluation, float32 base64, NaN outside")
 
 
-class Superseded(Exception):
-    pass
-
-
 def install(app, srv):
     """Add /api/state to `app`; `srv` is the app's `Server`: its cached loader `bsdf_of` and
-    `evaluate` (errors as 400/403) run on its quick-view threads (`srv.quick`)."""
-    newest: OrderedDict[str, int] = OrderedDict()
-    lock = threading.Lock()
-
-    def see(client, seq):
-        if not client:
-            return
-        with lock:
-            if seq > newest.get(client, -1):
-                newest[client] = seq
-            newest.move_to_end(client)
-            while len(newest) > _CLIENTS:
-                newest.popitem(last=False)
-
-    def stale(client, seq) -> bool:
-        if not client:
-            return False
-        with lock:
-            return newest.get(client, -1) > seq
+    `evaluate` (errors as 400/403) run on its quick-view threads (`srv.quick`), and its
+    `newest` state numbers tell superseded states."""
 
     @app.post("/api/state", summary="every analytic view of one material for one view state (one request per state)",
               responses={200: {"model": StateOut}, 400: {"model": ErrorOut}, 403: {"model": ErrorOut},
                          409: {"model": ErrorOut, "description": "superseded: the page sent a newer state"},
                          413: {"model": ErrorOut}, 503: {"model": ErrorOut}})
     async def state(r: StateReq):
-        see(r.client, r.seq)
+        srv.newest.see(r.client, r.seq)
         return await srv.quick.run(compute, r)
 
     def compute(r: StateReq):
         run = srv.evaluate
         g = GRIDS[r.quality]
         ti, pi = math.radians(r.theta_i), math.radians(r.phi_i)
-        try:
-            if stale(r.client, r.seq):
-                raise Superseded
-            b, _ = srv.bsdf_of(r.bsdf)
-            out = {"quality": r.quality, "seq": r.seq}
-            for v in dict.fromkeys(r.views):
-                if stale(r.client, r.seq):
-                    raise Superseded
-                if v == "polar":
-                    out[v] = run(views.polar, b, ti, pi, g["polar"])
-                elif v == "lobe":
-                    out[v] = run(views.lobe, b, ti, pi, *g["lobe"])
-                elif v == "slice":
-                    out[v] = run(views.half_diff_slice, b, math.radians(r.phi_d), g["slice"])
-                elif v == "albedo":
-                    out[v] = run(views.albedo, b, *g["albedo"])
-                else:
-                    img = run(views.sphere, b, ti, pi, g["sphere"], 1, "point", 0)
-                    out[v] = {"res": g["sphere"], "rgb": base64.b64encode(img.astype("<f4").tobytes()).decode()}
-        except Superseded:
-            raise HTTPException(409, f"superseded: page '{r.client}' sent a newer state than {r.seq}") from None
+        srv.newest.skip_if_stale(r.client, r.seq)
+        b, _ = srv.bsdf_of(r.bsdf)
+        out = {"quality": r.quality, "seq": r.seq}
+        for v in dict.fromkeys(r.views):
+            srv.newest.skip_if_stale(r.client, r.seq)
+            if v == "polar":
+                out[v] = run(views.polar, b, ti, pi, g["polar"])
+            elif v == "lobe":
+                out[v] = run(views.lobe, b, ti, pi, *g["lobe"])
+            elif v == "slice":
+                out[v] = run(views.half_diff_slice, b, math.radians(r.phi_d), g["slice"])
+            elif v == "albedo":
+                out[v] = run(views.albedo, b, *g["albedo"])
+            else:
+                img = run(views.sphere, b, ti, pi, g["sphere"], 1, "point", 0)
+                out[v] = {"res": g["sphere"], "rgb": base64.b64encode(img.astype("<f4").tobytes()).decode()}
         return Response(json.dumps(out, separators=(",", ":")), media_type="application/json")

@@ -10,6 +10,9 @@ has two: heavy work (spheres, albedo, checks, uploads) and quick views
 nothing but CPU. Loading a BSDF happens inside the request's work, so loads
 are bounded too.
 
+`Newest` remembers each page's newest state number, so that a request of an
+older state that still waits for a thread is skipped (the page moved on).
+
 `BsdfCache` keeps loaded BSDFs, least recently used first out, bounded by
 count and by an estimate of their bytes (`cost_of`): a measured BSDF holds
 its file's tables in memory, so 34 distinct blends of two MERL files no
@@ -78,6 +81,37 @@ class Work:
 
         fut.add_done_callback(never_started)
         return await asyncio.wrap_future(fut)
+
+
+class Newest:
+    """The newest state number (`seq`) each page (`client`) sent, for `pages` pages at most
+    (least recently heard from first out). A request without a client is never stale."""
+
+    def __init__(self, pages: int = 256):
+        self.pages = pages
+        self._seq: OrderedDict[str, int] = OrderedDict()
+        self._lock = threading.Lock()
+
+    def see(self, client: str, seq: int) -> None:
+        if not client:
+            return
+        with self._lock:
+            if seq > self._seq.get(client, -1):
+                self._seq[client] = seq
+            self._seq.move_to_end(client)
+            while len(self._seq) > self.pages:
+                self._seq.popitem(last=False)
+
+    def stale(self, client: str, seq: int) -> bool:
+        if not client:
+            return False
+        with self._lock:
+            return self._seq.get(client, -1) > seq
+
+    def skip_if_stale(self, client: str, seq: int) -> None:
+        """409 when the page sent a newer state than `seq`."""
+        if self.stale(client, seq):
+            raise HTTPException(409, f"superseded: page '{client}' sent a newer state than {seq}")
 
 
 def cost_of(resolved: Any) -> int:

@@ -18,7 +18,7 @@ E = html.escape
 
 
 def plan(g):
-    from ..acquire.gallery_page import page as acquisition
+    from .acquisition import page as acquisition
 
     for fn in (brdf, lambert, mirror, refraction, fresnel_page, glossy, microfacet, anisotropy, retro, measured,
                acquisition, bssrdf, all_models):
@@ -121,7 +121,7 @@ def made_files(g) -> dict:
     out = {}
     d = os.path.join(g.out, "data")
     os.makedirs(d, exist_ok=True)
-    if have("merl") and have("roughconductor") and hasattr(getattr(gonio, "measured", None), "write_merl"):
+    if have("merl") and have("roughconductor"):
         path = os.path.join(d, "gallery-copper.binary")
         gonio.measured.write_merl(gonio.load({"type": "roughconductor", "alpha": 0.2, "material": "Cu"}), path)
         out["merl"] = ({"type": "merl", "filename": path}, "a MERL table gonio wrote from roughconductor (Cu, α = 0.2)")
@@ -590,8 +590,6 @@ def glossy(g):
         return fig, "Reciprocity over random direction pairs: " + "; ".join(parts) + "."
 
     def energy():
-        import gonio
-
         bs = pair() + [load({"type": "phong", "diffuse_reflectance": 0.5, "specular_reflectance": 0.7, "exponent": 20.0})]
         labels = ["phong_original", "phong (ρd + ρs = 0.9)", "phong (ρd + ρs = 1.2)"]
         data, rho = {}, {}
@@ -607,13 +605,11 @@ def glossy(g):
             parts.append(f"{E(k)}: max {tot[i]:.3f} at θi = {th[i]:.0f}°"
                          + (" (<b class=fail>creates energy</b>)" if tot[i] > 1.002 else "")
                          + f", while ρ(wo) = ∫ f cos θi dωi peaks at {rho[k]:.3f}")
-        tail = ""
-        if hasattr(gonio, "check"):
-            # the table below quotes gonio.check's energy row: say why its figure is larger than the curve's
-            row = run_check(g, bs[0])["energy"]
-            tail = (f" The curve stops at θ = {max(th):.0f}°; gonio.check (table below) also evaluates θ = 89.9°, where the "
-                    f"original's 1/cos θi grows without bound, and reports {E(row.figure_text)} for phong_original there: the same "
-                    "integral, nearer to grazing.")
+        # the table below quotes gonio.check's energy row: say why its figure is larger than the curve's
+        row = run_check(g, bs[0])["energy"]
+        tail = (f" The curve stops at θ = {max(th):.0f}°; gonio.check (table below) also evaluates θ = 89.9°, where the "
+                f"original's 1/cos θi grows without bound, and reports {E(row.figure_text)} for phong_original there: the same "
+                "integral, nearer to grazing.")
         return fig, ("Energy conservation: ∫ f(ωi, ωo) cos θo dωo, the light scattered for light arriving from θi, by quadrature. "
                      + "; ".join(parts) + ". A model that is not reciprocal can pass one integral and fail the other." + tail)
 

@@ -1,5 +1,5 @@
 // gonio explorer: state (mirrored in the URL), the views, and their updates.
-import { post, cached, getJSON, el, channel, fmt, fmt3, download, csvBlob, svgToPng, canvasesToPng, toast, toSRGB, b64f32 } from './util.js';
+import { post, send, fetchRetry, detailOf, cached, getJSON, el, channel, fmt, fmt3, download, csvBlob, svgToPng, canvasesToPng, toast, toSRGB, b64f32 } from './util.js';
 import { setContext, buildEditor, freshDict, modelByName } from './controls.js';
 import { polarPlot, lineChart, lobe3d, imageToCanvas, toneRGB, gammaTone, diverging } from './plots.js';
 
@@ -8,6 +8,7 @@ const VIEWS = [
   { id: 'polar', title: 'Plane of incidence', hint: 'f(ωi, ωo) in sr⁻¹ for viewers ωo in the plane of the light and the normal (0° = overhead). δ: the share of the arriving energy an ideal mirror reflection or refraction carries (the radiance-mode weight T/η² of a refraction is given beside it, labelled).' },
   { id: 'lobe', title: '3D lobe', hint: 'f for every viewing direction: distance from the centre = value. Drag to rotate, wheel to zoom.' },
   { id: 'sphere', title: 'Lit sphere', hint: 'Each material on a sphere. Drag on a sphere to move the light. Ideal mirrors and glass reflect a point light in one direction only: choose the environment to see them.' },
+  { id: 'object', title: 'Lit object', hint: 'The edited material on a mesh (an OBJ of yours, or the torus knot), rendered by gonio.render (path tracing) and refined while the page is idle. Point light: the light direction above, in the camera\'s frame; environment: the studio or your envmap, seen behind the object too (ideal mirrors and glass show nothing under a point light).' },
   { id: 'albedo', title: 'Albedo', hint: 'Share of the energy arriving from angle θ that leaves reflected or transmitted (energy, not radiance: refraction carries T, not T/η²); the readout gives ± two standard errors of the estimate.' },
   { id: 'slice', title: '(θh, θd) slice', hint: 'f over the half-vector angle θh (across) and the difference angle θd (down), as in MERL data: highlights sit at the left.' },
   { id: 'fresnel', title: 'Fresnel', hint: 'Reflectance of a smooth interface against the angle of incidence.' },
@@ -39,10 +40,13 @@ function defaultState() {
   mats.forEach((m, i) => Object.assign(m, { color: PALETTE[i], visible: true, solo: false }));
   return {
     mats, sel: 0, theta_i: 45, phi_i: 0,
-    views: { polar: true, lobe: true, sphere: true, albedo: true, slice: true, fresnel: true, diff: mats.length > 1, check: false },
+    // the lit object is a path-traced render: off until asked for (its passes share the server's two cores with every view)
+    views: { polar: true, lobe: true, sphere: true, object: false, albedo: true, slice: true, fresnel: true, diff: mats.length > 1, check: false },
     opts: { log: false, cos: false, channel: 'lum', norm: false },
     lobe: { yaw: -35, pitch: 70, zoom: 1 },
     sphere: { mode: 'point', exposure: 1 },
+    object: { mesh: null, mode: 'point', exposure: 1 },
+    envmap: null,  // the environment of the sphere and the object: null = the studio, else a file reference
     slice: { phi_d: 90, tone: 'log', exposure: 0, gamma: 2.2, theta_d: 30 },
     fresnel: { src: 'auto', eta: 1.5, inside: false },
     diff: [0, 1],
@@ -57,7 +61,7 @@ function readHash() {
     s.mats = s.mats.filter((m) => m && m.bsdf && modelByName(m.bsdf.type));
     if (!s.mats.length) return null;
     const d = defaultState();
-    return { ...d, ...s, views: { ...d.views, ...s.views }, opts: { ...d.opts, ...s.opts }, lobe: { ...d.lobe, ...s.lobe }, sphere: { ...d.sphere, ...s.sphere }, slice: { ...d.slice, ...s.slice }, fresnel: { ...d.fresnel, ...s.fresnel } };
+    return { ...d, ...s, views: { ...d.views, ...s.views }, opts: { ...d.opts, ...s.opts }, lobe: { ...d.lobe, ...s.lobe }, sphere: { ...d.sphere, ...s.sphere }, object: { ...d.object, ...s.object }, slice: { ...d.slice, ...s.slice }, fresnel: { ...d.fresnel, ...s.fresnel } };
   } catch (e) {
     console.warn('ignoring a URL state that does not parse', e);
     return null;
@@ -219,14 +223,60 @@ function buildPanels() {
   buildTools();
 }
 
+// The rendered views' files: OBJ meshes and latitude-longitude environment maps, from the data
+// folder or uploaded (the server reads an upload with the core's parsers before it keeps it).
+const SCENE_EXT = { mesh: ['.obj'], envmap: ['.exr', '.hdr', '.png'] };
+const SCENE_DEFAULT = { mesh: 'torus knot (default)', envmap: 'studio (default)' };
+
+/** A menu of the files of `kind` (the default first), an Upload… button, and a status line for a refused upload. */
+function scenePicker(kind, what, get, set) {
+  const sel = el('select', { 'aria-label': what });
+  const input = el('input', { type: 'file', hidden: true, accept: SCENE_EXT[kind].join(','), 'aria-label': `upload ${what}`, 'data-upload': kind });
+  const up = el('button', { type: 'button', title: kind === 'mesh' ? 'upload an OBJ mesh' : 'upload an environment map (latitude-longitude EXR, Radiance HDR or PNG)' }, 'Upload…');
+  const status = el('p', { class: 'error', hidden: true, 'data-status': kind });
+  const fill = () => {
+    const fs = FILES.filter((f) => SCENE_EXT[kind].some((e) => f.name.toLowerCase().endsWith(e)));
+    sel.replaceChildren(el('option', { value: '' }, SCENE_DEFAULT[kind]), ...fs.map((f) => el('option', { value: f.ref }, f.name + (f.ref.startsWith('upload:') ? ' (uploaded)' : ''))));
+    sel.value = get() || '';
+  };
+  sel.addEventListener('change', () => { status.hidden = true; set(sel.value || null); });
+  up.addEventListener('click', () => input.click());
+  input.addEventListener('change', async () => {
+    const f = input.files[0];
+    if (!f) return;
+    up.textContent = 'uploading…'; up.disabled = true;
+    try {
+      const ref = await uploadFile(f, null, null, kind);
+      status.hidden = true;
+      set(ref);
+      panels.sphere.sync(); panels.object.sync();  // every menu lists the new file
+    } catch (e) { status.hidden = false; status.textContent = e.message; }  // the default stays
+    up.textContent = 'Upload…'; up.disabled = false; input.value = '';
+  });
+  return { root: el('span', { class: 'pick' }, `${what} `, sel, ' ', up, input), status, sync: fill };
+}
+
 function buildTools() {
   // sphere: light mode and exposure
-  const mode = el('select', { 'aria-label': 'sphere lighting' }, el('option', { value: 'point' }, 'point light'), el('option', { value: 'env' }, 'environment (studio)'));
-  mode.addEventListener('change', () => { state.sphere.mode = mode.value; changed(); });
+  const mode = el('select', { 'aria-label': 'sphere lighting' }, el('option', { value: 'point' }, 'point light'), el('option', { value: 'env' }, 'environment'));
+  mode.addEventListener('change', () => { state.sphere.mode = mode.value; panels.sphere.sync(); changed(); });
   const expo = el('input', { type: 'range', min: -4, max: 4, step: 0.25, 'aria-label': 'exposure' });
   expo.addEventListener('input', () => { state.sphere.exposure = 2 ** +expo.value; drawSpheres(); writeHash(); });
-  panels.sphere.tools.append(el('label', {}, 'lighting ', mode), el('label', {}, 'exposure ', expo));
-  panels.sphere.sync = () => { mode.value = state.sphere.mode; expo.value = Math.log2(state.sphere.exposure); };
+  const envPick = scenePicker('envmap', 'environment map', () => state.envmap, (ref) => { state.envmap = ref; changed(); });
+  panels.sphere.tools.append(el('label', {}, 'lighting ', mode), envPick.root, el('label', {}, 'exposure ', expo), envPick.status);
+  panels.sphere.sync = () => { mode.value = state.sphere.mode; expo.value = Math.log2(state.sphere.exposure); envPick.sync(); envPick.root.hidden = state.sphere.mode !== 'env'; };
+  // lit object: mesh, lighting, environment, exposure
+  const meshPick = scenePicker('mesh', 'mesh', () => state.object.mesh, (ref) => { state.object.mesh = ref; changed(); });
+  const omode = el('select', { 'aria-label': 'object lighting' }, el('option', { value: 'point' }, 'point light'), el('option', { value: 'env' }, 'environment'));
+  omode.addEventListener('change', () => { state.object.mode = omode.value; panels.object.sync(); changed(); });
+  const oenv = scenePicker('envmap', 'environment map', () => state.envmap, (ref) => { state.envmap = ref; changed(); });
+  const oexpo = el('input', { type: 'range', min: -4, max: 4, step: 0.25, 'aria-label': 'object exposure' });
+  oexpo.addEventListener('input', () => { state.object.exposure = 2 ** +oexpo.value; drawObject(); writeHash(); });
+  panels.object.tools.append(meshPick.root, el('label', {}, 'lighting ', omode), oenv.root, el('label', {}, 'exposure ', oexpo), meshPick.status, oenv.status);
+  panels.object.sync = () => { meshPick.sync(); oenv.sync(); omode.value = state.object.mode; oenv.root.hidden = state.object.mode !== 'env'; oexpo.value = Math.log2(state.object.exposure); };
+  const oc = el('canvas', { width: 320, height: 240, class: 'plot object', title: 'drag to move the light' });
+  panels.object.body.append(el('figure', { class: 'object-fig' }, oc, el('figcaption')));
+  lightDrag(oc, discOf(oc));
   // slice: phi_d
   const pd = el('input', { type: 'range', min: 0, max: 180, step: 1, 'aria-label': 'phi_d' });
   const pdo = el('output');
@@ -356,7 +406,9 @@ async function refine(g) {
   setRefining(true);
   try {
     await update(g, 'full', ctrl.signal);
-    if (g === gen && !ctrl.signal.aborted && state.views.sphere) await UPDATERS.sphereRefine(g, ctrl.signal);
+    if (g === gen && !ctrl.signal.aborted) {
+      await Promise.all([state.views.sphere && UPDATERS.sphereRefine(g, ctrl.signal), state.views.object && UPDATERS.objectRefine(g, ctrl.signal)]);
+    }
   } catch (e) { if (e.name !== 'AbortError') console.error(e); }
   if (refining === ctrl) { refining = null; setRefining(false); }
 }
@@ -383,7 +435,7 @@ function noteErrors(res) {
 // What each view last drew: its answers (by identity) and the options it drew them with.
 const drawn = {};
 function unchanged(v, rs) {
-  const sig = JSON.stringify([state.opts, state.slice, state.sphere.mode, rs.map((r) => [r.e || '', r.m.color, label(r.m)])]);
+  const sig = JSON.stringify([state.opts, state.slice, state.sphere.mode, state.envmap, rs.map((r) => [r.e || '', r.m.color, label(r.m)])]);
   const refs = rs.map((r) => r.d);
   const last = drawn[v];
   drawn[v] = { sig, refs };
@@ -408,10 +460,10 @@ async function fetchStates(g, mats, vs, q, signal) {
       const body = { bsdf: m.bsdf, theta_i: state.theta_i, phi_i: state.phi_i, phi_d: state.slice.phi_d, views: need, quality: q, client: CLIENT, seq: g };
       let d;
       try {
-        const r = await fetch('/api/state', { method: 'POST', headers: { 'Content-Type': 'application/json' }, body: JSON.stringify(body), signal });
+        const r = await fetchRetry('/api/state', { method: 'POST', headers: { 'Content-Type': 'application/json' }, body: JSON.stringify(body), signal });
         d = await r.json().catch(() => ({ detail: r.statusText }));
         if (r.status === 409) return;  // superseded: a newer cycle follows
-        if (!r.ok) throw new Error(Array.isArray(d.detail) ? d.detail.map((e) => `${(e.loc || []).slice(1).join('.')}: ${e.msg}`).join('; ') : String(d.detail));
+        if (!r.ok) throw new Error(detailOf(d));
       } catch (e) {
         if (e.name === 'AbortError') return;
         out.set(m, { e: e.message });
@@ -554,8 +606,13 @@ const UPDATERS = {
         if (g !== gen || signal.aborted) return;
         let d;
         try {
-          d = await post('/api/sphere', { bsdf: m.bsdf, theta_i: env ? 0 : state.theta_i, phi_i: env ? 0 : state.phi_i, mode: state.sphere.mode, res: step.res, spp: step.spp, seed: step.seed }, signal);
-        } catch (e) { if (e.name !== 'AbortError') noteErrors([{ m, e: e.message }]); return; }
+          d = await post('/api/sphere', { bsdf: m.bsdf, theta_i: env ? 0 : state.theta_i, phi_i: env ? 0 : state.phi_i, mode: state.sphere.mode, res: step.res, spp: step.spp, seed: step.seed, envmap: state.envmap }, signal);
+        } catch (e) {
+          if (e.name === 'AbortError') return;
+          if (state.envmap) { const st = panels.sphere.tools.querySelector('[data-status=envmap]'); st.hidden = false; st.textContent = e.message; }
+          else noteErrors([{ m, e: e.message }]);
+          return;
+        }
         if (g !== gen || signal.aborted) return;
         const img = b64f32(d.rgb);
         const S = data.sphere[k];
@@ -563,9 +620,43 @@ const UPDATERS = {
         if (step.acc && S.sum && S.res === d.res) { for (let i = 0; i < img.length; i++) S.sum[i] += img[i]; S.passes++; }
         else { S.sum = img; S.passes = 1; S.res = d.res; }
         drawSphere(figs[k].querySelector('canvas'), S);
-        panels.sphere.readout.textContent = (env ? `environment: ${S.passes * 4} samples per pixel` : 'point light') + (d.engine ? ` · ${d.engine}` : '');
+        panels.sphere.readout.textContent = (env ? `environment${state.envmap ? ' ' + fileName(state.envmap) : ' (studio)'}: ${S.passes * 4} samples per pixel` : 'point light') + (d.engine ? ` · ${d.engine}` : '');
       }
     }));
+  },
+
+  async objectRefine(g, signal) {
+    const m = edited();
+    const cap = panels.object.body.querySelector('figcaption');
+    const mode = state.object.mode;
+    // what the picture depends on: an unchanged one that is complete is not rendered again
+    const key = JSON.stringify([m.bsdf, mode, state.object.mesh, mode === 'env' ? state.envmap : [state.theta_i, state.phi_i]]);
+    if (data.object && data.object.key === key && data.object.passes === OBJECT_PLAN.length) return;
+    const O = data.object = { key, label: label(m), color: m.color, mode, w: 0, h: 0, sum: null, n: 0, passes: 0, spp: 0, engine: '' };
+    if (errors.has(m)) { cap.replaceChildren(el('span', { class: 'error' }, `${label(m)}: ${errors.get(m)}`)); drawObject(); return; }
+    for (const [i, step] of OBJECT_PLAN.entries()) {
+      if (g !== gen || signal.aborted) return;
+      let d;
+      try {
+        d = await send('/api/object', { bsdf: m.bsdf, theta_i: state.theta_i, phi_i: state.phi_i, mode, mesh: state.object.mesh, envmap: state.envmap,
+          width: step.w, height: step.h, spp: step.spp, seed: i, client: CLIENT, seq: g }, signal);
+      } catch (e) {
+        if (e.name === 'AbortError' || e.status === 409) return;  // a newer state follows
+        O.error = e.message;
+        cap.replaceChildren(el('span', { style: `color:${m.color}` }, '● '), label(m), el('br'), el('span', { class: 'error' }, e.message));
+        return;
+      }
+      if (g !== gen || signal.aborted || data.object !== O) return;
+      const img = b64f32(d.rgb);
+      // passes of one size are averaged (n of them); the coarse first image is replaced, not averaged in
+      if (O.sum && O.w === d.width && O.h === d.height) { for (let k = 0; k < img.length; k++) O.sum[k] += img[k]; O.n++; O.spp += d.spp; }
+      else { O.sum = img; O.w = d.width; O.h = d.height; O.n = 1; O.spp = d.spp; }
+      O.passes = i + 1; O.engine = d.engine;
+      drawObject();
+      const mesh = state.object.mesh ? fileName(state.object.mesh) : 'torus knot';
+      const light = mode === 'env' ? `environment ${state.envmap ? fileName(state.envmap) : 'studio'}` : `point light θi ${state.theta_i}°, φi ${state.phi_i}°`;
+      cap.replaceChildren(el('span', { style: `color:${m.color}` }, '● '), `${label(m)} · ${mesh} · ${light} · ${O.spp} spp`);
+    }
   },
 
   albedo(g, all) {
@@ -707,10 +798,6 @@ const UPDATERS = {
 
   async check(g) {
     const m = edited();
-    if (!INFO.features.check) {
-      panels.check.body.replaceChildren(el('p', { class: 'note' }, 'This build of gonio has no gonio.check.'));
-      return;
-    }
     const req = { bsdf: m.bsdf };
     if (!cached('/api/check', req) && !checkNow) {
       const go = el('button', {}, `Run the checks on ${label(m)}`);
@@ -815,6 +902,21 @@ function drawSpheres() {
   data.sphere.forEach((S, k) => box.children[k] && drawSphere(box.children[k].querySelector('canvas'), S));
 }
 
+// The lit object's passes: a coarse first image, then passes accumulated at the full size.
+const OBJECT_PLAN = [{ w: 80, h: 60, spp: 1 }, ...Array.from({ length: 12 }, () => ({ w: 240, h: 180, spp: 2 }))];
+
+function drawObject() {
+  const c = panels.object.body.querySelector('canvas'), O = data.object;
+  const g = c.getContext('2d');
+  if (!O || !O.sum) { g.clearRect(0, 0, c.width, c.height); return; }
+  const k = state.object.exposure / O.n;
+  const off = document.createElement('canvas');
+  imageToCanvas(off, O.w, O.h, (x, y) => { const o = 3 * (y * O.w + x); return [O.sum[o] * k, O.sum[o + 1] * k, O.sum[o + 2] * k]; },
+    (v) => v.map((x) => Math.round(255 * toSRGB(Math.min(1, Math.max(0, x))))));
+  g.imageSmoothingEnabled = true;
+  g.drawImage(off, 0, 0, c.width, c.height);
+}
+
 function sphereReadout(k, e) {
   const S = data.sphere && data.sphere[k];
   if (!S || !S.sum) return;
@@ -879,6 +981,9 @@ function exportCsv(view) {
   } else if (view === 'sphere') {
     rows.push(['material', 'x', 'y', 'r', 'g', 'b']);
     for (const S of d) if (S.sum) for (let y = 0; y < S.res; y++) for (let x = 0; x < S.res; x++) { const o = 3 * (y * S.res + x); if (Number.isFinite(S.sum[o])) rows.push([S.label, x, y, S.sum[o] / S.passes, S.sum[o + 1] / S.passes, S.sum[o + 2] / S.passes]); }
+  } else if (view === 'object') {
+    rows.push(['material', 'x', 'y', 'r', 'g', 'b']);
+    if (d.sum) for (let y = 0; y < d.h; y++) for (let x = 0; x < d.w; x++) { const o = 3 * (y * d.w + x); rows.push([d.label, x, y, d.sum[o] / d.n, d.sum[o + 1] / d.n, d.sum[o + 2] / d.n]); }
   } else if (view === 'check') {
     rows.push(['check', 'verdict', 'figure', 'details']);
     for (const r of d.rows || []) rows.push([r.name, r.verdict, r.figure, r.details]);
@@ -931,10 +1036,12 @@ async function refreshFiles() {
   return f;
 }
 
-async function uploadFile(file, model, param) {
-  const r = await fetch(`/api/upload?name=${encodeURIComponent(file.name)}&model=${encodeURIComponent(model)}&param=${encodeURIComponent(param)}`, { method: 'POST', body: file, headers: { 'Content-Type': 'application/octet-stream' } });
+/** Upload a file: for a model's file parameter (kind 'bsdf'), or a mesh or envmap of the rendered views. */
+async function uploadFile(file, model, param, kind = 'bsdf') {
+  const q = new URLSearchParams({ name: file.name, kind, ...(kind === 'bsdf' ? { model, param } : {}) });
+  const r = await fetchRetry(`/api/upload?${q}`, { method: 'POST', body: file, headers: { 'Content-Type': 'application/octet-stream' } });
   const j = await r.json().catch(() => ({ detail: r.statusText }));
-  if (!r.ok) throw new Error(j.detail);
+  if (!r.ok) throw new Error(detailOf(j));
   await refreshFiles();
   return j.ref;
 }

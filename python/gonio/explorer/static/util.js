@@ -8,7 +8,57 @@ export function cached(url, body) {
   return cache.get(url + ' ' + JSON.stringify(body));
 }
 
-/** POST JSON to the server; identical requests share one answer (an aborted one is not kept). */
+// A 503 ("the server is busy": its work queue is full, Retry-After given) is not an error: the
+// request is sent again after a backoff (Retry-After, else 0.25 s doubling, each wait at most 8 s),
+// for up to RETRY_FOR ms, while the page shows "busy" (#server-busy, body[data-server-busy="1"]).
+const RETRY_FOR = 120000;
+let waiting = 0;  // requests now waiting to be sent again
+
+function showServerBusy(on, text) {
+  waiting += on ? 1 : -1;
+  document.body.dataset.serverBusy = waiting > 0 ? '1' : '0';
+  let b = document.getElementById('server-busy');
+  if (!b) { b = el('div', { id: 'server-busy', role: 'status' }); document.body.append(b); }
+  b.hidden = waiting <= 0;
+  if (on) { b.textContent = text; window.gonioExplorer.retries = (window.gonioExplorer.retries || 0) + 1; }
+}
+
+function sleep(ms, signal) {
+  return new Promise((resolve, reject) => {
+    if (signal && signal.aborted) { reject(new DOMException('aborted', 'AbortError')); return; }
+    const t = setTimeout(resolve, ms);
+    if (signal) signal.addEventListener('abort', () => { clearTimeout(t); reject(new DOMException('aborted', 'AbortError')); }, { once: true });
+  });
+}
+
+/** fetch(url, init), sent again while the server answers 503 (see above); any other answer is returned. */
+export async function fetchRetry(url, init = {}) {
+  const t0 = performance.now();
+  for (let k = 0; ; k++) {
+    const r = await fetch(url, init);
+    if (r.status !== 503 || performance.now() - t0 > RETRY_FOR) return r;
+    const after = parseFloat(r.headers.get('Retry-After'));
+    const ms = Math.min(8000, Number.isFinite(after) && after >= 0 ? Math.max(250, 1000 * after) : 250 * 2 ** k);
+    showServerBusy(true, `the server is busy; trying again in ${(ms / 1000).toFixed(ms < 1000 ? 2 : 0)} s…`);
+    try { await sleep(ms, init.signal); } finally { showServerBusy(false); }
+  }
+}
+
+/** The error text of a failed answer's JSON body (FastAPI's detail: a string or a list of field errors). */
+export function detailOf(j) {
+  const msg = j.detail;
+  return String(Array.isArray(msg) ? msg.map((e) => `${(e.loc || []).slice(1).join('.')}: ${e.msg}`).join('; ') : msg);
+}
+
+/** POST JSON to the server (503s sent again), its answer's JSON; an error carries the answer's `status`. */
+export async function send(url, body, signal) {
+  const r = await fetchRetry(url, { method: 'POST', headers: { 'Content-Type': 'application/json' }, body: JSON.stringify(body), signal });
+  const j = await r.json().catch(() => ({ detail: r.statusText }));
+  if (!r.ok) throw Object.assign(new Error(detailOf(j)), { status: r.status });
+  return j;
+}
+
+/** `send`, with identical requests sharing one answer (an aborted one is not kept). */
 export function post(url, body, signal) {
   const key = url + ' ' + JSON.stringify(body);
   if (cache.has(key)) {
@@ -16,16 +66,7 @@ export function post(url, body, signal) {
     cache.delete(key); cache.set(key, p);  // LRU order
     return p;
   }
-  const p = fetch(url, { method: 'POST', headers: { 'Content-Type': 'application/json' }, body: JSON.stringify(body), signal })
-    .then(async (r) => {
-      const j = await r.json().catch(() => ({ detail: r.statusText }));
-      if (!r.ok) {
-        let msg = j.detail;
-        if (Array.isArray(msg)) msg = msg.map((e) => `${(e.loc || []).slice(1).join('.')}: ${e.msg}`).join('; ');
-        throw new Error(String(msg));
-      }
-      return j;
-    });
+  const p = send(url, body, signal);
   p.catch(() => { if (cache.get(key) === p) cache.delete(key); });  // errors and aborts are not kept
   cache.set(key, p);
   while (cache.size > CACHE_MAX) cache.delete(cache.keys().next().value);

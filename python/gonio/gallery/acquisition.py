@@ -24,9 +24,9 @@ _PLAN = {
 def page(g):
     from .. import _plotbase as pb
     from ..geometry import half_diff
-    from . import acquire, study
-    from . import schedule as schedule_mod
-    from .result import fmt_time
+    from ..acquire import acquire, study
+    from ..acquire import schedule as schedule_mod
+    from ..acquire.result import fmt_time
 
     p = g.page("acquisition", "Measuring a BRDF: the virtual gonio-reflectometer",
                "A gonio-reflectometer moves a light arm and a detector arm over the hemisphere (Stanford, UTIA, Bonn, "

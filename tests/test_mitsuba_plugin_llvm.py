@@ -1,0 +1,93 @@
+"""gonio's Mitsuba plugin in a vectorized variant (llvm_ad_rgb, Debian's libllvm19,
+which `make test` installs): the wavefront path, where Mitsuba hands the plugin
+Dr.Jit arrays of whole wavefronts and gonio reads them in place (Fortran order).
+
+- eval, pdf and sample of gonio's `diffuse` and `roughconductor` through the
+  plugin agree lane by lane with Mitsuba's own plugins of those names, on one
+  wavefront of directions and uniforms;
+- a sphere of a model Mitsuba lacks (ward), rendered by Mitsuba llvm_ad_rgb
+  through the plugin, is the image gonio's renderer makes, within noise.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+
+import numpy as np
+import pytest
+
+import gonio
+from render_common import compare, rgb, to_mitsuba
+from test_mitsuba_plugin import _dirs, _scene
+
+LIBLLVM = ("/usr/lib/x86_64-linux-gnu/libLLVM-19.so", "/usr/lib/llvm-19/lib/libLLVM-19.so", "/usr/lib/x86_64-linux-gnu/libLLVM.so.19.1")
+
+
+@pytest.fixture(scope="module")
+def mi():
+    mi = pytest.importorskip("mitsuba", reason="Mitsuba 3 is not installed (pip install mitsuba)")
+    lib = next((p for p in LIBLLVM if os.path.exists(p)), None)
+    if lib is None:
+        pytest.skip("libLLVM 19 is missing (apt-get install libllvm19; make test does)")
+    os.environ.setdefault("DRJIT_LIBLLVM_PATH", lib)  # read when Dr.Jit starts its LLVM backend
+    if "llvm_ad_rgb" not in mi.variants():
+        pytest.skip("this Mitsuba build has no llvm_ad_rgb variant")
+    try:
+        mi.set_variant("llvm_ad_rgb")
+    except Exception as e:  # pragma: no cover - depends on the machine
+        pytest.skip(f"Mitsuba's llvm_ad_rgb cannot start here: {e}")
+    import gonio.mitsuba
+
+    gonio.mitsuba.register()
+    yield mi
+    mi.set_variant("scalar_rgb")  # what the other Mitsuba tests expect to find
+
+
+def _vec(mi, a):
+    return mi.Vector3f(a[:, 0], a[:, 1], a[:, 2])
+
+
+@pytest.mark.parametrize("d", [{"type": "diffuse", "reflectance": 0.6},
+                               {"type": "roughconductor", "alpha": 0.3, "material": "Au", "distribution": "ggx"}])
+def test_wavefront_agrees_with_mitsubas_own_plugin(mi, d, rng):
+    import gonio.mitsuba as gm
+
+    n = 4096
+    ours = mi.load_dict({"type": "gonio", "model": json.dumps(d)})
+    ref = mi.load_dict(d)
+    ctx = mi.BSDFContext()
+    si = mi.SurfaceInteraction3f()
+    si.wi = _vec(mi, _dirs(rng, n))
+    si.n = mi.Normal3f(0, 0, 1)
+    wo = _vec(mi, _dirs(rng, n))
+    # the plugin's view of a wavefront: the (3, N) array's transpose, read by gonio in place
+    cols = gm._columns(si.wi)
+    assert cols.shape == (n, 3) and cols.flags.f_contiguous
+    f_a, f_b = np.array(ours.eval(ctx, si, wo)), np.array(ref.eval(ctx, si, wo))
+    assert f_a.shape == (3, n) and np.abs(f_b).max() > 0
+    np.testing.assert_allclose(f_a, f_b, rtol=2e-4, atol=1e-6)
+    np.testing.assert_allclose(np.array(ours.pdf(ctx, si, wo)), np.array(ref.pdf(ctx, si, wo)), rtol=2e-4, atol=1e-6)
+    u = rng.random((3, n)).astype(np.float32)
+    s1, s2 = mi.Float(u[0]), mi.Point2f(u[1], u[2])
+    (bs_a, w_a), (bs_b, w_b) = ours.sample(ctx, si, s1, s2), ref.sample(ctx, si, s1, s2)
+    w_a, w_b = np.array(w_a), np.array(w_b)
+    np.testing.assert_allclose(w_a, w_b, rtol=2e-4, atol=1e-6)
+    # Mitsuba fills in a sample below the horizon, with weight 0; gonio none: compare the lanes with weight
+    live = w_b.max(axis=0) > 0
+    assert live.sum() > n // 2
+    np.testing.assert_allclose(np.array(bs_a.wo)[:, live], np.array(bs_b.wo)[:, live], atol=2e-5)
+    np.testing.assert_allclose(np.array(bs_a.pdf)[live], np.array(bs_b.pdf)[live], rtol=2e-4, atol=1e-6)
+    assert np.array_equal(np.array(bs_a.sampled_type)[live], np.array(bs_b.sampled_type)[live])
+
+
+def test_ward_renders_in_mitsuba_llvm_as_in_gonio(mi):
+    model = {"type": "ward", "alpha_u": 0.15, "alpha_v": 0.4, "diffuse_reflectance": rgb(0.3, 0.2, 0.1)["value"]}
+    spp = 16
+    ours = gonio.render(_scene(model, spp), seed=0)
+    ours2 = gonio.render(_scene(model, spp), seed=1)
+    theirs = np.array(mi.render(mi.load_dict(to_mitsuba(_scene({"type": "gonio", "model": json.dumps(model)}, spp))), spp=spp, seed=0))[..., :3]
+    err, noise, rel = compare(ours, theirs, ours2)
+    assert ours.mean() > 0.05
+    assert rel < 0.03, (rel, ours.mean(), theirs.mean())
+    assert err < 1.5 * noise + 1e-3, (err, noise)
