@@ -82,12 +82,25 @@ def _columns(v) -> np.ndarray:
 
 def register(name: str = PLUGIN) -> None:
     """Register the plugin type `name` for the variant set now (`mi.set_variant` first).
-    Registering again (e.g. for another variant) replaces the earlier class."""
+    Registering again (e.g. for another variant) replaces the earlier class.
+
+    In a JIT variant (llvm_*, cuda_*) this also turns off Dr.Jit's symbolic loops and
+    calls (`JitFlag.SymbolicLoops`, `JitFlag.SymbolicCalls`): the plugin hands gonio
+    whole evaluated wavefronts, which a symbolic (recorded, not yet run) loop does not
+    have. Mitsuba then renders in its evaluated (wavefront) mode."""
     import drjit as dr
     import mitsuba as mi
 
     flag_of = {int(lobe): int(getattr(mi.BSDFFlags, f)) for lobe, f in _LOBES.items()}
     scalar = not dr.is_array_v(mi.Float)
+    if not scalar:
+        dr.set_flag(dr.JitFlag.SymbolicLoops, False)
+        dr.set_flag(dr.JitFlag.SymbolicCalls, False)
+
+    def evaluated():
+        if not scalar and dr.flag(dr.JitFlag.SymbolicScope):
+            raise RuntimeError("gonio Mitsuba plugin: called inside a symbolic Dr.Jit loop or call; gonio reads evaluated "
+                               "wavefronts: keep dr.JitFlag.SymbolicLoops and SymbolicCalls off (gonio.mitsuba.register() sets them)")
 
     def lane_flags(lobe: np.ndarray) -> np.ndarray:
         out = np.zeros(lobe.shape, np.uint32)
@@ -121,6 +134,7 @@ def register(name: str = PLUGIN) -> None:
             return ctx.mode == mi.TransportMode.Importance
 
         def sample(self, ctx, si, sample1, sample2, active=True):
+            evaluated()
             wo = _columns(si.wi)
             # u = (sample1, sample2.x, sample2.y), the uniforms Mitsuba's own plugins use in that order
             u = np.stack([np.atleast_1d(np.asarray(x, np.float32)) for x in (sample1, sample2.x, sample2.y)], axis=1)
@@ -135,11 +149,13 @@ def register(name: str = PLUGIN) -> None:
             return bs, dr.select(ok, to_color(s.weight), 0.0)
 
         def eval(self, ctx, si, wo, active=True):
+            evaluated()
             wi = _columns(wo)  # Mitsuba's wo is gonio's wi
             f = self.bsdf.eval(wi, _columns(si.wi), importance=self._importance(ctx)) * np.abs(wi[:, 2:3])
             return dr.select(active, to_color(f), 0.0)
 
         def pdf(self, ctx, si, wo, active=True):
+            evaluated()
             p = self.bsdf.pdf(_columns(wo), _columns(si.wi), importance=self._importance(ctx))
             return dr.select(active, to_float(p), 0.0)
 
