@@ -966,14 +966,15 @@ def test_lit_object_and_envmap_in_the_page(page, tmp_path, scene_uploads):
     page.wait_for_function("(window.gonioExplorer.state.object.mesh || '').startsWith('upload:')", timeout=20000)
     settle(page)
     assert "ball.obj" in page.text_content("#view-object figcaption")
-    # the sphere under an uploaded envmap (the white furnace: ρ·L = 0.125 over the sphere)
-    page.select_option('#view-sphere select[aria-label="sphere lighting"]', "env")
+    # the sphere under an uploaded envmap (the white furnace: ρ·L = 0.125 over the sphere); chosen
+    # before the sphere's lighting is, so that the studio's passes are not waited for
     (tmp_path / "bad.hdr").write_bytes(b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 4 +X 4\n\x01")
     page.set_input_files('#view-sphere input[data-upload=envmap]', str(tmp_path / "bad.hdr"))
     page.wait_for_selector('#view-sphere [data-status=envmap]:not([hidden])', timeout=20000)
     assert "bad.hdr" in page.text_content('#view-sphere [data-status=envmap]') and state_of(page)["envmap"] is None
     page.set_input_files('#view-sphere input[data-upload=envmap]', str(scene_uploads["exr"]))
     page.wait_for_function("(window.gonioExplorer.state.envmap || '').startsWith('upload:')", timeout=20000)
+    page.select_option('#view-sphere select[aria-label="sphere lighting"]', "env")
     settle(page)
     assert "grey.exr" in page.text_content("#view-sphere .readout")
     S = page.evaluate("(() => { const S = window.gonioExplorer.data.sphere[0]; return {res: S.res, v: Array.from(S.sum).map((v) => v / S.passes)}; })()")
