@@ -58,6 +58,11 @@ class FresnelReq(BaseModel):
     n: int = Field(181, ge=3, le=1001)
 
 
+def _file_ref(what: str):
+    """An optional file of the data folder or the uploads, for the rendered views."""
+    return Field(None, max_length=300, pattern=r"^(data|upload):", description=f"{what} ('data:<name>' or 'upload:<id>')")
+
+
 class Superseding(BaseModel):
     """A request the page may supersede: one that waits for a thread is skipped (409) once the page
     (`client`) sent a state with a larger `seq` (/api/state's numbering)."""
@@ -70,17 +75,13 @@ class SphereReq(Incident):
     res: int = Field(96, ge=8, le=256)
     spp: int = Field(4, ge=1, le=64)
     seed: int = Field(0, ge=0, le=2**31)
-    envmap: Optional[str] = Field(None, max_length=300, pattern=r"^(data|upload):",
-                                  description="env mode: a latitude-longitude EXR, HDR or PNG ('data:<name>' or 'upload:<id>') "
-                                              "rendered by gonio.render; none: the procedural studio")
+    envmap: Optional[str] = _file_ref("env mode: a latitude-longitude EXR, HDR or PNG, rendered by gonio.render; none: the procedural studio")
 
 
 class ObjectReq(Incident, Superseding):
-    mesh: Optional[str] = Field(None, max_length=300, pattern=r"^(data|upload):",
-                                description="an OBJ mesh ('data:<name>' or 'upload:<id>'); none: the default torus knot")
+    mesh: Optional[str] = _file_ref("an OBJ mesh; none: the default torus knot")
     mode: Literal["point", "env"] = "point"
-    envmap: Optional[str] = Field(None, max_length=300, pattern=r"^(data|upload):",
-                                  description="env mode: a latitude-longitude EXR, HDR or PNG; none: the studio")
+    envmap: Optional[str] = _file_ref("env mode: a latitude-longitude EXR, HDR or PNG; none: the studio")
     width: int = Field(160, ge=8, le=320)
     height: int = Field(120, ge=8, le=240)
     spp: int = Field(2, ge=1, le=4, description="samples per pixel of this pass (the page averages passes of different seeds)")
@@ -154,22 +155,22 @@ class FresnelOut(BaseModel):
     f0: Optional[Union[float, list[float]]] = None
 
 
-class SphereOut(BaseModel):
-    res: int
+class _Rendered(BaseModel):
+    """An image's lighting, samples and what made it."""
     mode: Literal["point", "env"]
     spp: int
     seed: int
     engine: str
+
+
+class SphereOut(_Rendered):
+    res: int
     rgb: str = Field(description="res × res × 3 float32, little endian, base64; NaN outside the sphere")
 
 
-class ObjectOut(BaseModel):
+class ObjectOut(_Rendered):
     width: int
     height: int
-    mode: Literal["point", "env"]
-    spp: int
-    seed: int
-    engine: str
     rgb: str = Field(description="height × width × 3 float32, little endian, base64, row-major from the top")
 
 
