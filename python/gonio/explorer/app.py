@@ -270,7 +270,7 @@ def _view_routes(app: FastAPI, srv: Server) -> None:
             img = srv.evaluate(lambda: scene.render_object(b.params, mesh, srv.fit_of(mesh), r.mode, math.radians(r.theta_i),
                                                            math.radians(r.phi_i), env, r.width, r.height, r.spp, r.seed))
             return {"width": r.width, "height": r.height, "mode": r.mode, "spp": r.spp, "seed": r.seed,
-                    "engine": f"gonio.render (path tracing, {r.spp} spp per pass)",
+                    "engine": f"gonio.render ({'path tracing' if r.mode == 'env' else 'direct lighting'}, {r.spp} spp per pass)",
                     "rgb": base64.b64encode(img.astype("<f4").tobytes()).decode()}
 
         srv.newest.see(r.client, r.seq)

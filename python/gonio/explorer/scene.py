@@ -119,14 +119,15 @@ def _sensor(kind: str, to_world, width: int, height: int, spp: int, seed: int, *
 def render_object(bsdf: dict, mesh: str, fit: tuple[list[float], float], mode: str, theta_i: float, phi_i: float,
                   envmap: str, width: int, height: int, spp: int, seed: int) -> np.ndarray:
     """The mesh (scaled into the unit sphere by its bounds `fit`) with material `bsdf`, seen by a
-    perspective camera on +z; lit by the distant light from (θi, φi) or by the envmap, which is also
-    the background. (H, W, 3) linear RGB."""
+    perspective camera on +z; lit by the distant light from (θi, φi) (direct lighting with shadows:
+    the light's look, without the speckle of interreflections at a few samples) or by the envmap,
+    also the background (path tracing, `MAX_DEPTH`). (H, W, 3) linear RGB."""
     (cx, cy, cz), r = fit
     k = 1.0 / r
     to_world = [[k, 0, 0, -k * cx], [0, k, 0, -k * cy], [0, 0, k, -k * cz], [0, 0, 0, 1]]
     scene = {
         "type": "scene",
-        "integrator": {"type": "path", "max_depth": MAX_DEPTH},
+        "integrator": {"type": "path", "max_depth": MAX_DEPTH} if mode == "env" else {"type": "direct"},
         "sensor": _sensor("perspective", look_at([0, 0, DISTANCE], [0, 0, 0], [0, 1, 0]), width, height, spp, seed,
                           fov=FOV, fov_axis="y"),
         "object": {"type": "obj", "filename": mesh, "to_world": to_world, "bsdf": bsdf},
