@@ -68,12 +68,8 @@ class Server:
         self.checks: dict[str, Any] = {}  # reports of gonio.check by cache key (small: kept 4 × cache_size)
         self.checks_lock = threading.Lock()
         self.newest = Newest()
-        # the rendered views' defaults, written once: the torus knot and the studio as an envmap
-        assets = Path(tempfile.mkdtemp(prefix="gonio-explore-assets-"))
-        weakref.finalize(self, shutil.rmtree, str(assets), True)
-        self.default_mesh, self.studio = assets / "torus_knot.obj", assets / "studio.exr"
-        self.default_mesh.write_text(scene.torus_knot())
-        scene.studio_envmap(self.studio)
+        self._assets: tuple[Path, Path] | None = None  # (torus knot, studio envmap): written on first use
+        self._assets_lock = threading.Lock()
         # (centre, radius) of a mesh by (path, size, mtime), once the core has read it (a file of the
         # data folder was never checked): framing costs one pass over its lines per version of the file
         self._bounds = functools.lru_cache(maxsize=64)(lambda path, size, mtime: (scene.check_mesh(path), scene.bounds(path))[1])
@@ -96,12 +92,24 @@ class Server:
             self.cache.put(key, b, cost_of(resolved))
         return b, key
 
-    def scene_file(self, ref: str | None, default: Path, where: str) -> str:
-        """The path of a mesh or envmap reference ('data:…', 'upload:…'), or the default's; 403 names it."""
+    def assets(self) -> tuple[Path, Path]:
+        """The rendered views' defaults, written once, when first rendered: the torus knot (OBJ) and the studio (EXR)."""
+        with self._assets_lock:
+            if self._assets is None:
+                folder = Path(tempfile.mkdtemp(prefix="gonio-explore-assets-"))
+                weakref.finalize(self, shutil.rmtree, str(folder), True)
+                mesh, studio = folder / "torus_knot.obj", folder / "studio.exr"
+                mesh.write_text(scene.torus_knot())
+                scene.studio_envmap(studio)
+                self._assets = (mesh, studio)
+            return self._assets
+
+    def scene_file(self, ref: str | None, kind: str) -> str:
+        """The path of a mesh or envmap reference ('data:…', 'upload:…'), or of the default; 403 names it."""
         if ref is None:
-            return str(default)
+            return str(self.assets()[0 if kind == "mesh" else 1])
         try:
-            return self.files.resolve_ref(ref, where)
+            return self.files.resolve_ref(ref, kind)
         except Forbidden as e:
             raise HTTPException(403, self.files.public(str(e))) from None
 
@@ -249,7 +257,7 @@ def _view_routes(app: FastAPI, srv: Server) -> None:
                 img = srv.evaluate(views.sphere_rendered, b.params, math.radians(r.theta_i), math.radians(r.phi_i), r.res, spp, r.seed)
             elif r.envmap is not None:
                 engine, spp = "gonio.render (path tracing, your environment map)", r.spp
-                env = srv.scene_file(r.envmap, srv.studio, "envmap")  # never the studio here: the studio sphere is evaluated per pixel
+                env = srv.scene_file(r.envmap, "envmap")
                 img = srv.evaluate(scene.render_sphere_env, b.params, env, r.res, spp, r.seed)
             else:
                 engine, spp = "BSDF evaluation per pixel", r.spp
@@ -265,8 +273,8 @@ def _view_routes(app: FastAPI, srv: Server) -> None:
         def draw():
             srv.newest.skip_if_stale(r.client, r.seq)
             b, _ = srv.bsdf_of(r.bsdf)
-            mesh = srv.scene_file(r.mesh, srv.default_mesh, "mesh")
-            env = srv.scene_file(r.envmap, srv.studio, "envmap")
+            mesh = srv.scene_file(r.mesh, "mesh")
+            env = srv.scene_file(r.envmap, "envmap") if r.mode == "env" else None
             img = srv.evaluate(lambda: scene.render_object(b.params, mesh, srv.fit_of(mesh), r.mode, math.radians(r.theta_i),
                                                            math.radians(r.phi_i), env, r.width, r.height, r.spp, r.seed))
             return {"width": r.width, "height": r.height, "mode": r.mode, "spp": r.spp, "seed": r.seed,

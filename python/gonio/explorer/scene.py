@@ -103,7 +103,7 @@ def check_envmap(path: str) -> None:
     gonio.render(_tiny({"type": "sphere"}, {"type": "envmap", "filename": path}))
 
 
-def _light(mode: str, theta_i: float, phi_i: float, envmap: str) -> dict:
+def _light(mode: str, theta_i: float, phi_i: float, envmap: str | None) -> dict:
     if mode == "env":
         return {"type": "envmap", "filename": envmap}
     # a distant light of irradiance π from (θi, φi) of the camera's frame (Mitsuba's direction: the way light travels)
@@ -117,7 +117,7 @@ def _sensor(kind: str, to_world, width: int, height: int, spp: int, seed: int, *
 
 
 def render_object(bsdf: dict, mesh: str, fit: tuple[list[float], float], mode: str, theta_i: float, phi_i: float,
-                  envmap: str, width: int, height: int, spp: int, seed: int) -> np.ndarray:
+                  envmap: str | None, width: int, height: int, spp: int, seed: int) -> np.ndarray:
     """The mesh (scaled into the unit sphere by its bounds `fit`) with material `bsdf`, seen by a
     perspective camera on +z; lit by the distant light from (θi, φi) (direct lighting with shadows:
     the light's look, without the speckle of interreflections at a few samples) or by the envmap,
