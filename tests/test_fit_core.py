@@ -115,7 +115,7 @@ def test_analytic_jacobian_matches_finite_differences(model, lobes, metric_name,
     frees, _ = F.parameters(model, free=free, isotropic=True)
     space = F._Space(model, frees, {"distribution": "ggx"} if model == "roughconductor" else {}, lobes)
     decls = gonio.model(model)["params"]
-    prob = F._Problem(space, gonio.load, fs, metric_name, decls, analytic=True)
+    prob = F._Problem(space, gonio.load, fs, metric_name, decls, analytic=True, blend_registered=True)
     assert prob.analytic is not None
     z = np.random.default_rng(1).uniform(0.2, 0.8, space.n)
     ja = prob.jac(z)

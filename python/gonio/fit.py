@@ -32,9 +32,9 @@ coated materials. Results are Mitsuba dictionaries {"type": "blendbsdf", ...};
 the sums are evaluated by the fitter, so it works whether or not `blendbsdf`
 is registered.
 
-Optimization: `scipy.optimize.least_squares` (trust-region reflective,
-bounded) from several starts (declared defaults, the Lambert-only fit,
-quasi-random points of the box), plus the penalty rows λ·max(0, ρ(θo) − 1)
+Optimization: a bounded Levenberg-Marquardt (`_LM`) from several starts
+(declared defaults, the Lambert-only fit, quasi-random points of the box;
+each distribution), each a few steps, the best then to convergence; plus the penalty rows λ·max(0, ρ(θo) − 1)
 on the fit's directional albedo. The Jacobian is analytic where the model
 has a dual-number form in Rust (`gonio._core.fit_forms()`: cook_torrance,
 ward, roughconductor), by forward differences elsewhere.
@@ -602,17 +602,27 @@ class _Albedo:
         self.u = np.ascontiguousarray(np.random.default_rng(seed).random((len(thetas) * n, 3)), dtype=np.float32)
         self.n = n
 
+    def sampled(self, b):
+        """(sample record, pdf, valid, weight (n, 3)) of `b`'s sampler on the fixed uniforms."""
+        s = b.sample(self.wo, self.u)
+        pdf = np.asarray(s.pdf, dtype=np.float64)
+        ok = (np.asarray(s.lobe) != 0) & (pdf > 0)
+        w = np.where(ok[:, None], np.nan_to_num(np.asarray(s.weight, dtype=np.float64), nan=0.0, posinf=1e3), 0.0)
+        return s, pdf, ok, w
+
+    def channels(self, w) -> np.ndarray:
+        """The albedo (θo, RGB) of sample weights `w`."""
+        return w.reshape(len(self.thetas), self.n, 3).mean(1)
+
     def __call__(self, b) -> np.ndarray:
         """Max over RGB of the albedo at each θo (a BSDF without `sample`, e.g. a
         Python model: the cosine-weighted estimate π·E[f] instead)."""
         try:
-            s = b.sample(self.wo, self.u)
-            w = np.where((np.asarray(s.lobe) != 0)[:, None], np.asarray(s.weight, dtype=np.float64), 0.0)
+            w = self.sampled(b)[3]
         except AttributeError:
             wi = _metric._cosine(self.u[:, 1].astype(np.float64), self.u[:, 2].astype(np.float64)).astype(np.float32)
-            w = np.pi * np.asarray(b.eval(wi, self.wo), dtype=np.float64)
-        w = np.nan_to_num(w, nan=0.0, posinf=1e3)
-        return w.reshape(len(self.thetas), self.n, 3).mean(1).max(1)
+            w = np.nan_to_num(np.pi * np.asarray(b.eval(wi, self.wo), dtype=np.float64), nan=0.0, posinf=1e3)
+        return self.channels(w).max(1)
 
 
 def _physical_rows(b, plausible_model: bool) -> tuple[list, list, float, float]:
@@ -793,21 +803,24 @@ def fit(target, model="roughconductor", metric: str = "rms", lobes: int | None =
         raise ValueError(f"{name}: no free parameters to fit (all fixed?)")
     lam_rho = _fit_lambert(fitset, metric)
     lam_err = errors(_lambert_eval(fitset.wi, fitset.wo, lam_rho), fitset.target, fitset.cos_i, fitset.weight)
-    plausible = bool(next((m.get("plausible", True) for m in _bsdf.models() if m["name"] == name), True))
+    registered = {m["name"]: m for m in _bsdf.models()}
+    plausible = bool(registered.get(name, {}).get("plausible", True))
+    blend = "blendbsdf" in registered
     dists = _distributions(decls, fixed)
-    best = None
+    coarse_set = fitset.subset(slice(None, None, COARSE_STRIDE))
+    runs = []
     for dist in dists:
         fx = dict(fixed, distribution=dist) if dist is not None else fixed
         space = _Space(name, frees, fx, lobes)
-        prob = _Problem(space, build, fitset, metric, decls, analytic)
-        r = prob.solve(_starts(space, frees, lam_rho, starts, seed), max_nfev, progress, tname)
-        if best is None or r[0].cost < best[0].cost:
-            best = r + (space, prob, dist)
-    opt, nfev, nstarts, space, prob, dist = best
+        prob = _Problem(space, build, fitset, metric, decls, analytic, blend)
+        coarse = _Problem(space, build, coarse_set, metric, decls, analytic, blend, albedo_samples=256)
+        runs += [(space, prob, coarse, dist, x0) for x0 in _starts(space, frees, lam_rho, starts, seed)]
+    opt, nfev, space, prob, dist = _solve(runs, max_nfev, progress, tname)
+    nstarts = len(runs)
     res = FitResult(target=tname, model=name, metric=metric, lobes=lobes, params=space.result_dict(opt.x),
                     error=errors(prob.predict(opt.x), fitset.target, fitset.cos_i, fitset.weight),
                     lambert_error=lam_err, lambert_params={"type": "diffuse", "reflectance": [float(x) for x in lam_rho]},
-                    time=0.0, nfev=int(nfev), starts=nstarts, success=bool(opt.status > 0), message=str(opt.message),
+                    time=0.0, nfev=int(nfev), starts=nstarts, success=opt.status > 0, message=str(opt.message),
                     samples=fitset.n, free=[f.name for f in frees], not_fitted=not_fitted, distribution=dist,
                     jacobian="analytic" if prob.analytic is not None else "finite differences", target_notes=notes,
                     _target_obj=tb,
@@ -827,6 +840,60 @@ def _distributions(decls: list, fixed: Mapping) -> list:
     if d is None or "distribution" in fixed:
         return [None]
     return ["beckmann", "ggx"]
+
+
+#: Steps (residual evaluations) every start takes, on every `COARSE_STRIDE`-th fitting pair, before the best goes on alone.
+COARSE_NFEV = 12
+COARSE_STRIDE = 4
+
+
+def _solve(runs, max_nfev: int, progress, tname):
+    """Every (space, problem, coarse problem, distribution, start) takes
+    `COARSE_NFEV` steps of `_LM` on the coarse problem (a quarter of the pairs,
+    a coarser albedo penalty); the one with the lowest cost then goes on to
+    convergence on the whole problem (at most `max_nfev` evaluations).
+    Returns (its _LM, evaluations of all, space, problem, distribution)."""
+    import sys
+    show = progress if progress is not None else bool(getattr(sys.stderr, "isatty", lambda: False)())
+    bar = None
+    if show:
+        from tqdm.auto import tqdm
+        bar = tqdm(total=len(runs) + 1, desc=f"{runs[0][0].name} → {Path(tname).name}", unit="start", leave=False)
+    with _one_blas_thread():
+        lms = []
+        for space, prob, coarse, dist, x0 in runs:
+            lms.append((_LM(coarse, x0).run(min(COARSE_NFEV, max_nfev)), space, prob, dist))
+            if bar is not None:
+                bar.update(1)
+        # the best start of each distribution goes on (a few coarse steps do not tell Beckmann from GGX)
+        finals = []
+        for d in dict.fromkeys(t[3] for t in lms):
+            best, space, prob, dist = min((t for t in lms if t[3] == d), key=lambda t: t[0].cost)
+            finals.append((_LM(prob, best.x).run(max_nfev), space, prob, dist))
+        lm, space, prob, dist = min(finals, key=lambda t: t[0].cost)
+    if bar is not None:
+        bar.update(1)
+        bar.close()
+    return lm, sum(t[0].nfev for t in lms + finals), space, prob, dist
+
+
+class _one_blas_thread:
+    """Hold BLAS to one thread during the optimization: the small products of
+    the normal equations only lose time to OpenBLAS's threads (most of all on
+    a busy machine). A no-op without threadpoolctl."""
+
+    def __enter__(self):
+        try:
+            from threadpoolctl import threadpool_limits
+            self._c = threadpool_limits(1, user_api="blas")
+        except Exception:
+            self._c = None
+        return self
+
+    def __exit__(self, *exc):
+        if self._c is not None:
+            self._c.unregister()
+        return False
 
 
 def _validate(res: FitResult, tb, n: int, seed: int, plausible: bool):
@@ -851,16 +918,31 @@ class _Problem:
     λ·max(0, ρ(θo) − 1) at `PENALTY_THETA`; its Jacobian analytic (Rust dual
     numbers) where the model has a form, else forward differences."""
 
-    def __init__(self, space: _Space, build, fs: _metric.ValidationSet, metric: str, decls: list, analytic: bool):
+    def __init__(self, space: _Space, build, fs: _metric.ValidationSet, metric: str, decls: list, analytic: bool,
+                 blend_registered: bool, albedo_samples: int = 1024):
         self.space, self.build, self.fs, self.metric = space, build, fs, metric
         self.sw = np.sqrt(fs.weight)[:, None] / math.sqrt(fs.target.size)
         self.analytic = _Analytic.get(space.name, space, decls) if analytic and build is _bsdf.load else None
-        self.albedo = _Albedo()
+        self.albedo = _Albedo(n=albedo_samples)
         self.cache: dict = {}
+        self._bsdf: tuple = (None, None)
+        self._albedo_samples: tuple = (None, None)
+        self._blend_registered = blend_registered
         self._n_residuals: int | None = None
 
     def bsdf(self, z):
+        key = z.tobytes()
+        if self._bsdf[0] == key:
+            return self._bsdf[1]
         sp = self.space
+        if self.build is _bsdf.load and (sp.lobes == 1 or self._blend_registered):
+            # one Rust BSDF: its eval and sample are single calls
+            try:
+                b = _bsdf.load(sp.result_dict(z))
+            except (ValueError, TypeError) as e:
+                raise ValueError(f"{sp.name}: cannot evaluate {sp.model_dict(z)}: {e}") from None
+            self._bsdf = (key, b)
+            return b
         _, w, rho = sp.split(z)
         lobes = []
         for md, _, _ in sp.lobe_dicts(z):
@@ -871,6 +953,7 @@ class _Problem:
         b = lobes[0] if sp.lobes < 3 else Blend(lobes[0], lobes[1], sp.coat_weight(z))
         if sp.lobes >= 2:
             b = Blend(b, _bsdf.load({"type": "diffuse", "reflectance": [float(x) for x in rho]}), w)
+        self._bsdf = (key, b)
         return b
 
     def predict(self, z):
@@ -882,8 +965,17 @@ class _Problem:
                                             nan=0.0, posinf=1e6)
         return self.cache[key]
 
+    def albedo_samples(self, z):
+        """`_Albedo.sampled` of the fit at z, kept for the Jacobian at the same point."""
+        key = z.tobytes()
+        if self._albedo_samples[0] != key:
+            self._albedo_samples = (key, self.albedo.sampled(self.bsdf(z)))
+        return self._albedo_samples[1]
+
     def penalty(self, z):
-        return _PENALTY_WEIGHT * np.maximum(0.0, self.albedo(self.bsdf(z)) - _PENALTY_CEILING)
+        b = self.bsdf(z)
+        a = self.albedo.channels(self.albedo_samples(z)[3]).max(1) if hasattr(b, "sample") else self.albedo(b)
+        return _PENALTY_WEIGHT * np.maximum(0.0, a - _PENALTY_CEILING)
 
     def fun(self, z):
         try:
@@ -939,12 +1031,8 @@ class _Problem:
         fit's own samples at z (E_pdf[∂f/∂z · cos θi / pdf]), for the channel that sets ρ."""
         al, sp = self.albedo, self.space
         Jp = np.zeros((len(al.thetas), sp.n))
-        b = self.bsdf(z)
-        s = b.sample(al.wo, al.u)
-        pdf = np.asarray(s.pdf, dtype=np.float64)
-        ok = (np.asarray(s.lobe) != 0) & (pdf > 0)
-        w = np.where(ok[:, None], np.nan_to_num(np.asarray(s.weight, dtype=np.float64), nan=0.0, posinf=1e3), 0.0)
-        a = w.reshape(len(al.thetas), al.n, 3).mean(1)
+        s, pdf, ok, w = self.albedo_samples(z)
+        a = al.channels(w)
         active = a.max(1) > _PENALTY_CEILING
         if not active.any():
             return Jp
@@ -956,27 +1044,89 @@ class _Problem:
             Jp[k] = _PENALTY_WEIGHT * g[k, int(np.argmax(a[k]))]
         return Jp
 
-    def solve(self, x0s, max_nfev, progress, tname):
-        from scipy.optimize import least_squares
-        import sys
-        show = progress if progress is not None else bool(getattr(sys.stderr, "isatty", lambda: False)())
-        bar = None
-        if show:
-            from tqdm.auto import tqdm
-            bar = tqdm(x0s, desc=f"{self.space.name} → {Path(tname).name}", unit="start", leave=False)
-        best, nfev = None, 0
-        with _one_blas_thread():
-            for x0 in (bar if bar is not None else x0s):
-                r = least_squares(self.fun, x0, jac=self.jac, bounds=(0.0, 1.0), method="trf", x_scale="jac",
-                                  max_nfev=max_nfev, ftol=1e-6, xtol=1e-6, gtol=1e-8)
-                nfev += r.nfev
-                if best is None or r.cost < best.cost:
-                    best = r
-                if bar is not None:
-                    bar.set_postfix(error=f"{math.sqrt(2 * best.cost):.4g}")
-        if bar is not None:
-            bar.close()
-        return best, nfev, len(x0s)
+
+
+class _LM:
+    """Levenberg-Marquardt on the box [0, 1]^n (Moré 1978's scaled form,
+    Nielsen 1999's damping update), resumable, so that many starts can take a
+    few steps each and only the best goes on. Each step solves the n × n
+    normal equations (JᵀJ + λ diag JᵀJ) s = −Jᵀr on the variables not held
+    at a bound by the gradient, and clips the step to the box; a step is kept
+    if it lowers the cost. It stops where the undamped model predicts a
+    decrease below FTOL of the cost (not on one small step: a heavily damped
+    step is small far from a minimum too). The n × n system makes a step cost one residual
+    and (after a kept step) one Jacobian, where a trust-region solver's SVD
+    of the whole (residuals × n) Jacobian costs more than both."""
+
+    FTOL, XTOL, GTOL = 1e-6, 1e-6, 1e-10
+
+    def __init__(self, prob: "_Problem", x0):
+        self.prob = prob
+        self.x = np.clip(np.asarray(x0, dtype=float), 0.0, 1.0)
+        self.r = prob.fun(self.x)
+        self.cost = 0.5 * float(self.r @ self.r)
+        self.nfev, self.lam, self.nu = 1, None, 2.0
+        self.A = self.g = None
+        self.fresh = True
+        self.status, self.message = 0, "iteration budget used up"
+
+    @property
+    def done(self) -> bool:
+        return self.status != 0
+
+    def run(self, max_nfev: int) -> "_LM":
+        """Steps until converged or `max_nfev` residual evaluations in all."""
+        while not self.done and self.nfev < max_nfev:
+            if self.A is None:
+                J = self.prob.jac(self.x)
+                self.A, self.g = J.T @ J, J.T @ self.r
+                if self.lam is None:
+                    self.lam = 1.0     # damped first steps: a Gauss-Newton step from a poor start jumps to another basin
+            d = np.maximum(np.diag(self.A), 1e-12 * max(float(np.max(np.diag(self.A))), 1e-300))
+            held = ((self.x <= 0.0) & (self.g > 0)) | ((self.x >= 1.0) & (self.g < 0))
+            free = ~held
+            if not free.any() or float(np.max(np.abs(self.g[free]) / np.sqrt(d[free]))) <= self.GTOL * max(self.cost, 1e-300) ** 0.5:
+                self.status, self.message = 1, "the gradient vanishes (a local minimum)"
+                break
+            if self.fresh:
+                # The undamped (Gauss-Newton) model's decrease, ½ gᵀA⁻¹g: below ftol, no step can gain more.
+                self.fresh = False
+                Af = self.A[np.ix_(free, free)] + 1e-12 * np.diag(d[free])
+                try:
+                    gain = 0.5 * float(self.g[free] @ np.linalg.solve(Af, self.g[free]))
+                except np.linalg.LinAlgError:
+                    gain = np.inf
+                if gain <= self.FTOL * self.cost:
+                    self.status, self.message = 3, "the predicted decrease is below ftol"
+                    break
+            M = self.A[np.ix_(free, free)] + self.lam * np.diag(d[free])
+            try:
+                step = np.zeros_like(self.x)
+                step[free] = np.linalg.solve(M, -self.g[free])
+            except np.linalg.LinAlgError:
+                self.lam *= self.nu
+                self.nu *= 2.0
+                continue
+            xn = np.clip(self.x + step, 0.0, 1.0)
+            s = xn - self.x
+            if float(np.linalg.norm(s)) <= self.XTOL * (self.XTOL + float(np.linalg.norm(self.x))):
+                self.status, self.message = 2, "the step is below xtol"
+                break
+            rn = self.prob.fun(xn)
+            self.nfev += 1
+            cn = 0.5 * float(rn @ rn)
+            pred = -(float(self.g @ s) + 0.5 * float(s @ self.A @ s))
+            if cn < self.cost:
+                rho = (self.cost - cn) / pred if pred > 0 else 0.0
+                self.x, self.r, self.cost, self.A, self.fresh = xn, rn, cn, None, True
+                self.lam *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3) if rho > 0 else 1.0
+                self.nu = 2.0
+            else:
+                self.lam *= self.nu
+                self.nu *= 2.0
+                if self.lam > 1e16:
+                    self.status, self.message = 4, "no step lowers the cost"
+        return self
 
 
 def _fd_jac(fun, z, step: float = 1e-4):
@@ -1036,25 +1186,6 @@ def _pool():
         import concurrent.futures as cf
         _POOL = cf.ThreadPoolExecutor(max_workers=n, thread_name_prefix="gonio-fit")
     return _POOL
-
-
-class _one_blas_thread:
-    """Hold BLAS to one thread during the optimization: the SVDs of the small
-    trust-region problems only lose time to OpenBLAS's threads (most of all on
-    a busy machine). A no-op without threadpoolctl."""
-
-    def __enter__(self):
-        try:
-            from threadpoolctl import threadpool_limits
-            self._c = threadpool_limits(1, user_api="blas")
-        except Exception:
-            self._c = None
-        return self
-
-    def __exit__(self, *exc):
-        if self._c is not None:
-            self._c.unregister()
-        return False
 
 
 def _sensitive(frees, name, fixed, build, wi, wo, reflection_only=True):

@@ -107,6 +107,12 @@ class ValidationSet:
     def cos_i(self) -> np.ndarray:
         return self.wi[:, 2].astype(np.float64)
 
+    def subset(self, index) -> "ValidationSet":
+        """The pairs at `index` (a slice or index array), with their weights and target values."""
+        c = np.ascontiguousarray
+        return ValidationSet(c(self.wi[index]), c(self.wo[index]), c(self.weight[index]), c(self.target[index]),
+                             self.max_angle_deg, self.seed)
+
     def values(self, model) -> np.ndarray:
         """`model`'s f on the set's pairs, (n, 3) float64."""
         return _eval(model, self.wi, self.wo)
