@@ -37,7 +37,7 @@ Optimization: a bounded Levenberg-Marquardt (`_LM`) from several starts
 each distribution), each a few steps, the best then to convergence; plus the penalty rows λ·max(0, ρ(θo) − 1)
 on the fit's directional albedo. The Jacobian is analytic where the model
 has a dual-number form in Rust (`gonio._core.fit_forms()`: cook_torrance,
-ward, roughconductor), by forward differences elsewhere.
+ward, roughconductor, principled), by forward differences elsewhere.
 """
 
 from __future__ import annotations
@@ -57,7 +57,7 @@ from . import metric as _metric
 
 METRICS = ("rms", "log", "cbrt")
 #: The analytic families Ngan et al. 2005 compared (and their Mitsuba relatives), where registered.
-# (roughplastic is left out: each load precomputes its Fresnel tables, ~0.6 s, too slow for a fit.)
+# (roughplastic fits at normal speed, its tables interpolated, but by finite differences: not a default.)
 BUILTIN_FITS = ("ward", "blinn_phong", "phong", "lafortune", "ashikhmin_shirley", "cook_torrance", "roughconductor",
                 "principled")
 
@@ -109,7 +109,9 @@ _SAMPLING_ONLY = ("sampling_rate", "sample_visible")
 _ANISOTROPY = ("anisotropic", "anisotropy")
 #: A conductor's complex IOR (free unless a `material` is fixed) and a dielectric's (free unless fixed).
 _CONDUCTOR = ("eta", "k")
-_IOR_BOUNDS = (1.0, 3.0)
+#: A relative IOR below 1.05 reflects under 0.06 % at normal incidence (real coatings: 1.3–1.8); 1.05–3 is also
+#: where roughplastic's interface tables are interpolated instead of integrated (bsdf/roughplastic_tables.rs).
+_IOR_BOUNDS = (1.05, 3.0)
 
 
 def _bounds(p: dict) -> tuple[float, float]:
@@ -880,7 +882,7 @@ def _solve(runs, max_nfev: int, progress, tname):
 class _one_blas_thread:
     """Hold BLAS to one thread during the optimization: the small products of
     the normal equations only lose time to OpenBLAS's threads (most of all on
-    a busy machine). A no-op without threadpoolctl."""
+    a busy machine: a thread waiting on a descheduled one). A no-op without threadpoolctl."""
 
     def __enter__(self):
         try:

@@ -27,6 +27,8 @@ pub enum Form {
     Ward,
     /// `roughconductor` with the separable Smith G (`height_correlated` false), Beckmann or GGX.
     RoughConductor(Distribution),
+    /// `principled` in reflection (isotropic, no `spec_trans`), Mitsuba 3's formulas as `principled_lanes.rs`.
+    Principled,
 }
 
 pub const FORMS: &[(&str, &str, Form)] = &[
@@ -35,6 +37,7 @@ pub const FORMS: &[(&str, &str, Form)] = &[
     ("ward", "", Form::Ward),
     ("roughconductor", "beckmann", Form::RoughConductor(Distribution::Beckmann)),
     ("roughconductor", "ggx", Form::RoughConductor(Distribution::Ggx)),
+    ("principled", "", Form::Principled),
 ];
 
 impl Form {
@@ -56,6 +59,18 @@ impl Form {
             }
             Form::Ward => &[("diffuse_reflectance", 3), ("specular_reflectance", 3), ("alpha_u", 1), ("alpha_v", 1)],
             Form::RoughConductor(_) => &[("specular_reflectance", 3), ("alpha_u", 1), ("alpha_v", 1), ("eta", 3), ("k", 3)],
+            Form::Principled => &[
+                ("base_color", 3),
+                ("roughness", 1),
+                ("metallic", 1),
+                ("specular", 1),
+                ("spec_tint", 1),
+                ("sheen", 1),
+                ("sheen_tint", 1),
+                ("flatness", 1),
+                ("clearcoat", 1),
+                ("clearcoat_gloss", 1),
+            ],
         }
     }
 
@@ -73,6 +88,9 @@ impl Form {
         if let Form::RoughConductor(dist) = self {
             return rough_conductor(dist, t, wi, wo);
         }
+        if self == Form::Principled {
+            return principled(t, wi, wo);
+        }
         let kd = [t[0], t[1], t[2]];
         let ks = [t[3], t[4], t[5]];
         let g = match self {
@@ -87,7 +105,7 @@ impl Form {
                 wo,
             ),
             Form::Ward => ward::glossy_real(ks, t[6], t[7], wi, wo),
-            Form::RoughConductor(_) => unreachable!("handled above"),
+            Form::RoughConductor(_) | Form::Principled => unreachable!("handled above"),
         };
         [0, 1, 2].map(|j| kd[j] * FRAC_1_PI + g[j])
     }
@@ -108,6 +126,79 @@ fn rough_conductor<R: Real>(dist: Distribution, t: &[R], wi: Vec3, wo: Vec3) -> 
     let f = [0, 1, 2].map(|j| fresnel::conductor(c, t[5 + j], t[8 + j]) * t[j] * s);
     let zero = d.value() == 0.0;
     f.map(|x| R::select(zero, R::c(0.0), x))
+}
+
+/// (1 − cos)⁵ clamped, Schlick's weight.
+#[inline(always)]
+fn schlick_weight<R: Real>(c: R) -> R {
+    let m = (R::c(1.0) - c).clamp(0.0, 1.0);
+    let m2 = m * m;
+    m2 * m2 * m
+}
+
+/// principled's f for wi, wo above the surface (Burley 2012; Mitsuba 3's
+/// `principled.cpp` as `principled_lanes::eval_mi`, whose argument order is
+/// ours swapped): GGX specular with a dielectric/tint/metal Fresnel, clearcoat
+/// (GTR1, Schlick F0 0.04, separable Smith-GGX at α = 0.25), diffuse with
+/// retro-reflection and flatness, sheen. θ = [base_color (3), roughness,
+/// metallic, specular, spec_tint, sheen, sheen_tint, flatness, clearcoat,
+/// clearcoat_gloss]; a lobe whose parameter is 0 adds 0, as Mitsuba's flags.
+#[inline(always)]
+fn principled<R: Real>(t: &[R], wi: Vec3, wo: Vec3) -> [R; 3] {
+    let base = [t[0], t[1], t[2]];
+    let (roughness, metallic, specular, spec_tint) = (t[3], t[4], t[5], t[6]);
+    let (sheen, sheen_tint, flatness, clearcoat, gloss) = (t[7], t[8], t[9], t[10], t[11]);
+    let eta = R::c(2.0) / (R::c(1.0) - (specular * 0.08).sqrt()) - R::c(1.0);
+    let r2 = roughness * roughness;
+    let a = r2.max(R::c(0.001));
+    let spec = Microfacet::from_alpha(Distribution::Ggx, a, a, true);
+    let h = (wi + wo).normalize();
+    let hv = V3::<R>::from_vec3(h);
+    let (aci, aco) = (wo.z, wi.z);
+    let d = spec.d(hv);
+    let g = spec.smith_g1(V3::<R>::from_vec3(wo), hv) * spec.smith_g1(V3::<R>::from_vec3(wi), hv);
+    let dih = wo.dot(h);
+    let f_d = fresnel::dielectric(R::c(dih), eta).0;
+    // calc_schlick's weight at cos = dih (metal, tint and clearcoat share it)
+    let cos_t = (R::c(1.0) - (R::c(1.0) - R::c(dih * dih)) / (eta * eta)).max(R::c(0.0)).sqrt();
+    let w = R::select(eta.value() > 1.0, schlick_weight(R::c(dih)), schlick_weight(cos_t));
+    let lum = base[0] * 0.212671 + base[1] * 0.715160 + base[2] * 0.072169;
+    let c_tint = base.map(|b| R::select(lum.value() > 0.0, b / lum, R::c(1.0)));
+    let r0 = ((eta - R::c(1.0)) / (eta + R::c(1.0))).sqr();
+    let dielectric = (R::c(1.0) - metallic) * (R::c(1.0) - spec_tint) * f_d;
+    let inv = 1.0 / (4.0 * aci * aco);
+    let spec_scale = R::select(f_d.value() > 0.0, d * g * inv, R::c(0.0));
+    // clearcoat
+    let cc_alpha = gloss * (0.001 - 0.1) + R::c(0.1);
+    let cc_a2 = cc_alpha * cc_alpha;
+    let cc_norm = (cc_a2 - R::c(1.0)) / (cc_a2.ln() * std::f32::consts::PI);
+    let cc_d = cc_norm / ((cc_a2 - R::c(1.0)) * (h.z * h.z) + R::c(1.0));
+    let cc_d = R::select(cc_d.value() * h.z > 1e-20, cc_d, R::c(0.0));
+    let part = |v: Vec3| {
+        let c2 = v.z * v.z;
+        (v.z, v.z + (c2 + 0.0625 * (1.0 - c2)).sqrt())
+    };
+    let ((ni, di), (no, dno)) = (part(wo), part(wi));
+    let gcc = 4.0 * ni * no / (di * dno);
+    let cc = clearcoat * 0.25 * (w * (1.0 - 0.04) + R::c(0.04)) * cc_d * gcc;
+    // diffuse, retro-reflection, flatness
+    let (fo, fi) = (schlick_weight(R::c(aco)), schlick_weight(R::c(aci)));
+    let f_diff = (R::c(1.0) - fi * 0.5) * (R::c(1.0) - fo * 0.5);
+    let cos_d = h.dot(wi);
+    let rr = roughness * (2.0 * cos_d * cos_d);
+    let f_retro = rr * (fo + fi + fo * fi * (rr - R::c(1.0)));
+    let fss90 = rr * 0.5;
+    let fss = ((fss90 - R::c(1.0)) * fo + R::c(1.0)) * ((fss90 - R::c(1.0)) * fi + R::c(1.0));
+    let f_ss = (fss * (1.0 / (aco + aci) - 0.5) + R::c(0.5)) * 1.25;
+    let lobe = (f_diff + f_retro) + (f_ss - (f_diff + f_retro)) * flatness;
+    let brdf = R::c(1.0) - metallic;
+    let sheen_w = sheen * brdf * schlick_weight(R::c(cos_d.abs()));
+    [0, 1, 2].map(|j| {
+        let schlick = |r0: R| r0 + (R::c(1.0) - r0) * w;
+        let fp = dielectric + schlick(base[j]) * metallic + schlick(c_tint[j] * r0) * (brdf * spec_tint);
+        let sheen_color = (c_tint[j] - R::c(1.0)) * sheen_tint + R::c(1.0);
+        fp * spec_scale + cc + base[j] * (brdf * std::f32::consts::FRAC_1_PI) * lobe + sheen_color * sheen_w
+    })
 }
 
 fn run<const N: usize>(form: Form, theta: &[f32], wi: &[Vec3], wo: &[Vec3], f: &mut [f32], jac: &mut [f32]) {
@@ -316,6 +407,52 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// principled: values are the model's eval; derivatives match central differences of the model's own
+    /// eval (f32, so a looser tolerance than the closed forms above; steps of 1e-2 on the unit parameters).
+    #[test]
+    fn principled_values_and_derivatives_are_the_models() {
+        let (wi, wo) = dirs();
+        let n = wi.len();
+        let names = ["roughness", "metallic", "specular", "spec_tint", "sheen", "sheen_tint", "flatness", "clearcoat", "clearcoat_gloss"];
+        let theta = [0.6f32, 0.3, 0.2, 0.45, 0.3, 0.6, 0.2, 0.4, 0.3, 0.5, 0.25, 0.7];
+        let model = |t: &[f32]| {
+            let mut d = dict(&[("type", Value::Str("principled".into()))]);
+            d.0.push(("base_color".into(), Value::List(t[..3].iter().map(|&x| Value::Float(x as f64)).collect())));
+            for (k, nm) in names.iter().enumerate() {
+                d.0.push((nm.to_string(), Value::Float(t[3 + k] as f64)));
+            }
+            load(&d).unwrap()
+        };
+        let (mut f, mut jac) = (vec![0.0; 3 * n], vec![0.0; 3 * n * 12]);
+        eval_grad(Form::Principled, &theta, &wi, &wo, &mut f, &mut jac).unwrap();
+        let b = model(&theta);
+        for i in 0..n {
+            let e = b.bsdf.eval(&Context::default(), wi[i], wo[i]);
+            for ch in 0..3 {
+                assert!((f[3 * i + ch] - e[ch]).abs() <= 2e-5 * e[ch].abs() + 1e-7, "pair {i} ch {ch}: {} vs {}", f[3 * i + ch], e[ch]);
+            }
+        }
+        let mut checked = 0;
+        for j in 0..12 {
+            let h = 1e-2f32;
+            let (mut a, mut c) = (theta, theta);
+            a[j] += h;
+            c[j] -= h;
+            let (ba, bc) = (model(&a), model(&c));
+            for i in 0..n {
+                let (fa, fc) = (ba.bsdf.eval(&Context::default(), wi[i], wo[i]), bc.bsdf.eval(&Context::default(), wi[i], wo[i]));
+                for ch in 0..3 {
+                    let fd = ((fa[ch] - fc[ch]) / (2.0 * h)) as f64;
+                    let an = jac[(3 * i + ch) * 12 + j] as f64;
+                    let scale = fd.abs().max(an.abs()).max(1e-2 * f[3 * i + ch].abs() as f64).max(1e-5);
+                    assert!((an - fd).abs() <= 2e-2 * scale, "∂f/∂θ{j} pair {i} ch {ch}: analytic {an}, FD {fd}");
+                    checked += (fd.abs() > 1e-4) as usize;
+                }
+            }
+        }
+        assert!(checked > 6 * n, "too few nonzero derivatives ({checked})");
     }
 
     #[test]

@@ -112,7 +112,7 @@ fn build(p: &Params) -> Result<Arc<dyn Bsdf>> {
 }
 
 /// The interface's tables: interpolated in the precomputed grid of
-/// [`super::roughplastic_tables`] (microseconds; α in [1e-3, 2], η in
+/// [`super::roughplastic_tables`] (microseconds; α in [0.01, 2], η in
 /// [1.05, 3]), else [`rough_tables`] with a small memo, so that loading the
 /// same roughplastic again skips the quadrature.
 fn cached_tables(mf: &Microfacet, eta: f32) -> (Vec<f32>, f32) {

@@ -5,15 +5,18 @@
 //! reflectance F_int from inside ([`super::roughplastic::rough_tables`]: the
 //! Gauss-Legendre quadratures of Mitsuba 3, 0.3–0.6 s for one (α, η)). Both
 //! are smooth in the roughness and the IOR, so they are tabulated once, on a
-//! grid uniform in ln α and in η for each distribution, and interpolated by
-//! Catmull-Rom splines in both (C¹: a fit's steps in α and η see a smooth
-//! function, with derivatives, see [`Lookup`]). The grid nodes are the exact
+//! grid uniform in ln α and in ln(η − 1) (finer toward η = 1, where the
+//! Fresnel term changes fastest) for each distribution, and interpolated by
+//! cubic Lagrange polynomials through 4 × 4 nodes: continuous in (α, η) and
+//! exact for cubics; the derivative ([`Lookup`] is generic over `Real`)
+//! jumps by O(h³) at the nodes, which a fit does not feel (Catmull-Rom
+//! splines, C¹, missed roughplastic's 2e-4 Mitsuba agreement). The grid nodes are the exact
 //! quadratures (the same sums in the same order); the file
 //! `data/roughplastic_tables.bin` is made by
-//! `cargo run --release -p gonio --example roughplastic_tables` (≈ 1 CPU-min),
+//! `cargo run --release -p gonio --example roughplastic_tables` (≈ 30 CPU-s),
 //! and its error against the exact quadrature between nodes is measured by
 //! the tests (`interpolation_matches_the_quadrature`). Outside the grid
-//! (α < 1e-3 or > 2, η < 1.05 or > 3, η < 1) roughplastic computes the
+//! (α < 0.01 or > 2, η < 1.05 or > 3) roughplastic computes the
 //! quadrature itself.
 
 use crate::microfacet::{quadrature_etas, Distribution, Microfacet};
@@ -28,6 +31,9 @@ pub const NODE: usize = RES + 1;
 pub const N_ALPHA: usize = 33;
 pub const LN_ALPHA0: f32 = -7.17;
 pub const LN_ALPHA_STEP: f32 = 0.26;
+/// Below this α the grazing entries change too fast in ln α for the grid (3e-2 relative at α = 0.0025):
+/// smaller α are integrated.
+pub const ALPHA_MIN: f32 = 0.01;
 /// Grid in ln(η − 1): nodes LN_ETA0 + j·LN_ETA_STEP, j < N_ETA; interpolated on [node 1, node N − 2] ⊇ [1.05, 3].
 pub const N_ETA: usize = 22;
 pub const LN_ETA0: f32 = -3.2;
@@ -103,21 +109,16 @@ fn stored(d: usize, i: usize, j: usize, k: usize) -> f32 {
     f32::from_le_bytes([DATA[o], DATA[o + 1], DATA[o + 2], DATA[o + 3]])
 }
 
-/// Catmull-Rom weights of the nodes i0 .. i0 + 3 at x (in units of the grid), or None outside [1, n − 2].
-fn catmull_rom<R: Real>(x: R, n: usize) -> Option<(usize, [R; 4])> {
+/// Cubic Lagrange weights of the nodes i0 .. i0 + 3 at x (in units of the grid), or None outside [1, n − 2].
+fn lagrange<R: Real>(x: R, n: usize) -> Option<(usize, [R; 4])> {
     let xv = x.value();
     if !(xv >= 1.0 && xv <= (n - 2) as f32) {
         return None;
     }
     let i = (xv as usize).min(n - 3);
     let t = x - R::c(i as f32);
-    let (t2, t3) = (t * t, t * t * t);
-    let w = [
-        (t2 * 2.0 - t3 - t) * 0.5,
-        (t3 * 3.0 - t2 * 5.0 + R::c(2.0)) * 0.5,
-        (t2 * 4.0 - t3 * 3.0 + t) * 0.5,
-        (t3 - t2) * 0.5,
-    ];
+    let (tp, tm, tm2) = (t + 1.0, t - 1.0, t - 2.0);
+    let w = [-(t * tm * tm2) * (1.0 / 6.0), tp * tm * tm2 * 0.5, -(tp * t * tm2) * 0.5, tp * t * tm * (1.0 / 6.0)];
     Some((i - 1, w))
 }
 
@@ -137,11 +138,14 @@ impl<R: Real> Lookup<R> {
         if !(alpha.value() > 0.0) {
             return None;
         }
-        let (i0, wa) = catmull_rom((alpha.ln() - R::c(LN_ALPHA0)) * (1.0 / LN_ALPHA_STEP), N_ALPHA)?;
+        if !(alpha.value() >= ALPHA_MIN) {
+            return None;
+        }
+        let (i0, wa) = lagrange((alpha.ln() - R::c(LN_ALPHA0)) * (1.0 / LN_ALPHA_STEP), N_ALPHA)?;
         if !(eta.value() > 1.0) {
             return None;
         }
-        let (j0, we) = catmull_rom(((eta - R::c(1.0)).ln() - R::c(LN_ETA0)) * (1.0 / LN_ETA_STEP), N_ETA)?;
+        let (j0, we) = lagrange(((eta - R::c(1.0)).ln() - R::c(LN_ETA0)) * (1.0 / LN_ETA_STEP), N_ETA)?;
         Some(Lookup { d, i0, wa, j0, we })
     }
 
@@ -180,12 +184,12 @@ mod tests {
 
     #[test]
     fn grid_covers_the_fitting_range() {
-        for a in [1e-3f32, 0.01, 0.3, 2.0] {
+        for a in [0.01f32, 0.3, 2.0] {
             for e in [1.05f32, 1.5, 3.0] {
                 assert!(tables(Distribution::Ggx, a, e).is_some(), "α {a}, η {e}");
             }
         }
-        assert!(tables(Distribution::Ggx, 5e-4, 1.5).is_none());
+        assert!(tables(Distribution::Ggx, 5e-3, 1.5).is_none());
         assert!(tables(Distribution::Beckmann, 0.1, 1.01).is_none());
         assert!(tables(Distribution::Beckmann, 0.1, 0.8).is_none());
     }
@@ -195,18 +199,20 @@ mod tests {
         // Midway between nodes in both ln α and ln(η − 1) (the spline's worst place), each distribution,
         // low to high roughness; the bound is what roughplastic's Mitsuba comparison (2e-4 relative) leaves.
         let mut worst = 0.0f32;
-        for (d, i, j) in [(0, 4, 17), (1, 12, 6), (0, 21, 11), (1, 28, 3)] {
+        for (d, i, j) in [(0, 10, 17), (1, 12, 6), (0, 21, 11), (1, 28, 3), (1, 18, 9)] {
             let (alpha, eta) = ((LN_ALPHA0 + (i as f32 + 0.5) * LN_ALPHA_STEP).exp(), 1.0 + (LN_ETA0 + (j as f32 + 0.5) * LN_ETA_STEP).exp());
             let mf = Microfacet::isotropic(DISTRIBUTIONS[d], alpha, true);
             let (t, f) = rough_tables(&mf, eta);
             let (ti, fi) = tables(DISTRIBUTIONS[d], alpha, eta).unwrap();
+            let mut e = 0.0f32;
             for k in 1..RES {
-                worst = worst.max((ti[k] - t[k]).abs() / t[k].max(1e-3));
+                e = e.max((ti[k] - t[k]).abs() / t[k].max(1e-3));
             }
-            worst = worst.max((fi - f).abs() / (1.0 - f));
-            eprintln!("{:?} α {alpha:.4} η {eta:.3}: worst relative error so far {worst:.2e}", DISTRIBUTIONS[d]);
+            e = e.max((fi - f).abs() / (1.0 - f));
+            eprintln!("{:?} α {alpha:.4} η {eta:.3}: largest relative error of T and 1 − F_int {e:.2e}", DISTRIBUTIONS[d]);
+            worst = worst.max(e);
         }
-        assert!(worst < 5e-5, "{worst}");
+        assert!(worst < 2e-4, "{worst}");
     }
 
     #[test]
