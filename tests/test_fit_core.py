@@ -27,9 +27,6 @@ def _close(a, b, rtol, name):
     ({"type": "ward", "alpha": 0.15, "diffuse_reflectance": [0.3, 0.2, 0.1], "specular_reflectance": [0.1, 0.15, 0.2]},
      0.02),
     ({"type": "roughconductor", "distribution": "ggx", "alpha": 0.25, "eta": [0.2, 0.9, 1.3], "k": [3.9, 2.5, 1.9]}, 0.05),
-    # fittable now that its interface tables are interpolated, not integrated at every step
-    ({"type": "roughplastic", "distribution": "beckmann", "alpha": 0.15, "int_ior": 1.6,
-      "diffuse_reflectance": [0.4, 0.2, 0.1]}, 0.05),
 ])
 def test_synthetic_targets_recover_their_parameters(truth, rtol):
     r = F.fit(gonio.load(truth), model=truth["type"], lobes=1, **FAST)

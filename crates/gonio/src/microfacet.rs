@@ -482,48 +482,37 @@ fn gl_nodes(n: usize) -> (&'static [f32], &'static [f32]) {
 }
 
 fn quadrature(mf: &Microfacet, w: Vec3, eta: f32, transmission: bool) -> f32 {
-    let mut acc = [0.0f32];
-    quadrature_etas(mf, w, &[eta], transmission, &mut acc);
-    acc[0]
-}
-
-/// [`eval_reflectance`] (`transmission` false) or [`eval_transmittance`] at
-/// several η at once, into `out`: the visible normals are drawn once for all
-/// of them; each value is summed in the same order as a single-η call, so it
-/// is the same number. All η must lie on the same side of 1 (they share the
-/// quadrature order).
-pub fn quadrature_etas(mf: &Microfacet, w: Vec3, etas: &[f32], transmission: bool, out: &mut [f32]) {
     use crate::geometry::Vec2;
-    assert!(etas.len() == out.len() && etas.iter().all(|&e| (e > 1.0) == (etas[0] > 1.0)), "quadrature_etas: η on both sides of 1");
     let mut mf = *mf;
     mf.sample_visible = true;
-    let (nodes, weights) = if etas.first().is_some_and(|&e| e > 1.0) { gl_nodes(32) } else { gl_nodes(128) };
-    out.fill(0.0);
+    let (nodes, weights) = if eta > 1.0 { gl_nodes(32) } else { gl_nodes(128) };
+    let mut acc = 0.0f32;
     for (&ny, &wy) in nodes.iter().zip(weights) {
         for (&nx, &wx) in nodes.iter().zip(weights) {
             let u = Vec2::new(nx * 0.5 + 0.5, ny * 0.5 + 0.5);
             let (m, _) = mf.sample(w, u.x, u.y);
             let m = Vec3::from(m);
             let cos_i = w.dot(m);
-            // Reflection: the mirrored direction and its masking do not depend on η.
-            let wr = reflect_about(w, m);
-            let g_r = if wr.z <= 0.0 || w.z <= 0.0 { 0.0 } else { mf.smith_g1(wr, m) };
-            for (acc, &eta) in out.iter_mut().zip(etas) {
-                let (f, cos_t, _, eta_ti) = fresnel::dielectric(cos_i, eta);
-                let v = if transmission {
-                    let wt = m * (cos_i * eta_ti + cos_t) - w * eta_ti;
-                    if wt.z * w.z >= 0.0 {
-                        0.0
-                    } else {
-                        mf.smith_g1(wt, m) * (1.0 - f)
-                    }
+            let (f, cos_t, _, eta_ti) = fresnel::dielectric(cos_i, eta);
+            let v = if transmission {
+                let wt = m * (cos_i * eta_ti + cos_t) - w * eta_ti;
+                if wt.z * w.z >= 0.0 {
+                    0.0
                 } else {
-                    g_r * f
-                };
-                *acc += v * wx * wy * 0.25;
-            }
+                    mf.smith_g1(wt, m) * (1.0 - f)
+                }
+            } else {
+                let wr = reflect_about(w, m);
+                if wr.z <= 0.0 || w.z <= 0.0 {
+                    0.0
+                } else {
+                    mf.smith_g1(wr, m) * f
+                }
+            };
+            acc += v * wx * wy * 0.25;
         }
     }
+    acc
 }
 
 #[cfg(test)]

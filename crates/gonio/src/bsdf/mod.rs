@@ -23,7 +23,6 @@ pub mod roughconductor;
 pub mod roughdielectric;
 pub mod plastic;
 pub mod roughplastic;
-pub mod roughplastic_tables;
 pub mod blendbsdf;
 pub mod twosided;
 

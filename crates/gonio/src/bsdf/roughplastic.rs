@@ -12,11 +12,9 @@
 //!
 //! where T(θ) is the rough interface's directional transmittance from
 //! outside and F_int its hemispherical reflectance from inside, both
-//! integrated numerically over visible microfacets (Gauss-Legendre
-//! quadrature, a 64-entry table in cos θ, as Mitsuba 3's
-//! `eval_transmittance` / `eval_reflectance`), interpolated in a grid of
-//! precomputed quadratures over (α, η) where it covers them
-//! ([`super::roughplastic_tables`]), else computed when the BSDF is built. This is the energy-aware
+//! integrated numerically over visible microfacets when the BSDF is built
+//! (Gauss-Legendre quadrature, a 64-entry table in cos θ, as Mitsuba 3's
+//! `eval_transmittance` / `eval_reflectance`). This is the energy-aware
 //! layering of Weidlich & Wilkie 2007 and Kelemen & Szirmay-Kalos 2001 in
 //! Mitsuba's form.
 //!
@@ -111,14 +109,9 @@ fn build(p: &Params) -> Result<Arc<dyn Bsdf>> {
     }))
 }
 
-/// The interface's tables: interpolated in the precomputed grid of
-/// [`super::roughplastic_tables`] (microseconds; α in [0.01, 2], η in
-/// [1.05, 3]), else [`rough_tables`] with a small memo, so that loading the
-/// same roughplastic again skips the quadrature.
+/// [`rough_tables`] with a small memo: loading the same roughplastic again
+/// (re-loads, tests, a UI toggling other parameters) skips the quadrature.
 fn cached_tables(mf: &Microfacet, eta: f32) -> (Vec<f32>, f32) {
-    if let Some(t) = super::roughplastic_tables::tables(mf.distribution, mf.alpha_u, eta) {
-        return t;
-    }
     use std::sync::Mutex;
     type Key = (crate::microfacet::Distribution, u32, u32);
     static CACHE: Mutex<Vec<(Key, (Vec<f32>, f32))>> = Mutex::new(Vec::new());
