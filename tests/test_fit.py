@@ -92,7 +92,9 @@ def test_round_trip_roughconductor_through_merl(tmp_path):
     truth = {"type": "roughconductor", "alpha": 0.2, "specular_reflectance": [0.9, 0.6, 0.3]}
     p = tmp_path / "rc.binary"
     measured.write_merl(gonio.load(truth), p)
-    r = gonio.fit(p, model="roughconductor", lobes=1, samples=4000, starts=3)
+    # The truth's Fresnel is the default mirror (η = 0, k = 1: F = 1): with η, k free the tint and the
+    # Fresnel trade off along a nearly flat valley, so the tint is identified only with the Fresnel fixed.
+    r = gonio.fit(p, model="roughconductor", lobes=1, samples=4000, starts=3, fixed={"eta": [0.0] * 3, "k": [1.0] * 3})
     np.testing.assert_allclose(r.params["alpha"], truth["alpha"], rtol=0.02)
     np.testing.assert_allclose(r.params["specular_reflectance"], truth["specular_reflectance"], rtol=0.02)
 

@@ -973,8 +973,10 @@ class _Problem:
         return self._albedo_samples[1]
 
     def penalty(self, z):
-        b = self.bsdf(z)
-        a = self.albedo.channels(self.albedo_samples(z)[3]).max(1) if hasattr(b, "sample") else self.albedo(b)
+        try:
+            a = self.albedo.channels(self.albedo_samples(z)[3]).max(1)
+        except AttributeError:     # a Python model without `sample`: the cosine-weighted estimate
+            a = self.albedo(self.bsdf(z))
         return _PENALTY_WEIGHT * np.maximum(0.0, a - _PENALTY_CEILING)
 
     def fun(self, z):
