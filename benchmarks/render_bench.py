@@ -1,23 +1,27 @@
-"""The renderer benchmark of `make bench`: Mitsuba 3's material-preview scene
-(../shared/data/scenes/matpreview) rendered by gonio and by Mitsuba 3
-(`llvm_ad_rgb`, optionally `scalar_rgb`), alternating, at 16 and 64 spp.
+"""The renderer benchmark of `make bench` (issue #21): two scenes, each
+rendered by gonio and by Mitsuba 3 (`llvm_ad_rgb`, optionally `scalar_rgb`),
+alternating:
+- Mitsuba's material-preview scene (../shared/data/scenes/matpreview: an
+  environment map, a plastic shell), 683×512, at 16 and 64 spp;
+- `glass` (benchmarks/scenes/glass.xml: the same geometry lit by one area
+  light, the shell a rough dielectric over a rough gold core), 480×360, 64 spp.
 
 Each render runs in a fresh worker process and is timed from scene loading
 to the image in memory (interpreter and module start-up excluded); the
 worker's peak RSS is its ru_maxrss. Image quality: RMSE of each image
 against a high-spp reference rendered once by Mitsuba `llvm_ad_rgb` (in
 passes with other seeds than the measured renders) and cached in
-benchmarks/.cache/ keyed by resolution and spp. Before RMSEs are compared,
-each system's image mean is checked against the reference's within its own
-noise (z-score over 16×16-pixel blocks).
+benchmarks/.cache/ keyed by scene, resolution and spp. Before RMSEs are
+compared, each system's image mean is checked against the reference's
+within its own noise (z-score over 16×16-pixel blocks).
 
-Issue #9's target: at 64 spp, gonio's wall time ≤ 0.5× Mitsuba
+Issue #21's target, per scene at 64 spp: gonio's wall time ≤ 1.0× Mitsuba
 `llvm_ad_rgb`'s with RMSE ≤ 1.05× Mitsuba's.
 
 Standalone: `python benchmarks/render_bench.py [--quick] [--runs N]
-[--resolution WxH] [--scalar]` replaces the renderer section of
-BENCHMARKS.md; `make bench` (benchmarks/run.py) writes it with the rest.
-Full resolution (683×512) is the default; --quick renders 342×256.
+[--resolution WxH] [--glass-resolution WxH] [--scalar]` replaces the
+renderer section of BENCHMARKS.md; `make bench` (benchmarks/run.py) writes
+it with the rest. --quick renders each scene at half resolution.
 """
 
 from __future__ import annotations
@@ -35,18 +39,26 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
-SCENE = REPO.parent / "shared" / "data" / "scenes" / "matpreview" / "matpreview.xml"
+MATPREVIEW = REPO.parent / "shared" / "data" / "scenes" / "matpreview"
 CACHE = HERE / ".cache"
-HEADING = "## Renderer: Mitsuba's material-preview scene"
-SPPS = (16, 64)
-TARGET_TIME, TARGET_RMSE = 0.5, 1.05
+HEADING = "## Renderer: matpreview and an area-lit rough dielectric (issue #21)"
+TARGET_TIME, TARGET_RMSE = 1.0, 1.05
+
+# name, scene file, extra defines, full and quick resolution, spp levels, description
+SCENES = [
+    ("matpreview", MATPREVIEW / "matpreview.xml", {}, (683, 512), (342, 256), (16, 64),
+     "Mitsuba's material-preview scene: envmap, plastic shell, diffuse core and checkerboard backdrop; path tracer, `max_depth` −1"),
+    ("glass", HERE / "scenes" / "glass.xml", {"mesh": str(MATPREVIEW / "matpreview.serialized")}, (480, 360), (240, 180), (64,),
+     "`benchmarks/scenes/glass.xml`: the same geometry, one rectangular area light, the shell a GGX rough dielectric (α 0.15, η 1.5) over a rough gold core; path tracer, `max_depth` 12"),
+]
 
 
 def add_args(ap):
     g = ap.add_argument_group("renderer benchmark")
-    g.add_argument("--resolution", default=None, help="WxH (default 683x512; --quick: 342x256)")
+    g.add_argument("--resolution", default=None, help="matpreview's WxH (default 683x512; --quick: 342x256)")
+    g.add_argument("--glass-resolution", default=None, help="the glass scene's WxH (default 480x360; --quick: 240x180)")
     g.add_argument("--render-runs", type=int, default=None, help="alternating runs per system (default: 3, --quick: 2)")
-    g.add_argument("--ref-spp", type=int, default=1024, help="samples per pixel of the cached Mitsuba reference")
+    g.add_argument("--ref-spp", type=int, default=1024, help="samples per pixel of the cached Mitsuba references")
     g.add_argument("--scalar", action="store_true", help="also time Mitsuba scalar_rgb (once per spp; slow)")
 
 
@@ -58,7 +70,7 @@ def worker(cfg):
     import resource
 
     system, spp, (w, h), seed = cfg["system"], cfg["spp"], cfg["resolution"], cfg["seed"]
-    defines = {"spp": str(spp), "width": str(w), "height": str(h)}
+    defines = {**cfg["defines"], "spp": str(spp), "width": str(w), "height": str(h)}
     if system == "gonio":
         import gonio
 
@@ -92,24 +104,25 @@ def llvm_env():
     return env, False
 
 
-def run_worker(system, spp, res, seed, out):
+def run_worker(scene, system, spp, res, seed, out):
+    """`scene`: an entry of SCENES."""
     env, _ = llvm_env()
-    cfg = {"system": system, "spp": spp, "resolution": list(res), "seed": seed, "scene": str(SCENE), "out": str(out)}
+    cfg = {"system": system, "spp": spp, "resolution": list(res), "seed": seed, "scene": str(scene[1]), "defines": scene[2], "out": str(out)}
     t = time.perf_counter()
     r = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--worker", json.dumps(cfg)], capture_output=True, text=True, env=env)
     process = time.perf_counter() - t
     if r.returncode != 0:
-        print(f"render worker {system} {spp} spp failed:\n{r.stderr[-2000:]}", file=sys.stderr)
+        print(f"render worker {scene[0]} {system} {spp} spp failed:\n{r.stderr[-2000:]}", file=sys.stderr)
         return None
     res_ = json.loads(r.stdout.strip().splitlines()[-1])
     res_["process_seconds"] = process
     return res_
 
 
-def reference(res, ref_spp, log):
+def reference(scene, res, ref_spp, log):
     """The cached high-spp Mitsuba llvm_ad_rgb image (rendered in passes with seeds 1000, 1001, ...)."""
     CACHE.mkdir(exist_ok=True)
-    path = CACHE / f"matpreview_{res[0]}x{res[1]}_{ref_spp}spp_llvm.npy"
+    path = CACHE / f"{scene[0]}_{res[0]}x{res[1]}_{ref_spp}spp_llvm.npy"
     if path.exists():
         return np.load(path), path, True
     # Passes of about 2^24 samples each (Mitsuba holds a whole pass in memory).
@@ -118,10 +131,10 @@ def reference(res, ref_spp, log):
     acc = None
     with tempfile.TemporaryDirectory() as tmp:
         for k in range(passes):
-            log(f"reference {res[0]}x{res[1]}: pass {k + 1}/{passes} ({per_pass} spp, Mitsuba llvm_ad_rgb)")
+            log(f"reference {scene[0]} {res[0]}x{res[1]}: pass {k + 1}/{passes} ({per_pass} spp, Mitsuba llvm_ad_rgb)")
             out = Path(tmp) / f"ref{k}.npy"
-            if run_worker("llvm_ad_rgb", per_pass, res, 1000 + k, out) is None:
-                raise SystemExit("the reference render failed (Mitsuba llvm_ad_rgb)")
+            if run_worker(scene, "llvm_ad_rgb", per_pass, res, 1000 + k, out) is None:
+                raise SystemExit(f"the reference render of {scene[0]} failed (Mitsuba llvm_ad_rgb)")
             img = np.load(out).astype(np.float64)
             acc = img if acc is None else acc + img
     ref = (acc / passes).astype(np.float32)
@@ -148,103 +161,129 @@ def fmt_secs(xs):
     return f"{np.median(xs):.2f} ({min(xs):.2f}–{max(xs):.2f})" if len(xs) > 1 else f"{xs[0]:.2f}"
 
 
-def measure(quick=False, runs=None, resolution=None, ref_spp=1024, scalar=False, log=None):
+def parse_res(s):
+    return tuple(int(v) for v in s.lower().split("x"))
+
+
+def measure(quick=False, runs=None, resolution=None, ref_spp=1024, scalar=False, log=None, glass_resolution=None):
     """Run the benchmark; returns the Markdown lines of its BENCHMARKS.md section."""
     log = log or (lambda m: print(m, file=sys.stderr))
-    if not SCENE.exists():
-        return [HEADING, "", f"Skipped: {SCENE} is absent.", ""]
-    res = tuple(int(v) for v in (resolution or ("342x256" if quick else "683x512")).lower().split("x"))
+    if not MATPREVIEW.exists():
+        return [HEADING, "", f"Skipped: {MATPREVIEW} is absent.", ""]
     runs = runs or (2 if quick else 3)
     _, has_llvm = llvm_env()
     systems = ["gonio"] + (["llvm_ad_rgb"] if has_llvm else [])
     if not has_llvm:
         log("libLLVM 19 not found: Mitsuba llvm_ad_rgb is skipped (apt-get install libllvm19)")
-    ref, ref_path, cached = reference(res, ref_spp, log) if has_llvm else (None, None, False)
+    asked = {"matpreview": resolution, "glass": glass_resolution}
+    todo = []
+    for sc in SCENES:
+        res = parse_res(asked[sc[0]]) if asked[sc[0]] else (sc[4] if quick else sc[3])
+        ref = reference(sc, res, ref_spp, log) if has_llvm else (None, None, False)
+        todo.append((sc, res, ref))
     times, peaks, procs, images = {}, {}, {}, {}
     with tempfile.TemporaryDirectory() as tmp:
+        # Alternating: every scene, spp and system once per run.
         for r in range(runs):
-            for spp in SPPS:
-                for system in systems:
-                    log(f"render run {r + 1}/{runs}: {system}, {spp} spp, {res[0]}x{res[1]}")
-                    out = Path(tmp) / f"{system}_{spp}.npy"
-                    got = run_worker(system, spp, res, 0, out)
-                    if got is None:
-                        continue
-                    times.setdefault((system, spp), []).append(got["seconds"])
-                    procs.setdefault((system, spp), []).append(got["process_seconds"])
-                    peaks[(system, spp)] = max(peaks.get((system, spp), 0.0), got["peak_mib"])
-                    images[(system, spp)] = np.load(out)
+            for sc, res, _ in todo:
+                for spp in sc[5]:
+                    for system in systems:
+                        log(f"render run {r + 1}/{runs}: {sc[0]}, {system}, {spp} spp, {res[0]}x{res[1]}")
+                        out = Path(tmp) / f"{sc[0]}_{system}_{spp}.npy"
+                        got = run_worker(sc, system, spp, res, 0, out)
+                        if got is None:
+                            continue
+                        key = (sc[0], system, spp)
+                        times.setdefault(key, []).append(got["seconds"])
+                        procs.setdefault(key, []).append(got["process_seconds"])
+                        peaks[key] = max(peaks.get(key, 0.0), got["peak_mib"])
+                        images[key] = np.load(out)
         if scalar:
-            for spp in SPPS:
-                log(f"render: scalar_rgb, {spp} spp, {res[0]}x{res[1]} (once)")
-                out = Path(tmp) / f"scalar_{spp}.npy"
-                got = run_worker("scalar_rgb", spp, res, 0, out)
-                if got:
-                    times[("scalar_rgb", spp)] = [got["seconds"]]
-                    procs[("scalar_rgb", spp)] = [got["process_seconds"]]
-                    peaks[("scalar_rgb", spp)] = got["peak_mib"]
-                    images[("scalar_rgb", spp)] = np.load(out)
-    order = [s for s in ("gonio", "llvm_ad_rgb", "scalar_rgb") if any(k[0] == s for k in times)]
+            for sc, res, _ in todo:
+                for spp in sc[5]:
+                    log(f"render: {sc[0]}, scalar_rgb, {spp} spp, {res[0]}x{res[1]} (once)")
+                    out = Path(tmp) / f"{sc[0]}_scalar_{spp}.npy"
+                    got = run_worker(sc, "scalar_rgb", spp, res, 0, out)
+                    if got:
+                        key = (sc[0], "scalar_rgb", spp)
+                        times[key], procs[key], peaks[key] = [got["seconds"]], [got["process_seconds"]], got["peak_mib"]
+                        images[key] = np.load(out)
     load = os.getloadavg()
     lines = [
         HEADING,
         "",
-        f"{res[0]}×{res[1]} pixels, path tracer (`max_depth` −1), gaussian filter; {runs} alternating runs per system"
-        + (" (Mitsuba `scalar_rgb` once)" if scalar else "") + f"; load average at the end {load[0]:.1f}.",
+        f"{runs} alternating runs per system and scene" + (" (Mitsuba `scalar_rgb` once)" if scalar else "")
+        + f"; load average at the end {load[0]:.1f}; {cpu_features()}.",
         "Wall time from scene loading to the image in memory (seconds: median (min–max)); process = the whole worker",
         "process (interpreter and imports included). RMSE against a "
-        + (f"{ref_spp}-spp Mitsuba `llvm_ad_rgb` reference (`{ref_path.relative_to(REPO)}`, {'cached' if cached else 'rendered by this run'})." if ref is not None else "reference: unavailable (no llvm_ad_rgb)."),
+        + (f"{ref_spp}-spp Mitsuba `llvm_ad_rgb` reference per scene (cached in `benchmarks/.cache/`)." if has_llvm else "reference: unavailable (no llvm_ad_rgb)."),
         "",
     ]
-    if ref is not None:
-        lines += ["**Means first** (relative difference of the image mean from the reference, z = difference over its standard error across 16×16 blocks; |z| < 3 agrees within noise):", "",
-                  "| system | spp | mean − reference | z | agrees |", "|---|---|---|---|---|"]
-        for s in order:
-            for spp in SPPS:
-                if (s, spp) in images:
-                    rel, z = mean_check(images[(s, spp)], ref)
-                    lines.append(f"| {s} | {spp} | {100 * rel:+.2f} % | {z:+.1f} | {'yes' if abs(z) < 3 else '**no**'} |")
-        lines.append("")
-    lines += ["| spp | system | wall s | process s | ratio to llvm_ad_rgb | RMSE | RMSE ratio | peak RSS MiB |", "|---|---|---|---|---|---|---|---|"]
-    for spp in SPPS:
-        base_t = times.get(("llvm_ad_rgb", spp))
-        base_e = rmse(images[("llvm_ad_rgb", spp)], ref) if ref is not None and ("llvm_ad_rgb", spp) in images else None
-        for s in order:
-            if (s, spp) not in times:
-                continue
-            t = times[(s, spp)]
-            e = rmse(images[(s, spp)], ref) if ref is not None else None
-            ratio = f"{np.median(t) / np.median(base_t):.2f}×" if base_t else "–"
-            eratio = f"{e / base_e:.3f}×" if e is not None and base_e else "–"
-            lines.append(f"| {spp} | {s} | {fmt_secs(t)} | {fmt_secs(procs[(s, spp)])} | {ratio} | {e:.5f} | {eratio} | {peaks[(s, spp)]:.0f} |" if e is not None
-                         else f"| {spp} | {s} | {fmt_secs(t)} | {fmt_secs(procs[(s, spp)])} | {ratio} | – | – | {peaks[(s, spp)]:.0f} |")
-    lines.append("")
-    g, m = times.get(("gonio", 64)), times.get(("llvm_ad_rgb", 64))
-    if g and m and ref is not None:
-        tr = np.median(g) / np.median(m)
-        er = rmse(images[("gonio", 64)], ref) / rmse(images[("llvm_ad_rgb", 64)], ref)
-        status = lambda r, goal: "met" if r <= goal else f"missed by {r / goal:.2f}×"
-        lines += [f"**Target (issue #9), 64 spp:** wall time ≤ {TARGET_TIME}× Mitsuba `llvm_ad_rgb`: {tr:.2f}× ({status(tr, TARGET_TIME)}); "
-                  f"RMSE ≤ {TARGET_RMSE}× Mitsuba's: {er:.3f}× ({status(er, TARGET_RMSE)})"
-                  + ("" if res == (683, 512) else f" — measured at {res[0]}×{res[1]}, the target is stated for 683×512") + ".", ""]
-        lines += RENDER_PROFILE + [""]
+    verdicts = []
+    for sc, res, (ref, ref_path, cached) in todo:
+        lines += section(sc, res, ref, ref_path, cached, times, procs, peaks, images, verdicts)
+    lines += verdicts + [""] + RENDER_NOTES + [""]
     return lines
 
 
-# Where gonio's render time goes (`perf record -g`, matpreview 683×512, 16 spp, 2026-12-13; cache misses from
-# cachegrind with this machine's 48 KiB L1 and 2 MiB L2); this run measures wall time only.
-RENDER_PROFILE = [
-    "What the profile shows: BVH traversal is about 43% of the samples (7.6 nodes, 2.2 leaves and 3 packets of "
-    "4 triangles per closest-hit ray; 2.5 closest-hit rays and 1 shadow ray per sample), the path integrator's "
-    "own work 13%, the surface interaction 7%, environment-map lookups and sampling about 11%, the film 3%. "
-    "Both threads are busy 99% of a render; scene loading takes 0.1 s. A bounce ray costs about 209 ns of one "
-    "core (162 ns when the same ray was just traced, its nodes in cache), so memory latency is at most a fifth "
-    "of a walk: the walk is bound by its own instructions and branches.",
-    "- Tried and measured (2026-12-13, branch `wavefront`, not merged): K paths in lock step per thread with the "
-    "K rays' walks interleaved (each its own stack, the next node loaded before switching), bit-identical "
-    "images. At K = 16 a 683×512, 64-spp render took 17.9 s against 16.1 s one path at a time (one thread, "
-    "8 spp: 4.43 s against 4.02 s; K = 8 and 32 no better): the lock step costs about 5% and the interleaved "
-    "walk 7% more, and there is little latency left to hide. Mitsuba's `llvm_ad_rgb` traces with Embree.",
+def cpu_features():
+    """The CPU model and its SIMD level (AVX2+FMA, AVX-512), from /proc/cpuinfo."""
+    try:
+        info = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return "CPU unknown"
+    model = next((l.split(":", 1)[1].strip() for l in info.splitlines() if l.startswith("model name")), "CPU")
+    flags = set(next((l.split(":", 1)[1].split() for l in info.splitlines() if l.startswith("flags")), []))
+    level = "AVX-512" if "avx512f" in flags else "AVX2+FMA (no AVX-512)" if {"avx2", "fma"} <= flags else "below AVX2"
+    return f"{model}, {os.cpu_count()} logical CPUs, {level}"
+
+
+def section(sc, res, ref, ref_path, cached, times, procs, peaks, images, verdicts):
+    """The Markdown lines of one scene, appending its target verdict to `verdicts`."""
+    name, spps = sc[0], sc[5]
+    order = [s for s in ("gonio", "llvm_ad_rgb", "scalar_rgb") if any(k[:2] == (name, s) for k in times)]
+    lines = [f"### {name}, {res[0]}×{res[1]}", "", sc[6] + ". Reference: "
+             + (f"`{ref_path.relative_to(REPO)}` ({'cached' if cached else 'rendered by this run'})." if ref is not None else "none."), ""]
+    if ref is not None:
+        lines += ["Means first (relative difference of the image mean from the reference, z = difference over its standard error across 16×16 blocks; |z| < 3 agrees within noise):", "",
+                  "| system | spp | mean − reference | z | agrees |", "|---|---|---|---|---|"]
+        for s in order:
+            for spp in spps:
+                if (name, s, spp) in images:
+                    rel, z = mean_check(images[(name, s, spp)], ref)
+                    lines.append(f"| {s} | {spp} | {100 * rel:+.2f} % | {z:+.1f} | {'yes' if abs(z) < 3 else '**no**'} |")
+        lines.append("")
+    lines += ["| spp | system | wall s | process s | ratio to llvm_ad_rgb | RMSE | RMSE ratio | peak RSS MiB |", "|---|---|---|---|---|---|---|---|"]
+    for spp in spps:
+        base_t = times.get((name, "llvm_ad_rgb", spp))
+        base_e = rmse(images[(name, "llvm_ad_rgb", spp)], ref) if ref is not None and (name, "llvm_ad_rgb", spp) in images else None
+        for s in order:
+            key = (name, s, spp)
+            if key not in times:
+                continue
+            t = times[key]
+            e = rmse(images[key], ref) if ref is not None else None
+            ratio = f"{np.median(t) / np.median(base_t):.2f}×" if base_t else "–"
+            eratio = f"{e / base_e:.3f}×" if e is not None and base_e else "–"
+            err = f"{e:.5f}" if e is not None else "–"
+            lines.append(f"| {spp} | {s} | {fmt_secs(t)} | {fmt_secs(procs[key])} | {ratio} | {err} | {eratio} | {peaks[key]:.0f} |")
+    lines.append("")
+    g, m = times.get((name, "gonio", 64)), times.get((name, "llvm_ad_rgb", 64))
+    if g and m and ref is not None:
+        tr = np.median(g) / np.median(m)
+        er = rmse(images[(name, "gonio", 64)], ref) / rmse(images[(name, "llvm_ad_rgb", 64)], ref)
+        status = lambda r, goal: "met" if r <= goal else f"missed by {r / goal:.2f}×"
+        full = sc[3]
+        verdicts.append(f"**Target (issue #21), {name}, 64 spp:** wall time ≤ {TARGET_TIME}× Mitsuba `llvm_ad_rgb`: {tr:.2f}× ({status(tr, TARGET_TIME)}); "
+                        f"RMSE ≤ {TARGET_RMSE}× Mitsuba's: {er:.3f}× ({status(er, TARGET_RMSE)})"
+                        + ("" if res == full else f" — measured at {res[0]}×{res[1]}, the benchmark's size is {full[0]}×{full[1]}") + ".")
+        verdicts.append("")
+    return lines
+
+
+# What was tried and what the profile shows (perf record -g; see BENCHMARKS.md); this run measures wall time only.
+RENDER_NOTES = [
+    "Notes: see the text after this run's tables in BENCHMARKS.md.",
 ]
 
 
@@ -275,7 +314,7 @@ def main():
     ap.add_argument("--out", default=str(REPO / "BENCHMARKS.md"))
     add_args(ap)
     a = ap.parse_args()
-    lines = measure(a.quick, a.render_runs or a.runs, a.resolution, a.ref_spp, a.scalar)
+    lines = measure(a.quick, a.render_runs or a.runs, a.resolution, a.ref_spp, a.scalar, glass_resolution=a.glass_resolution)
     replace_section(Path(a.out), lines)
     print("\n".join(lines))
 

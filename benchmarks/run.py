@@ -152,7 +152,7 @@ def main():
     args = ap.parse_args()
     if args.skip_bsdf:
         if not args.skip_render:
-            lines = render_bench.measure(args.quick, args.render_runs or args.runs, args.resolution, args.ref_spp, args.scalar)
+            lines = render_bench.measure(args.quick, args.render_runs or args.runs, args.resolution, args.ref_spp, args.scalar, glass_resolution=args.glass_resolution)
             render_bench.replace_section(Path(args.out), lines)
             print("\n".join(lines))
         return
@@ -271,7 +271,7 @@ def main():
             kept = old[old.index(render_bench.HEADING):]
             lines += kept.split(fit_bench.HEADING)[0].rstrip("\n").splitlines()   # the fit section comes next
     else:
-        lines += render_bench.measure(args.quick, args.render_runs or args.runs, args.resolution, args.ref_spp, args.scalar)
+        lines += render_bench.measure(args.quick, args.render_runs or args.runs, args.resolution, args.ref_spp, args.scalar, glass_resolution=args.glass_resolution)
     lines += [""] + fit_lines(args)
     tmp = Path(args.out + ".tmp")
     tmp.write_text("\n".join(lines))
