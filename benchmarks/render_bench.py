@@ -281,9 +281,27 @@ def section(sc, res, ref, ref_path, cached, times, procs, peaks, images, verdict
     return lines
 
 
-# What was tried and what the profile shows (perf record -g; see BENCHMARKS.md); this run measures wall time only.
+# What was tried and what the profile shows (perf record, one thread, 2026-12-21); this run measures wall time only.
 RENDER_NOTES = [
-    "Notes: see the text after this run's tables in BENCHMARKS.md.",
+    "What the profile shows (`perf record`, one thread, 342×256 / 240×180 at 8 spp): on matpreview the BVH walk "
+    "(`bvh::avx2::traverse`) is 36% of the samples, the integrator's own work 12%, the surface interaction 9%, "
+    "environment-map lookups and densities 12% (bilinear lookup 7%, `eval_pdf_env` 5%), light sampling 4%, "
+    "the film 4%; on glass the walk is 47%, the surface interaction 15%, the rough dielectric's sample and "
+    "eval_pdf 10%, the integrator 7%. Mitsuba's `llvm_ad_rgb` runs the whole path as 8-wide JIT-compiled "
+    "wavefront kernels (every shading step on eight paths at once) and traces with Embree; gonio shades one path "
+    "at a time.",
+    "- Tried and measured (2026-12-21, branch `render-embree`, not merged): triangles traced by Embree 3.13.5 "
+    "(Debian's `libembree-dev`, `rtcIntersect1`/`rtcOccluded1`, AVX2 kernels) instead of the home-made 8-wide BVH, "
+    "A/B in one binary, images agreeing within noise (mean +0.0001 %, z = 0.15 on matpreview; z = 1.4 on glass). "
+    "CPU time of one-thread renders, best of 4 interleaved runs (load average 9–13): render alone, Embree with "
+    "spatial splits (`RTC_BUILD_QUALITY_HIGH`) took 0.93× the home BVH's time on matpreview and 1.03× on glass; "
+    "`MEDIUM` 1.03× and 1.01×. Its HIGH build costs 220 ms of CPU against the home build's 130 ms (61,600 "
+    "triangles). About even, for a native dependency: not adopted. `obvhs` (0.4, crates.io) was read, not "
+    "measured: its CPU traversal tests a compressed 8-wide node as two 4-wide SSE halves, with byte-quantized "
+    "boxes to decode per node, where gonio's walk tests uncompressed boxes in one AVX2 register; Embree, the "
+    "stronger single-ray tracer, is at par with gonio's walk, so a traversal swap does not close the gap.",
+    "- Earlier (2026-12-13, branch `wavefront`, not merged): K paths in lock step per thread with the K rays' "
+    "walks interleaved (bit-identical images) was 11% slower at K = 16: there is little memory latency to hide.",
 ]
 
 

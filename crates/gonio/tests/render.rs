@@ -218,3 +218,35 @@ fn bvh_over_a_large_grid() {
         assert_eq!(brute(&tris, &ray), bvh.intersect(&ray, false).map(|h| (h.t, h.prim)));
     }
 }
+
+#[test]
+fn bvh_matches_brute_force_on_matpreview() {
+    // A real mesh: Mitsuba's material-preview scene (61,600 triangles: backdrop, core, shell).
+    let file = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/scenes/matpreview/matpreview.serialized");
+    if !file.exists() {
+        eprintln!("skipped: {} is absent (../shared holds Mitsuba's material-preview scene)", file.display());
+        return;
+    }
+    let mut tris = vec![];
+    for shape in 0..3u32 {
+        let m = gonio::render::serialized::load(&file, shape as usize).unwrap();
+        for (k, t) in m.tri.iter().enumerate() {
+            let (a, b, c) = (m.p[t[0] as usize], m.p[t[1] as usize], m.p[t[2] as usize]);
+            tris.push(Tri { v0: a, e1: b - a, e2: c - a, shape, prim: k as u32 });
+        }
+    }
+    // Rays toward points on random triangles (most hit, many graze neighbours),
+    // from around the object, from inside its shells, and as finite segments.
+    let mut r = Pcg32::new(3, 5);
+    let rays: Vec<Ray> = (0..1200)
+        .map(|k| {
+            let t = &tris[(r.next_f32() * tris.len() as f32) as usize % tris.len()];
+            let (u, v) = (r.next_f32(), r.next_f32());
+            let (u, v) = if u + v > 1.0 { (1.0 - u, 1.0 - v) } else { (u, v) };
+            let target = t.v0 + t.e1 * u + t.e2 * v;
+            let o = if k % 3 == 0 { rand_vec(&mut r, 0.5) + Vec3::new(0.0, 0.0, 1.0) } else { target + rand_vec(&mut r, 1.0).normalize() * 4.0 };
+            Ray { o, d: (target - o).normalize(), tmax: if k % 5 == 0 { (target - o).length() * 0.999 } else { f32::INFINITY } }
+        })
+        .collect();
+    check_bvh(tris, &rays, 700);
+}
