@@ -192,7 +192,7 @@ fn facet_from(f: &Bound<'_, PyAny>) -> PyResult<Facet> {
         }
         return Ok(Facet::WhiteMirror);
     }
-    let loaded = gonio::bsdf::registry::load(&dict).map_err(to_py_err)?;
+    let loaded = gonio::catalogue::load(&dict).map_err(to_py_err)?;
     Ok(Facet::Bsdf(loaded.bsdf))
 }
 

@@ -3,7 +3,8 @@
 //! parameter or file, and no Rust panic crossing into Python.
 
 use gonio::batch::{self, SampleOut};
-use gonio::bsdf::{Context, Loaded, TransportMode};
+use gonio::bsdf::{Context, TransportMode};
+use gonio::catalogue::Loaded;
 use gonio::params::{Default as PDefault, Dict, Kind, Value};
 use gonio::{fresnel, materials, Error};
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
@@ -375,7 +376,7 @@ fn context(importance: bool) -> Context {
 fn load(py: Python<'_>, d: &Bound<'_, PyAny>) -> PyResult<CoreBsdf> {
     let d = d.cast::<PyDict>().map_err(|_| PyTypeError::new_err("gonio.load takes a dictionary such as {'type': 'diffuse'}"))?;
     let dict = to_dict(d, "")?;
-    let loaded = py.detach(|| guard("load", || gonio::bsdf::registry::load(&dict).map_err(to_py_err)))?;
+    let loaded = py.detach(|| guard("load", || gonio::catalogue::load(&dict).map_err(to_py_err)))?;
     Ok(CoreBsdf { inner: loaded })
 }
 
@@ -401,7 +402,7 @@ fn did_you_mean(name: &str, candidates: Vec<String>) -> String {
 #[pyfunction]
 fn models(py: Python<'_>) -> PyResult<Bound<'_, PyList>> {
     let out = PyList::empty(py);
-    for m in gonio::bsdf::registry::models() {
+    for m in gonio::catalogue::models() {
         let d = PyDict::new(py);
         d.set_item("name", m.name)?;
         d.set_item("summary", m.summary)?;

@@ -150,7 +150,8 @@ pub fn eval_grad(form: Form, theta: &[f32], wi: &[Vec3], wo: &[Vec3], f: &mut [f
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::bsdf::{load, Context};
+    use crate::bsdf::Context;
+    use crate::catalogue::load;
     use crate::geometry::spherical_direction;
     use crate::params::{Dict, Value};
 

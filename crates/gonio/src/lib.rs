@@ -8,6 +8,7 @@
 pub mod batch;
 pub mod bsdf;
 pub mod bssrdf;
+pub mod catalogue;
 pub mod color;
 pub mod error;
 pub mod files;
@@ -29,7 +30,8 @@ pub mod texture;
 #[cfg(test)]
 mod test_support;
 
-pub use bsdf::{load, models, Bsdf, Context, Lobe, Loaded, Model, Sample, TransportMode};
+pub use bsdf::{Bsdf, Context, Lobe, Model, Sample, TransportMode};
+pub use catalogue::{load, models, Loaded};
 pub use color::Rgb;
 pub use error::{Error, Result};
 pub use geometry::{Frame, Vec2, Vec3};

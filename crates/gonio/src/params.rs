@@ -8,7 +8,6 @@
 use crate::color::Rgb;
 use crate::error::{closest_names, Error, Result};
 use crate::texture::{self, Tex};
-use std::sync::Arc;
 
 /// A value in a Mitsuba-style dictionary, as it arrives from Python, JSON or XML.
 #[derive(Clone, Debug)]
@@ -92,8 +91,6 @@ pub enum Kind {
     File,
     /// An index of refraction: a number or a name of `materials::IORS`.
     Ior,
-    /// A nested BSDF dictionary.
-    Bsdf,
 }
 
 impl Kind {
@@ -107,7 +104,6 @@ impl Kind {
             Kind::Str => "string",
             Kind::File => "file",
             Kind::Ior => "ior",
-            Kind::Bsdf => "bsdf",
         }
     }
 }
@@ -170,9 +166,6 @@ impl ParamDecl {
     pub const fn string(name: &'static str, default: &'static str, doc: &'static str) -> ParamDecl {
         ParamDecl { name, kind: Kind::Str, default: Default::Str(default), min: 0.0, max: 0.0, ui_min: 0.0, ui_max: 0.0, texture: false, doc }
     }
-    pub const fn bsdf(name: &'static str, doc: &'static str) -> ParamDecl {
-        ParamDecl { name, kind: Kind::Bsdf, default: Default::None, min: 0.0, max: 0.0, ui_min: 0.0, ui_max: 0.0, texture: false, doc }
-    }
     /// Same declaration without a default (the parameter is optional).
     pub const fn optional(mut self) -> ParamDecl {
         self.default = Default::None;
@@ -203,7 +196,6 @@ pub enum Parsed {
     Rgb(Rgb),
     Str(String),
     Tex(Tex),
-    Bsdf(Dict),
 }
 
 /// A model's parameters after validation against its declarations.
@@ -348,10 +340,6 @@ impl Params {
                 },
                 _ => return Err(type_err(model, d, "a number or a material name", v)),
             },
-            Kind::Bsdf => match v {
-                Value::Dict(inner) => Parsed::Bsdf(inner.clone()),
-                _ => return Err(type_err(model, d, "a BSDF dictionary", v)),
-            },
         })
     }
 
@@ -471,14 +459,6 @@ impl Params {
             _ => p,
         })
     }
-    /// A nested BSDF bound to a declared name.
-    pub fn bsdf_dict(&self, name: &str) -> Option<Dict> {
-        match self.get(name) {
-            Some(Parsed::Bsdf(d)) => Some(d.clone()),
-            _ => None,
-        }
-    }
-
     /// The given values, for `repr` and round trips.
     pub fn given(&self) -> &[(&'static str, Parsed)] {
         &self.values
@@ -487,12 +467,4 @@ impl Params {
     pub fn error(&self, name: &str, reason: impl Into<String>) -> Error {
         Error::value(self.model, name, reason)
     }
-}
-
-/// Shorthand for shared declarations.
-pub type Decls = &'static [ParamDecl];
-
-/// Helper: make an `Arc` of a model.
-pub fn arc<T: crate::bsdf::Bsdf + 'static>(b: T) -> Arc<dyn crate::bsdf::Bsdf> {
-    Arc::new(b)
 }

@@ -13,7 +13,8 @@
 
 mod common;
 use common::partner;
-use gonio::bsdf::{registry, Context, TransportMode};
+use gonio::bsdf::{Context, TransportMode};
+use gonio::catalogue;
 use gonio::params::{Default as D, Dict, Kind, ParamDecl, Value};
 use gonio::sampling::Pcg32;
 use gonio::Vec3;
@@ -51,7 +52,7 @@ fn data_file(model: &str) -> Option<String> {
     let dir = DIR.get_or_init(|| {
         let dir = std::env::temp_dir().join(format!("gonio-adversarial-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
-        let metal = registry::load(&Dict::new().with("type", Value::Str("roughconductor".into())).with("material", Value::Str("Au".into())).with("alpha", Value::Float(0.2))).unwrap();
+        let metal = catalogue::load(&Dict::new().with("type", Value::Str("roughconductor".into())).with("material", Value::Str("Au".into())).with("alpha", Value::Float(0.2))).unwrap();
         gonio::measured::merl::export(&*metal.bsdf, &dir.join("gold.binary")).unwrap();
         let mut t = gonio::microsurface::btf_file::BtfTable::zeros(2, 2, 4, 4);
         let mut rng = Pcg32::new(11, 3);
@@ -69,7 +70,7 @@ fn data_file(model: &str) -> Option<String> {
     Some(p.display().to_string())
 }
 
-fn base_dict(m: &registry::Model) -> Dict {
+fn base_dict(m: &gonio::Model) -> Dict {
     let mut d = Dict::new().with("type", Value::Str(m.name.into()));
     if let Some(f) = data_file(m.name) {
         d.set("filename", Value::Str(f));
@@ -99,7 +100,7 @@ fn extremes(p: &ParamDecl) -> Vec<Value> {
         Kind::Int => vec![Value::Int(p.min as i64), Value::Int(p.max as i64)],
         Kind::Bool => vec![Value::Bool(true), Value::Bool(false)],
         Kind::Enum(opts) => opts.iter().map(|o| Value::Str(o.to_string())).collect(),
-        Kind::Str | Kind::File | Kind::Bsdf => vec![],
+        Kind::Str | Kind::File => vec![],
     }
 }
 
@@ -107,7 +108,7 @@ fn extremes(p: &ParamDecl) -> Vec<Value> {
 /// (model, label, dictionary) of every configuration.
 fn configurations() -> Vec<(&'static str, String, Dict)> {
     let mut out = vec![];
-    for m in registry::models() {
+    for m in catalogue::models() {
         if m.params.iter().any(|p| p.kind == Kind::File && p.default == D::None) && data_file(m.name).is_none() {
             panic!("{}: reads a file this test cannot make yet (add it to data_file)", m.name);
         }
@@ -144,8 +145,8 @@ fn check_one(label: &str, b: &dyn gonio::Bsdf, ctx: &Context, wi: Vec3, wo: Vec3
 
 /// The BSDF of a configuration, or `None` where a documented constraint refuses it
 /// (e.g. η = 1 for a rough interface) with an error that names the parameter.
-fn load(label: &str, d: &Dict) -> Option<registry::Loaded> {
-    match registry::load(d) {
+fn load(label: &str, d: &Dict) -> Option<catalogue::Loaded> {
+    match catalogue::load(d) {
         Ok(l) => Some(l),
         Err(gonio::Error::ParameterValue { name, reason, .. }) if label.contains(&format!(" {name}=")) => {
             eprintln!("{label}: refused: {reason}");
@@ -204,7 +205,7 @@ fn every_model_survives_adversarial_inputs() {
     let line: Vec<String> = per_model.iter().map(|(m, n)| format!("{m} {n}")).collect();
     eprintln!("evaluations (eval + pdf + sample) per model, target {target}: {}", line.join(", "));
     let _ = std::fs::remove_dir_all(std::env::temp_dir().join(format!("gonio-adversarial-{}", std::process::id())));
-    assert_eq!(per_model.len(), registry::models().len(), "every registered model is checked");
+    assert_eq!(per_model.len(), catalogue::models().len(), "every registered model is checked");
     for (m, n) in &per_model {
         assert!(*n >= target, "{m}: only {n} evaluations, fewer than {target} (all its configurations refused?)");
     }

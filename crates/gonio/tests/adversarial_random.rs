@@ -1,5 +1,5 @@
 //! Adversarial numerics beyond the fixed grid of `adversarial.rs`: proptest
-//! draws a model of the registry, values for any of its parameters from the
+//! draws a model of the catalogue, values for any of its parameters from the
 //! declared ranges (the ends of a range, just inside them, uniform and
 //! log-uniform between; η near 1; nested models for blendbsdf and twosided),
 //! and directions that include the exact horizon, just above and below it and
@@ -14,7 +14,8 @@
 
 mod common;
 use common::partner;
-use gonio::bsdf::{registry, Bsdf, Context, TransportMode};
+use gonio::bsdf::{Bsdf, Context, TransportMode};
+use gonio::catalogue;
 use gonio::params::{Default as D, Dict, Kind, ParamDecl, Value};
 use gonio::simd::{Dirs, Mask, Rgbs, LANES};
 use gonio::Vec3;
@@ -22,8 +23,8 @@ use proptest::prelude::*;
 use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
 
 /// Models that load without a data file.
-fn loadable() -> Vec<&'static registry::Model> {
-    registry::models().iter().copied().filter(|m| !m.params.iter().any(|p| p.kind == Kind::File && p.default == D::None)).collect()
+fn loadable() -> Vec<&'static gonio::Model> {
+    catalogue::models().iter().copied().filter(|m| !m.params.iter().any(|p| p.kind == Kind::File && p.default == D::None)).collect()
 }
 
 /// Finite bounds to draw from: the declared range, with an infinite end replaced by a huge value.
@@ -72,16 +73,16 @@ fn value(p: &'static ParamDecl) -> BoxedStrategy<Option<Value>> {
         Kind::Bool => any::<bool>().prop_map(Value::Bool).boxed(),
         Kind::Enum(opts) => proptest::sample::select(opts.to_vec()).prop_map(|o| Value::Str(o.into())).boxed(),
         // Free strings, files and declared nested BSDFs: their defaults.
-        Kind::Str | Kind::File | Kind::Bsdf => return Just(None).boxed(),
+        Kind::Str | Kind::File => return Just(None).boxed(),
     };
     prop_oneof![1 => Just(None), 1 => some.prop_map(Some)].boxed()
 }
 
 
 /// A random dictionary of `m`; `depth` bounds nesting.
-fn model_dict(m: &'static registry::Model, depth: usize) -> BoxedStrategy<Dict> {
+fn model_dict(m: &'static gonio::Model, depth: usize) -> BoxedStrategy<Dict> {
     let values: Vec<_> = m.params.iter().map(value).collect();
-    let leaf: Vec<&'static registry::Model> = loadable().into_iter().filter(|c| c.nested == 0).collect();
+    let leaf: Vec<&'static gonio::Model> = loadable().into_iter().filter(|c| c.nested == 0).collect();
     let n_nested = if depth == 0 { 0 } else { m.nested.min(2) };
     let children = proptest::collection::vec(proptest::sample::select(leaf).prop_flat_map(move |c| model_dict(c, depth - 1)), n_nested);
     (values, children)
@@ -205,7 +206,7 @@ fn check(label: &str, b: &dyn Bsdf, pairs: &[(Vec3, Vec3, Vec3)]) -> Result<(), 
 
 /// The declared parameter of a model in `d` (or a nested one) that `msg` is about.
 fn named_parameter(d: &Dict, msg: &str) -> Option<String> {
-    let own = d.type_name().and_then(|t| registry::model(t).ok()).and_then(|m| m.params.iter().find(|p| msg.contains(&format!("parameter '{}'", p.name))));
+    let own = d.type_name().and_then(|t| catalogue::model(t).ok()).and_then(|m| m.params.iter().find(|p| msg.contains(&format!("parameter '{}'", p.name))));
     own.map(|p| p.name.to_string()).or_else(|| d.0.iter().find_map(|(_, v)| if let Value::Dict(inner) = v { named_parameter(inner, msg) } else { None }))
 }
 
@@ -246,7 +247,7 @@ fn random_models_random_directions() {
         let mut d = d;
         let mut tries = 0;
         let l = loop {
-            match registry::load(&d) {
+            match catalogue::load(&d) {
                 Ok(l) => break l,
                 Err(e) => {
                     let msg = e.to_string();

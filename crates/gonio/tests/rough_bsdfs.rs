@@ -4,7 +4,8 @@
 //! adjoint relation of importance and radiance transport, energy bounds,
 //! and the limits of the rough-plastic tables.
 
-use gonio::bsdf::{load, Bsdf, Context, TransportMode};
+use gonio::bsdf::{Bsdf, Context, TransportMode};
+use gonio::catalogue::load;
 use gonio::geometry::{spherical_direction, Vec3};
 use gonio::params::{Dict, Value};
 use gonio::sampling::Pcg32;

@@ -28,7 +28,7 @@
 //! model", Journal of Graphics Tools 5(2), 25–32, 2000.
 
 use super::lobes::{glossy_probability, reflect_half, DiffuseGlossy};
-use super::{Bsdf, Model};
+use super::{Bsdf, Build, Model};
 use crate::color::Rgb;
 use crate::error::Result;
 use crate::fresnel::schlick_rgb;
@@ -54,7 +54,7 @@ pub static MODEL: Model = Model {
     plausible: true,
     mitsuba: false,
     nested: 0,
-    build,
+    build: Build::Leaf(build),
 };
 
 fn build(p: &Params) -> Result<Arc<dyn Bsdf>> {

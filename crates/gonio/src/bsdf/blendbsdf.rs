@@ -23,11 +23,11 @@
 //!
 //! Reference: Mitsuba 3 `blendbsdf.cpp`; Veach 1997 §9.2 (one-sample MIS).
 
-use super::{Bsdf, Context, Lobe, Model, Sample};
+use super::{Bsdf, Build, Context, Lobe, Model, Sample};
 use crate::color::Rgb;
 use crate::error::{Error, Result};
 use crate::geometry::Vec3;
-use crate::params::{Dict, ParamDecl, Params, Value};
+use crate::params::{ParamDecl, Params};
 use crate::simd::{Dirs, Mask, Rgbs, LANES};
 use crate::texture::Tex;
 use std::sync::Arc;
@@ -44,16 +44,10 @@ pub static MODEL: Model = Model {
     plausible: true,
     mitsuba: true,
     nested: 2,
-    build,
+    build: Build::Nested { build, defaults: &["diffuse", "roughconductor"] },
 };
 
-fn build(p: &Params) -> Result<Arc<dyn Bsdf>> {
-    let mut nested = super::registry::load_nested(p)?;
-    if nested.is_empty() {
-        let d0 = Dict::new().with("type", Value::Str("diffuse".into()));
-        let d1 = Dict::new().with("type", Value::Str("roughconductor".into()));
-        nested = vec![super::load(&d0)?.bsdf, super::load(&d1)?.bsdf];
-    }
+fn build(p: &Params, nested: Vec<Arc<dyn Bsdf>>) -> Result<Arc<dyn Bsdf>> {
     if nested.len() != 2 {
         return Err(Error::Invalid(format!("blendbsdf: needs exactly two nested BSDFs, got {}", nested.len())));
     }

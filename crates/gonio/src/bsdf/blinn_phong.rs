@@ -27,7 +27,7 @@
 //! "The normalization factor for Blinn-Phong" (2009), derived exactly here.
 
 use super::lobes::{reflect_half, DiffuseGlossy};
-use super::{Bsdf, Model};
+use super::{Bsdf, Build, Model};
 use crate::color::Rgb;
 use crate::error::Result;
 use crate::geometry::{Vec2, Vec3};
@@ -53,7 +53,7 @@ pub static MODEL: Model = Model {
     plausible: true,
     mitsuba: false,
     nested: 0,
-    build,
+    build: Build::Leaf(build),
 };
 
 fn build(p: &Params) -> Result<Arc<dyn Bsdf>> {

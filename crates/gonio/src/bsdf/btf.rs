@@ -16,7 +16,7 @@
 //! 2005, "Acquisition, Synthesis and Rendering of Bidirectional Texture Functions".
 
 use super::tabulated::TableBsdf;
-use super::{Bsdf, Model};
+use super::{Bsdf, Build, Model};
 use crate::error::Result;
 use crate::microsurface::btf_file::BtfTable;
 use crate::params::{ParamDecl, Params};
@@ -33,7 +33,7 @@ pub static MODEL: Model = Model {
     plausible: false,
     mitsuba: false,
     nested: 0,
-    build,
+    build: Build::Leaf(build),
 };
 
 fn build(p: &Params) -> Result<Arc<dyn Bsdf>> {

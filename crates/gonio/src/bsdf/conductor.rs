@@ -14,7 +14,7 @@
 //!
 //! Reference: pbrt-v4 §9.3; Mitsuba 3 `src/bsdfs/conductor.cpp`.
 
-use super::{Bsdf, Context, Lobe, Model, Sample};
+use super::{Bsdf, Build, Context, Lobe, Model, Sample};
 use crate::color::Rgb;
 use crate::error::{Error, Result};
 use crate::fresnel::conductor_rgb;
@@ -42,7 +42,7 @@ pub static MODEL: Model = Model {
     plausible: true,
     mitsuba: true,
     nested: 0,
-    build,
+    build: Build::Leaf(build),
 };
 
 /// Resolve (η, k) from `material` or explicit `eta`/`k`, as Mitsuba 3 does.

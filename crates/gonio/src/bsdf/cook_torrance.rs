@@ -36,7 +36,7 @@
 
 use super::conductor::METAL_NAMES;
 use super::lobes::{glossy_probability, reflect_half, DiffuseGlossy};
-use super::{Bsdf, Model};
+use super::{Bsdf, Build, Model};
 use crate::color::Rgb;
 use crate::error::{Error, Result};
 use crate::fresnel;
@@ -68,7 +68,7 @@ pub static MODEL: Model = Model {
     plausible: true,
     mitsuba: false,
     nested: 0,
-    build,
+    build: Build::Leaf(build),
 };
 
 /// Which Fresnel term the glossy lobe uses.

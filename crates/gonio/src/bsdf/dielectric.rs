@@ -19,7 +19,7 @@
 //!
 //! Reference: Hecht, *Optics* §4.6; pbrt-v4 §9.3–9.5; Mitsuba 3 `dielectric.cpp`.
 
-use super::{Bsdf, Context, Lobe, Model, Sample, TransportMode};
+use super::{Bsdf, Build, Context, Lobe, Model, Sample, TransportMode};
 use crate::color::Rgb;
 use crate::error::{Error, Result};
 use crate::fresnel;
@@ -45,7 +45,7 @@ pub static MODEL: Model = Model {
     plausible: true,
     mitsuba: true,
     nested: 0,
-    build,
+    build: Build::Leaf(build),
 };
 
 /// The relative IOR of a dielectric interface from `eta` or `int_ior`/`ext_ior`.

@@ -10,7 +10,7 @@
 //!
 //! Reference: J. H. Lambert, *Photometria*, 1760; pbrt-v4 §9.2.
 
-use super::{Bsdf, Context, Lobe, Model, Sample};
+use super::{Bsdf, Build, Context, Lobe, Model, Sample};
 use crate::color::Rgb;
 use crate::error::Result;
 use crate::geometry::Vec3;
@@ -32,7 +32,7 @@ pub static MODEL: Model = Model {
     plausible: true,
     mitsuba: true,
     nested: 0,
-    build,
+    build: Build::Leaf(build),
 };
 
 fn build(p: &Params) -> Result<Arc<dyn Bsdf>> {

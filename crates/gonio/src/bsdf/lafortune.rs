@@ -32,7 +32,7 @@
 //! SIGGRAPH 1997.
 
 use super::lobes::{cosine_power_about_pdf, sample_cosine_power_about};
-use super::{weighted, Bsdf, Context, Lobe, Model, Sample};
+use super::{weighted, Bsdf, Build, Context, Lobe, Model, Sample};
 use crate::color::{luminance, Rgb};
 use crate::error::Result;
 use crate::geometry::{Vec2, Vec3};
@@ -68,7 +68,7 @@ pub static MODEL: Model = Model {
     plausible: true,
     mitsuba: false,
     nested: 0,
-    build,
+    build: Build::Leaf(build),
 };
 
 fn build(p: &Params) -> Result<Arc<dyn Bsdf>> {

@@ -1,4 +1,5 @@
-//! The BSDF interface, the sample record, lobe flags, and the registry of models.
+//! The BSDF interface, the sample record, lobe flags, and a model's declaration
+//! ([`Model`]; the catalogue, `crate::catalogue`, lists and loads them).
 //!
 //! Conventions (docs/conventions.md): local frame with z = N; `wi` points toward the
 //! light, `wo` toward the viewer, both away from the surface; `eval` returns
@@ -8,11 +9,12 @@
 //! probability of the chosen lobe.
 
 use crate::color::Rgb;
+use crate::error::Result;
 use crate::geometry::{Vec2, Vec3};
+use crate::params::{ParamDecl, Params};
 use crate::simd::{Dirs, Mask, Rgbs, SampleLanes, LANES};
 use std::fmt::Debug;
-
-pub mod registry;
+use std::sync::Arc;
 
 pub mod conductor;
 pub mod dielectric;
@@ -42,7 +44,44 @@ pub mod tabulated;
 pub mod btf;
 pub mod subsurface;
 
-pub use registry::{load, model, models, Loaded, Model};
+/// A model's declaration: what it is, where it comes from, its parameters,
+/// how it is built. Each model file declares one `MODEL`; the catalogue lists it.
+#[derive(Debug)]
+pub struct Model {
+    /// The `type` name (Mitsuba 3's where the model is Mitsuba's).
+    pub name: &'static str,
+    /// One line: what the model is.
+    pub summary: &'static str,
+    /// The paper (or book section) its formulas come from.
+    pub paper: &'static str,
+    pub params: &'static [ParamDecl],
+    /// Whether it can be anisotropic (with the right parameters).
+    pub anisotropic: bool,
+    /// Physically plausible: reciprocal and energy conserving for valid parameters.
+    pub plausible: bool,
+    /// Same dictionary, same BSDF as Mitsuba 3.
+    pub mitsuba: bool,
+    /// How many nested BSDF dictionaries it takes (blendbsdf: 2, twosided: 1 or 2).
+    pub nested: usize,
+    pub build: Build,
+}
+
+impl Model {
+    pub fn param(&self, name: &str) -> Option<&'static ParamDecl> {
+        self.params.iter().find(|p| p.name == name)
+    }
+}
+
+/// How a model is built from its validated parameters.
+#[derive(Debug)]
+pub enum Build {
+    /// From the parameters alone.
+    Leaf(fn(&Params) -> Result<Arc<dyn Bsdf>>),
+    /// From the parameters and the nested BSDFs, which the loader builds first,
+    /// in the order given; `defaults` (type names, loaded with their defaults)
+    /// stand in when the dictionary nests none.
+    Nested { build: fn(&Params, Vec<Arc<dyn Bsdf>>) -> Result<Arc<dyn Bsdf>>, defaults: &'static [&'static str] },
+}
 
 /// Lobe flags (pbrt-v4's BxDFFlags): a lobe is reflection or transmission,
 /// and diffuse, glossy or delta (specular).

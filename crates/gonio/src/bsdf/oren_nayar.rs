@@ -36,7 +36,7 @@
 //! Reference: M. Oren and S. K. Nayar, "Generalization of Lambert's
 //! reflectance model", SIGGRAPH 1994.
 
-use super::{weighted, Bsdf, Context, Lobe, Model, Sample};
+use super::{weighted, Bsdf, Build, Context, Lobe, Model, Sample};
 use crate::color::Rgb;
 use crate::error::Result;
 use crate::geometry::{Vec2, Vec3};
@@ -61,7 +61,7 @@ pub static MODEL: Model = Model {
     plausible: false,
     mitsuba: false,
     nested: 0,
-    build,
+    build: Build::Leaf(build),
 };
 
 fn build(p: &Params) -> Result<Arc<dyn Bsdf>> {

@@ -25,7 +25,7 @@
 //! Computer Graphics Forum 13(2), 1994.
 
 use super::lobes::{cosine_power_about_pdf, mirror, sample_cosine_power_about, DiffuseGlossy};
-use super::{Bsdf, Model};
+use super::{Bsdf, Build, Model};
 use crate::color::Rgb;
 use crate::error::Result;
 use crate::geometry::{Vec2, Vec3};
@@ -49,7 +49,7 @@ pub static MODEL: Model = Model {
     plausible: true,
     mitsuba: false,
     nested: 0,
-    build,
+    build: Build::Leaf(build),
 };
 
 fn build(p: &Params) -> Result<Arc<dyn Bsdf>> {

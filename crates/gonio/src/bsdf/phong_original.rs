@@ -26,7 +26,7 @@
 //! Communications of the ACM 18(6), 311–317, 1975.
 
 use super::lobes::{cosine_power_about_pdf, mirror, sample_cosine_power_about, DiffuseGlossy};
-use super::{Bsdf, Model};
+use super::{Bsdf, Build, Model};
 #[cfg(test)]
 use super::Context;
 use crate::color::Rgb;
@@ -51,7 +51,7 @@ pub static MODEL: Model = Model {
     plausible: false,
     mitsuba: false,
     nested: 0,
-    build,
+    build: Build::Leaf(build),
 };
 
 fn build(p: &Params) -> Result<Arc<dyn Bsdf>> {

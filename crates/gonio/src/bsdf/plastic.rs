@@ -31,7 +31,7 @@
 //! for Rendering Translucent Materials" (the F_dr fit); Egan & Hilgeman 1973;
 //! Mitsuba 3 `plastic.cpp`.
 
-use super::{weighted, Bsdf, Context, Lobe, Model, Sample};
+use super::{weighted, Bsdf, Build, Context, Lobe, Model, Sample};
 use crate::color::Rgb;
 use crate::error::Result;
 use crate::fresnel;
@@ -60,7 +60,7 @@ pub static MODEL: Model = Model {
     plausible: true,
     mitsuba: true,
     nested: 0,
-    build,
+    build: Build::Leaf(build),
 };
 
 /// Mitsuba 3's `fresnel_diffuse_reflectance(η)`: the cosine-weighted average

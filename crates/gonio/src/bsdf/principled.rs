@@ -54,7 +54,7 @@
 //! Mitsuba 3 `principled` plugin.
 
 use super::chunk_constants::ChunkConstants;
-use super::{Bsdf, Context, Lobe, Model, Sample, TransportMode};
+use super::{Bsdf, Build, Context, Lobe, Model, Sample, TransportMode};
 use crate::color::{luminance, Rgb};
 use crate::error::{Error, Result};
 use crate::geometry::Vec3;
@@ -94,7 +94,7 @@ pub static MODEL: Model = Model {
     plausible: false,
     mitsuba: true,
     nested: 0,
-    build,
+    build: Build::Leaf(build),
 };
 
 /// Mitsuba's `get_flag`: given, and not the number 0.
@@ -352,7 +352,7 @@ mod tests {
         for (k, v) in pairs {
             d.set(*k, Value::Float(*v));
         }
-        crate::bsdf::load(&d).unwrap().bsdf
+        crate::catalogue::load(&d).unwrap().bsdf
     }
 
     #[test]
@@ -373,7 +373,7 @@ mod tests {
     #[test]
     fn eta_and_specular_are_exclusive() {
         let d = Dict::new().with("type", Value::Str("principled".into())).with("eta", Value::Float(1.5)).with("specular", Value::Float(0.5));
-        let e = crate::bsdf::load(&d).unwrap_err().to_string();
+        let e = crate::catalogue::load(&d).unwrap_err().to_string();
         assert!(e.contains("eta") && e.contains("specular"), "{e}");
     }
 }

@@ -36,7 +36,7 @@
 
 use super::chunk_constants::ChunkConstants;
 use super::rough::{Roughness, ALPHA, ALPHA_U, ALPHA_V, DISTRIBUTION, HEIGHT_CORRELATED, SAMPLE_VISIBLE};
-use super::{Bsdf, Context, Lobe, Model, Sample, TransportMode};
+use super::{Bsdf, Build, Context, Lobe, Model, Sample, TransportMode};
 use crate::color::Rgb;
 use crate::error::Result;
 use crate::fresnel;
@@ -70,7 +70,7 @@ pub static MODEL: Model = Model {
     plausible: true,
     mitsuba: true,
     nested: 0,
-    build,
+    build: Build::Leaf(build),
 };
 
 fn build(p: &Params) -> Result<Arc<dyn Bsdf>> {

@@ -38,7 +38,7 @@
 
 use super::plastic::tex_mean;
 use super::rough::{Roughness, ALPHA, ALPHA_U, ALPHA_V, DISTRIBUTION, HEIGHT_CORRELATED, SAMPLE_VISIBLE};
-use super::{weighted, Bsdf, Context, Lobe, Model, Sample};
+use super::{weighted, Bsdf, Build, Context, Lobe, Model, Sample};
 use crate::color::Rgb;
 use crate::error::Result;
 use crate::fresnel;
@@ -74,7 +74,7 @@ pub static MODEL: Model = Model {
     plausible: true,
     mitsuba: true,
     nested: 0,
-    build,
+    build: Build::Leaf(build),
 };
 
 /// Size of the rough-transmittance table in cos θ (Mitsuba's MI_ROUGH_TRANSMITTANCE_RES).

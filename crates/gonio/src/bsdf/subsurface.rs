@@ -21,7 +21,7 @@
 //! 0 (both lobes are delta), and the transmitted weight is the light that
 //! enters the medium, not light that leaves.
 
-use super::{Bsdf, Context, Lobe, Model, Sample};
+use super::{Bsdf, Build, Context, Lobe, Model, Sample};
 use crate::bssrdf::Dipole;
 use crate::color::Rgb;
 use crate::error::Result;
@@ -49,7 +49,7 @@ pub static MODEL: Model = Model {
     plausible: false,
     mitsuba: false,
     nested: 0,
-    build,
+    build: Build::Leaf(build),
 };
 
 fn build(p: &Params) -> Result<Arc<dyn Bsdf>> {

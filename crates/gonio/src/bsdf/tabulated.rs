@@ -21,7 +21,7 @@
 //! Surface Bump Maps", and Westin, Arvo & Torrance 1992, "Predicting
 //! Reflectance Functions from Complex Surfaces").
 
-use super::{weighted, Bsdf, Context, Lobe, Model, Sample};
+use super::{weighted, Bsdf, Build, Context, Lobe, Model, Sample};
 use crate::color::Rgb;
 use crate::error::{Error, Result};
 use crate::geometry::{Vec2, Vec3};
@@ -45,7 +45,7 @@ pub static MODEL: Model = Model {
     plausible: true,
     mitsuba: false,
     nested: 0,
-    build,
+    build: Build::Leaf(build),
 };
 
 fn build(p: &Params) -> Result<Arc<dyn Bsdf>> {

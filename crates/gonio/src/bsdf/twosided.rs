@@ -15,11 +15,11 @@
 //!
 //! Reference: Mitsuba 3 `twosided.cpp`.
 
-use super::{Bsdf, Context, Lobe, Model, Sample};
+use super::{Bsdf, Build, Context, Lobe, Model, Sample};
 use crate::color::Rgb;
 use crate::error::{Error, Result};
 use crate::geometry::Vec3;
-use crate::params::{Dict, ParamDecl, Params, Value};
+use crate::params::{ParamDecl, Params};
 use crate::simd::{Dirs, Mask, Rgbs, SampleLanes, LANES};
 use std::sync::Arc;
 
@@ -35,14 +35,10 @@ pub static MODEL: Model = Model {
     plausible: true,
     mitsuba: true,
     nested: 2,
-    build,
+    build: Build::Nested { build, defaults: &["diffuse"] },
 };
 
-fn build(p: &Params) -> Result<Arc<dyn Bsdf>> {
-    let mut nested = super::registry::load_nested(p)?;
-    if nested.is_empty() {
-        nested.push(super::load(&Dict::new().with("type", Value::Str("diffuse".into())))?.bsdf);
-    }
+fn build(p: &Params, nested: Vec<Arc<dyn Bsdf>>) -> Result<Arc<dyn Bsdf>> {
     if nested.len() > 2 {
         return Err(Error::Invalid(format!("twosided: takes one or two nested BSDFs, got {}", nested.len())));
     }

@@ -29,7 +29,7 @@
 //! bounded albedo", Computer Graphics Forum 29(4) (EGSR), 2010.
 
 use super::lobes::{reflect_half, DiffuseGlossy};
-use super::{Bsdf, Model};
+use super::{Bsdf, Build, Model};
 use crate::color::Rgb;
 use crate::error::{Error, Result};
 use crate::geometry::{Vec2, Vec3};
@@ -56,7 +56,7 @@ pub static MODEL: Model = Model {
     plausible: true,
     mitsuba: false,
     nested: 0,
-    build,
+    build: Build::Leaf(build),
 };
 
 fn build(p: &Params) -> Result<Arc<dyn Bsdf>> {

@@ -22,7 +22,7 @@
 //!
 //! Reference: W. Matusik et al. 2003; S. Rusinkiewicz 1998.
 
-use crate::bsdf::{weighted, Bsdf, Context, Lobe, Model, Sample};
+use crate::bsdf::{weighted, Bsdf, Build, Context, Lobe, Model, Sample};
 use crate::color::Rgb;
 use crate::error::{Error, Result};
 use crate::geometry::{from_half_diff_angles, half_diff_angles, Vec2, Vec3};
@@ -54,7 +54,7 @@ pub static MODEL: Model = Model {
     plausible: false,
     mitsuba: false,
     nested: 0,
-    build,
+    build: Build::Leaf(build),
 };
 
 fn build(p: &Params) -> Result<Arc<dyn Bsdf>> {

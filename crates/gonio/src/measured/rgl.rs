@@ -31,7 +31,7 @@ use super::marginal::{Blend, Marginal2D};
 use super::rgb_grid::RgbGrid;
 use super::spectrum::rgb_weights;
 use super::tensor::TensorFile;
-use crate::bsdf::{Bsdf, Context, Lobe, Model, Sample};
+use crate::bsdf::{Bsdf, Build, Context, Lobe, Model, Sample};
 use crate::color::Rgb;
 use crate::error::{Error, Result};
 use crate::geometry::Vec3;
@@ -54,7 +54,7 @@ pub static MODEL: Model = Model {
     plausible: false,
     mitsuba: true,
     nested: 0,
-    build,
+    build: Build::Leaf(build),
 };
 
 fn build(p: &Params) -> Result<Arc<dyn Bsdf>> {

@@ -184,7 +184,7 @@ impl Builder {
                 return Ok(b.clone());
             }
         }
-        let loaded = crate::bsdf::registry::load_in(&o.to_dict(), o.base_dir.as_deref()).map_err(|e| o.err(e))?;
+        let loaded = crate::catalogue::load_in(&o.to_dict(), o.base_dir.as_deref()).map_err(|e| o.err(e))?;
         if let Some(id) = &o.id {
             self.bsdfs.insert(id.clone(), loaded.bsdf.clone());
         }
@@ -255,7 +255,7 @@ impl Builder {
             [] => {
                 let d = crate::params::Dict::new().with("type", crate::params::Value::Str("diffuse".into()));
                 let d = if has_emitter { d.with("reflectance", crate::params::Value::Float(0.0)) } else { d };
-                crate::bsdf::registry::load(&d)?.bsdf
+                crate::catalogue::load(&d)?.bsdf
             }
             [b] => self.bsdf(b)?,
             [_, b, ..] => return Err(b.err("a shape takes one BSDF")),

@@ -1,0 +1,140 @@
+//! The catalogue: every plugin gonio builds from a dictionary, of every kind,
+//! declared once as `{name, kind, params, build}` ([`Plugin`]), and the loader
+//! that builds them, nested objects first and then the parent from its built
+//! children.
+//!
+//! The catalogue stands above the models (`bsdf/`, `measured/`,
+//! `microsurface/`) and the renderer's parts (`render/`): they declare
+//! themselves and know nothing of it; it lists them. Everything that asks
+//! "which plugins exist" (the loader and its "did you mean" errors, the
+//! Python `gonio.models()`, the docs, the explorer's sliders) asks it.
+//!
+//! Adding a plugin is one declaration and one line here: a BSDF model file
+//! declares its `MODEL` (its parameters as [`ParamDecl`]s and its build
+//! function) and gets an entry in [`PLUGINS`]; nothing else names it.
+
+use crate::bsdf::{Bsdf, Build as BsdfBuild, Model};
+use crate::error::{closest_names, Error, Result};
+use crate::params::{Dict, ParamDecl, Params, Value};
+use crate::render::desc::Category;
+use crate::{bsdf, measured};
+use std::path::Path;
+use std::sync::Arc;
+
+/// One plugin: its `type` name, its kind (the XML tag it stands under), its
+/// parameters and how it is built.
+#[derive(Debug)]
+pub struct Plugin {
+    pub name: &'static str,
+    pub kind: Category,
+    pub params: &'static [ParamDecl],
+    pub build: Build,
+}
+
+/// How a plugin is built, by kind.
+#[derive(Debug)]
+pub enum Build {
+    /// A BSDF model, with its card (summary, paper, flags) and build function.
+    Bsdf(&'static Model),
+}
+
+impl Plugin {
+    /// A BSDF model's entry: its name and parameters are the model's own.
+    const fn bsdf(m: &'static Model) -> Plugin {
+        Plugin { name: m.name, kind: Category::Bsdf, params: m.params, build: Build::Bsdf(m) }
+    }
+}
+
+/// Every plugin, in the order `gonio.models()` and the docs list them.
+pub static PLUGINS: &[Plugin] = &[
+    Plugin::bsdf(&bsdf::diffuse::MODEL),
+    Plugin::bsdf(&bsdf::conductor::MODEL),
+    Plugin::bsdf(&bsdf::dielectric::MODEL),
+    Plugin::bsdf(&bsdf::roughconductor::MODEL),
+    Plugin::bsdf(&bsdf::roughdielectric::MODEL),
+    Plugin::bsdf(&bsdf::plastic::MODEL),
+    Plugin::bsdf(&bsdf::roughplastic::MODEL),
+    Plugin::bsdf(&bsdf::blendbsdf::MODEL),
+    Plugin::bsdf(&bsdf::twosided::MODEL),
+    Plugin::bsdf(&bsdf::principled::MODEL),
+    Plugin::bsdf(&bsdf::cook_torrance::MODEL),
+    Plugin::bsdf(&bsdf::phong_original::MODEL),
+    Plugin::bsdf(&bsdf::phong::MODEL),
+    Plugin::bsdf(&bsdf::blinn_phong::MODEL),
+    Plugin::bsdf(&bsdf::ward::MODEL),
+    Plugin::bsdf(&bsdf::lafortune::MODEL),
+    Plugin::bsdf(&bsdf::ashikhmin_shirley::MODEL),
+    Plugin::bsdf(&bsdf::oren_nayar::MODEL),
+    Plugin::bsdf(&measured::rgl::MODEL),
+    Plugin::bsdf(&measured::merl::MODEL),
+    Plugin::bsdf(&bsdf::tabulated::MODEL),
+    Plugin::bsdf(&bsdf::btf::MODEL),
+    Plugin::bsdf(&bsdf::subsurface::MODEL),
+];
+
+
+/// The plugins of one kind.
+pub fn plugins(kind: Category) -> impl Iterator<Item = &'static Plugin> {
+    PLUGINS.iter().filter(move |p| p.kind == kind)
+}
+
+/// Every BSDF model.
+pub fn models() -> Vec<&'static Model> {
+    PLUGINS
+        .iter()
+        .filter_map(|p| match p.build {
+            Build::Bsdf(m) => Some(m),
+        })
+        .collect()
+}
+
+/// The BSDF model of that `type` name, or an error suggesting the closest names.
+pub fn model(name: &str) -> Result<&'static Model> {
+    models().into_iter().find(|m| m.name == name).ok_or_else(|| Error::UnknownModel {
+        name: name.to_string(),
+        suggestions: closest_names(name, plugins(Category::Bsdf).map(|p| p.name)),
+    })
+}
+
+/// A BSDF together with the declaration and parameters it was built from.
+#[derive(Clone, Debug)]
+pub struct Loaded {
+    pub model: &'static Model,
+    pub params: Params,
+    pub dict: Dict,
+    pub bsdf: Arc<dyn Bsdf>,
+}
+
+/// Build a BSDF from a dictionary such as `{"type": "diffuse", "reflectance": 0.3}`.
+pub fn load(dict: &Dict) -> Result<Loaded> {
+    load_in(dict, None)
+}
+
+/// As [`load`], resolving relative file names against `base_dir`.
+pub fn load_in(dict: &Dict, base_dir: Option<&Path>) -> Result<Loaded> {
+    let ty = match dict.get("type") {
+        Some(Value::Str(s)) => s.as_str(),
+        Some(v) => return Err(Error::Invalid(format!("a BSDF's 'type' must be a string, got {}", v.describe()))),
+        None => return Err(Error::Invalid("a BSDF dictionary needs a 'type' (e.g. {\"type\": \"diffuse\"})".into())),
+    };
+    let m = model(ty)?;
+    let mut params = Params::parse(m.name, m.params, dict, m.nested)?;
+    params.base_dir = base_dir.map(Path::to_path_buf);
+    let bsdf = match m.build {
+        BsdfBuild::Leaf(build) => build(&params)?,
+        BsdfBuild::Nested { build, defaults } => {
+            let mut nested = Vec::with_capacity(params.nested.len());
+            for (name, inner) in &params.nested {
+                let b = load_in(inner, base_dir).map_err(|e| Error::Invalid(format!("{}: in nested BSDF '{name}': {e}", m.name)))?;
+                nested.push(b.bsdf);
+            }
+            if nested.is_empty() {
+                for ty in defaults {
+                    nested.push(load(&Dict::new().with("type", Value::Str(ty.to_string())))?.bsdf);
+                }
+            }
+            build(&params, nested)?
+        }
+    };
+    Ok(Loaded { model: m, params, dict: dict.clone(), bsdf })
+}
