@@ -110,7 +110,6 @@ fn write_image(py: Python<'_>, image: PyReadonlyArray3<'_, f32>, path: std::path
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    gonio::render::bitmap::register();
     m.add_function(wrap_pyfunction!(render, m)?)?;
     m.add_function(wrap_pyfunction!(write_image, m)?)?;
     Ok(())

@@ -14,10 +14,11 @@
 //! function) and gets an entry in [`PLUGINS`]; nothing else names it.
 
 use crate::bsdf::{Bsdf, Build as BsdfBuild, Model};
-use crate::error::{closest_names, Error, Result};
+use crate::error::{closest_names, did_you_mean, Error, Result};
 use crate::params::{Dict, ParamDecl, Params, Value};
 use crate::render::desc::Category;
-use crate::{bsdf, measured};
+use crate::texture::{Checkerboard, Tex, Texture};
+use crate::{bsdf, measured, render};
 use std::path::Path;
 use std::sync::Arc;
 
@@ -36,6 +37,8 @@ pub struct Plugin {
 pub enum Build {
     /// A BSDF model, with its card (summary, paper, flags) and build function.
     Bsdf(&'static Model),
+    /// A texture, from its validated parameters.
+    Texture(fn(&Params) -> Result<Arc<dyn Texture>>),
 }
 
 impl Plugin {
@@ -70,8 +73,20 @@ pub static PLUGINS: &[Plugin] = &[
     Plugin::bsdf(&bsdf::tabulated::MODEL),
     Plugin::bsdf(&bsdf::btf::MODEL),
     Plugin::bsdf(&bsdf::subsurface::MODEL),
+    Plugin { name: "checkerboard", kind: Category::Texture, params: CHECKERBOARD, build: Build::Texture(checkerboard) },
+    Plugin { name: "bitmap", kind: Category::Texture, params: render::bitmap::PARAMS, build: Build::Texture(render::bitmap::build) },
 ];
 
+/// gonio's `checkerboard` (Mitsuba 3's parameters).
+static CHECKERBOARD: &[ParamDecl] = &[
+    ParamDecl::rgb("color0", 0.4, f64::NEG_INFINITY, f64::INFINITY, "colour of the cells where ⌊u⌋ + ⌊v⌋ is even").no_texture(),
+    ParamDecl::rgb("color1", 0.2, f64::NEG_INFINITY, f64::INFINITY, "colour of the other cells").no_texture(),
+    ParamDecl::uv_transform("to_uv", "affine map of (u, v) before the lookup"),
+];
+
+fn checkerboard(p: &Params) -> Result<Arc<dyn Texture>> {
+    Ok(Arc::new(Checkerboard { color0: p.rgb("color0")?, color1: p.rgb("color1")?, to_uv: p.uv_transform("to_uv") }))
+}
 
 /// The plugins of one kind.
 pub fn plugins(kind: Category) -> impl Iterator<Item = &'static Plugin> {
@@ -84,6 +99,7 @@ pub fn models() -> Vec<&'static Model> {
         .iter()
         .filter_map(|p| match p.build {
             Build::Bsdf(m) => Some(m),
+            _ => None,
         })
         .collect()
 }
@@ -118,7 +134,7 @@ pub fn load_in(dict: &Dict, base_dir: Option<&Path>) -> Result<Loaded> {
         None => return Err(Error::Invalid("a BSDF dictionary needs a 'type' (e.g. {\"type\": \"diffuse\"})".into())),
     };
     let m = model(ty)?;
-    let mut params = Params::parse(m.name, m.params, dict, m.nested)?;
+    let mut params = Params::parse(m.name, m.params, dict, m.nested, &|decl, d| texture(m.name, decl, d, base_dir))?;
     params.base_dir = base_dir.map(Path::to_path_buf);
     let bsdf = match m.build {
         BsdfBuild::Leaf(build) => build(&params)?,
@@ -137,4 +153,24 @@ pub fn load_in(dict: &Dict, base_dir: Option<&Path>) -> Result<Loaded> {
         }
     };
     Ok(Loaded { model: m, params, dict: dict.clone(), bsdf })
+}
+
+/// Build the texture `d` describes, for parameter `decl` of plugin `owner`
+/// (errors name both); relative file names against `base_dir`.
+pub fn texture(owner: &str, decl: &ParamDecl, d: &Dict, base_dir: Option<&Path>) -> Result<Tex> {
+    let ty = d.type_name().unwrap_or("");
+    let found = PLUGINS.iter().find_map(|p| match p.build {
+        Build::Texture(build) if p.name == ty => Some((p, build)),
+        _ => None,
+    });
+    let Some((plugin, build)) = found else {
+        let known: Vec<&str> = plugins(Category::Texture).map(|p| p.name).collect();
+        let hint = did_you_mean(ty, known.iter().copied());
+        return Err(Error::value(owner, decl.name, format!("unknown texture type '{ty}'{hint} (known: {})", known.join(", "))));
+    };
+    let built = Params::parse(plugin.name, plugin.params, d, 0, &|inner, td| texture(plugin.name, inner, td, base_dir)).and_then(|mut p| {
+        p.base_dir = base_dir.map(Path::to_path_buf);
+        build(&p)
+    });
+    built.map(Tex::Map).map_err(|e| Error::value(owner, decl.name, e.to_string()))
 }

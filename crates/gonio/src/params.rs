@@ -7,7 +7,7 @@
 
 use crate::color::Rgb;
 use crate::error::{closest_names, Error, Result};
-use crate::texture::{self, Tex};
+use crate::texture::{Tex, UvTransform};
 
 /// A value in a Mitsuba-style dictionary, as it arrives from Python, JSON or XML.
 #[derive(Clone, Debug)]
@@ -91,6 +91,8 @@ pub enum Kind {
     File,
     /// An index of refraction: a number or a name of `materials::IORS`.
     Ior,
+    /// A texture's affine map of (u, v) (Mitsuba's `to_uv`): 6 or 9 numbers, row-major.
+    UvTransform,
 }
 
 impl Kind {
@@ -104,6 +106,7 @@ impl Kind {
             Kind::Str => "string",
             Kind::File => "file",
             Kind::Ior => "ior",
+            Kind::UvTransform => "uv_transform",
         }
     }
 }
@@ -166,6 +169,9 @@ impl ParamDecl {
     pub const fn string(name: &'static str, default: &'static str, doc: &'static str) -> ParamDecl {
         ParamDecl { name, kind: Kind::Str, default: Default::Str(default), min: 0.0, max: 0.0, ui_min: 0.0, ui_max: 0.0, texture: false, doc }
     }
+    pub const fn uv_transform(name: &'static str, doc: &'static str) -> ParamDecl {
+        ParamDecl { name, kind: Kind::UvTransform, default: Default::None, min: 0.0, max: 0.0, ui_min: 0.0, ui_max: 0.0, texture: false, doc }
+    }
     /// Same declaration without a default (the parameter is optional).
     pub const fn optional(mut self) -> ParamDecl {
         self.default = Default::None;
@@ -196,7 +202,12 @@ pub enum Parsed {
     Rgb(Rgb),
     Str(String),
     Tex(Tex),
+    Uv(UvTransform),
 }
+
+/// Builds the texture that a texturable parameter's dictionary describes
+/// (the catalogue's loader: parameters never know which textures exist).
+pub type TextureBuilder<'a> = &'a dyn Fn(&ParamDecl, &Dict) -> Result<Tex>;
 
 /// A model's parameters after validation against its declarations.
 #[derive(Clone, Debug)]
@@ -248,8 +259,9 @@ pub fn parse_rgb(model: &str, d: &ParamDecl, v: &Value) -> Result<Option<Rgb>> {
 }
 
 impl Params {
-    /// Validate `dict` against `decls`. Keys `type` and `id` are reserved.
-    pub fn parse(model: &'static str, decls: &'static [ParamDecl], dict: &Dict, nested_allowed: usize) -> Result<Params> {
+    /// Validate `dict` against `decls`, building the textures it holds with
+    /// `texture`. Keys `type` and `id` are reserved.
+    pub fn parse(model: &'static str, decls: &'static [ParamDecl], dict: &Dict, nested_allowed: usize, texture: TextureBuilder) -> Result<Params> {
         let mut p = Params { model, decls, values: Vec::new(), nested: Vec::new(), base_dir: None };
         for (key, v) in &dict.0 {
             if key == "type" || key == "id" {
@@ -268,13 +280,13 @@ impl Params {
                     suggestions: closest_names(key, decls.iter().map(|d| d.name)),
                 });
             };
-            let parsed = Self::parse_one(model, d, v)?;
+            let parsed = Self::parse_one(model, d, v, texture)?;
             p.values.push((d.name, parsed));
         }
         Ok(p)
     }
 
-    fn parse_one(model: &str, d: &ParamDecl, v: &Value) -> Result<Parsed> {
+    fn parse_one(model: &str, d: &ParamDecl, v: &Value, texture: TextureBuilder) -> Result<Parsed> {
         Ok(match d.kind {
             Kind::Float => match v {
                 Value::Float(_) | Value::Int(_) => {
@@ -282,7 +294,7 @@ impl Params {
                     in_range(model, d, x)?;
                     Parsed::Float(x as f32)
                 }
-                Value::Dict(td) if d.texture => Parsed::Tex(texture::build(model, d, td)?),
+                Value::Dict(td) if d.texture => Parsed::Tex(texture(d, td)?),
                 _ => return Err(type_err(model, d, "a number", v)),
             },
             Kind::Int => match v {
@@ -304,7 +316,7 @@ impl Params {
             Kind::Rgb => match parse_rgb(model, d, v)? {
                 Some(c) => Parsed::Rgb(c),
                 None => match v {
-                    Value::Dict(td) if d.texture => Parsed::Tex(texture::build(model, d, td)?),
+                    Value::Dict(td) if d.texture => Parsed::Tex(texture(d, td)?),
                     _ => return Err(type_err(model, d, "a number, three numbers or an rgb dictionary", v)),
                 },
             },
@@ -340,6 +352,16 @@ impl Params {
                 },
                 _ => return Err(type_err(model, d, "a number or a material name", v)),
             },
+            Kind::UvTransform => {
+                let nums: Vec<f32> = match v {
+                    Value::List(l) => l.iter().filter_map(|x| x.as_f64()).map(|x| x as f32).collect(),
+                    _ => vec![],
+                };
+                if nums.len() != 6 && nums.len() != 9 {
+                    return Err(Error::value(model, d.name, "must be 6 or 9 numbers (a row-major affine matrix)"));
+                }
+                Parsed::Uv(UvTransform([[nums[0], nums[1], nums[2]], [nums[3], nums[4], nums[5]]]))
+            }
         })
     }
 
@@ -437,6 +459,13 @@ impl Params {
             return Ok(None);
         }
         self.tex(name).map(Some)
+    }
+    /// A `to_uv` transform; the identity when not given.
+    pub fn uv_transform(&self, name: &str) -> UvTransform {
+        match self.value(name) {
+            Some(Parsed::Uv(t)) => t,
+            _ => UvTransform::IDENTITY,
+        }
     }
     pub fn string(&self, name: &str) -> Result<String> {
         match self.value(name) {

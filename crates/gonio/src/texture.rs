@@ -1,11 +1,10 @@
 //! Textures: a constant, or a function of the surface's (u, v) coordinates.
 //! Any BSDF parameter declared `texture` accepts one, which makes every model
-//! a spatially varying BRDF.
+//! a spatially varying BRDF. The texture plugins (`checkerboard`, `bitmap`)
+//! are declared in the catalogue, which builds them before the BSDF.
 
 use crate::color::Rgb;
-use crate::error::{Error, Result};
 use crate::geometry::Vec2;
-use crate::params::{Dict, ParamDecl, Value};
 use std::fmt::Debug;
 use std::sync::Arc;
 
@@ -79,72 +78,5 @@ impl Texture for Checkerboard {
     }
     fn mean(&self) -> Rgb {
         (self.color0 + self.color1) * 0.5
-    }
-}
-
-/// A texture builder for types beyond the built-in ones (the renderer
-/// registers `bitmap`, which needs image readers).
-pub type TextureBuilder = fn(&Dict) -> Result<Arc<dyn Texture>>;
-
-static EXTRA_BUILDERS: std::sync::RwLock<Vec<(&'static str, TextureBuilder)>> = std::sync::RwLock::new(Vec::new());
-
-pub fn register_texture(name: &'static str, build: TextureBuilder) {
-    let mut b = EXTRA_BUILDERS.write().unwrap();
-    if !b.iter().any(|(n, _)| *n == name) {
-        b.push((name, build));
-    }
-}
-
-fn color_of(model: &str, param: &str, d: &Dict, key: &str, default: f32) -> Result<Rgb> {
-    match d.get(key) {
-        None => Ok(Rgb::splat(default)),
-        Some(v) => {
-            let decl = ParamDecl::rgb("", 0.0, f64::NEG_INFINITY, f64::INFINITY, "");
-            let decl = ParamDecl { name: "", ..decl };
-            crate::params::parse_rgb(model, &decl, v)
-                .map_err(|_| Error::value(model, param, format!("texture entry '{key}' must be a colour")))?
-                .ok_or_else(|| Error::value(model, param, format!("texture entry '{key}' must be a colour")))
-        }
-    }
-}
-
-/// Parse a `to_uv` entry: a list of 6 or 9 numbers (row-major 2×3 or 3×3).
-pub fn parse_uv_transform(model: &str, param: &str, v: Option<&Value>) -> Result<UvTransform> {
-    let Some(v) = v else { return Ok(UvTransform::IDENTITY) };
-    let nums: Vec<f32> = match v {
-        Value::List(l) => l.iter().filter_map(|x| x.as_f64()).map(|x| x as f32).collect(),
-        _ => vec![],
-    };
-    if nums.len() != 6 && nums.len() != 9 {
-        return Err(Error::value(model, param, "'to_uv' must be 6 or 9 numbers (a row-major affine matrix)"));
-    }
-    Ok(UvTransform([[nums[0], nums[1], nums[2]], [nums[3], nums[4], nums[5]]]))
-}
-
-/// Build a texture from its dictionary (`{"type": "checkerboard", ...}`).
-pub fn build(model: &str, decl: &ParamDecl, d: &Dict) -> Result<Tex> {
-    let ty = d.type_name().unwrap_or("");
-    match ty {
-        "checkerboard" => {
-            for (k, _) in &d.0 {
-                if !matches!(k.as_str(), "type" | "id" | "color0" | "color1" | "to_uv") {
-                    return Err(Error::value(model, decl.name, format!("checkerboard has no parameter '{k}' (it takes color0, color1, to_uv)")));
-                }
-            }
-            Ok(Tex::Map(Arc::new(Checkerboard {
-                color0: color_of(model, decl.name, d, "color0", 0.4)?,
-                color1: color_of(model, decl.name, d, "color1", 0.2)?,
-                to_uv: parse_uv_transform(model, decl.name, d.get("to_uv"))?,
-            })))
-        }
-        _ => {
-            let b = EXTRA_BUILDERS.read().unwrap();
-            if let Some((_, f)) = b.iter().find(|(n, _)| *n == ty) {
-                return Ok(Tex::Map(f(d).map_err(|e| Error::value(model, decl.name, e.to_string()))?));
-            }
-            let mut known: Vec<&str> = vec!["checkerboard"];
-            known.extend(b.iter().map(|(n, _)| *n));
-            Err(Error::value(model, decl.name, format!("unknown texture type '{ty}' (known: {})", known.join(", "))))
-        }
     }
 }

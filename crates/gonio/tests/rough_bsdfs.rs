@@ -241,6 +241,25 @@ fn textured_roughness() {
     }
 }
 
+/// From Rust a `bitmap` texture loads with no set-up call: the catalogue lists
+/// it (there is no registry to fill first). Each texel of a 2 × 1 EXR is the ρ
+/// of a diffuse BSDF, f = ρ/π, looked up nearest at the texel's centre.
+#[test]
+fn bitmap_texture_loads_with_no_set_up_call() {
+    let path = std::env::temp_dir().join(format!("gonio-bitmap-{}.exr", std::process::id()));
+    let img = gonio::render::image::Image { width: 2, height: 1, data: vec![gonio::Rgb::new(0.2, 0.4, 0.6), gonio::Rgb::new(0.9, 0.1, 0.3)] };
+    gonio::render::image::write(&img, &path).unwrap();
+    let tex = dict(&[("type", s("bitmap")), ("filename", s(path.to_str().unwrap())), ("filter_type", s("nearest"))]);
+    let loaded = load(&Dict::new().with("type", s("diffuse")).with("reflectance", tex));
+    std::fs::remove_file(&path).unwrap();
+    let b = loaded.unwrap_or_else(|e| panic!("{e}")).bsdf;
+    for (u, rho) in [(0.25, img.data[0]), (0.75, img.data[1])] {
+        let ctx = Context { uv: gonio::Vec2::new(u, 0.5), ..Context::default() };
+        let f = b.eval(&ctx, Vec3::Z, Vec3::Z);
+        assert!((f - rho / std::f32::consts::PI).abs().max_element() < 1e-6, "u {u}: {f:?}");
+    }
+}
+
 #[test]
 fn blend_with_extreme_weights_samples_one_bsdf() {
     let a = dict(&[("type", s("diffuse"))]);

@@ -1,15 +1,15 @@
 //! Mitsuba's `bitmap` texture: an image file looked up at (u, v) after
 //! `to_uv`, bilinear (or nearest) with repeat / mirror / clamp wrapping;
 //! v = 0 is the top row, as in Mitsuba 3. 8-bit PNGs are sRGB-decoded to
-//! linear unless `raw`. Registered with the texture module so every
-//! texturable BSDF parameter accepts it.
+//! linear unless `raw`. Listed in the catalogue, so every texturable BSDF
+//! parameter accepts it.
 
 use super::image::{read, Image};
 use crate::color::Rgb;
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::geometry::Vec2;
-use crate::params::{Dict, Value};
-use crate::texture::{parse_uv_transform, Texture, UvTransform};
+use crate::params::{ParamDecl, Params};
+use crate::texture::{Texture, UvTransform};
 use std::sync::Arc;
 
 #[derive(Debug)]
@@ -62,34 +62,24 @@ impl Texture for Bitmap {
     }
 }
 
-/// The builder registered as texture type `bitmap`.
-pub fn build(d: &Dict) -> Result<Arc<dyn Texture>> {
-    for (k, _) in &d.0 {
-        if !matches!(k.as_str(), "type" | "id" | "filename" | "filter_type" | "wrap_mode" | "raw" | "to_uv") {
-            return Err(Error::Invalid(format!("bitmap has no parameter '{k}' (it takes filename, filter_type, wrap_mode, raw, to_uv)")));
-        }
-    }
-    let Some(Value::Str(file)) = d.get("filename") else { return Err(Error::Invalid("bitmap needs a 'filename'".into())) };
-    let raw = matches!(d.get("raw"), Some(Value::Bool(true)));
-    let nearest = match d.get("filter_type") {
-        None => false,
-        Some(Value::Str(s)) if s == "bilinear" => false,
-        Some(Value::Str(s)) if s == "nearest" => true,
-        Some(v) => return Err(Error::Invalid(format!("bitmap: filter_type must be 'bilinear' or 'nearest', got {}", v.describe()))),
-    };
-    let wrap = match d.get("wrap_mode") {
-        None => Wrap::Repeat,
-        Some(Value::Str(s)) if s == "repeat" => Wrap::Repeat,
-        Some(Value::Str(s)) if s == "mirror" => Wrap::Mirror,
-        Some(Value::Str(s)) if s == "clamp" => Wrap::Clamp,
-        Some(v) => return Err(Error::Invalid(format!("bitmap: wrap_mode must be repeat, mirror or clamp, got {}", v.describe()))),
-    };
-    let image = read(std::path::Path::new(file), raw)?;
-    let mean = image.data.iter().copied().sum::<Rgb>() / image.data.len() as f32;
-    Ok(Arc::new(Bitmap { image, to_uv: parse_uv_transform("bitmap", "to_uv", d.get("to_uv"))?, nearest, wrap, mean }))
-}
+/// The parameters of texture type `bitmap` (Mitsuba 3's).
+pub static PARAMS: &[ParamDecl] = &[
+    ParamDecl::file("filename", "image file: OpenEXR, Radiance .hdr or PNG"),
+    ParamDecl::choice("filter_type", &["bilinear", "nearest"], "bilinear", "texel interpolation"),
+    ParamDecl::choice("wrap_mode", &["repeat", "mirror", "clamp"], "repeat", "lookups outside [0, 1]²"),
+    ParamDecl::boolean("raw", false, "keep an 8-bit PNG's values as stored (no sRGB decoding)"),
+    ParamDecl::uv_transform("to_uv", "affine map of (u, v) before the lookup"),
+];
 
-/// Make `bitmap` available to every BSDF's texturable parameters.
-pub fn register() {
-    crate::texture::register_texture("bitmap", build);
+/// Build a `bitmap` from its validated parameters (the catalogue's entry).
+pub fn build(p: &Params) -> Result<Arc<dyn Texture>> {
+    let nearest = p.string("filter_type")? == "nearest";
+    let wrap = match p.string("wrap_mode")?.as_str() {
+        "mirror" => Wrap::Mirror,
+        "clamp" => Wrap::Clamp,
+        _ => Wrap::Repeat,
+    };
+    let image = read(&p.path("filename")?, p.boolean("raw")?)?;
+    let mean = image.data.iter().copied().sum::<Rgb>() / image.data.len() as f32;
+    Ok(Arc::new(Bitmap { image, to_uv: p.uv_transform("to_uv"), nearest, wrap, mean }))
 }

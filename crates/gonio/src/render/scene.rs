@@ -90,7 +90,6 @@ impl Scene {
     }
 
     pub fn build(root: &Obj, ov: &Overrides) -> Result<Scene> {
-        super::bitmap::register();
         root.check(&[], &[Category::Shape, Category::Emitter, Category::Sensor, Category::Integrator, Category::Bsdf, Category::Texture])?;
         let mut b = Builder { bsdfs: HashMap::new(), shapes: vec![], emitters: vec![] };
         for o in root.children(Category::Shape) {
@@ -273,7 +272,7 @@ impl Builder {
             let radiance = match e.get("radiance").map(|x| &x.value) {
                 Some(Prop::Obj(t)) => {
                     let decl = ParamDecl::rgb("radiance", 1.0, 0.0, f64::INFINITY, "");
-                    crate::texture::build("area", &decl, &t.to_dict()).map_err(|er| e.err(er))?
+                    crate::catalogue::texture("area", &decl, &t.to_dict(), t.base_dir.as_deref()).map_err(|er| e.err(er))?
                 }
                 _ => Tex::Const(nonneg(e, "radiance", e.rgb("radiance", [1.0; 3])?)?),
             };
