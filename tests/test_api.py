@@ -116,6 +116,22 @@ def test_models_declarations_drive_loading():
     assert "reflectance" in gonio.describe("diffuse")
 
 
+def test_plugins_are_the_cores_catalogue():
+    """One catalogue, in the core: its BSDF plugins are the models; a texture's
+    declarations drive its errors (the core's "did you mean"); the explorer's
+    file-free nested values come from it."""
+    kinds = {p["kind"] for p in gonio.plugins()}
+    assert {"bsdf", "texture", "shape", "emitter", "sensor", "film", "rfilter", "sampler", "integrator"} <= kinds
+    assert [p["name"] for p in gonio.plugins("bsdf")] == [m["name"] for m in gonio.models()]
+    checker = next(p for p in gonio.plugins("texture") if p["name"] == "checkerboard")
+    assert [p["name"] for p in checker["params"]] == ["color0", "color1", "to_uv"]
+    with pytest.raises(ValueError, match=r"^diffuse: parameter 'reflectance': checkerboard: unknown parameter 'colour0' \(did you mean 'color0'\?\)$"):
+        gonio.load({"type": "diffuse", "reflectance": {"type": "checkerboard", "colour0": 0.5}})
+    from gonio.explorer.files import _VALUE_TYPES
+
+    assert "checkerboard" in _VALUE_TYPES and "bitmap" not in _VALUE_TYPES
+
+
 def test_numpy_values_in_dicts():
     b = gonio.load({"type": "diffuse", "reflectance": np.array([0.1, 0.2, 0.3])})
     np.testing.assert_allclose(b.eval([0, 0, 1], [0, 0, 1]), np.array([0.1, 0.2, 0.3]) / np.pi, rtol=1e-6)

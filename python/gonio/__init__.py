@@ -9,7 +9,7 @@ array([0.15915494, 0.15915494, 0.15915494], dtype=float32)
 """
 
 from ._core import __version__, free_cached_memory, simd_variant
-from ._bsdf import BSDF, Lobe, SampleRecord, describe, load, model, models
+from ._bsdf import BSDF, Lobe, SampleRecord, describe, load, model, models, plugins
 from . import fresnel, geometry, materials, measured
 from . import protocol
 from . import plot  # matplotlib is imported on first use
@@ -21,7 +21,7 @@ from . import bssrdf, btf, microsurface
 from .render import render
 from .acquire import acquire   # the function; its package's classes hang off it (gonio.acquire.Sensor, ...)
 
-__all__ = ["BSDF", "Lobe", "SampleRecord", "load", "models", "model", "describe", "fresnel", "geometry", "materials", "__version__",
+__all__ = ["BSDF", "Lobe", "SampleRecord", "load", "models", "model", "plugins", "describe", "fresnel", "geometry", "materials", "__version__",
            "measured", "plot", "fit", "FitResult", "load_fit",
            "protocol", "check", "Report", "albedo", "albedo_table", "bihemispherical_albedo", "reflect", "Albedo", "AlbedoTable",
            "bssrdf", "btf", "microsurface", "render", "acquire", "simd_variant", "free_cached_memory"]

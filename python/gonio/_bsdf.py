@@ -212,6 +212,13 @@ def models() -> list[dict]:
     return copy.deepcopy(_MODELS)
 
 
+def plugins(kind: str | None = None) -> list[dict]:
+    """Every plugin of the core's catalogue (BSDFs, textures, shapes, emitters,
+    sensors, films, rfilters, samplers, integrators), or those of one `kind`
+    (the XML tag: "bsdf", "texture", "shape"...): name, kind, parameter declarations."""
+    return [p for p in _core.plugins() if kind is None or p["kind"] == kind]
+
+
 def model(name: str) -> dict:
     """One model's declaration; ValueError with suggestions for an unknown name."""
     for m in models():

@@ -485,8 +485,8 @@ def _texts(params: dict, stem: str) -> dict:
     return out
 
 
-_MITSUBA_TYPES = {"diffuse", "conductor", "roughconductor", "dielectric", "roughdielectric", "plastic", "roughplastic",
-                  "principled", "blendbsdf", "twosided"}
+# The models whose dictionary is Mitsuba 3's own, as the core declares them.
+_MITSUBA_TYPES = {m["name"] for m in _bsdf.models() if m["mitsuba"]}
 
 
 def _all_mitsuba(d: dict) -> bool:

@@ -411,27 +411,46 @@ fn models(py: Python<'_>) -> PyResult<Bound<'_, PyList>> {
         d.set_item("plausible", m.plausible)?;
         d.set_item("mitsuba", m.mitsuba)?;
         d.set_item("nested", m.nested)?;
-        let params = PyList::empty(py);
-        for p in m.params {
-            let pd = PyDict::new(py);
-            pd.set_item("name", p.name)?;
-            pd.set_item("kind", p.kind.name())?;
-            if let Kind::Enum(opts) = p.kind {
-                pd.set_item("options", PyList::new(py, opts.iter())?)?;
-            }
-            pd.set_item("default", default_to_py(py, &p.default)?)?;
-            pd.set_item("min", p.min)?;
-            pd.set_item("max", p.max)?;
-            pd.set_item("ui_min", p.ui_min)?;
-            pd.set_item("ui_max", p.ui_max)?;
-            pd.set_item("texture", p.texture)?;
-            pd.set_item("doc", p.doc)?;
-            params.append(pd)?;
-        }
-        d.set_item("params", params)?;
+        d.set_item("params", decls_to_py(py, m.params)?)?;
         out.append(d)?;
     }
     Ok(out)
+}
+
+/// Every plugin of the catalogue, of every kind: name, kind (the XML tag) and
+/// parameter declarations, as plain data.
+#[pyfunction]
+fn plugins(py: Python<'_>) -> PyResult<Bound<'_, PyList>> {
+    let out = PyList::empty(py);
+    for p in gonio::catalogue::PLUGINS {
+        let d = PyDict::new(py);
+        d.set_item("name", p.name)?;
+        d.set_item("kind", p.kind.tag())?;
+        d.set_item("params", decls_to_py(py, p.params)?)?;
+        out.append(d)?;
+    }
+    Ok(out)
+}
+
+fn decls_to_py<'py>(py: Python<'py>, decls: &[gonio::ParamDecl]) -> PyResult<Bound<'py, PyList>> {
+    let params = PyList::empty(py);
+    for p in decls {
+        let pd = PyDict::new(py);
+        pd.set_item("name", p.name)?;
+        pd.set_item("kind", p.kind.name())?;
+        if let Kind::Enum(opts) = p.kind {
+            pd.set_item("options", PyList::new(py, opts.iter())?)?;
+        }
+        pd.set_item("default", default_to_py(py, &p.default)?)?;
+        pd.set_item("min", p.min)?;
+        pd.set_item("max", p.max)?;
+        pd.set_item("ui_min", p.ui_min)?;
+        pd.set_item("ui_max", p.ui_max)?;
+        pd.set_item("texture", p.texture)?;
+        pd.set_item("doc", p.doc)?;
+        params.append(pd)?;
+    }
+    Ok(params)
 }
 
 fn map1(a: &[f64], f: impl Fn(f64) -> f64) -> Vec<f64> {
@@ -515,6 +534,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(pool::_cached_bytes, m)?)?;
     m.add_class::<pool::PooledBuffer>()?;
     m.add_function(wrap_pyfunction!(models, m)?)?;
+    m.add_function(wrap_pyfunction!(plugins, m)?)?;
     m.add_function(wrap_pyfunction!(did_you_mean, m)?)?;
     m.add_function(wrap_pyfunction!(fresnel_dielectric, m)?)?;
     m.add_function(wrap_pyfunction!(fresnel_dielectric_polarized, m)?)?;

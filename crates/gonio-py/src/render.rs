@@ -55,12 +55,12 @@ fn render<'py>(
             let worker = s.spawn(|| {
                 let r = guard("render", || {
                     let scene = match &src {
-                        Src::Path(p) => core::load_xml(p, &defines, &ov),
+                        Src::Path(p) => gonio::catalogue::scene::load_xml(p, &defines, &ov),
                         Src::Dict(d) => {
                             if !defines.is_empty() {
                                 return Err(PyValueError::new_err("defines apply to XML scenes only"));
                             }
-                            core::load_dict(d, std::env::current_dir().ok(), &ov)
+                            gonio::catalogue::scene::load_dict(d, std::env::current_dir().ok(), &ov)
                         }
                     }
                     .map_err(to_py_err)?;

@@ -23,7 +23,7 @@ fn main() {
     }
     let ov = gonio::render::Overrides { spp: args.get(2).and_then(|s| s.parse().ok()), seed: None };
     let t0 = std::time::Instant::now();
-    let scene = gonio::render::load_xml(std::path::Path::new(&args[0]), &defines, &ov).unwrap_or_else(|e| {
+    let scene = gonio::catalogue::scene::load_xml(std::path::Path::new(&args[0]), &defines, &ov).unwrap_or_else(|e| {
         eprintln!("error: {e}");
         std::process::exit(2)
     });

@@ -36,7 +36,7 @@ pub fn parse(target: &str, data: &[u8]) -> bool {
             let p = temp_file(ext, data);
             let ok = match target {
                 "merl" => crate::measured::merl::Merl::open(&p).is_ok(),
-                "xml" => crate::render::load_xml(&p, &[], &Default::default()).is_ok(),
+                "xml" => crate::catalogue::scene::load_xml(&p, &[], &Default::default()).is_ok(),
                 _ => crate::render::image::read(&p, false).is_ok(),
             };
             let _ = std::fs::remove_file(&p);

@@ -93,6 +93,10 @@ pub enum Kind {
     Ior,
     /// A texture's affine map of (u, v) (Mitsuba's `to_uv`): 6 or 9 numbers, row-major.
     UvTransform,
+    /// A scene's point or vector (`<point>`, `<vector>`, three numbers).
+    Point,
+    /// A scene's 4×4 transform (`<transform>`, a 4×4 nested list).
+    Transform,
 }
 
 impl Kind {
@@ -107,6 +111,8 @@ impl Kind {
             Kind::File => "file",
             Kind::Ior => "ior",
             Kind::UvTransform => "uv_transform",
+            Kind::Point => "point",
+            Kind::Transform => "transform",
         }
     }
 }
@@ -171,6 +177,12 @@ impl ParamDecl {
     }
     pub const fn uv_transform(name: &'static str, doc: &'static str) -> ParamDecl {
         ParamDecl { name, kind: Kind::UvTransform, default: Default::None, min: 0.0, max: 0.0, ui_min: 0.0, ui_max: 0.0, texture: false, doc }
+    }
+    pub const fn point(name: &'static str, default: [f64; 3], doc: &'static str) -> ParamDecl {
+        ParamDecl { name, kind: Kind::Point, default: Default::Rgb(default), min: f64::NEG_INFINITY, max: f64::INFINITY, ui_min: 0.0, ui_max: 0.0, texture: false, doc }
+    }
+    pub const fn transform(name: &'static str, doc: &'static str) -> ParamDecl {
+        ParamDecl { name, kind: Kind::Transform, default: Default::None, min: 0.0, max: 0.0, ui_min: 0.0, ui_max: 0.0, texture: false, doc }
     }
     /// Same declaration without a default (the parameter is optional).
     pub const fn optional(mut self) -> ParamDecl {
@@ -362,6 +374,7 @@ impl Params {
                 }
                 Parsed::Uv(UvTransform([[nums[0], nums[1], nums[2]], [nums[3], nums[4], nums[5]]]))
             }
+            Kind::Point | Kind::Transform => return Err(Error::value(model, d.name, "is a scene property, not one of a dictionary")),
         })
     }
 

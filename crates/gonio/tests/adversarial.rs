@@ -100,7 +100,7 @@ fn extremes(p: &ParamDecl) -> Vec<Value> {
         Kind::Int => vec![Value::Int(p.min as i64), Value::Int(p.max as i64)],
         Kind::Bool => vec![Value::Bool(true), Value::Bool(false)],
         Kind::Enum(opts) => opts.iter().map(|o| Value::Str(o.to_string())).collect(),
-        Kind::Str | Kind::File | Kind::UvTransform => vec![],
+        Kind::Str | Kind::File | Kind::UvTransform | Kind::Point | Kind::Transform => vec![],
     }
 }
 

@@ -73,7 +73,7 @@ fn value(p: &'static ParamDecl) -> BoxedStrategy<Option<Value>> {
         Kind::Bool => any::<bool>().prop_map(Value::Bool).boxed(),
         Kind::Enum(opts) => proptest::sample::select(opts.to_vec()).prop_map(|o| Value::Str(o.into())).boxed(),
         // Free strings, files and declared nested BSDFs: their defaults.
-        Kind::Str | Kind::File | Kind::UvTransform => return Just(None).boxed(),
+        Kind::Str | Kind::File | Kind::UvTransform | Kind::Point | Kind::Transform => return Just(None).boxed(),
     };
     prop_oneof![1 => Just(None), 1 => some.prop_map(Some)].boxed()
 }

@@ -268,10 +268,10 @@ fn obj_errors_give_lines() {
 #[test]
 fn xml_errors_give_lines() {
     let p = tmp("bad.xml", b"<scene version=\"3.0.0\">\n  <bsdf type=\"diffuse\">\n    <rgb name=\"reflectance\" value=\"0.5 0.5\"/>\n  </bsdf>\n</scene>\n");
-    let e = gonio::render::load_xml(&p, &[], &Default::default()).unwrap_err().to_string();
+    let e = gonio::catalogue::scene::load_xml(&p, &[], &Default::default()).unwrap_err().to_string();
     says(&e, "bad.xml", &[":3", "<rgb>", "one or three numbers"]);
     let p = tmp("broken.xml", b"<scene version=\"3.0.0\">\n  <bsdf type=\"diffuse\">\n  </bsd>\n</scene>\n");
-    let e = gonio::render::load_xml(&p, &[], &Default::default()).unwrap_err().to_string();
+    let e = gonio::catalogue::scene::load_xml(&p, &[], &Default::default()).unwrap_err().to_string();
     says(&e, "broken.xml", &["malformed XML", "3:"]);
     // Deep nesting is an error, not a stack overflow.
     let mut deep = String::from("<scene version=\"3.0.0\">");
@@ -279,7 +279,7 @@ fn xml_errors_give_lines() {
         deep.push_str("<bsdf type=\"twosided\">");
     }
     let p = tmp("deep.xml", deep.as_bytes());
-    let e = gonio::render::load_xml(&p, &[], &Default::default()).unwrap_err().to_string();
+    let e = gonio::catalogue::scene::load_xml(&p, &[], &Default::default()).unwrap_err().to_string();
     says(&e, "deep.xml", &[]);
 }
 

@@ -21,8 +21,9 @@ import gonio
 from .limits import Limits
 
 _UPLOAD_ID = re.compile(r"^[0-9a-f]{20}\.[a-z0-9]{1,10}$")
-# Texture / colour dictionaries a page may nest inside a BSDF (none of them reads a file).
-_VALUE_TYPES = {"rgb", "spectrum", "checkerboard"}
+# Texture / colour dictionaries a page may nest inside a BSDF: colours, and the
+# core's textures that read no file.
+_VALUE_TYPES = {"rgb", "spectrum"} | {t["name"] for t in gonio.plugins("texture") if all(p["kind"] != "file" for p in t["params"])}
 
 
 class Forbidden(ValueError):

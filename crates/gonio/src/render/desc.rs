@@ -1,11 +1,12 @@
 //! The scene description: a tree of plugin objects with typed properties,
 //! as Mitsuba 3's XML and `load_dict` both express it. The XML loader and
-//! the dictionary loader produce this; the scene builder consumes it and
-//! rejects every property it does not know, naming the object and its line.
+//! the dictionary loader produce this; [`Props`] checks an object against its
+//! plugin's declarations and rejects every property it does not know or of
+//! the wrong kind, naming the object and its line.
 
 use super::transform::Transform;
-use crate::error::{closest_names, Error, Result};
-use crate::params::{Dict, Value};
+use crate::error::{did_you_mean, Error, Result};
+use crate::params::{Default, Dict, Kind, ParamDecl, Value};
 use std::path::PathBuf;
 
 /// The kind of plugin an object is (the XML tag).
@@ -122,39 +123,45 @@ impl Obj {
         Error::Invalid(format!("{}: {} '{}': parameter '{}': {msg}", e.loc, self.category.tag(), self.ty, e.name))
     }
 
-    /// Reject any named property not in `known` and any nested object of a
-    /// category not in `children`.
-    pub fn check(&self, known: &[&str], children: &[Category]) -> Result<()> {
-        for e in &self.entries {
-            if let Prop::Obj(o) = &e.value {
-                if e.name.is_empty() || !known.contains(&e.name.as_str()) {
-                    if !children.contains(&o.category) {
-                        return Err(Error::Invalid(format!(
-                            "{}: {} '{}' cannot contain a <{}> (it takes {})",
-                            o.loc,
-                            self.category.tag(),
-                            self.ty,
-                            o.category.tag(),
-                            if children.is_empty() { "no nested objects".to_string() } else { children.iter().map(|c| format!("<{}>", c.tag())).collect::<Vec<_>>().join(", ") }
-                        )));
-                    }
-                    continue;
-                }
+    /// Check a property against its declaration: kind, finiteness, range, options.
+    fn check_value(&self, e: &Entry, d: &ParamDecl, v: &Prop) -> Result<()> {
+        let range = |x: f64| {
+            if x < d.min || x > d.max {
+                return Err(self.entry_err(e, format!("{x} is out of its range [{}, {}]", d.min, d.max)));
             }
-            if !known.contains(&e.name.as_str()) {
-                let sugg = closest_names(&e.name, known.iter().copied());
-                let hint = if sugg.is_empty() { String::new() } else { format!(" (did you mean '{}'?)", sugg[0]) };
-                return Err(Error::Invalid(format!(
-                    "{}: {} '{}': unknown parameter '{}'{hint} (it takes {})",
-                    e.loc,
-                    self.category.tag(),
-                    self.ty,
-                    e.name,
-                    known.join(", ")
-                )));
+            Ok(())
+        };
+        let int = |i: i64| {
+            if (i as f64) < d.min || (i as f64) > d.max {
+                return Err(self.entry_err(e, format!("{i} is out of its range [{}, {}]", d.min as i64, d.max as i64)));
             }
+            Ok(())
+        };
+        let wrong = |what: &str| Err(self.entry_err(e, format!("must be {what}, got {}", v.describe())));
+        match (d.kind, v) {
+            (Kind::Float, Prop::Float(x)) if !x.is_finite() => Err(self.entry_err(e, format!("must be finite, got {x}"))),
+            (Kind::Float, Prop::Float(x)) => range(*x),
+            (Kind::Float, Prop::Int(i)) => range(*i as f64),
+            (Kind::Float, _) => wrong("a float"),
+            (Kind::Int, Prop::Int(i)) => int(*i),
+            (Kind::Int, Prop::Float(x)) if x.fract() == 0.0 => int(*x as i64),
+            (Kind::Int, _) => wrong("an integer"),
+            (Kind::Bool, Prop::Bool(_)) => Ok(()),
+            (Kind::Bool, _) => wrong("a boolean"),
+            (Kind::Enum(options), Prop::Str(s)) if !options.contains(&s.as_str()) => {
+                let hint = did_you_mean(s, options.iter().copied());
+                Err(self.entry_err(e, format!("'{s}' is not one of {}{hint}", options.join(", "))))
+            }
+            (Kind::Str | Kind::File | Kind::Enum(_), Prop::Str(_)) => Ok(()),
+            (Kind::Str | Kind::File | Kind::Enum(_), _) => wrong("a string"),
+            (Kind::Rgb, Prop::Rgb(_) | Prop::Vec3(_) | Prop::Float(_) | Prop::Int(_)) => Ok(()),
+            (Kind::Rgb, _) => wrong("an rgb colour"),
+            (Kind::Point, Prop::Vec3(_) | Prop::Rgb(_)) => Ok(()),
+            (Kind::Point, _) => wrong("a point or vector"),
+            (Kind::Transform, Prop::Transform(_)) => Ok(()),
+            (Kind::Transform, _) => wrong("a transform"),
+            (Kind::Ior | Kind::UvTransform, _) => Err(self.entry_err(e, "is not a scene property")),
         }
-        Ok(())
     }
 
     pub fn get(&self, name: &str) -> Option<&Entry> {
@@ -168,71 +175,9 @@ impl Obj {
         })
     }
 
-    pub fn float(&self, name: &str, default: f64) -> Result<f64> {
-        match self.get(name) {
-            None => Ok(default),
-            Some(e) => match &e.value {
-                Prop::Float(x) if x.is_finite() => Ok(*x),
-                Prop::Int(i) => Ok(*i as f64),
-                Prop::Float(x) => Err(self.entry_err(e, format!("must be finite, got {x}"))),
-                v => Err(self.entry_err(e, format!("must be a float, got {}", v.describe()))),
-            },
-        }
-    }
-    pub fn float_in(&self, name: &str, default: f64, lo: f64, hi: f64) -> Result<f64> {
-        let x = self.float(name, default)?;
-        if x < lo || x > hi {
-            let e = self.get(name).unwrap();
-            return Err(self.entry_err(e, format!("{x} is out of its range [{lo}, {hi}]")));
-        }
-        Ok(x)
-    }
-    pub fn int(&self, name: &str, default: i64) -> Result<i64> {
-        match self.get(name) {
-            None => Ok(default),
-            Some(e) => match &e.value {
-                Prop::Int(i) => Ok(*i),
-                Prop::Float(x) if x.fract() == 0.0 => Ok(*x as i64),
-                v => Err(self.entry_err(e, format!("must be an integer, got {}", v.describe()))),
-            },
-        }
-    }
-    pub fn int_in(&self, name: &str, default: i64, lo: i64, hi: i64) -> Result<i64> {
-        let x = self.int(name, default)?;
-        if x < lo || x > hi {
-            let e = self.get(name).unwrap();
-            return Err(self.entry_err(e, format!("{x} is out of its range [{lo}, {hi}]")));
-        }
-        Ok(x)
-    }
-    pub fn boolean(&self, name: &str, default: bool) -> Result<bool> {
-        match self.get(name) {
-            None => Ok(default),
-            Some(e) => match &e.value {
-                Prop::Bool(b) => Ok(*b),
-                v => Err(self.entry_err(e, format!("must be a boolean, got {}", v.describe()))),
-            },
-        }
-    }
-    pub fn string(&self, name: &str) -> Result<Option<String>> {
-        match self.get(name) {
-            None => Ok(None),
-            Some(e) => match &e.value {
-                Prop::Str(s) => Ok(Some(s.clone())),
-                v => Err(self.entry_err(e, format!("must be a string, got {}", v.describe()))),
-            },
-        }
-    }
-    pub fn choice(&self, name: &str, options: &[&str], default: &str) -> Result<String> {
-        let s = self.string(name)?.unwrap_or_else(|| default.to_string());
-        if !options.contains(&s.as_str()) {
-            return Err(self.entry_err(self.get(name).unwrap(), format!("'{s}' is not one of {}", options.join(", "))));
-        }
-        Ok(s)
-    }
     /// A file property resolved against the scene's folder; it must exist.
     pub fn path(&self, name: &str) -> Result<PathBuf> {
-        let Some(s) = self.string(name)? else { return Err(self.err(format!("needs a '{name}'"))) };
+        let Some(Entry { value: Prop::Str(s), .. }) = self.get(name) else { return Err(self.err(format!("needs a '{name}'"))) };
         let p = PathBuf::from(&s);
         let p = match (&self.base_dir, p.is_relative()) {
             (Some(b), true) => b.join(p),
@@ -242,26 +187,6 @@ impl Obj {
             return Err(self.entry_err(self.get(name).unwrap(), format!("file '{}' not found", p.display())));
         }
         Ok(p)
-    }
-    pub fn rgb(&self, name: &str, default: [f64; 3]) -> Result<[f64; 3]> {
-        match self.get(name) {
-            None => Ok(default),
-            Some(e) => match &e.value {
-                Prop::Rgb(c) | Prop::Vec3(c) => Ok(*c),
-                Prop::Float(x) => Ok([*x; 3]),
-                Prop::Int(i) => Ok([*i as f64; 3]),
-                v => Err(self.entry_err(e, format!("must be an rgb colour, got {}", v.describe()))),
-            },
-        }
-    }
-    pub fn vec3(&self, name: &str, default: [f64; 3]) -> Result<[f64; 3]> {
-        match self.get(name) {
-            None => Ok(default),
-            Some(e) => match &e.value {
-                Prop::Vec3(c) | Prop::Rgb(c) => Ok(*c),
-                v => Err(self.entry_err(e, format!("must be a point or vector, got {}", v.describe()))),
-            },
-        }
     }
     pub fn transform(&self, name: &str) -> Result<Transform> {
         match self.get(name) {
@@ -273,7 +198,7 @@ impl Obj {
         }
     }
 
-    /// This object as a gonio dictionary (for the BSDF registry and textures).
+    /// This object as a gonio dictionary (for the BSDF and texture loaders).
     pub fn to_dict(&self) -> Dict {
         let mut d = Dict::new();
         d.set("type", Value::Str(self.ty.clone()));
@@ -308,4 +233,115 @@ impl Obj {
         }
         d
     }
+}
+
+/// An object's properties checked against its plugin's declarations: every
+/// named property is declared and of its declared kind and range, every
+/// nested object of a category the plugin takes. Values come with the
+/// declared defaults; the errors name the object, its line and the property.
+pub struct Props<'a> {
+    obj: &'a Obj,
+    decls: &'static [ParamDecl],
+}
+
+impl<'a> Props<'a> {
+    pub fn check(obj: &'a Obj, decls: &'static [ParamDecl], children: &[Category]) -> Result<Props<'a>> {
+        for e in &obj.entries {
+            match &e.value {
+                // A nested object's category decides; its name is free, as in Mitsuba.
+                Prop::Obj(o) if !children.contains(&o.category) => {
+                    let takes = if children.is_empty() { "no nested objects".to_string() } else { tags(children) };
+                    return Err(Error::Invalid(format!("{}: {} '{}' cannot contain a <{}> (it takes {takes})", o.loc, obj.category.tag(), obj.ty, o.category.tag())));
+                }
+                Prop::Obj(_) => {}
+                v => match decls.iter().find(|d| d.name == e.name) {
+                    Some(d) => obj.check_value(e, d, v)?,
+                    None => {
+                        let hint = did_you_mean(&e.name, decls.iter().map(|d| d.name));
+                        let mut takes: Vec<String> = decls.iter().map(|d| d.name.to_string()).collect();
+                        if !children.is_empty() {
+                            takes.push(format!("nested {}", tags(children)));
+                        }
+                        let takes = if takes.is_empty() { "no parameters".to_string() } else { takes.join(", ") };
+                        return Err(Error::Invalid(format!("{}: {} '{}': unknown parameter '{}'{hint} (it takes {takes})", e.loc, obj.category.tag(), obj.ty, e.name)));
+                    }
+                },
+            }
+        }
+        Ok(Props { obj, decls })
+    }
+
+    fn decl(&self, name: &str) -> &'static ParamDecl {
+        self.decls.iter().find(|d| d.name == name).unwrap_or_else(|| panic!("{} '{}': '{name}' is not declared", self.obj.category.tag(), self.obj.ty))
+    }
+    pub fn err(&self, msg: impl std::fmt::Display) -> Error {
+        self.obj.err(msg)
+    }
+    /// Whether the object gives this property.
+    pub fn has(&self, name: &str) -> bool {
+        self.obj.get(name).is_some()
+    }
+    pub fn float(&self, name: &str) -> Result<f64> {
+        match (self.obj.get(name).map(|e| &e.value), self.decl(name).default) {
+            (Some(Prop::Float(x)), _) => Ok(*x),
+            (Some(Prop::Int(i)), _) => Ok(*i as f64),
+            (_, Default::Float(x)) => Ok(x),
+            _ => Err(self.err(format!("needs a '{name}'"))),
+        }
+    }
+    /// A float without a default: `None` when not given.
+    pub fn opt_float(&self, name: &str) -> Result<Option<f64>> {
+        if self.has(name) { self.float(name).map(Some) } else { Ok(None) }
+    }
+    pub fn int(&self, name: &str) -> Result<i64> {
+        match (self.obj.get(name).map(|e| &e.value), self.decl(name).default) {
+            (Some(Prop::Int(i)), _) => Ok(*i),
+            (Some(Prop::Float(x)), _) => Ok(*x as i64),
+            (_, Default::Int(i)) => Ok(i),
+            _ => Err(self.err(format!("needs a '{name}'"))),
+        }
+    }
+    /// An integer without a default: `None` when not given.
+    pub fn opt_int(&self, name: &str) -> Result<Option<i64>> {
+        if self.has(name) { self.int(name).map(Some) } else { Ok(None) }
+    }
+    pub fn boolean(&self, name: &str) -> Result<bool> {
+        match (self.obj.get(name).map(|e| &e.value), self.decl(name).default) {
+            (Some(Prop::Bool(b)), _) => Ok(*b),
+            (_, Default::Bool(b)) => Ok(b),
+            _ => Err(self.err(format!("needs a '{name}'"))),
+        }
+    }
+    /// A string or a choice (checked against its options).
+    pub fn string(&self, name: &str) -> Result<String> {
+        match (self.obj.get(name).map(|e| &e.value), self.decl(name).default) {
+            (Some(Prop::Str(s)), _) => Ok(s.clone()),
+            (_, Default::Str(s)) => Ok(s.to_string()),
+            _ => Err(self.err(format!("needs a '{name}'"))),
+        }
+    }
+    /// A file resolved against the scene's folder; it must exist.
+    pub fn path(&self, name: &str) -> Result<PathBuf> {
+        self.decl(name);
+        self.obj.path(name)
+    }
+    /// A colour, or a point or vector, with its declared default.
+    pub fn rgb(&self, name: &str) -> Result<[f64; 3]> {
+        match (self.obj.get(name).map(|e| &e.value), self.decl(name).default) {
+            (Some(Prop::Rgb(c) | Prop::Vec3(c)), _) => Ok(*c),
+            (Some(Prop::Float(x)), _) => Ok([*x; 3]),
+            (Some(Prop::Int(i)), _) => Ok([*i as f64; 3]),
+            (_, Default::Rgb(c)) => Ok(c),
+            (_, Default::Float(x)) => Ok([x; 3]),
+            _ => Err(self.err(format!("needs a '{name}'"))),
+        }
+    }
+    pub fn transform(&self, name: &str) -> Result<Transform> {
+        self.decl(name);
+        self.obj.transform(name)
+    }
+}
+
+fn tags(children: &[Category]) -> String {
+    children.iter().map(|c| format!("<{}>", c.tag())).collect::<Vec<_>>().join(", ")
 }

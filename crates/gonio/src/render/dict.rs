@@ -1,7 +1,8 @@
 //! Scenes as dictionaries (Mitsuba 3's `load_dict`): `{"type": "scene",
 //! "sensor": {...}, "light": {"type": "constant"}, "ball": {"type": "sphere",
 //! "bsdf": {...}}}`. The category of each nested object follows from its
-//! type name; `{"type": "ref", "id": "key"}` refers to a top-level entry.
+//! type name (the catalogue says which); `{"type": "ref", "id": "key"}`
+//! refers to a top-level entry.
 
 use super::desc::{Category, Entry, Loc, Obj, Prop};
 use super::transform::Transform;
@@ -9,38 +10,10 @@ use crate::error::{Error, Result};
 use crate::params::{Dict, Value};
 use std::collections::HashMap;
 
-pub const SHAPES: &[&str] = &["sphere", "rectangle", "disk", "cube", "obj", "ply", "serialized"];
-pub const EMITTERS: &[&str] = &["point", "directional", "spot", "area", "constant", "envmap"];
-pub const SENSORS: &[&str] = &["perspective", "orthographic"];
-pub const INTEGRATORS: &[&str] = &["direct", "path"];
-pub const TEXTURES: &[&str] = &["bitmap", "checkerboard"];
+/// The category of a `type` name (the catalogue's).
+pub type CategoryOf = fn(&str) -> Category;
 
-/// The category a type name belongs to (anything else is a BSDF, checked by the registry).
-pub fn category_of(ty: &str) -> Category {
-    if SHAPES.contains(&ty) {
-        Category::Shape
-    } else if EMITTERS.contains(&ty) {
-        Category::Emitter
-    } else if SENSORS.contains(&ty) {
-        Category::Sensor
-    } else if INTEGRATORS.contains(&ty) {
-        Category::Integrator
-    } else if TEXTURES.contains(&ty) {
-        Category::Texture
-    } else if ty == "hdrfilm" {
-        Category::Film
-    } else if ty == "box" || ty == "gaussian" {
-        Category::Rfilter
-    } else if ty == "independent" {
-        Category::Sampler
-    } else if ty == "scene" {
-        Category::Scene
-    } else {
-        Category::Bsdf
-    }
-}
-
-pub fn load_dict(d: &Dict, base_dir: Option<std::path::PathBuf>) -> Result<Obj> {
+pub fn load_dict(d: &Dict, base_dir: Option<std::path::PathBuf>, category_of: CategoryOf) -> Result<Obj> {
     match d.type_name() {
         Some("scene") => {}
         Some(t) => return Err(Error::Invalid(format!("a scene dictionary needs \"type\": \"scene\", got '{t}'"))),
@@ -57,7 +30,7 @@ pub fn load_dict(d: &Dict, base_dir: Option<std::path::PathBuf>) -> Result<Obj> 
         let Value::Dict(inner) = v else {
             return Err(Error::Invalid(format!("{path}: a scene entry must be a dictionary with a 'type', got {}", v.describe())));
         };
-        let o = object(inner, &path, &ids, &base_dir)?;
+        let o = object(inner, &path, &ids, &base_dir, category_of)?;
         ids.insert(k.clone(), o.clone());
         if let Some(id) = &o.id {
             ids.insert(id.clone(), o.clone());
@@ -67,7 +40,7 @@ pub fn load_dict(d: &Dict, base_dir: Option<std::path::PathBuf>) -> Result<Obj> 
     Ok(root)
 }
 
-fn object(d: &Dict, path: &str, ids: &HashMap<String, Obj>, base_dir: &Option<std::path::PathBuf>) -> Result<Obj> {
+fn object(d: &Dict, path: &str, ids: &HashMap<String, Obj>, base_dir: &Option<std::path::PathBuf>, category_of: CategoryOf) -> Result<Obj> {
     let ty = match d.get("type") {
         Some(Value::Str(s)) => s.clone(),
         _ => return Err(Error::Invalid(format!("{path}: needs a string 'type'"))),
@@ -88,7 +61,7 @@ fn object(d: &Dict, path: &str, ids: &HashMap<String, Obj>, base_dir: &Option<st
             }
         }
         let p = format!("{path}['{k}']");
-        let value = prop(k, v, &p, ids, base_dir)?;
+        let value = prop(k, v, &p, ids, base_dir, category_of)?;
         o.entries.push(Entry { name: k.clone(), value, loc: Loc(p) });
     }
     Ok(o)
@@ -98,7 +71,7 @@ fn floats(l: &[Value]) -> Option<Vec<f64>> {
     l.iter().map(|x| x.as_f64()).collect()
 }
 
-fn prop(key: &str, v: &Value, path: &str, ids: &HashMap<String, Obj>, base_dir: &Option<std::path::PathBuf>) -> Result<Prop> {
+fn prop(key: &str, v: &Value, path: &str, ids: &HashMap<String, Obj>, base_dir: &Option<std::path::PathBuf>, category_of: CategoryOf) -> Result<Prop> {
     Ok(match v {
         Value::Bool(b) => Prop::Bool(*b),
         Value::Int(i) => Prop::Int(*i),
@@ -130,7 +103,7 @@ fn prop(key: &str, v: &Value, path: &str, ids: &HashMap<String, Obj>, base_dir: 
                 }
                 _ => return Err(Error::Invalid(format!("{path}: an rgb dictionary needs a 'value' of one or three numbers"))),
             },
-            _ => Prop::Obj(object(inner, path, ids, base_dir)?),
+            _ => Prop::Obj(object(inner, path, ids, base_dir, category_of)?),
         },
     })
 }

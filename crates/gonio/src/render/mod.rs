@@ -90,18 +90,6 @@ pub struct Options {
     pub cancel: Option<Arc<AtomicBool>>,
 }
 
-/// Load a scene from an XML file with `-D name=value` definitions.
-pub fn load_xml(path: &std::path::Path, defines: &[(String, String)], ov: &Overrides) -> Result<Scene> {
-    let root = xml::load_file(path, defines)?;
-    Scene::build(&root, ov)
-}
-
-/// Load a scene from a dictionary (`{"type": "scene", ...}`); relative files against `base_dir`.
-pub fn load_dict(d: &crate::params::Dict, base_dir: Option<std::path::PathBuf>, ov: &Overrides) -> Result<Scene> {
-    let root = dict::load_dict(d, base_dir)?;
-    Scene::build(&root, ov)
-}
-
 /// Render a scene into a linear RGB image. Errors: the film's memory cannot
 /// be had (named with its size), or `opts.cancel` was set ([`Error::Cancelled`]).
 pub fn render(scene: &Scene, opts: &Options) -> Result<Image> {

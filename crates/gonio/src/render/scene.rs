@@ -1,10 +1,11 @@
 //! The scene: shapes and their BSDFs, a BVH, emitters, the sensor, film,
-//! sampler and integrator settings, built from a description ([`Obj`]),
-//! rejecting every unknown plugin and parameter with its location.
+//! sampler and integrator settings; and each scene plugin's parameters and
+//! build function, which the catalogue lists (it checks an object against
+//! them, builds its nested BSDFs and textures first, and assembles the scene).
 
 use super::bvh::{Aabb, Bvh, Tree, Tri};
 use super::camera::{Camera, Projection};
-use super::desc::{Category, Obj, Prop};
+use super::desc::Props;
 use super::emitter::Emitter;
 use super::envmap::Envmap;
 use super::film::{Film, Filter};
@@ -14,11 +15,10 @@ use super::shape::{Geometry, Interaction, Shape, Sphere};
 use super::transform::Transform;
 use crate::bsdf::Bsdf;
 use crate::color::Rgb;
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::geometry::Vec3;
 use crate::params::ParamDecl;
 use crate::texture::Tex;
-use std::collections::HashMap;
 use std::sync::Arc;
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -89,44 +89,12 @@ impl Scene {
             || self.bvh.intersect(ray, true).is_some()
     }
 
-    pub fn build(root: &Obj, ov: &Overrides) -> Result<Scene> {
-        root.check(&[], &[Category::Shape, Category::Emitter, Category::Sensor, Category::Integrator, Category::Bsdf, Category::Texture])?;
-        let mut b = Builder { bsdfs: HashMap::new(), shapes: vec![], emitters: vec![] };
-        for o in root.children(Category::Shape) {
-            b.shape(o)?;
-        }
-        for o in root.children(Category::Emitter) {
-            let e = emitter(o)?;
-            b.emitters.push(e);
-        }
-        let sensors: Vec<&Obj> = root.children(Category::Sensor).collect();
-        let sensor = match sensors.as_slice() {
-            [s] => *s,
-            [] => return Err(Error::Invalid(format!("{}: the scene has no <sensor> (add a perspective camera)", root.loc))),
-            [_, s, ..] => return Err(s.err("only one sensor per scene is supported")),
-        };
-        if b.shapes.is_empty() && b.emitters.is_empty() {
-            return Err(Error::Invalid(format!("{}: the scene is empty: it has no shapes and no emitters", root.loc)));
-        }
-        let integrators: Vec<&Obj> = root.children(Category::Integrator).collect();
-        let integrator = match integrators.as_slice() {
-            [] => Integrator::Path { max_depth: -1, rr_depth: 5, hide_emitters: false },
-            [i] => integrator(i)?,
-            [_, i, ..] => return Err(i.err("only one integrator per scene")),
-        };
-        let (camera, film, mut spp, mut seed) = sensor_of(sensor)?;
-        if let Some(s) = ov.spp {
-            spp = s;
-        }
-        if let Some(s) = ov.seed {
-            seed = s;
-        }
-        if spp == 0 {
-            return Err(Error::Invalid("spp must be at least 1".into()));
-        }
+    /// The scene of these parts, with its acceleration structures: a BVH over
+    /// the meshes' triangles and a tree over the analytic spheres.
+    pub fn new(shapes: Vec<Shape>, emitters: Vec<Emitter>, camera: Camera, film: Film, spp: u32, seed: u64, integrator: Integrator) -> Scene {
         let mut tris = vec![];
         let mut spheres = vec![];
-        for (si, s) in b.shapes.iter().enumerate() {
+        for (si, s) in shapes.iter().enumerate() {
             match &s.geom {
                 Geometry::Mesh(m) => {
                     for (k, t) in m.tri.iter().enumerate() {
@@ -140,7 +108,7 @@ impl Scene {
         let bvh = Bvh::build(tris);
         let sphere_bounds: Vec<Aabb> = spheres
             .iter()
-            .map(|&i| match &b.shapes[i].geom {
+            .map(|&i| match &shapes[i].geom {
                 Geometry::Sphere(sp) => Aabb::new(sp.center - Vec3::splat(sp.radius), sp.center + Vec3::splat(sp.radius)),
                 Geometry::Mesh(_) => unreachable!(),
             })
@@ -151,15 +119,286 @@ impl Scene {
             sphere_order.extend(prims.iter().map(|&k| spheres[k as usize]));
             (first, prims.len())
         });
-        let env = b.emitters.iter().enumerate().filter(|(_, e)| matches!(e, Emitter::Constant { .. } | Emitter::Envmap(_))).map(|(i, _)| i).collect();
-        Ok(Scene { shapes: b.shapes, spheres: sphere_order, sphere_tree, bvh, emitters: b.emitters, env, camera, film, spp, seed, integrator })
+        let env = emitters.iter().enumerate().filter(|(_, e)| matches!(e, Emitter::Constant { .. } | Emitter::Envmap(_))).map(|(i, _)| i).collect();
+        Scene { shapes, spheres: sphere_order, sphere_tree, bvh, emitters, env, camera, film, spp, seed, integrator }
     }
 }
 
-struct Builder {
-    bsdfs: HashMap<String, Arc<dyn Bsdf>>,
-    shapes: Vec<Shape>,
-    emitters: Vec<Emitter>,
+// The scene plugins: each type's parameters and build function, listed by
+// the catalogue (which builds a shape's BSDF and an area light's texture first).
+
+const INF: f64 = f64::INFINITY;
+const TO_WORLD: ParamDecl = ParamDecl::transform("to_world", "object-to-world transform");
+const FLIP_NORMALS: ParamDecl = ParamDecl::boolean("flip_normals", false, "flip the shape's normals (its inside faces out)");
+const FACE_NORMALS: ParamDecl = ParamDecl::boolean("face_normals", false, "flat shading: ignore the mesh's vertex normals");
+const MESH_FILE: ParamDecl = ParamDecl::file("filename", "mesh file");
+
+pub static SPHERE: &[ParamDecl] = &[
+    TO_WORLD,
+    FLIP_NORMALS,
+    ParamDecl::point("center", [0.0; 3], "centre (before to_world)"),
+    ParamDecl::float("radius", 1.0, -INF, INF, "radius (before to_world); must be positive"),
+];
+/// `rectangle`, `disk` and `cube`: unit shapes placed by `to_world`.
+pub static UNIT_SHAPE: &[ParamDecl] = &[TO_WORLD, FLIP_NORMALS];
+pub static OBJ: &[ParamDecl] =
+    &[TO_WORLD, FLIP_NORMALS, MESH_FILE, FACE_NORMALS, ParamDecl::boolean("flip_tex_coords", true, "v → 1 − v (Mitsuba's default for OBJ files)")];
+pub static PLY: &[ParamDecl] = &[TO_WORLD, FLIP_NORMALS, MESH_FILE, FACE_NORMALS];
+pub static SERIALIZED: &[ParamDecl] =
+    &[TO_WORLD, FLIP_NORMALS, MESH_FILE, ParamDecl::int("shape_index", 0, 0.0, i32::MAX as f64, "which shape of the file"), FACE_NORMALS];
+
+/// A shape of `geom` with its BSDF (the catalogue built it from the shape's nested `<bsdf>`).
+fn shape(p: &Props, geom: Geometry, bsdf: Arc<dyn Bsdf>) -> Result<Shape> {
+    Ok(Shape::new(geom, p.boolean("flip_normals")?, bsdf))
+}
+
+pub fn sphere(p: &Props, bsdf: Arc<dyn Bsdf>) -> Result<Shape> {
+    let c = v3(p.rgb("center")?);
+    let r = p.float("radius")? as f32;
+    if !(r > 0.0) {
+        return Err(p.err(format!("radius must be positive, got {r}")));
+    }
+    let m = p.transform("to_world")?.m * glam::Mat4::from_translation(c) * glam::Mat4::from_scale(Vec3::splat(r));
+    let t = Transform::new(m).ok_or_else(|| p.err("degenerate transform"))?;
+    let center = t.point(Vec3::ZERO);
+    let radius = (t.point(Vec3::X) - center).length();
+    shape(p, Geometry::Sphere(Sphere { center, radius, to_world: t }), bsdf)
+}
+
+pub fn rectangle(p: &Props, bsdf: Arc<dyn Bsdf>) -> Result<Shape> {
+    placed(p, mesh::rectangle(), bsdf)
+}
+pub fn disk(p: &Props, bsdf: Arc<dyn Bsdf>) -> Result<Shape> {
+    placed(p, mesh::disk(), bsdf)
+}
+pub fn cube(p: &Props, bsdf: Arc<dyn Bsdf>) -> Result<Shape> {
+    placed(p, mesh::cube(), bsdf)
+}
+pub fn obj(p: &Props, bsdf: Arc<dyn Bsdf>) -> Result<Shape> {
+    let mut m = super::obj::load(&p.path("filename")?)?;
+    if !p.boolean("flip_tex_coords")? {
+        for uv in &mut m.uv {
+            uv.y = 1.0 - uv.y;
+        }
+    }
+    from_file(p, m, bsdf)
+}
+pub fn ply(p: &Props, bsdf: Arc<dyn Bsdf>) -> Result<Shape> {
+    from_file(p, super::ply::load(&p.path("filename")?)?, bsdf)
+}
+pub fn serialized(p: &Props, bsdf: Arc<dyn Bsdf>) -> Result<Shape> {
+    let idx = p.int("shape_index")? as usize;
+    from_file(p, super::serialized::load(&p.path("filename")?, idx)?, bsdf)
+}
+
+/// A mesh moved into place by `to_world`.
+fn placed(p: &Props, mut m: Mesh, bsdf: Arc<dyn Bsdf>) -> Result<Shape> {
+    m.validate().map_err(|e| p.err(e))?;
+    m.transform(&p.transform("to_world")?);
+    shape(p, Geometry::Mesh(m), bsdf)
+}
+
+/// A mesh read from a file: flat with `face_normals`, else smooth (normals
+/// recomputed when the file has none, as Mitsuba does).
+fn from_file(p: &Props, mut m: Mesh, bsdf: Arc<dyn Bsdf>) -> Result<Shape> {
+    m.validate().map_err(|e| p.err(e))?;
+    m.transform(&p.transform("to_world")?);
+    if p.boolean("face_normals")? {
+        m.n.clear();
+    } else if m.n.is_empty() {
+        m.recompute_normals();
+    }
+    shape(p, Geometry::Mesh(m), bsdf)
+}
+
+fn nonneg(p: &Props, name: &str) -> Result<Rgb> {
+    let c = p.rgb(name)?;
+    if c.iter().any(|x| *x < 0.0 || !x.is_finite()) {
+        return Err(p.err(format!("'{name}' must be finite and non-negative, got {c:?}")));
+    }
+    Ok(rgb(c))
+}
+
+pub static POINT: &[ParamDecl] = &[
+    ParamDecl::rgb("intensity", 1.0, -INF, INF, "radiant intensity (W/sr)"),
+    ParamDecl::point("position", [0.0; 3], "position (else to_world's origin)"),
+    TO_WORLD,
+];
+pub static DIRECTIONAL: &[ParamDecl] = &[
+    ParamDecl::rgb("irradiance", 1.0, -INF, INF, "irradiance (W/m²) on a surface facing the light"),
+    ParamDecl::point("direction", [0.0; 3], "direction of travel (else to_world's +z)"),
+    TO_WORLD,
+];
+pub static SPOT: &[ParamDecl] = &[
+    ParamDecl::rgb("intensity", 1.0, -INF, INF, "radiant intensity (W/sr) on the axis"),
+    ParamDecl::float("cutoff_angle", 20.0, 0.0, 180.0, "half-angle of the cone, in degrees"),
+    ParamDecl::float("beam_width", 15.0, 0.0, 180.0, "half-angle of full intensity, in degrees (default ¾ of cutoff_angle)").optional(),
+    TO_WORLD,
+];
+pub static CONSTANT: &[ParamDecl] = &[ParamDecl::rgb("radiance", 1.0, -INF, INF, "radiance from every direction")];
+pub static ENVMAP: &[ParamDecl] = &[
+    ParamDecl::file("filename", "latitude-longitude image: OpenEXR, Radiance .hdr or PNG"),
+    ParamDecl::float("scale", 1.0, 0.0, INF, "factor on the image's radiance"),
+    TO_WORLD,
+];
+/// `area`: only nested in the shape that emits; `radiance` may be a texture.
+pub static AREA: &[ParamDecl] = &[ParamDecl::rgb("radiance", 1.0, -INF, INF, "emitted radiance")];
+
+pub fn point(p: &Props) -> Result<Emitter> {
+    let pos = if p.has("position") { v3(p.rgb("position")?) } else { p.transform("to_world")?.point(Vec3::ZERO) };
+    Ok(Emitter::Point { pos, intensity: nonneg(p, "intensity")? })
+}
+pub fn directional(p: &Props) -> Result<Emitter> {
+    let d = if p.has("direction") { v3(p.rgb("direction")?) } else { p.transform("to_world")?.vector(Vec3::Z) };
+    let d = d.normalize_or_zero();
+    if d == Vec3::ZERO {
+        return Err(p.err("the direction is zero"));
+    }
+    Ok(Emitter::Directional { dir: d, irradiance: nonneg(p, "irradiance")? })
+}
+pub fn spot(p: &Props) -> Result<Emitter> {
+    let t = p.transform("to_world")?;
+    let cutoff = p.float("cutoff_angle")? as f32;
+    let beam = p.opt_float("beam_width")?.map_or(cutoff * 0.75, |b| b as f32);
+    if beam > cutoff {
+        return Err(p.err("beam_width must not exceed cutoff_angle"));
+    }
+    Ok(Emitter::Spot {
+        pos: t.point(Vec3::ZERO),
+        to_world: t,
+        intensity: nonneg(p, "intensity")?,
+        cos_cutoff: cutoff.to_radians().cos(),
+        cutoff: cutoff.to_radians(),
+        beam_width: beam.to_radians(),
+    })
+}
+pub fn constant(p: &Props) -> Result<Emitter> {
+    Ok(Emitter::Constant { radiance: nonneg(p, "radiance")? })
+}
+pub fn envmap(p: &Props) -> Result<Emitter> {
+    let img = super::image::read(&p.path("filename")?, false)?;
+    Ok(Emitter::Envmap(Envmap::new(img, p.float("scale")? as f32, p.transform("to_world")?)))
+}
+pub fn area(p: &Props) -> Result<Emitter> {
+    Err(p.err("an area emitter must be nested inside the <shape> that emits"))
+}
+/// An area light's radiance: the texture the catalogue built, or a constant.
+pub fn area_radiance(p: &Props, texture: Option<Tex>) -> Result<Tex> {
+    match texture {
+        Some(t) => Ok(t),
+        None => Ok(Tex::Const(nonneg(p, "radiance")?)),
+    }
+}
+
+pub static PATH: &[ParamDecl] = &[
+    ParamDecl::int("max_depth", -1, i64::MIN as f64, i64::MAX as f64, "longest path (−1: unbounded)"),
+    ParamDecl::int("rr_depth", 5, 1.0, i64::MAX as f64, "depth from which Russian roulette starts"),
+    ParamDecl::boolean("hide_emitters", false, "camera rays pass through emitters"),
+];
+pub static DIRECT: &[ParamDecl] = &[
+    ParamDecl::int("emitter_samples", 1, 0.0, (1 << 20) as f64, "emitter samples per hit (default shading_samples)").optional(),
+    ParamDecl::int("bsdf_samples", 1, 0.0, (1 << 20) as f64, "BSDF samples per hit (default shading_samples)").optional(),
+    ParamDecl::int("shading_samples", 1, 0.0, (1 << 20) as f64, "both, unless given on their own"),
+    ParamDecl::boolean("hide_emitters", false, "camera rays pass through emitters"),
+];
+
+pub fn path(p: &Props) -> Result<Integrator> {
+    let max_depth = p.int("max_depth")?;
+    if max_depth < -1 {
+        return Err(p.err("max_depth must be -1 (unbounded) or ≥ 0"));
+    }
+    Ok(Integrator::Path { max_depth, rr_depth: p.int("rr_depth")?, hide_emitters: p.boolean("hide_emitters")? })
+}
+pub fn direct(p: &Props) -> Result<Integrator> {
+    let shading = p.int("shading_samples")?;
+    let es = p.opt_int("emitter_samples")?.unwrap_or(shading) as u32;
+    let bs = p.opt_int("bsdf_samples")?.unwrap_or(shading) as u32;
+    let (es, bs) = if es + bs == 0 { (1, 1) } else { (es, bs) };
+    Ok(Integrator::Direct { emitter_samples: es, bsdf_samples: bs, hide_emitters: p.boolean("hide_emitters")? })
+}
+/// A scene without an integrator: Mitsuba's default `path`.
+pub const DEFAULT_INTEGRATOR: Integrator = Integrator::Path { max_depth: -1, rr_depth: 5, hide_emitters: false };
+
+pub static HDRFILM: &[ParamDecl] = &[
+    ParamDecl::int("width", 768, 1.0, (1 << 15) as f64, "pixels across"),
+    ParamDecl::int("height", 576, 1.0, (1 << 15) as f64, "pixels down"),
+    ParamDecl::choice("pixel_format", &["rgb", "rgba"], "rgb", "accepted; gonio writes RGB"),
+    ParamDecl::string("component_format", "float16", "accepted and ignored (the output file decides)"),
+    ParamDecl::string("file_format", "openexr", "accepted and ignored (the output file decides)"),
+    ParamDecl::boolean("sample_border", false, "accepted and ignored"),
+];
+/// A sensor without a film: Mitsuba's default `hdrfilm`.
+pub const DEFAULT_FILM: Film = Film { width: 768, height: 576, filter: Filter::Gaussian { stddev: 0.5 } };
+
+pub fn hdrfilm(p: &Props, filter: Option<Filter>) -> Result<Film> {
+    let film = Film { width: p.int("width")? as usize, height: p.int("height")? as usize, filter: filter.unwrap_or(DEFAULT_FILM.filter) };
+    let pixels = (film.width * film.height) as u64;
+    if pixels > super::image::MAX_PIXELS {
+        return Err(p.err(format!(
+            "a film of {} × {} pixels is more than the limit of {} pixels (it would need about {} GB)",
+            film.width,
+            film.height,
+            super::image::MAX_PIXELS,
+            pixels * super::film::BYTES_PER_PIXEL as u64 >> 30
+        )));
+    }
+    Ok(film)
+}
+
+pub static BOX: &[ParamDecl] = &[];
+pub static GAUSSIAN: &[ParamDecl] = &[ParamDecl::float("stddev", 0.5, 0.05, 1.5, "standard deviation in pixels")];
+
+pub fn box_filter(_: &Props) -> Result<Filter> {
+    Ok(Filter::Box)
+}
+pub fn gaussian(p: &Props) -> Result<Filter> {
+    Ok(Filter::Gaussian { stddev: p.float("stddev")? as f32 })
+}
+
+pub static INDEPENDENT: &[ParamDecl] = &[
+    ParamDecl::int("sample_count", 4, 1.0, (1 << 24) as f64, "samples per pixel"),
+    ParamDecl::int("seed", 0, 0.0, i64::MAX as f64, "random seed"),
+];
+/// A sensor without a sampler: 4 samples per pixel, seed 0.
+pub const DEFAULT_SAMPLER: (u32, u64) = (4, 0);
+
+/// The sampler's (samples per pixel, seed).
+pub fn independent(p: &Props) -> Result<(u32, u64)> {
+    Ok((p.int("sample_count")? as u32, p.int("seed")? as u64))
+}
+
+pub static PERSPECTIVE: &[ParamDecl] = &[
+    TO_WORLD,
+    ParamDecl::float("near_clip", 0.01, 0.0, INF, "near clipping distance"),
+    ParamDecl::float("far_clip", 10000.0, 0.0, INF, "far clipping distance"),
+    ParamDecl::float("fov", 90.0, 1e-3, 179.9, "field of view in degrees, along fov_axis"),
+    ParamDecl::choice("fov_axis", &["x", "y", "diagonal", "smaller", "larger"], "x", "the axis fov spans"),
+    ParamDecl::float("focus_distance", 0.0, -INF, INF, "accepted and ignored: a pinhole camera").optional(),
+];
+pub static ORTHOGRAPHIC: &[ParamDecl] = &[
+    TO_WORLD,
+    ParamDecl::float("near_clip", 0.01, 0.0, INF, "near clipping distance"),
+    ParamDecl::float("far_clip", 10000.0, 0.0, INF, "far clipping distance"),
+];
+
+fn clips(p: &Props) -> Result<(f32, f32)> {
+    let near = p.float("near_clip")? as f32;
+    let far = p.float("far_clip")? as f32;
+    if far <= near {
+        return Err(p.err("far_clip must exceed near_clip"));
+    }
+    Ok((near, far))
+}
+pub fn perspective(p: &Props, film: &Film) -> Result<Camera> {
+    let to_world = p.transform("to_world")?;
+    let (near, far) = clips(p)?;
+    let fov = p.float("fov")? as f32;
+    Ok(Camera::perspective(to_world, fov, &p.string("fov_axis")?, film.width, film.height, near, far))
+}
+pub fn orthographic(p: &Props, film: &Film) -> Result<Camera> {
+    let to_world = p.transform("to_world")?;
+    let (near, far) = clips(p)?;
+    Ok(Camera { to_world, projection: Projection::Orthographic { aspect: film.width as f32 / film.height as f32 }, near_clip: near, far_clip: far })
 }
 
 fn v3(a: [f64; 3]) -> Vec3 {
@@ -167,259 +406,4 @@ fn v3(a: [f64; 3]) -> Vec3 {
 }
 fn rgb(a: [f64; 3]) -> Rgb {
     Rgb::new(a[0] as f32, a[1] as f32, a[2] as f32)
-}
-
-fn nonneg(o: &Obj, name: &str, c: [f64; 3]) -> Result<Rgb> {
-    if c.iter().any(|x| *x < 0.0 || !x.is_finite()) {
-        return Err(o.err(format!("'{name}' must be finite and non-negative, got {c:?}")));
-    }
-    Ok(rgb(c))
-}
-
-impl Builder {
-    fn bsdf(&mut self, o: &Obj) -> Result<Arc<dyn Bsdf>> {
-        if let Some(id) = &o.id {
-            if let Some(b) = self.bsdfs.get(id) {
-                return Ok(b.clone());
-            }
-        }
-        let loaded = crate::catalogue::load_in(&o.to_dict(), o.base_dir.as_deref()).map_err(|e| o.err(e))?;
-        if let Some(id) = &o.id {
-            self.bsdfs.insert(id.clone(), loaded.bsdf.clone());
-        }
-        Ok(loaded.bsdf)
-    }
-
-    fn shape(&mut self, o: &Obj) -> Result<()> {
-        let common = ["to_world", "flip_normals", "bsdf", "emitter"];
-        let children = [Category::Bsdf, Category::Emitter];
-        let known: Vec<&str> = match o.ty.as_str() {
-            "sphere" => vec!["center", "radius"],
-            "rectangle" | "disk" | "cube" => vec![],
-            "obj" => vec!["filename", "face_normals", "flip_tex_coords"],
-            "ply" => vec!["filename", "face_normals"],
-            "serialized" => vec!["filename", "shape_index", "face_normals"],
-            t => {
-                return Err(o.err(format!("unknown shape type '{t}' (known: {})", super::dict::SHAPES.join(", "))));
-            }
-        };
-        let all: Vec<&str> = common.iter().chain(known.iter()).copied().collect();
-        o.check(&all, &children)?;
-        let to_world = o.transform("to_world")?;
-        let flip = o.boolean("flip_normals", false)?;
-        let geom = match o.ty.as_str() {
-            "sphere" => {
-                let c = v3(o.vec3("center", [0.0; 3])?);
-                let r = o.float("radius", 1.0)? as f32;
-                if !(r > 0.0) {
-                    return Err(o.err(format!("radius must be positive, got {r}")));
-                }
-                let m = to_world.m * glam::Mat4::from_translation(c) * glam::Mat4::from_scale(Vec3::splat(r));
-                let t = Transform::new(m).ok_or_else(|| o.err("degenerate transform"))?;
-                let center = t.point(Vec3::ZERO);
-                let radius = (t.point(Vec3::X) - center).length();
-                Geometry::Sphere(Sphere { center, radius, to_world: t })
-            }
-            ty => {
-                let mut m: Mesh = match ty {
-                    "rectangle" => mesh::rectangle(),
-                    "disk" => mesh::disk(),
-                    "cube" => mesh::cube(),
-                    "obj" => super::obj::load(&o.path("filename")?)?,
-                    "ply" => super::ply::load(&o.path("filename")?)?,
-                    _ => {
-                        let idx = o.int_in("shape_index", 0, 0, i32::MAX as i64)? as usize;
-                        super::serialized::load(&o.path("filename")?, idx)?
-                    }
-                };
-                if ty == "obj" && !o.boolean("flip_tex_coords", true)? {
-                    for uv in &mut m.uv {
-                        uv.y = 1.0 - uv.y;
-                    }
-                }
-                m.validate().map_err(|e| o.err(e))?;
-                m.transform(&to_world);
-                if o.boolean("face_normals", false)? {
-                    m.n.clear();
-                } else if m.n.is_empty() && matches!(ty, "obj" | "ply" | "serialized") {
-                    m.recompute_normals();
-                }
-                Geometry::Mesh(m)
-            }
-        };
-        let bsdf_obj: Vec<&Obj> = o.children(Category::Bsdf).collect();
-        let has_emitter = o.children(Category::Emitter).next().is_some();
-        let bsdf = match bsdf_obj.as_slice() {
-            // Mitsuba's default: diffuse 0.5, black for a shape that emits (lamps do not reflect).
-            [] => {
-                let d = crate::params::Dict::new().with("type", crate::params::Value::Str("diffuse".into()));
-                let d = if has_emitter { d.with("reflectance", crate::params::Value::Float(0.0)) } else { d };
-                crate::catalogue::load(&d)?.bsdf
-            }
-            [b] => self.bsdf(b)?,
-            [_, b, ..] => return Err(b.err("a shape takes one BSDF")),
-        };
-        let mut shape = Shape::new(geom, flip, bsdf);
-        let ems: Vec<&Obj> = o.children(Category::Emitter).collect();
-        if let Some(e) = ems.first() {
-            if ems.len() > 1 {
-                return Err(ems[1].err("a shape takes one emitter"));
-            }
-            if e.ty != "area" {
-                return Err(e.err("only an 'area' emitter can be attached to a shape"));
-            }
-            e.check(&["radiance"], &[Category::Texture])?;
-            let radiance = match e.get("radiance").map(|x| &x.value) {
-                Some(Prop::Obj(t)) => {
-                    let decl = ParamDecl::rgb("radiance", 1.0, 0.0, f64::INFINITY, "");
-                    crate::catalogue::texture("area", &decl, &t.to_dict(), t.base_dir.as_deref()).map_err(|er| e.err(er))?
-                }
-                _ => Tex::Const(nonneg(e, "radiance", e.rgb("radiance", [1.0; 3])?)?),
-            };
-            if !(shape.area > 0.0) {
-                return Err(o.err("an area light on a shape with zero area"));
-            }
-            shape.emitter = Some(self.emitters.len());
-            self.emitters.push(Emitter::Area { shape: self.shapes.len(), radiance });
-        }
-        self.shapes.push(shape);
-        Ok(())
-    }
-}
-
-fn emitter(o: &Obj) -> Result<Emitter> {
-    let to_world = || o.transform("to_world");
-    Ok(match o.ty.as_str() {
-        "point" => {
-            o.check(&["intensity", "position", "to_world"], &[])?;
-            let pos = if o.get("position").is_some() { v3(o.vec3("position", [0.0; 3])?) } else { to_world()?.point(Vec3::ZERO) };
-            Emitter::Point { pos, intensity: nonneg(o, "intensity", o.rgb("intensity", [1.0; 3])?)? }
-        }
-        "directional" => {
-            o.check(&["irradiance", "direction", "to_world"], &[])?;
-            let d = if o.get("direction").is_some() { v3(o.vec3("direction", [0.0; 3])?) } else { to_world()?.vector(Vec3::Z) };
-            let d = d.normalize_or_zero();
-            if d == Vec3::ZERO {
-                return Err(o.err("the direction is zero"));
-            }
-            Emitter::Directional { dir: d, irradiance: nonneg(o, "irradiance", o.rgb("irradiance", [1.0; 3])?)? }
-        }
-        "spot" => {
-            o.check(&["intensity", "cutoff_angle", "beam_width", "to_world"], &[])?;
-            let t = to_world()?;
-            let cutoff = o.float_in("cutoff_angle", 20.0, 0.0, 180.0)? as f32;
-            let beam = o.float_in("beam_width", cutoff as f64 * 0.75, 0.0, 180.0)? as f32;
-            if beam > cutoff {
-                return Err(o.err("beam_width must not exceed cutoff_angle"));
-            }
-            Emitter::Spot {
-                pos: t.point(Vec3::ZERO),
-                to_world: t,
-                intensity: nonneg(o, "intensity", o.rgb("intensity", [1.0; 3])?)?,
-                cos_cutoff: cutoff.to_radians().cos(),
-                cutoff: cutoff.to_radians(),
-                beam_width: beam.to_radians(),
-            }
-        }
-        "constant" => {
-            o.check(&["radiance"], &[])?;
-            Emitter::Constant { radiance: nonneg(o, "radiance", o.rgb("radiance", [1.0; 3])?)? }
-        }
-        "envmap" => {
-            o.check(&["filename", "scale", "to_world"], &[])?;
-            let img = super::image::read(&o.path("filename")?, false)?;
-            Emitter::Envmap(Envmap::new(img, o.float_in("scale", 1.0, 0.0, f64::INFINITY)? as f32, to_world()?))
-        }
-        "area" => return Err(o.err("an area emitter must be nested inside the <shape> that emits")),
-        t => return Err(o.err(format!("unknown emitter type '{t}' (known: {})", super::dict::EMITTERS.join(", ")))),
-    })
-}
-
-fn integrator(o: &Obj) -> Result<Integrator> {
-    Ok(match o.ty.as_str() {
-        "path" => {
-            o.check(&["max_depth", "rr_depth", "hide_emitters"], &[])?;
-            let max_depth = o.int("max_depth", -1)?;
-            if max_depth < -1 {
-                return Err(o.err("max_depth must be -1 (unbounded) or ≥ 0"));
-            }
-            Integrator::Path { max_depth, rr_depth: o.int_in("rr_depth", 5, 1, i64::MAX)?, hide_emitters: o.boolean("hide_emitters", false)? }
-        }
-        "direct" => {
-            o.check(&["emitter_samples", "bsdf_samples", "shading_samples", "hide_emitters"], &[])?;
-            let shading = o.int_in("shading_samples", 1, 0, 1 << 20)?;
-            let es = o.int_in("emitter_samples", shading, 0, 1 << 20)? as u32;
-            let bs = o.int_in("bsdf_samples", shading, 0, 1 << 20)? as u32;
-            let (es, bs) = if es + bs == 0 { (1, 1) } else { (es, bs) };
-            Integrator::Direct { emitter_samples: es, bsdf_samples: bs, hide_emitters: o.boolean("hide_emitters", false)? }
-        }
-        t => return Err(o.err(format!("unknown integrator type '{t}' (known: {})", super::dict::INTEGRATORS.join(", ")))),
-    })
-}
-
-fn sensor_of(o: &Obj) -> Result<(Camera, Film, u32, u64)> {
-    let common = ["to_world", "near_clip", "far_clip", "film", "sampler"];
-    let extra: &[&str] = match o.ty.as_str() {
-        "perspective" => &["fov", "fov_axis", "focus_distance"],
-        "orthographic" => &[],
-        t => return Err(o.err(format!("unknown sensor type '{t}' (known: {})", super::dict::SENSORS.join(", ")))),
-    };
-    let all: Vec<&str> = common.iter().chain(extra.iter()).copied().collect();
-    o.check(&all, &[Category::Film, Category::Sampler])?;
-    let mut film = Film { width: 768, height: 576, filter: Filter::Gaussian { stddev: 0.5 } };
-    if let Some(f) = o.children(Category::Film).next() {
-        if f.ty != "hdrfilm" {
-            return Err(f.err("unknown film type (known: hdrfilm)"));
-        }
-        f.check(&["width", "height", "rfilter", "pixel_format", "component_format", "file_format", "sample_border"], &[Category::Rfilter])?;
-        film.width = f.int_in("width", 768, 1, 1 << 15)? as usize;
-        film.height = f.int_in("height", 576, 1, 1 << 15)? as usize;
-        let pixels = (film.width * film.height) as u64;
-        if pixels > super::image::MAX_PIXELS {
-            return Err(f.err(format!(
-                "a film of {} × {} pixels is more than the limit of {} pixels (it would need about {} GB)",
-                film.width,
-                film.height,
-                super::image::MAX_PIXELS,
-                pixels * super::film::BYTES_PER_PIXEL as u64 >> 30
-            )));
-        }
-        f.choice("pixel_format", &["rgb", "rgba"], "rgb")?;
-        if let Some(r) = f.children(Category::Rfilter).next() {
-            film.filter = match r.ty.as_str() {
-                "box" => {
-                    r.check(&[], &[])?;
-                    Filter::Box
-                }
-                "gaussian" => {
-                    r.check(&["stddev"], &[])?;
-                    Filter::Gaussian { stddev: r.float_in("stddev", 0.5, 0.05, 1.5)? as f32 }
-                }
-                t => return Err(r.err(format!("unknown rfilter type '{t}' (known: box, gaussian)"))),
-            };
-        }
-    }
-    let (mut spp, mut seed) = (4u32, 0u64);
-    if let Some(s) = o.children(Category::Sampler).next() {
-        if s.ty != "independent" {
-            return Err(s.err(format!("unknown sampler type '{}' (known: independent)", s.ty)));
-        }
-        s.check(&["sample_count", "seed"], &[])?;
-        spp = s.int_in("sample_count", 4, 1, 1 << 24)? as u32;
-        seed = s.int_in("seed", 0, 0, i64::MAX)? as u64;
-    }
-    let to_world = o.transform("to_world")?;
-    let near = o.float_in("near_clip", 0.01, 0.0, f64::INFINITY)? as f32;
-    let far = o.float_in("far_clip", 10000.0, 0.0, f64::INFINITY)? as f32;
-    if far <= near {
-        return Err(o.err("far_clip must exceed near_clip"));
-    }
-    let camera = if o.ty == "perspective" {
-        let fov = o.float_in("fov", 90.0, 1e-3, 179.9)? as f32;
-        let axis = o.choice("fov_axis", &["x", "y", "diagonal", "smaller", "larger"], "x")?;
-        Camera::perspective(to_world, fov, &axis, film.width, film.height, near, far)
-    } else {
-        Camera { to_world, projection: Projection::Orthographic { aspect: film.width as f32 / film.height as f32 }, near_clip: near, far_clip: far }
-    };
-    Ok((camera, film, spp, seed))
 }

@@ -79,7 +79,7 @@ mod tests {
 </scene>"#
         );
         let root = crate::render::xml::load_str(&xml, "s.xml", None, &[]).unwrap();
-        Scene::build(&root, &Overrides::default()).unwrap()
+        crate::catalogue::scene::scene(&root, &Overrides::default()).unwrap()
     }
 
     /// On a sphere of radius R the area within chord distance r of a point

@@ -1,24 +1,37 @@
-//! The catalogue: every plugin gonio builds from a dictionary, of every kind,
-//! declared once as `{name, kind, params, build}` ([`Plugin`]), and the loader
-//! that builds them, nested objects first and then the parent from its built
-//! children.
+//! The catalogue: every plugin gonio builds from a dictionary or a scene, of
+//! every kind (BSDF, texture, shape, emitter, sensor, film, reconstruction
+//! filter, sampler, integrator), declared once as `{name, kind, params,
+//! build}` ([`Plugin`]) in [`PLUGINS`], and the loader that builds them:
+//! an object is checked against its plugin's [`ParamDecl`]s, its nested
+//! objects (BSDFs, textures; a shape's BSDF, a film's filter) are built
+//! first, and then the plugin from them ([`load`], [`scene`]).
 //!
 //! The catalogue stands above the models (`bsdf/`, `measured/`,
-//! `microsurface/`) and the renderer's parts (`render/`): they declare
-//! themselves and know nothing of it; it lists them. Everything that asks
-//! "which plugins exist" (the loader and its "did you mean" errors, the
-//! Python `gonio.models()`, the docs, the explorer's sliders) asks it.
+//! `microsurface/`) and the renderer's parts (`render/`): they declare their
+//! plugins and never name it; it lists them. Everything that asks "which
+//! plugins exist" (the loader and its "did you mean" errors, Python's
+//! `gonio.models()` and `gonio.plugins()`, the docs, the explorer's sliders)
+//! asks it. There is no global registry and no set-up call.
 //!
-//! Adding a plugin is one declaration and one line here: a BSDF model file
+//! Adding a plugin is one declaration and one entry here: a BSDF model file
 //! declares its `MODEL` (its parameters as [`ParamDecl`]s and its build
-//! function) and gets an entry in [`PLUGINS`]; nothing else names it.
+//! function) and [`PLUGINS`] gets `Plugin::bsdf(&bsdf::NAME::MODEL)`; a
+//! texture or scene plugin declares its parameters and build function beside
+//! its code (`render/bitmap.rs`, `render/scene.rs`) and gets one entry.
 
 use crate::bsdf::{Bsdf, Build as BsdfBuild, Model};
 use crate::error::{closest_names, did_you_mean, Error, Result};
 use crate::params::{Dict, ParamDecl, Params, Value};
-use crate::render::desc::Category;
+use crate::render::camera::Camera;
+use crate::render::desc::{Category, Props};
+use crate::render::emitter::Emitter;
+use crate::render::film::{Film, Filter};
+use crate::render::scene::{self as parts, Integrator};
+use crate::render::shape::Shape;
 use crate::texture::{Checkerboard, Tex, Texture};
 use crate::{bsdf, measured, render};
+
+pub mod scene;
 use std::path::Path;
 use std::sync::Arc;
 
@@ -29,6 +42,9 @@ pub struct Plugin {
     pub name: &'static str,
     pub kind: Category,
     pub params: &'static [ParamDecl],
+    /// The categories of the objects a scene may nest in it (a shape's
+    /// `<bsdf>`, a sensor's `<film>`); BSDFs and textures nest through `params`.
+    pub children: &'static [Category],
     pub build: Build,
 }
 
@@ -39,12 +55,41 @@ pub enum Build {
     Bsdf(&'static Model),
     /// A texture, from its validated parameters.
     Texture(fn(&Params) -> Result<Arc<dyn Texture>>),
+    /// A shape, from its checked properties and its BSDF (built first).
+    Shape(fn(&Props, Arc<dyn Bsdf>) -> Result<Shape>),
+    Emitter(fn(&Props) -> Result<Emitter>),
+    /// A sensor's camera, for its film (built first).
+    Sensor(fn(&Props, &Film) -> Result<Camera>),
+    /// A film, with its reconstruction filter (built first; `None`: the default).
+    Film(fn(&Props, Option<Filter>) -> Result<Film>),
+    Rfilter(fn(&Props) -> Result<Filter>),
+    /// A sampler's samples per pixel and seed.
+    Sampler(fn(&Props) -> Result<(u32, u64)>),
+    Integrator(fn(&Props) -> Result<Integrator>),
 }
 
 impl Plugin {
     /// A BSDF model's entry: its name and parameters are the model's own.
     const fn bsdf(m: &'static Model) -> Plugin {
-        Plugin { name: m.name, kind: Category::Bsdf, params: m.params, build: Build::Bsdf(m) }
+        Plugin { name: m.name, kind: Category::Bsdf, params: m.params, children: &[], build: Build::Bsdf(m) }
+    }
+    const fn texture(name: &'static str, params: &'static [ParamDecl], build: fn(&Params) -> Result<Arc<dyn Texture>>) -> Plugin {
+        Plugin { name, kind: Category::Texture, params, children: &[], build: Build::Texture(build) }
+    }
+    const fn shape(name: &'static str, params: &'static [ParamDecl], build: fn(&Props, Arc<dyn Bsdf>) -> Result<Shape>) -> Plugin {
+        Plugin { name, kind: Category::Shape, params, children: &[Category::Bsdf, Category::Emitter], build: Build::Shape(build) }
+    }
+    const fn emitter(name: &'static str, params: &'static [ParamDecl], build: fn(&Props) -> Result<Emitter>) -> Plugin {
+        Plugin { name, kind: Category::Emitter, params, children: &[], build: Build::Emitter(build) }
+    }
+    const fn sensor(name: &'static str, params: &'static [ParamDecl], build: fn(&Props, &Film) -> Result<Camera>) -> Plugin {
+        Plugin { name, kind: Category::Sensor, params, children: &[Category::Film, Category::Sampler], build: Build::Sensor(build) }
+    }
+    const fn rfilter(name: &'static str, params: &'static [ParamDecl], build: fn(&Props) -> Result<Filter>) -> Plugin {
+        Plugin { name, kind: Category::Rfilter, params, children: &[], build: Build::Rfilter(build) }
+    }
+    const fn integrator(name: &'static str, params: &'static [ParamDecl], build: fn(&Props) -> Result<Integrator>) -> Plugin {
+        Plugin { name, kind: Category::Integrator, params, children: &[], build: Build::Integrator(build) }
     }
 }
 
@@ -73,8 +118,29 @@ pub static PLUGINS: &[Plugin] = &[
     Plugin::bsdf(&bsdf::tabulated::MODEL),
     Plugin::bsdf(&bsdf::btf::MODEL),
     Plugin::bsdf(&bsdf::subsurface::MODEL),
-    Plugin { name: "checkerboard", kind: Category::Texture, params: CHECKERBOARD, build: Build::Texture(checkerboard) },
-    Plugin { name: "bitmap", kind: Category::Texture, params: render::bitmap::PARAMS, build: Build::Texture(render::bitmap::build) },
+    Plugin::texture("checkerboard", CHECKERBOARD, checkerboard),
+    Plugin::texture("bitmap", render::bitmap::PARAMS, render::bitmap::build),
+    Plugin::shape("sphere", parts::SPHERE, parts::sphere),
+    Plugin::shape("rectangle", parts::UNIT_SHAPE, parts::rectangle),
+    Plugin::shape("disk", parts::UNIT_SHAPE, parts::disk),
+    Plugin::shape("cube", parts::UNIT_SHAPE, parts::cube),
+    Plugin::shape("obj", parts::OBJ, parts::obj),
+    Plugin::shape("ply", parts::PLY, parts::ply),
+    Plugin::shape("serialized", parts::SERIALIZED, parts::serialized),
+    Plugin::emitter("point", parts::POINT, parts::point),
+    Plugin::emitter("directional", parts::DIRECTIONAL, parts::directional),
+    Plugin::emitter("spot", parts::SPOT, parts::spot),
+    Plugin { name: "area", kind: Category::Emitter, params: parts::AREA, children: &[Category::Texture], build: Build::Emitter(parts::area) },
+    Plugin::emitter("constant", parts::CONSTANT, parts::constant),
+    Plugin::emitter("envmap", parts::ENVMAP, parts::envmap),
+    Plugin::sensor("perspective", parts::PERSPECTIVE, parts::perspective),
+    Plugin::sensor("orthographic", parts::ORTHOGRAPHIC, parts::orthographic),
+    Plugin { name: "hdrfilm", kind: Category::Film, params: parts::HDRFILM, children: &[Category::Rfilter], build: Build::Film(parts::hdrfilm) },
+    Plugin::rfilter("box", parts::BOX, parts::box_filter),
+    Plugin::rfilter("gaussian", parts::GAUSSIAN, parts::gaussian),
+    Plugin { name: "independent", kind: Category::Sampler, params: parts::INDEPENDENT, children: &[], build: Build::Sampler(parts::independent) },
+    Plugin::integrator("direct", parts::DIRECT, parts::direct),
+    Plugin::integrator("path", parts::PATH, parts::path),
 ];
 
 /// gonio's `checkerboard` (Mitsuba 3's parameters).
