@@ -7,8 +7,7 @@
 
 use crate::color::Rgb;
 use crate::error::{closest_names, Error, Result};
-use crate::texture::{self, Tex};
-use std::sync::Arc;
+use crate::texture::{Tex, UvTransform};
 
 /// A value in a Mitsuba-style dictionary, as it arrives from Python, JSON or XML.
 #[derive(Clone, Debug)]
@@ -92,8 +91,12 @@ pub enum Kind {
     File,
     /// An index of refraction: a number or a name of `materials::IORS`.
     Ior,
-    /// A nested BSDF dictionary.
-    Bsdf,
+    /// A texture's affine map of (u, v) (Mitsuba's `to_uv`): 6 or 9 numbers, row-major.
+    UvTransform,
+    /// A scene's point or vector (`<point>`, `<vector>`, three numbers).
+    Point,
+    /// A scene's 4×4 transform (`<transform>`, a 4×4 nested list).
+    Transform,
 }
 
 impl Kind {
@@ -107,7 +110,9 @@ impl Kind {
             Kind::Str => "string",
             Kind::File => "file",
             Kind::Ior => "ior",
-            Kind::Bsdf => "bsdf",
+            Kind::UvTransform => "uv_transform",
+            Kind::Point => "point",
+            Kind::Transform => "transform",
         }
     }
 }
@@ -170,8 +175,14 @@ impl ParamDecl {
     pub const fn string(name: &'static str, default: &'static str, doc: &'static str) -> ParamDecl {
         ParamDecl { name, kind: Kind::Str, default: Default::Str(default), min: 0.0, max: 0.0, ui_min: 0.0, ui_max: 0.0, texture: false, doc }
     }
-    pub const fn bsdf(name: &'static str, doc: &'static str) -> ParamDecl {
-        ParamDecl { name, kind: Kind::Bsdf, default: Default::None, min: 0.0, max: 0.0, ui_min: 0.0, ui_max: 0.0, texture: false, doc }
+    pub const fn uv_transform(name: &'static str, doc: &'static str) -> ParamDecl {
+        ParamDecl { name, kind: Kind::UvTransform, default: Default::None, min: 0.0, max: 0.0, ui_min: 0.0, ui_max: 0.0, texture: false, doc }
+    }
+    pub const fn point(name: &'static str, default: [f64; 3], doc: &'static str) -> ParamDecl {
+        ParamDecl { name, kind: Kind::Point, default: Default::Rgb(default), min: f64::NEG_INFINITY, max: f64::INFINITY, ui_min: 0.0, ui_max: 0.0, texture: false, doc }
+    }
+    pub const fn transform(name: &'static str, doc: &'static str) -> ParamDecl {
+        ParamDecl { name, kind: Kind::Transform, default: Default::None, min: 0.0, max: 0.0, ui_min: 0.0, ui_max: 0.0, texture: false, doc }
     }
     /// Same declaration without a default (the parameter is optional).
     pub const fn optional(mut self) -> ParamDecl {
@@ -203,8 +214,12 @@ pub enum Parsed {
     Rgb(Rgb),
     Str(String),
     Tex(Tex),
-    Bsdf(Dict),
+    Uv(UvTransform),
 }
+
+/// Builds the texture that a texturable parameter's dictionary describes
+/// (the catalogue's loader: parameters never know which textures exist).
+pub type TextureBuilder<'a> = &'a dyn Fn(&ParamDecl, &Dict) -> Result<Tex>;
 
 /// A model's parameters after validation against its declarations.
 #[derive(Clone, Debug)]
@@ -256,8 +271,9 @@ pub fn parse_rgb(model: &str, d: &ParamDecl, v: &Value) -> Result<Option<Rgb>> {
 }
 
 impl Params {
-    /// Validate `dict` against `decls`. Keys `type` and `id` are reserved.
-    pub fn parse(model: &'static str, decls: &'static [ParamDecl], dict: &Dict, nested_allowed: usize) -> Result<Params> {
+    /// Validate `dict` against `decls`, building the textures it holds with
+    /// `texture`. Keys `type` and `id` are reserved.
+    pub fn parse(model: &'static str, decls: &'static [ParamDecl], dict: &Dict, nested_allowed: usize, texture: TextureBuilder) -> Result<Params> {
         let mut p = Params { model, decls, values: Vec::new(), nested: Vec::new(), base_dir: None };
         for (key, v) in &dict.0 {
             if key == "type" || key == "id" {
@@ -276,13 +292,13 @@ impl Params {
                     suggestions: closest_names(key, decls.iter().map(|d| d.name)),
                 });
             };
-            let parsed = Self::parse_one(model, d, v)?;
+            let parsed = Self::parse_one(model, d, v, texture)?;
             p.values.push((d.name, parsed));
         }
         Ok(p)
     }
 
-    fn parse_one(model: &str, d: &ParamDecl, v: &Value) -> Result<Parsed> {
+    fn parse_one(model: &str, d: &ParamDecl, v: &Value, texture: TextureBuilder) -> Result<Parsed> {
         Ok(match d.kind {
             Kind::Float => match v {
                 Value::Float(_) | Value::Int(_) => {
@@ -290,7 +306,7 @@ impl Params {
                     in_range(model, d, x)?;
                     Parsed::Float(x as f32)
                 }
-                Value::Dict(td) if d.texture => Parsed::Tex(texture::build(model, d, td)?),
+                Value::Dict(td) if d.texture => Parsed::Tex(texture(d, td)?),
                 _ => return Err(type_err(model, d, "a number", v)),
             },
             Kind::Int => match v {
@@ -312,7 +328,7 @@ impl Params {
             Kind::Rgb => match parse_rgb(model, d, v)? {
                 Some(c) => Parsed::Rgb(c),
                 None => match v {
-                    Value::Dict(td) if d.texture => Parsed::Tex(texture::build(model, d, td)?),
+                    Value::Dict(td) if d.texture => Parsed::Tex(texture(d, td)?),
                     _ => return Err(type_err(model, d, "a number, three numbers or an rgb dictionary", v)),
                 },
             },
@@ -348,10 +364,17 @@ impl Params {
                 },
                 _ => return Err(type_err(model, d, "a number or a material name", v)),
             },
-            Kind::Bsdf => match v {
-                Value::Dict(inner) => Parsed::Bsdf(inner.clone()),
-                _ => return Err(type_err(model, d, "a BSDF dictionary", v)),
-            },
+            Kind::UvTransform => {
+                let nums: Vec<f32> = match v {
+                    Value::List(l) => l.iter().filter_map(|x| x.as_f64()).map(|x| x as f32).collect(),
+                    _ => vec![],
+                };
+                if nums.len() != 6 && nums.len() != 9 {
+                    return Err(Error::value(model, d.name, "must be 6 or 9 numbers (a row-major affine matrix)"));
+                }
+                Parsed::Uv(UvTransform([[nums[0], nums[1], nums[2]], [nums[3], nums[4], nums[5]]]))
+            }
+            Kind::Point | Kind::Transform => return Err(Error::value(model, d.name, "is a scene property, not one of a dictionary")),
         })
     }
 
@@ -450,6 +473,13 @@ impl Params {
         }
         self.tex(name).map(Some)
     }
+    /// A `to_uv` transform; the identity when not given.
+    pub fn uv_transform(&self, name: &str) -> UvTransform {
+        match self.value(name) {
+            Some(Parsed::Uv(t)) => t,
+            _ => UvTransform::IDENTITY,
+        }
+    }
     pub fn string(&self, name: &str) -> Result<String> {
         match self.value(name) {
             Some(Parsed::Str(s)) => Ok(s),
@@ -471,14 +501,6 @@ impl Params {
             _ => p,
         })
     }
-    /// A nested BSDF bound to a declared name.
-    pub fn bsdf_dict(&self, name: &str) -> Option<Dict> {
-        match self.get(name) {
-            Some(Parsed::Bsdf(d)) => Some(d.clone()),
-            _ => None,
-        }
-    }
-
     /// The given values, for `repr` and round trips.
     pub fn given(&self) -> &[(&'static str, Parsed)] {
         &self.values
@@ -487,12 +509,4 @@ impl Params {
     pub fn error(&self, name: &str, reason: impl Into<String>) -> Error {
         Error::value(self.model, name, reason)
     }
-}
-
-/// Shorthand for shared declarations.
-pub type Decls = &'static [ParamDecl];
-
-/// Helper: make an `Arc` of a model.
-pub fn arc<T: crate::bsdf::Bsdf + 'static>(b: T) -> Arc<dyn crate::bsdf::Bsdf> {
-    Arc::new(b)
 }

@@ -4,7 +4,8 @@
 //! adjoint relation of importance and radiance transport, energy bounds,
 //! and the limits of the rough-plastic tables.
 
-use gonio::bsdf::{load, Bsdf, Context, TransportMode};
+use gonio::bsdf::{Bsdf, Context, TransportMode};
+use gonio::catalogue::load;
 use gonio::geometry::{spherical_direction, Vec3};
 use gonio::params::{Dict, Value};
 use gonio::sampling::Pcg32;
@@ -237,6 +238,25 @@ fn textured_roughness() {
         let c = bsdf(&[("type", s("roughconductor")), ("distribution", s("ggx")), ("alpha", f(alpha))]);
         assert_eq!(b.eval(&ctx, wi, wo), c.eval(&Context::default(), wi, wo), "uv {uv:?}");
         assert_eq!(b.pdf(&ctx, wi, wo), c.pdf(&Context::default(), wi, wo));
+    }
+}
+
+/// From Rust a `bitmap` texture loads with no set-up call: the catalogue lists
+/// it (there is no registry to fill first). Each texel of a 2 × 1 EXR is the ρ
+/// of a diffuse BSDF, f = ρ/π, looked up nearest at the texel's centre.
+#[test]
+fn bitmap_texture_loads_with_no_set_up_call() {
+    let path = std::env::temp_dir().join(format!("gonio-bitmap-{}.exr", std::process::id()));
+    let img = gonio::render::image::Image { width: 2, height: 1, data: vec![gonio::Rgb::new(0.2, 0.4, 0.6), gonio::Rgb::new(0.9, 0.1, 0.3)] };
+    gonio::render::image::write(&img, &path).unwrap();
+    let tex = dict(&[("type", s("bitmap")), ("filename", s(path.to_str().unwrap())), ("filter_type", s("nearest"))]);
+    let loaded = load(&Dict::new().with("type", s("diffuse")).with("reflectance", tex));
+    std::fs::remove_file(&path).unwrap();
+    let b = loaded.unwrap_or_else(|e| panic!("{e}")).bsdf;
+    for (u, rho) in [(0.25, img.data[0]), (0.75, img.data[1])] {
+        let ctx = Context { uv: gonio::Vec2::new(u, 0.5), ..Context::default() };
+        let f = b.eval(&ctx, Vec3::Z, Vec3::Z);
+        assert!((f - rho / std::f32::consts::PI).abs().max_element() < 1e-6, "u {u}: {f:?}");
     }
 }
 
