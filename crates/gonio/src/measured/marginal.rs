@@ -10,31 +10,21 @@
 //! between rows) and then the column from the continuous conditional, so the
 //! map from [0, 1]² to samples is smooth and invertible; `invert` is its
 //! exact inverse, and the density is the normalized interpolant itself.
+//!
+//! The queries are written once, over `W` lanes ([`lanes`]): the chunk
+//! kernels run them over [`LANES`](crate::simd::LANES) queries, the scalar
+//! path over one.
 
 /// Clamp of samples away from the domain boundary (Mitsuba's Epsilon/OneMinusEpsilon for f32).
 const EPS: f32 = f32::EPSILON / 2.0;
 const ONE_MINUS_EPS: f32 = 1.0 - f32::EPSILON / 2.0;
 
 mod lanes;
-pub use lanes::{LaneBlend, Lanes, UNIT};
+pub use lanes::{LaneBlend, Lanes};
 
-#[inline]
+#[inline(always)]
 pub fn lerp(a: f32, b: f32, t: f32) -> f32 {
     b * t + (a - a * t)
-}
-
-/// First index in [start, end] whose predicate is false (`end` if none).
-#[inline]
-fn binary_search(mut start: usize, mut end: usize, pred: impl Fn(usize) -> bool) -> usize {
-    while start < end {
-        let mid = (start + end) >> 1;
-        if pred(mid) {
-            start = (mid + 1).min(end);
-        } else {
-            end = mid;
-        }
-    }
-    start
 }
 
 /// Stride of the coarse copy of the conditional CDFs.
@@ -79,9 +69,6 @@ fn slices_inner(v: &[f32], slices: usize) -> Vec<f32> {
     }
     out
 }
-
-/// Up to three parameters: weights of the lower and upper neighbour per parameter.
-type Weights = [f32; 6];
 
 impl Marginal2D {
     /// `data` holds `slices × h × w` values, slices ordered with the first
@@ -163,210 +150,65 @@ impl Marginal2D {
             normalized: normalize,
         }
     }
-
-    pub fn has_sampling(&self) -> bool {
-        !self.marg_cdf.is_empty()
-    }
-
-    /// Slice offset and interpolation weights for the parameters.
-    fn weights(&self, param: &[f32]) -> (usize, Weights) {
-        let mut wgt = [1.0, 0.0, 1.0, 0.0, 1.0, 0.0];
-        let mut offset = 0;
-        for (dim, vals) in self.param_values.iter().enumerate() {
-            if vals.len() == 1 {
-                continue;
-            }
-            let p = param[dim];
-            // find_interval: the last i with vals[i] < p, within [0, len-2].
-            let idx = binary_search(1, vals.len() - 1, |i| vals[i] < p) - 1;
-            let (p0, p1) = (vals[idx], vals[idx + 1]);
-            let t = ((p - p0) / (p1 - p0)).clamp(0.0, 1.0);
-            wgt[2 * dim + 1] = t;
-            wgt[2 * dim] = 1.0 - t;
-            offset += self.param_strides[dim] * idx;
-        }
-        (offset, wgt)
-    }
-
-    /// The (normalized, if requested) interpolant at `pos` ∈ [0, 1]².
-    pub fn eval(&self, pos: [f32; 2], param: &[f32]) -> f32 {
-        self.eval_with(pos, &self.blend(param))
-    }
-
-    fn sample_segment(s: f32, inv_width: f32, v0: f32, v1: f32) -> f32 {
-        let non_const = (v0 - v1).abs() > 1e-4 * (v0 + v1);
-        let divisor = if non_const { v0 - v1 } else { v0 + v1 };
-        let mut s = s * 2.0 * inv_width;
-        if non_const {
-            s = v0 - (v0 * v0 + s * (v1 - v0)).max(0.0).sqrt();
-        }
-        if divisor != 0.0 {
-            s /= divisor;
-        }
-        s
-    }
-
-    fn invert_segment(s: f32, width: f32, v0: f32, v1: f32) -> f32 {
-        s * lerp(v0, v1, 0.5 * s) * width
-    }
-
-    /// The neighbouring slices of a point in parameter space (at most two
-    /// parameters) and their bilinear weights. Tables over the same
-    /// parameter grids share one `Blend`, so a caller computes it once per
-    /// query instead of once per table lookup.
-    pub fn blend(&self, param: &[f32]) -> Blend {
-        assert!(self.param_values.len() <= 2, "Marginal2D::blend takes at most two parameters");
-        let (off, wgt) = self.weights(param);
-        let s0 = self.param_strides.first().copied().unwrap_or(0);
-        let s1 = self.param_strides.get(1).copied().unwrap_or(0);
-        // A parameter with one grid value has stride 0 and weights (1, 0): its
-        // second slice repeats the first with weight 0.
-        Blend { slice: [off, off + s0, off + s1, off + s0 + s1], w: [wgt[0] * wgt[2], wgt[1] * wgt[2], wgt[0] * wgt[3], wgt[1] * wgt[3]] }
-    }
-
-    /// The interpolant at `pos` for the slices of `b`.
-    #[inline]
-    pub fn eval_with(&self, pos: [f32; 2], b: &Blend) -> f32 {
-        self.eval_slices(pos, b)
-    }
-
-    #[inline(always)]
-    fn eval_slices(&self, pos: [f32; 2], b: &Blend) -> f32 {
-        let mut p = [pos[0].clamp(0.0, 1.0) * self.inv_patch_size[0], pos[1].clamp(0.0, 1.0) * self.inv_patch_size[1]];
-        let ox = (p[0] as usize).min(self.w - 2);
-        let oy = (p[1] as usize).min(self.h - 2);
-        p[0] -= ox as f32;
-        p[1] -= oy as f32;
-        let i = ox + oy * self.w;
-        let (mut v00, mut v10, mut v01, mut v11) = (0.0, 0.0, 0.0, 0.0);
-        let (n, d) = (self.n_slices, &self.data);
-        for k in 0..4 {
-            let (wk, sk) = (b.w[k], b.slice[k]);
-            // Same sums as adding the zero-weight slices, but a non-finite value there stays out.
-            if wk == 0.0 {
-                continue;
-            }
-            v00 += wk * d[i * n + sk];
-            v10 += wk * d[(i + 1) * n + sk];
-            v01 += wk * d[(i + self.w) * n + sk];
-            v11 += wk * d[(i + self.w + 1) * n + sk];
-        }
-        lerp(lerp(v00, v10, p[0]), lerp(v01, v11, p[0]), p[1])
-    }
-
-    /// Warp a uniform sample to the distribution: (position, density).
-    pub fn sample(&self, u: [f32; 2], param: &[f32]) -> ([f32; 2], f32) {
-        self.sample_with(u, &self.blend(param))
-    }
-
-    /// [`sample`](Self::sample) for the slices of `b`.
-    pub fn sample_with(&self, u: [f32; 2], b: &Blend) -> ([f32; 2], f32) {
-        let (w, h) = (self.w, self.h);
-        let n_marg = h - 1;
-        let mut sx = u[0].clamp(EPS, ONE_MINUS_EPS);
-        let mut sy = u[1].clamp(EPS, ONE_MINUS_EPS);
-        let marg = |i: usize| b.at(&self.marg_cdf, i, self.n_slices);
-        if !self.normalized {
-            sy *= marg(n_marg - 1);
-        }
-        let row = binary_search(0, n_marg - 1, |i| marg(i) < sy);
-        if row > 0 {
-            sy -= marg(row - 1);
-        }
-        let off_cond = row * (w - 1);
-        let r0 = b.at(&self.cond_cdf, off_cond + w - 2, self.n_slices);
-        let r1 = b.at(&self.cond_cdf, off_cond + 2 * (w - 1) - 1, self.n_slices);
-        sy = Self::sample_segment(sy, self.inv_patch_size[1], r0, r1);
-        sx *= lerp(r0, r1, sy);
-        let cond = |i: usize| {
-            let v0 = b.at(&self.cond_cdf, off_cond + i, self.n_slices);
-            let v1 = b.at(&self.cond_cdf, off_cond + i + w - 1, self.n_slices);
-            lerp(v0, v1, sy)
-        };
-        // Roundoff can make every entry fall short; the last column is w-2.
-        let col = binary_search(0, w - 1, |i| cond(i) < sx).min(w - 2);
-        if col > 0 {
-            sx -= cond(col - 1);
-        }
-        let off_data = row * w + col;
-        let v00 = b.at(&self.data, off_data, self.n_slices);
-        let v10 = b.at(&self.data, off_data + 1, self.n_slices);
-        let v01 = b.at(&self.data, off_data + w, self.n_slices);
-        let v11 = b.at(&self.data, off_data + w + 1, self.n_slices);
-        let c0 = lerp(v00, v01, sy);
-        let c1 = lerp(v10, v11, sy);
-        sx = Self::sample_segment(sx, self.inv_patch_size[0], c0, c1);
-        (
-            [(col as f32 + sx) * self.patch_size[0], (row as f32 + sy) * self.patch_size[1]],
-            lerp(c0, c1, sx),
-        )
-    }
-
-    /// Inverse of [`sample`](Self::sample): (uniform sample, density at `pos`).
-    pub fn invert(&self, pos: [f32; 2], param: &[f32]) -> ([f32; 2], f32) {
-        self.invert_with(pos, &self.blend(param))
-    }
-
-    /// [`invert`](Self::invert) for the slices of `b`.
-    pub fn invert_with(&self, pos: [f32; 2], b: &Blend) -> ([f32; 2], f32) {
-        let (w, h) = (self.w, self.h);
-        let n_marg = h - 1;
-        let mut sx = pos[0].clamp(0.0, 1.0) * self.inv_patch_size[0];
-        let mut sy = pos[1].clamp(0.0, 1.0) * self.inv_patch_size[1];
-        let px = (sx as usize).min(w - 2);
-        let py = (sy as usize).min(h - 2);
-        sx -= px as f32;
-        sy -= py as f32;
-        let off_data = py * w + px;
-        let v00 = b.at(&self.data, off_data, self.n_slices);
-        let v10 = b.at(&self.data, off_data + 1, self.n_slices);
-        let v01 = b.at(&self.data, off_data + w, self.n_slices);
-        let v11 = b.at(&self.data, off_data + w + 1, self.n_slices);
-        let c0 = lerp(v00, v01, sy);
-        let c1 = lerp(v10, v11, sy);
-        let pdf = lerp(c0, c1, sx);
-        sx = Self::invert_segment(sx, self.patch_size[0], c0, c1);
-        let off_cond = py * (w - 1);
-        if px > 0 {
-            let v0 = b.at(&self.cond_cdf, off_cond + px - 1, self.n_slices);
-            let v1 = b.at(&self.cond_cdf, off_cond + px - 1 + w - 1, self.n_slices);
-            sx += lerp(v0, v1, sy);
-        }
-        let r0 = b.at(&self.cond_cdf, off_cond + w - 2, self.n_slices);
-        let r1 = b.at(&self.cond_cdf, off_cond + 2 * (w - 1) - 1, self.n_slices);
-        sx /= lerp(r0, r1, sy);
-        sy = Self::invert_segment(sy, self.patch_size[1], r0, r1);
-        if py > 0 {
-            sy += b.at(&self.marg_cdf, py - 1, self.n_slices);
-        }
-        if !self.normalized {
-            sy /= b.at(&self.marg_cdf, n_marg - 1, self.n_slices);
-        }
-        ([sx, sy], pdf)
-    }
-}
-
-/// Slices and weights of one parameter point ([`Marginal2D::blend`]).
-#[derive(Clone, Copy, Debug, Default)]
-pub struct Blend {
-    /// Slice indices (not yet multiplied by the slice length).
-    pub slice: [usize; 4],
-    pub w: [f32; 4],
-}
-
-impl Blend {
-    /// Σ_k w_k · (entry `i` of slice k): entry `i` of the blended slice, in a table of `n` slices (slices innermost).
-    #[inline(always)]
-    fn at(&self, table: &[f32], i: usize, n: usize) -> f32 {
-        let t = &table[i * n..];
-        self.w[0] * t[self.slice[0]] + self.w[1] * t[self.slice[1]] + self.w[2] * t[self.slice[2]] + self.w[3] * t[self.slice[3]]
-    }
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::sampling::Pcg32;
+
+    /// `$body` with `$b` the one-lane blend of the parameter point `$par` (its live slices).
+    macro_rules! one_lane {
+        ($m:expr, $par:expr, |$b:ident| $body:expr) => {{
+            let (m, par): (&Marginal2D, &[f32]) = ($m, $par);
+            let (p0, p1) = ([par.first().copied().unwrap_or(0.0)], [par.get(1).copied().unwrap_or(0.0)]);
+            let (n, keep) = m.live_slices();
+            match n {
+                4 => {
+                    let mut $b = LaneBlend::<4, 1>::default();
+                    m.blend_lanes(&p0, &p1, keep, &mut $b);
+                    $body
+                }
+                2 => {
+                    let mut $b = LaneBlend::<2, 1>::default();
+                    m.blend_lanes(&p0, &p1, keep, &mut $b);
+                    $body
+                }
+                _ => {
+                    let mut $b = LaneBlend::<1, 1>::default();
+                    m.blend_lanes(&p0, &p1, keep, &mut $b);
+                    $body
+                }
+            }
+        }};
+    }
+
+    /// The density at `pos` (the one-lane instance of the queries).
+    pub(crate) fn eval(m: &Marginal2D, pos: [f32; 2], par: &[f32]) -> f32 {
+        one_lane!(m, par, |b| {
+            let mut o = [0.0];
+            m.eval_lanes(&[[pos[0]], [pos[1]]], &b, &mut o);
+            o[0]
+        })
+    }
+
+    /// (position, density) for the uniforms `u`.
+    pub(crate) fn sample(m: &Marginal2D, u: [f32; 2], par: &[f32]) -> ([f32; 2], f32) {
+        one_lane!(m, par, |b| {
+            let (mut x, mut pdf) = ([[0.0]; 2], [0.0]);
+            m.sample_lanes(&[u[0]], &[u[1]], &b, &mut x, &mut pdf);
+            ([x[0][0], x[1][0]], pdf[0])
+        })
+    }
+
+    /// (uniforms, density) of the position `pos`.
+    pub(crate) fn invert(m: &Marginal2D, pos: [f32; 2], par: &[f32]) -> ([f32; 2], f32) {
+        one_lane!(m, par, |b| {
+            let (mut u, mut pdf) = ([[0.0]; 2], [0.0]);
+            m.invert_lanes(&[[pos[0]], [pos[1]]], &b, &mut u, &mut pdf);
+            ([u[0][0], u[1][0]], pdf[0])
+        })
+    }
 
     fn table() -> Marginal2D {
         // 5 x 4 grid, two slices over one parameter.
@@ -428,7 +270,7 @@ mod tests {
                         expected += a * b * slice_value(i * p1.len() + j, pos);
                     }
                 }
-                let got = m.eval(pos, &par) as f64;
+                let got = eval(m, pos, &par) as f64;
                 assert!((got - expected).abs() <= 1e-5 * expected.abs().max(1.0), "{pos:?} {par:?}: {got} vs {expected}");
             }
         }
@@ -441,18 +283,18 @@ mod tests {
         for &p in &[0.0f32, 0.3, 1.0] {
             for _ in 0..2000 {
                 let u = [rng.next_f32(), rng.next_f32()];
-                let (x, pdf) = m.sample(u, &[p]);
-                let (u2, pdf2) = m.invert(x, &[p]);
+                let (x, pdf) = sample(&m, u, &[p]);
+                let (u2, pdf2) = invert(&m, x, &[p]);
                 assert!((u2[0] - u[0]).abs() < 2e-4 && (u2[1] - u[1]).abs() < 2e-4, "{u:?} {u2:?}");
                 assert!((pdf - pdf2).abs() < 1e-3 * pdf.max(1.0));
-                assert!((m.eval(x, &[p]) - pdf).abs() < 1e-3 * pdf.max(1.0));
+                assert!((eval(&m, x, &[p]) - pdf).abs() < 1e-3 * pdf.max(1.0));
             }
             // Midpoint rule over a fine grid: the density integrates to 1.
             let n = 400;
             let mut sum = 0f64;
             for i in 0..n {
                 for j in 0..n {
-                    sum += m.eval([(i as f32 + 0.5) / n as f32, (j as f32 + 0.5) / n as f32], &[p]) as f64;
+                    sum += eval(&m, [(i as f32 + 0.5) / n as f32, (j as f32 + 0.5) / n as f32], &[p]) as f64;
                 }
             }
             assert!((sum / (n * n) as f64 - 1.0).abs() < 1e-3, "{}", sum / (n * n) as f64);

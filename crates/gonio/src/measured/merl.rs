@@ -22,12 +22,12 @@
 //!
 //! Reference: W. Matusik et al. 2003; S. Rusinkiewicz 1998.
 
-use crate::bsdf::{weighted, Bsdf, Context, Lobe, Model, Sample};
+use crate::bsdf::{Bsdf, Context, Lobe, Model, Sample};
 use crate::color::Rgb;
 use crate::error::{Error, Result};
-use crate::geometry::{from_half_diff_angles, half_diff_angles, Vec2, Vec3};
+use crate::geometry::{from_half_diff_angles, Vec3};
 use crate::params::{ParamDecl, Params};
-use crate::sampling::{square_to_cosine_hemisphere, cosine_hemisphere, square_to_cosine_hemisphere_pdf};
+use crate::sampling::cosine_hemisphere;
 use crate::simd::{math, Dirs, Mask, Rgbs, SampleLanes, LANES};
 use rayon::prelude::*;
 use std::f64::consts::{FRAC_PI_2, PI};
@@ -175,44 +175,18 @@ impl Merl {
         std::array::from_fn(|c| self.rgb.iter().map(|v| v[c]).collect())
     }
 
-    /// Trilinear interpolation between the nodes, in f64.
+    /// The BRDF at (wi, wo): trilinear interpolation between the nodes,
+    /// 0 unless both directions are above the horizon. The scalar path is
+    /// the one-lane instance of the chunk kernels' formulas.
     pub fn lookup(&self, wi: Vec3, wo: Vec3) -> Rgb {
-        let (th, _, td, mut pd) = half_diff_angles(wi, wo);
-        if pd < 0.0 {
-            pd += PI;
-        }
-        let xh = ((th / FRAC_PI_2).max(0.0).sqrt() * RES_THETA_H as f64).clamp(0.0, (RES_THETA_H - 1) as f64);
-        let xd = (td / FRAC_PI_2 * RES_THETA_D as f64).clamp(0.0, (RES_THETA_D - 1) as f64);
-        let xp = (pd / PI * RES_PHI_D as f64).clamp(0.0, RES_PHI_D as f64);
-        let (h0, d0, p0) = (xh.floor() as usize, xd.floor() as usize, (xp.floor() as usize).min(RES_PHI_D - 1));
-        let (th_, td_, tp) = (xh - h0 as f64, xd - d0 as f64, xp - p0 as f64);
-        let h1 = (h0 + 1).min(RES_THETA_H - 1);
-        let d1 = (d0 + 1).min(RES_THETA_D - 1);
-        let p1 = (p0 + 1) % RES_PHI_D; // φd is periodic with period π
-        let mut acc = [0f64; 3];
-        let mut wsum = 0f64;
-        for (ih, wh) in [(h0, 1.0 - th_), (h1, th_)] {
-            for (id, wd) in [(d0, 1.0 - td_), (d1, td_)] {
-                for (ip, wp) in [(p0, 1.0 - tp), (p1, tp)] {
-                    let w = wh * wd * wp;
-                    if w == 0.0 {
-                        continue;
-                    }
-                    let v = self.rgb[index(ih, id, ip)];
-                    if v[0] < 0.0 || v[1] < 0.0 || v[2] < 0.0 {
-                        continue;
-                    }
-                    for c in 0..3 {
-                        acc[c] += w * v[c] as f64;
-                    }
-                    wsum += w;
-                }
-            }
-        }
-        if wsum <= 1e-12 {
-            return Rgb::ZERO;
-        }
-        Rgb::new((acc[0] / wsum) as f32, (acc[1] / wsum) as f32, (acc[2] / wsum) as f32)
+        let (x, ok) = coords(wi, wo, 1.0);
+        lookup(self.table(), x, ok)
+    }
+
+    /// The values as one flat array, R, G, B side by side per bin.
+    #[inline(always)]
+    fn table(&self) -> &[f32; 3 * N] {
+        self.rgb.as_flattened().try_into().expect("a MERL table holds N bins")
     }
 
     /// Write this table as a `.binary` file (temporary file, then rename).
@@ -283,32 +257,24 @@ impl Bsdf for Merl {
     }
 
     fn eval(&self, _ctx: &Context, wi: Vec3, wo: Vec3) -> Rgb {
-        if wi.z <= 0.0 || wo.z <= 0.0 {
-            return Rgb::ZERO;
-        }
         self.lookup(wi, wo)
     }
 
     fn pdf(&self, _ctx: &Context, wi: Vec3, wo: Vec3) -> f32 {
-        if wi.z <= 0.0 || wo.z <= 0.0 {
-            return 0.0;
-        }
-        square_to_cosine_hemisphere_pdf(wi)
+        cosine_pdf(wi, wo, 1.0)
     }
 
-    fn sample(&self, ctx: &Context, wo: Vec3, u: Vec3) -> Option<Sample> {
-        if wo.z <= 0.0 {
-            return None;
-        }
-        let wi = square_to_cosine_hemisphere(Vec2::new(u.y, u.z));
-        weighted(wi, self.eval(ctx, wi, wo), square_to_cosine_hemisphere_pdf(wi), Lobe::GLOSSY_REFLECTION, 1.0)
+    fn sample(&self, _ctx: &Context, wo: Vec3, u: Vec3) -> Option<Sample> {
+        let (wi, pdf, ok) = cosine_sample(wo, u.y, u.z, 1.0);
+        let (x, above) = coords(wi, wo, 1.0);
+        let weight = weight(lookup(self.table(), x, above), wi, pdf);
+        ok.then_some(Sample { wi, weight, pdf, lobe: Lobe::GLOSSY_REFLECTION, eta: 1.0 })
     }
 
     fn eval_chunk(&self, _ctx: &Context, wi: &Dirs, wo: &Dirs, valid: &Mask, _n: usize, out: &mut Rgbs) {
         let mut c = Coords::default();
         crate::simd_dispatch!(coords_lanes(wi, wo, valid, &mut c));
-        let table = self.rgb.as_flattened();
-        crate::simd_dispatch!(lookup_lanes(table, &c, out));
+        crate::simd_dispatch!(lookup_lanes(self.table(), &c, out));
     }
 
     fn pdf_chunk(&self, _ctx: &Context, wi: &Dirs, wo: &Dirs, valid: &Mask, _n: usize, out: &mut [f32; LANES]) {
@@ -320,15 +286,107 @@ impl Bsdf for Merl {
         let mut c = Coords::default();
         let mut f = Rgbs::default();
         crate::simd_dispatch!(coords_lanes(&out.wi, wo, valid, &mut c));
-        crate::simd_dispatch!(lookup_lanes(self.rgb.as_flattened(), &c, &mut f));
+        crate::simd_dispatch!(lookup_lanes(self.table(), &c, &mut f));
         crate::simd_dispatch!(weight_lanes(&f, out));
     }
 }
 
-// Lane kernels for the batch path: the scalar `lookup` in f32, straight-line
-// over a chunk (half/difference angles without rotations by angle: the
-// frame of h is built from its components; the eight nodes' values
-// gathered). `tests/batch_kernels.rs` holds them to the scalar path.
+// The model's formulas per pair (half/difference angles without rotations
+// by angle: the frame of h is built from its components; the eight nodes'
+// values gathered), branch-free, for the scalar path and, called per lane,
+// for the chunk kernels. A chunk runs them as stages (coordinates, lookup,
+// weights), each dispatched on its own.
+
+/// Rusinkiewicz's half/difference angles of (wi, wo) as table coordinates
+/// (xh, xd, xp) in node units, and whether both directions are above the horizon.
+#[inline(always)]
+fn coords(wi: Vec3, wo: Vec3, valid: f32) -> ([f32; 3], bool) {
+    use std::f32::consts::{FRAC_PI_2, PI};
+    let h = wi + wo;
+    let l = h.length();
+    let inv_l = if l > 0.0 { 1.0 / l } else { 0.0 };
+    let (hx, hy, hz) = (h.x * inv_l, h.y * inv_l, h.z * inv_l);
+    // sin θh and cos θh; θh by atan2, which keeps its precision near the pole (acos does not).
+    let st = (hx * hx + hy * hy).sqrt();
+    let theta_h = math::atan2(st, hz);
+    let inv_st = if st > 0.0 { 1.0 / st } else { 0.0 };
+    let (cp, sp) = if st > 0.0 { (hx * inv_st, hy * inv_st) } else { (1.0, 0.0) };
+    // wi rotated by −φh about z, then by −θh about y.
+    let x1 = cp * wi.x + sp * wi.y;
+    let y1 = cp * wi.y - sp * wi.x;
+    let x2 = hz * x1 - st * wi.z;
+    let z2 = st * x1 + hz * wi.z;
+    let theta_d = math::atan2((x2 * x2 + y1 * y1).sqrt(), z2);
+    let phi_d = math::atan2(y1, x2);
+    // φd < 0 folds to φd + π (reciprocity).
+    let phi_d = if phi_d < 0.0 { phi_d + PI } else { phi_d };
+    let x = [
+        ((theta_h / FRAC_PI_2).max(0.0).sqrt() * RES_THETA_H as f32).clamp(0.0, (RES_THETA_H - 1) as f32),
+        (theta_d / FRAC_PI_2 * RES_THETA_D as f32).clamp(0.0, (RES_THETA_D - 1) as f32),
+        (phi_d / PI * RES_PHI_D as f32).clamp(0.0, RES_PHI_D as f32),
+    ];
+    (x, valid != 0.0 && wi.z > 0.0 && wo.z > 0.0)
+}
+
+/// Trilinear interpolation between the eight nodes around `x` (φd periodic),
+/// skipping nodes without data and renormalizing the others' weights; 0
+/// unless `ok` and some node has data.
+#[inline(always)]
+fn lookup(table: &[f32; 3 * N], x: [f32; 3], ok: bool) -> Rgb {
+    let h0 = math::cell_index(x[0], RES_THETA_H as i32 - 1);
+    let d0 = math::cell_index(x[1], RES_THETA_D as i32 - 1);
+    let p0 = math::cell_index(x[2], RES_PHI_D as i32 - 1);
+    let (th, td, tp) = (x[0] - h0 as f32, x[1] - d0 as f32, x[2] - p0 as f32);
+    let h1 = (h0 + 1).min(RES_THETA_H as i32 - 1);
+    let d1 = (d0 + 1).min(RES_THETA_D as i32 - 1);
+    let p1 = if p0 + 1 == RES_PHI_D as i32 { 0 } else { p0 + 1 };
+    let (mut r, mut g, mut b, mut wsum) = (0f32, 0f32, 0f32, 0f32);
+    for (ih, wh) in [(h0, 1.0 - th), (h1, th)] {
+        for (id, wd) in [(d0, 1.0 - td), (d1, td)] {
+            let row = RES_PHI_D as i32 * (id + RES_THETA_D as i32 * ih);
+            for (ip, wp) in [(p0, 1.0 - tp), (p1, tp)] {
+                let k = 3 * (row + ip) as usize;
+                // SAFETY: h, d, p are clamped into the grid, so k + 2 < 3 N.
+                let v = unsafe { [*table.get_unchecked(k), *table.get_unchecked(k + 1), *table.get_unchecked(k + 2)] };
+                let w = if v[0] < 0.0 || v[1] < 0.0 || v[2] < 0.0 { 0.0 } else { wh * wd * wp };
+                r += w * v[0].max(0.0);
+                g += w * v[1].max(0.0);
+                b += w * v[2].max(0.0);
+                wsum += w;
+            }
+        }
+    }
+    let inv = if ok && wsum > 1e-12 { 1.0 / wsum } else { 0.0 };
+    Rgb::new(r * inv, g * inv, b * inv)
+}
+
+/// Cosine-weighted density where both directions are above the horizon.
+#[inline(always)]
+fn cosine_pdf(wi: Vec3, wo: Vec3, valid: f32) -> f32 {
+    let ok = valid != 0.0 && wi.z > 0.0 && wo.z > 0.0;
+    if ok {
+        wi.z * std::f32::consts::FRAC_1_PI
+    } else {
+        0.0
+    }
+}
+
+/// A cosine-weighted direction for the uniforms (u1, u2), its density, and
+/// whether it was drawn (wo above the horizon); the weight follows from the lookup.
+#[inline(always)]
+fn cosine_sample(wo: Vec3, u1: f32, u2: f32, valid: f32) -> (Vec3, f32, bool) {
+    let (x, y, z) = cosine_hemisphere(u1, u2);
+    let pdf = std::f32::consts::FRAC_1_PI * z;
+    let ok = valid != 0.0 && wo.z > 0.0 && pdf > 0.0;
+    (if ok { Vec3::new(x, y, z) } else { Vec3::ZERO }, if ok { pdf } else { 0.0 }, ok)
+}
+
+/// weight = f · cos θi / pdf (0 where nothing was drawn).
+#[inline(always)]
+fn weight(f: Rgb, wi: Vec3, pdf: f32) -> Rgb {
+    let k = if pdf > 0.0 { wi.z / pdf } else { 0.0 };
+    f * k
+}
 
 /// Table coordinates of a chunk's queries, and whether each lane is above the horizon on both sides.
 #[repr(C, align(64))]
@@ -345,107 +403,44 @@ impl Default for Coords {
     }
 }
 
-/// Rusinkiewicz's angles as `half_diff_angles`, then the table coordinates of `lookup`.
 #[inline(always)]
 fn coords_lanes(wi: &Dirs, wo: &Dirs, valid: &Mask, c: &mut Coords) {
-    use std::f32::consts::{FRAC_PI_2, PI};
     for i in 0..LANES {
-        let (ix, iy, iz) = (wi.x[i], wi.y[i], wi.z[i]);
-        let (hx, hy, hz) = (ix + wo.x[i], iy + wo.y[i], iz + wo.z[i]);
-        let l = (hx * hx + hy * hy + hz * hz).sqrt();
-        let inv_l = if l > 0.0 { 1.0 / l } else { 0.0 };
-        let (hx, hy, hz) = (hx * inv_l, hy * inv_l, hz * inv_l);
-        // sin θh and cos θh; θh by atan2, which keeps its precision near the pole (acos does not).
-        let st = (hx * hx + hy * hy).sqrt();
-        let theta_h = math::atan2(st, hz);
-        let inv_st = if st > 0.0 { 1.0 / st } else { 0.0 };
-        let (cp, sp) = if st > 0.0 { (hx * inv_st, hy * inv_st) } else { (1.0, 0.0) };
-        // wi rotated by −φh about z, then by −θh about y.
-        let x1 = cp * ix + sp * iy;
-        let y1 = cp * iy - sp * ix;
-        let x2 = hz * x1 - st * iz;
-        let z2 = st * x1 + hz * iz;
-        let theta_d = math::atan2((x2 * x2 + y1 * y1).sqrt(), z2);
-        let phi_d = math::atan2(y1, x2);
-        let phi_d = if phi_d < 0.0 { phi_d + PI } else { phi_d };
-        c.xh[i] = ((theta_h / FRAC_PI_2).max(0.0).sqrt() * RES_THETA_H as f32).clamp(0.0, (RES_THETA_H - 1) as f32);
-        c.xd[i] = (theta_d / FRAC_PI_2 * RES_THETA_D as f32).clamp(0.0, (RES_THETA_D - 1) as f32);
-        c.xp[i] = (phi_d / PI * RES_PHI_D as f32).clamp(0.0, RES_PHI_D as f32);
-        c.ok[i] = if valid[i] != 0.0 && iz > 0.0 && wo.z[i] > 0.0 { 1.0 } else { 0.0 };
+        let (x, ok) = coords(wi.get(i), wo.get(i), valid[i]);
+        (c.xh[i], c.xd[i], c.xp[i]) = (x[0], x[1], x[2]);
+        c.ok[i] = if ok { 1.0 } else { 0.0 };
     }
 }
 
-/// Trilinear interpolation between the eight nodes around each lane's
-/// coordinates, skipping nodes without data (as `lookup`).
 #[inline(always)]
-fn lookup_lanes(table: &[f32], c: &Coords, out: &mut Rgbs) {
-    assert!(table.len() == 3 * N);
+fn lookup_lanes(table: &[f32; 3 * N], c: &Coords, out: &mut Rgbs) {
     for i in 0..LANES {
-        let h0 = math::cell_index(c.xh[i], RES_THETA_H as i32 - 1);
-        let d0 = math::cell_index(c.xd[i], RES_THETA_D as i32 - 1);
-        let p0 = math::cell_index(c.xp[i], RES_PHI_D as i32 - 1);
-        let (th, td, tp) = (c.xh[i] - h0 as f32, c.xd[i] - d0 as f32, c.xp[i] - p0 as f32);
-        let h1 = (h0 + 1).min(RES_THETA_H as i32 - 1);
-        let d1 = (d0 + 1).min(RES_THETA_D as i32 - 1);
-        let p1 = if p0 + 1 == RES_PHI_D as i32 { 0 } else { p0 + 1 };
-        let (mut r, mut g, mut b, mut wsum) = (0f32, 0f32, 0f32, 0f32);
-        for (ih, wh) in [(h0, 1.0 - th), (h1, th)] {
-            for (id, wd) in [(d0, 1.0 - td), (d1, td)] {
-                let row = RES_PHI_D as i32 * (id + RES_THETA_D as i32 * ih);
-                for (ip, wp) in [(p0, 1.0 - tp), (p1, tp)] {
-                    let k = 3 * (row + ip);
-                    // SAFETY: h, d, p are clamped into the grid, so k + 2 < 3 N = table.len().
-                    let v = unsafe { [*table.get_unchecked(k as usize), *table.get_unchecked(k as usize + 1), *table.get_unchecked(k as usize + 2)] };
-                    let w = if v[0] < 0.0 || v[1] < 0.0 || v[2] < 0.0 { 0.0 } else { wh * wd * wp };
-                    r += w * v[0].max(0.0);
-                    g += w * v[1].max(0.0);
-                    b += w * v[2].max(0.0);
-                    wsum += w;
-                }
-            }
-        }
-        let ok = c.ok[i] != 0.0 && wsum > 1e-12;
-        let inv = if ok { 1.0 / wsum } else { 0.0 };
-        out.x[i] = r * inv;
-        out.y[i] = g * inv;
-        out.z[i] = b * inv;
+        out.set(i, lookup(table, [c.xh[i], c.xd[i], c.xp[i]], c.ok[i] != 0.0));
     }
 }
 
-/// Cosine-weighted density where both directions are above the horizon.
 #[inline(always)]
 fn cosine_pdf_lanes(wi: &Dirs, wo: &Dirs, valid: &Mask, out: &mut [f32; LANES]) {
     for i in 0..LANES {
-        let ok = valid[i] != 0.0 && wi.z[i] > 0.0 && wo.z[i] > 0.0;
-        out[i] = if ok { wi.z[i] * std::f32::consts::FRAC_1_PI } else { 0.0 };
+        out[i] = cosine_pdf(wi.get(i), wo.get(i), valid[i]);
     }
 }
 
-/// Cosine-weighted directions, their density and lobe; the weight follows from the lookup.
 #[inline(always)]
 fn cosine_sample_lanes(wo: &Dirs, u: &Dirs, valid: &Mask, out: &mut SampleLanes) {
     for i in 0..LANES {
-        let (x, y, z) = cosine_hemisphere(u.y[i], u.z[i]);
-        let pdf = std::f32::consts::FRAC_1_PI * z;
-        let ok = valid[i] != 0.0 && wo.z[i] > 0.0 && pdf > 0.0;
-        out.wi.x[i] = if ok { x } else { 0.0 };
-        out.wi.y[i] = if ok { y } else { 0.0 };
-        out.wi.z[i] = if ok { z } else { 0.0 };
-        out.pdf[i] = if ok { pdf } else { 0.0 };
+        let (wi, pdf, ok) = cosine_sample(wo.get(i), u.y[i], u.z[i], valid[i]);
+        out.wi.set(i, wi);
+        out.pdf[i] = pdf;
         out.lobe[i] = if ok { Lobe::GLOSSY_REFLECTION.0 } else { 0 };
         out.eta[i] = 1.0;
     }
 }
 
-/// weight = f · cos θi / pdf (`weighted`) for the lanes that drew a direction.
 #[inline(always)]
 fn weight_lanes(f: &Rgbs, out: &mut SampleLanes) {
     for i in 0..LANES {
-        let p = out.pdf[i];
-        let k = if p > 0.0 { out.wi.z[i] / p } else { 0.0 };
-        out.weight.x[i] = f.x[i] * k;
-        out.weight.y[i] = f.y[i] * k;
-        out.weight.z[i] = f.z[i] * k;
+        out.weight.set(i, weight(f.get(i), out.wi.get(i), out.pdf[i]));
     }
 }
 

@@ -7,12 +7,11 @@
 //! the values a lookup blends lie in four short runs (two pixels of two
 //! rows), a few cache lines instead of one per slice, channel and row.
 //! Slices are blended with the
-//! [`Blend`] of the `vndf` / `luminance` warps (same incident-angle grids);
-//! the value is the bilinear interpolant of `Marginal2D::eval` (without
+//! [`LaneBlend`] of the `vndf` / `luminance` warps (same incident-angle grids);
+//! the value is the bilinear interpolant of `Marginal2D::eval_lanes` (without
 //! normalization).
 
-use super::marginal::{lerp, Blend, LaneBlend, Lanes};
-use crate::simd::LANES;
+use super::marginal::{lerp, LaneBlend, Lanes};
 
 #[derive(Clone, Debug)]
 pub struct RgbGrid {
@@ -42,39 +41,16 @@ impl RgbGrid {
         RgbGrid { w, h, slices, inv_patch_size: [(w - 1) as f32, (h - 1) as f32], data }
     }
 
-    /// The three channels at `pos` ∈ [0, 1]² for the slices of `b`.
-    pub fn eval(&self, pos: [f32; 2], b: &Blend) -> [f32; 3] {
-        let px = 3 * self.slices;
-        let mut p = [pos[0].clamp(0.0, 1.0) * self.inv_patch_size[0], pos[1].clamp(0.0, 1.0) * self.inv_patch_size[1]];
-        let ox = (p[0] as usize).min(self.w - 2);
-        let oy = (p[1] as usize).min(self.h - 2);
-        p[0] -= ox as f32;
-        p[1] -= oy as f32;
-        let i = px * (ox + oy * self.w);
-        let row = px * self.w;
-        let mut v = [[0f32; 3]; 4];
-        for k in 0..4 {
-            let d = &self.data[i + 3 * b.slice[k]..];
-            let wk = b.w[k];
-            for c in 0..3 {
-                v[0][c] += wk * d[c];
-                v[1][c] += wk * d[px + c];
-                v[2][c] += wk * d[row + c];
-                v[3][c] += wk * d[row + px + c];
-            }
-        }
-        [0, 1, 2].map(|c| lerp(lerp(v[0][c], v[1][c], p[0]), lerp(v[2][c], v[3][c], p[0]), p[1]))
-    }
-
-    /// [`eval`](Self::eval) per lane.
+    /// The three channels at `pos` ∈ [0, 1]² (clamped), bilinear in the
+    /// cell, for the slices of `b`, per lane (W = 1: the scalar path).
     #[inline(always)]
-    pub fn eval_lanes<const N: usize>(&self, pos: &[Lanes; 2], b: &LaneBlend<N>, out: &mut [Lanes; 3]) {
+    pub fn eval_lanes<const N: usize, const W: usize>(&self, pos: &[Lanes<W>; 2], b: &LaneBlend<N, W>, out: &mut [Lanes<W>; 3]) {
         let (w, h) = (self.w as i32, self.h as i32);
         let px = 3 * self.slices as i32;
         let row = px * w;
         let inv = self.inv_patch_size;
         let data = &self.data[..];
-        for i in 0..LANES {
+        for i in 0..W {
             let x = pos[0][i].clamp(0.0, 1.0) * inv[0];
             let y = pos[1][i].clamp(0.0, 1.0) * inv[1];
             let (ox, oy) = (cell_index(x, w - 2), cell_index(y, h - 2));
@@ -119,6 +95,7 @@ mod tests {
     use super::*;
     use crate::measured::marginal::Marginal2D;
     use crate::sampling::Pcg32;
+    use crate::simd::LANES;
 
     #[test]
     fn equals_the_planar_table_per_channel() {
@@ -151,12 +128,9 @@ mod tests {
         grid.eval_lanes(&pos, &b, &mut lanes);
         for i in 0..LANES {
             let (at, p) = ([pos[0][i], pos[1][i]], [par[0][i], par[1][i]]);
-            let sb = warp.blend(&p);
-            let scalar = grid.eval(at, &sb);
             for c in 0..3 {
-                assert_eq!(lanes[c][i].to_bits(), scalar[c].to_bits(), "lanes vs scalar, channel {c} at {at:?} {p:?}");
-                let planar: f32 = (0..4).map(|k| sb.w[k] * image(sb.slice[k], c, at)).sum();
-                assert!((planar - scalar[c]).abs() <= 1e-5 * planar.abs().max(1.0), "channel {c} at {at:?} {p:?}: {planar} vs {}", scalar[c]);
+                let planar: f32 = (0..4).map(|k| b.w[k][i] * image(b.slice[k][i] as usize, c, at)).sum();
+                assert!((planar - lanes[c][i]).abs() <= 1e-5 * planar.abs().max(1.0), "channel {c} at {at:?} {p:?}: {planar} vs {}", lanes[c][i]);
             }
         }
     }

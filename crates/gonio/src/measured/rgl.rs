@@ -27,7 +27,7 @@
 //! Reference: J. Dupuy, W. Jakob, 2018; Mitsuba 3 `measured` plugin;
 //! pbrt-v4 `MeasuredBxDF`.
 
-use super::marginal::{Blend, Marginal2D};
+use super::marginal::Marginal2D;
 use super::rgb_grid::RgbGrid;
 use super::spectrum::rgb_weights;
 use super::tensor::TensorFile;
@@ -37,7 +37,7 @@ use crate::error::{Error, Result};
 use crate::geometry::Vec3;
 use crate::params::{ParamDecl, Params};
 use crate::simd::{Dirs, Mask, Rgbs, SampleLanes, LANES};
-use std::f32::consts::{PI, TAU};
+use std::f32::consts::TAU;
 use std::path::Path;
 use std::sync::Arc;
 
@@ -80,37 +80,6 @@ pub struct Rgl {
     isotropic: bool,
     jacobian: bool,
     reduction: i32,
-}
-
-#[inline]
-fn u2theta(u: f32) -> f32 {
-    u * u * (PI / 2.0)
-}
-#[inline]
-fn u2phi(u: f32) -> f32 {
-    (2.0 * u - 1.0) * PI
-}
-#[inline]
-fn theta2u(t: f32) -> f32 {
-    (t * (2.0 / PI)).sqrt()
-}
-#[inline]
-fn phi2u(p: f32) -> f32 {
-    (p + PI) * (1.0 / TAU)
-}
-/// Elevation of a unit vector, stable near the pole (Mitsuba's formulation).
-#[inline]
-fn elevation(d: Vec3) -> f32 {
-    let dist = (d.x * d.x + d.y * d.y + (d.z - 1.0) * (d.z - 1.0)).sqrt();
-    2.0 * (0.5 * dist).clamp(-1.0, 1.0).asin()
-}
-#[inline]
-fn mulsign_neg(a: f32, b: f32) -> f32 {
-    if b.is_sign_negative() {
-        a
-    } else {
-        -a
-    }
 }
 
 fn shape_err(path: &Path, what: impl Into<String>) -> Error {
@@ -236,63 +205,6 @@ impl Rgl {
             reduction,
         })
     }
-
-    /// Fold directions into the measured azimuth range of a symmetric anisotropic material.
-    #[inline]
-    fn reduce(&self, a: &mut Vec3, b: Option<&mut Vec3>) -> (f32, f32) {
-        let (mut sx, mut sy) = (-1.0, -1.0);
-        if self.reduction >= 2 {
-            sy = a.y;
-            sx = if self.reduction == 4 { a.x } else { sy };
-            a.x = mulsign_neg(a.x, sx);
-            a.y = mulsign_neg(a.y, sy);
-            if let Some(b) = b {
-                b.x = mulsign_neg(b.x, sx);
-                b.y = mulsign_neg(b.y, sy);
-            }
-        }
-        (sx, sy)
-    }
-
-    /// The reflectance times cosine in table coordinates.
-    #[inline]
-    fn spectrum(&self, sample: [f32; 2], bl: &Blend, u_m: [f32; 2], u_wi: [f32; 2]) -> Rgb {
-        let mut s = Rgb::from_array(self.rgb.eval(sample, bl));
-        if self.jacobian {
-            s *= self.ndf.eval(u_m, &[]) / (4.0 * self.sigma.eval(u_wi, &[]));
-        }
-        s
-    }
-
-    /// (f·cos θ of `b`, pdf of `b`) for the conditioning direction `a` (= our wo).
-    fn eval_pdf_impl(&self, a: Vec3, b: Vec3, want_f: bool, want_pdf: bool) -> (Rgb, f32) {
-        if a.z <= 0.0 || b.z <= 0.0 {
-            return (Rgb::ZERO, 0.0);
-        }
-        let (mut a, mut b) = (a, b);
-        self.reduce(&mut a, Some(&mut b));
-        let m = (a + b).normalize();
-        let theta_i = elevation(a);
-        let phi_i = a.y.atan2(a.x);
-        let theta_m = elevation(m);
-        let phi_m = m.y.atan2(m.x);
-        let u_wi = [theta2u(theta_i), phi2u(phi_i)];
-        let mut u_m = [theta2u(theta_m), phi2u(if self.isotropic { phi_m - phi_i } else { phi_m })];
-        u_m[1] -= u_m[1].floor();
-        // The slice blend of the incident angles, shared by the vndf, luminance and rgb tables.
-        let bl = self.vndf.blend(&[phi_i, theta_i]);
-        let (sample, vndf_pdf) = self.vndf.invert_with(u_m, &bl);
-        let f = if want_f { self.spectrum(sample, &bl, u_m, u_wi) } else { Rgb::ZERO };
-        let mut pdf = 0.0;
-        if want_pdf {
-            let lum = self.luminance.eval_with(sample, &bl);
-            // Not √(1 − cos²): that loses all digits where m is near the normal (mirror pairs).
-            let sin_m = (m.x * m.x + m.y * m.y).sqrt();
-            let jac = (2.0 * PI * PI * u_m[0] * sin_m).max(1e-6) * 4.0 * a.dot(m);
-            pdf = vndf_pdf * lum / jac;
-        }
-        (f, pdf)
-    }
 }
 
 impl Bsdf for Rgl {
@@ -300,59 +212,21 @@ impl Bsdf for Rgl {
         Lobe::GLOSSY_REFLECTION
     }
 
+    // The scalar path is the one-lane instance of the chunk kernels (rgl/lanes.rs).
     fn eval(&self, _ctx: &Context, wi: Vec3, wo: Vec3) -> Rgb {
-        let (fc, _) = self.eval_pdf_impl(wo, wi, true, false);
-        if wi.z > 0.0 {
-            fc / wi.z
-        } else {
-            Rgb::ZERO
-        }
+        self.eval_pdf_one::<true, false>(wi, wo).0
     }
 
     fn pdf(&self, _ctx: &Context, wi: Vec3, wo: Vec3) -> f32 {
-        self.eval_pdf_impl(wo, wi, false, true).1
+        self.eval_pdf_one::<false, true>(wi, wo).1
     }
 
     fn eval_pdf(&self, _ctx: &Context, wi: Vec3, wo: Vec3) -> (Rgb, f32) {
-        let (fc, pdf) = self.eval_pdf_impl(wo, wi, true, true);
-        (if wi.z > 0.0 { fc / wi.z } else { Rgb::ZERO }, pdf)
+        self.eval_pdf_one::<true, true>(wi, wo)
     }
 
     fn sample(&self, _ctx: &Context, wo: Vec3, u: Vec3) -> Option<Sample> {
-        if wo.z <= 0.0 {
-            return None;
-        }
-        let mut a = wo;
-        let (sx, sy) = self.reduce(&mut a, None);
-        let theta_i = elevation(a);
-        let phi_i = a.y.atan2(a.x);
-        let bl = self.vndf.blend(&[phi_i, theta_i]);
-        let u_wi = [theta2u(theta_i), phi2u(phi_i)];
-        // Mitsuba passes (sample2.y, sample2.x) to the luminance warp.
-        let (sample, lum_pdf) = self.luminance.sample_with([u.z, u.y], &bl);
-        let (u_m, ndf_pdf) = self.vndf.sample_with(sample, &bl);
-        let mut phi_m = u2phi(u_m[1]);
-        let theta_m = u2theta(u_m[0]);
-        if self.isotropic {
-            phi_m += phi_i;
-        }
-        let (sp, cp) = phi_m.sin_cos();
-        let (st, ct) = theta_m.sin_cos();
-        let m = Vec3::new(cp * st, sp * st, ct);
-        let jac = (2.0 * PI * PI * u_m[0] * st).max(1e-6) * 4.0 * a.dot(m);
-        let mut wi = m * (2.0 * m.dot(a)) - a;
-        let pdf = ndf_pdf * lum_pdf / jac;
-        let spec = self.spectrum(sample, &bl, u_m, u_wi);
-        wi.x = mulsign_neg(wi.x, sx);
-        wi.y = mulsign_neg(wi.y, sy);
-        if wi.z <= 0.0 || !(pdf > 0.0) || !pdf.is_finite() {
-            return None;
-        }
-        let weight = spec / pdf;
-        if !weight.is_finite() {
-            return None;
-        }
-        Some(Sample { wi, weight, pdf, lobe: Lobe::GLOSSY_REFLECTION, eta: 1.0 })
+        self.sample_one(wo, u)
     }
 
     fn eval_chunk(&self, _ctx: &Context, wi: &Dirs, wo: &Dirs, valid: &Mask, n: usize, out: &mut Rgbs) {

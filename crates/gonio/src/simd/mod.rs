@@ -10,21 +10,31 @@
 /// Pairs per chunk: a multiple of every vector width, small enough for L1.
 pub const LANES: usize = 64;
 
+/// `W` lanes of three-vectors; `W` is [`LANES`] in the chunk kernels and 1
+/// where a kernel written over lane arrays serves the scalar path.
 #[derive(Clone, Copy, Debug)]
 #[repr(C, align(64))]
-pub struct Dirs {
-    pub x: [f32; LANES],
-    pub y: [f32; LANES],
-    pub z: [f32; LANES],
+pub struct Dirs<const W: usize = LANES> {
+    pub x: [f32; W],
+    pub y: [f32; W],
+    pub z: [f32; W],
 }
 
-impl Default for Dirs {
-    fn default() -> Dirs {
-        Dirs { x: [0.0; LANES], y: [0.0; LANES], z: [0.0; LANES] }
+impl<const W: usize> Default for Dirs<W> {
+    fn default() -> Dirs<W> {
+        Dirs { x: [0.0; W], y: [0.0; W], z: [0.0; W] }
     }
 }
 
-impl Dirs {
+impl Dirs<1> {
+    /// One vector as one lane.
+    #[inline(always)]
+    pub fn one(v: glam::Vec3) -> Dirs<1> {
+        Dirs { x: [v.x], y: [v.y], z: [v.z] }
+    }
+}
+
+impl<const W: usize> Dirs<W> {
     #[inline(always)]
     pub fn get(&self, i: usize) -> glam::Vec3 {
         glam::Vec3::new(self.x[i], self.y[i], self.z[i])
@@ -38,10 +48,10 @@ impl Dirs {
 }
 
 /// RGB per lane (also used for any three-channel output).
-pub type Rgbs = Dirs;
+pub type Rgbs<const W: usize = LANES> = Dirs<W>;
 
 /// Lanes whose inputs were usable (finite, non-zero directions): 1.0 or 0.0.
-pub type Mask = [f32; LANES];
+pub type Mask<const W: usize = LANES> = [f32; W];
 
 /// Kernel variants, best last: the portable baseline, AVX2 + FMA (8 lanes of
 /// f32), and AVX-512 (16 lanes; F, VL, BW, DQ).
@@ -189,17 +199,17 @@ pub mod transpose;
 /// nothing have `pdf == 0` and `lobe == 0` (the lobe is a `bsdf::Lobe`'s bits).
 #[derive(Clone, Copy, Debug)]
 #[repr(C, align(64))]
-pub struct SampleLanes {
-    pub wi: Dirs,
-    pub weight: Rgbs,
-    pub pdf: [f32; LANES],
-    pub lobe: [u32; LANES],
-    pub eta: [f32; LANES],
+pub struct SampleLanes<const W: usize = LANES> {
+    pub wi: Dirs<W>,
+    pub weight: Rgbs<W>,
+    pub pdf: [f32; W],
+    pub lobe: [u32; W],
+    pub eta: [f32; W],
 }
 
-impl Default for SampleLanes {
-    fn default() -> SampleLanes {
-        SampleLanes { wi: Dirs::default(), weight: Rgbs::default(), pdf: [0.0; LANES], lobe: [0; LANES], eta: [1.0; LANES] }
+impl<const W: usize> Default for SampleLanes<W> {
+    fn default() -> SampleLanes<W> {
+        SampleLanes { wi: Dirs::default(), weight: Rgbs::default(), pdf: [0.0; W], lobe: [0; W], eta: [1.0; W] }
     }
 }
 

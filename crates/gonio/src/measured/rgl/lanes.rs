@@ -1,4 +1,6 @@
-//! Chunk kernels of the `measured` (RGL) model for the batch path.
+//! The `measured` (RGL) model's formulas, written once over `W` lanes: the
+//! chunk kernels of the batch path (`W` = [`LANES`], compiled per SIMD
+//! variant) and the scalar `eval`/`pdf`/`sample` (`W` = 1).
 //!
 //! Each query splits into geometry (folding, half vector, four angles and
 //! their table coordinates, the sampling Jacobian) and table work (searches
@@ -9,32 +11,35 @@
 //! [`RgbGrid`](crate::measured::rgb_grid::RgbGrid). The slice blend of the
 //! incident angles is computed once per query and shared by the `vndf`,
 //! `luminance` and `rgb` tables, keeping only the slices that can carry weight
-//! (2 of 4 for an isotropic file). The scalar `eval`/`pdf`/`sample` of `Rgl`
-//! stay the reference: `tests/batch_kernels.rs` checks these kernels against them.
+//! (2 of 4 for an isotropic file). The Mitsuba cross-checks
+//! (tests/test_measured.py) test this one formulation; `tests/batch_kernels.rs`
+//! holds the chunk instance, in every SIMD variant, to the one-lane instance.
 
-use crate::measured::marginal::{LaneBlend, Lanes, UNIT};
 use super::Rgl;
-use crate::bsdf::Lobe;
+use crate::bsdf::{Lobe, Sample};
+use crate::color::Rgb;
+use crate::geometry::Vec3;
+use crate::measured::marginal::{LaneBlend, Lanes};
 use crate::simd::{math, Dirs, Mask, Rgbs, SampleLanes, LANES};
 use std::f32::consts::{FRAC_PI_2, PI, TAU};
 
 /// Per-lane angles of a query in table coordinates.
 #[derive(Clone, Copy)]
 #[repr(C, align(64))]
-struct Angles {
-    ok: Mask,
-    phi_i: [f32; LANES],
-    theta_i: [f32; LANES],
+struct Angles<const W: usize> {
+    ok: Mask<W>,
+    phi_i: [f32; W],
+    theta_i: [f32; W],
     /// Table coordinates of the conditioning direction (θ, φ) and of the microfacet normal.
-    u_wi: [[f32; LANES]; 2],
-    u_m: [[f32; LANES]; 2],
+    u_wi: [[f32; W]; 2],
+    u_m: [[f32; W]; 2],
     /// pdf = p_vndf · p_lum / jac.
-    jac: [f32; LANES],
+    jac: [f32; W],
 }
 
-impl Default for Angles {
-    fn default() -> Angles {
-        Angles { ok: [0.0; LANES], phi_i: [0.0; LANES], theta_i: [0.0; LANES], u_wi: [[0.0; LANES]; 2], u_m: [[0.0; LANES]; 2], jac: [0.0; LANES] }
+impl<const W: usize> Default for Angles<W> {
+    fn default() -> Angles<W> {
+        Angles { ok: [0.0; W], phi_i: [0.0; W], theta_i: [0.0; W], u_wi: [[0.0; W]; 2], u_m: [[0.0; W]; 2], jac: [0.0; W] }
     }
 }
 
@@ -48,7 +53,7 @@ fn mulsign_neg(a: f32, b: f32) -> f32 {
     }
 }
 
-/// Elevation of a unit vector; equal to the scalar path's 2·asin(|d − ẑ|/2), and as stable at the pole.
+/// Elevation of a unit vector (Mitsuba's 2·asin(|d − ẑ|/2) in value, and as stable at the pole).
 #[inline(always)]
 fn elevation(x: f32, y: f32, z: f32) -> f32 {
     math::atan2((x * x + y * y).sqrt(), z)
@@ -66,8 +71,8 @@ fn phi2u(p: f32) -> f32 {
 
 /// Geometry of (f, pdf) queries: `a` is the conditioning direction (our wo), `b` the other (our wi).
 #[inline(always)]
-fn pair_angles(reduction: i32, isotropic: bool, a: &Dirs, b: &Dirs, valid: &Mask, g: &mut Angles) {
-    for i in 0..LANES {
+fn pair_angles<const W: usize>(reduction: i32, isotropic: bool, a: &Dirs<W>, b: &Dirs<W>, valid: &Mask<W>, g: &mut Angles<W>) {
+    for i in 0..W {
         let (mut ax, mut ay, az) = (a.x[i], a.y[i], a.z[i]);
         let (mut bx, mut by, bz) = (b.x[i], b.y[i], b.z[i]);
         if reduction >= 2 {
@@ -102,8 +107,8 @@ fn pair_angles(reduction: i32, isotropic: bool, a: &Dirs, b: &Dirs, valid: &Mask
 
 /// Geometry of `sample` queries: the folded `wo`, its angles, and the fold signs.
 #[inline(always)]
-fn sample_angles(reduction: i32, wo: &Dirs, valid: &Mask, g: &mut Angles, a: &mut Dirs, signs: &mut [[f32; LANES]; 2]) {
-    for i in 0..LANES {
+fn sample_angles<const W: usize>(reduction: i32, wo: &Dirs<W>, valid: &Mask<W>, g: &mut Angles<W>, a: &mut Dirs<W>, signs: &mut [[f32; W]; 2]) {
+    for i in 0..W {
         let (mut ax, mut ay, az) = (wo.x[i], wo.y[i], wo.z[i]);
         let (mut sx, mut sy) = (-1.0f32, -1.0f32);
         if reduction >= 2 {
@@ -131,22 +136,22 @@ fn sample_angles(reduction: i32, wo: &Dirs, valid: &Mask, g: &mut Angles, a: &mu
 /// Table results of `sample` per lane, turned into records by [`sample_records`].
 #[derive(Clone, Copy)]
 #[repr(C, align(64))]
-struct Drawn {
-    u_m: [[f32; LANES]; 2],
+struct Drawn<const W: usize> {
+    u_m: [[f32; W]; 2],
     /// p_vndf · p_lum, and the reflectance times cosine.
-    pdf: [f32; LANES],
-    spec: Rgbs,
+    pdf: [f32; W],
+    spec: Rgbs<W>,
 }
 
-impl Default for Drawn {
-    fn default() -> Drawn {
-        Drawn { u_m: [[0.0; LANES]; 2], pdf: [0.0; LANES], spec: Rgbs::default() }
+impl<const W: usize> Default for Drawn<W> {
+    fn default() -> Drawn<W> {
+        Drawn { u_m: [[0.0; W]; 2], pdf: [0.0; W], spec: Rgbs::default() }
     }
 }
 
 #[inline(always)]
-fn sample_records(isotropic: bool, a: &Dirs, g: &Angles, signs: &[[f32; LANES]; 2], d: &Drawn, out: &mut SampleLanes) {
-    for i in 0..LANES {
+fn sample_records<const W: usize>(isotropic: bool, a: &Dirs<W>, g: &Angles<W>, signs: &[[f32; W]; 2], d: &Drawn<W>, out: &mut SampleLanes<W>) {
+    for i in 0..W {
         let phi_m = (2.0 * d.u_m[1][i] - 1.0) * PI + if isotropic { g.phi_i[i] } else { 0.0 };
         let theta_m = d.u_m[0][i] * d.u_m[0][i] * FRAC_PI_2;
         let (sp, cp) = math::sincos(phi_m);
@@ -172,38 +177,39 @@ fn sample_records(isotropic: bool, a: &Dirs, g: &Angles, signs: &[[f32; LANES]; 
     }
 }
 
-/// (f·cos θ, pdf) queries of a chunk: geometry, the shared slice blend, and the `vndf` inverse.
+/// (f·cos θ, pdf) queries: geometry, the shared slice blend, and the `vndf` inverse.
 #[derive(Clone, Copy)]
 #[repr(C, align(64))]
-struct Inverted<const N: usize> {
-    g: Angles,
-    b: LaneBlend<N>,
-    sample: [Lanes; 2],
-    vndf_pdf: Lanes,
+struct Inverted<const N: usize, const W: usize> {
+    g: Angles<W>,
+    b: LaneBlend<N, W>,
+    sample: [Lanes<W>; 2],
+    vndf_pdf: Lanes<W>,
 }
 
-impl<const N: usize> Default for Inverted<N> {
+impl<const N: usize, const W: usize> Default for Inverted<N, W> {
     fn default() -> Self {
-        Inverted { g: Angles::default(), b: LaneBlend::default(), sample: [[0.0; LANES]; 2], vndf_pdf: [0.0; LANES] }
+        Inverted { g: Angles::default(), b: LaneBlend::default(), sample: [[0.0; W]; 2], vndf_pdf: [0.0; W] }
     }
 }
 
 #[inline(always)]
-fn invert_pairs<const N: usize>(m: &Rgl, keep: [usize; 4], wi: &Dirs, wo: &Dirs, valid: &Mask, q: &mut Inverted<N>) {
+fn invert_pairs<const N: usize, const W: usize>(m: &Rgl, keep: [usize; 4], wi: &Dirs<W>, wo: &Dirs<W>, valid: &Mask<W>, q: &mut Inverted<N, W>) {
     pair_angles(m.reduction, m.isotropic, wo, wi, valid, &mut q.g);
     m.vndf.blend_lanes(&q.g.phi_i, &q.g.theta_i, keep, &mut q.b);
     m.vndf.invert_lanes(&q.g.u_m, &q.b, &mut q.sample, &mut q.vndf_pdf);
 }
 
-/// The reflectance times cosine at warped positions `sample`, for the slices of `b`.
+/// The reflectance times cosine at warped positions `sample`, for the slices of `b`:
+/// rgb(sample) · D(u_m) / (4 σ(u_wi)) where the file asks for the Jacobian.
 #[inline(always)]
-fn spectrum<const N: usize>(m: &Rgl, sample: &[Lanes; 2], b: &LaneBlend<N>, u_m: &[Lanes; 2], u_wi: &[Lanes; 2], s: &mut [Lanes; 3]) {
+fn spectrum<const N: usize, const W: usize>(m: &Rgl, sample: &[Lanes<W>; 2], b: &LaneBlend<N, W>, u_m: &[Lanes<W>; 2], u_wi: &[Lanes<W>; 2], s: &mut [Lanes<W>; 3]) {
     m.rgb.eval_lanes(sample, b, s);
     if m.jacobian {
-        let (mut d, mut sigma) = ([0.0; LANES], [0.0; LANES]);
-        m.ndf.eval_lanes(u_m, &UNIT, &mut d);
-        m.sigma.eval_lanes(u_wi, &UNIT, &mut sigma);
-        for i in 0..LANES {
+        let (mut d, mut sigma) = ([0.0; W], [0.0; W]);
+        m.ndf.eval_lanes(u_m, &LaneBlend::UNIT, &mut d);
+        m.sigma.eval_lanes(u_wi, &LaneBlend::UNIT, &mut sigma);
+        for i in 0..W {
             let k = d[i] / (4.0 * sigma[i]);
             for c in s.iter_mut() {
                 c[i] *= k;
@@ -212,49 +218,57 @@ fn spectrum<const N: usize>(m: &Rgl, sample: &[Lanes; 2], b: &LaneBlend<N>, u_m:
     }
 }
 
+/// f (with `F`) and the density of `sample` (with `P`) of pairs (wi, wo).
 #[inline(always)]
-fn eval_kernel<const N: usize>(m: &Rgl, keep: [usize; 4], wi: &Dirs, wo: &Dirs, valid: &Mask, out: &mut Rgbs) {
-    let mut q = Inverted::<N>::default();
+fn eval_pdf_kernel<const N: usize, const W: usize, const F: bool, const P: bool>(
+    m: &Rgl,
+    keep: [usize; 4],
+    wi: &Dirs<W>,
+    wo: &Dirs<W>,
+    valid: &Mask<W>,
+    f: &mut Rgbs<W>,
+    pdf: &mut [f32; W],
+) {
+    let mut q = Inverted::<N, W>::default();
     invert_pairs(m, keep, wi, wo, valid, &mut q);
-    let mut s = [[0.0; LANES]; 3];
-    spectrum(m, &q.sample, &q.b, &q.g.u_m, &q.g.u_wi, &mut s);
-    for i in 0..LANES {
-        let ok = q.g.ok[i] != 0.0;
-        let inv_cos = 1.0 / wi.z[i];
-        out.x[i] = if ok { s[0][i] * inv_cos } else { 0.0 };
-        out.y[i] = if ok { s[1][i] * inv_cos } else { 0.0 };
-        out.z[i] = if ok { s[2][i] * inv_cos } else { 0.0 };
+    if F {
+        let mut s = [[0.0; W]; 3];
+        spectrum(m, &q.sample, &q.b, &q.g.u_m, &q.g.u_wi, &mut s);
+        for i in 0..W {
+            let ok = q.g.ok[i] != 0.0;
+            let inv_cos = 1.0 / wi.z[i];
+            f.x[i] = if ok { s[0][i] * inv_cos } else { 0.0 };
+            f.y[i] = if ok { s[1][i] * inv_cos } else { 0.0 };
+            f.z[i] = if ok { s[2][i] * inv_cos } else { 0.0 };
+        }
+    }
+    if P {
+        let mut lum = [0.0; W];
+        m.luminance.eval_lanes(&q.sample, &q.b, &mut lum);
+        for i in 0..W {
+            pdf[i] = if q.g.ok[i] != 0.0 { q.vndf_pdf[i] * lum[i] / q.g.jac[i] } else { 0.0 };
+        }
     }
 }
 
+/// Draw wi for each lane's wo through the luminance and vndf warps.
 #[inline(always)]
-fn pdf_kernel<const N: usize>(m: &Rgl, keep: [usize; 4], wi: &Dirs, wo: &Dirs, valid: &Mask, out: &mut [f32; LANES]) {
-    let mut q = Inverted::<N>::default();
-    invert_pairs(m, keep, wi, wo, valid, &mut q);
-    let mut lum = [0.0; LANES];
-    m.luminance.eval_lanes(&q.sample, &q.b, &mut lum);
-    for i in 0..LANES {
-        out[i] = if q.g.ok[i] != 0.0 { q.vndf_pdf[i] * lum[i] / q.g.jac[i] } else { 0.0 };
-    }
-}
-
-#[inline(always)]
-fn sample_kernel<const N: usize>(m: &Rgl, keep: [usize; 4], wo: &Dirs, u: &Dirs, valid: &Mask, out: &mut SampleLanes) {
+fn sample_kernel<const N: usize, const W: usize>(m: &Rgl, keep: [usize; 4], wo: &Dirs<W>, u: &Dirs<W>, valid: &Mask<W>, out: &mut SampleLanes<W>) {
     let mut g = Angles::default();
     let mut a = Dirs::default();
-    let mut signs = [[0.0; LANES]; 2];
+    let mut signs = [[0.0; W]; 2];
     sample_angles(m.reduction, wo, valid, &mut g, &mut a, &mut signs);
-    let mut b = LaneBlend::<N>::default();
+    let mut b = LaneBlend::<N, W>::default();
     m.vndf.blend_lanes(&g.phi_i, &g.theta_i, keep, &mut b);
     // Mitsuba passes (sample2.y, sample2.x) to the luminance warp.
-    let (mut sample, mut lum_pdf) = ([[0.0; LANES]; 2], [0.0; LANES]);
+    let (mut sample, mut lum_pdf) = ([[0.0; W]; 2], [0.0; W]);
     m.luminance.sample_lanes(&u.z, &u.y, &b, &mut sample, &mut lum_pdf);
     let mut d = Drawn::default();
-    let mut vndf_pdf = [0.0; LANES];
+    let mut vndf_pdf = [0.0; W];
     m.vndf.sample_lanes(&sample[0], &sample[1], &b, &mut d.u_m, &mut vndf_pdf);
-    let mut s = [[0.0; LANES]; 3];
+    let mut s = [[0.0; W]; 3];
     spectrum(m, &sample, &b, &d.u_m, &g.u_wi, &mut s);
-    for i in 0..LANES {
+    for i in 0..W {
         d.pdf[i] = vndf_pdf[i] * lum_pdf[i];
         d.spec.x[i] = s[0][i];
         d.spec.y[i] = s[1][i];
@@ -263,28 +277,51 @@ fn sample_kernel<const N: usize>(m: &Rgl, keep: [usize; 4], wo: &Dirs, u: &Dirs,
     sample_records(m.isotropic, &a, &g, &signs, &d, out);
 }
 
-/// Run `$kernel::<N>` for the number of live slices of the `vndf` blend, in the best SIMD variant.
+/// Run `$kernel::<N, ..>` for the number of live slices of the `vndf` blend
+/// (in the best SIMD variant with `dispatch`).
 macro_rules! by_slices {
-    ($m:expr, $kernel:ident($($arg:expr),*)) => {{
+    (dispatch $m:expr, $kernel:ident::<$($c:tt),*>($($arg:expr),*)) => {{
         let (n, keep) = $m.vndf.live_slices();
         match n {
-            4 => crate::simd_dispatch!($kernel::<4>($m, keep, $($arg),*)),
-            2 => crate::simd_dispatch!($kernel::<2>($m, keep, $($arg),*)),
-            _ => crate::simd_dispatch!($kernel::<1>($m, keep, $($arg),*)),
+            4 => crate::simd_dispatch!($kernel::<4, $($c),*>($m, keep, $($arg),*)),
+            2 => crate::simd_dispatch!($kernel::<2, $($c),*>($m, keep, $($arg),*)),
+            _ => crate::simd_dispatch!($kernel::<1, $($c),*>($m, keep, $($arg),*)),
+        }
+    }};
+    ($m:expr, $kernel:ident::<$($c:tt),*>($($arg:expr),*)) => {{
+        let (n, keep) = $m.vndf.live_slices();
+        match n {
+            4 => $kernel::<4, $($c),*>($m, keep, $($arg),*),
+            2 => $kernel::<2, $($c),*>($m, keep, $($arg),*),
+            _ => $kernel::<1, $($c),*>($m, keep, $($arg),*),
         }
     }};
 }
 
 impl Rgl {
     pub(super) fn eval_lanes(&self, wi: &Dirs, wo: &Dirs, valid: &Mask, _n: usize, out: &mut Rgbs) {
-        by_slices!(self, eval_kernel(wi, wo, valid, out))
+        by_slices!(dispatch self, eval_pdf_kernel::<LANES, true, false>(wi, wo, valid, out, &mut [0.0; LANES]))
     }
 
     pub(super) fn pdf_lanes(&self, wi: &Dirs, wo: &Dirs, valid: &Mask, _n: usize, out: &mut [f32; LANES]) {
-        by_slices!(self, pdf_kernel(wi, wo, valid, out))
+        by_slices!(dispatch self, eval_pdf_kernel::<LANES, false, true>(wi, wo, valid, &mut Rgbs::default(), out))
     }
 
     pub(super) fn sample_lanes(&self, wo: &Dirs, u: &Dirs, valid: &Mask, _n: usize, out: &mut SampleLanes) {
-        by_slices!(self, sample_kernel(wo, u, valid, out))
+        by_slices!(dispatch self, sample_kernel::<LANES>(wo, u, valid, out))
+    }
+
+    /// (f(wi, wo), pdf) of one pair, as wanted: the one-lane instance.
+    pub(super) fn eval_pdf_one<const F: bool, const P: bool>(&self, wi: Vec3, wo: Vec3) -> (Rgb, f32) {
+        let (mut f, mut pdf) = (Rgbs::<1>::default(), [0.0]);
+        by_slices!(self, eval_pdf_kernel::<1, F, P>(&Dirs::one(wi), &Dirs::one(wo), &[1.0], &mut f, &mut pdf));
+        (f.get(0), pdf[0])
+    }
+
+    /// A sample for one `wo`: the one-lane instance.
+    pub(super) fn sample_one(&self, wo: Vec3, u: Vec3) -> Option<Sample> {
+        let mut s = SampleLanes::<1>::default();
+        by_slices!(self, sample_kernel::<1>(&Dirs::one(wo), &Dirs::one(u), &[1.0], &mut s));
+        (s.lobe[0] != 0).then(|| Sample { wi: s.wi.get(0), weight: s.weight.get(0), pdf: s.pdf[0], lobe: Lobe(s.lobe[0]), eta: s.eta[0] })
     }
 }
