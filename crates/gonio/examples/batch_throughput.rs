@@ -1,7 +1,9 @@
 //! Core batch throughput without Python: `cargo run --release --example batch_throughput -- '{"type":"diffuse"}'`.
 //! The dictionary is a flat JSON object of numbers and strings. A second
 //! argument `eval` or `sample` runs only that batch operation on 2^20 pairs
-//! for about three seconds (for `perf record`).
+//! for about a second (for `perf record` and A/B runs), and prints its
+//! throughput per wall-clock second and per CPU second of the process (Linux:
+//! /proc/self/stat), which a machine shared with other work distorts less.
 
 use gonio::bsdf::Context;
 use gonio::params::{Dict, Value};
@@ -19,6 +21,16 @@ fn parse_flat_json(s: &str) -> Dict {
         d.set(k, val);
     }
     d
+}
+
+/// CPU seconds (user + system) this process has used so far, if /proc says.
+fn cpu_seconds() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // Fields after the command name (which may hold spaces) in parentheses: utime and stime are the 12th and 13th.
+    let rest = &stat[stat.rfind(')')? + 2..];
+    let f: Vec<&str> = rest.split(' ').collect();
+    let ticks: f64 = f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?;
+    Some(ticks / 100.0) // clock ticks of 1/100 s (USER_HZ)
 }
 
 fn main() {
@@ -40,6 +52,7 @@ fn main() {
                 continue;
             }
             let t = Instant::now();
+            let cpu0 = cpu_seconds();
             let mut calls = 0;
             while t.elapsed().as_secs_f64() < 1.0 {
                 match op {
@@ -48,7 +61,13 @@ fn main() {
                 }
                 calls += 1;
             }
-            println!("{op}: {:.1} Mpairs/s [{}]", (calls * n) as f64 / t.elapsed().as_secs_f64() / 1e6, gonio::simd::variant());
+            let pairs = (calls * n) as f64 / 1e6;
+            let wall = t.elapsed().as_secs_f64();
+            let per_cpu = match (cpu0, cpu_seconds()) {
+                (Some(a), Some(b)) if b > a => format!(", {:.1} Mpairs per CPU second", pairs / (b - a)),
+                _ => String::new(),
+            };
+            println!("{op}: {:.1} Mpairs/s{per_cpu} [{}]", pairs / wall, gonio::simd::variant());
             return;
         }
         let t = Instant::now();

@@ -67,9 +67,18 @@ pub fn cell_index(x: f32, last: i32) -> i32 {
 fn times_pow2(v: f32, n: f32) -> f32 {
     let n1 = (n * 0.5).floor();
     let n2 = n - n1;
-    let s1 = f32::from_bits(((n1 as i32 + 127) << 23) as u32);
-    let s2 = f32::from_bits(((n2 as i32 + 127) << 23) as u32);
-    v * s1 * s2
+    v * pow2_half(n1) * pow2_half(n2)
+}
+
+/// 2ᵏ for an integral k in [−75, 64] (NaN gives 2⁻⁷⁵; the caller's value is
+/// NaN then anyway). Not `k as i32`: that saturating conversion has no AVX2
+/// instruction, and LLVM turned it into 8 scalar conversions and 16 compares
+/// per vector in every kernel with an `exp` (Beckmann D, principled).
+#[inline(always)]
+fn pow2_half(k: f32) -> f32 {
+    // SAFETY: max/min put k (NaN included) in [−75, 64], inside i32.
+    let k = unsafe { k.max(-75.0).min(64.0).to_int_unchecked::<i32>() };
+    f32::from_bits(((k + 127) << 23) as u32)
 }
 
 /// eˣ; 0 below −87.3 and +∞ above 88.7.
@@ -197,6 +206,7 @@ mod tests {
         assert_eq!(exp(-100.0), 0.0);
         assert_eq!(exp(100.0), f32::INFINITY);
         assert_eq!(exp(0.0), 1.0);
+        assert!(exp(f32::NAN).is_nan() && exp2(f32::NAN).is_nan());
     }
 
     #[test]
