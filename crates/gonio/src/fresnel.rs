@@ -7,7 +7,7 @@
 //! as in Mitsuba 3's `fresnel()` (Hecht, *Optics*, §4.6; pbrt-v4 §9.3).
 
 use crate::color::Rgb;
-use crate::real::Real;
+use crate::real::{self, Real};
 
 /// Unpolarized dielectric reflectance. Returns (R, cos θt, η_it, η_ti):
 /// the signed cosine of the transmitted direction (opposite side to the
@@ -88,10 +88,11 @@ pub fn conductor_polarized<R: Real>(cos_theta_i: R, eta: R, k: R) -> (R, R) {
     (fix(rs), fix(rp))
 }
 
-/// RGB conductor reflectance.
+/// RGB conductor reflectance, over any [`Real`] (η and k per channel).
 #[inline(always)]
-pub fn conductor_rgb(cos_theta_i: f32, eta: Rgb, k: Rgb) -> Rgb {
-    Rgb::new(conductor(cos_theta_i, eta.x, k.x), conductor(cos_theta_i, eta.y, k.y), conductor(cos_theta_i, eta.z, k.z))
+pub fn conductor_rgb<R: Real>(cos_theta_i: R, eta: impl Into<real::Rgb<R>>, k: impl Into<real::Rgb<R>>) -> real::Rgb<R> {
+    let (eta, k) = (eta.into(), k.into());
+    real::Rgb::new(conductor(cos_theta_i, eta.x, k.x), conductor(cos_theta_i, eta.y, k.y), conductor(cos_theta_i, eta.z, k.z))
 }
 
 /// Schlick's approximation F0 + (1 − F0)(1 − cos θ)⁵ (Schlick 1994).

@@ -85,7 +85,7 @@ impl Bsdf for Conductor {
         if wo.z <= 0.0 {
             return None;
         }
-        let f = conductor_rgb(wo.z, self.eta, self.k) * self.specular_reflectance.eval(ctx.uv);
+        let f = Rgb::from(conductor_rgb(wo.z, self.eta, self.k)) * self.specular_reflectance.eval(ctx.uv);
         Some(Sample { wi: reflect(wo), weight: f, pdf: 1.0, lobe: Lobe::DELTA_REFLECTION, eta: 1.0 })
     }
     fn is_spatially_varying(&self) -> bool {

@@ -84,7 +84,7 @@ impl CtFresnel {
     fn eval(&self, cos: f32) -> Rgb {
         match *self {
             CtFresnel::Dielectric(eta) => Rgb::splat(fresnel::dielectric(cos, eta).0),
-            CtFresnel::Conductor(eta, k) => fresnel::conductor_rgb(cos, eta, k),
+            CtFresnel::Conductor(eta, k) => fresnel::conductor_rgb(cos, eta, k).into(),
         }
     }
 }

@@ -34,6 +34,7 @@ use crate::fresnel::conductor_rgb;
 use crate::geometry::Vec3;
 use crate::microfacet::Microfacet;
 use crate::params::{ParamDecl, Params};
+use crate::real::{Real, Rgb as RgbR, V3};
 use crate::simd::{Dirs, Mask, Rgbs, SampleLanes, LANES};
 use crate::texture::Tex;
 use std::sync::Arc;
@@ -91,19 +92,21 @@ pub struct RoughConductor {
     uniform: ChunkConstants<LaneConstants>,
 }
 
-/// A chunk's (or a scalar call's) microfacet, complex IOR η + ik and tint.
-/// The Fresnel constants η² − k², 4η²k² are loop-invariant in the lane loops.
+/// A chunk's (or a scalar call's) microfacet, complex IOR η + ik and tint,
+/// over any [`Real`] (f32 for the scalar path and the lane kernels; dual
+/// numbers give derivatives from the same formulas). The Fresnel constants
+/// η² − k², 4η²k² are loop-invariant in the lane loops.
 #[derive(Debug, Clone, Copy)]
-struct LaneConstants {
-    mf: Microfacet,
-    eta: Rgb,
-    k: Rgb,
-    tint: Rgb,
+pub(crate) struct LaneConstants<R: Real = f32> {
+    pub(crate) mf: Microfacet<R>,
+    pub(crate) eta: RgbR<R>,
+    pub(crate) k: RgbR<R>,
+    pub(crate) tint: RgbR<R>,
 }
 
 impl RoughConductor {
     fn lane_constants(&self, ctx: &Context) -> LaneConstants {
-        LaneConstants { mf: self.rough.at(ctx.uv), eta: self.eta, k: self.k, tint: self.specular_reflectance.eval(ctx.uv) }
+        LaneConstants { mf: self.rough.at(ctx.uv), eta: self.eta.into(), k: self.k.into(), tint: self.specular_reflectance.eval(ctx.uv).into() }
     }
 
     #[inline(always)]
@@ -119,21 +122,21 @@ impl Bsdf for RoughConductor {
 
     // The scalar path is the one-lane instance of the chunk kernels' formulas.
     fn eval(&self, ctx: &Context, wi: Vec3, wo: Vec3) -> Rgb {
-        eval_lane(&self.lane_constants(ctx), wi, wo, 1.0)
+        eval_lane(&self.lane_constants(ctx), wi.into(), wo.into(), 1.0).into()
     }
 
     fn pdf(&self, ctx: &Context, wi: Vec3, wo: Vec3) -> f32 {
-        pdf_lane(&self.lane_constants(ctx).mf, wi, wo, 1.0)
+        pdf_lane(&self.lane_constants(ctx).mf, wi.into(), wo.into(), 1.0)
     }
 
     fn eval_pdf(&self, ctx: &Context, wi: Vec3, wo: Vec3) -> (Rgb, f32) {
         let k = self.lane_constants(ctx);
-        (eval_lane(&k, wi, wo, 1.0), pdf_lane(&k.mf, wi, wo, 1.0))
+        (eval_lane(&k, wi.into(), wo.into(), 1.0).into(), pdf_lane(&k.mf, wi.into(), wo.into(), 1.0))
     }
 
     fn sample(&self, ctx: &Context, wo: Vec3, u: Vec3) -> Option<Sample> {
-        let (wi, weight, pdf, ok) = sample_lane(&self.lane_constants(ctx), wo, u.y, u.z, 1.0);
-        ok.then_some(Sample { wi, weight, pdf, lobe: Lobe::GLOSSY_REFLECTION, eta: 1.0 })
+        let (wi, weight, pdf, ok) = sample_lane(&self.lane_constants(ctx), wo.into(), u.y, u.z, 1.0);
+        ok.then_some(Sample { wi: wi.into(), weight: weight.into(), pdf, lobe: Lobe::GLOSSY_REFLECTION, eta: 1.0 })
     }
 
     fn is_spatially_varying(&self) -> bool {
@@ -162,21 +165,18 @@ impl Bsdf for RoughConductor {
 /// f(wi, wo) = F(wo·h) D(h) G / (4 cos θo cos θi); 0 unless both directions
 /// are above the surface and D(h) ≠ 0.
 #[inline(always)]
-fn eval_lane(k: &LaneConstants, wi: Vec3, wo: Vec3, valid: f32) -> Rgb {
+pub(crate) fn eval_lane<R: Real>(k: &LaneConstants<R>, wi: V3<R>, wo: V3<R>, valid: f32) -> RgbR<R> {
     let mf = &k.mf;
     if mf.is_ggx() {
         return ggx_eval_lane(k, wi, wo, valid);
     }
+    let zero = R::c(0.0);
     let h = (wi + wo).normalize();
     let d = mf.d(h);
     let g = if mf.height_correlated { mf.g(wo, wi, h) } else { mf.smith_g1(wo, h) * mf.smith_g1(wi, h) };
-    let f = conductor_rgb(wo.dot(h), k.eta, k.k) * k.tint * (d * g / (4.0 * wo.z * wi.z));
-    let ok = valid != 0.0 && wo.z > 0.0 && wi.z > 0.0 && d != 0.0;
-    if ok {
-        f
-    } else {
-        Rgb::ZERO
-    }
+    let f = conductor_rgb(wo.dot(h), k.eta, k.k) * k.tint * (d * g / (wo.z * wi.z * 4.0));
+    let ok = valid != 0.0 && wo.z > zero && wi.z > zero && d != zero;
+    RgbR::select(ok, f, RgbR::splat(zero))
 }
 
 /// GGX f(wi, wo) with the algebra done once: three square roots and one
@@ -190,62 +190,56 @@ fn eval_lane(k: &LaneConstants, wi: Vec3, wo: Vec3, valid: f32) -> Rgb {
 /// separable, D / (2 (s(wi) wo.z + s(wo) wi.z)) height-correlated
 /// (Heitz 2014, eq. 99).
 #[inline(always)]
-fn ggx_eval_lane(k: &LaneConstants, wi: Vec3, wo: Vec3, valid: f32) -> Rgb {
+fn ggx_eval_lane<R: Real>(k: &LaneConstants<R>, wi: V3<R>, wo: V3<R>, valid: f32) -> RgbR<R> {
     let mf = &k.mf;
+    let zero = R::c(0.0);
     let h = wi + wo;
     let l = h.length_squared();
     let root_l = l.sqrt();
     let q = mf.ggx_q(h);
     let (s_i, s_o) = (mf.ggx_s(wi), mf.ggx_s(wo));
-    let denom = if mf.height_correlated { 2.0 * (s_i * wo.z + s_o * wi.z) } else { (wo.z + s_o) * (wi.z + s_i) };
+    let denom = if mf.height_correlated { (s_i * wo.z + s_o * wi.z) * 2.0 } else { (wo.z + s_o) * (wi.z + s_i) };
     let scale = l * l * mf.d_norm() / (q * q * denom);
-    let f = conductor_rgb(0.5 * root_l, k.eta, k.k) * k.tint * scale;
+    let f = conductor_rgb(root_l * 0.5, k.eta, k.k) * k.tint * scale;
     // As `Microfacet::d`: D·cos θm ≤ 1e-20 flushes to 0 (D·cos θm = L √L d_norm Hz / q²).
-    let d_ok = l * root_l * mf.d_norm() * h.z > 1e-20 * (q * q);
-    let ok = valid != 0.0 && wo.z > 0.0 && wi.z > 0.0 && d_ok && !mf.ggx_tan_overflows(wi) && !mf.ggx_tan_overflows(wo);
-    if ok {
-        f
-    } else {
-        Rgb::ZERO
-    }
+    let d_ok = l * root_l * mf.d_norm() * h.z > q * q * 1e-20;
+    let ok = valid != 0.0 && wo.z > zero && wi.z > zero && d_ok && !mf.ggx_tan_overflows(wi) && !mf.ggx_tan_overflows(wo);
+    RgbR::select(ok, f, RgbR::splat(zero))
 }
 
 /// The density of `sample`: it only exists where both directions see the
 /// facet (as in Mitsuba's pdf()).
 #[inline(always)]
-fn pdf_lane(mf: &Microfacet, wi: Vec3, wo: Vec3, valid: f32) -> f32 {
+pub(crate) fn pdf_lane<R: Real>(mf: &Microfacet<R>, wi: V3<R>, wo: V3<R>, valid: f32) -> R {
+    let zero = R::c(0.0);
     if mf.is_ggx() && mf.sample_visible {
         // D G1(wo) / (4 wo.z) = L² d_norm / (2 q² (wo.z + s(wo))) with H = wi + wo
         // unnormalized (see `ggx_eval_lane`): one square root, one division.
         let h = wi + wo;
         let l = h.length_squared();
         let q = mf.ggx_q(h);
-        let p = l * l * mf.d_norm() / (2.0 * q * q * (wo.z + mf.ggx_s(wo)));
-        let d_ok = l * l.sqrt() * mf.d_norm() * h.z > 1e-20 * (q * q);
-        let ok = valid != 0.0 && wo.z > 0.0 && wi.z > 0.0 && d_ok && wo.dot(h) > 0.0 && wi.dot(h) > 0.0 && !mf.ggx_tan_overflows(wo);
-        return if ok { p } else { 0.0 };
+        let p = l * l * mf.d_norm() / (q * q * (wo.z + mf.ggx_s(wo)) * 2.0);
+        let d_ok = l * l.sqrt() * mf.d_norm() * h.z > q * q * 1e-20;
+        let ok = valid != 0.0 && wo.z > zero && wi.z > zero && d_ok && wo.dot(h) > zero && wi.dot(h) > zero && !mf.ggx_tan_overflows(wo);
+        return R::select(ok, p, zero);
     }
     let h = (wi + wo).normalize();
     let d = mf.d(h);
     let (dot_o, dot_i) = (wo.dot(h), wi.dot(h));
-    let pdf = if mf.sample_visible { d * mf.smith_g1(wo, h) / (4.0 * wo.z) } else { d * h.z / (4.0 * dot_i) };
-    let ok = valid != 0.0 && wo.z > 0.0 && wi.z > 0.0 && d != 0.0 && dot_o > 0.0 && dot_i > 0.0;
-    if ok {
-        pdf
-    } else {
-        0.0
-    }
+    let pdf = if mf.sample_visible { d * mf.smith_g1(wo, h) / (wo.z * 4.0) } else { d * h.z / (dot_i * 4.0) };
+    let ok = valid != 0.0 && wo.z > zero && wi.z > zero && d != zero && dot_o > zero && dot_i > zero;
+    R::select(ok, pdf, zero)
 }
 
 /// (wi, weight = f cos θi / pdf simplified as in Mitsuba, pdf, drawn?) for
 /// the uniforms (u1, u2): a microfacet normal, `wo` reflected about it.
 #[inline(always)]
-fn sample_lane(k: &LaneConstants, wo: Vec3, u1: f32, u2: f32, valid: f32) -> (Vec3, Rgb, f32, bool) {
+pub(crate) fn sample_lane<R: Real>(k: &LaneConstants<R>, wo: V3<R>, u1: R, u2: R, valid: f32) -> (V3<R>, RgbR<R>, R, bool) {
     let mf = &k.mf;
+    let zero = R::c(0.0);
     let (m, pdf_m) = mf.sample(wo, u1, u2);
-    let m = Vec3::from(m);
     let dot_o = wo.dot(m);
-    let wi = 2.0 * dot_o * m - wo;
+    let wi = m.scale(dot_o * 2.0) - wo;
     let dot_i = wi.dot(m);
     let w = if mf.sample_visible && !mf.height_correlated {
         mf.smith_g1(wi, m)
@@ -254,24 +248,18 @@ fn sample_lane(k: &LaneConstants, wo: Vec3, u1: f32, u2: f32, valid: f32) -> (Ve
     } else {
         mf.g(wo, wi, m) * dot_o / (wo.z * m.z)
     };
-    let pdf = pdf_m / (4.0 * dot_i);
+    let pdf = pdf_m / (dot_i * 4.0);
     let weight = conductor_rgb(dot_o, k.eta, k.k) * k.tint * w;
-    let ok = valid != 0.0
-        && wo.z > 0.0
-        && pdf_m > 0.0
-        && wi.z > 0.0
-        && w > 0.0
-        && pdf > 0.0
-        && pdf < f32::INFINITY
-        && (weight.x + weight.y + weight.z).abs() < f32::INFINITY;
-    (if ok { wi } else { Vec3::ZERO }, if ok { weight } else { Rgb::ZERO }, if ok { pdf } else { 0.0 }, ok)
+    let inf = R::c(f32::INFINITY);
+    let ok = valid != 0.0 && wo.z > zero && pdf_m > zero && wi.z > zero && w > zero && pdf > zero && pdf < inf && weight.sum().abs() < inf;
+    (V3::select(ok, wi, V3::splat(zero)), RgbR::select(ok, weight, RgbR::splat(zero)), R::select(ok, pdf, zero), ok)
 }
 
 #[inline(always)]
 fn eval_lanes<const GGX: bool, const VIS: bool, const HC: bool>(k: &LaneConstants, wi: &Dirs, wo: &Dirs, valid: &Mask, out: &mut Rgbs) {
     let k = LaneConstants { mf: k.mf.fixed::<GGX, VIS, HC>(), ..*k };
     for i in 0..LANES {
-        out.set(i, eval_lane(&k, wi.get(i), wo.get(i), valid[i]));
+        out.set(i, eval_lane(&k, wi.get(i).into(), wo.get(i).into(), valid[i]).into());
     }
 }
 
@@ -285,7 +273,7 @@ fn pdf_lanes<const GGX: bool, const VIS: bool, const HC: bool>(
 ) {
     let mf = k.mf.fixed::<GGX, VIS, HC>();
     for i in 0..LANES {
-        out[i] = pdf_lane(&mf, wi.get(i), wo.get(i), valid[i]);
+        out[i] = pdf_lane(&mf, wi.get(i).into(), wo.get(i).into(), valid[i]);
     }
 }
 
@@ -299,11 +287,43 @@ fn sample_lanes<const GGX: bool, const VIS: bool, const HC: bool>(
 ) {
     let k = LaneConstants { mf: k.mf.fixed::<GGX, VIS, HC>(), ..*k };
     for i in 0..LANES {
-        let (wi, weight, pdf, ok) = sample_lane(&k, wo.get(i), u.y[i], u.z[i], valid[i]);
-        out.wi.set(i, wi);
-        out.weight.set(i, weight);
+        let (wi, weight, pdf, ok) = sample_lane(&k, wo.get(i).into(), u.y[i], u.z[i], valid[i]);
+        out.wi.set(i, wi.into());
+        out.weight.set(i, weight.into());
         out.pdf[i] = pdf;
         out.lobe[i] = if ok { Lobe::GLOSSY_REFLECTION.0 } else { 0 };
         out.eta[i] = 1.0;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::microfacet::Distribution;
+    use crate::real::Dual;
+
+    /// The model's formula over dual numbers: ∂f/∂αu and ∂f/∂αv per channel
+    /// against central differences of the f32 instance (the lane kernels' code).
+    #[test]
+    fn derivatives_in_alpha_match_central_differences() {
+        let consts = |mf| LaneConstants { mf, eta: RgbR::new(0.2, 0.45, 1.4), k: RgbR::new(3.6, 2.4, 1.8), tint: RgbR::new(1.0, 0.9, 0.8) };
+        let dual = |v: [f32; 3]| RgbR::new(Dual::c(v[0]), Dual::c(v[1]), Dual::c(v[2]));
+        let (wi, wo) = (glam::Vec3::new(0.3, -0.2, 0.8).normalize(), glam::Vec3::new(-0.25, 0.1, 0.9).normalize());
+        for dist in [Distribution::Ggx, Distribution::Beckmann] {
+            for hc in [false, true] {
+                let (au, av) = (0.23f32, 0.41f32);
+                let mf = Microfacet::from_alpha(dist, Dual::<2>::var(au, 0), Dual::var(av, 1), true).with_height_correlated(hc);
+                let k = LaneConstants { mf, eta: dual([0.2, 0.45, 1.4]), k: dual([3.6, 2.4, 1.8]), tint: dual([1.0, 0.9, 0.8]) };
+                let f = eval_lane(&k, V3::from_vec3(wi), V3::from_vec3(wo), 1.0);
+                let at = |au: f32, av: f32| -> glam::Vec3 { eval_lane(&consts(Microfacet::new(dist, au, av, true).with_height_correlated(hc)), wi.into(), wo.into(), 1.0).into() };
+                assert!((f.value() - at(au, av)).abs().max_element() <= 1e-6 * at(au, av).max_element(), "{dist:?}: the dual value is the f32 instance's");
+                let h = 1e-3;
+                let fd = [(at(au + h, av) - at(au - h, av)) / (2.0 * h), (at(au, av + h) - at(au, av - h)) / (2.0 * h)];
+                for (j, fd) in fd.iter().enumerate() {
+                    let ad = glam::Vec3::new(f.x.d[j], f.y.d[j], f.z.d[j]);
+                    assert!((ad - *fd).abs().max_element() <= 2e-3 * fd.abs().max_element().max(1e-3), "{dist:?} hc {hc} ∂/∂α{j}: {ad} vs {fd}");
+                }
+            }
+        }
     }
 }

@@ -145,7 +145,7 @@ fn trace_one(hf: &HeightField, facet: &Facet, wi: Vec3, x: f64, y: f64, z_ref: f
                         d + h.n * (2.0 * cos_in)
                     }
                     Facet::ConductorMirror(eta, k) => {
-                        weight *= fresnel::conductor_rgb(cos_in as f32, *eta, *k);
+                        weight *= Rgb::from(fresnel::conductor_rgb(cos_in as f32, *eta, *k));
                         d + h.n * (2.0 * cos_in)
                     }
                     Facet::Bsdf(b) => {
