@@ -125,7 +125,7 @@ def test_plugins_are_the_cores_catalogue():
     assert [p["name"] for p in gonio.plugins("bsdf")] == [m["name"] for m in gonio.models()]
     checker = next(p for p in gonio.plugins("texture") if p["name"] == "checkerboard")
     assert [p["name"] for p in checker["params"]] == ["color0", "color1", "to_uv"]
-    with pytest.raises(ValueError, match=r"^diffuse: parameter 'reflectance': checkerboard: unknown parameter 'colour0' \(did you mean 'color0'\?\)$"):
+    with pytest.raises(ValueError, match=r"^diffuse: parameter 'reflectance': checkerboard: unknown parameter 'colour0' \(did you mean 'color0' or 'color1'\?\)$"):
         gonio.load({"type": "diffuse", "reflectance": {"type": "checkerboard", "colour0": 0.5}})
     from gonio.explorer.files import _VALUE_TYPES
 
