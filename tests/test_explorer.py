@@ -664,6 +664,59 @@ def test_state_survives_a_shared_url(page, browser):
         other.close()
 
 
+def throttle(pg, bytes_per_s):
+    """Chromium's network throttling (DevTools): answers' bodies arrive over seconds; None lifts it."""
+    cdp = pg.context.new_cdp_session(pg)
+    cdp.send("Network.enable")
+    cdp.send("Network.emulateNetworkConditions", {"offline": False, "latency": 0, "uploadThroughput": -1,
+                                                  "downloadThroughput": bytes_per_s or -1})
+
+
+def state_answer(pg, quality):
+    """A matcher of /api/state requests of `quality` (for expect_response: fired when the headers arrive)."""
+    return lambda r: r.url.endswith("/api/state") and json.loads(r.request.post_data)["quality"] == quality
+
+
+def move_light(pg, theta):
+    pg.eval_on_selector("#theta-i", "(e, v) => { e.value = v; e.dispatchEvent(new Event('input', {bubbles: true})); }", theta)
+
+
+def test_an_answer_cut_off_by_an_input_is_not_kept(page):
+    """#20: an input aborts the refinement while a /api/state answer's body is still arriving. The page
+    kept that cut-off answer as an empty one under the state's key, and once idle drew the state's
+    views without the material (test_state_survives_a_shared_url failed so under load)."""
+    open_page(page)
+    throttle(page, 200_000)  # a full answer (about 1 MB) takes seconds
+    with page.expect_response(state_answer(page, "full"), timeout=30000):
+        move_light(page, 30)  # its preview, then the refinement's full answers
+    page.check("#opt-log")  # aborts the refinement: the full answers' bodies are still arriving
+    throttle(page, None)
+    settle(page)
+    shown = [m["visible"] for m in state_of(page)["mats"]]
+    polar = polar_data(page)
+    assert len(polar) == sum(shown) and all(len(d["angle"]) == 361 for d in polar), [(d["label"], len(d["angle"])) for d in polar]
+
+
+def test_an_answer_is_kept_under_the_state_it_was_asked_for(page):
+    """#20: the light moves while the previous state's answers are arriving. The page filed them under
+    the new state's key and drew them, busy "0", as the new state's views."""
+    open_page(page)
+    throttle(page, 200_000)
+    with page.expect_response(state_answer(page, "preview"), timeout=30000):
+        move_light(page, 30)
+    move_light(page, 20)  # while the answers for 30° arrive
+    settle(page, refined=False)  # the refinement's full answers take seconds: the previews are on screen
+    shown, polar = polar_data(page), []
+    for d in shown:
+        m = next(m for m in state_of(page)["mats"] if m["color"] == d["color"])
+        polar.append(page.evaluate("""async (b) => (await (await fetch('/api/state', {method: 'POST', headers: {'Content-Type': 'application/json'},
+            body: JSON.stringify({bsdf: b, theta_i: 20, phi_i: 0, views: ['polar'], quality: 'preview'})})).json()).polar""", m["bsdf"]))
+    throttle(page, None)
+    assert shown and all(len(d["angle"]) == 181 for d in shown)
+    for d, want in zip(shown, polar):
+        assert d["f"] == want["f"], d["label"]
+
+
 def test_readout_under_the_cursor(page):
     open_page(page)
     choose_model(page, "diffuse")

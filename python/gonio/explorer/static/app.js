@@ -1,5 +1,5 @@
 // gonio explorer: state (mirrored in the URL), the views, and their updates.
-import { post, send, fetchRetry, detailOf, cached, getJSON, el, channel, fmt, fmt3, download, csvBlob, svgToPng, canvasesToPng, toast, toSRGB, b64f32 } from './util.js';
+import { post, send, fetchRetry, answerOf, cached, getJSON, el, channel, fmt, fmt3, download, csvBlob, svgToPng, canvasesToPng, toast, toSRGB, b64f32 } from './util.js';
 import { setContext, buildEditor, freshDict, modelByName } from './controls.js';
 import { polarPlot, lineChart, lobe3d, imageToCanvas, toneRGB, gammaTone, diverging } from './plots.js';
 
@@ -450,32 +450,36 @@ function viewKey(m, v, q) {
   return `${q} ${v} ${state.theta_i} ${state.phi_i} ${b}`;
 }
 
-/** Per material, the answers of `vs` at quality q: one /api/state request for the views not cached. */
+/** Per material, the answers of `vs` at quality q: one /api/state request for the views not cached.
+ *  A material is missing from the map when its request was superseded (409) or aborted: a newer state follows. */
 async function fetchStates(g, mats, vs, q, signal) {
   const out = new Map();
   const t0 = performance.now();
   await Promise.all([...new Set(mats)].map(async (m) => {
-    const need = vs.filter((v) => !stateCache.has(viewKey(m, v, q)));
+    // keys and body of this state, taken now: the dictionary (edited in place) and the light may change while
+    // the answer is on its way, and an answer kept under the newer state's key would be drawn as current
+    const keys = Object.fromEntries(vs.map((v) => [v, viewKey(m, v, q)]));
+    const S = {};
+    for (const v of vs) if (stateCache.has(keys[v])) S[v] = stateCache.get(keys[v]);
+    const need = vs.filter((v) => !(v in S));
     if (need.length) {
       const body = { bsdf: m.bsdf, theta_i: state.theta_i, phi_i: state.phi_i, phi_d: state.slice.phi_d, views: need, quality: q, client: CLIENT, seq: g };
       let d;
       try {
         const r = await fetchRetry('/api/state', { method: 'POST', headers: { 'Content-Type': 'application/json' }, body: JSON.stringify(body), signal });
-        d = await r.json().catch(() => ({ detail: r.statusText }));
         if (r.status === 409) return;  // superseded: a newer cycle follows
-        if (!r.ok) throw new Error(detailOf(d));
+        d = await answerOf(r);  // an abort while the body arrives rejects here: nothing is kept
       } catch (e) {
         if (e.name === 'AbortError') return;
         out.set(m, { e: e.message });
         return;
       }
       for (const v of need) {
-        stateCache.set(viewKey(m, v, q), d[v]);
+        S[v] = d[v];
+        stateCache.set(keys[v], d[v]);
         while (stateCache.size > 600) stateCache.delete(stateCache.keys().next().value);
       }
     }
-    const S = {};
-    for (const v of vs) S[v] = stateCache.get(viewKey(m, v, q));
     out.set(m, S);
   }));
   window.gonioExplorer.fetchMs = performance.now() - t0;
@@ -1039,9 +1043,7 @@ async function refreshFiles() {
 /** Upload a file: for a model's file parameter (kind 'bsdf'), or a mesh or envmap of the rendered views. */
 async function uploadFile(file, model, param, kind = 'bsdf') {
   const q = new URLSearchParams({ name: file.name, kind, ...(kind === 'bsdf' ? { model, param } : {}) });
-  const r = await fetchRetry(`/api/upload?${q}`, { method: 'POST', body: file, headers: { 'Content-Type': 'application/octet-stream' } });
-  const j = await r.json().catch(() => ({ detail: r.statusText }));
-  if (!r.ok) throw new Error(detailOf(j));
+  const j = await answerOf(await fetchRetry(`/api/upload?${q}`, { method: 'POST', body: file, headers: { 'Content-Type': 'application/octet-stream' } }));
   await refreshFiles();
   return j.ref;
 }

@@ -50,12 +50,17 @@ export function detailOf(j) {
   return String(Array.isArray(msg) ? msg.map((e) => `${(e.loc || []).slice(1).join('.')}: ${e.msg}`).join('; ') : msg);
 }
 
-/** POST JSON to the server (503s sent again), its answer's JSON; an error carries the answer's `status`. */
+/** The JSON of answer `r`; a failed answer throws its error text, carrying its `status`. An abort while the
+ *  body arrives rejects (AbortError) and a body that does not parse throws: neither may pass for an answer. */
+export async function answerOf(r) {
+  if (r.ok) return await r.json();
+  const j = await r.json().catch((e) => { if (e.name === 'AbortError') throw e; return { detail: r.statusText }; });
+  throw Object.assign(new Error(detailOf(j)), { status: r.status });
+}
+
+/** POST JSON to the server (503s sent again), its answer's JSON (`answerOf`). */
 export async function send(url, body, signal) {
-  const r = await fetchRetry(url, { method: 'POST', headers: { 'Content-Type': 'application/json' }, body: JSON.stringify(body), signal });
-  const j = await r.json().catch(() => ({ detail: r.statusText }));
-  if (!r.ok) throw Object.assign(new Error(detailOf(j)), { status: r.status });
-  return j;
+  return answerOf(await fetchRetry(url, { method: 'POST', headers: { 'Content-Type': 'application/json' }, body: JSON.stringify(body), signal }));
 }
 
 /** `send`, with identical requests sharing one answer (an aborted one is not kept). */
