@@ -40,9 +40,29 @@ def _build_parser():
     return parser
 
 
+class _Terminated(SystemExit):
+    """SIGTERM as an exception, so that outputs being written are removed on the way out."""
+
+
 def _terminated(signum, frame):
-    # SIGTERM as an exception, so that outputs being written are removed on the way out
-    raise SystemExit(128 + signum)
+    raise _Terminated(128 + signum)
+
+
+def _exit_now(code: int):
+    """End the process once a SIGTERM has unwound `main` (its outputs removed, its workers
+    stopped): atexit's functions run and the standard streams are flushed, but the
+    interpreter's finalization (every module's objects freed) is skipped. That took
+    0.2-0.55 s of `gonio demo`'s 2 s to stop at load ~16, against 0.02-0.06 s without."""
+    import atexit
+    import os
+
+    atexit._run_exitfuncs()
+    for f in (sys.stdout, sys.stderr):
+        try:
+            f.flush()
+        except (OSError, ValueError):  # a closed pipe or stream: nothing more to say
+            pass
+    os._exit(code)
 
 
 def main(argv=None) -> int:
@@ -68,3 +88,5 @@ def main(argv=None) -> int:
         # one line, no traceback; the status of a process a SIGINT ended (128 + 2)
         print(f"{name}: interrupted", file=sys.stderr)
         return 130
+    except _Terminated as e:
+        _exit_now(e.code)
