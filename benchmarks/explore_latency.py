@@ -40,18 +40,22 @@ import uvicorn
 CHROMIUM = "/usr/bin/chromium"
 ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update", "--disable-sync", "--no-first-run"]
 
+# Resolves once every view is current: busy is "0" and the page says it is idle.
+UNTIL_IDLE = """
+  await new Promise((res) => {
+    const done = () => document.body.dataset.busy === '0' && window.gonioExplorer.idle;
+    if (done()) return res();
+    const ob = new MutationObserver(() => { if (done()) { ob.disconnect(); res(); } });
+    ob.observe(document.body, { attributes: true, attributeFilter: ['data-busy'] });
+  });"""
+
 # One input event on an element, resolved with the milliseconds until busy is "0" again.
 MOVE = """async ([sel, value]) => {
   const e = document.querySelector(sel);
   const t0 = performance.now();
   e.value = value;
   e.dispatchEvent(new Event('input', { bubbles: true }));
-  await new Promise((res) => {
-    const done = () => document.body.dataset.busy === '0' && window.gonioExplorer.idle;
-    if (done()) return res();
-    const ob = new MutationObserver(() => { if (done()) { ob.disconnect(); res(); } });
-    ob.observe(document.body, { attributes: true, attributeFilter: ['data-busy'] });
-  });
+""" + UNTIL_IDLE + """
   return performance.now() - t0;
 }"""
 
@@ -63,12 +67,7 @@ DRAG = """async ([sel, values, gap]) => {
     await new Promise((r) => setTimeout(r, gap));
   }
   const t0 = performance.now();
-  await new Promise((res) => {
-    const done = () => document.body.dataset.busy === '0' && window.gonioExplorer.idle;
-    if (done()) return res();
-    const ob = new MutationObserver(() => { if (done()) { ob.disconnect(); res(); } });
-    ob.observe(document.body, { attributes: true, attributeFilter: ['data-busy'] });
-  });
+""" + UNTIL_IDLE + """
   return performance.now() - t0;
 }"""
 
