@@ -116,6 +116,14 @@ def test_models_declarations_drive_loading():
     assert "reflectance" in gonio.describe("diffuse")
 
 
+def test_plugins_of_an_unknown_kind_is_an_error():
+    """A misspelt kind is refused with the core's suggestion, never answered with an empty list."""
+    with pytest.raises(ValueError, match=r"^plugins: parameter 'kind': unknown plugin kind 'bsdff' \(did you mean 'bsdf'\?\)"):
+        gonio.plugins("bsdff")
+    with pytest.raises(ValueError, match="unknown plugin kind 3"):
+        gonio.plugins(3)
+
+
 def test_plugins_are_the_cores_catalogue():
     """One catalogue, in the core: its BSDF plugins are the models; a texture's
     declarations drive its errors (the core's "did you mean"); the explorer's

@@ -252,7 +252,14 @@ def plugins(kind: str | None = None) -> list[dict]:
     """Every plugin of the core's catalogue (BSDFs, textures, shapes, emitters,
     sensors, films, rfilters, samplers, integrators), or those of one `kind`
     (the XML tag: "bsdf", "texture", "shape"...): name, kind, parameter declarations."""
-    return [p for p in _core.plugins() if kind is None or p["kind"] == kind]
+    every = _core.plugins()
+    if kind is None:
+        return every
+    kinds = sorted({p["kind"] for p in every})
+    if kind not in kinds:
+        raise ValueError(f"plugins: parameter 'kind': unknown plugin kind {kind!r}"
+                         f"{_core.did_you_mean(str(kind), kinds)} (kinds: {', '.join(kinds)})")
+    return [p for p in every if p["kind"] == kind]
 
 
 def model(name: str) -> dict:
