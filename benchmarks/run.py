@@ -223,20 +223,7 @@ def main():
                         cells += ["–", "–"]
                 lines.append("| " + " | ".join(cells) + " |")
         lines.append("")
-    # Issue #9's targets, judged from this run's medians.
-    lines += ["## Targets (issue #9) against Mitsuba llvm_ad_rgb", "", "| model | op | 2^10: ≥ 1× | 2^20: ≥ 2× |", "|---|---|---|---|"]
-    for m in [m for m in models if any(k[0] == "llvm_ad_rgb" and k[1] == m for k in table)]:
-        for op in ("eval", "sample"):
-            cells = []
-            for n, goal in ((2**10, 1.0), (2**20, 2.0)):
-                g, o = table.get(("gonio", m, n)), table.get(("llvm_ad_rgb", m, n))
-                if g and o:
-                    r = np.median(o[op]) / np.median(g[op])
-                    cells.append(f"{'met' if r >= goal else f'missed by {goal / r:.2f}×'} ({r:.2f}×)")
-                else:
-                    cells.append("–")
-            lines.append(f"| {m} | {op} | " + " | ".join(cells) + " |")
-    lines.append("")
+    lines += targets(table, models, scaling)
     lines += bsdf_roofline(table, scaling)
     lines += explain_misses(table, scaling, loops, median_rows(results, "overhead"))
     lines += batch_vs_scalar(loops)
@@ -318,6 +305,48 @@ def kernel_variants(models):
     return lines
 
 
+# Issue #21's speed targets against Mitsuba llvm_ad_rgb (ratios gonio/Mitsuba from one run).
+SPEED_GOAL_MODELS = ("roughconductor", "roughdielectric", "principled")
+SPEED_GOAL, SPEED_STRETCH, SMALL_GOAL, ROOFLINE_GOAL = 1.0, 1.5, 1.0, 0.8
+
+
+def targets(table, models, scaling):
+    """Issue #21's targets judged from this run's medians: 2^10 ≥ 1× on every row; 2^16 and 2^20 ≥ 1.0× (stretch
+    1.5×) for the microfacet models; diffuse at ≥ 80 % of the memory roofline at 2^20."""
+    def verdict(r, goal):
+        return f"{'met' if r >= goal else f'missed by {goal / r:.2f}×'} ({r:.2f}×)"
+
+    lines = ["## Targets (issue #21) against Mitsuba llvm_ad_rgb", "",
+             f"2^10: ≥ {SMALL_GOAL:g}× on every row; 2^16 and 2^20: ≥ {SPEED_GOAL:g}× (stretch {SPEED_STRETCH:g}×) for "
+             + ", ".join(SPEED_GOAL_MODELS) + "; diffuse: ≥ " + f"{ROOFLINE_GOAL:.0%} of the memory roofline at 2^20.", "",
+             "| model | op | 2^10 | 2^16 | 2^20 |", "|---|---|---|---|---|"]
+    for m in [m for m in models if any(k[0] == "llvm_ad_rgb" and k[1] == m for k in table)]:
+        for op in ("eval", "sample"):
+            cells = []
+            for n in (2**10, 2**16, 2**20):
+                g, o = table.get(("gonio", m, n)), table.get(("llvm_ad_rgb", m, n))
+                if not (g and o):
+                    cells.append("–")
+                    continue
+                r = np.median(o[op]) / np.median(g[op])
+                if n == 2**10:
+                    cells.append(verdict(r, SMALL_GOAL))
+                elif m in SPEED_GOAL_MODELS:
+                    cells.append(verdict(r, SPEED_GOAL) + (" stretch met" if r >= SPEED_STRETCH else ""))
+                else:
+                    cells.append(f"{r:.2f}× (no target)")
+            lines.append(f"| {m} | {op} | " + " | ".join(cells) + " |")
+    bw = scaling.get(("copy", 2))
+    g = table.get(("gonio", "diffuse", 2**20))
+    if bw and g:
+        lines.append("")
+        for op, nb in (("eval", EVAL_BYTES), ("sample", SAMPLE_BYTES)):
+            frac = 2**20 / np.median(g[op]) / (bw * 1e9 / nb)
+            lines.append(f"- diffuse {op}, memory roofline: {frac:.0%} of {bw:.1f} GB/s / {nb} B per pair — "
+                         + ("met" if frac >= ROOFLINE_GOAL else f"missed by {ROOFLINE_GOAL / frac:.2f}×") + ".")
+    return lines + [""]
+
+
 def bsdf_roofline(table, scaling):
     """gonio at 2^20 pairs against the memory roofline its (N, 3) API imposes."""
     bw = {t: scaling.get(("copy", t)) for t in (1, 2)}
@@ -342,16 +371,16 @@ def bsdf_roofline(table, scaling):
 
 
 def explain_misses(table, scaling, loops, overhead):
-    """Why each missed 2^20 target is missed, from this run's own measurements."""
+    """Why each missed 2^20 target (issue #21: ≥ 1.0× Mitsuba) is missed, from this run's own measurements."""
     bw = scaling.get(("copy", 2))
     out = []
     for (system, m, n), t in sorted(table.items()):
         o = table.get(("llvm_ad_rgb", m, n))
-        if system != "gonio" or n != 2**20 or not o:
+        if system != "gonio" or n != 2**20 or not o or m not in SPEED_GOAL_MODELS:
             continue
         for op, nb in (("eval", EVAL_BYTES), ("sample", SAMPLE_BYTES)):
             r = np.median(o[op]) / np.median(t[op])
-            if r >= 2.0:
+            if r >= SPEED_GOAL:
                 continue
             rate = n / np.median(t[op]) / 1e6
             why = []
@@ -365,16 +394,17 @@ def explain_misses(table, scaling, loops, overhead):
             lp = loops.get((m, 1))
             if lp:
                 why.append(f"batch {lp[f'batch_{op}_s'] / lp[f'scalar_{op}_s']:.2f}× the scalar path's time per pair")
-            out.append(f"- {m} {op}: missed by {2.0 / r:.2f}× (gonio at {r:.2f}× Mitsuba's throughput; goal 2×); " + ", ".join(why) + ".")
+            out.append(f"- {m} {op}: missed by {SPEED_GOAL / r:.2f}× (gonio at {r:.2f}× Mitsuba's throughput; goal {SPEED_GOAL:g}×); " + ", ".join(why) + ".")
     if not out:
         return []
     return ["## Missed 2^20 targets: by how much, and what this run's profile shows", ""] + out + ["", *PROFILE_NOTES, ""]
 
 
-# What `perf record` on the batch kernels showed (2026-12-13, this machine, one thread, 2^20 pairs);
-# the run above measures throughput only, these lines say where the time goes.
+# What `perf record` on the batch kernels showed (2026-12-13, on the AVX-512 Xeon, one thread, 2^20 pairs);
+# the run above measures throughput only, these lines say where the time went there.
 PROFILE_NOTES = [
-    "What the profile shows (`perf record`, one thread, 2^20 pairs; see README, Speed):",
+    "What the profile showed on the AVX-512 machine (Intel Xeon, 2026-12-13; `perf record`, one thread, 2^20 pairs; "
+    "see BENCHMARKS.md's dated sections for the AVX2 machine's):",
     "- Compute-bound rows wait on vector square roots and divisions: on this processor they cost the same per lane "
     "at 256 and 512 bits (see the kernel-variant table: AVX-512 gains less over AVX2 on the kernels that wait on them). The GGX kernels were "
     "rewritten to need fewer (roughconductor eval: 3 square roots + 1 division for D·G/(4 cos cos), against 3 + 6 "
