@@ -27,9 +27,9 @@ def main(outdir: str = "docs", which: str = "dipole,subsurface,lobes,ggx_lobes,s
     if "slopes" in which:
         _slopes(out, facts)
     if "lobes" in which:
-        ms.plot_lobes(alpha=0.5, filename=str(out / "beyond_lobes.png"))
+        ms.plot_lobes(alpha=0.5, filename=str(out / "microsurface_lobes.png"))
     if "ggx_lobes" in which:
-        ms.plot_lobes(alpha=0.5, filename=str(out / "beyond_lobes_ggx.png"), distribution="ggx")
+        ms.plot_lobes(alpha=0.5, filename=str(out / "microsurface_lobes_ggx.png"), distribution="ggx")
     if "energy" in which:
         _energy(facts)
     if "btf" in which:
@@ -41,7 +41,7 @@ def main(outdir: str = "docs", which: str = "dipole,subsurface,lobes,ggx_lobes,s
 def _dipole(out, facts):
     from .. import bssrdf
 
-    bssrdf.plot_profiles(filename=str(out / "beyond_dipole.png"))
+    bssrdf.plot_profiles(filename=str(out / "bssrdf_dipole_profiles.png"))
     facts["dipole_total_rd"] = {n: [round(float(x), 4) for x in bssrdf.Dipole.preset(n).total_rd] for n in bssrdf.presets()}
     facts["dipole_mfp_mm"] = {n: [round(float(x), 3) for x in bssrdf.Dipole.preset(n).mfp] for n in bssrdf.presets()}
 
@@ -51,7 +51,7 @@ def _subsurface(out, facts):
     from ..render import write_image
 
     img = bssrdf.render_lecture(material="skin1")
-    write_image(img, str(out / "beyond_subsurface.png"))
+    write_image(img, str(out / "subsurface_vs_brdf.png"))
     d = bssrdf.Dipole.preset("skin1")
     facts["skin1_sphere_fraction"] = {f"{r} mm": [round(float(x), 4) for x in d.sphere_fraction(r)] for r in (2, 5, 20)}
 
@@ -91,7 +91,7 @@ def _slopes(out, facts):
     axes[0].set_ylabel("density")
     fig.suptitle(f"Facet slopes of 1024² height fields, α = {a} (one facet in 16, all four triangle kinds)", fontsize=10)
     fig.tight_layout()
-    save(fig, out / "beyond_slopes.png", dpi=110)
+    save(fig, out / "microsurface_slopes.png", dpi=110)
 
 
 def _energy(facts):
@@ -118,7 +118,7 @@ def _btf(out, facts):
     with tempfile.TemporaryDirectory() as d:
         p = Path(d) / "weave.gbtf"
         btf.measure(h, {"type": "diffuse", "reflectance": [0.8, 0.55, 0.35]}, p, ni=6, no=6, nu=16, nv=16, rays=600_000)
-        btf.plot(p, out=str(out / "beyond_btf.png"))
+        btf.plot(p, out=str(out / "btf_directions.png"))
         facts["btf_file_bytes"] = p.stat().st_size
 
 
