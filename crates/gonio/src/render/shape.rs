@@ -34,19 +34,21 @@ pub struct Shape {
     /// Cumulative triangle areas (for area sampling).
     pub cdf: Vec<f32>,
     pub area: f32,
-    /// A mesh's vertices as a hit reads them (empty for a sphere).
-    verts: Vec<Vertex>,
+    /// A mesh's triangles as a hit reads them (empty for a sphere).
+    corners: Vec<Corners>,
 }
 
-/// What a hit reads of a mesh vertex, in one place: position, shading normal
-/// and (u, v) (zero where the mesh has none). A hit's three vertices are three
-/// half cache lines instead of a line from each of the mesh's three arrays.
+/// What a hit reads of a triangle, in one place: its three vertices'
+/// positions, shading normals and (u, v) (zero where the mesh has none).
+/// One 96-byte record (two cache lines fetched at once) instead of the
+/// index triple and then three vertices, two dependent cache misses per hit
+/// (the surface interaction's main cost in the profile).
 #[derive(Clone, Copy, Debug)]
 #[repr(C, align(32))]
-struct Vertex {
-    p: Vec3,
-    n: Vec3,
-    uv: Vec2,
+struct Corners {
+    p: [Vec3; 3],
+    n: [Vec3; 3],
+    uv: [Vec2; 3],
 }
 
 /// A surface point seen from a ray.
@@ -75,11 +77,20 @@ pub struct PositionSample {
 
 impl Shape {
     pub fn new(geom: Geometry, flip_normals: bool, bsdf: Arc<dyn Bsdf>) -> Shape {
-        let mut s = Shape { geom, flip_normals, bsdf, emitter: None, cdf: vec![], area: 0.0, verts: vec![] };
+        let mut s = Shape { geom, flip_normals, bsdf, emitter: None, cdf: vec![], area: 0.0, corners: vec![] };
         match &s.geom {
             Geometry::Mesh(m) => {
-                s.verts = (0..m.p.len())
-                    .map(|i| Vertex { p: m.p[i], n: m.n.get(i).copied().unwrap_or(Vec3::ZERO), uv: m.uv.get(i).copied().unwrap_or(Vec2::ZERO) })
+                s.corners = m
+                    .tri
+                    .iter()
+                    .map(|t| {
+                        let c = t.map(|i| i as usize);
+                        Corners {
+                            p: c.map(|i| m.p[i]),
+                            n: c.map(|i| m.n.get(i).copied().unwrap_or(Vec3::ZERO)),
+                            uv: c.map(|i| m.uv.get(i).copied().unwrap_or(Vec2::ZERO)),
+                        }
+                    })
                     .collect();
                 let mut acc = 0f64;
                 s.cdf = (0..m.tri.len()).map(|i| {
@@ -124,17 +135,16 @@ impl Shape {
     pub fn interaction(&self, shape: usize, prim: usize, b1: f32, b2: f32, p_ray: Vec3, t: f32) -> Interaction {
         let (p, mut ng, mut ns, uv, dpdu) = match &self.geom {
             Geometry::Mesh(m) => {
-                let tri = m.tri[prim];
-                let (v0, v1, v2) = (&self.verts[tri[0] as usize], &self.verts[tri[1] as usize], &self.verts[tri[2] as usize]);
+                let c = &self.corners[prim];
                 let b0 = 1.0 - b1 - b2;
-                let (p0, p1, p2) = (v0.p, v1.p, v2.p);
+                let [p0, p1, p2] = c.p;
                 let p = p0 * b0 + p1 * b1 + p2 * b2;
                 let (dp0, dp1) = (p1 - p0, p2 - p0);
                 let ng = dp0.cross(dp1).normalize_or_zero();
                 let (uv, mut dpdu) = if m.uv.is_empty() {
                     (Vec2::new(b1, b2), dp0)
                 } else {
-                    let (t0, t1, t2) = (v0.uv, v1.uv, v2.uv);
+                    let [t0, t1, t2] = c.uv;
                     let uv = t0 * b0 + t1 * b1 + t2 * b2;
                     let (du0, du1) = (t1 - t0, t2 - t0);
                     let det = du0.x * du1.y - du0.y * du1.x;
@@ -147,7 +157,7 @@ impl Shape {
                 let ns = if m.n.is_empty() {
                     ng
                 } else {
-                    let n = (v0.n * b0 + v1.n * b1 + v2.n * b2).normalize_or_zero();
+                    let n = (c.n[0] * b0 + c.n[1] * b1 + c.n[2] * b2).normalize_or_zero();
                     if n == Vec3::ZERO { ng } else { n }
                 };
                 (p, ng, ns, uv, dpdu)
