@@ -302,6 +302,7 @@ RENDER_NOTES = [
     "stronger single-ray tracer, is at par with gonio's walk, so a traversal swap does not close the gap.",
     "- Earlier (2026-12-13, branch `wavefront`, not merged): K paths in lock step per thread with the K rays' "
     "walks interleaved (bit-identical images) was 11% slower at K = 16: there is little memory latency to hide.",
+    "- Like with like (2026-12-21, one thread each: `RAYON_NUM_THREADS=1`; Mitsuba `dr.set_thread_count(1)` called after `mi.load_file`, which hangs at 0 % CPU when it is called before; CPU time of the render alone, load average 6–13, so ±5 %): matpreview 342×256 at 8 spp took gonio 1.66 s and Mitsuba 1.64 s, but 683×512 at 16 spp 13.10 s and 11.43 s (1.15×); glass 240×180 at 8 spp 1.45 s and 1.55 s (0.94×), but 480×360 at 8 and 32 spp 6.75 / 27.39 s against 5.12 / 17.42 s. Mitsuba pays about 1 s per render whatever its size, then 0.51 s per spp on glass at 480×360 where gonio pays 0.86 s (1.68×): the gap is per-sample work that grows with the wavefront, not thread scaling or start-up, and small test renders hide it (at 240×180 gonio reads as the faster). Profiles made at small sizes rank the parts, not the ratio.",
 ]
 
 
