@@ -215,3 +215,16 @@ def test_albedo_finds_a_near_delta_lobe_that_quadrature_misses():
     b = gonio.load({"type": "roughdielectric", "ext_ior": 1.5})     # η = 1.003: T ≈ 1, a spike at −wo
     a = gonio.albedo(b, [0, 0, 1], component="all", importance=True)
     assert a.value[0] > 0.99 and a.method == "sampling", a
+
+
+def test_own_sobol_points_equal_scipys():
+    # gonio's Sobol' points (Joe & Kuo's directions, Gray-code order) against an
+    # independent implementation: scipy's unscrambled Sobol.
+    from scipy.stats import qmc
+
+    from gonio.reflectance import _sobol_base
+
+    for m, d in [(0, 2), (5, 3), (12, 7), (10, 10)]:
+        assert np.array_equal(_sobol_base(m, d), qmc.Sobol(d=d, scramble=False).random_base2(m)), (m, d)
+    with pytest.raises(ValueError, match="dimensions"):
+        _sobol_base(3, 11)

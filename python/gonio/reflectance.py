@@ -136,11 +136,43 @@ def _cos_pdf(d, sides):
     return np.where(on, np.abs(d[:, 2]) / (np.pi * k), 0.0)
 
 
+#: Sobol' direction numbers of dimensions 2–10 (Joe & Kuo 2008, "Constructing Sobol
+#: sequences with better two-dimensional projections", table new-joe-kuo-6.21201):
+#: (degree s, coefficients a, initial m_1..m_s); dimension 1 is van der Corput's.
+_JOE_KUO = ((1, 0, (1,)), (2, 1, (1, 3)), (3, 1, (1, 3, 1)), (3, 2, (1, 1, 1)), (4, 1, (1, 1, 3, 3)),
+            (4, 4, (1, 3, 5, 13)), (5, 2, (1, 1, 5, 5, 17)), (5, 4, (1, 1, 5, 5, 5)), (5, 7, (1, 1, 7, 11, 19)))
+
+
+def _sobol_directions(m: int, d: int) -> np.ndarray:
+    """(d, m) direction numbers v_j = m_j · 2^(m − j), for 2^m points (Bratley & Fox 1988's recurrence)."""
+    if d > len(_JOE_KUO) + 1:
+        raise ValueError(f"_sobol: at most {len(_JOE_KUO) + 1} dimensions, asked for {d}")
+    v = np.zeros((d, m), dtype=np.uint64)
+    for k in range(d):
+        s, a, mi = (m, 0, (1,) * m) if k == 0 else _JOE_KUO[k - 1]
+        mm = list(mi[:m])
+        for i in range(s, m):
+            x = mm[i - s] ^ (mm[i - s] << s)
+            for j in range(1, s):
+                if (a >> (s - 1 - j)) & 1:
+                    x ^= mm[i - j] << j
+            mm.append(x)
+        v[k] = [mj << (m - 1 - j) for j, mj in enumerate(mm)]
+    return v
+
+
 @lru_cache(maxsize=16)
 def _sobol_base(m: int, d: int) -> np.ndarray:
-    from scipy.stats import qmc
-
-    pts = qmc.Sobol(d=d, scramble=False).random_base2(m)
+    """The first 2^m points of the unscrambled Sobol' sequence in d dimensions, in
+    Gray-code order (as scipy.stats.qmc.Sobol, whose import costs ~1.5 s): point k
+    is the XOR of the direction numbers of the set bits of gray(k) = k ^ (k >> 1)."""
+    v = _sobol_directions(m, d)
+    k = np.arange(1 << m, dtype=np.uint64)
+    g = k ^ (k >> np.uint64(1))
+    x = np.zeros((1 << m, d), dtype=np.uint64)
+    for j in range(m):
+        x ^= ((g >> np.uint64(j)) & np.uint64(1))[:, None] * v[:, j][None, :]
+    pts = x.astype(np.float64) / float(1 << m)
     pts.setflags(write=False)
     return pts
 
