@@ -27,6 +27,8 @@ def _close(a, b, rtol, name):
     ({"type": "ward", "alpha": 0.15, "diffuse_reflectance": [0.3, 0.2, 0.1], "specular_reflectance": [0.1, 0.15, 0.2]},
      0.02),
     ({"type": "roughconductor", "distribution": "ggx", "alpha": 0.25, "eta": [0.2, 0.9, 1.3], "k": [3.9, 2.5, 1.9]}, 0.05),
+    ({"type": "roughplastic", "distribution": "ggx", "alpha": 0.15, "int_ior": 1.7, "diffuse_reflectance": [0.5, 0.3, 0.1],
+      "specular_reflectance": [0.8, 0.9, 0.7]}, 0.03),
 ])
 def test_synthetic_targets_recover_their_parameters(truth, rtol):
     r = F.fit(gonio.load(truth), model=truth["type"], lobes=1, **FAST)
@@ -38,6 +40,7 @@ def test_synthetic_targets_recover_their_parameters(truth, rtol):
             continue
         _close(r.params[k], v, rtol, k)
     assert r.validation["rms"]["value"] < 1e-3 and r.physical, r
+    assert "tables" not in r.params          # roughplastic: fitted on the grid, returned as Mitsuba's quadrature
     declared = {p["name"] for p in gonio.model(truth["type"])["params"]}
     assert declared == set(r.free) | set(r.not_fitted), declared ^ (set(r.free) | set(r.not_fitted))
 

@@ -57,9 +57,13 @@ from . import metric as _metric
 
 METRICS = ("rms", "log", "cbrt")
 #: The analytic families Ngan et al. 2005 compared (and their Mitsuba relatives), where registered.
-# (roughplastic is left out: each load precomputes its Fresnel tables, ~0.6 s, too slow for a fit.)
 BUILTIN_FITS = ("ward", "blinn_phong", "phong", "lafortune", "ashikhmin_shirley", "cook_torrance", "roughconductor",
-                "principled")
+                "principled", "roughplastic")
+#: roughplastic's Fresnel tables: Mitsuba's quadrature at each load (~0.6 s) or interpolated in
+#: a precomputed grid (µs, smooth in α and η). The fit optimizes with the grid; its result
+#: (and every figure of FitResult but `error`) uses the quadrature. The grid starts at η = 1.01.
+_TABLES = ("tables", "interpolated")
+_GRID_IOR_MIN = 1.02
 
 
 def builtin_fits() -> list[str]:
@@ -792,7 +796,14 @@ def fit(target, model="roughconductor", metric: str = "rms", lobes: int | None =
     fitset = _metric.validation_set(tb, n=max(200, int(samples)), seed=seed + 1)
     notes = _refuse_bad_target(fitset, tname)
     fixed = dict(fixed or {})
+    gridded = _TABLES[0] not in fixed and any(p["name"] == _TABLES[0] for p in decls)
+    if gridded:
+        fixed[_TABLES[0]] = _TABLES[1]
     frees, not_fitted = parameters(model, fixed, free, isotropic=iso)
+    if gridded:
+        not_fitted[_TABLES[0]] = "interpolated while fitting (smooth in alpha and eta); the result uses the quadrature"
+        frees = [_Free(f.name, f.size, max(f.lo, _GRID_IOR_MIN), f.hi, max(f.default, _GRID_IOR_MIN), f.log)
+                 if f.name == "int_ior" else f for f in frees]
     reflection_only = not (int(getattr(tb, "flags", 0) or 0) & int(_bsdf.Lobe.TRANSMISSION))
     frees, dropped = _sensitive(frees, name, fixed, build, fitset.wi, fitset.wo, reflection_only)
     not_fitted.update(dropped)
@@ -814,7 +825,7 @@ def fit(target, model="roughconductor", metric: str = "rms", lobes: int | None =
         runs += [(space, prob, coarse, dist, x0) for x0 in _starts(space, frees, lam_rho, starts, seed)]
     opt, nfev, space, prob, dist = _solve(runs, max_nfev, progress, tname)
     nstarts = len(runs)
-    res = FitResult(target=tname, model=name, metric=metric, lobes=lobes, params=space.result_dict(opt.x),
+    res = FitResult(target=tname, model=name, metric=metric, lobes=lobes, params=_without(space.result_dict(opt.x), _TABLES[0]) if gridded else space.result_dict(opt.x),
                     error=errors(prob.predict(opt.x), fitset.target, fitset.cos_i, fitset.weight),
                     lambert_error=lam_err, lambert_params={"type": "diffuse", "reflectance": [float(x) for x in lam_rho]},
                     time=0.0, nfev=int(nfev), starts=nstarts, success=opt.status > 0, message=str(opt.message),
@@ -829,6 +840,11 @@ def fit(target, model="roughconductor", metric: str = "rms", lobes: int | None =
     _validate(res, tb, validation, seed, plausible)
     res.time = _time.perf_counter() - t0
     return res
+
+
+def _without(d: dict, key: str) -> dict:
+    """`d` (and its nested BSDF dictionaries) without `key`."""
+    return {k: _without(v, key) if isinstance(v, dict) else v for k, v in d.items() if k != key}
 
 
 def _distributions(decls: list, fixed: Mapping) -> list:

@@ -482,34 +482,43 @@ fn gl_nodes(n: usize) -> (&'static [f32], &'static [f32]) {
 }
 
 fn quadrature(mf: &Microfacet, w: Vec3, eta: f32, transmission: bool) -> f32 {
+    quadrature_etas(mf, w, &[eta], transmission)[0]
+}
+
+/// [`eval_reflectance`] (`transmission` false) or [`eval_transmittance`] for
+/// several η on the same side of 1 at once: the visible normals, the costly
+/// part, are sampled once and shared. Each η's sum runs over the nodes in the
+/// same order as a single call, so each entry equals it bit for bit.
+pub fn quadrature_etas(mf: &Microfacet, w: Vec3, etas: &[f32], transmission: bool) -> Vec<f32> {
     use crate::geometry::Vec2;
     let mut mf = *mf;
     mf.sample_visible = true;
-    let (nodes, weights) = if eta > 1.0 { gl_nodes(32) } else { gl_nodes(128) };
-    let mut acc = 0.0f32;
+    let above = etas.first().is_some_and(|&e| e > 1.0);
+    assert!(etas.iter().all(|&e| (e > 1.0) == above), "quadrature_etas: all η must be on the same side of 1");
+    let (nodes, weights) = if above { gl_nodes(32) } else { gl_nodes(128) };
+    let mut acc = vec![0.0f32; etas.len()];
     for (&ny, &wy) in nodes.iter().zip(weights) {
         for (&nx, &wx) in nodes.iter().zip(weights) {
             let u = Vec2::new(nx * 0.5 + 0.5, ny * 0.5 + 0.5);
             let (m, _) = mf.sample(w, u.x, u.y);
             let m = Vec3::from(m);
             let cos_i = w.dot(m);
-            let (f, cos_t, _, eta_ti) = fresnel::dielectric(cos_i, eta);
-            let v = if transmission {
-                let wt = m * (cos_i * eta_ti + cos_t) - w * eta_ti;
-                if wt.z * w.z >= 0.0 {
-                    0.0
+            let wr = reflect_about(w, m);
+            let g1_r = if wr.z <= 0.0 || w.z <= 0.0 { 0.0 } else { mf.smith_g1(wr, m) };
+            for (a, &eta) in acc.iter_mut().zip(etas) {
+                let (f, cos_t, _, eta_ti) = fresnel::dielectric(cos_i, eta);
+                let v = if transmission {
+                    let wt = m * (cos_i * eta_ti + cos_t) - w * eta_ti;
+                    if wt.z * w.z >= 0.0 {
+                        0.0
+                    } else {
+                        mf.smith_g1(wt, m) * (1.0 - f)
+                    }
                 } else {
-                    mf.smith_g1(wt, m) * (1.0 - f)
-                }
-            } else {
-                let wr = reflect_about(w, m);
-                if wr.z <= 0.0 || w.z <= 0.0 {
-                    0.0
-                } else {
-                    mf.smith_g1(wr, m) * f
-                }
-            };
-            acc += v * wx * wy * 0.25;
+                    g1_r * f
+                };
+                *a += v * wx * wy * 0.25;
+            }
         }
     }
     acc

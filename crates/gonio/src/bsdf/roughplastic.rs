@@ -43,7 +43,7 @@ use crate::color::Rgb;
 use crate::error::Result;
 use crate::fresnel;
 use crate::geometry::{reflect_about, Vec2, Vec3};
-use crate::microfacet::{eval_reflectance, eval_transmittance, Microfacet};
+use crate::microfacet::{quadrature_etas, Distribution, Microfacet};
 use crate::params::{ParamDecl, Params};
 use crate::sampling::{square_to_cosine_hemisphere, square_to_cosine_hemisphere_pdf};
 use crate::texture::Tex;
@@ -63,6 +63,8 @@ pub static PARAMS: &[ParamDecl] = &[
     ParamDecl { texture: false, doc: "as alpha_u; roughplastic is isotropic, so alpha_u must equal alpha_v", ..ALPHA_V },
     SAMPLE_VISIBLE,
     HEIGHT_CORRELATED,
+    ParamDecl::choice("tables", &["quadrature", "interpolated"], "quadrature",
+        "T(θ) and F_int by Mitsuba's quadrature at build (~0.6 s per α, η; cached) or interpolated in a precomputed grid (µs; within ~1e-4, smooth in α and η, for fitting)"),
 ];
 
 pub static MODEL: Model = Model {
@@ -78,7 +80,7 @@ pub static MODEL: Model = Model {
 };
 
 /// Size of the rough-transmittance table in cos θ (Mitsuba's MI_ROUGH_TRANSMITTANCE_RES).
-const TABLE_RES: usize = 64;
+pub const TABLE_RES: usize = 64;
 
 fn build(p: &Params) -> Result<Arc<dyn Bsdf>> {
     let eta = super::dielectric::relative_ior(p)?;
@@ -95,7 +97,9 @@ fn build(p: &Params) -> Result<Arc<dyn Bsdf>> {
     let diffuse_reflectance = p.tex("diffuse_reflectance")?;
     let specular_reflectance = p.tex("specular_reflectance")?;
     let (d_mean, s_mean) = (tex_mean(&diffuse_reflectance), tex_mean(&specular_reflectance));
-    let (external_transmittance, internal_reflectance) = cached_tables(&mf, eta);
+    let interpolated = p.string("tables")? == "interpolated";
+    let (external_transmittance, internal_reflectance) =
+        interpolated.then(|| interpolated_tables(mf.distribution, mf.alpha_u, eta)).flatten().unwrap_or_else(|| cached_tables(&mf, eta));
     Ok(Arc::new(RoughPlastic {
         eta,
         inv_eta_2: 1.0 / (eta * eta),
@@ -131,20 +135,121 @@ fn cached_tables(mf: &Microfacet, eta: f32) -> (Vec<f32>, f32) {
 /// T(cos θ) on a uniform grid of cos θ in [0, 1] (from outside) and the
 /// cosine-weighted hemispherical reflectance of the interface from inside.
 pub fn rough_tables(mf: &Microfacet, eta: f32) -> (Vec<f32>, f32) {
-    // The quadratures assume the separable Smith G1 of the distribution.
-    let mut base = *mf;
-    base.height_correlated = false;
+    let mut v = exact_tables(mf.distribution, &[mf.alpha_u], &[eta]);
+    let internal = v.pop().unwrap_or(0.0);
+    (v, internal)
+}
+
+/// [`rough_tables`] at every (α, η) of `alphas` × `etas` (all η on the same
+/// side of 1), as rows of `TABLE_RES + 1` values (T, then F_int), α-major.
+/// The visible normals of each (α, cos θ) are sampled once for all η.
+pub fn exact_tables(distribution: Distribution, alphas: &[f32], etas: &[f32]) -> Vec<f32> {
     use rayon::prelude::*;
-    let rows: Vec<(f32, f32)> = (0..TABLE_RES)
+    let inv: Vec<f32> = etas.iter().map(|e| 1.0 / e).collect();
+    // The quadratures assume the separable Smith G1 of the distribution.
+    let cells: Vec<(Vec<f32>, Vec<f32>)> = (0..alphas.len() * TABLE_RES)
         .into_par_iter()
-        .map(|i| {
-            let mu = (i as f32 / (TABLE_RES - 1) as f32).max(1e-6);
+        .map(|k| {
+            let mf = Microfacet::isotropic(distribution, alphas[k / TABLE_RES], true);
+            let mu = ((k % TABLE_RES) as f32 / (TABLE_RES - 1) as f32).max(1e-6);
             let w = Vec3::new((1.0 - mu * mu).sqrt(), 0.0, mu);
-            (eval_transmittance(&base, w, eta), eval_reflectance(&base, w, 1.0 / eta) * w.z)
+            let r = quadrature_etas(&mf, w, &inv, false).into_iter().map(|r| r * w.z).collect();
+            (quadrature_etas(&mf, w, etas, true), r)
         })
         .collect();
-    let internal: f32 = rows.iter().map(|r| r.1).sum();
-    (rows.iter().map(|r| r.0).collect(), internal / TABLE_RES as f32 * 2.0)
+    let mut out = Vec::with_capacity(alphas.len() * etas.len() * (TABLE_RES + 1));
+    for rows in cells.chunks(TABLE_RES) {
+        for j in 0..etas.len() {
+            out.extend(rows.iter().map(|(t, _)| t[j]));
+            let internal: f32 = rows.iter().map(|(_, r)| r[j]).sum();
+            out.push(internal / TABLE_RES as f32 * 2.0);
+        }
+    }
+    out
+}
+
+/// The grid of [`exact_tables`] behind `tables = "interpolated"`: `GRID_ALPHA.2`
+/// nodes uniform in ln α over [`GRID_ALPHA.0`, `GRID_ALPHA.1`], `GRID_ETA.2` uniform
+/// in 1/η² over [`GRID_ETA.0`, `GRID_ETA.1`] (1 − F_int ≈ (1 − F̄_ext)/η² is then
+/// nearly linear), per distribution (Beckmann, then GGX). Each node stores the 64
+/// T values and (1 − F_int)·η², f32 little-endian, 0.8 MB; written by
+/// `cargo run --release -p gonio --example roughplastic_tables -- write`.
+/// Outside the grid (or η < 1) the quadrature is used.
+///
+/// Accuracy, measured by that example's `error` mode against the quadrature at
+/// random (α, η) in the grid: see `GRID_ERROR`. The quadrature itself is not
+/// smooth in α and η (Gauss-Legendre nodes crossing the horizon and the critical
+/// angle make it jitter by ~1e-4 in F_int), which bounds any interpolant.
+pub const GRID_ALPHA: (f32, f32, usize) = (1e-3, 2.0, 49);
+pub const GRID_ETA: (f32, f32, usize) = (1.01, 3.0, 33);
+static GRID: &[u8] = include_bytes!("roughplastic_tables.bin");
+
+/// The grid's (α, η) nodes.
+pub fn grid_nodes() -> (Vec<f32>, Vec<f32>) {
+    let (a0, a1, na) = GRID_ALPHA;
+    let (e0, e1, ne) = GRID_ETA;
+    let (l0, l1) = ((a0 as f64).ln(), (a1 as f64).ln());
+    let (y0, y1) = (1.0 / (e0 as f64).powi(2), 1.0 / (e1 as f64).powi(2));
+    let alphas = (0..na).map(|i| (l0 + (l1 - l0) * i as f64 / (na - 1) as f64).exp() as f32).collect();
+    let etas = (0..ne).map(|j| (1.0 / (y0 + (y1 - y0) * j as f64 / (ne - 1) as f64).sqrt()) as f32).collect();
+    (alphas, etas)
+}
+
+/// The grid's data for one distribution, as stored: [`exact_tables`] at its
+/// nodes with F_int replaced by (1 − F_int)·η².
+pub fn grid_data(distribution: Distribution) -> Vec<f32> {
+    let (alphas, etas) = grid_nodes();
+    let mut v = exact_tables(distribution, &alphas, &etas);
+    for (k, row) in v.chunks_mut(TABLE_RES + 1).enumerate() {
+        let e = etas[k % etas.len()];
+        row[TABLE_RES] = (1.0 - row[TABLE_RES]) * e * e;
+    }
+    v
+}
+
+/// The tables at (α, η) interpolated in the grid (None outside it).
+pub fn interpolated_tables(distribution: Distribution, alpha: f32, eta: f32) -> Option<(Vec<f32>, f32)> {
+    let (a0, a1, na) = GRID_ALPHA;
+    let (e0, e1, ne) = GRID_ETA;
+    if !(alpha >= a0 && alpha <= a1 && eta >= e0 && eta <= e1) {
+        return None;
+    }
+    let block = na * ne * (TABLE_RES + 1);
+    let at = if distribution == Distribution::Ggx { block } else { 0 };
+    let get = |k: usize| {
+        let b = &GRID[(at + k) * 4..(at + k) * 4 + 4];
+        f32::from_le_bytes([b[0], b[1], b[2], b[3]])
+    };
+    let sa = ((alpha / a0) as f64).ln() / ((a1 / a0) as f64).ln() * (na - 1) as f64;
+    let y = |e: f32| 1.0 / (e as f64 * e as f64);
+    let se = (y(eta) - y(e0)) / (y(e1) - y(e0)) * (ne - 1) as f64;
+    let v = interp_rows(get, na, ne, TABLE_RES + 1, sa, se);
+    let internal = 1.0 - v[TABLE_RES] / (eta as f64 * eta as f64);
+    Some((v[..TABLE_RES].iter().map(|&t| t as f32).collect(), internal as f32))
+}
+
+/// Tensor-product cubic Lagrange interpolation (4 × 4 nodes, error O(h⁴);
+/// Catmull-Rom is only O(h³)) of rows of `row` values on a uniform `n_a` × `n_e`
+/// grid (`get(k)`: the k-th value, rows α-major), at fractional node indices.
+pub fn interp_rows(get: impl Fn(usize) -> f32, n_a: usize, n_e: usize, row: usize, sa: f64, se: f64) -> Vec<f64> {
+    fn stencil(s: f64, n: usize) -> (usize, [f64; 4]) {
+        let i0 = (s.floor() as isize - 1).clamp(0, n as isize - 4) as usize;
+        let t = s - i0 as f64;
+        let (a, b, c, d) = (t, t - 1.0, t - 2.0, t - 3.0);
+        (i0, [-b * c * d / 6.0, a * c * d / 2.0, -a * b * d / 2.0, a * b * c / 6.0])
+    }
+    let (ia, wa) = stencil(sa, n_a);
+    let (ie, we) = stencil(se, n_e);
+    let mut out = vec![0.0; row];
+    for (p, wp) in wa.iter().enumerate() {
+        for (q, wq) in we.iter().enumerate() {
+            let base = ((ia + p) * n_e + ie + q) * row;
+            for (k, o) in out.iter_mut().enumerate() {
+                *o += wp * wq * get(base + k) as f64;
+            }
+        }
+    }
+    out
 }
 
 #[derive(Debug, Clone)]
