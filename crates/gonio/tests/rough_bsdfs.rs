@@ -275,3 +275,41 @@ fn blend_with_extreme_weights_samples_one_bsdf() {
         }
     }
 }
+
+#[test]
+fn interpolated_tables_follow_the_quadrature() {
+    use gonio::bsdf::roughplastic::{exact_tables, grid_nodes, interpolated_tables, GRID_ALPHA, GRID_ETA, TABLE_RES};
+    use gonio::microfacet::{eval_reflectance, eval_transmittance, quadrature_etas, Distribution, Microfacet};
+    // Visible normals shared over η: bit for bit the single-η quadratures.
+    let mf = Microfacet::isotropic(Distribution::Ggx, 0.3, true);
+    let w = Vec3::new(0.6, 0.0, 0.8);
+    assert_eq!(quadrature_etas(&mf, w, &[1.3, 1.7], true), vec![eval_transmittance(&mf, w, 1.3), eval_transmittance(&mf, w, 1.7)]);
+    assert_eq!(quadrature_etas(&mf, w, &[0.8], false), vec![eval_reflectance(&mf, w, 0.8)]);
+    let (alphas, etas) = grid_nodes();
+    let mut rng = Pcg32::new(11, 0);
+    for d in [Distribution::Beckmann, Distribution::Ggx] {
+        // At a node the stored grid is the quadrature (the file matches the code).
+        let (a, e) = (alphas[20], etas[9]);
+        let ex = exact_tables(d, &[a], &[e]);
+        let (t, f) = interpolated_tables(d, a, e).unwrap();
+        for k in 0..TABLE_RES {
+            assert!((t[k] - ex[k]).abs() < 2e-6, "{d:?} node α {a}, η {e}: T[{k}] {} vs {}", t[k], ex[k]);
+        }
+        assert!((f - ex[TABLE_RES]).abs() < 2e-6, "{d:?} node α {a}, η {e}: F_int {f} vs {}", ex[TABLE_RES]);
+        // Between nodes, within the error measured by examples/roughplastic_tables.rs
+        // (α ≥ 0.01; below, F_int is off by up to 3e-2).
+        for _ in 0..2 {
+            let a = (0.01f32.ln() + (GRID_ALPHA.1 / 0.01).ln() * rng.next_f32()).exp();
+            let e = GRID_ETA.0 + (GRID_ETA.1 - GRID_ETA.0) * rng.next_f32();
+            let ex = exact_tables(d, &[a], &[e]);
+            let (t, f) = interpolated_tables(d, a, e).unwrap();
+            for k in 0..TABLE_RES {
+                assert!((t[k] - ex[k]).abs() <= 1e-3 * ex[k].max(1e-2), "{d:?} α {a}, η {e}: T[{k}] {} vs {}", t[k], ex[k]);
+            }
+            let r = (1.0 - ex[TABLE_RES]) / (1.0 - f) - 1.0;
+            assert!(r.abs() < 5e-3, "{d:?} α {a}, η {e}: 1/(1 − F_int) off by {r}");
+        }
+    }
+    // Outside the grid: none (the BSDF then uses the quadrature).
+    assert!(interpolated_tables(Distribution::Ggx, 0.3, 0.8).is_none() && interpolated_tables(Distribution::Ggx, 5.0, 1.5).is_none());
+}

@@ -64,7 +64,7 @@ pub static PARAMS: &[ParamDecl] = &[
     SAMPLE_VISIBLE,
     HEIGHT_CORRELATED,
     ParamDecl::choice("tables", &["quadrature", "interpolated"], "quadrature",
-        "T(θ) and F_int by Mitsuba's quadrature at build (~0.6 s per α, η; cached) or interpolated in a precomputed grid (µs; within ~1e-4, smooth in α and η, for fitting)"),
+        "T(θ) and F_int by Mitsuba's quadrature at build (0.2-0.9 s per α, η; cached) or interpolated in a precomputed grid (0.1-0.2 ms; smooth in α and η, for fitting; within 4e-3 for α ≥ 0.01, see GRID_ALPHA)"),
 ];
 
 pub static MODEL: Model = Model {
@@ -176,10 +176,16 @@ pub fn exact_tables(distribution: Distribution, alphas: &[f32], etas: &[f32]) ->
 /// `cargo run --release -p gonio --example roughplastic_tables -- write`.
 /// Outside the grid (or η < 1) the quadrature is used.
 ///
-/// Accuracy, measured by that example's `error` mode against the quadrature at
-/// random (α, η) in the grid: see `GRID_ERROR`. The quadrature itself is not
-/// smooth in α and η (Gauss-Legendre nodes crossing the horizon and the critical
-/// angle make it jitter by ~1e-4 in F_int), which bounds any interpolant.
+/// Accuracy (that example's `error 60` mode: 60 random (α, η) per distribution,
+/// log-uniform α, uniform 1/η², against the quadrature): T within 7.2e-4 relative
+/// (4.3e-4 GGX; floor 1e-2, worst at η ≈ 1.02–1.05 and grazing rows); the diffuse
+/// factor 1/(1 − F_int) within 1.6e-4 (Beckmann, 0.01 ≤ α < 0.5), 5.7e-4 (α ≥ 0.5),
+/// and for GGX 3.9e-3 (0.01 ≤ α < 0.1), 9.7e-4 (0.1–0.5), 3.6e-4 (≥ 0.5); below
+/// α = 0.01 up to 3.4e-2. That is above the 2e-4 of the Mitsuba cross-checks,
+/// which is why "quadrature" stays the default: the quadrature itself is not smooth
+/// in α and η (Gauss-Legendre nodes crossing the horizon and the critical angle
+/// make F_int jitter by ~4e-5, a step at each crossing for small α), which bounds
+/// any smooth interpolant; the grid is for fitting and interaction.
 pub const GRID_ALPHA: (f32, f32, usize) = (1e-3, 2.0, 49);
 pub const GRID_ETA: (f32, f32, usize) = (1.01, 3.0, 33);
 static GRID: &[u8] = include_bytes!("roughplastic_tables.bin");
