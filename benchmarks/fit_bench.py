@@ -37,7 +37,8 @@ ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT.parent / "shared" / "data" / "measured"
 HEADING = "## Fitting (issue #18)"
 #: (model, lobes): None = gonio.fit's default (model + Lambert); 3 = the two-specular-lobe form (coat + base + Lambert)
-MODELS = (("roughconductor", None), ("principled", None), ("cook_torrance", None), ("ward", None), ("roughconductor", 3))
+MODELS = (("roughconductor", None), ("principled", None), ("cook_torrance", None), ("ward", None), ("roughplastic", None),
+          ("roughconductor", 3))
 ALBEDO_THETAS = (0.0, 20.0, 40.0, 60.0, 70.0, 80.0, 85.0)
 
 
