@@ -30,7 +30,7 @@ def test_flat_height_field_equals_its_base_brdf(tmp_path):
     b = gonio.load({"type": "btf", "filename": str(tmp_path / "flat.gbtf")})
     wi, wo = ms.grid_centers(4), ms.grid_centers(4)[::-1]
     for uv in ([0.1, 0.2], [0.7, 0.9]):
-        f = btf.eval_uv(b, wi, wo, np.broadcast_to(uv, (16, 2)))
+        f = b.eval(wi, wo, np.broadcast_to(uv, (16, 2)))
         assert np.all(np.abs(f - 0.5 / np.pi) <= 4.5 * sigma)
 
 
@@ -43,7 +43,7 @@ def test_btf_carries_a_texture_of_the_base(tmp_path):
     for tv in range(2):
         for tu in range(2):
             uv = np.array([(tu + 0.5) / 2, (tv + 0.5) / 2], dtype=np.float32)
-            base_f = btf.eval_uv(gonio.load(base), [[0, 0, 1]], [[0, 0, 1]], uv[None])[0, 0]
+            base_f = gonio.load(base).eval([[0, 0, 1]], [[0, 0, 1]], uv[None])[0, 0]
             want[(tv, tu)] = base_f
             assert np.mean(t.data[tv, tu]) == pytest.approx(base_f, rel=0.03)
     assert {round(float(v) * np.pi, 2) for v in want.values()} == {0.2, 0.8}

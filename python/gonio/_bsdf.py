@@ -33,11 +33,16 @@ class Lobe(enum.IntFlag):
 
 def as_directions(x: Any, name: str) -> np.ndarray:
     """`x` as a float32 array of shape (..., 3); TypeError / ValueError name `name`."""
+    return _as_vectors(x, name, 3)
+
+
+def _as_vectors(x: Any, name: str, k: int) -> np.ndarray:
+    """`x` as a float32 array of shape (..., k), read in place by the core where it can be."""
     a = np.asarray(x)
     if a.dtype.kind not in "fiu":
-        raise TypeError(f"'{name}' must be a float32 or float64 array of shape (..., 3), got dtype {a.dtype}")
-    if a.ndim == 0 or a.shape[-1] != 3:
-        raise ValueError(f"'{name}' must have shape (..., 3), got shape {a.shape}")
+        raise TypeError(f"'{name}' must be a float32 or float64 array of shape (..., {k}), got dtype {a.dtype}")
+    if a.ndim == 0 or a.shape[-1] != k:
+        raise ValueError(f"'{name}' must have shape (..., {k}), got shape {a.shape}")
     # A Fortran-ordered (N, 3) array keeps its layout: the core reads its columns in place;
     # a misaligned view (numpy.frombuffer at an odd offset) is copied, as the core reads only aligned data.
     a = np.asarray(a, dtype=np.float32, order="K")
@@ -63,6 +68,21 @@ def _pair(a: np.ndarray, b: np.ndarray, na: str, nb: str):
     a = np.ascontiguousarray(np.broadcast_to(a, shape)).reshape(-1, 3)
     b = np.ascontiguousarray(np.broadcast_to(b, shape)).reshape(-1, 3)
     return a, b, shape[:-1]
+
+
+def _pair_uv(a: np.ndarray, b: np.ndarray, na: str, nb: str, uv: Any):
+    """`_pair` with per-pair surface coordinates `uv` (..., 2) broadcast along:
+    (a, b, uv (N, 2), lead shape). The core checks that uv is finite."""
+    t = _as_vectors(uv, "uv", 2)
+    try:
+        lead = np.broadcast_shapes(a.shape[:-1], b.shape[:-1], t.shape[:-1])
+    except ValueError:
+        raise ValueError(f"'{na}' of shape {a.shape}, '{nb}' of shape {b.shape} and 'uv' of shape {t.shape} do not broadcast") from None
+
+    def full(x, k):  # in place (rows or columns) when it is already whole
+        return x.reshape(-1, k) if x.shape == lead + (k,) else np.ascontiguousarray(np.broadcast_to(x, lead + (k,))).reshape(-1, k)
+
+    return full(a, 3), full(b, 3), full(t, 2), lead
 
 
 @dataclass(frozen=True)
@@ -121,35 +141,55 @@ class BSDF:
         return Lobe(self._core.flags)
 
     @property
+    def spatially_varying(self) -> bool:
+        """Whether f depends on the surface (u, v): textured parameters, a btf. Such a BSDF
+        takes `uv` in eval, pdf and sample (without it, every pair is at (0, 0))."""
+        return self._core.spatially_varying
+
+    @property
     def model(self) -> dict:
         """The model's declaration (see `gonio.models()`)."""
         return model(self.type)
 
-    def eval(self, wi, wo, *, importance: bool = False) -> np.ndarray:
-        """f(wi, wo) in sr⁻¹ without the cosine, RGB, shape (..., 3), float32."""
-        if _ready(wi) and _ready(wo) and wi.shape == wo.shape:
-            # The common case without the general path's checks (their cost at small batches: BENCHMARKS.md).
-            return self._core.eval(wi, wo, importance)
-        a, b, lead = _pair(as_directions(wi, "wi"), as_directions(wo, "wo"), "wi", "wo")
-        return self._core.eval(a, b, importance).reshape(lead + (3,))
+    def eval(self, wi, wo, uv=None, *, importance: bool = False) -> np.ndarray:
+        """f(wi, wo) in sr⁻¹ without the cosine, RGB, shape (..., 3), float32.
 
-    def pdf(self, wi, wo, *, importance: bool = False) -> np.ndarray:
-        """Solid-angle density with which `sample(wo)` draws `wi`, shape (...)."""
-        if _ready(wi) and _ready(wo) and wi.shape == wo.shape:
-            return self._core.pdf(wi, wo, importance)
-        a, b, lead = _pair(as_directions(wi, "wi"), as_directions(wo, "wo"), "wi", "wo")
-        return self._core.pdf(a, b, importance).reshape(lead)
+        `uv` (..., 2): each pair's surface coordinates, for a spatially varying BSDF
+        (textured parameters, a btf); a uniform BSDF ignores it."""
+        if uv is None:
+            if _ready(wi) and _ready(wo) and wi.shape == wo.shape:
+                # The common case without the general path's checks (their cost at small batches: BENCHMARKS.md).
+                return self._core.eval(wi, wo, importance)
+            a, b, lead = _pair(as_directions(wi, "wi"), as_directions(wo, "wo"), "wi", "wo")
+            return self._core.eval(a, b, importance).reshape(lead + (3,))
+        a, b, t, lead = _pair_uv(as_directions(wi, "wi"), as_directions(wo, "wo"), "wi", "wo", uv)
+        return self._core.eval(a, b, importance, t).reshape(lead + (3,))
 
-    def sample(self, wo, u, *, importance: bool = False) -> SampleRecord:
-        """Draw `wi` for each `wo` from uniforms `u` (..., 3) in [0, 1).
+    def pdf(self, wi, wo, uv=None, *, importance: bool = False) -> np.ndarray:
+        """Solid-angle density with which `sample(wo)` draws `wi`, shape (...); `uv` as in `eval`."""
+        if uv is None:
+            if _ready(wi) and _ready(wo) and wi.shape == wo.shape:
+                return self._core.pdf(wi, wo, importance)
+            a, b, lead = _pair(as_directions(wi, "wi"), as_directions(wo, "wo"), "wi", "wo")
+            return self._core.pdf(a, b, importance).reshape(lead)
+        a, b, t, lead = _pair_uv(as_directions(wi, "wi"), as_directions(wo, "wo"), "wi", "wo", uv)
+        return self._core.pdf(a, b, importance, t).reshape(lead)
+
+    def sample(self, wo, u, uv=None, *, importance: bool = False) -> SampleRecord:
+        """Draw `wi` for each `wo` from uniforms `u` (..., 3) in [0, 1); `uv` as in `eval`.
 
         u[..., 0] chooses a lobe, u[..., 1:] place the direction (Mitsuba 3's
         sample1 and sample2), so the same uniforms give the same directions as Mitsuba.
         """
-        if _ready(wo) and _ready(u) and wo.shape == u.shape:
-            return SampleRecord(*self._core.sample(wo, u, importance))
-        a, b, lead = _pair(as_directions(wo, "wo"), as_directions(u, "u"), "wo", "u")
-        wi, weight, pdf, lobe, eta = self._core.sample(a, b, importance)
+        if uv is None:
+            if _ready(wo) and _ready(u) and wo.shape == u.shape:
+                return SampleRecord(*self._core.sample(wo, u, importance))
+            a, b, lead = _pair(as_directions(wo, "wo"), as_directions(u, "u"), "wo", "u")
+            rec = self._core.sample(a, b, importance)
+        else:
+            a, b, t, lead = _pair_uv(as_directions(wo, "wo"), as_directions(u, "u"), "wo", "u", uv)
+            rec = self._core.sample(a, b, importance, t)
+        wi, weight, pdf, lobe, eta = rec
         return SampleRecord(wi.reshape(lead + (3,)), weight.reshape(lead + (3,)), pdf.reshape(lead), lobe.reshape(lead), eta.reshape(lead))
 
     def __repr__(self) -> str:

@@ -69,21 +69,12 @@ def write(filename, table: Table) -> None:
     _core.write_btf(str(filename), table.nu, table.nv, table.ni, table.no, data, table.description)
 
 
-def eval_uv(bsdf, wi, wo, uv) -> np.ndarray:
-    """f(wi, wo) at surface coordinates uv (..., 2) of a spatially varying
-    gonio BSDF (a 'btf', or any textured model), RGB (..., 3)."""
-    wi, wo, uv = np.asarray(wi, np.float32), np.asarray(wo, np.float32), np.asarray(uv, np.float32)
-    shape = np.broadcast_shapes(wi.shape[:-1], wo.shape[:-1], uv.shape[:-1])
-    f = lambda a, k: np.ascontiguousarray(np.broadcast_to(a, shape + (k,)).reshape(-1, k))
-    return _core.eval_uv(bsdf._core, f(wi, 3), f(wo, 3), f(uv, 2)).reshape(shape + (3,))
-
-
 def image(bsdf, wi, wo, nu: int, nv: int) -> np.ndarray:
     """f(wi, wo) · cos θi per texel of a 'btf' BSDF (the reflected radiance under
     unit irradiance from wi), shape (nv, nu, 3). Evaluated by the core at each texel centre."""
     tu, tv = np.meshgrid((np.arange(nu) + 0.5) / nu, (np.arange(nv) + 0.5) / nv)
     uv = np.stack([tu, tv], -1)
-    return eval_uv(bsdf, wi, wo, uv) * max(float(np.asarray(wi)[2]), 0.0)
+    return bsdf.eval(wi, wo, uv) * max(float(np.asarray(wi)[2]), 0.0)
 
 
 def plot(filename, directions=None, out=None):

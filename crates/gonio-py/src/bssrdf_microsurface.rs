@@ -340,33 +340,7 @@ fn microfacet_brdf<'py>(py: Python<'py>, distribution: &str, alpha: f64, wi: PyR
     Ok(PyArray1::from_vec(py, v))
 }
 
-/// f(wi, wo) at surface coordinates uv (N, 2) for a spatially varying BSDF
-/// (a `btf`, a textured model): (N, 3) float32.
-#[pyfunction]
-fn eval_uv<'py>(py: Python<'py>, bsdf: &crate::CoreBsdf, wi: PyReadonlyArray2<'py, f32>, wo: PyReadonlyArray2<'py, f32>, uv: PyReadonlyArray2<'py, f32>) -> PyResult<Bound<'py, PyArray2<f32>>> {
-    let n = wi.shape()[0];
-    if wi.shape()[1] != 3 || wo.shape() != wi.shape() || uv.shape() != [n, 2] {
-        return Err(PyValueError::new_err("eval_uv: 'wi' and 'wo' must have shape (N, 3) and 'uv' (N, 2)"));
-    }
-    let (a, b, c) = (crate::c_rows(&wi, "wi")?, crate::c_rows(&wo, "wo")?, crate::c_rows(&uv, "uv")?);
-    let bsdf = &*bsdf.inner.bsdf;
-    let v = py.detach(|| guard("eval_uv", || {
-        Ok((0..n)
-            .map(|k| {
-                let ctx = gonio::Context { uv: gonio::Vec2::new(c[2 * k], c[2 * k + 1]), ..Default::default() };
-                let (x, y) = (Vec3::from_slice(&a[3 * k..3 * k + 3]), Vec3::from_slice(&b[3 * k..3 * k + 3]));
-                if !(x.is_finite() && y.is_finite()) {
-                    return vec![0.0; 3];
-                }
-                bsdf.eval(&ctx, x.normalize_or_zero(), y.normalize_or_zero()).to_array().to_vec()
-            })
-            .collect::<Vec<_>>())
-    }))?;
-    PyArray2::from_vec2(py, &v).map_err(|e| PyValueError::new_err(e.to_string()))
-}
-
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_function(wrap_pyfunction!(eval_uv, m)?)?;
     m.add_class::<CoreDipole>()?;
     m.add_function(wrap_pyfunction!(dipole_presets, m)?)?;
     m.add_function(wrap_pyfunction!(heightfield, m)?)?;

@@ -149,6 +149,32 @@ fn vecs<'a>(a: &'a PyReadonlyArray2<'_, f32>, name: &str) -> PyResult<batch::Vec
     Err(PyValueError::new_err(format!("'{name}' must be contiguous (C or Fortran order)")))
 }
 
+/// Per-pair surface coordinates: an (n, 2) float32 array read in place (rows if
+/// C-ordered, columns if Fortran-ordered, such as the transpose of Mitsuba's
+/// (2, N) `si.uv`); every value finite.
+fn uvs<'a>(a: &'a PyReadonlyArray2<'_, f32>, n: usize) -> PyResult<batch::Uvs<'a>> {
+    let s = a.shape();
+    if s[1] != 2 || s[0] != n {
+        return Err(PyValueError::new_err(format!("'uv' must have shape (N, 2), one (u, v) per direction (N = {n}), got shape ({}, {})", s[0], s[1])));
+    }
+    let fortran = !a.is_c_contiguous() && a.is_fortran_contiguous();
+    if !fortran && !a.is_c_contiguous() {
+        return Err(PyValueError::new_err("'uv' must be contiguous (C or Fortran order)"));
+    }
+    let d = data_of(a, "uv")?;
+    if let Some(k) = d.iter().position(|x| !x.is_finite()) {
+        let row = if fortran { k % n } else { k / 2 };
+        let (u, v) = if fortran { (d[row], d[n + row]) } else { (d[2 * row], d[2 * row + 1]) };
+        return Err(PyValueError::new_err(format!("'uv' must be finite: row {row} is ({u}, {v})")));
+    }
+    Ok(if fortran {
+        batch::Uvs::cols(&d[..n], &d[n..])
+    } else {
+        // SAFETY: [f32; 2] has the layout of two consecutive f32, alignment 4.
+        batch::Uvs::Rows(unsafe { std::slice::from_raw_parts(d.as_ptr() as *const [f32; 2], n) })
+    })
+}
+
 fn check_n3(a: &PyReadonlyArray2<'_, f32>, name: &str) -> PyResult<usize> {
     let s = a.shape();
     if s[1] != 3 {
@@ -182,16 +208,24 @@ impl CoreBsdf {
         dict_to_py(py, &self.inner.dict)
     }
 
-    /// f(wi, wo) for (N, 3) float32 arrays; returns (N, 3) float32.
-    #[pyo3(signature = (wi, wo, importance=false))]
-    fn eval<'py>(&self, py: Python<'py>, wi: PyReadonlyArray2<'py, f32>, wo: PyReadonlyArray2<'py, f32>, importance: bool) -> PyResult<Bound<'py, PyArray2<f32>>> {
-        Ok(self.eval_impl(py, wi, wo, importance)?.0)
+    /// Whether the BSDF depends on the surface (u, v) (textured parameters, a btf).
+    #[getter]
+    fn spatially_varying(&self) -> bool {
+        self.inner.bsdf.is_spatially_varying()
     }
 
-    /// pdf(wi, wo) for (N, 3) float32 arrays; returns (N,) float32.
-    #[pyo3(signature = (wi, wo, importance=false))]
-    fn pdf<'py>(&self, py: Python<'py>, wi: PyReadonlyArray2<'py, f32>, wo: PyReadonlyArray2<'py, f32>, importance: bool) -> PyResult<Bound<'py, PyArray1<f32>>> {
+    /// f(wi, wo) for (N, 3) float32 arrays, at per-pair surface coordinates
+    /// `uv` (N, 2) if given; returns (N, 3) float32.
+    #[pyo3(signature = (wi, wo, importance=false, uv=None))]
+    fn eval<'py>(&self, py: Python<'py>, wi: PyReadonlyArray2<'py, f32>, wo: PyReadonlyArray2<'py, f32>, importance: bool, uv: Option<PyReadonlyArray2<'py, f32>>) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        Ok(self.eval_impl(py, wi, wo, importance, uv.as_ref())?.0)
+    }
+
+    /// pdf(wi, wo) for (N, 3) float32 arrays (at per-pair `uv` (N, 2) if given); returns (N,) float32.
+    #[pyo3(signature = (wi, wo, importance=false, uv=None))]
+    fn pdf<'py>(&self, py: Python<'py>, wi: PyReadonlyArray2<'py, f32>, wo: PyReadonlyArray2<'py, f32>, importance: bool, uv: Option<PyReadonlyArray2<'py, f32>>) -> PyResult<Bound<'py, PyArray1<f32>>> {
         let n = check_pair(&wi, &wo, "wi", "wo")?;
+        let uv = uv.as_ref().map(|t| uvs(t, n)).transpose()?;
         // SAFETY: batch::pdf writes every element before Python sees the array.
         let out = unsafe { pool::column::<f32>(py, n)? };
         let (a, b) = (vecs(&wi, "wi")?, vecs(&wo, "wo")?);
@@ -199,28 +233,31 @@ impl CoreBsdf {
         let bsdf = &*self.inner.bsdf;
         let ctx = context(importance);
         py.detach(|| guard("pdf", || {
-            batch::pdf_vecs(bsdf, &ctx, a, b, o);
+            match uv {
+                None => batch::pdf_vecs(bsdf, &ctx, a, b, o),
+                Some(t) => batch::pdf_uv(bsdf, &ctx, a, b, t, o),
+            }
             Ok(())
         }))?;
         Ok(out)
     }
 
-    /// Sample wi for (N, 3) `wo` and (N, 3) uniforms `u`. Returns
-    /// (wi (N,3), weight (N,3), pdf (N,), lobe (N,) uint32, eta (N,)).
-    #[pyo3(signature = (wo, u, importance=false))]
-    fn sample<'py>(&self, py: Python<'py>, wo: PyReadonlyArray2<'py, f32>, u: PyReadonlyArray2<'py, f32>, importance: bool) -> PyResult<SampleArrays<'py>> {
-        Ok(self.sample_impl(py, wo, u, importance)?.0)
+    /// Sample wi for (N, 3) `wo` and (N, 3) uniforms `u` (at per-pair `uv`
+    /// (N, 2) if given). Returns (wi (N,3), weight (N,3), pdf (N,), lobe (N,) uint32, eta (N,)).
+    #[pyo3(signature = (wo, u, importance=false, uv=None))]
+    fn sample<'py>(&self, py: Python<'py>, wo: PyReadonlyArray2<'py, f32>, u: PyReadonlyArray2<'py, f32>, importance: bool, uv: Option<PyReadonlyArray2<'py, f32>>) -> PyResult<SampleArrays<'py>> {
+        Ok(self.sample_impl(py, wo, u, importance, uv.as_ref())?.0)
     }
 
     /// Benchmarks only: `eval` and the seconds spent inside the batch kernel
     /// (the rest of a call is the binding's and Python's overhead).
     fn _eval_timed<'py>(&self, py: Python<'py>, wi: PyReadonlyArray2<'py, f32>, wo: PyReadonlyArray2<'py, f32>) -> PyResult<(Bound<'py, PyArray2<f32>>, f64)> {
-        self.eval_impl(py, wi, wo, false)
+        self.eval_impl(py, wi, wo, false, None)
     }
 
     /// Benchmarks only: `sample` and the seconds spent inside the batch kernel.
     fn _sample_timed<'py>(&self, py: Python<'py>, wo: PyReadonlyArray2<'py, f32>, u: PyReadonlyArray2<'py, f32>) -> PyResult<(SampleArrays<'py>, f64)> {
-        self.sample_impl(py, wo, u, false)
+        self.sample_impl(py, wo, u, false, None)
     }
 
     /// Benchmarks only: f(wi, wo) pair by pair through the model's scalar
@@ -282,8 +319,9 @@ impl CoreBsdf {
     /// place (contiguous float32, no copy); the output is allocated
     /// uninitialized so that its pages are first touched by the parallel
     /// kernel, not by a serial memset.
-    fn eval_impl<'py>(&self, py: Python<'py>, wi: PyReadonlyArray2<'py, f32>, wo: PyReadonlyArray2<'py, f32>, importance: bool) -> PyResult<(Bound<'py, PyArray2<f32>>, f64)> {
+    fn eval_impl<'py>(&self, py: Python<'py>, wi: PyReadonlyArray2<'py, f32>, wo: PyReadonlyArray2<'py, f32>, importance: bool, uv: Option<&PyReadonlyArray2<'py, f32>>) -> PyResult<(Bound<'py, PyArray2<f32>>, f64)> {
         let n = check_pair(&wi, &wo, "wi", "wo")?;
+        let uv = uv.map(|t| uvs(t, n)).transpose()?;
         // SAFETY: batch::eval writes every element (each lane run stores all
         // of its items) before Python sees the array; on error it is dropped.
         let out = unsafe { pool::rows3(py, n)? };
@@ -294,14 +332,18 @@ impl CoreBsdf {
         let ctx = context(importance);
         let secs = py.detach(|| guard("eval", || {
             let t = std::time::Instant::now();
-            batch::eval_vecs(bsdf, &ctx, a, b, as_vec3s_mut(o));
+            match uv {
+                None => batch::eval_vecs(bsdf, &ctx, a, b, as_vec3s_mut(o)),
+                Some(t) => batch::eval_uv(bsdf, &ctx, a, b, t, as_vec3s_mut(o)),
+            }
             Ok(t.elapsed().as_secs_f64())
         }))?;
         Ok((out, secs))
     }
 
-    fn sample_impl<'py>(&self, py: Python<'py>, wo: PyReadonlyArray2<'py, f32>, u: PyReadonlyArray2<'py, f32>, importance: bool) -> PyResult<(SampleArrays<'py>, f64)> {
+    fn sample_impl<'py>(&self, py: Python<'py>, wo: PyReadonlyArray2<'py, f32>, u: PyReadonlyArray2<'py, f32>, importance: bool, uv: Option<&PyReadonlyArray2<'py, f32>>) -> PyResult<(SampleArrays<'py>, f64)> {
         let n = check_pair(&wo, &u, "wo", "u")?;
+        let uv = uv.map(|t| uvs(t, n)).transpose()?;
         let (a, b) = (vecs(&wo, "wo")?, vecs(&u, "u")?);
         let bsdf = &*self.inner.bsdf;
         let ctx = context(importance);
@@ -316,7 +358,10 @@ impl CoreBsdf {
         };
         let secs = py.detach(|| guard("sample", || {
             let t = std::time::Instant::now();
-            batch::sample_vecs(bsdf, &ctx, a, b, out);
+            match uv {
+                None => batch::sample_vecs(bsdf, &ctx, a, b, out),
+                Some(t) => batch::sample_uv(bsdf, &ctx, a, b, t, out),
+            }
             Ok(t.elapsed().as_secs_f64())
         }))?;
         Ok(((wi, weight, pdf, lobe, eta), secs))

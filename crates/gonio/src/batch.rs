@@ -4,8 +4,9 @@
 //! across threads with rayon above a size threshold.
 
 use crate::bsdf::{Bsdf, Context};
+use crate::color::Rgb;
 use crate::simd::{transpose, Dirs, Mask, Rgbs, SampleLanes, LANES};
-use crate::geometry::{is_finite3, Vec3};
+use crate::geometry::{is_finite3, Vec2, Vec3};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicU8, Ordering};
 use std::sync::OnceLock;
@@ -472,6 +473,119 @@ pub fn sample_vecs(b: &dyn Bsdf, ctx: &Context, wo: Vecs<'_>, u: Vecs<'_>, out: 
         d_pdf.prefetch_ahead(s, stream);
         d_lobe.prefetch_ahead(s, stream);
         d_eta.prefetch_ahead(s, stream);
+        // SAFETY: each run covers its own items s..s+len.
+        let o = unsafe { SampleOut { wi: d_wi.range(s, len), weight: d_weight.range(s, len), pdf: d_pdf.range(s, len), lobe: d_lobe.range(s, len), eta: d_eta.range(s, len) } };
+        store_samples(r, valid, o, stream);
+    });
+}
+
+/// Per-pair surface coordinates (u, v): the rows of an (N, 2) array or its two
+/// columns (an (N, 2) array in Fortran order, such as the transpose of
+/// Mitsuba's (2, N) `si.uv`), read in place.
+#[derive(Clone, Copy, Debug)]
+pub enum Uvs<'a> {
+    Rows(&'a [[f32; 2]]),
+    Cols([&'a [f32]; 2]),
+}
+
+impl<'a> From<&'a [[f32; 2]]> for Uvs<'a> {
+    fn from(rows: &'a [[f32; 2]]) -> Uvs<'a> {
+        Uvs::Rows(rows)
+    }
+}
+
+impl<'a> Uvs<'a> {
+    /// Two columns of equal length.
+    pub fn cols(u: &'a [f32], v: &'a [f32]) -> Uvs<'a> {
+        assert!(u.len() == v.len(), "columns of different lengths");
+        Uvs::Cols([u, v])
+    }
+
+    pub fn len(&self) -> usize {
+        match self {
+            Uvs::Rows(r) => r.len(),
+            Uvs::Cols(c) => c[0].len(),
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// `ctx` at item i's (u, v); `None` where that is not finite (the pair then gives 0).
+    #[inline]
+    fn context(&self, ctx: &Context, i: usize) -> Option<Context> {
+        let uv = match self {
+            Uvs::Rows(r) => Vec2::from_array(r[i]),
+            Uvs::Cols([u, v]) => Vec2::new(u[i], v[i]),
+        };
+        uv.is_finite().then_some(Context { uv, ..*ctx })
+    }
+}
+
+// The per-pair (u, v) entry points. A uniform BSDF ignores uv and takes the
+// chunk kernels above; a spatially varying one runs its scalar eval, pdf and
+// sample per pair at that pair's uv (the chunk kernels take one Context per
+// chunk), chunked, parallel and sanitized as the rest.
+
+/// f(wi, wo) for each pair at its own (u, v) (`Context.uv` of each scalar call).
+pub fn eval_uv(b: &dyn Bsdf, ctx: &Context, wi: Vecs<'_>, wo: Vecs<'_>, uv: Uvs<'_>, out: &mut [[f32; 3]]) {
+    assert!(uv.len() == wi.len() && out.len() == wi.len());
+    if !b.is_spatially_varying() {
+        return eval_vecs(b, ctx, wi, wo, out);
+    }
+    let stream = streams(44 * out.len());
+    let dst = Out::new(out);
+    pair_chunks(wi, wo, stream, |a, c, valid, n, s, f: &mut Rgbs| {
+        for i in 0..n {
+            let at = if valid[i] != 0.0 { uv.context(ctx, s + i) } else { None };
+            f.set(i, at.map_or(Rgb::ZERO, |at| b.eval(&at, a.get(i), c.get(i))));
+        }
+        // SAFETY: each run covers its own items s..s+n.
+        let o = unsafe { dst.range(s, n) };
+        store_rgb(f, valid, o, stream);
+    });
+}
+
+/// pdf(wi, wo) for each pair at its own (u, v).
+pub fn pdf_uv(b: &dyn Bsdf, ctx: &Context, wi: Vecs<'_>, wo: Vecs<'_>, uv: Uvs<'_>, out: &mut [f32]) {
+    assert!(uv.len() == wi.len() && out.len() == wi.len());
+    if !b.is_spatially_varying() {
+        return pdf_vecs(b, ctx, wi, wo, out);
+    }
+    let stream = streams(36 * out.len());
+    let dst = Out::new(out);
+    pair_chunks(wi, wo, stream, |a, c, valid, n, s, p: &mut LaneArray| {
+        for i in 0..n {
+            let at = if valid[i] != 0.0 { uv.context(ctx, s + i) } else { None };
+            p.0[i] = at.map_or(0.0, |at| b.pdf(&at, a.get(i), c.get(i)));
+        }
+        crate::simd_dispatch!(mask_pdf(&mut p.0, valid));
+        // SAFETY: each run covers its own items s..s+n.
+        let o = unsafe { dst.range(s, n) };
+        transpose::store1(&p.0, o, stream);
+    });
+}
+
+/// Sample `wi` for each `wo` at its own (u, v); failed samples are the zero record.
+pub fn sample_uv(b: &dyn Bsdf, ctx: &Context, wo: Vecs<'_>, u: Vecs<'_>, uv: Uvs<'_>, out: SampleOut<'_>) {
+    let n = wo.len();
+    assert!(uv.len() == n);
+    if !b.is_spatially_varying() {
+        return sample_vecs(b, ctx, wo, u, out);
+    }
+    assert!(u.len() == n && out.wi.len() == n && out.weight.len() == n && out.pdf.len() == n && out.lobe.len() == n && out.eta.len() == n);
+    let stream = streams(68 * n);
+    let (d_wi, d_weight, d_pdf, d_lobe, d_eta) = (Out::new(out.wi), Out::new(out.weight), Out::new(out.pdf), Out::new(out.lobe), Out::new(out.eta));
+    for_lane_runs(n, stream, |(w, uu, valid, r): &mut (Dirs, Dirs, LaneArray, SampleLanes), s, len| {
+        let valid = &mut valid.0;
+        *valid = [1.0; LANES];
+        load_dirs(wo, s, len, w, valid);
+        load_uniforms(u, s, len, uu, valid);
+        for i in 0..len {
+            let at = if valid[i] != 0.0 { uv.context(ctx, s + i) } else { None };
+            crate::bsdf::store_sample(r, i, at.and_then(|at| b.sample(&at, w.get(i), uu.get(i))));
+        }
         // SAFETY: each run covers its own items s..s+len.
         let o = unsafe { SampleOut { wi: d_wi.range(s, len), weight: d_weight.range(s, len), pdf: d_pdf.range(s, len), lobe: d_lobe.range(s, len), eta: d_eta.range(s, len) } };
         store_samples(r, valid, o, stream);
