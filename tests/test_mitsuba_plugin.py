@@ -68,8 +68,12 @@ def test_plugin_properties_and_errors(mi):
         mi.load_dict({"type": "gonio", "model": "wrad"})
     with pytest.raises(Exception, match="property 'model'"):
         mi.load_dict({"type": "gonio"})
-    with pytest.raises(Exception, match="spatially varying"):
-        mi.load_dict({"type": "gonio", "model": json.dumps({"type": "ward", "alpha_u": {"type": "bitmap", "filename": "x.png"}})})
+    # textured models load (their textures inside the JSON); a missing bitmap is named
+    with pytest.raises(Exception, match="no-such-texture.png"):
+        mi.load_dict({"type": "gonio", "model": json.dumps({"type": "diffuse", "reflectance": {"type": "bitmap", "filename": "no-such-texture.png"}})})
+    # a Mitsuba texture object has no gonio equivalent: the error says where textures go
+    with pytest.raises(Exception, match="inside the gonio dictionary given as JSON in 'model'"):
+        mi.load_dict({"type": "gonio", "model": "diffuse", "reflectance": {"type": "checkerboard"}})
 
 
 def _scene(bsdf, spp):

@@ -6,23 +6,33 @@
 >>> gonio.mitsuba.register()                  # the plugin type "gonio"
 >>> bsdf = mi.load_dict({"type": "gonio", "model": "ward", "alpha_u": 0.1, "alpha_v": 0.3})
 >>> bsdf = mi.load_dict({"type": "gonio", "model": '{"type": "lafortune", "lobes": ...}'})  # a gonio dict as JSON
+>>> bsdf = mi.load_dict({"type": "gonio", "model": "btf", "filename": "weave.gbtf"})
+>>> bsdf = mi.load_dict({"type": "gonio", "model": json.dumps(
+...     {"type": "ward", "alpha_u": {"type": "bitmap", "filename": "alpha.exr"}, "alpha_v": 0.3})})
 
 In a scene file: ``<bsdf type="gonio"><string name="model" value="oren_nayar"/>
 <float name="sigma" value="0.3"/></bsdf>``. Every other property is a
 parameter of the gonio model (floats, integers, booleans, strings, RGB
-values). This gives Mitsuba the models it lacks: ward, lafortune, phong,
-blinn_phong, ashikhmin_shirley, oren_nayar, cook_torrance, merl, tabulated.
+values); textures (and any other nested object) are written inside the gonio
+dictionary given as JSON in `model`. Relative file names (`filename`, at any
+depth) are resolved by Mitsuba's file resolver, which knows the scene's folder.
+This gives Mitsuba the models it lacks: ward, lafortune, phong, blinn_phong,
+ashikhmin_shirley, oren_nayar, cook_torrance, merl, tabulated and btf, and
+textured parameters on every one of them.
 
 eval, sample and pdf call gonio's batch API on the whole wavefront: a Dr.Jit
 (3, N) direction array becomes an (N, 3) Fortran-ordered numpy array (its
-transpose), which the core reads in place as columns.
+transpose), which the core reads in place as columns. A spatially varying
+model (textured parameters, a btf) is also handed `si.uv`, the (2, N) array's
+transpose, and evaluated per lane at its own (u, v); a uniform one is not.
 
 Conventions (docs/conventions.md, "Mitsuba 3"): Mitsuba's `si.wi` is gonio's
 `wo` (toward the viewer) and the direction Mitsuba passes to `eval` or
 samples is gonio's `wi`; Mitsuba's `eval` includes |cos θ| of that direction,
 gonio's does not; the sample weight f·|cos θi|/pdf and the pdf are the same
-in both. Spatially varying gonio models (textured parameters, btf) are
-refused: the batch API has no per-lane (u, v) for sample and pdf.
+in both. Surface coordinates are Mitsuba's `si.uv`, which for Mitsuba's
+shapes are those of gonio's renderer (a sphere's (φ/2π, θ/π), a mesh's
+texture coordinates), so a texture lands where it does in either renderer.
 """
 
 from __future__ import annotations
@@ -69,8 +79,21 @@ def _model_dict(props) -> dict:
                 d[k] = [float(x) for x in v]
             except TypeError:
                 raise TypeError(f"gonio Mitsuba plugin: property '{k}' of type {type(v).__name__} has no gonio "
-                                "equivalent (give floats, integers, booleans, strings or RGB values)") from None
+                                "equivalent (give floats, integers, booleans, strings or RGB values; write textures "
+                                "inside the gonio dictionary given as JSON in 'model')") from None
     return d
+
+
+def _resolve_files(d, resolve):
+    """`d` with every relative `filename` (at any depth) passed through `resolve`."""
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            v = _resolve_files(v, resolve)
+        elif k == "filename" and isinstance(v, str):
+            v = resolve(v)
+        out[k] = v
+    return out
 
 
 def _columns(v) -> np.ndarray:
@@ -78,6 +101,15 @@ def _columns(v) -> np.ndarray:
     transpose, Fortran-ordered, which gonio reads in place."""
     a = np.asarray(v, dtype=np.float32)
     return a.reshape(1, 3) if a.ndim == 1 else a.T
+
+
+def _uv_columns(uv) -> np.ndarray:
+    """Mitsuba's `si.uv` (scalar or wavefront) as (N, 2) float32, Fortran-ordered as `_columns`.
+    Lanes Mitsuba leaves undefined (inactive ones) may hold NaN: they become (0, 0),
+    as gonio refuses non-finite uv and those lanes are masked out anyway."""
+    a = np.asarray(uv, dtype=np.float32)
+    a = a.reshape(1, 2) if a.ndim == 1 else a.T
+    return a if np.isfinite(a).all() else np.nan_to_num(a, nan=0.0, posinf=0.0, neginf=0.0)
 
 
 def register(name: str = PLUGIN) -> None:
@@ -117,11 +149,11 @@ def register(name: str = PLUGIN) -> None:
     class GonioBSDF(mi.BSDF):
         def __init__(self, props):
             mi.BSDF.__init__(self, props)
-            self.model = _model_dict(props)
-            if self.model.get("type") == "btf" or any(isinstance(v, dict) for v in self.model.values()):
-                raise ValueError(f"gonio Mitsuba plugin: '{self.model.get('type')}' is spatially varying "
-                                 "(textures or a BTF), which the plugin does not pass to gonio yet")
+            resolver = mi.file_resolver()
+            self.model = _resolve_files(_model_dict(props), lambda f: str(resolver.resolve(f)))
             self.bsdf: BSDF = load(self.model)
+            # Only a spatially varying model is handed si.uv (a uniform one would ignore it).
+            self.textured = self.bsdf.spatially_varying
             lobes = int(self.bsdf.flags)
             flags = 0
             for g, m in flag_of.items():
@@ -133,12 +165,15 @@ def register(name: str = PLUGIN) -> None:
         def _importance(self, ctx) -> bool:
             return ctx.mode == mi.TransportMode.Importance
 
+        def _uv(self, si):
+            return _uv_columns(si.uv) if self.textured else None
+
         def sample(self, ctx, si, sample1, sample2, active=True):
             evaluated()
             wo = _columns(si.wi)
             # u = (sample1, sample2.x, sample2.y), the uniforms Mitsuba's own plugins use in that order
             u = np.stack([np.atleast_1d(np.asarray(x, np.float32)) for x in (sample1, sample2.x, sample2.y)], axis=1)
-            s = self.bsdf.sample(wo, u, importance=self._importance(ctx))
+            s = self.bsdf.sample(wo, u, self._uv(si), importance=self._importance(ctx))
             bs = mi.BSDFSample3f()
             bs.wo = mi.Vector3f(*(float(c) for c in s.wi[0])) if scalar else mi.Vector3f(s.wi[:, 0], s.wi[:, 1], s.wi[:, 2])
             bs.pdf = to_float(s.pdf)
@@ -151,12 +186,12 @@ def register(name: str = PLUGIN) -> None:
         def eval(self, ctx, si, wo, active=True):
             evaluated()
             wi = _columns(wo)  # Mitsuba's wo is gonio's wi
-            f = self.bsdf.eval(wi, _columns(si.wi), importance=self._importance(ctx)) * np.abs(wi[:, 2:3])
+            f = self.bsdf.eval(wi, _columns(si.wi), self._uv(si), importance=self._importance(ctx)) * np.abs(wi[:, 2:3])
             return dr.select(active, to_color(f), 0.0)
 
         def pdf(self, ctx, si, wo, active=True):
             evaluated()
-            p = self.bsdf.pdf(_columns(wo), _columns(si.wi), importance=self._importance(ctx))
+            p = self.bsdf.pdf(_columns(wo), _columns(si.wi), self._uv(si), importance=self._importance(ctx))
             return dr.select(active, to_float(p), 0.0)
 
         def eval_pdf(self, ctx, si, wo, active=True):
