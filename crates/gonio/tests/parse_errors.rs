@@ -283,6 +283,21 @@ fn xml_errors_give_lines() {
     says(&e, "deep.xml", &[]);
 }
 
+/// An integer property given as a float: integral values are integers; a
+/// fraction is an error naming the property (it was before `Props::int`'s cast);
+/// an integral float beyond 64 bits is out of range, where the cast would
+/// have saturated it to i64::MAX and rendered with that.
+#[test]
+fn xml_integer_properties_given_as_floats() {
+    let scene = |v: &str| format!("<scene version=\"3.0.0\">\n  <integrator type=\"path\">\n    <float name=\"max_depth\" value=\"{v}\"/>\n  </integrator>\n  <sensor type=\"perspective\"><film type=\"hdrfilm\"/></sensor>\n  <shape type=\"sphere\"/>\n</scene>\n");
+    let load = |name: &str, v: &str| gonio::catalogue::scene::load_xml(&tmp(name, scene(v).as_bytes()), &[], &Default::default());
+    assert!(load("int-3.xml", "3").is_ok());
+    let e = load("int-2.5.xml", "2.5").unwrap_err().to_string();
+    says(&e, "int-2.5.xml", &[":3", "parameter 'max_depth'", "must be an integer"]);
+    let e = load("int-1e300.xml", "1e300").unwrap_err().to_string();
+    says(&e, "int-1e300.xml", &[":3", "parameter 'max_depth'", "1e300 is out of its range"]);
+}
+
 // ---------------------------------------------------------------- images
 
 fn hdr_flat(w: usize, h: usize) -> Vec<u8> {

@@ -144,6 +144,11 @@ impl Obj {
             (Kind::Float, Prop::Int(i)) => range(*i as f64),
             (Kind::Float, _) => wrong("a float"),
             (Kind::Int, Prop::Int(i)) => int(*i),
+            // An integral float is an integer, range-checked before the cast (which would
+            // saturate one beyond 64 bits to i64::MAX); a fraction is refused below.
+            (Kind::Int, Prop::Float(x)) if x.fract() == 0.0 && (*x < d.min || *x > d.max) => {
+                Err(self.entry_err(e, format!("{x:e} is out of its range [{}, {}]", d.min as i64, d.max as i64)))
+            }
             (Kind::Int, Prop::Float(x)) if x.fract() == 0.0 => int(*x as i64),
             (Kind::Int, _) => wrong("an integer"),
             (Kind::Bool, Prop::Bool(_)) => Ok(()),
@@ -296,6 +301,7 @@ impl<'a> Props<'a> {
     pub fn int(&self, name: &str) -> Result<i64> {
         match (self.obj.get(name).map(|e| &e.value), self.decl(name).default) {
             (Some(Prop::Int(i)), _) => Ok(*i),
+            // `check` has refused fractions and floats beyond the declared range.
             (Some(Prop::Float(x)), _) => Ok(*x as i64),
             (_, Default::Int(i)) => Ok(i),
             _ => Err(self.err(format!("needs a '{name}'"))),
