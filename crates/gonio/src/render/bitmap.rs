@@ -28,6 +28,8 @@ pub enum Wrap {
     Clamp,
 }
 
+const TEXEL_LIMIT: f32 = (1u64 << 40) as f32;
+
 fn wrap(i: i64, n: usize, mode: Wrap) -> usize {
     let n = n as i64;
     (match mode {
@@ -44,8 +46,9 @@ impl Texture for Bitmap {
     fn eval(&self, uv: Vec2) -> Rgb {
         let uv = self.to_uv.apply(uv);
         let (w, h) = (self.image.width, self.image.height);
-        let x = uv.x * w as f32 - 0.5;
-        let y = uv.y * h as f32 - 0.5;
+        // Beyond 2^40 texels an f32 has no fraction left; the clamp keeps `+ 1` below i64's limit.
+        let x = (uv.x * w as f32 - 0.5).clamp(-TEXEL_LIMIT, TEXEL_LIMIT);
+        let y = (uv.y * h as f32 - 0.5).clamp(-TEXEL_LIMIT, TEXEL_LIMIT);
         if self.nearest {
             let xi = wrap((x + 0.5).floor() as i64, w, self.wrap);
             let yi = wrap((y + 0.5).floor() as i64, h, self.wrap);
