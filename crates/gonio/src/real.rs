@@ -95,6 +95,11 @@ pub trait Real:
     fn safe_sqrt(self) -> Self {
         self.max(Self::c(0.0)).sqrt()
     }
+    /// The value's sign bit (−0 counts as negative, as Dr.Jit's `mulsign`).
+    #[inline(always)]
+    fn is_sign_negative(self) -> bool {
+        self.value().is_sign_negative()
+    }
 }
 
 /// `f32`'s transcendental functions are the branch-free polynomials of
@@ -192,6 +197,11 @@ impl<R: Real> V3<R> {
     #[inline(always)]
     pub fn select(cond: bool, a: V3<R>, b: V3<R>) -> V3<R> {
         V3::new(R::select(cond, a.x, b.x), R::select(cond, a.y, b.y), R::select(cond, a.z, b.z))
+    }
+    /// `self` negated where `s` has its sign bit set (Dr.Jit's `mulsign`).
+    #[inline(always)]
+    pub fn mulsign(self, s: R) -> V3<R> {
+        V3::select(s.is_sign_negative(), -self, self)
     }
 }
 

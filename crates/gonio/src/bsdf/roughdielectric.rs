@@ -43,6 +43,7 @@ use crate::fresnel;
 use crate::geometry::Vec3;
 use crate::microfacet::Microfacet;
 use crate::params::{ParamDecl, Params};
+use crate::real::{Real, Rgb as RgbR, V3};
 use crate::simd::{Dirs, Mask, Rgbs, SampleLanes, LANES};
 use crate::texture::Tex;
 use std::sync::Arc;
@@ -109,24 +110,21 @@ impl Bsdf for RoughDielectric {
     // The scalar path is the one-lane instance of the chunk kernels' formulas.
     // In Mitsuba's terms its si.wi is our `wo` and its wo our `wi`.
     fn eval(&self, ctx: &Context, wi: Vec3, wo: Vec3) -> Rgb {
-        let k = self.lane_constants(ctx);
-        eval_lane(&k, &k.mf, wi, wo, 1.0)
+        eval_lane(&self.lane_constants(ctx), wi.into(), wo.into(), 1.0).into()
     }
 
     fn pdf(&self, ctx: &Context, wi: Vec3, wo: Vec3) -> f32 {
-        let k = self.lane_constants(ctx);
-        pdf_lane(&k, &k.mf, wi, wo, 1.0)
+        pdf_lane(&self.lane_constants(ctx), wi.into(), wo.into(), 1.0)
     }
 
     fn eval_pdf(&self, ctx: &Context, wi: Vec3, wo: Vec3) -> (Rgb, f32) {
         let k = self.lane_constants(ctx);
-        (eval_lane(&k, &k.mf, wi, wo, 1.0), pdf_lane(&k, &k.mf, wi, wo, 1.0))
+        (eval_lane(&k, wi.into(), wo.into(), 1.0).into(), pdf_lane(&k, wi.into(), wo.into(), 1.0))
     }
 
     fn sample(&self, ctx: &Context, wo: Vec3, u: Vec3) -> Option<Sample> {
-        let k = self.lane_constants(ctx);
-        let s = sample_lane(&k, &k.mf, wo, u, 1.0);
-        s.ok.then_some(Sample { wi: s.wi, weight: s.weight, pdf: s.pdf, lobe: s.lobe, eta: s.eta })
+        let s = sample_lane(&self.lane_constants(ctx), wo.into(), u.into(), 1.0);
+        s.ok.then_some(Sample { wi: s.wi.into(), weight: s.weight.into(), pdf: s.pdf, lobe: s.lobe, eta: s.eta })
     }
 
     fn is_spatially_varying(&self) -> bool {
@@ -152,15 +150,17 @@ impl Bsdf for RoughDielectric {
     }
 }
 
-/// What the lane kernels need of a chunk (its `ctx` is shared by every lane).
+/// What the lane kernels need of a chunk (its `ctx` is shared by every lane),
+/// over any [`Real`] (f32 for the scalar path and the lane kernels; dual
+/// numbers give derivatives from the same formulas).
 #[derive(Clone, Copy, Debug)]
-struct LaneConstants {
-    mf: Microfacet,
-    eta: f32,
-    inv_eta: f32,
+pub(crate) struct LaneConstants<R: Real = f32> {
+    mf: Microfacet<R>,
+    eta: R,
+    inv_eta: R,
     radiance: bool,
-    refl: Rgb,
-    trans: Rgb,
+    refl: RgbR<R>,
+    trans: RgbR<R>,
 }
 
 impl RoughDielectric {
@@ -175,56 +175,55 @@ impl RoughDielectric {
             eta: self.eta,
             inv_eta: 1.0 / self.eta,
             radiance: ctx.mode == TransportMode::Radiance,
-            refl: self.specular_reflectance.eval(ctx.uv),
-            trans: self.specular_transmittance.eval(ctx.uv),
+            refl: self.specular_reflectance.eval(ctx.uv).into(),
+            trans: self.specular_transmittance.eval(ctx.uv).into(),
         }
     }
 }
 
 /// `w` flipped to the upper hemisphere (Mitsuba's mulsign(w, cos θ)).
 #[inline(always)]
-fn upper(w: Vec3) -> Vec3 {
-    if w.z.is_sign_negative() {
-        -w
-    } else {
-        w
-    }
+fn upper<R: Real>(w: V3<R>) -> V3<R> {
+    w.mulsign(w.z)
 }
 
 /// The distribution that `sample` draws from (Walter's widening without
 /// visible-normal sampling).
 #[inline(always)]
-fn sampling_lane(mf: &Microfacet, cos_o: f32) -> Microfacet {
+fn sampling_lane<R: Real>(mf: &Microfacet<R>, cos_o: R) -> Microfacet<R> {
     if mf.sample_visible {
         *mf
     } else {
-        mf.scaled(1.2 - 0.2 * cos_o.abs().sqrt())
+        mf.scaled(R::c(1.2) - cos_o.abs().sqrt() * 0.2)
     }
 }
 
 /// The generalized half vector (Walter et al. 2007, eq. 16) on the upper side,
 /// normalized, and the relative IOR η (and 1/η) seen from `wo`'s side.
 #[inline(always)]
-fn half_vector(k: &LaneConstants, wi: Vec3, wo: Vec3) -> (Vec3, bool, f32, f32) {
-    let reflect = wo.z * wi.z > 0.0;
-    let front = wo.z > 0.0;
-    let eta = if front { k.eta } else { k.inv_eta };
-    let inv_eta = if front { k.inv_eta } else { k.eta };
-    (upper((wo + wi * if reflect { 1.0 } else { eta }).normalize()), reflect, eta, inv_eta)
+fn half_vector<R: Real>(k: &LaneConstants<R>, wi: V3<R>, wo: V3<R>) -> (V3<R>, bool, R, R) {
+    let zero = R::c(0.0);
+    let reflect = wo.z * wi.z > zero;
+    let front = wo.z > zero;
+    let eta = R::select(front, k.eta, k.inv_eta);
+    let inv_eta = R::select(front, k.inv_eta, k.eta);
+    (upper((wo + wi * R::select(reflect, R::c(1.0), eta)).normalize()), reflect, eta, inv_eta)
 }
 
 /// f(wi, wo): Walter et al.'s reflection and refraction terms; 0 where either
 /// direction is in the plane or the value is not finite.
 #[inline(always)]
-fn eval_lane(k: &LaneConstants, mf: &Microfacet, wi: Vec3, wo: Vec3, valid: f32) -> Rgb {
+pub(crate) fn eval_lane<R: Real>(k: &LaneConstants<R>, wi: V3<R>, wo: V3<R>, valid: f32) -> RgbR<R> {
+    let mf = &k.mf;
+    let zero = R::c(0.0);
     let (cos_o, cos_i) = (wo.z, wi.z);
-    let ok = valid != 0.0 && cos_o != 0.0 && cos_i != 0.0;
-    let reflect = cos_o * cos_i > 0.0;
+    let ok = valid != 0.0 && cos_o != zero && cos_i != zero;
+    let reflect = cos_o * cos_i > zero;
     if mf.is_ggx() {
-        let eta = if cos_o > 0.0 { k.eta } else { k.inv_eta };
-        let inv_eta = if cos_o > 0.0 { k.inv_eta } else { k.eta };
-        let f = ggx_eval_lane(mf, k, wi, wo, reflect, eta, inv_eta);
-        return if ok { f } else { Rgb::ZERO };
+        let eta = R::select(cos_o > zero, k.eta, k.inv_eta);
+        let inv_eta = R::select(cos_o > zero, k.inv_eta, k.eta);
+        let f = ggx_eval_lane(k, wi, wo, reflect, eta, inv_eta);
+        return RgbR::select(ok, f, RgbR::splat(zero));
     }
     let (m, _, eta, inv_eta) = half_vector(k, wi, wo);
     let d = mf.d(m);
@@ -232,55 +231,46 @@ fn eval_lane(k: &LaneConstants, mf: &Microfacet, wi: Vec3, wo: Vec3, valid: f32)
     let (f_r, _, _, _) = fresnel::dielectric(dot_o, k.eta);
     let denom = dot_o + eta * dot_i;
     let g = mf.g(wo, wi, m);
-    let scale = if k.radiance { inv_eta * inv_eta } else { 1.0 };
+    let scale = R::select(k.radiance, inv_eta * inv_eta, R::c(1.0));
     // One division for the lobe taken (v_r, v_t and the 1 / |cos θi| in one).
-    let inv = 1.0 / (cos_i.abs() * if reflect { 4.0 * cos_o.abs() } else { cos_o * denom * denom });
+    let inv = (cos_i.abs() * R::select(reflect, cos_o.abs() * 4.0, cos_o * denom * denom)).recip();
     let v_r = f_r * d * g * inv;
-    let v_t = (scale * (1.0 - f_r) * d * g * eta * eta * dot_o * dot_i * inv).abs();
-    let f = if reflect { k.refl * v_r } else { k.trans * v_t };
-    let ok = ok && (f.x + f.y + f.z).abs() < f32::INFINITY;
-    if ok {
-        f
-    } else {
-        Rgb::ZERO
-    }
+    let v_t = (scale * (R::c(1.0) - f_r) * d * g * eta * eta * dot_o * dot_i * inv).abs();
+    let f = RgbR::select(reflect, k.refl * v_r, k.trans * v_t);
+    let ok = ok && f.sum().abs() < R::c(f32::INFINITY);
+    RgbR::select(ok, f, RgbR::splat(zero))
 }
 
 /// The density of `sample`: both directions must agree with the facet on their side.
 #[inline(always)]
-fn pdf_lane(k: &LaneConstants, mf: &Microfacet, wi: Vec3, wo: Vec3, valid: f32) -> f32 {
+pub(crate) fn pdf_lane<R: Real>(k: &LaneConstants<R>, wi: V3<R>, wo: V3<R>, valid: f32) -> R {
+    let zero = R::c(0.0);
     let (cos_o, cos_i) = (wo.z, wi.z);
     let (m, reflect, eta, _) = half_vector(k, wi, wo);
     let (dot_o, dot_i) = (wo.dot(m), wi.dot(m));
     let (f_r, _, _, _) = fresnel::dielectric(dot_o, k.eta);
     let denom = dot_o + eta * dot_i;
-    let dwh_dwi = if reflect { 1.0 / (4.0 * dot_i) } else { eta * eta * dot_i / (denom * denom) };
-    let prob = sampling_lane(mf, cos_o).pdf(upper(wo), m) * if reflect { f_r } else { 1.0 - f_r };
+    let dwh_dwi = R::select(reflect, (dot_i * 4.0).recip(), eta * eta * dot_i / (denom * denom));
+    let prob = sampling_lane(&k.mf, cos_o).pdf(upper(wo), m) * R::select(reflect, f_r, R::c(1.0) - f_r);
     let p = prob * dwh_dwi.abs();
-    let ok = valid != 0.0 && cos_o != 0.0 && cos_i != 0.0 && dot_o * cos_o > 0.0 && dot_i * cos_i > 0.0 && p < f32::INFINITY;
-    if ok {
-        p
-    } else {
-        0.0
-    }
+    let ok = valid != 0.0 && cos_o != zero && cos_i != zero && dot_o * cos_o > zero && dot_i * cos_i > zero && p < R::c(f32::INFINITY);
+    R::select(ok, p, zero)
 }
 
 #[inline(always)]
 fn eval_lanes<const GGX: bool, const VIS: bool, const HC: bool>(k: &LaneConstants, wi: &Dirs, wo: &Dirs, valid: &Mask, out: &mut Rgbs) {
     // A local copy: its fields live in registers across the lane loop.
-    let k = *k;
-    let mf = k.mf.fixed::<GGX, VIS, HC>();
+    let k = LaneConstants { mf: k.mf.fixed::<GGX, VIS, HC>(), ..*k };
     for i in 0..LANES {
-        out.set(i, eval_lane(&k, &mf, wi.get(i), wo.get(i), valid[i]));
+        out.set(i, eval_lane(&k, wi.get(i).into(), wo.get(i).into(), valid[i]).into());
     }
 }
 
 #[inline(always)]
 fn pdf_lanes<const GGX: bool, const VIS: bool, const HC: bool>(k: &LaneConstants, wi: &Dirs, wo: &Dirs, valid: &Mask, out: &mut [f32; LANES]) {
-    let k = *k;
-    let mf = k.mf.fixed::<GGX, VIS, HC>();
+    let k = LaneConstants { mf: k.mf.fixed::<GGX, VIS, HC>(), ..*k };
     for i in 0..LANES {
-        out[i] = pdf_lane(&k, &mf, wi.get(i), wo.get(i), valid[i]);
+        out[i] = pdf_lane(&k, wi.get(i).into(), wo.get(i).into(), valid[i]);
     }
 }
 
@@ -291,39 +281,37 @@ fn pdf_lanes<const GGX: bool, const VIS: bool, const HC: bool>(k: &LaneConstants
 /// (wo·m)(wi·m) / (wo·m + η wi·m)² independent of |H|; only Fresnel needs wo·m
 /// itself. The selects and checks are those of the term-by-term path.
 #[inline(always)]
-fn ggx_eval_lane(mf: &Microfacet, k: &LaneConstants, wi: Vec3, wo: Vec3, reflect: bool, eta: f32, inv_eta: f32) -> Rgb {
+fn ggx_eval_lane<R: Real>(k: &LaneConstants<R>, wi: V3<R>, wo: V3<R>, reflect: bool, eta: R, inv_eta: R) -> RgbR<R> {
+    let mf = &k.mf;
+    let zero = R::c(0.0);
     let (cos_o, cos_i) = (wo.z, wi.z);
-    let h = upper(wo + wi * if reflect { 1.0 } else { eta });
+    let h = upper(wo + wi * R::select(reflect, R::c(1.0), eta));
     let l = h.length_squared();
-    let inv_root_l = 1.0 / l.sqrt();
+    let inv_root_l = l.sqrt().recip();
     let (hdo, hdi) = (wo.dot(h), wi.dot(h));
     let (f_r, _, _, _) = fresnel::dielectric(hdo * inv_root_l, k.eta);
     let q = mf.ggx_q(h);
-    let d_ok = l * l * inv_root_l * mf.d_norm() * h.z > 1e-20 * (q * q);
+    let d_ok = l * l * inv_root_l * mf.d_norm() * h.z > q * q * 1e-20;
     let (g_num, g_den) = mf.ggx_g_fraction(wi, wo, h);
     let denom = hdo + eta * hdi;
-    let scale = if k.radiance { inv_eta * inv_eta } else { 1.0 };
+    let scale = R::select(k.radiance, inv_eta * inv_eta, R::c(1.0));
     let dg = l * l * mf.d_norm() * g_num;
-    let inv = 1.0 / (q * q * g_den * cos_i.abs() * if reflect { 4.0 * cos_o.abs() } else { cos_o * denom * denom });
+    let inv = (q * q * g_den * cos_i.abs() * R::select(reflect, cos_o.abs() * 4.0, cos_o * denom * denom)).recip();
     let v_r = f_r * dg * inv;
-    let v_t = (scale * (1.0 - f_r) * dg * eta * eta * hdo * hdi * inv).abs();
-    let f = if reflect { k.refl * v_r } else { k.trans * v_t };
-    let ok = d_ok && (f.x + f.y + f.z).abs() < f32::INFINITY;
-    if ok {
-        f
-    } else {
-        Rgb::ZERO
-    }
+    let v_t = (scale * (R::c(1.0) - f_r) * dg * eta * eta * hdo * hdi * inv).abs();
+    let f = RgbR::select(reflect, k.refl * v_r, k.trans * v_t);
+    let ok = d_ok && f.sum().abs() < R::c(f32::INFINITY);
+    RgbR::select(ok, f, RgbR::splat(zero))
 }
 
 /// One sample record; `ok` false means "no sample" (the other fields are then
 /// zero, lobe 0 and η 1).
-struct LaneSample {
-    wi: Vec3,
-    weight: Rgb,
-    pdf: f32,
+pub(crate) struct LaneSample<R> {
+    wi: V3<R>,
+    weight: RgbR<R>,
+    pdf: R,
     lobe: Lobe,
-    eta: f32,
+    eta: R,
     ok: bool,
 }
 
@@ -331,25 +319,26 @@ struct LaneSample {
 /// refraction by Fresnel with u.x, and weight by G (and D/D_s when widened:
 /// Mitsuba 3 omits this ratio, so its weight is not f cos/pdf there).
 #[inline(always)]
-fn sample_lane(k: &LaneConstants, mf: &Microfacet, wo: Vec3, u: Vec3, valid: f32) -> LaneSample {
+pub(crate) fn sample_lane<R: Real>(k: &LaneConstants<R>, wo: V3<R>, u: V3<R>, valid: f32) -> LaneSample<R> {
+    let mf = &k.mf;
+    let (zero, one) = (R::c(0.0), R::c(1.0));
     let cos_o = wo.z;
     let sd = sampling_lane(mf, cos_o);
     let w_up = upper(wo);
     let (m, pdf_m) = sd.sample(w_up, u.y, u.z);
-    let m = Vec3::from(m);
     let dot_o = wo.dot(m);
     let (f_r, cos_t, eta_it, eta_ti) = fresnel::dielectric(dot_o, k.eta);
     let selected_r = u.x <= f_r;
-    let wi_r = 2.0 * dot_o * m - wo;
+    let wi_r = m.scale(dot_o * 2.0) - wo;
     // Refraction about m (Mitsuba's refract(wi, m, cos θt, η_ti)), renormalized:
     // for η far from 1 the two terms cancel in f32 and the length drifts from 1.
-    let t = m * (dot_o * eta_ti + cos_t) - wo * eta_ti;
-    let wi_t = t * (1.0 / t.length());
-    let wi = if selected_r { wi_r } else { wi_t };
+    let t = m.scale(dot_o * eta_ti + cos_t) - wo.scale(eta_ti);
+    let wi_t = t.scale(t.length().recip());
+    let wi = V3::select(selected_r, wi_r, wi_t);
     let dot_i = wi.dot(m);
     let denom = dot_o + eta_it * dot_i;
-    let dwh_dwi = if selected_r { 1.0 / (4.0 * dot_i) } else { eta_it * eta_it * dot_i / (denom * denom) };
-    let tint = if selected_r { k.refl } else { k.trans * if k.radiance { eta_ti * eta_ti } else { 1.0 } };
+    let dwh_dwi = R::select(selected_r, (dot_i * 4.0).recip(), eta_it * eta_it * dot_i / (denom * denom));
+    let tint = RgbR::select(selected_r, k.refl, k.trans * R::select(k.radiance, eta_ti * eta_ti, one));
     let g = if mf.sample_visible && mf.height_correlated {
         mf.g(wo, wi, m) / mf.smith_g1(w_up, m)
     } else if mf.sample_visible {
@@ -358,22 +347,23 @@ fn sample_lane(k: &LaneConstants, mf: &Microfacet, wo: Vec3, u: Vec3, valid: f32
         mf.g(wo, wi, m) * dot_o / (cos_o * m.z) * (mf.d(m) / sd.d(m))
     };
     let weight = tint * g;
-    let pdf = pdf_m * if selected_r { f_r } else { 1.0 - f_r } * dwh_dwi.abs();
+    let pdf = pdf_m * R::select(selected_r, f_r, one - f_r) * dwh_dwi.abs();
+    let inf = R::c(f32::INFINITY);
     let ok = valid != 0.0
-        && cos_o != 0.0
-        && pdf_m > 0.0
-        && g > 0.0
-        && pdf > 0.0
-        && pdf < f32::INFINITY
-        && (weight.x + weight.y + weight.z).abs() < f32::INFINITY
-        && wi.z != 0.0;
+        && cos_o != zero
+        && pdf_m > zero
+        && g > zero
+        && pdf > zero
+        && pdf < inf
+        && weight.sum().abs() < inf
+        && wi.z != zero;
     let lobe = if selected_r { Lobe::GLOSSY_REFLECTION } else { Lobe::GLOSSY_TRANSMISSION };
     LaneSample {
-        wi: if ok { wi } else { Vec3::ZERO },
-        weight: if ok { weight } else { Rgb::ZERO },
-        pdf: if ok { pdf } else { 0.0 },
+        wi: V3::select(ok, wi, V3::splat(zero)),
+        weight: RgbR::select(ok, weight, RgbR::splat(zero)),
+        pdf: R::select(ok, pdf, zero),
         lobe: if ok { lobe } else { Lobe::NONE },
-        eta: if ok && !selected_r { eta_it } else { 1.0 },
+        eta: R::select(ok && !selected_r, eta_it, one),
         ok,
     }
 }
@@ -381,12 +371,11 @@ fn sample_lane(k: &LaneConstants, mf: &Microfacet, wo: Vec3, u: Vec3, valid: f32
 #[inline(always)]
 fn sample_lanes<const GGX: bool, const VIS: bool, const HC: bool>(k: &LaneConstants, wo: &Dirs, u: &Dirs, valid: &Mask, out: &mut SampleLanes) {
     // A local copy: its fields live in registers across the lane loop.
-    let k = *k;
-    let mf = k.mf.fixed::<GGX, VIS, HC>();
+    let k = LaneConstants { mf: k.mf.fixed::<GGX, VIS, HC>(), ..*k };
     for i in 0..LANES {
-        let s = sample_lane(&k, &mf, wo.get(i), u.get(i), valid[i]);
-        out.wi.set(i, s.wi);
-        out.weight.set(i, s.weight);
+        let s = sample_lane(&k, wo.get(i).into(), u.get(i).into(), valid[i]);
+        out.wi.set(i, s.wi.into());
+        out.weight.set(i, s.weight.into());
         out.pdf[i] = s.pdf;
         out.lobe[i] = s.lobe.0;
         out.eta[i] = s.eta;
