@@ -7,6 +7,7 @@
 //! Mitsuba names and their sizes: 3 for rgb), flattened into one θ vector.
 //! The Jacobian is laid out (pair, channel, parameter), row-major.
 
+use crate::bsdf::principled_lanes::{eta_from_specular, PointValues, PrincipledLanes, Switches};
 use crate::bsdf::{cook_torrance, ward};
 use crate::error::{Error, Result};
 use crate::geometry::Vec3;
@@ -27,7 +28,7 @@ pub enum Form {
     Ward,
     /// `roughconductor` with the separable Smith G (`height_correlated` false), Beckmann or GGX.
     RoughConductor(Distribution),
-    /// `principled` in reflection (isotropic, no `spec_trans`), Mitsuba 3's formulas as `principled_lanes.rs`.
+    /// `principled` in reflection (isotropic, no `spec_trans`): the model's own formula (`principled_lanes.rs`).
     Principled,
 }
 
@@ -79,17 +80,19 @@ impl Form {
         self.params().iter().map(|p| p.1).sum()
     }
 
-    /// f(wi, wo) over any Real given θ (already lifted to R).
+    /// f(wi, wo) over any Real given θ (already lifted to R); `principled`
+    /// is [`principled_constants`] of θ, for that form.
     #[inline(always)]
-    fn f<R: Real>(self, t: &[R], wi: Vec3, wo: Vec3) -> [R; 3] {
+    fn f<R: Real>(self, t: &[R], principled: Option<&PrincipledLanes<R>>, wi: Vec3, wo: Vec3) -> [R; 3] {
         if wi.z <= 0.0 || wo.z <= 0.0 {
             return [R::c(0.0); 3];
         }
         if let Form::RoughConductor(dist) = self {
             return rough_conductor(dist, t, wi, wo);
         }
-        if self == Form::Principled {
-            return principled(t, wi, wo);
+        if let Some(k) = principled {
+            let f = k.eval_mi(V3::from_vec3(wo), V3::from_vec3(wi));
+            return [f.x, f.y, f.z];
         }
         let kd = [t[0], t[1], t[2]];
         let ks = [t[3], t[4], t[5]];
@@ -128,87 +131,52 @@ fn rough_conductor<R: Real>(dist: Distribution, t: &[R], wi: Vec3, wo: Vec3) -> 
     f.map(|x| R::select(zero, R::c(0.0), x))
 }
 
-/// (1 − cos)⁵ clamped, Schlick's weight.
-#[inline(always)]
-fn schlick_weight<R: Real>(c: R) -> R {
-    let m = (R::c(1.0) - c).clamp(0.0, 1.0);
-    let m2 = m * m;
-    m2 * m2 * m
-}
-
-/// principled's f for wi, wo above the surface (Burley 2012; Mitsuba 3's
-/// `principled.cpp` as `principled_lanes::eval_mi`, whose argument order is
-/// ours swapped): GGX specular with a dielectric/tint/metal Fresnel, clearcoat
-/// (GTR1, Schlick F0 0.04, separable Smith-GGX at α = 0.25), diffuse with
-/// retro-reflection and flatness, sheen. θ = [base_color (3), roughness,
-/// metallic, specular, spec_tint, sheen, sheen_tint, flatness, clearcoat,
-/// clearcoat_gloss]; a lobe whose parameter is 0 adds 0, as Mitsuba's flags.
-#[inline(always)]
-fn principled<R: Real>(t: &[R], wi: Vec3, wo: Vec3) -> [R; 3] {
-    let base = [t[0], t[1], t[2]];
-    let (roughness, metallic, specular, spec_tint) = (t[3], t[4], t[5], t[6]);
-    let (sheen, sheen_tint, flatness, clearcoat, gloss) = (t[7], t[8], t[9], t[10], t[11]);
-    let eta = R::c(2.0) / (R::c(1.0) - (specular * 0.08).sqrt()) - R::c(1.0);
-    let r2 = roughness * roughness;
-    let a = r2.max(R::c(0.001));
-    let spec = Microfacet::from_alpha(Distribution::Ggx, a, a, true);
-    let h = (wi + wo).normalize();
-    let hv = V3::<R>::from_vec3(h);
-    let (aci, aco) = (wo.z, wi.z);
-    let d = spec.d(hv);
-    let g = spec.smith_g1(V3::<R>::from_vec3(wo), hv) * spec.smith_g1(V3::<R>::from_vec3(wi), hv);
-    let dih = wo.dot(h);
-    let f_d = fresnel::dielectric(R::c(dih), eta).0;
-    // calc_schlick's weight at cos = dih (metal, tint and clearcoat share it)
-    let cos_t = (R::c(1.0) - (R::c(1.0) - R::c(dih * dih)) / (eta * eta)).max(R::c(0.0)).sqrt();
-    let w = R::select(eta.value() > 1.0, schlick_weight(R::c(dih)), schlick_weight(cos_t));
-    let lum = base[0] * 0.212671 + base[1] * 0.715160 + base[2] * 0.072169;
-    let c_tint = base.map(|b| R::select(lum.value() > 0.0, b / lum, R::c(1.0)));
-    let r0 = ((eta - R::c(1.0)) / (eta + R::c(1.0))).sqr();
-    let dielectric = (R::c(1.0) - metallic) * (R::c(1.0) - spec_tint) * f_d;
-    let inv = 1.0 / (4.0 * aci * aco);
-    let spec_scale = R::select(f_d.value() > 0.0, d * g * inv, R::c(0.0));
-    // clearcoat
-    let cc_alpha = gloss * (0.001 - 0.1) + R::c(0.1);
-    let cc_a2 = cc_alpha * cc_alpha;
-    let cc_norm = (cc_a2 - R::c(1.0)) / (cc_a2.ln() * std::f32::consts::PI);
-    let cc_d = cc_norm / ((cc_a2 - R::c(1.0)) * (h.z * h.z) + R::c(1.0));
-    let cc_d = R::select(cc_d.value() * h.z > 1e-20, cc_d, R::c(0.0));
-    let part = |v: Vec3| {
-        let c2 = v.z * v.z;
-        (v.z, v.z + (c2 + 0.0625 * (1.0 - c2)).sqrt())
+/// The constants of principled's f for wi, wo above the surface, for the model's own formula
+/// (`PrincipledLanes::eval_mi`, Mitsuba's argument order) over dual numbers,
+/// with every reflection lobe switched on (a lobe whose parameter is 0 adds 0,
+/// as Mitsuba's flags) and no anisotropy or transmission. θ = [base_color (3),
+/// roughness, metallic, specular, spec_tint, sheen, sheen_tint, flatness,
+/// clearcoat, clearcoat_gloss].
+fn principled_constants<R: Real>(t: &[R]) -> PrincipledLanes<R> {
+    let p = PointValues {
+        base: V3::new(t[0], t[1], t[2]),
+        roughness: t[3],
+        anisotropic: R::c(0.0),
+        metallic: t[4],
+        spec_trans: R::c(0.0),
+        eta: eta_from_specular(t[5]),
+        spec_tint: t[6],
+        sheen: t[7],
+        sheen_tint: t[8],
+        flatness: t[9],
+        clearcoat: t[10],
+        clearcoat_gloss: t[11],
     };
-    let ((ni, di), (no, dno)) = (part(wo), part(wi));
-    let gcc = 4.0 * ni * no / (di * dno);
-    let cc = clearcoat * 0.25 * (w * (1.0 - 0.04) + R::c(0.04)) * cc_d * gcc;
-    // diffuse, retro-reflection, flatness
-    let (fo, fi) = (schlick_weight(R::c(aco)), schlick_weight(R::c(aci)));
-    let f_diff = (R::c(1.0) - fi * 0.5) * (R::c(1.0) - fo * 0.5);
-    let cos_d = h.dot(wi);
-    let rr = roughness * (2.0 * cos_d * cos_d);
-    let f_retro = rr * (fo + fi + fo * fi * (rr - R::c(1.0)));
-    let fss90 = rr * 0.5;
-    let fss = ((fss90 - R::c(1.0)) * fo + R::c(1.0)) * ((fss90 - R::c(1.0)) * fi + R::c(1.0));
-    let f_ss = (fss * (1.0 / (aco + aci) - 0.5) + R::c(0.5)) * 1.25;
-    let lobe = (f_diff + f_retro) + (f_ss - (f_diff + f_retro)) * flatness;
-    let brdf = R::c(1.0) - metallic;
-    let sheen_w = sheen * brdf * schlick_weight(R::c(cos_d.abs()));
-    [0, 1, 2].map(|j| {
-        let schlick = |r0: R| r0 + (R::c(1.0) - r0) * w;
-        let fp = dielectric + schlick(base[j]) * metallic + schlick(c_tint[j] * r0) * (brdf * spec_tint);
-        let sheen_color = (c_tint[j] - R::c(1.0)) * sheen_tint + R::c(1.0);
-        fp * spec_scale + cc + base[j] * (brdf * std::f32::consts::FRAC_1_PI) * lobe + sheen_color * sheen_w
-    })
+    let sw = Switches {
+        has_anisotropic: false,
+        has_spec_trans: false,
+        has_sheen: true,
+        has_sheen_tint: true,
+        has_flatness: true,
+        has_spec_tint: true,
+        has_metallic: true,
+        has_clearcoat: true,
+        spec_srate: 1.0,
+        clearcoat_srate: 1.0,
+        diff_refl_srate: 1.0,
+    };
+    PrincipledLanes::new(&p, &sw, true).fixed::<true, false>()
 }
 
 fn run<const N: usize>(form: Form, theta: &[f32], wi: &[Vec3], wo: &[Vec3], f: &mut [f32], jac: &mut [f32]) {
     let p = theta.len();
     let t: Vec<Dual<N>> = theta.iter().enumerate().map(|(j, &v)| Dual::var(v, j)).collect();
+    let principled = (form == Form::Principled).then(|| principled_constants(&t));
     const CHUNK: usize = 1024;
     f.par_chunks_mut(3 * CHUNK).zip(jac.par_chunks_mut(3 * p * CHUNK)).enumerate().for_each(|(c, (fc, jc))| {
         let base = c * CHUNK;
         for i in 0..fc.len() / 3 {
-            let r = form.f(&t, wi[base + i], wo[base + i]);
+            let r = form.f(&t, principled.as_ref(), wi[base + i], wo[base + i]);
             for ch in 0..3 {
                 fc[3 * i + ch] = r[ch].v;
                 jc[(3 * i + ch) * p..(3 * i + ch + 1) * p].copy_from_slice(&r[ch].d[..p]);

@@ -38,7 +38,7 @@ pub mod oren_nayar;
 pub mod phong;
 pub mod phong_original;
 pub mod principled;
-mod principled_lanes;
+pub(crate) mod principled_lanes;
 pub mod ward;
 pub mod tabulated;
 pub mod btf;

@@ -54,16 +54,14 @@
 //! Mitsuba 3 `principled` plugin.
 
 use super::chunk_constants::ChunkConstants;
+use super::principled_lanes::{self as lanes, eta_from_specular, eval_lanes, pdf_lanes, sample_lanes, PointValues, PrincipledLanes, Switches};
 use super::{Bsdf, Build, Context, Lobe, Model, Sample, TransportMode};
-use crate::color::{luminance, Rgb};
+use crate::color::Rgb;
 use crate::error::{Error, Result};
 use crate::geometry::Vec3;
-use crate::microfacet::{Distribution, Microfacet};
 use crate::params::{ParamDecl, Params, Parsed};
 use crate::simd::{Dirs, Mask, Rgbs, SampleLanes, LANES};
 use crate::texture::Tex;
-use super::principled_lanes::{self as lanes, eval_lanes, pdf_lanes, sample_lanes, PrincipledLanes};
-use std::f32::consts::PI;
 use std::sync::Arc;
 
 pub static PARAMS: &[ParamDecl] = &[
@@ -123,7 +121,7 @@ fn build(p: &Params) -> Result<Arc<dyn Bsdf>> {
         if has_spec_trans && s == 0.0 {
             s = 1e-3;
         }
-        2.0 / (1.0 - (0.08 * s).sqrt()) - 1.0
+        eta_from_specular(s)
     };
     let mut b = Principled {
         base_color: p.tex("base_color")?,
@@ -138,17 +136,19 @@ fn build(p: &Params) -> Result<Arc<dyn Bsdf>> {
         clearcoat: p.tex("clearcoat")?,
         clearcoat_gloss: p.tex("clearcoat_gloss")?,
         eta,
-        spec_srate: p.float("main_specular_sampling_rate")?,
-        clearcoat_srate: p.float("clearcoat_sampling_rate")?,
-        diff_refl_srate: p.float("diffuse_reflectance_sampling_rate")?,
-        has_anisotropic: flag(p, "anisotropic"),
-        has_spec_trans,
-        has_sheen: flag(p, "sheen"),
-        has_sheen_tint: flag(p, "sheen_tint"),
-        has_flatness: flag(p, "flatness"),
-        has_spec_tint: flag(p, "spec_tint"),
-        has_metallic: flag(p, "metallic"),
-        has_clearcoat: flag(p, "clearcoat"),
+        switches: Switches {
+            has_anisotropic: flag(p, "anisotropic"),
+            has_spec_trans,
+            has_sheen: flag(p, "sheen"),
+            has_sheen_tint: flag(p, "sheen_tint"),
+            has_flatness: flag(p, "flatness"),
+            has_spec_tint: flag(p, "spec_tint"),
+            has_metallic: flag(p, "metallic"),
+            has_clearcoat: flag(p, "clearcoat"),
+            spec_srate: p.float("main_specular_sampling_rate")?,
+            clearcoat_srate: p.float("clearcoat_sampling_rate")?,
+            diff_refl_srate: p.float("diffuse_reflectance_sampling_rate")?,
+        },
         uniform_lanes: ChunkConstants::none(),
     };
     b.uniform_lanes = ChunkConstants::new(!b.is_spatially_varying(), |ctx| b.lane_constants(ctx));
@@ -170,121 +170,44 @@ pub struct Principled {
     pub clearcoat_gloss: Tex,
     /// Relative IOR int/ext.
     pub eta: f32,
-    pub spec_srate: f32,
-    pub clearcoat_srate: f32,
-    pub diff_refl_srate: f32,
-    has_anisotropic: bool,
-    has_spec_trans: bool,
-    has_sheen: bool,
-    has_sheen_tint: bool,
-    has_flatness: bool,
-    has_spec_tint: bool,
-    has_metallic: bool,
-    has_clearcoat: bool,
+    /// The lobes present (Mitsuba's flags) and the sampling rates.
+    switches: Switches,
     /// The lane constants, made at load where no parameter is textured.
     uniform_lanes: ChunkConstants<PrincipledLanes>,
 }
 
-#[inline]
-fn schlick_r0_eta(eta: f32) -> f32 {
-    let r = (eta - 1.0) / (eta + 1.0);
-    r * r
-}
-
-/// Per-point values of the parameters.
-struct Point {
-    base: Rgb,
-    roughness: f32,
-    metallic: f32,
-    clearcoat: f32,
-    brdf: f32,
-    bsdf: f32,
-    spec: Microfacet,
-}
-
 impl Principled {
-    fn point(&self, ctx: &Context) -> Point {
-        let uv = ctx.uv;
-        let anisotropic = if self.has_anisotropic { self.anisotropic.eval_f(uv) } else { 0.0 };
-        let roughness = self.roughness.eval_f(uv);
-        let spec_trans = if self.has_spec_trans { self.spec_trans.eval_f(uv) } else { 0.0 };
-        let metallic = if self.has_metallic { self.metallic.eval_f(uv) } else { 0.0 };
-        let clearcoat = if self.has_clearcoat { self.clearcoat.eval_f(uv) } else { 0.0 };
-        let brdf = (1.0 - metallic) * (1.0 - spec_trans);
-        // Without a transmission lobe spec_trans = 0, so bsdf = 0 (Mitsuba's sample() zeroes it explicitly).
-        let bsdf = (1.0 - metallic) * spec_trans;
-        let r2 = roughness * roughness;
-        let (ax, ay) = if self.has_anisotropic {
-            let aspect = (1.0 - 0.9 * anisotropic).sqrt();
-            ((r2 / aspect).max(0.001), (r2 * aspect).max(0.001))
-        } else {
-            (r2.max(0.001), r2.max(0.001))
-        };
-        Point {
-            base: self.base_color.eval(uv),
-            roughness,
-            metallic,
-            clearcoat,
-            brdf,
-            bsdf,
-            spec: Microfacet::new(Distribution::Ggx, ax, ay, true),
-        }
-    }
-
     #[inline(always)]
     fn chunk_constants<'a>(&'a self, ctx: &Context, made: &'a mut Option<PrincipledLanes>) -> &'a PrincipledLanes {
         self.uniform_lanes.get(ctx, made, |c| self.lane_constants(c))
     }
 
+    /// The parameters at `ctx.uv` (a lobe the material lacks reads 0), made into the lanes' constants.
     fn lane_constants(&self, ctx: &Context) -> PrincipledLanes {
-        let uv = ctx.uv;
-        let pt = self.point(ctx);
-        let base = pt.base;
-        let lum = luminance(base);
-        let c_tint = if lum > 0.0 { base / lum } else { Rgb::ONE };
-        let sheen_color = if self.has_sheen_tint { Rgb::ONE + (c_tint - Rgb::ONE) * self.sheen_tint.eval_f(uv) } else { Rgb::ONE };
-        let gloss = if self.has_clearcoat { self.clearcoat_gloss.eval_f(uv) } else { 0.0 };
-        let cc_alpha = 0.1 + (0.001 - 0.1) * gloss;
-        let cc_a2 = cc_alpha * cc_alpha;
-        PrincipledLanes {
-            spec: pt.spec,
+        let (uv, sw) = (ctx.uv, &self.switches);
+        let on = |has: bool, t: &Tex| if has { t.eval_f(uv) } else { 0.0 };
+        let p = PointValues {
+            base: self.base_color.eval(uv).into(),
+            roughness: self.roughness.eval_f(uv),
+            anisotropic: on(sw.has_anisotropic, &self.anisotropic),
+            metallic: on(sw.has_metallic, &self.metallic),
+            spec_trans: on(sw.has_spec_trans, &self.spec_trans),
             eta: self.eta,
-            inv_eta: 1.0 / self.eta,
-            radiance: ctx.mode == TransportMode::Radiance,
-            base,
-            sqrt_base: Rgb::new(base.x.sqrt(), base.y.sqrt(), base.z.sqrt()),
-            roughness: pt.roughness,
-            metallic: pt.metallic,
-            clearcoat: pt.clearcoat,
-            brdf: pt.brdf,
-            bsdf: pt.bsdf,
-            spec_tint: if self.has_spec_tint { self.spec_tint.eval_f(uv) } else { 0.0 },
-            tint_f0_front: c_tint * schlick_r0_eta(self.eta),
-            tint_f0_back: c_tint * schlick_r0_eta(1.0 / self.eta),
-            sheen: if self.has_sheen { self.sheen.eval_f(uv) } else { 0.0 },
-            sheen_color,
-            flatness: if self.has_flatness { self.flatness.eval_f(uv) } else { 0.0 },
-            cc_a2,
-            cc_norm: (cc_a2 - 1.0) / (PI * cc_a2.ln()),
-            cc_ln_a2: cc_a2.ln(),
-            spec_srate: self.spec_srate,
-            clearcoat_srate: self.clearcoat_srate,
-            diff_refl_srate: self.diff_refl_srate,
-            has_spec_trans: self.has_spec_trans,
-            has_metallic: self.has_metallic,
-            has_spec_tint: self.has_spec_tint,
-            has_sheen: self.has_sheen,
-            has_flatness: self.has_flatness,
-            has_clearcoat: self.has_clearcoat,
-        }
+            spec_tint: on(sw.has_spec_tint, &self.spec_tint),
+            sheen: on(sw.has_sheen, &self.sheen),
+            sheen_tint: on(sw.has_sheen_tint, &self.sheen_tint),
+            flatness: on(sw.has_flatness, &self.flatness),
+            clearcoat: on(sw.has_clearcoat, &self.clearcoat),
+            clearcoat_gloss: on(sw.has_clearcoat, &self.clearcoat_gloss),
+        };
+        PrincipledLanes::new(&p, sw, ctx.mode == TransportMode::Radiance)
     }
-
 }
 
 impl Bsdf for Principled {
     fn flags(&self) -> Lobe {
         let mut f = Lobe::DIFFUSE_REFLECTION | Lobe::GLOSSY_REFLECTION;
-        if self.has_spec_trans {
+        if self.switches.has_spec_trans {
             f = f | Lobe::GLOSSY_TRANSMISSION;
         }
         f
@@ -292,16 +215,16 @@ impl Bsdf for Principled {
 
     // The scalar path is the one-lane instance of the chunk kernels' formulas.
     fn eval(&self, ctx: &Context, wi: Vec3, wo: Vec3) -> Rgb {
-        self.lane_constants(ctx).eval_mi(wo, wi)
+        self.lane_constants(ctx).eval_mi(wo.into(), wi.into()).into()
     }
 
     fn pdf(&self, ctx: &Context, wi: Vec3, wo: Vec3) -> f32 {
-        self.lane_constants(ctx).pdf_mi(wo, wi)
+        self.lane_constants(ctx).pdf_mi(wo.into(), wi.into())
     }
 
     fn sample(&self, ctx: &Context, wo: Vec3, u: Vec3) -> Option<Sample> {
-        let s = self.lane_constants(ctx).sample_mi(wo, u, 1.0);
-        s.ok.then_some(Sample { wi: s.wi, weight: s.weight, pdf: s.pdf, lobe: Lobe(s.lobe), eta: s.eta })
+        let s = self.lane_constants(ctx).sample_mi(wo.into(), u.into(), 1.0);
+        s.ok.then_some(Sample { wi: s.wi.into(), weight: s.weight.into(), pdf: s.pdf, lobe: Lobe(s.lobe), eta: s.eta })
     }
 
     fn eval_chunk(&self, ctx: &Context, wi: &Dirs, wo: &Dirs, valid: &Mask, _n: usize, out: &mut Rgbs) {

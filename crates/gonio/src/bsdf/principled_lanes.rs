@@ -1,18 +1,19 @@
-//! The formulas of the `principled` BSDF, once: `eval_mi`, `pdf_mi` and
-//! `sample_mi` of one pair, branch-free, with every texture and per-point value
-//! taken once (per call or per chunk) in [`PrincipledLanes`]. The scalar
-//! `eval`/`pdf`/`sample` in `principled.rs` call them once; the chunk kernels
-//! call them per lane. Each lobe is computed for every lane and masked by its
-//! activity as Mitsuba 3.9's `principled.cpp` decides it.
+//! The formulas of the `principled` BSDF, once, over any [`Real`]: the
+//! per-point constants ([`PrincipledLanes::new`] from the parameter values),
+//! and `eval_mi`, `pdf_mi` and `sample_mi` of one pair, branch-free. The
+//! scalar `eval`/`pdf`/`sample` in `principled.rs` are the one-call f32
+//! instance, the chunk kernels call the f32 instance per lane, and the fitter
+//! (`fit.rs`) runs `eval_mi` over dual numbers for ∂f/∂θ. Each lobe is
+//! computed for every lane and masked by its activity as Mitsuba 3.9's
+//! `principled.cpp` decides it.
 
 use super::Lobe;
-use crate::color::Rgb;
 use crate::fresnel::dielectric;
-use crate::geometry::Vec3;
-use crate::microfacet::Microfacet;
+use crate::microfacet::{Distribution, Microfacet};
+use crate::real::{Real, Rgb, V3};
 use crate::sampling::disk_concentric;
-use crate::simd::{math, Dirs, Mask, Rgbs, SampleLanes, LANES};
-use std::f32::consts::{FRAC_1_PI, TAU};
+use crate::simd::{Dirs, Mask, Rgbs, SampleLanes, LANES};
+use std::f32::consts::{FRAC_1_PI, PI, TAU};
 
 /// Call a kernel generic over `<CC, ST>` with the instance for these switches.
 macro_rules! with_switches {
@@ -27,56 +28,99 @@ macro_rules! with_switches {
 }
 pub(crate) use with_switches;
 
-/// Everything about a chunk's surface point that the lanes share.
+/// The parameter values at one point (textures read; a lobe the material
+/// lacks reads 0), over any [`Real`].
 #[derive(Clone, Copy, Debug)]
-pub struct PrincipledLanes {
-    pub spec: Microfacet,
-    pub eta: f32,
-    pub inv_eta: f32,
-    pub radiance: bool,
-    pub base: Rgb,
-    pub sqrt_base: Rgb,
-    pub roughness: f32,
-    pub metallic: f32,
-    pub clearcoat: f32,
-    pub brdf: f32,
-    pub bsdf: f32,
-    pub spec_tint: f32,
-    /// Schlick F0 of the tinted dielectric reflection, from outside and from inside.
-    pub tint_f0_front: Rgb,
-    pub tint_f0_back: Rgb,
-    pub sheen: f32,
-    pub sheen_color: Rgb,
-    pub flatness: f32,
-    /// GTR1: α², (α² − 1)/(π ln α²), ln α².
-    pub cc_a2: f32,
-    pub cc_norm: f32,
-    pub cc_ln_a2: f32,
+pub(crate) struct PointValues<R> {
+    pub base: Rgb<R>,
+    pub roughness: R,
+    pub anisotropic: R,
+    pub metallic: R,
+    pub spec_trans: R,
+    /// Relative IOR int/ext.
+    pub eta: R,
+    pub spec_tint: R,
+    pub sheen: R,
+    pub sheen_tint: R,
+    pub flatness: R,
+    pub clearcoat: R,
+    pub clearcoat_gloss: R,
+}
+
+/// Which lobes a material has (Mitsuba's flags: given and not 0) and its
+/// lobe sampling rates.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Switches {
+    pub has_anisotropic: bool,
+    pub has_spec_trans: bool,
+    pub has_sheen: bool,
+    pub has_sheen_tint: bool,
+    pub has_flatness: bool,
+    pub has_spec_tint: bool,
+    pub has_metallic: bool,
+    pub has_clearcoat: bool,
     pub spec_srate: f32,
     pub clearcoat_srate: f32,
     pub diff_refl_srate: f32,
-    pub has_spec_trans: bool,
-    pub has_metallic: bool,
-    pub has_spec_tint: bool,
-    pub has_sheen: bool,
-    pub has_flatness: bool,
-    pub has_clearcoat: bool,
+}
+
+/// η of the `specular` parameter, 2 / (1 − √(0.08 specular)) − 1 (Mitsuba's).
+#[inline(always)]
+pub(crate) fn eta_from_specular<R: Real>(specular: R) -> R {
+    R::c(2.0) / (R::c(1.0) - (specular * 0.08).sqrt()) - R::c(1.0)
+}
+
+/// Everything about a chunk's surface point that the lanes share.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct PrincipledLanes<R: Real = f32> {
+    spec: Microfacet<R>,
+    eta: R,
+    inv_eta: R,
+    radiance: bool,
+    base: Rgb<R>,
+    sqrt_base: Rgb<R>,
+    roughness: R,
+    metallic: R,
+    clearcoat: R,
+    brdf: R,
+    bsdf: R,
+    spec_tint: R,
+    /// Schlick F0 of the tinted dielectric reflection, from outside and from inside.
+    tint_f0_front: Rgb<R>,
+    tint_f0_back: Rgb<R>,
+    sheen: R,
+    sheen_color: Rgb<R>,
+    flatness: R,
+    /// GTR1: α², (α² − 1)/(π ln α²), ln α².
+    cc_a2: R,
+    cc_norm: R,
+    cc_ln_a2: R,
+    spec_srate: f32,
+    clearcoat_srate: f32,
+    diff_refl_srate: f32,
+    pub(crate) has_spec_trans: bool,
+    has_metallic: bool,
+    has_spec_tint: bool,
+    /// Mitsuba's sheen is active where the diffuse lobe is (brdf > 0) and
+    /// sheen·(1 − metallic) > 0; as the lobe is ∝ sheen·(1 − metallic), that
+    /// is spec_trans < 1 (and the derivatives at sheen = 0 or metallic = 1
+    /// stay those of the formula, for the fitter).
+    sheen_on: bool,
+    has_flatness: bool,
+    pub(crate) has_clearcoat: bool,
 }
 
 #[inline(always)]
-fn schlick_weight(c: f32) -> f32 {
-    let m = (1.0 - c).clamp(0.0, 1.0);
+fn schlick_weight<R: Real>(c: R) -> R {
+    let m = (R::c(1.0) - c).clamp(0.0, 1.0);
     let m2 = m * m;
     m2 * m2 * m
 }
 
+/// Schlick's F0 of a dielectric of relative IOR η, ((η − 1)/(η + 1))².
 #[inline(always)]
-fn mulsign(m: Vec3, s: f32) -> Vec3 {
-    if s.is_sign_negative() {
-        -m
-    } else {
-        m
-    }
+fn schlick_r0_eta<R: Real>(eta: R) -> R {
+    ((eta - R::c(1.0)) / (eta + R::c(1.0))).sqr()
 }
 
 /// Separable Smith masking of GGX for the clearcoat (α = 0.25), G1(wi) G1(wo),
@@ -84,218 +128,272 @@ fn mulsign(m: Vec3, s: f32) -> Vec3 {
 /// 2 / (1 + √(1 + α² tan² θ)) = 2 |z| / (|z| + √(z² + α² (1 − z²))), with the
 /// scalar form's zeros (χ⁺, and 0 where its tan² θ overflows f32).
 #[inline(always)]
-fn clearcoat_g(wi: Vec3, wo: Vec3, m: Vec3) -> f32 {
-    let part = |v: Vec3| {
+fn clearcoat_g<R: Real>(wi: V3<R>, wo: V3<R>, m: V3<R>) -> R {
+    let zero = R::c(0.0);
+    let part = |v: V3<R>| {
         let (z, c2) = (v.z.abs(), v.z * v.z);
-        let s = (c2 + 0.0625 * (1.0 - c2)).sqrt();
-        let ok = v.dot(m) * v.z > 0.0 && 1.0 - c2 <= c2 * f32::MAX;
+        let s = (c2 + (R::c(1.0) - c2) * 0.0625).sqrt();
+        let ok = v.dot(m) * v.z > zero && R::c(1.0) - c2 <= c2 * f32::MAX;
         // At |z| = 1 both forms are 1 (the scalar one by a special case).
-        (if ok { z } else { 0.0 }, z + s)
+        (R::select(ok, z, zero), z + s)
     };
     let ((ni, di), (no, d_o)) = (part(wi), part(wo));
-    4.0 * ni * no / (di * d_o)
+    ni * 4.0 * no / (di * d_o)
 }
 
 /// Values of one pair that eval and pdf share.
-struct Half {
-    wh: Vec3,
-    f_d: f32,
+struct Half<R> {
+    wh: V3<R>,
+    f_d: R,
     reflect: bool,
     refract: bool,
     front: bool,
-    eta_path: f32,
+    eta_path: R,
     refl_ok: bool,
     refr_ok: bool,
-    dih: f32,
-    doh: f32,
+    dih: R,
+    doh: R,
 }
 
-impl PrincipledLanes {
+impl<R: Real> PrincipledLanes<R> {
+    /// The shared values of a point: lobe weights, the main lobe's GGX
+    /// (αu = max(0.001, r²/√(1 − 0.9 a)), αv = max(0.001, r² √(1 − 0.9 a))),
+    /// the tint and sheen colours, the GTR1 constants. `radiance`: the
+    /// transport mode (transmission is scaled by 1/η² in radiance mode).
+    #[inline(always)]
+    pub(crate) fn new(p: &PointValues<R>, sw: &Switches, radiance: bool) -> PrincipledLanes<R> {
+        let one = R::c(1.0);
+        let brdf = (one - p.metallic) * (one - p.spec_trans);
+        // Without a transmission lobe spec_trans = 0, so bsdf = 0 (Mitsuba's sample() zeroes it explicitly).
+        let bsdf = (one - p.metallic) * p.spec_trans;
+        let r2 = p.roughness * p.roughness;
+        let (ax, ay) = if sw.has_anisotropic {
+            let aspect = (one - p.anisotropic * 0.9).sqrt();
+            ((r2 / aspect).max(R::c(0.001)), (r2 * aspect).max(R::c(0.001)))
+        } else {
+            (r2.max(R::c(0.001)), r2.max(R::c(0.001)))
+        };
+        let base = p.base;
+        let lum = base.x * 0.212671 + base.y * 0.715160 + base.z * 0.072169;
+        let c_tint = Rgb::select(lum > R::c(0.0), Rgb::new(base.x / lum, base.y / lum, base.z / lum), Rgb::splat(one));
+        let sheen_color = if sw.has_sheen_tint { Rgb::splat(one) + (c_tint - Rgb::splat(one)) * p.sheen_tint } else { Rgb::splat(one) };
+        let cc_alpha = p.clearcoat_gloss * (0.001 - 0.1) + 0.1;
+        let cc_a2 = cc_alpha * cc_alpha;
+        let cc_ln_a2 = cc_a2.ln();
+        let inv_eta = p.eta.recip();
+        PrincipledLanes {
+            spec: Microfacet::from_alpha(Distribution::Ggx, ax, ay, true),
+            eta: p.eta,
+            inv_eta,
+            radiance,
+            base,
+            sqrt_base: Rgb::new(base.x.sqrt(), base.y.sqrt(), base.z.sqrt()),
+            roughness: p.roughness,
+            metallic: p.metallic,
+            clearcoat: p.clearcoat,
+            brdf,
+            bsdf,
+            spec_tint: p.spec_tint,
+            tint_f0_front: c_tint * schlick_r0_eta(p.eta),
+            tint_f0_back: c_tint * schlick_r0_eta(inv_eta),
+            sheen: p.sheen,
+            sheen_color,
+            flatness: p.flatness,
+            cc_a2,
+            cc_norm: (cc_a2 - one) / (cc_ln_a2 * PI),
+            cc_ln_a2,
+            spec_srate: sw.spec_srate,
+            clearcoat_srate: sw.clearcoat_srate,
+            diff_refl_srate: sw.diff_refl_srate,
+            has_spec_trans: sw.has_spec_trans,
+            has_metallic: sw.has_metallic,
+            has_spec_tint: sw.has_spec_tint,
+            sheen_on: sw.has_sheen && p.spec_trans < one,
+            has_flatness: sw.has_flatness,
+            has_clearcoat: sw.has_clearcoat,
+        }
+    }
+
     /// With the main lobe's distribution and the clearcoat and transmission
     /// switches as constants, so that the lobes a material lacks compile away.
     #[inline(always)]
-    fn fixed<const CC: bool, const ST: bool>(self) -> PrincipledLanes {
+    pub(crate) fn fixed<const CC: bool, const ST: bool>(self) -> PrincipledLanes<R> {
         PrincipledLanes { spec: self.spec.fixed::<true, true, false>(), has_clearcoat: CC, has_spec_trans: ST, ..self }
     }
 
     /// `mi_wi` is Mitsuba's si.wi (our wo), `mi_wo` our wi.
     #[inline(always)]
-    fn half(&self, mi_wi: Vec3, mi_wo: Vec3) -> Half {
+    fn half(&self, mi_wi: V3<R>, mi_wo: V3<R>) -> Half<R> {
+        let zero = R::c(0.0);
         let (ci, co) = (mi_wi.z, mi_wo.z);
-        let reflect = ci * co > 0.0;
-        let refract = ci * co < 0.0;
-        let front = ci > 0.0;
-        let eta_path = if front { self.eta } else { self.inv_eta };
-        let wh = (mi_wi + mi_wo * if reflect { 1.0 } else { eta_path }).normalize();
-        let wh = mulsign(wh, wh.z);
+        let reflect = ci * co > zero;
+        let refract = ci * co < zero;
+        let front = ci > zero;
+        let eta_path = R::select(front, self.eta, self.inv_eta);
+        let wh = (mi_wi + mi_wo * R::select(reflect, R::c(1.0), eta_path)).normalize();
+        let wh = wh.mulsign(wh.z);
         let dih = mi_wi.dot(wh);
         let doh = mi_wo.dot(wh);
         let (f_d, _, _, _) = dielectric(dih, self.eta);
-        let ms = mulsign(wh, ci);
+        let ms = wh.mulsign(ci);
         let (a, b) = (mi_wi.dot(ms), mi_wo.dot(ms));
-        Half { wh, f_d, reflect, refract, front, eta_path, refl_ok: a > 0.0 && b > 0.0, refr_ok: a > 0.0 && -b > 0.0, dih, doh }
+        Half { wh, f_d, reflect, refract, front, eta_path, refl_ok: a > zero && b > zero, refr_ok: a > zero && -b > zero, dih, doh }
     }
 
     /// The GTR1 clearcoat distribution D(m).
     #[inline(always)]
-    fn gtr1_d(&self, m: Vec3) -> f32 {
-        let r = self.cc_norm / (1.0 + (self.cc_a2 - 1.0) * m.z * m.z);
-        if r * m.z > 1e-20 {
-            r
-        } else {
-            0.0
-        }
+    fn gtr1_d(&self, m: V3<R>) -> R {
+        let r = self.cc_norm / ((self.cc_a2 - 1.0) * m.z * m.z + 1.0);
+        R::select(r * m.z > R::c(1e-20), r, R::c(0.0))
     }
 
     /// Normalized lobe probabilities (spec reflect, spec trans, clearcoat, diffuse).
     #[inline(always)]
-    fn probabilities(&self, front: bool, f: f32) -> [f32; 4] {
+    fn probabilities(&self, front: bool, f: R) -> [R; 4] {
+        let (zero, one) = (R::c(0.0), R::c(1.0));
         let (bsdf, brdf) = (self.bsdf, self.brdf);
-        let sr = if front { self.spec_srate * (1.0 - bsdf * (1.0 - f)) } else { f };
-        let st = if front { self.spec_srate * bsdf * (1.0 - f) } else { 1.0 - f };
-        let st = if self.has_spec_trans { st } else { 0.0 };
-        let cc = if self.has_clearcoat && front { 0.25 * self.clearcoat * self.clearcoat_srate } else { 0.0 };
-        let di = if front { brdf * self.diff_refl_srate } else { 0.0 };
-        let rcp = 1.0 / (sr + st + cc + di);
+        let sr = R::select(front, (one - bsdf * (one - f)) * self.spec_srate, f);
+        let st = R::select(front, bsdf * self.spec_srate * (one - f), one - f);
+        let st = R::select(self.has_spec_trans, st, zero);
+        let cc = R::select(self.has_clearcoat && front, self.clearcoat * 0.25 * self.clearcoat_srate, zero);
+        let di = R::select(front, brdf * self.diff_refl_srate, zero);
+        let rcp = (sr + st + cc + di).recip();
         [sr * rcp, st * rcp, cc * rcp, di * rcp]
     }
 
     /// f in gonio's convention; `mi_wi` is Mitsuba's si.wi (our wo), `mi_wo`
     /// Mitsuba's wo (our wi). The scalar `eval` is this, once.
     #[inline(always)]
-    pub(super) fn eval_mi(&self, mi_wi: Vec3, mi_wo: Vec3) -> Rgb {
+    pub(crate) fn eval_mi(&self, mi_wi: V3<R>, mi_wo: V3<R>) -> Rgb<R> {
+        let (zero, one) = (R::c(0.0), R::c(1.0));
+        let none = Rgb::splat(zero);
         let (ci, co) = (mi_wi.z, mi_wo.z);
         let h = self.half(mi_wi, mi_wo);
         let (wh, f_d, front) = (h.wh, h.f_d, h.front);
         let metallic = self.metallic;
-        let spec_reflect_active = h.reflect && h.refl_ok && f_d > 0.0;
-        let clearcoat_active = self.has_clearcoat && self.clearcoat > 0.0 && h.reflect && h.refl_ok && front;
-        let spec_trans_active = self.has_spec_trans && self.bsdf > 0.0 && h.refract && h.refr_ok && f_d < 1.0;
-        let diffuse_active = self.brdf > 0.0 && h.reflect && front;
-        let sheen_active = self.has_sheen && self.sheen > 0.0 && 1.0 - metallic > 0.0 && diffuse_active;
+        let spec_reflect_active = h.reflect && h.refl_ok && f_d > zero;
+        // Mitsuba also asks clearcoat > 0 and brdf > 0 of the clearcoat and
+        // diffuse lobes, which are ∝ clearcoat and brdf: the values are the
+        // same, and the derivatives at 0 those of the formula.
+        let clearcoat_active = self.has_clearcoat && h.reflect && h.refl_ok && front;
+        let spec_trans_active = self.has_spec_trans && self.bsdf > zero && h.refract && h.refr_ok && f_d < one;
+        let diffuse_active = h.reflect && front;
+        let sheen_active = self.sheen_on && diffuse_active;
         let d = self.spec.d(wh);
         let g = self.spec.g(mi_wi, mi_wo, wh);
         let (aci, aco) = (ci.abs(), co.abs());
 
         // Schlick weight of calc_schlick for cos = dih (shared by metallic, tint and clearcoat).
         let cos_i = h.dih;
-        let outside = cos_i >= 0.0;
-        let eta_ti = if outside { self.inv_eta } else { self.eta };
-        let eta_it = if outside { self.eta } else { self.inv_eta };
-        let cos_t = (1.0 - (1.0 - cos_i * cos_i) * eta_ti * eta_ti).max(0.0).sqrt();
-        let w = if eta_it > 1.0 { schlick_weight(cos_i.abs()) } else { schlick_weight(cos_t) };
-        let schlick = |r0: Rgb| r0 + (Rgb::ONE - r0) * w;
+        let outside = cos_i >= zero;
+        let eta_ti = R::select(outside, self.inv_eta, self.eta);
+        let eta_it = R::select(outside, self.eta, self.inv_eta);
+        let cos_t = (one - (one - cos_i * cos_i) * eta_ti * eta_ti).max(zero).sqrt();
+        let w = R::select(eta_it > one, schlick_weight(cos_i.abs()), schlick_weight(cos_t));
+        let schlick = |r0: Rgb<R>| r0 + (Rgb::splat(one) - r0) * w;
 
-        let fs_metal = if self.has_metallic { schlick(self.base) * metallic } else { Rgb::ZERO };
-        let f0 = if outside { self.tint_f0_front } else { self.tint_f0_back };
-        let fs_tint = if self.has_spec_tint { schlick(f0) * ((1.0 - metallic) * self.spec_tint) } else { Rgb::ZERO };
-        let fp_front = Rgb::splat((1.0 - metallic) * (1.0 - self.spec_tint) * f_d) + fs_metal + fs_tint;
-        let fp = if front { fp_front } else { Rgb::splat(self.bsdf * f_d) };
+        let fs_metal = if self.has_metallic { schlick(self.base) * metallic } else { none };
+        let f0 = Rgb::select(outside, self.tint_f0_front, self.tint_f0_back);
+        let fs_tint = if self.has_spec_tint { schlick(f0) * ((one - metallic) * self.spec_tint) } else { none };
+        let fp_front = Rgb::splat((one - metallic) * (one - self.spec_tint) * f_d) + fs_metal + fs_tint;
+        let fp = Rgb::select(front, fp_front, Rgb::splat(self.bsdf * f_d));
         // Reflection and refraction exclude each other: one division serves the one active.
-        let scale = if self.radiance { 1.0 / (h.eta_path * h.eta_path) } else { 1.0 };
+        let scale = R::select(self.radiance, (h.eta_path * h.eta_path).recip(), one);
         let den = h.dih + h.eta_path * h.doh;
-        let inv = 1.0 / (aco * if h.reflect { 4.0 * aci } else { ci * den * den });
+        let inv = (aco * R::select(h.reflect, aci * 4.0, ci * den * den)).recip();
         let spec_r = fp * (d * g * inv);
-        let t = (scale * (1.0 - f_d) * d * g * h.eta_path * h.eta_path * h.dih * h.doh * inv).abs();
+        let t = (scale * (one - f_d) * d * g * h.eta_path * h.eta_path * h.dih * h.doh * inv).abs();
         let spec_t = self.sqrt_base * (self.bsdf * t);
 
-        let fcc = 0.04 + (1.0 - 0.04) * w;
+        let fcc = w * (1.0 - 0.04) + 0.04;
         let gcc = clearcoat_g(mi_wi, mi_wo, wh);
         let cc = self.clearcoat * 0.25 * fcc * self.gtr1_d(wh) * gcc;
 
         let fo = schlick_weight(aco);
         let fi = schlick_weight(aci);
-        let f_diff = (1.0 - 0.5 * fi) * (1.0 - 0.5 * fo);
+        let f_diff = (one - fi * 0.5) * (one - fo * 0.5);
         let cos_d = wh.dot(mi_wo);
-        let rr = 2.0 * self.roughness * cos_d * cos_d;
-        let f_retro = rr * (fo + fi + fo * fi * (rr - 1.0));
-        let fss90 = rr / 2.0;
-        let fss = (1.0 + (fss90 - 1.0) * fo) * (1.0 + (fss90 - 1.0) * fi);
-        let f_ss = 1.25 * (fss * (1.0 / (aco + aci) - 0.5) + 0.5);
+        let rr = self.roughness * 2.0 * cos_d * cos_d;
+        let f_retro = rr * (fo + fi + fo * fi * (rr - one));
+        let fss90 = rr * 0.5;
+        let fss = ((fss90 - one) * fo + one) * ((fss90 - one) * fi + one);
+        let f_ss = (fss * ((aco + aci).recip() - 0.5) + 0.5) * 1.25;
         let flat = (f_diff + f_retro) + (f_ss - (f_diff + f_retro)) * self.flatness;
         let lobe = if self.has_flatness { flat } else { f_diff + f_retro };
         let diffuse = self.base * (self.brdf * FRAC_1_PI * lobe);
-        let sheen = self.sheen_color * (self.sheen * (1.0 - metallic) * schlick_weight(cos_d.abs()));
+        let sheen = self.sheen_color * (self.sheen * (one - metallic) * schlick_weight(cos_d.abs()));
 
-        let zero = Rgb::ZERO;
-        let value = (if spec_reflect_active { spec_r } else { zero })
-            + (if spec_trans_active { spec_t } else { zero })
-            + Rgb::splat(if clearcoat_active { cc } else { 0.0 })
-            + (if diffuse_active { diffuse } else { zero })
-            + (if sheen_active { sheen } else { zero });
-        let ok = ci != 0.0 && (value.x + value.y + value.z).abs() < f32::INFINITY;
-        if ok {
-            value
-        } else {
-            zero
-        }
+        let value = Rgb::select(spec_reflect_active, spec_r, none)
+            + Rgb::select(spec_trans_active, spec_t, none)
+            + Rgb::splat(R::select(clearcoat_active, cc, zero))
+            + Rgb::select(diffuse_active, diffuse, none)
+            + Rgb::select(sheen_active, sheen, none);
+        let ok = ci != zero && value.sum().abs() < R::c(f32::INFINITY);
+        Rgb::select(ok, value, none)
     }
 
     /// The density of `sample_mi` (Mitsuba's argument order, as `eval_mi`).
     #[inline(always)]
-    pub(super) fn pdf_mi(&self, mi_wi: Vec3, mi_wo: Vec3) -> f32 {
+    pub(crate) fn pdf_mi(&self, mi_wi: V3<R>, mi_wo: V3<R>) -> R {
+        let zero = R::c(0.0);
         let ci = mi_wi.z;
         let h = self.half(mi_wi, mi_wo);
         let [p_sr, p_st, p_cc, p_di] = self.probabilities(h.front, h.f_d);
         let den = h.dih + h.eta_path * h.doh;
-        let refl_dwh = (1.0 / (4.0 * h.doh)).abs();
+        let refl_dwh = (h.doh * 4.0).recip().abs();
         let refr_dwh = (h.eta_path * h.eta_path * h.doh / (den * den)).abs();
-        let dwh_dwo = if self.has_spec_trans && !h.reflect { refr_dwh } else { refl_dwh };
-        let spec_pdf = self.spec.pdf(mulsign(mi_wi, ci), h.wh) * dwh_dwo;
+        let dwh_dwo = R::select(self.has_spec_trans && !h.reflect, refr_dwh, refl_dwh);
+        let spec_pdf = self.spec.pdf(mi_wi.mulsign(ci), h.wh) * dwh_dwo;
         let refl_macmic = h.refl_ok && h.reflect;
-        let cc_pdf = if h.wh.z < 0.0 { 0.0 } else { h.wh.z * self.gtr1_d(h.wh) } * dwh_dwo;
-        let pdf = (if refl_macmic { p_sr * spec_pdf } else { 0.0 })
-            + (if h.reflect { p_di * FRAC_1_PI * mi_wo.z.max(0.0) } else { 0.0 })
-            + (if self.has_spec_trans && h.refr_ok && h.refract { p_st * spec_pdf } else { 0.0 })
-            + (if self.has_clearcoat && refl_macmic { p_cc * cc_pdf } else { 0.0 });
-        let ok = ci != 0.0 && (h.front || (self.has_spec_trans && self.bsdf > 0.0)) && pdf < f32::INFINITY;
-        if ok {
-            pdf
-        } else {
-            0.0
-        }
+        let cc_pdf = R::select(h.wh.z < zero, zero, h.wh.z * self.gtr1_d(h.wh)) * dwh_dwo;
+        let pdf = R::select(refl_macmic, p_sr * spec_pdf, zero)
+            + R::select(h.reflect, p_di * FRAC_1_PI * mi_wo.z.max(zero), zero)
+            + R::select(self.has_spec_trans && h.refr_ok && h.refract, p_st * spec_pdf, zero)
+            + R::select(self.has_clearcoat && refl_macmic, p_cc * cc_pdf, zero);
+        let ok = ci != zero && (h.front || (self.has_spec_trans && self.bsdf > zero)) && pdf < R::c(f32::INFINITY);
+        R::select(ok, pdf, zero)
     }
 }
 
 #[inline(always)]
-pub fn eval_lanes<const CC: bool, const ST: bool>(k: &PrincipledLanes, wi: &Dirs, wo: &Dirs, valid: &Mask, out: &mut Rgbs) {
+pub(crate) fn eval_lanes<const CC: bool, const ST: bool>(k: &PrincipledLanes, wi: &Dirs, wo: &Dirs, valid: &Mask, out: &mut Rgbs) {
     let k = (*k).fixed::<CC, ST>();
     for i in 0..LANES {
-        let f = k.eval_mi(wo.get(i), wi.get(i));
-        out.set(i, if valid[i] != 0.0 { f } else { Rgb::ZERO });
+        let f = k.eval_mi(wo.get(i).into(), wi.get(i).into());
+        out.set(i, Rgb::select(valid[i] != 0.0, f, Rgb::splat(0.0)).into());
     }
 }
 
 #[inline(always)]
-pub fn pdf_lanes<const CC: bool, const ST: bool>(k: &PrincipledLanes, wi: &Dirs, wo: &Dirs, valid: &Mask, out: &mut [f32; LANES]) {
+pub(crate) fn pdf_lanes<const CC: bool, const ST: bool>(k: &PrincipledLanes, wi: &Dirs, wo: &Dirs, valid: &Mask, out: &mut [f32; LANES]) {
     let k = (*k).fixed::<CC, ST>();
     for i in 0..LANES {
-        let p = k.pdf_mi(wo.get(i), wi.get(i));
+        let p = k.pdf_mi(wo.get(i).into(), wi.get(i).into());
         out[i] = if valid[i] != 0.0 { p } else { 0.0 };
     }
 }
 
 /// One sample record; `ok` false means "no sample" (zeros, lobe 0, η 1).
-pub(super) struct LaneSample {
-    pub wi: Vec3,
-    pub weight: Rgb,
-    pub pdf: f32,
+pub(crate) struct LaneSample<R> {
+    pub wi: V3<R>,
+    pub weight: Rgb<R>,
+    pub pdf: R,
     pub lobe: u32,
-    pub eta: f32,
+    pub eta: R,
     pub ok: bool,
 }
 
-impl PrincipledLanes {
+impl<R: Real> PrincipledLanes<R> {
     /// Draw a lobe with u.x by its probability, then a direction from it with
     /// (u.y, u.z); weight = f |cos θi| / pdf. `mi_wi` is our `wo`. The scalar
     /// `sample` is this, once.
     #[inline(always)]
-    pub(super) fn sample_mi(&self, mi_wi: Vec3, u: Vec3, valid: f32) -> LaneSample {
+    pub(crate) fn sample_mi(&self, mi_wi: V3<R>, u: V3<R>, valid: f32) -> LaneSample<R> {
+        let (zero, one) = (R::c(0.0), R::c(1.0));
         let ci = mi_wi.z;
-        let front = ci > 0.0;
+        let front = ci > zero;
         let (u1, u2) = (u.y, u.z);
-        let (m_spec, _) = self.spec.sample(mulsign(mi_wi, ci), u1, u2);
-        let m_spec = Vec3::from(m_spec);
+        let (m_spec, _) = self.spec.sample(mi_wi.mulsign(ci), u1, u2);
         let dot_s = mi_wi.dot(m_spec);
         let (f_d, cos_t, eta_it, eta_ti) = dielectric(dot_s, self.eta);
         let [_, p_st, p_cc, p_di] = self.probabilities(front, f_d);
@@ -306,39 +404,34 @@ impl PrincipledLanes {
 
         // Diffuse: cosine-weighted hemisphere.
         let (dx, dy) = disk_concentric(u1, u2);
-        let w_diff = Vec3::new(dx, dy, (1.0 - (dx * dx + dy * dy)).max(0.0).sqrt());
+        let w_diff = V3::new(dx, dy, (one - (dx * dx + dy * dy)).max(zero).sqrt());
         // Clearcoat: a GTR1 normal, reflected.
-        let (sp, cp) = math::sincos(TAU * u1);
-        let cos2 = (1.0 - math::exp((1.0 - u2) * self.cc_ln_a2)) / (1.0 - self.cc_a2);
-        let sin_t = (1.0 - cos2).max(0.0).sqrt();
-        let m_cc = Vec3::new(cp * sin_t, sp * sin_t, cos2.max(0.0).sqrt());
+        let (sp, cp) = (u1 * TAU).sin_cos();
+        let cos2 = (one - ((one - u2) * self.cc_ln_a2).exp()) / (one - self.cc_a2);
+        let sin_t = (one - cos2).max(zero).sqrt();
+        let m_cc = V3::new(cp * sin_t, sp * sin_t, cos2.max(zero).sqrt());
         // Main lobe: the visible GGX normal, reflected or refracted.
-        let m = if pick_cc { m_cc } else { m_spec };
+        let m = V3::select(pick_cc, m_cc, m_spec);
         let dot_m = mi_wi.dot(m);
-        let w_refl = 2.0 * dot_m * m - mi_wi;
-        let w_refr = m_spec * (dot_s * eta_ti + cos_t) - mi_wi * eta_ti;
-        let wi = if pick_diffuse {
-            w_diff
-        } else if pick_st {
-            w_refr
-        } else {
-            w_refl
-        };
-        let ms = mulsign(m, ci);
+        let w_refl = m.scale(dot_m * 2.0) - mi_wi;
+        let w_refr = m_spec.scale(dot_s * eta_ti + cos_t) - mi_wi.scale(eta_ti);
+        let wi = V3::select(pick_diffuse, w_diff, V3::select(pick_st, w_refr, w_refl));
+        let ms = m.mulsign(ci);
         let (a, b) = (mi_wi.dot(ms), wi.dot(ms));
-        let facet_ok = if pick_st { a > 0.0 && -b > 0.0 && ci * wi.z < 0.0 } else { a > 0.0 && b > 0.0 && ci * wi.z > 0.0 };
-        let dir_ok = if pick_diffuse { ci * wi.z > 0.0 } else { facet_ok };
+        let facet_ok = if pick_st { a > zero && -b > zero && ci * wi.z < zero } else { a > zero && b > zero && ci * wi.z > zero };
+        let dir_ok = if pick_diffuse { ci * wi.z > zero } else { facet_ok };
 
         let pdf = self.pdf_mi(mi_wi, wi);
         let f = self.eval_mi(mi_wi, wi);
         let weight = f * (wi.z.abs() / pdf);
+        let inf = R::c(f32::INFINITY);
         let ok = valid != 0.0
-            && ci != 0.0
-            && (front || self.bsdf > 0.0)
+            && ci != zero
+            && (front || self.bsdf > zero)
             && dir_ok
-            && pdf > 0.0
-            && pdf < f32::INFINITY
-            && (weight.x + weight.y + weight.z).abs() < f32::INFINITY;
+            && pdf > zero
+            && pdf < inf
+            && weight.sum().abs() < inf;
         let lobe = if pick_diffuse {
             Lobe::DIFFUSE_REFLECTION.0
         } else if pick_st {
@@ -347,23 +440,23 @@ impl PrincipledLanes {
             Lobe::GLOSSY_REFLECTION.0
         };
         LaneSample {
-            wi: if ok { wi } else { Vec3::ZERO },
-            weight: if ok { weight } else { Rgb::ZERO },
-            pdf: if ok { pdf } else { 0.0 },
+            wi: V3::select(ok, wi, V3::splat(zero)),
+            weight: Rgb::select(ok, weight, Rgb::splat(zero)),
+            pdf: R::select(ok, pdf, zero),
             lobe: if ok { lobe } else { 0 },
-            eta: if ok && pick_st { eta_it } else { 1.0 },
+            eta: R::select(ok && pick_st, eta_it, one),
             ok,
         }
     }
 }
 
 #[inline(always)]
-pub fn sample_lanes<const CC: bool, const ST: bool>(k: &PrincipledLanes, wo: &Dirs, u: &Dirs, valid: &Mask, out: &mut SampleLanes) {
+pub(crate) fn sample_lanes<const CC: bool, const ST: bool>(k: &PrincipledLanes, wo: &Dirs, u: &Dirs, valid: &Mask, out: &mut SampleLanes) {
     let k = (*k).fixed::<CC, ST>();
     for i in 0..LANES {
-        let s = k.sample_mi(wo.get(i), u.get(i), valid[i]);
-        out.wi.set(i, s.wi);
-        out.weight.set(i, s.weight);
+        let s = k.sample_mi(wo.get(i).into(), u.get(i).into(), valid[i]);
+        out.wi.set(i, s.wi.into());
+        out.weight.set(i, s.weight.into());
         out.pdf[i] = s.pdf;
         out.lobe[i] = s.lobe;
         out.eta[i] = s.eta;
