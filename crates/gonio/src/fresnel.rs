@@ -95,19 +95,23 @@ pub fn conductor_rgb<R: Real>(cos_theta_i: R, eta: impl Into<real::Rgb<R>>, k: i
     real::Rgb::new(conductor(cos_theta_i, eta.x, k.x), conductor(cos_theta_i, eta.y, k.y), conductor(cos_theta_i, eta.z, k.z))
 }
 
+/// Schlick's weight (1 − |cos θ|)⁵, clamped to [0, 1], over any [`Real`].
+#[inline(always)]
+pub fn schlick_weight<R: Real>(cos_theta: R) -> R {
+    let m = (R::c(1.0) - cos_theta.abs()).clamp(0.0, 1.0);
+    let m2 = m * m;
+    m2 * m2 * m
+}
+
 /// Schlick's approximation F0 + (1 − F0)(1 − cos θ)⁵ (Schlick 1994).
 #[inline]
 pub fn schlick(cos_theta: f32, f0: f32) -> f32 {
-    let m = (1.0 - cos_theta.abs()).clamp(0.0, 1.0);
-    let m2 = m * m;
-    f0 + (1.0 - f0) * m2 * m2 * m
+    f0 + (1.0 - f0) * schlick_weight(cos_theta)
 }
 
 #[inline]
 pub fn schlick_rgb(cos_theta: f32, f0: Rgb) -> Rgb {
-    let m = (1.0 - cos_theta.abs()).clamp(0.0, 1.0);
-    let m2 = m * m;
-    f0 + (Rgb::ONE - f0) * (m2 * m2 * m)
+    f0 + (Rgb::ONE - f0) * schlick_weight(cos_theta)
 }
 
 /// Normal-incidence reflectance ((η − 1)/(η + 1))² of a dielectric.

@@ -8,7 +8,7 @@
 //! `principled.cpp` decides it.
 
 use super::Lobe;
-use crate::fresnel::dielectric;
+use crate::fresnel::{dielectric, schlick_weight};
 use crate::microfacet::{Distribution, Microfacet};
 use crate::real::{Real, Rgb, V3};
 use crate::sampling::disk_concentric;
@@ -74,6 +74,8 @@ pub(crate) fn eta_from_specular<R: Real>(specular: R) -> R {
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct PrincipledLanes<R: Real = f32> {
     spec: Microfacet<R>,
+    /// The clearcoat's separable Smith-GGX masking, α = 0.25.
+    cc_masking: Microfacet<R>,
     eta: R,
     inv_eta: R,
     radiance: bool,
@@ -110,35 +112,10 @@ pub(crate) struct PrincipledLanes<R: Real = f32> {
     pub(crate) has_clearcoat: bool,
 }
 
-#[inline(always)]
-fn schlick_weight<R: Real>(c: R) -> R {
-    let m = (R::c(1.0) - c).clamp(0.0, 1.0);
-    let m2 = m * m;
-    m2 * m2 * m
-}
-
 /// Schlick's F0 of a dielectric of relative IOR η, ((η − 1)/(η + 1))².
 #[inline(always)]
 fn schlick_r0_eta<R: Real>(eta: R) -> R {
     ((eta - R::c(1.0)) / (eta + R::c(1.0))).sqr()
-}
-
-/// Separable Smith masking of GGX for the clearcoat (α = 0.25), G1(wi) G1(wo),
-/// over one division instead of four:
-/// 2 / (1 + √(1 + α² tan² θ)) = 2 |z| / (|z| + √(z² + α² (1 − z²))), with the
-/// scalar form's zeros (χ⁺, and 0 where its tan² θ overflows f32).
-#[inline(always)]
-fn clearcoat_g<R: Real>(wi: V3<R>, wo: V3<R>, m: V3<R>) -> R {
-    let zero = R::c(0.0);
-    let part = |v: V3<R>| {
-        let (z, c2) = (v.z.abs(), v.z * v.z);
-        let s = (c2 + (R::c(1.0) - c2) * 0.0625).sqrt();
-        let ok = v.dot(m) * v.z > zero && R::c(1.0) - c2 <= c2 * f32::MAX;
-        // At |z| = 1 both forms are 1 (the scalar one by a special case).
-        (R::select(ok, z, zero), z + s)
-    };
-    let ((ni, di), (no, d_o)) = (part(wi), part(wo));
-    ni * 4.0 * no / (di * d_o)
 }
 
 /// Values of one pair that eval and pdf share.
@@ -183,6 +160,7 @@ impl<R: Real> PrincipledLanes<R> {
         let inv_eta = p.eta.recip();
         PrincipledLanes {
             spec: Microfacet::from_alpha(Distribution::Ggx, ax, ay, true),
+            cc_masking: Microfacet::from_alpha(Distribution::Ggx, R::c(0.25), R::c(0.25), true),
             eta: p.eta,
             inv_eta,
             radiance,
@@ -218,7 +196,8 @@ impl<R: Real> PrincipledLanes<R> {
     /// switches as constants, so that the lobes a material lacks compile away.
     #[inline(always)]
     pub(crate) fn fixed<const CC: bool, const ST: bool>(self) -> PrincipledLanes<R> {
-        PrincipledLanes { spec: self.spec.fixed::<true, true, false>(), has_clearcoat: CC, has_spec_trans: ST, ..self }
+        let (spec, cc_masking) = (self.spec.fixed::<true, true, false>(), self.cc_masking.fixed::<true, true, false>());
+        PrincipledLanes { spec, cc_masking, has_clearcoat: CC, has_spec_trans: ST, ..self }
     }
 
     /// `mi_wi` is Mitsuba's si.wi (our wo), `mi_wo` our wi.
@@ -306,7 +285,8 @@ impl<R: Real> PrincipledLanes<R> {
         let spec_t = self.sqrt_base * (self.bsdf * t);
 
         let fcc = w * (1.0 - 0.04) + 0.04;
-        let gcc = clearcoat_g(mi_wi, mi_wo, wh);
+        let (gcc_num, gcc_den) = self.cc_masking.ggx_g_fraction(mi_wi, mi_wo, wh);
+        let gcc = gcc_num / gcc_den;
         let cc = self.clearcoat * 0.25 * fcc * self.gtr1_d(wh) * gcc;
 
         let fo = schlick_weight(aco);
