@@ -319,7 +319,10 @@ def test_fit_on_a_full_disk_leaves_no_report_folder(tmp_path, monkeypatch, capsy
 def _interrupt(argv, sig, cwd, ready, timeout=30):
     """Run gonio in `cwd`, send `sig` once ready(cwd) (its work has begun):
     (returncode, stderr, seconds from the signal to the exit)."""
-    p = subprocess.Popen(GONIO + argv, cwd=cwd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    # As from a terminal: SIGINT at its default in the child, even when this run was started in the
+    # background of a shell without job control (which ignores SIGINT, and Python then keeps it ignored).
+    p = subprocess.Popen(GONIO + argv, cwd=cwd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     t0 = time.time()
     while not ready(cwd):
         assert p.poll() is None, f"gonio {argv[0]} ended before the signal: {p.stderr.read()}"
