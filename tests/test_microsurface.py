@@ -188,3 +188,35 @@ def test_bad_input_is_named():
         ms.heightfield("ggx", 64, alpha=0)
     with pytest.raises(ValueError, match="stride"):
         ms.slope_sample(h, 1)
+
+
+def test_a_roughplastic_facet_builds_its_tables_without_the_gil():
+    # With a 30 s switch interval a thread waking from sleep gets the GIL only when the call releases
+    # it: the facet's table build (~0.6 s, Mitsuba's quadrature) must, as gonio.load does.
+    import sys
+    import threading
+    import time
+
+    h = ms.heightfield("gaussian", 16, alpha=0.3, corr=1.5, seed=4)
+    ticks, stop = [], threading.Event()
+
+    def tick():
+        while not stop.is_set():
+            ticks.append(time.perf_counter())
+            time.sleep(0.002)
+
+    old = sys.getswitchinterval()
+    sys.setswitchinterval(30.0)
+    try:
+        t = threading.Thread(target=tick)
+        t.start()
+        t0 = time.perf_counter()
+        ms.simulate(h, {"type": "roughplastic", "alpha": 0.137, "int_ior": 1.61}, [0, 0, 1], grid=2, rays=1)
+        t1 = time.perf_counter()
+        stop.set()
+        t.join()
+    finally:
+        sys.setswitchinterval(old)
+    middle = [x for x in ticks if t0 + 0.25 * (t1 - t0) < x < t1 - 0.25 * (t1 - t0)]
+    assert t1 - t0 > 0.05, "the facet's tables were cached: the test measures nothing"
+    assert middle, f"no other thread ran during the {t1 - t0:.2f} s facet load: the GIL was held"

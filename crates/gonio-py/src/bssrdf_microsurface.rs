@@ -192,7 +192,8 @@ fn facet_from(f: &Bound<'_, PyAny>) -> PyResult<Facet> {
         }
         return Ok(Facet::WhiteMirror);
     }
-    let loaded = gonio::catalogue::load(&dict).map_err(to_py_err)?;
+    // A roughplastic facet builds its tables here (~0.6 s): without the GIL, as `gonio.load`.
+    let loaded = f.py().detach(|| guard("facet", || gonio::catalogue::load(&dict).map_err(to_py_err)))?;
     Ok(Facet::Bsdf(loaded.bsdf))
 }
 
