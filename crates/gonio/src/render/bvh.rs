@@ -599,6 +599,14 @@ impl Bvh {
 
     /// The closest hit with t in (0, ray.tmax); with `any`, the first found.
     pub fn intersect(&self, ray: &Ray, any: bool) -> Option<TriHit> {
+        self.intersect_prefetching(ray, any, |_| {})
+    }
+
+    /// `intersect`, calling `on_hit` on each closer hit as it is found, so
+    /// that the caller can start loading what it will read of the final hit
+    /// while the walk goes on (the last hit found is usually the closest).
+    #[inline]
+    pub fn intersect_prefetching(&self, ray: &Ray, any: bool, on_hit: impl Fn(&TriHit)) -> Option<TriHit> {
         let r4 = super::tri4::Ray4::new(ray);
         let mut best = None;
         self.tree.traverse_prefetching(
@@ -609,6 +617,7 @@ impl Bvh {
                 let mut hit = false;
                 for p in &self.packets[first..first + count] {
                     if let Some(h) = p.intersect(&r4, *tmax) {
+                        on_hit(&h);
                         *tmax = h.t;
                         best = Some(h);
                         hit = true;

@@ -55,7 +55,8 @@ pub struct Overrides {
 
 impl Scene {
     pub fn intersect(&self, ray: &Ray) -> Option<Interaction> {
-        let hit = self.bvh.intersect(ray, false);
+        // The hit's triangle record is a cache miss after the walk: start loading it on each closer hit.
+        let hit = self.bvh.intersect_prefetching(ray, false, |h| self.shapes[h.shape as usize].prefetch_hit(h.prim as usize));
         let tmax = hit.map(|h| h.t).unwrap_or(ray.tmax);
         let mut sphere_hit = None;
         let mut t_sphere = tmax;

@@ -131,6 +131,18 @@ impl Shape {
         None
     }
 
+    /// Start loading what [`Shape::interaction`] reads of triangle `prim` (its 96-byte record: two cache lines).
+    #[inline(always)]
+    pub fn prefetch_hit(&self, prim: usize) {
+        if let Some(c) = self.corners.get(prim) {
+            let b = c as *const Corners as *const u8;
+            for off in [0, 95] {
+                // SAFETY: both offsets lie inside the record.
+                super::prefetch(unsafe { &*b.add(off) });
+            }
+        }
+    }
+
     /// The interaction at a hit: triangle `prim` with barycentrics (b1, b2), or the sphere.
     pub fn interaction(&self, shape: usize, prim: usize, b1: f32, b2: f32, p_ray: Vec3, t: f32) -> Interaction {
         let (p, mut ng, mut ns, uv, dpdu) = match &self.geom {
