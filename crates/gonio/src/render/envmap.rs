@@ -71,10 +71,12 @@ impl Envmap {
         Envmap { texels: Texels::new(&image), scale, to_world, dist }
     }
 
-    fn uv_of(&self, d_world: Vec3) -> Vec2 {
+    /// (u, v) of a world direction, and sin θ there (from the direction: √(1 − y²), not a sine of the angle).
+    fn uv_of(&self, d_world: Vec3) -> (Vec2, f32) {
         let d = self.to_world.inv_vector(d_world).normalize_or_zero();
         let u = d.x.atan2(-d.z) / TAU;
-        Vec2::new(u - super::floor(u), d.y.clamp(-1.0, 1.0).acos() / PI)
+        let y = d.y.clamp(-1.0, 1.0);
+        (Vec2::new(u - super::floor(u), y.acos() / PI), (1.0 - y * y).max(0.0).sqrt())
     }
 
     fn dir_of(&self, uv: Vec2) -> (Vec3, f32) {
@@ -107,7 +109,7 @@ impl Envmap {
 
     /// Radiance arriving from direction `d` (world, pointing away from the scene).
     pub fn eval(&self, d: Vec3) -> Rgb {
-        self.lookup(self.uv_of(d))
+        self.lookup(self.uv_of(d).0)
     }
 
     /// Start loading what `sample(u)` will read (its table entry).
@@ -147,17 +149,18 @@ impl Envmap {
     }
 
     pub fn pdf(&self, d: Vec3) -> f32 {
-        self.pdf_uv(self.uv_of(d))
+        let (uv, st) = self.uv_of(d);
+        self.pdf_uv(uv, st)
     }
 
     /// `eval` and `pdf` together (one direction → (u, v) conversion).
     pub fn eval_pdf(&self, d: Vec3) -> (Rgb, f32) {
-        let uv = self.uv_of(d);
-        (self.lookup(uv), self.pdf_uv(uv))
+        let (uv, st) = self.uv_of(d);
+        (self.lookup(uv), self.pdf_uv(uv, st))
     }
 
-    fn pdf_uv(&self, uv: Vec2) -> f32 {
-        let st = (uv.y * PI).sin();
+    /// The density at (u, v), where sin θ = `st`.
+    fn pdf_uv(&self, uv: Vec2, st: f32) -> f32 {
         if st <= 0.0 {
             return 0.0;
         }

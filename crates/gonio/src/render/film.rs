@@ -135,18 +135,20 @@ impl Block {
             return;
         }
         let (nx, ny) = ((xb - xa + 1) as usize, (yb - ya + 1) as usize);
-        // Weights of the first n pixels from `first`, four lanes at a time.
-        let weights = |first: i64, p: f32, n: usize, out: &mut [f32; 16]| {
+        // Weights of the first n pixels from `first`, four lanes at a time; a
+        // function kept inline (as a closure it stayed a call: 2 % of a render's samples, perf on matpreview).
+        #[inline(always)]
+        fn weights(alpha: f32, bias: f32, first: i64, p: f32, n: usize, out: &mut [f32; 16]) {
             for (c, chunk) in out.chunks_exact_mut(4).take(n.div_ceil(4)).enumerate() {
                 for (i, w) in chunk.iter_mut().enumerate() {
                     let d = (first + (4 * c + i) as i64) as f32 + 0.5 - p;
                     *w = (exp_fast(alpha * d * d) - bias).max(0.0);
                 }
             }
-        };
+        }
         let (mut wx, mut wy) = ([0f32; 16], [0f32; 16]);
-        weights(xa, px, nx, &mut wx);
-        weights(ya, py, ny, &mut wy);
+        weights(alpha, bias, xa, px, nx, &mut wx);
+        weights(alpha, bias, ya, py, ny, &mut wy);
         for (j, &wy) in wy[..ny].iter().enumerate() {
             if wy == 0.0 {
                 continue;
