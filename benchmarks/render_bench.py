@@ -302,6 +302,33 @@ RENDER_NOTES = [
     "stronger single-ray tracer, is at par with gonio's walk, so a traversal swap does not close the gap.",
     "- Earlier (2026-12-13, branch `wavefront`, not merged): K paths in lock step per thread with the K rays' "
     "walks interleaved (bit-identical images) was 11% slower at K = 16: there is little memory latency to hide.",
+    "- Feature level, per-sample work, tree (2026-12-21 21:40–22:10, branch `render`; one-thread CPU time of the "
+    "whole process, `RAYON_NUM_THREADS=1`, best of 2–3 interleaved runs at 683×512 / 480×360 and 8 spp, load "
+    "average 3–6 on this AVX2+FMA EPYC (no AVX-512), so ±3 %; no hardware counters in this VM, so no `perf stat`). "
+    "(1) The whole crate built for `x86-64-v3` (AVX2, FMA, BMI) against the baseline x86-64 build: matpreview "
+    "4.77 → 4.65 s (−2.5 %), glass 4.57 → 4.49 s and 4.73 → 4.55 s (−2 to −4 %): below the 5 % that would pay for "
+    "a runtime-dispatched AVX2 instance of the render path (which would also need per-level BSDF methods: the "
+    "shapes' BSDFs are `dyn Bsdf`, so a dispatched tile loop would not reach their code). Not done. "
+    "(2) Rays per path are Mitsuba's (`path.h`): Russian roulette from depth 5 with q = min(max(throughput)·η², "
+    "0.95), emitter samples only at smooth lobes, `max_depth` counted the same way; gonio traces fewer shadow "
+    "rays (none where the BSDF is zero; Mitsuba tests visibility first). No allocation per sample (the walk's "
+    "stack is uninitialized stack memory; film blocks are per tile). Prefetching the hit triangle's 96-byte "
+    "record on each closer hit during the walk (it was 40 % of `Shape::interaction`'s samples, a miss after the "
+    "walk): glass 4.67 → 4.45 s (−4.7 %), matpreview 5.02 → 4.99 s (noise), images bit-identical. The envmap "
+    "density's sin θ as √(1 − y²) of the direction (one `sinf` less per lookup) and the film splat's weight "
+    "closure inlined (it had stayed a call, 1.9 % of samples): within noise (matpreview 4.99 → 5.04 s; pixels "
+    "differ by ≤ 7.5·10⁻⁷ relative). "
+    "(3) Shadow rays already stop at the first hit and skip the near-first ordering. Tree variants against the "
+    "present build (leaves ≤ 8 triangles, SAH traversal cost 1 packet test, 32 bins), glass: leaves ≤ 4 "
+    "(5,205 nodes) +2 %, ≤ 16 +4 %, traversal cost 2 +4 %, 0.5 +3 %, 12 bins +2 %: the present tree is the best "
+    "of these. Like with like at the end of the session (same load, Mitsuba `dr.set_thread_count(1)`, its kernel "
+    "cache warm, so no fixed cost): glass 480×360 Mitsuba 3.46 s at 8 spp and 6.91 s at 16 spp (0.43 s per spp) "
+    "against gonio's 0.56 s per spp (1.29×); matpreview 683×512 8 spp Mitsuba 4.59–4.63 s, gonio 4.99 s (1.09×). "
+    "Profile after these changes (`perf record`, one thread, full size, 4 spp): glass: walk 50 % (closest hit "
+    "36 %, shadow rays 14 %), surface interaction 12 % (14 % before the prefetch), rough dielectric sample + "
+    "eval_pdf 12 %, integrator 6 %, film 2.5 %; matpreview: walk 41 % (29 + 13 %), integrator 12 %, envmap "
+    "lookups and densities 8 %, surface interaction 6 %, film 4 %, camera rays 2 %. In the walk about a third of "
+    "the samples fall in the four-triangle packet test, a third of those on the packet's load.",
     "- Like with like (2026-12-21, one thread each: `RAYON_NUM_THREADS=1`; Mitsuba `dr.set_thread_count(1)` called after `mi.load_file`, which hangs at 0 % CPU when it is called before; CPU time of the render alone, load average 6–13, so ±5 %): matpreview 342×256 at 8 spp took gonio 1.66 s and Mitsuba 1.64 s, but 683×512 at 16 spp 13.10 s and 11.43 s (1.15×); glass 240×180 at 8 spp 1.45 s and 1.55 s (0.94×), but 480×360 at 8 and 32 spp 6.75 / 27.39 s against 5.12 / 17.42 s. Mitsuba pays about 1 s per render whatever its size, then 0.51 s per spp on glass at 480×360 where gonio pays 0.86 s (1.68×): the gap is per-sample work that grows with the wavefront, not thread scaling or start-up, and small test renders hide it (at 240×180 gonio reads as the faster). Profiles made at small sizes rank the parts, not the ratio.",
 ]
 
