@@ -615,7 +615,19 @@ impl Bvh {
             #[inline(always)]
             |first, count, tmax| {
                 let mut hit = false;
-                for p in &self.packets[first..first + count] {
+                let leaf = &self.packets[first..first + count];
+                #[cfg(target_arch = "x86_64")]
+                if let ([a, b], true) = (leaf, self.tree.avx2) {
+                    // SAFETY: `avx2` is set only where the processor has AVX2.
+                    if let Some(h) = unsafe { super::tri4::avx2::intersect_pair(a, b, ray, *tmax) } {
+                        on_hit(&h);
+                        *tmax = h.t;
+                        best = Some(h);
+                        return true;
+                    }
+                    return false;
+                }
+                for p in leaf {
                     if let Some(h) = p.intersect(&r4, *tmax) {
                         on_hit(&h);
                         *tmax = h.t;

@@ -3,6 +3,8 @@
 //! in the same order as the one-triangle test [`super::bvh::intersect_tri`]
 //! (so both give the same hits to the last bit). Unused lanes hold
 //! degenerate triangles (zero edges), which the determinant test rejects.
+//! Where the walk runs its AVX2 instance, a leaf of two packets is tested in
+//! one eight-lane register ([`avx2::intersect_pair`]).
 
 use super::bvh::{Tri, TriHit};
 use super::ray::Ray;
@@ -90,5 +92,69 @@ impl Tri4 {
             }
         }
         Some(TriHit { t: ta[k], b1: b1[k], b2: b2[k], shape: self.shape[k], prim: self.prim[k] })
+    }
+}
+
+/// Two packets (eight triangles) in one AVX register, for leaves of two
+/// packets when the walk runs its AVX2 instance: [`Tri4::intersect`]'s
+/// operations lane for lane (no FMA contraction), so the same hits to the
+/// last bit; the closest of the eight, the lowest lane on a tie, is the hit
+/// the two packets tested one after the other give.
+#[cfg(target_arch = "x86_64")]
+pub mod avx2 {
+    use super::{Tri4, TriHit};
+    use crate::render::ray::Ray;
+    use glam::Vec4;
+    use std::arch::x86_64::*;
+
+    /// # Safety
+    /// The processor must have AVX2.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    pub unsafe fn intersect_pair(a: &Tri4, b: &Tri4, ray: &Ray, tmax: f32) -> Option<TriHit> {
+        // Packet `a` in the low four lanes, `b` in the high four.
+        let ld = |x: &Vec4, y: &Vec4| _mm256_set_m128(__m128::from(*y), __m128::from(*x));
+        let ld3 = |x: &[Vec4; 3], y: &[Vec4; 3]| [ld(&x[0], &y[0]), ld(&x[1], &y[1]), ld(&x[2], &y[2])];
+        let (v0, e1, e2) = (ld3(&a.v0, &b.v0), ld3(&a.e1, &b.e1), ld3(&a.e2, &b.e2));
+        let o = [_mm256_set1_ps(ray.o.x), _mm256_set1_ps(ray.o.y), _mm256_set1_ps(ray.o.z)];
+        let d = [_mm256_set1_ps(ray.d.x), _mm256_set1_ps(ray.d.y), _mm256_set1_ps(ray.d.z)];
+        let (mul, sub, add) = (|x, y| _mm256_mul_ps(x, y), |x, y| _mm256_sub_ps(x, y), |x, y| _mm256_add_ps(x, y));
+        let cross = |p: &[__m256; 3], q: &[__m256; 3]| {
+            [sub(mul(p[1], q[2]), mul(q[1], p[2])), sub(mul(p[2], q[0]), mul(q[2], p[0])), sub(mul(p[0], q[1]), mul(q[0], p[1]))]
+        };
+        let dot = |p: &[__m256; 3], q: &[__m256; 3]| add(add(mul(p[0], q[0]), mul(p[1], q[1])), mul(p[2], q[2]));
+        let (zero, one) = (_mm256_setzero_ps(), _mm256_set1_ps(1.0));
+        let pv = cross(&d, &e2);
+        let det = dot(&e1, &pv);
+        let abs = _mm256_andnot_ps(_mm256_set1_ps(-0.0), det);
+        let mut ok = _mm256_and_ps(_mm256_cmp_ps::<_CMP_NEQ_UQ>(det, zero), _mm256_cmp_ps::<_CMP_LT_OQ>(abs, _mm256_set1_ps(f32::INFINITY)));
+        let inv = _mm256_div_ps(one, det);
+        let tv = [sub(o[0], v0[0]), sub(o[1], v0[1]), sub(o[2], v0[2])];
+        let b1 = mul(dot(&tv, &pv), inv);
+        ok = _mm256_and_ps(ok, _mm256_and_ps(_mm256_cmp_ps::<_CMP_GE_OQ>(b1, zero), _mm256_cmp_ps::<_CMP_LE_OQ>(b1, one)));
+        let qv = cross(&tv, &e1);
+        let b2 = mul(dot(&d, &qv), inv);
+        ok = _mm256_and_ps(ok, _mm256_and_ps(_mm256_cmp_ps::<_CMP_GE_OQ>(b2, zero), _mm256_cmp_ps::<_CMP_LE_OQ>(add(b1, b2), one)));
+        let t = mul(dot(&e2, &qv), inv);
+        ok = _mm256_and_ps(ok, _mm256_and_ps(_mm256_cmp_ps::<_CMP_GT_OQ>(t, zero), _mm256_cmp_ps::<_CMP_LT_OQ>(t, _mm256_set1_ps(tmax))));
+        let mut bits = _mm256_movemask_ps(ok) as u32;
+        if bits == 0 {
+            return None;
+        }
+        let (mut ta, mut b1a, mut b2a) = ([0f32; 8], [0f32; 8], [0f32; 8]);
+        _mm256_storeu_ps(ta.as_mut_ptr(), t);
+        _mm256_storeu_ps(b1a.as_mut_ptr(), b1);
+        _mm256_storeu_ps(b2a.as_mut_ptr(), b2);
+        let mut k = bits.trailing_zeros() as usize;
+        bits &= bits - 1;
+        while bits != 0 {
+            let j = bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            if ta[j] < ta[k] {
+                k = j;
+            }
+        }
+        let p = if k < 4 { a } else { b };
+        Some(TriHit { t: ta[k], b1: b1a[k], b2: b2a[k], shape: p.shape[k & 3], prim: p.prim[k & 3] })
     }
 }
