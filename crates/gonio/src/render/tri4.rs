@@ -46,6 +46,21 @@ fn dot(a: &[Vec4; 3], b: &[Vec4; 3]) -> Vec4 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
+/// Of the lanes set in `bits` (at least one), the one with the smallest `t`; the lowest on a tie.
+#[inline(always)]
+fn closest_lane(mut bits: u32, t: &[f32]) -> usize {
+    let mut k = bits.trailing_zeros() as usize;
+    bits &= bits - 1;
+    while bits != 0 {
+        let j = bits.trailing_zeros() as usize;
+        bits &= bits - 1;
+        if t[j] < t[k] {
+            k = j;
+        }
+    }
+    k
+}
+
 impl Tri4 {
     /// Up to four triangles; missing lanes are degenerate.
     pub fn new<'a>(tris: impl Iterator<Item = &'a Tri>) -> Tri4 {
@@ -77,20 +92,12 @@ impl Tri4 {
         ok &= b2.cmpge(Vec4::ZERO) & (b1 + b2).cmple(Vec4::ONE);
         let t = dot(&self.e2, &qv) * inv;
         ok &= t.cmpgt(Vec4::ZERO) & t.cmplt(Vec4::splat(tmax));
-        let mut bits = ok.bitmask();
+        let bits = ok.bitmask();
         if bits == 0 {
             return None;
         }
         let ta = t.to_array();
-        let mut k = bits.trailing_zeros() as usize;
-        bits &= bits - 1;
-        while bits != 0 {
-            let j = bits.trailing_zeros() as usize;
-            bits &= bits - 1;
-            if ta[j] < ta[k] {
-                k = j;
-            }
-        }
+        let k = closest_lane(bits, &ta);
         Some(TriHit { t: ta[k], b1: b1[k], b2: b2[k], shape: self.shape[k], prim: self.prim[k] })
     }
 }
@@ -137,7 +144,7 @@ pub mod avx2 {
         ok = _mm256_and_ps(ok, _mm256_and_ps(_mm256_cmp_ps::<_CMP_GE_OQ>(b2, zero), _mm256_cmp_ps::<_CMP_LE_OQ>(add(b1, b2), one)));
         let t = mul(dot(&e2, &qv), inv);
         ok = _mm256_and_ps(ok, _mm256_and_ps(_mm256_cmp_ps::<_CMP_GT_OQ>(t, zero), _mm256_cmp_ps::<_CMP_LT_OQ>(t, _mm256_set1_ps(tmax))));
-        let mut bits = _mm256_movemask_ps(ok) as u32;
+        let bits = _mm256_movemask_ps(ok) as u32;
         if bits == 0 {
             return None;
         }
@@ -145,15 +152,7 @@ pub mod avx2 {
         _mm256_storeu_ps(ta.as_mut_ptr(), t);
         _mm256_storeu_ps(b1a.as_mut_ptr(), b1);
         _mm256_storeu_ps(b2a.as_mut_ptr(), b2);
-        let mut k = bits.trailing_zeros() as usize;
-        bits &= bits - 1;
-        while bits != 0 {
-            let j = bits.trailing_zeros() as usize;
-            bits &= bits - 1;
-            if ta[j] < ta[k] {
-                k = j;
-            }
-        }
+        let k = super::closest_lane(bits, &ta);
         let p = if k < 4 { a } else { b };
         Some(TriHit { t: ta[k], b1: b1a[k], b2: b2a[k], shape: p.shape[k & 3], prim: p.prim[k & 3] })
     }
