@@ -599,6 +599,14 @@ impl Bvh {
 
     /// The closest hit with t in (0, ray.tmax); with `any`, the first found.
     pub fn intersect(&self, ray: &Ray, any: bool) -> Option<TriHit> {
+        self.intersect_prefetching(ray, any, |_| {})
+    }
+
+    /// `intersect`, calling `on_hit` on each closer hit as it is found, so
+    /// that the caller can start loading what it will read of the final hit
+    /// while the walk goes on (the last hit found is usually the closest).
+    #[inline]
+    pub fn intersect_prefetching(&self, ray: &Ray, any: bool, on_hit: impl Fn(&TriHit)) -> Option<TriHit> {
         let r4 = super::tri4::Ray4::new(ray);
         let mut best = None;
         self.tree.traverse_prefetching(
@@ -607,8 +615,21 @@ impl Bvh {
             #[inline(always)]
             |first, count, tmax| {
                 let mut hit = false;
-                for p in &self.packets[first..first + count] {
+                let leaf = &self.packets[first..first + count];
+                #[cfg(target_arch = "x86_64")]
+                if let ([a, b], true) = (leaf, self.tree.avx2) {
+                    // SAFETY: `avx2` is set only where the processor has AVX2.
+                    if let Some(h) = unsafe { super::tri4::avx2::intersect_pair(a, b, ray, *tmax) } {
+                        on_hit(&h);
+                        *tmax = h.t;
+                        best = Some(h);
+                        return true;
+                    }
+                    return false;
+                }
+                for p in leaf {
                     if let Some(h) = p.intersect(&r4, *tmax) {
+                        on_hit(&h);
                         *tmax = h.t;
                         best = Some(h);
                         hit = true;
