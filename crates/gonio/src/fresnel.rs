@@ -22,14 +22,15 @@ pub fn dielectric<R: Real>(cos_theta_i: R, eta: R) -> (R, R, R, R) {
     let inv_eta = eta.recip();
     let eta_it = R::select(outside, eta, inv_eta);
     let eta_ti = R::select(outside, inv_eta, eta);
-    let cos_t2 = R::c(1.0) - (R::c(1.0) - cos_theta_i * cos_theta_i) * eta_ti * eta_ti;
+    let one = R::c(1.0);
+    let cos_t2 = ((-cos_theta_i).mul_add(cos_theta_i, one) * eta_ti).mul_add(-eta_ti, one);
     let ci = cos_theta_i.abs();
     let ct = cos_t2.safe_sqrt();
     // a_s = ns / ds, a_p = np / dp.
-    let (ns, ds) = (ci - eta_it * ct, ci + eta_it * ct);
-    let (np, dp) = (ct - eta_it * ci, ct + eta_it * ci);
+    let (ns, ds) = ((-eta_it).mul_add(ct, ci), eta_it.mul_add(ct, ci));
+    let (np, dp) = ((-eta_it).mul_add(ci, ct), eta_it.mul_add(ci, ct));
     let (ns_dp, np_ds) = (ns * dp, np * ds);
-    let r = (ns_dp * ns_dp + np_ds * np_ds) * 0.5 / ((ds * dp) * (ds * dp));
+    let r = ns_dp.mul_add(ns_dp, np_ds * np_ds) * 0.5 / ((ds * dp) * (ds * dp));
     // Total internal reflection, grazing incidence, and a denominator that
     // underflows (ci² ≈ 0 at TIR: 0/0) all reflect everything. `!(r <= 1)`
     // also catches NaN.
@@ -71,14 +72,14 @@ pub fn conductor<R: Real>(cos_theta_i: R, eta: R, k: R) -> R {
 pub fn conductor_polarized<R: Real>(cos_theta_i: R, eta: R, k: R) -> (R, R) {
     let c = cos_theta_i.clamp(0.0, 1.0);
     let c2 = c * c;
-    let s2 = R::c(1.0) - c2;
+    let s2 = (-c).mul_add(c, R::c(1.0));
     let s4 = s2 * s2;
-    let t1 = eta * eta - k * k - s2;
-    let a2pb2 = (t1 * t1 + k * k * eta * eta * 4.0).safe_sqrt();
+    let t1 = eta.mul_add(eta, -(k * k)) - s2;
+    let a2pb2 = t1.mul_add(t1, k * k * eta * eta * 4.0).safe_sqrt();
     let a = ((a2pb2 + t1) * 0.5).safe_sqrt();
     let term1 = a2pb2 + c2;
     let term2 = c * a * 2.0;
-    let term3 = a2pb2 * c2 + s4;
+    let term3 = a2pb2.mul_add(c2, s4);
     let term4 = term2 * s2;
     // rs = (t1 − t2) / (t1 + t2), rp = rs (t3 − t4) / (t3 + t4).
     let inv = ((term1 + term2) * (term3 + term4)).recip();

@@ -113,6 +113,23 @@ impl Microfacet<f32> {
     }
 }
 
+impl Microfacet<f32> {
+    /// The same distribution over another [`Real`] (a lane kernel's instance type).
+    #[inline(always)]
+    pub fn cast<S: Real>(&self) -> Microfacet<S> {
+        Microfacet {
+            distribution: self.distribution,
+            alpha_u: S::c(self.alpha_u),
+            alpha_v: S::c(self.alpha_v),
+            sample_visible: self.sample_visible,
+            height_correlated: self.height_correlated,
+            inv_alpha_u: S::c(self.inv_alpha_u),
+            inv_alpha_v: S::c(self.inv_alpha_v),
+            d_norm: S::c(self.d_norm),
+        }
+    }
+}
+
 impl<R: Real> Microfacet<R> {
     /// [`Microfacet::new`] for any [`Real`] roughness.
     pub fn from_alpha(distribution: Distribution, alpha_u: R, alpha_v: R, sample_visible: bool) -> Microfacet<R> {
@@ -192,10 +209,10 @@ impl<R: Real> Microfacet<R> {
         let sx = m.x * self.inv_alpha_u;
         let sy = m.y * self.inv_alpha_v;
         let r = if self.is_ggx() {
-            let t = sx * sx + sy * sy + cos2;
+            let t = m.z.mul_add(m.z, sx.mul_add(sx, sy * sy));
             self.d_norm / (t * t)
         } else {
-            (-(sx * sx + sy * sy) / cos2).exp() * self.d_norm / (cos2 * cos2)
+            (-sx.mul_add(sx, sy * sy) / cos2).exp() * self.d_norm / (cos2 * cos2)
         };
         R::select(r * m.z > R::c(1e-20), r, R::c(0.0))
     }
@@ -206,7 +223,7 @@ impl<R: Real> Microfacet<R> {
     pub fn ggx_q(&self, h: impl Into<V3<R>>) -> R {
         let h = h.into();
         let (sx, sy) = (h.x * self.inv_alpha_u, h.y * self.inv_alpha_v);
-        sx * sx + sy * sy + h.z * h.z
+        h.z.mul_add(h.z, sx.mul_add(sx, sy * sy))
     }
 
     /// s(v) = √(v.z² + αu² v.x² + αv² v.y²): GGX's G1(v) = 2 v.z / (v.z + s(v)) and
@@ -215,7 +232,7 @@ impl<R: Real> Microfacet<R> {
     pub fn ggx_s(&self, v: impl Into<V3<R>>) -> R {
         let v = v.into();
         let (ax, ay) = (self.alpha_u * v.x, self.alpha_v * v.y);
-        (v.z * v.z + ax * ax + ay * ay).sqrt()
+        ay.mul_add(ay, ax.mul_add(ax, v.z * v.z)).sqrt()
     }
 
     /// GGX's G(wi, wo, m) as a fraction (num, den), so that a kernel can fold
@@ -228,7 +245,7 @@ impl<R: Real> Microfacet<R> {
         let (wi, wo, m) = (wi.into(), wo.into(), m.into());
         let (zi, zo) = (wi.z.abs(), wo.z.abs());
         let (si, so) = (self.ggx_s(wi), self.ggx_s(wo));
-        let (num, den) = if self.height_correlated { (zi * zo * 2.0, si * zo + so * zi) } else { (zi * zo * 4.0, (zi + si) * (zo + so)) };
+        let (num, den) = if self.height_correlated { (zi * zo * 2.0, so.mul_add(zi, si * zo)) } else { (zi * zo * 4.0, (zi + si) * (zo + so)) };
         let ok = wi.dot(m) * wi.z > R::c(0.0) && wo.dot(m) * wo.z > R::c(0.0) && !self.ggx_tan_overflows(wi) && !self.ggx_tan_overflows(wo);
         (R::select(ok, num, R::c(0.0)), R::select(ok, den, R::c(1.0)))
     }
@@ -240,7 +257,7 @@ impl<R: Real> Microfacet<R> {
     pub fn ggx_tan_overflows(&self, v: impl Into<V3<R>>) -> bool {
         let v = v.into();
         let (ax, ay) = (self.alpha_u * v.x, self.alpha_v * v.y);
-        !(ax * ax + ay * ay <= v.z * v.z * f32::MAX)
+        !(ax.mul_add(ax, ay * ay) <= v.z * v.z * f32::MAX)
     }
 
     /// (αu² x² + αv² y², that over z²).
@@ -248,7 +265,7 @@ impl<R: Real> Microfacet<R> {
     fn tan_theta_alpha_2(&self, v: V3<R>) -> (R, R) {
         let ax = self.alpha_u * v.x;
         let ay = self.alpha_v * v.y;
-        let xy = ax * ax + ay * ay;
+        let xy = ax.mul_add(ax, ay * ay);
         (xy, xy / (v.z * v.z))
     }
 
@@ -268,7 +285,7 @@ impl<R: Real> Microfacet<R> {
             let (xy, t2) = self.tan_theta_alpha_2(v);
             let a = t2.sqrt().recip();
             let a2 = a * a;
-            let r = (a * 3.535 + a2 * 2.181) / (a * 2.276 + 1.0 + a2 * 2.577);
+            let r = a2.mul_add(R::c(2.181), a * 3.535) / a2.mul_add(R::c(2.577), a.mul_add(R::c(2.276), R::c(1.0)));
             (R::select(a >= R::c(1.6), R::c(1.0), r), xy == R::c(0.0))
         };
         let g = R::select(flat, R::c(1.0), g);
@@ -301,7 +318,7 @@ impl<R: Real> Microfacet<R> {
             let g = if self.is_ggx() {
                 // 1 / (1 + Λi + Λo) with Λ = (s / |z| − 1) / 2: 2 |zi zo| / (si |zo| + so |zi|).
                 let (zi, zo) = (wi.z.abs(), wo.z.abs());
-                let g = zi * zo * 2.0 / (self.ggx_s(wi) * zo + self.ggx_s(wo) * zi);
+                let g = zi * zo * 2.0 / self.ggx_s(wo).mul_add(zi, self.ggx_s(wi) * zo);
                 let flat = |v: V3<R>| self.alpha_u * v.x == R::c(0.0) && self.alpha_v * v.y == R::c(0.0);
                 let g = R::select(flat(wi) && flat(wo), R::c(1.0), g);
                 R::select(self.ggx_tan_overflows(wi) || self.ggx_tan_overflows(wo), R::c(0.0), g)
@@ -344,11 +361,11 @@ impl<R: Real> Microfacet<R> {
         let (au, av) = (self.alpha_u, self.alpha_v);
         let (s, c) = (u2 * (2.0 * PI)).sin_cos();
         let tmp = av * self.inv_alpha_u * (s / c);
-        let ca = (tmp * tmp + 1.0).sqrt().recip();
+        let ca = tmp.mul_add(tmp, R::c(1.0)).sqrt().recip();
         let ca = R::select((u2 - 0.5).abs() - 0.25 < R::c(0.0), -ca, ca);
         let sa = ca * tmp;
         let (cu, sv) = (ca * self.inv_alpha_u, sa * self.inv_alpha_v);
-        let a2_aniso = (cu * cu + sv * sv).recip();
+        let a2_aniso = cu.mul_add(cu, sv * sv).recip();
         let iso = self.is_isotropic();
         let (sin_phi, cos_phi, alpha_2) = (R::select(iso, s, sa), R::select(iso, c, ca), R::select(iso, au * au, a2_aniso));
         let (cos_theta, pdf) = if self.is_ggx() {
@@ -358,11 +375,11 @@ impl<R: Real> Microfacet<R> {
             let c3 = (ct * ct * ct).max(R::c(1e-20));
             (ct, self.d_norm / (c3 * temp * temp))
         } else {
-            let ct = (R::c(1.0) - alpha_2 * (R::c(1.0) - u1).ln()).sqrt().recip();
+            let ct = (-alpha_2).mul_add((R::c(1.0) - u1).ln(), R::c(1.0)).sqrt().recip();
             let c3 = (ct * ct * ct).max(R::c(1e-20));
             ((ct), (R::c(1.0) - u1) * self.d_norm / c3)
         };
-        let sin_theta = (R::c(1.0) - cos_theta * cos_theta).safe_sqrt();
+        let sin_theta = (-cos_theta).mul_add(cos_theta, R::c(1.0)).safe_sqrt();
         (V3::new(cos_phi * sin_theta, sin_phi * sin_theta, cos_theta), pdf)
     }
 
@@ -373,14 +390,14 @@ impl<R: Real> Microfacet<R> {
         let (au, av) = (self.alpha_u, self.alpha_v);
         let wp = V3::new(au * w.x, av * w.y, w.z).normalize();
         // Mitsuba's Frame3f::sincos_phi: (0, 1) where sin²θ ≤ 2ε (4 × Dr.Jit's ε = 2⁻²⁴).
-        let s2 = wp.x * wp.x + wp.y * wp.y;
+        let s2 = wp.x.mul_add(wp.x, wp.y * wp.y);
         let pole = s2 <= R::c(2.0 * f32::EPSILON);
         let inv = s2.sqrt().recip();
         let sin_phi = R::select(pole, R::c(0.0), (wp.y * inv).clamp(-1.0, 1.0));
         let cos_phi = R::select(pole, R::c(1.0), (wp.x * inv).clamp(-1.0, 1.0));
         let (slope_x, slope_y) = if self.is_ggx() { ggx_visible_11(wp.z, u1, u2) } else { beckmann_visible_11(wp.z, u1, u2) };
-        let sx = (cos_phi * slope_x - sin_phi * slope_y) * au;
-        let sy = (sin_phi * slope_x + cos_phi * slope_y) * av;
+        let sx = cos_phi.mul_add(slope_x, -(sin_phi * slope_y)) * au;
+        let sy = sin_phi.mul_add(slope_x, cos_phi * slope_y) * av;
         let m = V3::new(-sx, -sy, R::c(1.0)).normalize();
         let pdf = if self.is_ggx() {
             // D(m) G1(w) |w·m| / w.z with D = d_norm / q², G1 = 2 w.z / (w.z + s(w)):
@@ -403,12 +420,13 @@ impl<R: Real> Microfacet<R> {
 fn ggx_visible_11<R: Real>(cos_theta_i: R, u1: R, u2: R) -> (R, R) {
     let (px, py) = disk_concentric(u1, u2);
     let s = (cos_theta_i + 1.0) * 0.5;
-    let h = (R::c(1.0) - px * px).safe_sqrt();
-    let py = h + (py - h) * s;
-    let z = (R::c(1.0) - (px * px + py * py)).safe_sqrt();
-    let sin_theta_i = (R::c(1.0) - cos_theta_i * cos_theta_i).safe_sqrt();
-    let norm = (sin_theta_i * py + cos_theta_i * z).recip();
-    ((cos_theta_i * py - sin_theta_i * z) * norm, px * norm)
+    let one = R::c(1.0);
+    let h = (-px).mul_add(px, one).safe_sqrt();
+    let py = (py - h).mul_add(s, h);
+    let z = (one - px.mul_add(px, py * py)).safe_sqrt();
+    let sin_theta_i = (-cos_theta_i).mul_add(cos_theta_i, one).safe_sqrt();
+    let norm = cos_theta_i.mul_add(z, sin_theta_i * py).recip();
+    (cos_theta_i.mul_add(py, -(sin_theta_i * z)) * norm, px * norm)
 }
 
 /// Jakob 2014: Newton inversion of the α = 1 Beckmann visible-slope CDF in the
@@ -440,6 +458,18 @@ fn beckmann_visible_11<R: Real>(ct: R, u1: R, u2: R) -> (R, R) {
 /// `variant`, under `simd_dispatch!`: `mf_dispatch!(mf.variant(), kernel(args))`.
 #[macro_export]
 macro_rules! mf_dispatch {
+    ($r:ident => $v:expr, $f:ident ( $($a:expr),* $(,)? )) => {
+        match $v {
+            (false, false, false) => $crate::simd_dispatch!($r => $f::<$r, false, false, false>($($a),*)),
+            (false, false, true) => $crate::simd_dispatch!($r => $f::<$r, false, false, true>($($a),*)),
+            (false, true, false) => $crate::simd_dispatch!($r => $f::<$r, false, true, false>($($a),*)),
+            (false, true, true) => $crate::simd_dispatch!($r => $f::<$r, false, true, true>($($a),*)),
+            (true, false, false) => $crate::simd_dispatch!($r => $f::<$r, true, false, false>($($a),*)),
+            (true, false, true) => $crate::simd_dispatch!($r => $f::<$r, true, false, true>($($a),*)),
+            (true, true, false) => $crate::simd_dispatch!($r => $f::<$r, true, true, false>($($a),*)),
+            (true, true, true) => $crate::simd_dispatch!($r => $f::<$r, true, true, true>($($a),*)),
+        }
+    };
     ($v:expr, $f:ident ( $($a:expr),* $(,)? )) => {
         match $v {
             (false, false, false) => $crate::simd_dispatch!($f::<false, false, false>($($a),*)),

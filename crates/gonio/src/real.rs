@@ -149,6 +149,112 @@ impl Real for f32 {
     }
 }
 
+/// `f32` whose [`Real::mul_add`] is one fused multiply-add (`f32::mul_add`,
+/// rounded once): the lane kernels' number type in `simd_dispatch!`'s arms
+/// whose processor has FMA (AVX2 + FMA and AVX-512 on x86-64, every aarch64),
+/// as Dr.Jit fuses `fmadd` there. It is not the scalar path's type: on
+/// x86-64's baseline `f32::mul_add` is a libm call that also keeps a lane
+/// loop from vectorizing, so the portable instance and the scalar path stay
+/// `f32`, where `mul_add` is `a * b + c` and a formula written with it has
+/// the bits of the unfused form. Everything else is `f32`'s arithmetic.
+#[derive(Clone, Copy, Debug, Default, PartialEq, PartialOrd)]
+#[repr(transparent)]
+pub struct Fused(pub f32);
+
+macro_rules! fused_binary_ops {
+    ($($tr:ident $f:ident $tra:ident $fa:ident $op:tt),*) => {$(
+        impl $tr for Fused {
+            type Output = Fused;
+            #[inline(always)]
+            fn $f(self, o: Fused) -> Fused {
+                Fused(self.0 $op o.0)
+            }
+        }
+        impl $tr<f32> for Fused {
+            type Output = Fused;
+            #[inline(always)]
+            fn $f(self, o: f32) -> Fused {
+                Fused(self.0 $op o)
+            }
+        }
+        impl $tra for Fused {
+            #[inline(always)]
+            fn $fa(&mut self, o: Fused) {
+                self.0 = self.0 $op o.0;
+            }
+        }
+    )*};
+}
+fused_binary_ops!(Add add AddAssign add_assign +, Sub sub SubAssign sub_assign -, Mul mul MulAssign mul_assign *);
+
+impl Div for Fused {
+    type Output = Fused;
+    #[inline(always)]
+    fn div(self, o: Fused) -> Fused {
+        Fused(self.0 / o.0)
+    }
+}
+
+impl Div<f32> for Fused {
+    type Output = Fused;
+    #[inline(always)]
+    fn div(self, o: f32) -> Fused {
+        Fused(self.0 / o)
+    }
+}
+
+impl Neg for Fused {
+    type Output = Fused;
+    #[inline(always)]
+    fn neg(self) -> Fused {
+        Fused(-self.0)
+    }
+}
+
+impl Real for Fused {
+    #[inline(always)]
+    fn c(v: f32) -> Fused {
+        Fused(v)
+    }
+    #[inline(always)]
+    fn value(self) -> f32 {
+        self.0
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Fused {
+        Fused(self.0.sqrt())
+    }
+    #[inline(always)]
+    fn abs(self) -> Fused {
+        Fused(self.0.abs())
+    }
+    #[inline(always)]
+    fn exp(self) -> Fused {
+        Fused(Real::exp(self.0))
+    }
+    #[inline(always)]
+    fn ln(self) -> Fused {
+        Fused(Real::ln(self.0))
+    }
+    #[inline(always)]
+    fn sin_cos(self) -> (Fused, Fused) {
+        let (s, c) = Real::sin_cos(self.0);
+        (Fused(s), Fused(c))
+    }
+    #[inline(always)]
+    fn atan2(self, x: Fused) -> Fused {
+        Fused(Real::atan2(self.0, x.0))
+    }
+    #[inline(always)]
+    fn mul_add(self, a: Fused, b: Fused) -> Fused {
+        Fused(self.0.mul_add(a.0, b.0))
+    }
+    #[inline(always)]
+    fn exp2(self) -> Fused {
+        Fused(Real::exp2(self.0))
+    }
+}
+
 /// A three-vector over any [`Real`].
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct V3<R> {
@@ -170,13 +276,20 @@ impl<R: Real> V3<R> {
     pub fn value(self) -> glam::Vec3 {
         glam::Vec3::new(self.x.value(), self.y.value(), self.z.value())
     }
+    // Products feeding sums are written `mul_add` (fused in the FMA lane
+    // instances, `a * b + c` in f32: these bits are the unfused form's).
     #[inline(always)]
     pub fn dot(self, o: V3<R>) -> R {
-        self.x * o.x + self.y * o.y + self.z * o.z
+        self.z.mul_add(o.z, self.x.mul_add(o.x, self.y * o.y))
     }
     #[inline(always)]
     pub fn cross(self, o: V3<R>) -> V3<R> {
-        V3::new(self.y * o.z - self.z * o.y, self.z * o.x - self.x * o.z, self.x * o.y - self.y * o.x)
+        V3::new(self.y.mul_add(o.z, -(self.z * o.y)), self.z.mul_add(o.x, -(self.x * o.z)), self.x.mul_add(o.y, -(self.y * o.x)))
+    }
+    /// `self · s + a`, per component.
+    #[inline(always)]
+    pub fn mul_add(self, s: R, a: V3<R>) -> V3<R> {
+        V3::new(self.x.mul_add(s, a.x), self.y.mul_add(s, a.y), self.z.mul_add(s, a.z))
     }
     #[inline(always)]
     pub fn length_squared(self) -> R {
@@ -220,6 +333,14 @@ impl<R: Real> V3<R> {
     #[inline(always)]
     pub fn sum(self) -> R {
         self.x + self.y + self.z
+    }
+}
+
+impl V3<f32> {
+    /// The same values over another [`Real`] (a lane kernel's instance type).
+    #[inline(always)]
+    pub fn cast<S: Real>(self) -> V3<S> {
+        V3::new(S::c(self.x), S::c(self.y), S::c(self.z))
     }
 }
 
@@ -306,6 +427,22 @@ mod tests {
         assert_eq!(f32::select(false, 1.0, 2.0), 2.0);
         assert_eq!(Real::max(1.0f32, 3.0), 3.0);
         assert_eq!(Real::clamp(-1.0f32, 0.0, 1.0), 0.0);
+    }
+
+    /// (1 + 2⁻¹²)² − (1 + 2⁻¹¹) is 2⁻²⁴ exactly; rounding the product first gives 0.
+    fn residual<R: Real>() -> f32 {
+        let a = R::c(1.0 + 1.0 / 4096.0);
+        a.mul_add(a, R::c(-(1.0 + 1.0 / 2048.0))).value()
+    }
+
+    #[test]
+    fn fused_rounds_a_multiply_add_once_and_f32_twice() {
+        assert_eq!(residual::<Fused>(), 2f32.powi(-24));
+        assert_eq!(residual::<f32>(), 0.0);
+        // The dispatch arms: fused where the variant has FMA, f32's two roundings in the portable one.
+        let got = crate::simd_dispatch!(R => residual::<R>());
+        let fused = cfg!(target_arch = "aarch64") || (cfg!(target_arch = "x86_64") && crate::simd::level() > crate::simd::Level::Portable);
+        assert_eq!(got, if fused { 2f32.powi(-24) } else { 0.0 }, "level {:?}", crate::simd::level());
     }
 
     #[test]

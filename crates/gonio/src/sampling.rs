@@ -13,7 +13,7 @@ use std::f32::consts::{FRAC_1_PI, FRAC_PI_2, FRAC_PI_4, PI, TAU};
 /// loops and dual numbers.
 #[inline(always)]
 pub fn disk_concentric<R: Real>(u1: R, u2: R) -> (R, R) {
-    let (x, y) = (u1 * 2.0 - 1.0, u2 * 2.0 - 1.0);
+    let (x, y) = (u1.mul_add(R::c(2.0), R::c(-1.0)), u2.mul_add(R::c(2.0), R::c(-1.0)));
     let q = x.abs() < y.abs();
     let (r, rp) = (R::select(q, y, x), R::select(q, x, y));
     let phi = rp * FRAC_PI_4 / r;
@@ -28,7 +28,7 @@ pub fn disk_concentric<R: Real>(u1: R, u2: R) -> (R, R) {
 #[inline(always)]
 pub fn cosine_hemisphere<R: Real>(u1: R, u2: R) -> (R, R, R) {
     let (px, py) = disk_concentric(u1, u2);
-    (px, py, (R::c(1.0) - (px * px + py * py)).safe_sqrt())
+    (px, py, (R::c(1.0) - px.mul_add(px, py * py)).safe_sqrt())
 }
 
 /// [`disk_concentric`] on a `Vec2`.

@@ -196,11 +196,19 @@ fn chunk_kernels_match_the_scalar_path() {
         }
         assert_eq!(gonio::simd::set_level(level), level);
         eprintln!("== kernel variant {}", level.name());
-        check_every_config();
+        check_every_config(level);
     }
 }
 
-fn check_every_config() {
+/// `level`'s kernels against the scalar path. The FMA variants round each
+/// fused multiply-add once where the scalar path rounds twice; in an
+/// ill-conditioned lane (principled sample at α ≈ 0.001: the pdf of the drawn
+/// direction, re-derived from its half vector, magnifies a 1e-7 change of wi by
+/// about 1/α) that moves a value past the tolerance, so those variants may
+/// differ in 1 lane in 500 (measured: at most 22 of 20,000, that config; the
+/// others at most 3), the portable one (the scalar path's own arithmetic) in 1 in 2000.
+fn check_every_config(level: gonio::simd::Level) {
+    let allowed = |n: usize| if level == gonio::simd::Level::Portable { n / 2000 } else { n / 500 };
     let importance = Context { mode: gonio::TransportMode::Importance, ..Context::default() };
     let runs = configs().into_iter().flat_map(|d| {
         // Refraction scales by η² in radiance mode only: check both modes where it refracts.
@@ -248,7 +256,7 @@ fn check_every_config() {
         // of its warps, where the scalar path itself jumps by ~1e-5) may fall
         // either side in f32.
         eprintln!("{:?}: {bad} of {n} eval/pdf pairs differ", dict.get("filename").or(dict.get("type")));
-        assert!(bad <= n / 2000, "{dict:?} {ctx:?}: {bad} of {n} eval/pdf pairs differ from the scalar path");
+        assert!(bad <= allowed(n), "{dict:?} {ctx:?}: {bad} of {n} eval/pdf pairs differ from the scalar path");
 
         let u: Vec<[f32; 3]> = (0..n).map(|_| rng.next_vec3().to_array()).collect();
         let (mut swi, mut sw, mut sp, mut sl, mut se) = (vec![[0f32; 3]; n], vec![[0f32; 3]; n], vec![0f32; n], vec![0u32; n], vec![0f32; n]);
@@ -275,6 +283,6 @@ fn check_every_config() {
             assert!(swi[i].iter().chain(sw[i].iter()).all(|x| x.is_finite()) && sp[i].is_finite() && sp[i] >= 0.0);
         }
         eprintln!("{:?}: {bad} of {n} samples differ", dict.get("filename").or(dict.get("type")));
-        assert!(bad <= n / 2000, "{dict:?} {ctx:?}: {bad} of {n} samples differ from the scalar path");
+        assert!(bad <= allowed(n), "{dict:?} {ctx:?}: {bad} of {n} samples differ from the scalar path");
     }
 }

@@ -15,14 +15,15 @@ use crate::sampling::disk_concentric;
 use crate::simd::{Dirs, Mask, Rgbs, SampleLanes, LANES};
 use std::f32::consts::{FRAC_1_PI, PI, TAU};
 
-/// Call a kernel generic over `<CC, ST>` with the instance for these switches.
+/// Call a kernel generic over `<R, CC, ST>` with the instance for these switches
+/// (R: the dispatch arm's number type, see `simd_dispatch!`).
 macro_rules! with_switches {
     ($k:expr, $f:ident ( $($a:expr),* $(,)? )) => {
         match ($k.has_clearcoat, $k.has_spec_trans) {
-            (false, false) => $crate::simd_dispatch!($f::<false, false>($($a),*)),
-            (false, true) => $crate::simd_dispatch!($f::<false, true>($($a),*)),
-            (true, false) => $crate::simd_dispatch!($f::<true, false>($($a),*)),
-            (true, true) => $crate::simd_dispatch!($f::<true, true>($($a),*)),
+            (false, false) => $crate::simd_dispatch!(R => $f::<R, false, false>($($a),*)),
+            (false, true) => $crate::simd_dispatch!(R => $f::<R, false, true>($($a),*)),
+            (true, false) => $crate::simd_dispatch!(R => $f::<R, true, false>($($a),*)),
+            (true, true) => $crate::simd_dispatch!(R => $f::<R, true, true>($($a),*)),
         }
     };
 }
@@ -110,6 +111,46 @@ pub(crate) struct PrincipledLanes<R: Real = f32> {
     sheen_on: bool,
     has_flatness: bool,
     pub(crate) has_clearcoat: bool,
+}
+
+impl PrincipledLanes {
+    /// These constants over a lane kernel's number type.
+    #[inline(always)]
+    fn cast<S: Real>(&self) -> PrincipledLanes<S> {
+        let c = S::c;
+        PrincipledLanes {
+            spec: self.spec.cast(),
+            cc_masking: self.cc_masking.cast(),
+            eta: c(self.eta),
+            inv_eta: c(self.inv_eta),
+            radiance: self.radiance,
+            base: self.base.cast(),
+            sqrt_base: self.sqrt_base.cast(),
+            roughness: c(self.roughness),
+            metallic: c(self.metallic),
+            clearcoat: c(self.clearcoat),
+            brdf: c(self.brdf),
+            bsdf: c(self.bsdf),
+            spec_tint: c(self.spec_tint),
+            tint_f0_front: self.tint_f0_front.cast(),
+            tint_f0_back: self.tint_f0_back.cast(),
+            sheen: c(self.sheen),
+            sheen_color: self.sheen_color.cast(),
+            flatness: c(self.flatness),
+            cc_a2: c(self.cc_a2),
+            cc_norm: c(self.cc_norm),
+            cc_ln_a2: c(self.cc_ln_a2),
+            spec_srate: self.spec_srate,
+            clearcoat_srate: self.clearcoat_srate,
+            diff_refl_srate: self.diff_refl_srate,
+            has_spec_trans: self.has_spec_trans,
+            has_metallic: self.has_metallic,
+            has_spec_tint: self.has_spec_tint,
+            sheen_on: self.sheen_on,
+            has_flatness: self.has_flatness,
+            has_clearcoat: self.has_clearcoat,
+        }
+    }
 }
 
 /// Schlick's F0 of a dielectric of relative IOR η, ((η − 1)/(η + 1))².
@@ -209,7 +250,7 @@ impl<R: Real> PrincipledLanes<R> {
         let refract = ci * co < zero;
         let front = ci > zero;
         let eta_path = R::select(front, self.eta, self.inv_eta);
-        let wh = (mi_wi + mi_wo * R::select(reflect, R::c(1.0), eta_path)).normalize();
+        let wh = mi_wo.mul_add(R::select(reflect, R::c(1.0), eta_path), mi_wi).normalize();
         let wh = wh.mulsign(wh.z);
         let dih = mi_wi.dot(wh);
         let doh = mi_wo.dot(wh);
@@ -222,7 +263,7 @@ impl<R: Real> PrincipledLanes<R> {
     /// The GTR1 clearcoat distribution D(m).
     #[inline(always)]
     fn gtr1_d(&self, m: V3<R>) -> R {
-        let r = self.cc_norm / ((self.cc_a2 - 1.0) * m.z * m.z + 1.0);
+        let r = self.cc_norm / ((self.cc_a2 - 1.0) * m.z).mul_add(m.z, R::c(1.0));
         R::select(r * m.z > R::c(1e-20), r, R::c(0.0))
     }
 
@@ -231,7 +272,7 @@ impl<R: Real> PrincipledLanes<R> {
     fn probabilities(&self, front: bool, f: R) -> [R; 4] {
         let (zero, one) = (R::c(0.0), R::c(1.0));
         let (bsdf, brdf) = (self.bsdf, self.brdf);
-        let sr = R::select(front, (one - bsdf * (one - f)) * self.spec_srate, f);
+        let sr = R::select(front, (-bsdf).mul_add(one - f, one) * self.spec_srate, f);
         let st = R::select(front, bsdf * self.spec_srate * (one - f), one - f);
         let st = R::select(self.has_spec_trans, st, zero);
         let cc = R::select(self.has_clearcoat && front, self.clearcoat * 0.25 * self.clearcoat_srate, zero);
@@ -267,9 +308,9 @@ impl<R: Real> PrincipledLanes<R> {
         let outside = cos_i >= zero;
         let eta_ti = R::select(outside, self.inv_eta, self.eta);
         let eta_it = R::select(outside, self.eta, self.inv_eta);
-        let cos_t = (one - (one - cos_i * cos_i) * eta_ti * eta_ti).max(zero).sqrt();
+        let cos_t = ((-cos_i).mul_add(cos_i, one) * eta_ti).mul_add(-eta_ti, one).max(zero).sqrt();
         let w = R::select(eta_it > one, schlick_weight(cos_i.abs()), schlick_weight(cos_t));
-        let schlick = |r0: Rgb<R>| r0 + (Rgb::splat(one) - r0) * w;
+        let schlick = |r0: Rgb<R>| (Rgb::splat(one) - r0).mul_add(w, r0);
 
         let fs_metal = if self.has_metallic { schlick(self.base) * metallic } else { none };
         let f0 = Rgb::select(outside, self.tint_f0_front, self.tint_f0_back);
@@ -278,28 +319,28 @@ impl<R: Real> PrincipledLanes<R> {
         let fp = Rgb::select(front, fp_front, Rgb::splat(self.bsdf * f_d));
         // Reflection and refraction exclude each other: one division serves the one active.
         let scale = R::select(self.radiance, (h.eta_path * h.eta_path).recip(), one);
-        let den = h.dih + h.eta_path * h.doh;
+        let den = h.eta_path.mul_add(h.doh, h.dih);
         let inv = (aco * R::select(h.reflect, aci * 4.0, ci * den * den)).recip();
         let spec_r = fp * (d * g * inv);
         let t = (scale * (one - f_d) * d * g * h.eta_path * h.eta_path * h.dih * h.doh * inv).abs();
         let spec_t = self.sqrt_base * (self.bsdf * t);
 
-        let fcc = w * (1.0 - 0.04) + 0.04;
+        let fcc = w.mul_add(R::c(1.0 - 0.04), R::c(0.04));
         let (gcc_num, gcc_den) = self.cc_masking.ggx_g_fraction(mi_wi, mi_wo, wh);
         let gcc = gcc_num / gcc_den;
         let cc = self.clearcoat * 0.25 * fcc * self.gtr1_d(wh) * gcc;
 
         let fo = schlick_weight(aco);
         let fi = schlick_weight(aci);
-        let f_diff = (one - fi * 0.5) * (one - fo * 0.5);
+        let f_diff = fi.mul_add(R::c(-0.5), one) * fo.mul_add(R::c(-0.5), one);
         let cos_d = wh.dot(mi_wo);
         let rr = self.roughness * 2.0 * cos_d * cos_d;
-        let f_retro = rr * (fo + fi + fo * fi * (rr - one));
+        let f_retro = rr * (fo * fi).mul_add(rr - one, fo + fi);
         let fss90 = rr * 0.5;
-        let fss = ((fss90 - one) * fo + one) * ((fss90 - one) * fi + one);
-        let f_ss = (fss * ((aco + aci).recip() - 0.5) + 0.5) * 1.25;
-        let flat = (f_diff + f_retro) + (f_ss - (f_diff + f_retro)) * self.flatness;
-        let lobe = if self.has_flatness { flat } else { f_diff + f_retro };
+        let fss = (fss90 - one).mul_add(fo, one) * (fss90 - one).mul_add(fi, one);
+        let f_ss = fss.mul_add((aco + aci).recip() - 0.5, R::c(0.5)) * 1.25;
+        let base_lobe = f_diff + f_retro;
+        let lobe = if self.has_flatness { (f_ss - base_lobe).mul_add(self.flatness, base_lobe) } else { base_lobe };
         let diffuse = self.base * (self.brdf * FRAC_1_PI * lobe);
         let sheen = self.sheen_color * (self.sheen * (one - metallic) * schlick_weight(cos_d.abs()));
 
@@ -319,7 +360,7 @@ impl<R: Real> PrincipledLanes<R> {
         let ci = mi_wi.z;
         let h = self.half(mi_wi, mi_wo);
         let [p_sr, p_st, p_cc, p_di] = self.probabilities(h.front, h.f_d);
-        let den = h.dih + h.eta_path * h.doh;
+        let den = h.eta_path.mul_add(h.doh, h.dih);
         let refl_dwh = (h.doh * 4.0).recip().abs();
         let refr_dwh = (h.eta_path * h.eta_path * h.doh / (den * den)).abs();
         let dwh_dwo = R::select(self.has_spec_trans && !h.reflect, refr_dwh, refl_dwh);
@@ -336,19 +377,19 @@ impl<R: Real> PrincipledLanes<R> {
 }
 
 #[inline(always)]
-pub(crate) fn eval_lanes<const CC: bool, const ST: bool>(k: &PrincipledLanes, wi: &Dirs, wo: &Dirs, valid: &Mask, out: &mut Rgbs) {
-    let k = (*k).fixed::<CC, ST>();
+pub(crate) fn eval_lanes<R: Real, const CC: bool, const ST: bool>(k: &PrincipledLanes, wi: &Dirs, wo: &Dirs, valid: &Mask, out: &mut Rgbs) {
+    let k = (*k).fixed::<CC, ST>().cast::<R>();
     for i in 0..LANES {
-        let f = k.eval_mi(wo.get(i).into(), wi.get(i).into());
-        out.set(i, Rgb::select(valid[i] != 0.0, f, Rgb::splat(0.0)).into());
+        let f = k.eval_mi(V3::from_vec3(wo.get(i)), V3::from_vec3(wi.get(i)));
+        out.set(i, Rgb::select(valid[i] != 0.0, f, Rgb::splat(R::c(0.0))).value());
     }
 }
 
 #[inline(always)]
-pub(crate) fn pdf_lanes<const CC: bool, const ST: bool>(k: &PrincipledLanes, wi: &Dirs, wo: &Dirs, valid: &Mask, out: &mut [f32; LANES]) {
-    let k = (*k).fixed::<CC, ST>();
+pub(crate) fn pdf_lanes<R: Real, const CC: bool, const ST: bool>(k: &PrincipledLanes, wi: &Dirs, wo: &Dirs, valid: &Mask, out: &mut [f32; LANES]) {
+    let k = (*k).fixed::<CC, ST>().cast::<R>();
     for i in 0..LANES {
-        let p = k.pdf_mi(wo.get(i).into(), wi.get(i).into());
+        let p = k.pdf_mi(V3::from_vec3(wo.get(i)), V3::from_vec3(wi.get(i))).value();
         out[i] = if valid[i] != 0.0 { p } else { 0.0 };
     }
 }
@@ -384,7 +425,7 @@ impl<R: Real> PrincipledLanes<R> {
 
         // Diffuse: cosine-weighted hemisphere.
         let (dx, dy) = disk_concentric(u1, u2);
-        let w_diff = V3::new(dx, dy, (one - (dx * dx + dy * dy)).max(zero).sqrt());
+        let w_diff = V3::new(dx, dy, (one - dx.mul_add(dx, dy * dy)).max(zero).sqrt());
         // Clearcoat: a GTR1 normal, reflected.
         let (sp, cp) = (u1 * TAU).sin_cos();
         let cos2 = (one - ((one - u2) * self.cc_ln_a2).exp()) / (one - self.cc_a2);
@@ -393,8 +434,8 @@ impl<R: Real> PrincipledLanes<R> {
         // Main lobe: the visible GGX normal, reflected or refracted.
         let m = V3::select(pick_cc, m_cc, m_spec);
         let dot_m = mi_wi.dot(m);
-        let w_refl = m.scale(dot_m * 2.0) - mi_wi;
-        let w_refr = m_spec.scale(dot_s * eta_ti + cos_t) - mi_wi.scale(eta_ti);
+        let w_refl = m.mul_add(dot_m * 2.0, -mi_wi);
+        let w_refr = m_spec.mul_add(dot_s.mul_add(eta_ti, cos_t), -mi_wi.scale(eta_ti));
         let wi = V3::select(pick_diffuse, w_diff, V3::select(pick_st, w_refr, w_refl));
         let ms = m.mulsign(ci);
         let (a, b) = (mi_wi.dot(ms), wi.dot(ms));
@@ -431,14 +472,14 @@ impl<R: Real> PrincipledLanes<R> {
 }
 
 #[inline(always)]
-pub(crate) fn sample_lanes<const CC: bool, const ST: bool>(k: &PrincipledLanes, wo: &Dirs, u: &Dirs, valid: &Mask, out: &mut SampleLanes) {
-    let k = (*k).fixed::<CC, ST>();
+pub(crate) fn sample_lanes<R: Real, const CC: bool, const ST: bool>(k: &PrincipledLanes, wo: &Dirs, u: &Dirs, valid: &Mask, out: &mut SampleLanes) {
+    let k = (*k).fixed::<CC, ST>().cast::<R>();
     for i in 0..LANES {
-        let s = k.sample_mi(wo.get(i).into(), u.get(i).into(), valid[i]);
-        out.wi.set(i, s.wi.into());
-        out.weight.set(i, s.weight.into());
-        out.pdf[i] = s.pdf;
+        let s = k.sample_mi(V3::from_vec3(wo.get(i)), V3::from_vec3(u.get(i)), valid[i]);
+        out.wi.set(i, s.wi.value());
+        out.weight.set(i, s.weight.value());
+        out.pdf[i] = s.pdf.value();
         out.lobe[i] = s.lobe;
-        out.eta[i] = s.eta;
+        out.eta[i] = s.eta.value();
     }
 }

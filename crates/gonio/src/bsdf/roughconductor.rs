@@ -104,6 +104,14 @@ pub(crate) struct LaneConstants<R: Real = f32> {
     pub(crate) tint: RgbR<R>,
 }
 
+impl LaneConstants {
+    /// These constants over a lane kernel's number type.
+    #[inline(always)]
+    fn cast<S: Real>(&self) -> LaneConstants<S> {
+        LaneConstants { mf: self.mf.cast(), eta: self.eta.cast(), k: self.k.cast(), tint: self.tint.cast() }
+    }
+}
+
 impl RoughConductor {
     fn lane_constants(&self, ctx: &Context) -> LaneConstants {
         LaneConstants { mf: self.rough.at(ctx.uv), eta: self.eta.into(), k: self.k.into(), tint: self.specular_reflectance.eval(ctx.uv).into() }
@@ -146,19 +154,19 @@ impl Bsdf for RoughConductor {
     fn eval_chunk(&self, ctx: &Context, wi: &Dirs, wo: &Dirs, valid: &Mask, _n: usize, out: &mut Rgbs) {
         let mut made = None;
         let k = self.chunk_constants(ctx, &mut made);
-        crate::mf_dispatch!(k.mf.variant(), eval_lanes(k, wi, wo, valid, out))
+        crate::mf_dispatch!(R => k.mf.variant(), eval_lanes(k, wi, wo, valid, out))
     }
 
     fn pdf_chunk(&self, ctx: &Context, wi: &Dirs, wo: &Dirs, valid: &Mask, _n: usize, out: &mut [f32; LANES]) {
         let mut made = None;
         let k = self.chunk_constants(ctx, &mut made);
-        crate::mf_dispatch!(k.mf.variant(), pdf_lanes(k, wi, wo, valid, out))
+        crate::mf_dispatch!(R => k.mf.variant(), pdf_lanes(k, wi, wo, valid, out))
     }
 
     fn sample_chunk(&self, ctx: &Context, wo: &Dirs, u: &Dirs, valid: &Mask, _n: usize, out: &mut SampleLanes) {
         let mut made = None;
         let k = self.chunk_constants(ctx, &mut made);
-        crate::mf_dispatch!(k.mf.variant(), sample_lanes(k, wo, u, valid, out))
+        crate::mf_dispatch!(R => k.mf.variant(), sample_lanes(k, wo, u, valid, out))
     }
 }
 
@@ -198,7 +206,7 @@ fn ggx_eval_lane<R: Real>(k: &LaneConstants<R>, wi: V3<R>, wo: V3<R>, valid: f32
     let root_l = l.sqrt();
     let q = mf.ggx_q(h);
     let (s_i, s_o) = (mf.ggx_s(wi), mf.ggx_s(wo));
-    let denom = if mf.height_correlated { (s_i * wo.z + s_o * wi.z) * 2.0 } else { (wo.z + s_o) * (wi.z + s_i) };
+    let denom = if mf.height_correlated { s_o.mul_add(wi.z, s_i * wo.z) * 2.0 } else { (wo.z + s_o) * (wi.z + s_i) };
     let scale = l * l * mf.d_norm() / (q * q * denom);
     let f = conductor_rgb(root_l * 0.5, k.eta, k.k) * k.tint * scale;
     // As `Microfacet::d`: D·cos θm ≤ 1e-20 flushes to 0 (D·cos θm = L √L d_norm Hz / q²).
@@ -239,7 +247,7 @@ pub(crate) fn sample_lane<R: Real>(k: &LaneConstants<R>, wo: V3<R>, u1: R, u2: R
     let zero = R::c(0.0);
     let (m, pdf_m) = mf.sample(wo, u1, u2);
     let dot_o = wo.dot(m);
-    let wi = m.scale(dot_o * 2.0) - wo;
+    let wi = m.mul_add(dot_o * 2.0, -wo);
     let dot_i = wi.dot(m);
     let w = if mf.sample_visible && !mf.height_correlated {
         mf.smith_g1(wi, m)
@@ -256,41 +264,41 @@ pub(crate) fn sample_lane<R: Real>(k: &LaneConstants<R>, wo: V3<R>, u1: R, u2: R
 }
 
 #[inline(always)]
-fn eval_lanes<const GGX: bool, const VIS: bool, const HC: bool>(k: &LaneConstants, wi: &Dirs, wo: &Dirs, valid: &Mask, out: &mut Rgbs) {
-    let k = LaneConstants { mf: k.mf.fixed::<GGX, VIS, HC>(), ..*k };
+fn eval_lanes<R: Real, const GGX: bool, const VIS: bool, const HC: bool>(k: &LaneConstants, wi: &Dirs, wo: &Dirs, valid: &Mask, out: &mut Rgbs) {
+    let k = LaneConstants { mf: k.mf.fixed::<GGX, VIS, HC>(), ..*k }.cast::<R>();
     for i in 0..LANES {
-        out.set(i, eval_lane(&k, wi.get(i).into(), wo.get(i).into(), valid[i]).into());
+        out.set(i, eval_lane(&k, V3::from_vec3(wi.get(i)), V3::from_vec3(wo.get(i)), valid[i]).value());
     }
 }
 
 #[inline(always)]
-fn pdf_lanes<const GGX: bool, const VIS: bool, const HC: bool>(
+fn pdf_lanes<R: Real, const GGX: bool, const VIS: bool, const HC: bool>(
     k: &LaneConstants,
     wi: &Dirs,
     wo: &Dirs,
     valid: &Mask,
     out: &mut [f32; LANES],
 ) {
-    let mf = k.mf.fixed::<GGX, VIS, HC>();
+    let mf = k.mf.fixed::<GGX, VIS, HC>().cast::<R>();
     for i in 0..LANES {
-        out[i] = pdf_lane(&mf, wi.get(i).into(), wo.get(i).into(), valid[i]);
+        out[i] = pdf_lane(&mf, V3::from_vec3(wi.get(i)), V3::from_vec3(wo.get(i)), valid[i]).value();
     }
 }
 
 #[inline(always)]
-fn sample_lanes<const GGX: bool, const VIS: bool, const HC: bool>(
+fn sample_lanes<R: Real, const GGX: bool, const VIS: bool, const HC: bool>(
     k: &LaneConstants,
     wo: &Dirs,
     u: &Dirs,
     valid: &Mask,
     out: &mut SampleLanes,
 ) {
-    let k = LaneConstants { mf: k.mf.fixed::<GGX, VIS, HC>(), ..*k };
+    let k = LaneConstants { mf: k.mf.fixed::<GGX, VIS, HC>(), ..*k }.cast::<R>();
     for i in 0..LANES {
-        let (wi, weight, pdf, ok) = sample_lane(&k, wo.get(i).into(), u.y[i], u.z[i], valid[i]);
-        out.wi.set(i, wi.into());
-        out.weight.set(i, weight.into());
-        out.pdf[i] = pdf;
+        let (wi, weight, pdf, ok) = sample_lane(&k, V3::from_vec3(wo.get(i)), R::c(u.y[i]), R::c(u.z[i]), valid[i]);
+        out.wi.set(i, wi.value());
+        out.weight.set(i, weight.value());
+        out.pdf[i] = pdf.value();
         out.lobe[i] = if ok { Lobe::GLOSSY_REFLECTION.0 } else { 0 };
         out.eta[i] = 1.0;
     }

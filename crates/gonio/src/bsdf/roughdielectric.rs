@@ -134,19 +134,19 @@ impl Bsdf for RoughDielectric {
     fn eval_chunk(&self, ctx: &Context, wi: &Dirs, wo: &Dirs, valid: &Mask, _n: usize, out: &mut Rgbs) {
         let mut made = None;
         let k = self.chunk_constants(ctx, &mut made);
-        crate::mf_dispatch!(k.mf.variant(), eval_lanes(k, wi, wo, valid, out))
+        crate::mf_dispatch!(R => k.mf.variant(), eval_lanes(k, wi, wo, valid, out))
     }
 
     fn pdf_chunk(&self, ctx: &Context, wi: &Dirs, wo: &Dirs, valid: &Mask, _n: usize, out: &mut [f32; LANES]) {
         let mut made = None;
         let k = self.chunk_constants(ctx, &mut made);
-        crate::mf_dispatch!(k.mf.variant(), pdf_lanes(k, wi, wo, valid, out))
+        crate::mf_dispatch!(R => k.mf.variant(), pdf_lanes(k, wi, wo, valid, out))
     }
 
     fn sample_chunk(&self, ctx: &Context, wo: &Dirs, u: &Dirs, valid: &Mask, _n: usize, out: &mut SampleLanes) {
         let mut made = None;
         let k = self.chunk_constants(ctx, &mut made);
-        crate::mf_dispatch!(k.mf.variant(), sample_lanes(k, wo, u, valid, out))
+        crate::mf_dispatch!(R => k.mf.variant(), sample_lanes(k, wo, u, valid, out))
     }
 }
 
@@ -161,6 +161,21 @@ pub(crate) struct LaneConstants<R: Real = f32> {
     radiance: bool,
     refl: RgbR<R>,
     trans: RgbR<R>,
+}
+
+impl LaneConstants {
+    /// These constants over a lane kernel's number type.
+    #[inline(always)]
+    fn cast<S: Real>(&self) -> LaneConstants<S> {
+        LaneConstants {
+            mf: self.mf.cast(),
+            eta: S::c(self.eta),
+            inv_eta: S::c(self.inv_eta),
+            radiance: self.radiance,
+            refl: self.refl.cast(),
+            trans: self.trans.cast(),
+        }
+    }
 }
 
 impl RoughDielectric {
@@ -207,7 +222,7 @@ fn half_vector<R: Real>(k: &LaneConstants<R>, wi: V3<R>, wo: V3<R>) -> (V3<R>, b
     let front = wo.z > zero;
     let eta = R::select(front, k.eta, k.inv_eta);
     let inv_eta = R::select(front, k.inv_eta, k.eta);
-    (upper((wo + wi * R::select(reflect, R::c(1.0), eta)).normalize()), reflect, eta, inv_eta)
+    (upper(wi.mul_add(R::select(reflect, R::c(1.0), eta), wo).normalize()), reflect, eta, inv_eta)
 }
 
 /// f(wi, wo): Walter et al.'s reflection and refraction terms; 0 where either
@@ -229,7 +244,7 @@ pub(crate) fn eval_lane<R: Real>(k: &LaneConstants<R>, wi: V3<R>, wo: V3<R>, val
     let d = mf.d(m);
     let (dot_o, dot_i) = (wo.dot(m), wi.dot(m));
     let (f_r, _, _, _) = fresnel::dielectric(dot_o, k.eta);
-    let denom = dot_o + eta * dot_i;
+    let denom = eta.mul_add(dot_i, dot_o);
     let g = mf.g(wo, wi, m);
     let scale = R::select(k.radiance, inv_eta * inv_eta, R::c(1.0));
     // One division for the lobe taken (v_r, v_t and the 1 / |cos θi| in one).
@@ -249,7 +264,7 @@ pub(crate) fn pdf_lane<R: Real>(k: &LaneConstants<R>, wi: V3<R>, wo: V3<R>, vali
     let (m, reflect, eta, _) = half_vector(k, wi, wo);
     let (dot_o, dot_i) = (wo.dot(m), wi.dot(m));
     let (f_r, _, _, _) = fresnel::dielectric(dot_o, k.eta);
-    let denom = dot_o + eta * dot_i;
+    let denom = eta.mul_add(dot_i, dot_o);
     let dwh_dwi = R::select(reflect, (dot_i * 4.0).recip(), eta * eta * dot_i / (denom * denom));
     let prob = sampling_lane(&k.mf, cos_o).pdf(upper(wo), m) * R::select(reflect, f_r, R::c(1.0) - f_r);
     let p = prob * dwh_dwi.abs();
@@ -258,19 +273,19 @@ pub(crate) fn pdf_lane<R: Real>(k: &LaneConstants<R>, wi: V3<R>, wo: V3<R>, vali
 }
 
 #[inline(always)]
-fn eval_lanes<const GGX: bool, const VIS: bool, const HC: bool>(k: &LaneConstants, wi: &Dirs, wo: &Dirs, valid: &Mask, out: &mut Rgbs) {
+fn eval_lanes<R: Real, const GGX: bool, const VIS: bool, const HC: bool>(k: &LaneConstants, wi: &Dirs, wo: &Dirs, valid: &Mask, out: &mut Rgbs) {
     // A local copy: its fields live in registers across the lane loop.
-    let k = LaneConstants { mf: k.mf.fixed::<GGX, VIS, HC>(), ..*k };
+    let k = LaneConstants { mf: k.mf.fixed::<GGX, VIS, HC>(), ..*k }.cast::<R>();
     for i in 0..LANES {
-        out.set(i, eval_lane(&k, wi.get(i).into(), wo.get(i).into(), valid[i]).into());
+        out.set(i, eval_lane(&k, V3::from_vec3(wi.get(i)), V3::from_vec3(wo.get(i)), valid[i]).value());
     }
 }
 
 #[inline(always)]
-fn pdf_lanes<const GGX: bool, const VIS: bool, const HC: bool>(k: &LaneConstants, wi: &Dirs, wo: &Dirs, valid: &Mask, out: &mut [f32; LANES]) {
-    let k = LaneConstants { mf: k.mf.fixed::<GGX, VIS, HC>(), ..*k };
+fn pdf_lanes<R: Real, const GGX: bool, const VIS: bool, const HC: bool>(k: &LaneConstants, wi: &Dirs, wo: &Dirs, valid: &Mask, out: &mut [f32; LANES]) {
+    let k = LaneConstants { mf: k.mf.fixed::<GGX, VIS, HC>(), ..*k }.cast::<R>();
     for i in 0..LANES {
-        out[i] = pdf_lane(&k, wi.get(i).into(), wo.get(i).into(), valid[i]);
+        out[i] = pdf_lane(&k, V3::from_vec3(wi.get(i)), V3::from_vec3(wo.get(i)), valid[i]).value();
     }
 }
 
@@ -285,7 +300,7 @@ fn ggx_eval_lane<R: Real>(k: &LaneConstants<R>, wi: V3<R>, wo: V3<R>, reflect: b
     let mf = &k.mf;
     let zero = R::c(0.0);
     let (cos_o, cos_i) = (wo.z, wi.z);
-    let h = upper(wo + wi * R::select(reflect, R::c(1.0), eta));
+    let h = upper(wi.mul_add(R::select(reflect, R::c(1.0), eta), wo));
     let l = h.length_squared();
     let inv_root_l = l.sqrt().recip();
     let (hdo, hdi) = (wo.dot(h), wi.dot(h));
@@ -293,7 +308,7 @@ fn ggx_eval_lane<R: Real>(k: &LaneConstants<R>, wi: V3<R>, wo: V3<R>, reflect: b
     let q = mf.ggx_q(h);
     let d_ok = l * l * inv_root_l * mf.d_norm() * h.z > q * q * 1e-20;
     let (g_num, g_den) = mf.ggx_g_fraction(wi, wo, h);
-    let denom = hdo + eta * hdi;
+    let denom = eta.mul_add(hdi, hdo);
     let scale = R::select(k.radiance, inv_eta * inv_eta, R::c(1.0));
     let dg = l * l * mf.d_norm() * g_num;
     let inv = (q * q * g_den * cos_i.abs() * R::select(reflect, cos_o.abs() * 4.0, cos_o * denom * denom)).recip();
@@ -329,14 +344,14 @@ pub(crate) fn sample_lane<R: Real>(k: &LaneConstants<R>, wo: V3<R>, u: V3<R>, va
     let dot_o = wo.dot(m);
     let (f_r, cos_t, eta_it, eta_ti) = fresnel::dielectric(dot_o, k.eta);
     let selected_r = u.x <= f_r;
-    let wi_r = m.scale(dot_o * 2.0) - wo;
+    let wi_r = m.mul_add(dot_o * 2.0, -wo);
     // Refraction about m (Mitsuba's refract(wi, m, cos θt, η_ti)), renormalized:
     // for η far from 1 the two terms cancel in f32 and the length drifts from 1.
-    let t = m.scale(dot_o * eta_ti + cos_t) - wo.scale(eta_ti);
+    let t = m.mul_add(dot_o.mul_add(eta_ti, cos_t), -wo.scale(eta_ti));
     let wi_t = t.scale(t.length().recip());
     let wi = V3::select(selected_r, wi_r, wi_t);
     let dot_i = wi.dot(m);
-    let denom = dot_o + eta_it * dot_i;
+    let denom = eta_it.mul_add(dot_i, dot_o);
     let dwh_dwi = R::select(selected_r, (dot_i * 4.0).recip(), eta_it * eta_it * dot_i / (denom * denom));
     let tint = RgbR::select(selected_r, k.refl, k.trans * R::select(k.radiance, eta_ti * eta_ti, one));
     let g = if mf.sample_visible && mf.height_correlated {
@@ -369,15 +384,15 @@ pub(crate) fn sample_lane<R: Real>(k: &LaneConstants<R>, wo: V3<R>, u: V3<R>, va
 }
 
 #[inline(always)]
-fn sample_lanes<const GGX: bool, const VIS: bool, const HC: bool>(k: &LaneConstants, wo: &Dirs, u: &Dirs, valid: &Mask, out: &mut SampleLanes) {
+fn sample_lanes<R: Real, const GGX: bool, const VIS: bool, const HC: bool>(k: &LaneConstants, wo: &Dirs, u: &Dirs, valid: &Mask, out: &mut SampleLanes) {
     // A local copy: its fields live in registers across the lane loop.
-    let k = LaneConstants { mf: k.mf.fixed::<GGX, VIS, HC>(), ..*k };
+    let k = LaneConstants { mf: k.mf.fixed::<GGX, VIS, HC>(), ..*k }.cast::<R>();
     for i in 0..LANES {
-        let s = sample_lane(&k, wo.get(i).into(), u.get(i).into(), valid[i]);
-        out.wi.set(i, s.wi.into());
-        out.weight.set(i, s.weight.into());
-        out.pdf[i] = s.pdf;
+        let s = sample_lane(&k, V3::from_vec3(wo.get(i)), V3::from_vec3(u.get(i)), valid[i]);
+        out.wi.set(i, s.wi.value());
+        out.weight.set(i, s.weight.value());
+        out.pdf[i] = s.pdf.value();
         out.lobe[i] = s.lobe.0;
-        out.eta[i] = s.eta;
+        out.eta[i] = s.eta.value();
     }
 }

@@ -168,8 +168,50 @@ pub unsafe fn with_avx512<R>(f: impl FnOnce() -> R) -> R {
 /// into its variant and then silently runs as baseline code (seen in the
 /// measured model: about 3× slower, no warning); split it into stages, each
 /// dispatched on its own.
+///
+/// `simd_dispatch!(R => kernel::<R>(…))` also names the lane kernel's number
+/// type in each arm: [`crate::real::Fused`] (multiply-adds fused) where the
+/// variant has FMA, `f32` in the portable one (and on targets other than
+/// x86-64 and aarch64), so that one formula written with `mul_add` is fused
+/// where that is one instruction and stays `a * b + c` where it would be a
+/// libm call.
 #[macro_export]
 macro_rules! simd_dispatch {
+    ($r:ident => $e:expr) => {{
+        #[cfg(target_arch = "x86_64")]
+        {
+            match $crate::simd::level() {
+                // SAFETY: a level above Portable is only set when its features were detected.
+                $crate::simd::Level::Avx512 => unsafe {
+                    $crate::simd::with_avx512(|| {
+                        type $r = $crate::real::Fused;
+                        $e
+                    })
+                },
+                $crate::simd::Level::Avx2 => unsafe {
+                    $crate::simd::with_avx2_fma(|| {
+                        type $r = $crate::real::Fused;
+                        $e
+                    })
+                },
+                $crate::simd::Level::Portable => {
+                    type $r = f32;
+                    $e
+                }
+            }
+        }
+        // aarch64 always has FMA (NEON `fmla`).
+        #[cfg(target_arch = "aarch64")]
+        {
+            type $r = $crate::real::Fused;
+            $e
+        }
+        #[cfg(not(any(target_arch = "x86_64", target_arch = "aarch64")))]
+        {
+            type $r = f32;
+            $e
+        }
+    }};
     ($e:expr) => {{
         #[cfg(target_arch = "x86_64")]
         {
