@@ -76,6 +76,9 @@ def collect(results):
             t["sample"].append(row["sample_s"])
             t["eval_first"].append(row["eval_first_s"])
             t["sample_first"].append(row["sample_first_s"])
+            for op in ("eval", "sample"):
+                if f"{op}_soa_s" in row:
+                    t.setdefault(f"{op}_soa", []).append(row[f"{op}_soa_s"])
     return table
 
 
@@ -198,7 +201,9 @@ def main():
         f"Machine: {cpu_name()}, {os.cpu_count()} cores. Versions: " + ", ".join(f"{k} {v}" for k, v in versions().items()) + ".",
         "Throughput in million direction pairs per second: median (min–max) over runs; ratio = gonio / Mitsuba (> 1: gonio is faster).",
         "Mitsuba `scalar_rgb` is called once per pair from Python (its Python interface), measured on 2^10 pairs.",
-        "gonio is timed through its public Python API (`BSDF.eval(wi, wo)`, `BSDF.sample(wo, u)` on (N, 3) float32 arrays).",
+        "gonio is timed through its public Python API (`BSDF.eval(wi, wo)`, `BSDF.sample(wo, u)` on (N, 3) float32 arrays): "
+        "rows (C order, the `gonio` column) and structure of arrays (Fortran order in and out, no transposes: `gonio SoA`). "
+        "Mitsuba's figures are structure of arrays (Dr.Jit's x, y, z arrays, made before the timed call).",
         (f"`measured`: the RGL material {Path(measured_file).name} from ../shared (the same file in both systems)." if measured_file
          else "`measured`: no RGL material found in ../shared/data/measured, so its rows are absent."),
         "`merl`: a MERL table tabulated from the `roughconductor` row's BSDF; gonio only (Mitsuba 3 has no MERL plugin).",
@@ -208,19 +213,23 @@ def main():
     lines.append("")
     models = sorted({k[1] for k in table})
     for op in ("eval", "sample"):
-        lines += [f"## {op}", "", "| model | pairs | gonio | mitsuba llvm_ad_rgb | ratio | mitsuba scalar_rgb | ratio |", "|---|---|---|---|---|---|---|"]
+        lines += [f"## {op}", "", "| model | pairs | gonio | gonio SoA | mitsuba llvm_ad_rgb | ratio | SoA ratio | mitsuba scalar_rgb | ratio |",
+                  "|---|---|---|---|---|---|---|---|---|"]
         for m in models:
             for n in sizes:
                 g = table.get(("gonio", m, n))
                 if not g:
                     continue
-                cells = [m, f"2^{int(np.log2(n))}", fmt_rate(n, g[op])]
+                soa = g.get(f"{op}_soa")
+                cells = [m, f"2^{int(np.log2(n))}", fmt_rate(n, g[op]), fmt_rate(n, soa) if soa else "–"]
                 for system in ("llvm_ad_rgb", "scalar_rgb"):
                     o = table.get((system, m, n))
                     if o:
                         cells += [fmt_rate(n, o[op]), f"{np.median(o[op]) / np.median(g[op]):.2f}×"]
+                        if system == "llvm_ad_rgb":
+                            cells.append(f"{np.median(o[op]) / np.median(soa):.2f}×" if soa else "–")
                     else:
-                        cells += ["–", "–"]
+                        cells += ["–", "–"] + (["–"] if system == "llvm_ad_rgb" else [])
                 lines.append("| " + " | ".join(cells) + " |")
         lines.append("")
     lines += targets(table, models, scaling)

@@ -84,7 +84,13 @@ def bench_gonio(models, sizes, scalar_loop_n=None, overhead_n=None):
             wi, wo, u = directions(n, n)
             t_eval, first_eval = timed(lambda: b.eval(wi, wo))
             t_sample, first_sample = timed(lambda: b.sample(wo, u))
-            out.append({"model": name, "n": n, "eval_s": t_eval, "sample_s": t_sample, "eval_first_s": first_eval, "sample_first_s": first_sample})
+            # Structure of arrays, as Mitsuba's Dr.Jit arrays: (N, 3) in Fortran order
+            # (three columns) in, and then out, with no transpose on either side.
+            wi_f, wo_f, u_f = np.asfortranarray(wi), np.asfortranarray(wo), np.asfortranarray(u)
+            t_eval_soa, _ = timed(lambda: b.eval(wi_f, wo_f))
+            t_sample_soa, _ = timed(lambda: b.sample(wo_f, u_f))
+            out.append({"model": name, "n": n, "eval_s": t_eval, "sample_s": t_sample, "eval_first_s": first_eval, "sample_first_s": first_sample,
+                        "eval_soa_s": t_eval_soa, "sample_soa_s": t_sample_soa})
         if scalar_loop_n:
             n = scalar_loop_n
             wi, wo, u = directions(n, 1)

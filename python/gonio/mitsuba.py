@@ -172,7 +172,8 @@ def register(name: str = PLUGIN) -> None:
             evaluated()
             wo = _columns(si.wi)
             # u = (sample1, sample2.x, sample2.y), the uniforms Mitsuba's own plugins use in that order
-            u = np.stack([np.atleast_1d(np.asarray(x, np.float32)) for x in (sample1, sample2.x, sample2.y)], axis=1)
+            # as columns (Fortran order) like wo, so that the outputs are columns too: no transposes
+            u = np.stack([np.atleast_1d(np.asarray(x, np.float32)) for x in (sample1, sample2.x, sample2.y)]).T
             s = self.bsdf.sample(wo, u, self._uv(si), importance=self._importance(ctx))
             bs = mi.BSDFSample3f()
             bs.wo = mi.Vector3f(*(float(c) for c in s.wi[0])) if scalar else mi.Vector3f(s.wi[:, 0], s.wi[:, 1], s.wi[:, 2])

@@ -115,6 +115,25 @@ fn as_vec3s_mut(a: &mut [f32]) -> &mut [[f32; 3]] {
     unsafe { std::slice::from_raw_parts_mut(a.as_mut_ptr() as *mut [f32; 3], a.len() / 3) }
 }
 
+/// Whether a batch's outputs take the columns layout: when both (N, 3) inputs
+/// are columns (Fortran order, as Dr.Jit's arrays transposed), so that such a
+/// caller pays no transpose on either side.
+fn columns_out(a: &batch::Vecs<'_>, b: &batch::Vecs<'_>) -> bool {
+    matches!((a, b), (batch::Vecs::Cols(_), batch::Vecs::Cols(_)))
+}
+
+/// The data of a new (N, 3) output array made by `pool::rows3(.., fortran)`, as the batch writes it.
+fn out3(a: &mut [f32], fortran: bool) -> batch::VecsMut<'_> {
+    if fortran {
+        let n = a.len() / 3;
+        let (x, yz) = a.split_at_mut(n);
+        let (y, z) = yz.split_at_mut(n);
+        batch::VecsMut::cols(x, y, z)
+    } else {
+        batch::VecsMut::Rows(as_vec3s_mut(a))
+    }
+}
+
 /// The data of a contiguous array in place, or a TypeError that names the
 /// argument (numpy's own "not contiguous or is misaligned" names none): a view
 /// at an odd byte offset (`numpy.frombuffer(buf, offset=1)`) cannot be read as
@@ -215,7 +234,8 @@ impl CoreBsdf {
     }
 
     /// f(wi, wo) for (N, 3) float32 arrays, at per-pair surface coordinates
-    /// `uv` (N, 2) if given; returns (N, 3) float32.
+    /// `uv` (N, 2) if given; returns (N, 3) float32, in Fortran order (columns)
+    /// when both inputs are.
     #[pyo3(signature = (wi, wo, importance=false, uv=None))]
     fn eval<'py>(&self, py: Python<'py>, wi: PyReadonlyArray2<'py, f32>, wo: PyReadonlyArray2<'py, f32>, importance: bool, uv: Option<PyReadonlyArray2<'py, f32>>) -> PyResult<Bound<'py, PyArray2<f32>>> {
         Ok(self.eval_impl(py, wi, wo, importance, uv.as_ref())?.0)
@@ -243,7 +263,8 @@ impl CoreBsdf {
     }
 
     /// Sample wi for (N, 3) `wo` and (N, 3) uniforms `u` (at per-pair `uv`
-    /// (N, 2) if given). Returns (wi (N,3), weight (N,3), pdf (N,), lobe (N,) uint32, eta (N,)).
+    /// (N, 2) if given). Returns (wi (N,3), weight (N,3), pdf (N,), lobe (N,) uint32, eta (N,));
+    /// wi and weight in Fortran order (columns) when both inputs are.
     #[pyo3(signature = (wo, u, importance=false, uv=None))]
     fn sample<'py>(&self, py: Python<'py>, wo: PyReadonlyArray2<'py, f32>, u: PyReadonlyArray2<'py, f32>, importance: bool, uv: Option<PyReadonlyArray2<'py, f32>>) -> PyResult<SampleArrays<'py>> {
         Ok(self.sample_impl(py, wo, u, importance, uv.as_ref())?.0)
@@ -324,17 +345,18 @@ impl CoreBsdf {
         let uv = uv.map(|t| uvs(t, n)).transpose()?;
         // SAFETY: batch::eval writes every element (each lane run stores all
         // of its items) before Python sees the array; on error it is dropped.
-        let out = unsafe { pool::rows3(py, n)? };
         let (a, b) = (vecs(&wi, "wi")?, vecs(&wo, "wo")?);
+        let fortran = columns_out(&a, &b);
+        let out = unsafe { pool::rows3(py, n, fortran)? };
         // SAFETY: `out` is new, contiguous and not shared yet.
-        let o = unsafe { out.as_slice_mut()? };
+        let o = out3(unsafe { out.as_slice_mut()? }, fortran);
         let bsdf = &*self.inner.bsdf;
         let ctx = context(importance);
         let secs = py.detach(|| guard("eval", || {
             let t = std::time::Instant::now();
             match uv {
-                None => batch::eval_vecs(bsdf, &ctx, a, b, as_vec3s_mut(o)),
-                Some(t) => batch::eval_uv(bsdf, &ctx, a, b, t, as_vec3s_mut(o)),
+                None => batch::eval_vecs(bsdf, &ctx, a, b, o),
+                Some(t) => batch::eval_uv(bsdf, &ctx, a, b, t, o),
             }
             Ok(t.elapsed().as_secs_f64())
         }))?;
@@ -349,12 +371,13 @@ impl CoreBsdf {
         let ctx = context(importance);
         // SAFETY: batch::sample writes every element of the five arrays
         // (failed samples as the zero record) before Python sees them.
+        let f = columns_out(&a, &b);
         let (wi, weight, pdf, lobe, eta) = unsafe {
-            (pool::rows3(py, n)?, pool::rows3(py, n)?, pool::column::<f32>(py, n)?, pool::column::<u32>(py, n)?, pool::column::<f32>(py, n)?)
+            (pool::rows3(py, n, f)?, pool::rows3(py, n, f)?, pool::column::<f32>(py, n)?, pool::column::<u32>(py, n)?, pool::column::<f32>(py, n)?)
         };
         // SAFETY: the five arrays are new, contiguous and not shared yet.
         let out = unsafe {
-            SampleOut { wi: as_vec3s_mut(wi.as_slice_mut()?), weight: as_vec3s_mut(weight.as_slice_mut()?), pdf: pdf.as_slice_mut()?, lobe: lobe.as_slice_mut()?, eta: eta.as_slice_mut()? }
+            SampleOut { wi: out3(wi.as_slice_mut()?, f), weight: out3(weight.as_slice_mut()?, f), pdf: pdf.as_slice_mut()?, lobe: lobe.as_slice_mut()?, eta: eta.as_slice_mut()? }
         };
         let secs = py.detach(|| guard("sample", || {
             let t = std::time::Instant::now();

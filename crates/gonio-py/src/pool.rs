@@ -9,7 +9,7 @@
 //! [`POOL_MAX_BYTES`] in all) for the next call to reuse, already mapped. Mitsuba
 //! (Dr.Jit) keeps freed memory the same way. `free_cached_memory()` empties it.
 
-use numpy::ndarray::{ArrayView1, ArrayView2};
+use numpy::ndarray::{ArrayView1, ArrayView2, ShapeBuilder};
 use numpy::{Element, PyArray1, PyArray2};
 use pyo3::prelude::*;
 use std::alloc::{alloc, dealloc, Layout};
@@ -83,21 +83,22 @@ impl Drop for PooledBuffer {
     }
 }
 
-/// A new uninitialized (n, 3) f32 array; the caller writes every element.
+/// A new uninitialized (n, 3) f32 array, in C order (rows) or Fortran order
+/// (`fortran`: three columns); the caller writes every element.
 ///
 /// # Safety
 /// The caller must write every element before Python reads the array.
-pub unsafe fn rows3<'py>(py: Python<'py>, n: usize) -> PyResult<Bound<'py, PyArray2<f32>>> {
+pub unsafe fn rows3<'py>(py: Python<'py>, n: usize, fortran: bool) -> PyResult<Bound<'py, PyArray2<f32>>> {
     let bytes = n * 3 * 4;
     if bytes < POOL_MIN_BYTES {
-        return Ok(PyArray2::<f32>::new(py, [n, 3], false));
+        return Ok(PyArray2::<f32>::new(py, [n, 3], fortran));
     }
-    let Some(block) = take(bytes) else { return Ok(PyArray2::<f32>::new(py, [n, 3], false)) };
+    let Some(block) = take(bytes) else { return Ok(PyArray2::<f32>::new(py, [n, 3], fortran)) };
     let ptr = block.ptr as *const f32;
     let owner = Bound::new(py, PooledBuffer { block: Mutex::new(Some(block)) })?;
     // SAFETY: the block holds n·3 f32 (aligned) and lives as long as `owner`,
     // which becomes the array's base; it is not reallocated.
-    let view = ArrayView2::from_shape_ptr((n, 3), ptr);
+    let view = ArrayView2::from_shape_ptr((n, 3).set_f(fortran), ptr);
     Ok(PyArray2::borrow_from_array(&view, owner.into_any()))
 }
 

@@ -3,7 +3,9 @@
 //! argument `eval` or `sample` runs only that batch operation on 2^20 pairs
 //! for about a second (for `perf record` and A/B runs), and prints its
 //! throughput per wall-clock second and per CPU second of the process (Linux:
-//! /proc/self/stat), which a machine shared with other work distorts less.
+//! /proc/self/stat), which a machine shared with other work distorts less,
+//! and the pairs it ran; a third argument sets the seconds (two durations under
+//! `perf stat` give instructions and cycles per pair without the set-up).
 
 use gonio::bsdf::Context;
 use gonio::params::{Dict, Value};
@@ -39,6 +41,7 @@ fn main() {
     let ctx = Context::default();
     let mut rng = Pcg32::new(1, 1);
     let only = std::env::args().nth(2);
+    let seconds: f64 = std::env::args().nth(3).map_or(1.0, |s| s.parse().expect("seconds"));
     for n in [1usize << 10, 1 << 16, 1 << 20] {
         let dir = |rng: &mut Pcg32| gonio::sampling::square_to_cosine_hemisphere(rng.next_vec2()).to_array();
         let wi: Vec<[f32; 3]> = (0..n).map(|_| dir(&mut rng)).collect();
@@ -54,10 +57,10 @@ fn main() {
             let t = Instant::now();
             let cpu0 = cpu_seconds();
             let mut calls = 0;
-            while t.elapsed().as_secs_f64() < 1.0 {
+            while t.elapsed().as_secs_f64() < seconds {
                 match op {
                     "eval" => gonio::batch::eval(&*b, &ctx, &wi, &wo, &mut f),
-                    _ => gonio::batch::sample(&*b, &ctx, &wo, &u, gonio::batch::SampleOut { wi: &mut a, weight: &mut g, pdf: &mut p, lobe: &mut l, eta: &mut e }),
+                    _ => gonio::batch::sample(&*b, &ctx, &wo, &u, gonio::batch::SampleOut { wi: (&mut a).into(), weight: (&mut g).into(), pdf: &mut p, lobe: &mut l, eta: &mut e }),
                 }
                 calls += 1;
             }
@@ -67,7 +70,7 @@ fn main() {
                 (Some(a), Some(b)) if b > a => format!(", {:.1} Mpairs per CPU second", pairs / (b - a)),
                 _ => String::new(),
             };
-            println!("{op}: {:.1} Mpairs/s{per_cpu} [{}]", pairs / wall, gonio::simd::variant());
+            println!("{op}: {:.1} Mpairs/s{per_cpu} [{}], {} pairs", pairs / wall, gonio::simd::variant(), calls * n);
             return;
         }
         let t = Instant::now();
@@ -77,7 +80,7 @@ fn main() {
         let te = t.elapsed().as_secs_f64() / reps as f64;
         let t = Instant::now();
         for _ in 0..reps {
-            gonio::batch::sample(&*b, &ctx, &wo, &u, gonio::batch::SampleOut { wi: &mut a, weight: &mut g, pdf: &mut p, lobe: &mut l, eta: &mut e });
+            gonio::batch::sample(&*b, &ctx, &wo, &u, gonio::batch::SampleOut { wi: (&mut a).into(), weight: (&mut g).into(), pdf: &mut p, lobe: &mut l, eta: &mut e });
         }
         let ts = t.elapsed().as_secs_f64() / reps as f64;
         let t = Instant::now();

@@ -85,6 +85,85 @@ impl<'a> Vecs<'a> {
     }
 }
 
+/// Where a batch writes one 3-vector per item: the rows of an (N, 3) array,
+/// or the three columns of a structure-of-arrays one (an (N, 3) array in
+/// Fortran order). Columns take the lanes as they are, with no transpose.
+#[derive(Debug)]
+pub enum VecsMut<'a> {
+    Rows(&'a mut [[f32; 3]]),
+    Cols([&'a mut [f32]; 3]),
+}
+
+impl<'a> From<&'a mut [[f32; 3]]> for VecsMut<'a> {
+    fn from(rows: &'a mut [[f32; 3]]) -> VecsMut<'a> {
+        VecsMut::Rows(rows)
+    }
+}
+
+impl<'a> From<&'a mut Vec<[f32; 3]>> for VecsMut<'a> {
+    fn from(rows: &'a mut Vec<[f32; 3]>) -> VecsMut<'a> {
+        VecsMut::Rows(rows)
+    }
+}
+
+impl<'a> VecsMut<'a> {
+    /// Three columns of equal length.
+    pub fn cols(x: &'a mut [f32], y: &'a mut [f32], z: &'a mut [f32]) -> VecsMut<'a> {
+        assert!(x.len() == y.len() && y.len() == z.len(), "columns of different lengths");
+        VecsMut::Cols([x, y, z])
+    }
+
+    pub fn len(&self) -> usize {
+        match self {
+            VecsMut::Rows(r) => r.len(),
+            VecsMut::Cols(c) => c[0].len(),
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The raw form that rayon tasks write disjoint ranges of.
+    fn raw(&mut self) -> OutVecs {
+        match self {
+            VecsMut::Rows(r) => OutVecs::Rows(Out::new(r)),
+            VecsMut::Cols([x, y, z]) => OutVecs::Cols([Out::new(x), Out::new(y), Out::new(z)]),
+        }
+    }
+}
+
+/// [`VecsMut`] as raw output pointers.
+#[derive(Clone, Copy)]
+enum OutVecs {
+    Rows(Out<[f32; 3]>),
+    Cols([Out<f32>; 3]),
+}
+
+impl OutVecs {
+    #[inline(always)]
+    fn prefetch_ahead(self, s: usize, stream: bool) {
+        match self {
+            OutVecs::Rows(r) => r.prefetch_ahead(s, stream),
+            OutVecs::Cols(c) => c.iter().for_each(|col| col.prefetch_ahead(s, stream)),
+        }
+    }
+
+    /// Write lanes 0..n as items s..s+n.
+    /// SAFETY: as [`Out::range`].
+    #[inline(always)]
+    unsafe fn store(self, d: &Dirs, s: usize, n: usize, stream: bool) {
+        match self {
+            OutVecs::Rows(r) => transpose::store3(d, r.range(s, n), stream),
+            OutVecs::Cols([x, y, z]) => {
+                transpose::store1(&d.x, x.range(s, n), stream);
+                transpose::store1(&d.y, y.range(s, n), stream);
+                transpose::store1(&d.z, z.range(s, n), stream);
+            }
+        }
+    }
+}
+
 /// Load items s..s+n of `src` into SoA form, normalizing them; `valid` marks usable lanes.
 #[inline(always)]
 fn load_dirs(src: Vecs<'_>, s: usize, n: usize, d: &mut Dirs, valid: &mut Mask) {
@@ -236,12 +315,13 @@ fn finite_or_zero(x: f32) -> f32 {
     if x.abs() < f32::INFINITY { x } else { 0.0 }
 }
 
-/// Interleave a chunk of f back into (N, 3) form; a lane with any
+/// Write a chunk of f out as items s..s+n (rows or columns); a lane with any
 /// non-finite channel gives 0 (never NaN).
+/// SAFETY: as [`Out::range`].
 #[inline(always)]
-fn store_rgb(f: &mut Rgbs, valid: &Mask, o: &mut [[f32; 3]], stream: bool) {
+unsafe fn store_rgb(f: &mut Rgbs, valid: &Mask, o: OutVecs, s: usize, n: usize, stream: bool) {
     crate::simd_dispatch!(mask_rgb(f, valid));
-    transpose::store3(f, o, stream);
+    o.store(f, s, n, stream);
 }
 
 #[inline(always)]
@@ -284,13 +364,39 @@ fn clamp_uniforms(uu: &mut Dirs, valid: &mut Mask) {
 /// Write a chunk of sample records out; lanes that drew nothing (or
 /// something non-finite) become the zero record.
 #[inline(always)]
-fn store_samples(r: &mut SampleLanes, valid: &Mask, o: SampleOut<'_>, stream: bool) {
+/// SAFETY: as [`Out::range`].
+unsafe fn store_samples(r: &mut SampleLanes, valid: &Mask, o: &SampleDst, s: usize, n: usize, stream: bool) {
     crate::simd_dispatch!(mask_samples(r, valid));
-    transpose::store3(&r.wi, o.wi, stream);
-    transpose::store3(&r.weight, o.weight, stream);
-    transpose::store1(&r.pdf, o.pdf, stream);
-    transpose::store1(&r.lobe, o.lobe, stream);
-    transpose::store1(&r.eta, o.eta, stream);
+    o.wi.store(&r.wi, s, n, stream);
+    o.weight.store(&r.weight, s, n, stream);
+    transpose::store1(&r.pdf, o.pdf.range(s, n), stream);
+    transpose::store1(&r.lobe, o.lobe.range(s, n), stream);
+    transpose::store1(&r.eta, o.eta.range(s, n), stream);
+}
+
+/// [`SampleOut`] as raw output pointers.
+#[derive(Clone, Copy)]
+struct SampleDst {
+    wi: OutVecs,
+    weight: OutVecs,
+    pdf: Out<f32>,
+    lobe: Out<u32>,
+    eta: Out<f32>,
+}
+
+impl SampleDst {
+    fn new(mut o: SampleOut<'_>) -> SampleDst {
+        SampleDst { wi: o.wi.raw(), weight: o.weight.raw(), pdf: Out::new(o.pdf), lobe: Out::new(o.lobe), eta: Out::new(o.eta) }
+    }
+
+    #[inline(always)]
+    fn prefetch_ahead(&self, s: usize, stream: bool) {
+        self.wi.prefetch_ahead(s, stream);
+        self.weight.prefetch_ahead(s, stream);
+        self.pdf.prefetch_ahead(s, stream);
+        self.lobe.prefetch_ahead(s, stream);
+        self.eta.prefetch_ahead(s, stream);
+    }
 }
 
 #[inline(always)]
@@ -406,17 +512,17 @@ pub fn eval(b: &dyn Bsdf, ctx: &Context, wi: &[[f32; 3]], wo: &[[f32; 3]], out: 
     eval_vecs(b, ctx, wi.into(), wo.into(), out)
 }
 
-/// [`eval`] for inputs in either layout.
-pub fn eval_vecs(b: &dyn Bsdf, ctx: &Context, wi: Vecs<'_>, wo: Vecs<'_>, out: &mut [[f32; 3]]) {
+/// [`eval`] for inputs and output in either layout (columns in and out: no transpose at all).
+pub fn eval_vecs<'a>(b: &dyn Bsdf, ctx: &Context, wi: Vecs<'_>, wo: Vecs<'_>, out: impl Into<VecsMut<'a>>) {
+    let mut out = out.into();
     assert!(out.len() == wi.len());
     let stream = streams(36 * out.len());
-    let dst = Out::new(out);
+    let dst = out.raw();
     pair_chunks(wi, wo, stream, |a, c, valid, n, s, f: &mut Rgbs| {
         b.eval_chunk(ctx, a, c, valid, n, f);
         dst.prefetch_ahead(s, stream);
         // SAFETY: each run covers its own items s..s+n.
-        let o = unsafe { dst.range(s, n) };
-        store_rgb(f, valid, o, stream);
+        unsafe { store_rgb(f, valid, dst, s, n, stream) };
     });
 }
 
@@ -440,10 +546,11 @@ pub fn pdf_vecs(b: &dyn Bsdf, ctx: &Context, wi: Vecs<'_>, wo: Vecs<'_>, out: &m
     });
 }
 
-/// Outputs of a batch `sample`, one entry per input (structure of arrays).
+/// Outputs of a batch `sample`, one entry per input (structure of arrays;
+/// `wi` and `weight` as rows or columns).
 pub struct SampleOut<'a> {
-    pub wi: &'a mut [[f32; 3]],
-    pub weight: &'a mut [[f32; 3]],
+    pub wi: VecsMut<'a>,
+    pub weight: VecsMut<'a>,
     pub pdf: &'a mut [f32],
     pub lobe: &'a mut [u32],
     pub eta: &'a mut [f32],
@@ -459,7 +566,7 @@ pub fn sample_vecs(b: &dyn Bsdf, ctx: &Context, wo: Vecs<'_>, u: Vecs<'_>, out: 
     let n = wo.len();
     assert!(u.len() == n && out.wi.len() == n && out.weight.len() == n && out.pdf.len() == n && out.lobe.len() == n && out.eta.len() == n);
     let stream = streams(60 * n);
-    let (d_wi, d_weight, d_pdf, d_lobe, d_eta) = (Out::new(out.wi), Out::new(out.weight), Out::new(out.pdf), Out::new(out.lobe), Out::new(out.eta));
+    let dst = SampleDst::new(out);
     for_lane_runs(n, stream, |(w, uu, valid, r): &mut (Dirs, Dirs, LaneArray, SampleLanes), s, len| {
         let valid = &mut valid.0;
         *valid = [1.0; LANES];
@@ -468,14 +575,9 @@ pub fn sample_vecs(b: &dyn Bsdf, ctx: &Context, wo: Vecs<'_>, u: Vecs<'_>, out: 
         load_dirs(wo, s, len, w, valid);
         load_uniforms(u, s, len, uu, valid);
         b.sample_chunk(ctx, w, uu, valid, len, r);
-        d_wi.prefetch_ahead(s, stream);
-        d_weight.prefetch_ahead(s, stream);
-        d_pdf.prefetch_ahead(s, stream);
-        d_lobe.prefetch_ahead(s, stream);
-        d_eta.prefetch_ahead(s, stream);
+        dst.prefetch_ahead(s, stream);
         // SAFETY: each run covers its own items s..s+len.
-        let o = unsafe { SampleOut { wi: d_wi.range(s, len), weight: d_weight.range(s, len), pdf: d_pdf.range(s, len), lobe: d_lobe.range(s, len), eta: d_eta.range(s, len) } };
-        store_samples(r, valid, o, stream);
+        unsafe { store_samples(r, valid, &dst, s, len, stream) };
     });
 }
 
@@ -529,21 +631,21 @@ impl<'a> Uvs<'a> {
 // chunk), chunked, parallel and sanitized as the rest.
 
 /// f(wi, wo) for each pair at its own (u, v) (`Context.uv` of each scalar call).
-pub fn eval_uv(b: &dyn Bsdf, ctx: &Context, wi: Vecs<'_>, wo: Vecs<'_>, uv: Uvs<'_>, out: &mut [[f32; 3]]) {
+pub fn eval_uv<'a>(b: &dyn Bsdf, ctx: &Context, wi: Vecs<'_>, wo: Vecs<'_>, uv: Uvs<'_>, out: impl Into<VecsMut<'a>>) {
+    let mut out = out.into();
     assert!(uv.len() == wi.len() && out.len() == wi.len());
     if !b.is_spatially_varying() {
         return eval_vecs(b, ctx, wi, wo, out);
     }
     let stream = streams(44 * out.len());
-    let dst = Out::new(out);
+    let dst = out.raw();
     pair_chunks(wi, wo, stream, |a, c, valid, n, s, f: &mut Rgbs| {
         for i in 0..n {
             let at = if valid[i] != 0.0 { uv.context(ctx, s + i) } else { None };
             f.set(i, at.map_or(Rgb::ZERO, |at| b.eval(&at, a.get(i), c.get(i))));
         }
         // SAFETY: each run covers its own items s..s+n.
-        let o = unsafe { dst.range(s, n) };
-        store_rgb(f, valid, o, stream);
+        unsafe { store_rgb(f, valid, dst, s, n, stream) };
     });
 }
 
@@ -576,7 +678,7 @@ pub fn sample_uv(b: &dyn Bsdf, ctx: &Context, wo: Vecs<'_>, u: Vecs<'_>, uv: Uvs
     }
     assert!(u.len() == n && out.wi.len() == n && out.weight.len() == n && out.pdf.len() == n && out.lobe.len() == n && out.eta.len() == n);
     let stream = streams(68 * n);
-    let (d_wi, d_weight, d_pdf, d_lobe, d_eta) = (Out::new(out.wi), Out::new(out.weight), Out::new(out.pdf), Out::new(out.lobe), Out::new(out.eta));
+    let dst = SampleDst::new(out);
     for_lane_runs(n, stream, |(w, uu, valid, r): &mut (Dirs, Dirs, LaneArray, SampleLanes), s, len| {
         let valid = &mut valid.0;
         *valid = [1.0; LANES];
@@ -587,8 +689,7 @@ pub fn sample_uv(b: &dyn Bsdf, ctx: &Context, wo: Vecs<'_>, u: Vecs<'_>, uv: Uvs
             crate::bsdf::store_sample(r, i, at.and_then(|at| b.sample(&at, w.get(i), uu.get(i))));
         }
         // SAFETY: each run covers its own items s..s+len.
-        let o = unsafe { SampleOut { wi: d_wi.range(s, len), weight: d_weight.range(s, len), pdf: d_pdf.range(s, len), lobe: d_lobe.range(s, len), eta: d_eta.range(s, len) } };
-        store_samples(r, valid, o, stream);
+        unsafe { store_samples(r, valid, &dst, s, len, stream) };
     });
 }
 
@@ -646,7 +747,7 @@ mod tests {
             };
             eval(&*b, &ctx, &wi, &wo, f);
             pdf(&*b, &ctx, &wi, &wo, p);
-            sample(&*b, &ctx, &wo, &u, SampleOut { wi: a, weight: w, pdf: q, lobe: l, eta: e });
+            sample(&*b, &ctx, &wo, &u, SampleOut { wi: (&mut *a).into(), weight: (&mut *w).into(), pdf: q, lobe: l, eta: e });
             set_streaming(prev);
             let bits = |x: &[f32]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
             (bits(f.as_flattened()), bits(p), bits(a.as_flattened()), bits(w.as_flattened()), bits(q), l.to_vec(), bits(e))
@@ -681,20 +782,37 @@ mod tests {
             fn as_cols(c: &[Vec<f32>; 3]) -> Vecs<'_> {
                 Vecs::cols(&c[0], &c[1], &c[2])
             }
-            let run = |a: Vecs<'_>, c: Vecs<'_>, uu: Vecs<'_>| {
+            // Outputs as rows, or as columns (then read back as rows).
+            let run_out = |a: Vecs<'_>, c: Vecs<'_>, uu: Vecs<'_>, cols_out: bool| {
                 let mut f = vec![[0f32; 3]; n];
                 let mut p = vec![0f32; n];
                 let (mut sw, mut sg, mut sp, mut sl, mut se) = (vec![[0f32; 3]; n], vec![[0f32; 3]; n], vec![0f32; n], vec![0u32; n], vec![0f32; n]);
-                eval_vecs(&*b, &ctx, a, c, &mut f);
+                if cols_out {
+                    let c3 = || [vec![f32::NAN; n], vec![f32::NAN; n], vec![f32::NAN; n]];
+                    let (mut fc, mut wc, mut gc) = (c3(), c3(), c3());
+                    fn out(v: &mut [Vec<f32>; 3]) -> VecsMut<'_> {
+                        let [x, y, z] = v;
+                        VecsMut::cols(x, y, z)
+                    }
+                    eval_vecs(&*b, &ctx, a, c, out(&mut fc));
+                    sample_vecs(&*b, &ctx, c, uu, SampleOut { wi: out(&mut wc), weight: out(&mut gc), pdf: &mut sp, lobe: &mut sl, eta: &mut se });
+                    let rows = |v: &[Vec<f32>; 3]| -> Vec<[f32; 3]> { (0..n).map(|i| [v[0][i], v[1][i], v[2][i]]).collect() };
+                    (f, sw, sg) = (rows(&fc), rows(&wc), rows(&gc));
+                } else {
+                    eval_vecs(&*b, &ctx, a, c, &mut f);
+                    sample_vecs(&*b, &ctx, c, uu, SampleOut { wi: (&mut sw).into(), weight: (&mut sg).into(), pdf: &mut sp, lobe: &mut sl, eta: &mut se });
+                }
                 pdf_vecs(&*b, &ctx, a, c, &mut p);
-                sample_vecs(&*b, &ctx, c, uu, SampleOut { wi: &mut sw, weight: &mut sg, pdf: &mut sp, lobe: &mut sl, eta: &mut se });
                 let bits = |x: &[f32]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
                 (bits(f.as_flattened()), bits(&p), bits(sw.as_flattened()), bits(sg.as_flattened()), bits(&sp), sl, bits(&se))
             };
+            let run = |a: Vecs<'_>, c: Vecs<'_>, uu: Vecs<'_>| run_out(a, c, uu, false);
             let rows = run(wi.as_slice().into(), wo.as_slice().into(), u.as_slice().into());
             assert!(rows.0.iter().any(|&x| x != 0) && rows.5.iter().any(|&l| l != 0), "the test pairs should give nonzero f and samples");
             assert!(rows == run(as_cols(&ci), as_cols(&co), as_cols(&cu)), "n = {n}: columns changed a result");
             assert!(rows == run(as_cols(&ci), wo.as_slice().into(), as_cols(&cu)), "n = {n}: mixed layouts changed a result");
+            assert!(rows == run_out(as_cols(&ci), as_cols(&co), as_cols(&cu), true), "n = {n}: column outputs changed a result");
+            assert!(rows == run_out(wi.as_slice().into(), wo.as_slice().into(), u.as_slice().into(), true), "n = {n}: column outputs of rows changed a result");
         }
     }
 

@@ -191,7 +191,7 @@ fn check(label: &str, b: &dyn Bsdf, pairs: &[(Vec3, Vec3, Vec3)]) -> Result<(), 
         gonio::batch::pdf(b, &ctx, &wi, &wo, &mut p);
         prop_assert!(f.iter().flatten().all(|x| x.is_finite() && *x >= 0.0) && p.iter().all(|x| x.is_finite() && *x >= 0.0), "{label}: batch eval / pdf");
         let (mut swi, mut sw, mut sp, mut sl, mut se) = (vec![[0f32; 3]; n], vec![[0f32; 3]; n], vec![0f32; n], vec![0u32; n], vec![0f32; n]);
-        gonio::batch::sample(b, &ctx, &wo, &us, gonio::batch::SampleOut { wi: &mut swi, weight: &mut sw, pdf: &mut sp, lobe: &mut sl, eta: &mut se });
+        gonio::batch::sample(b, &ctx, &wo, &us, gonio::batch::SampleOut { wi: (&mut swi).into(), weight: (&mut sw).into(), pdf: &mut sp, lobe: &mut sl, eta: &mut se });
         for i in 0..n {
             if sl[i] != 0 {
                 let len = Vec3::from_array(swi[i]).length();

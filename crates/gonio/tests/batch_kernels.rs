@@ -260,7 +260,7 @@ fn check_every_config(level: gonio::simd::Level) {
 
         let u: Vec<[f32; 3]> = (0..n).map(|_| rng.next_vec3().to_array()).collect();
         let (mut swi, mut sw, mut sp, mut sl, mut se) = (vec![[0f32; 3]; n], vec![[0f32; 3]; n], vec![0f32; n], vec![0u32; n], vec![0f32; n]);
-        gonio::batch::sample(&*b, &ctx, &wo, &u, gonio::batch::SampleOut { wi: &mut swi, weight: &mut sw, pdf: &mut sp, lobe: &mut sl, eta: &mut se });
+        gonio::batch::sample(&*b, &ctx, &wo, &u, gonio::batch::SampleOut { wi: (&mut swi).into(), weight: (&mut sw).into(), pdf: &mut sp, lobe: &mut sl, eta: &mut se });
         let mut bad = 0;
         for i in 0..n {
             let s = gonio::batch::sanitize(wo[i]).and_then(|w| b.sample(&ctx, w, Vec3::from_array(u[i])));

@@ -108,7 +108,7 @@ fn run_batch(b: &dyn Bsdf, c: &Case, uv: Uvs<'_>) -> Outputs {
     let (mut swi, mut sw, mut sp, mut sl, mut se) = (vec![[0f32; 3]; n], vec![[0f32; 3]; n], vec![0f32; n], vec![0u32; n], vec![0f32; n]);
     batch::eval_uv(b, &ctx, wi, wo, uv, &mut f);
     batch::pdf_uv(b, &ctx, wi, wo, uv, &mut p);
-    batch::sample_uv(b, &ctx, wo, u, uv, SampleOut { wi: &mut swi, weight: &mut sw, pdf: &mut sp, lobe: &mut sl, eta: &mut se });
+    batch::sample_uv(b, &ctx, wo, u, uv, SampleOut { wi: (&mut swi).into(), weight: (&mut sw).into(), pdf: &mut sp, lobe: &mut sl, eta: &mut se });
     (f, p, swi, sw, sp, sl, se)
 }
 
@@ -189,7 +189,7 @@ fn a_uniform_model_ignores_uv() {
     let (mut swi, mut sw, mut sp, mut sl, mut se) = (vec![[0f32; 3]; n], vec![[0f32; 3]; n], vec![0f32; n], vec![0u32; n], vec![0f32; n]);
     batch::eval(&*b, &ctx, &c.wi, &c.wo, &mut f);
     batch::pdf(&*b, &ctx, &c.wi, &c.wo, &mut p);
-    batch::sample(&*b, &ctx, &c.wo, &c.u, SampleOut { wi: &mut swi, weight: &mut sw, pdf: &mut sp, lobe: &mut sl, eta: &mut se });
+    batch::sample(&*b, &ctx, &c.wo, &c.u, SampleOut { wi: (&mut swi).into(), weight: (&mut sw).into(), pdf: &mut sp, lobe: &mut sl, eta: &mut se });
     let without = (f, p, swi, sw, sp, sl, se);
     assert_eq!(differences(&without, &run_batch(&*b, &c, c.uv.as_slice().into())), [0; 7]);
 }
