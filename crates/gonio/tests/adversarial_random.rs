@@ -133,6 +133,24 @@ fn uniforms() -> BoxedStrategy<Vec3> {
     (u.clone(), u.clone(), u).prop_map(|(a, b, c)| Vec3::new(a, b, c)).boxed()
 }
 
+/// The kernel variant set for a scope, the one before restored when it ends
+/// (also when a `prop_assert!` returns early).
+struct AtLevel(gonio::simd::Level);
+
+impl AtLevel {
+    fn set(l: gonio::simd::Level) -> AtLevel {
+        let before = gonio::simd::level();
+        gonio::simd::set_level(l);
+        AtLevel(before)
+    }
+}
+
+impl Drop for AtLevel {
+    fn drop(&mut self) {
+        gonio::simd::set_level(self.0);
+    }
+}
+
 fn close(a: f32, b: f32) -> bool {
     a == b || (a - b).abs() <= 2e-3 * a.abs().max(b.abs()) + 1e-5
 }
@@ -160,7 +178,14 @@ fn check(label: &str, b: &dyn Bsdf, pairs: &[(Vec3, Vec3, Vec3)]) -> Result<(), 
                 prop_assert!(s.eta.is_finite() && s.eta > 0.0, "{label}: sample({wo:?}, {u:?}).eta = {}", s.eta);
             }
         }
-        // The chunk kernels against the scalar path.
+        // The chunk kernels against the scalar path, in the portable variant: the
+        // scalar path's own arithmetic. The FMA variants round each fused
+        // multiply-add once, and the ranges' ends magnify that (roughdielectric at
+        // η = 0.001: the Fresnel term of a half vector within 1e-3 rad of wo
+        // multiplies the rounding of 1 − cos θ by 1/η² = 1e6, 50 % either way);
+        // they are held to the scalar path on the catalogue's configs in
+        // batch_kernels.rs, and to finite, non-negative results below.
+        let _portable = AtLevel::set(gonio::simd::Level::Portable);
         for chunk in pairs.chunks(LANES) {
             let (mut a, mut c) = (Dirs::default(), Dirs::default());
             let mut valid: Mask = [0.0; LANES];
@@ -180,6 +205,7 @@ fn check(label: &str, b: &dyn Bsdf, pairs: &[(Vec3, Vec3, Vec3)]) -> Result<(), 
                 prop_assert!(close(p, pdfs[i]), "{label}: pdf_chunk lane {i} ({wi:?}, {wo:?}) = {}, pdf = {p}", pdfs[i]);
             }
         }
+        drop(_portable);
         // The batch entry points (sanitizing, threads above a threshold).
         let wi: Vec<[f32; 3]> = pairs.iter().map(|p| p.0.to_array()).collect();
         let wo: Vec<[f32; 3]> = pairs.iter().map(|p| p.1.to_array()).collect();
