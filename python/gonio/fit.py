@@ -37,7 +37,7 @@ Optimization: a bounded Levenberg-Marquardt (`_LM`) from several starts
 each distribution), each a few steps, the best then to convergence; plus the penalty rows λ·max(0, ρ(θo) − 1)
 on the fit's directional albedo. The Jacobian is analytic where the model
 has a dual-number form in Rust (`gonio._core.fit_forms()`: cook_torrance,
-ward, roughconductor, principled), by forward differences elsewhere.
+ward, roughconductor, principled, roughplastic), by forward differences elsewhere.
 """
 
 from __future__ import annotations
@@ -688,7 +688,9 @@ class _Analytic:
         forms = _forms().get(name)
         if not forms:
             return None
-        names = ({f.name for f in space.frees} | set(space.fixed)) - {"type"}
+        if any(p["name"] == _TABLES[0] for p in decls) and space.fixed.get(_TABLES[0]) != _TABLES[1]:
+            return None     # roughplastic's form runs its interpolated tables, not the quadrature
+        names = ({f.name for f in space.frees} | set(space.fixed)) - {"type", _TABLES[0]}
         # A form's variant: its Fresnel (cook_torrance) or its distribution (roughconductor), else "".
         want = ("", "conductor" if names & set(_CONDUCTOR) else "dielectric", str(space.fixed.get("distribution", "beckmann")))
         for variant, layout in forms.items():
@@ -696,8 +698,7 @@ class _Analytic:
                 continue
             lay = {n for n, _ in layout}
             allowed = lay | ({"alpha"} if "alpha_u" in lay else set()) | {"distribution", "sample_visible"}
-            if space.fixed.get("height_correlated") is False:
-                allowed |= {"height_correlated"}
+            allowed |= {n for n in ("height_correlated", "nonlinear") if space.fixed.get(n) is False}
             if not isinstance(space.fixed.get("ext_ior", 1.0), dict):
                 allowed |= {"ext_ior"}
             named = any(isinstance(space.fixed.get(n), (str, dict)) for n in lay)

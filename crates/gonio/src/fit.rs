@@ -8,10 +8,9 @@
 //! The Jacobian is laid out (pair, channel, parameter), row-major.
 
 use crate::bsdf::principled_lanes::{eta_from_specular, PointValues, PrincipledLanes, Switches};
-use crate::bsdf::{cook_torrance, ward};
+use crate::bsdf::{cook_torrance, roughconductor, roughplastic, ward};
 use crate::error::{Error, Result};
 use crate::geometry::Vec3;
-use crate::fresnel;
 use crate::microfacet::{Distribution, Microfacet};
 use crate::real::{Dual, Real, V3};
 use rayon::prelude::*;
@@ -26,8 +25,12 @@ pub enum Form {
     CookTorranceConductor,
     /// `ward` (αu, αv).
     Ward,
-    /// `roughconductor` with the separable Smith G (`height_correlated` false), Beckmann or GGX.
+    /// `roughconductor` with the separable Smith G (`height_correlated` false), Beckmann or GGX:
+    /// the model's own formula (`roughconductor::eval_lane`).
     RoughConductor(Distribution),
+    /// `roughplastic` on its interpolated tables (`tables = "interpolated"`, `nonlinear` and
+    /// `height_correlated` false), Beckmann or GGX: the model's own formula (`roughplastic::Coating`).
+    RoughPlastic(Distribution),
     /// `principled` in reflection (isotropic, no `spec_trans`): the model's own formula (`principled_lanes.rs`).
     Principled,
 }
@@ -39,6 +42,8 @@ pub const FORMS: &[(&str, &str, Form)] = &[
     ("roughconductor", "beckmann", Form::RoughConductor(Distribution::Beckmann)),
     ("roughconductor", "ggx", Form::RoughConductor(Distribution::Ggx)),
     ("principled", "", Form::Principled),
+    ("roughplastic", "beckmann", Form::RoughPlastic(Distribution::Beckmann)),
+    ("roughplastic", "ggx", Form::RoughPlastic(Distribution::Ggx)),
 ];
 
 impl Form {
@@ -60,6 +65,7 @@ impl Form {
             }
             Form::Ward => &[("diffuse_reflectance", 3), ("specular_reflectance", 3), ("alpha_u", 1), ("alpha_v", 1)],
             Form::RoughConductor(_) => &[("specular_reflectance", 3), ("alpha_u", 1), ("alpha_v", 1), ("eta", 3), ("k", 3)],
+            Form::RoughPlastic(_) => &[("diffuse_reflectance", 3), ("specular_reflectance", 3), ("alpha", 1), ("int_ior", 1)],
             Form::Principled => &[
                 ("base_color", 3),
                 ("roughness", 1),
@@ -80,55 +86,88 @@ impl Form {
         self.params().iter().map(|p| p.1).sum()
     }
 
-    /// f(wi, wo) over any Real given θ (already lifted to R); `principled`
-    /// is [`principled_constants`] of θ, for that form.
+    /// f(wi, wo) over any Real given θ (already lifted to R) and the form's [`Constants`] of θ.
     #[inline(always)]
-    fn f<R: Real>(self, t: &[R], principled: Option<&PrincipledLanes<R>>, wi: Vec3, wo: Vec3) -> [R; 3] {
+    fn f<R: Real>(self, t: &[R], k: &Constants<R>, wi: Vec3, wo: Vec3) -> [R; 3] {
         if wi.z <= 0.0 || wo.z <= 0.0 {
             return [R::c(0.0); 3];
         }
-        if let Form::RoughConductor(dist) = self {
-            return rough_conductor(dist, t, wi, wo);
-        }
-        if let Some(k) = principled {
-            let f = k.eval_mi(V3::from_vec3(wo), V3::from_vec3(wi));
-            return [f.x, f.y, f.z];
-        }
         let kd = [t[0], t[1], t[2]];
         let ks = [t[3], t[4], t[5]];
-        let g = match self {
-            Form::CookTorranceDielectric => {
+        let g = match (self, k) {
+            (_, Constants::Principled(k)) => {
+                let f = k.eval_mi(V3::from_vec3(wo), V3::from_vec3(wi));
+                return [f.x, f.y, f.z];
+            }
+            (_, Constants::RoughConductor(k)) => {
+                let f = roughconductor::eval_lane(k, V3::from_vec3(wi), V3::from_vec3(wo), 1.0);
+                return [f.x, f.y, f.z];
+            }
+            (_, Constants::RoughPlastic(mf, table, internal)) => {
+                let c = roughplastic::Coating {
+                    mf: *mf,
+                    eta: t[7],
+                    inv_eta_2: (t[7] * t[7]).recip(),
+                    transmittance: table,
+                    internal_reflectance: *internal,
+                    nonlinear: false,
+                };
+                return c.eval(kd, ks, wi, wo).f;
+            }
+            (Form::CookTorranceDielectric, _) => {
                 cook_torrance::glossy_real(ks, t[6], cook_torrance::FresnelReal::Dielectric(t[7]), wi, wo)
             }
-            Form::CookTorranceConductor => cook_torrance::glossy_real(
+            (Form::CookTorranceConductor, _) => cook_torrance::glossy_real(
                 ks,
                 t[6],
                 cook_torrance::FresnelReal::Conductor([t[7], t[8], t[9]], [t[10], t[11], t[12]]),
                 wi,
                 wo,
             ),
-            Form::Ward => ward::glossy_real(ks, t[6], t[7], wi, wo),
-            Form::RoughConductor(_) | Form::Principled => unreachable!("handled above"),
+            (Form::Ward, _) => ward::glossy_real(ks, t[6], t[7], wi, wo),
+            _ => unreachable!("{self:?} has its constants"),
         };
         [0, 1, 2].map(|j| kd[j] * FRAC_1_PI + g[j])
     }
+
+    /// What f needs of θ besides θ itself, made once per batch.
+    fn constants<R: Real>(self, t: &[R]) -> Result<Constants<R>> {
+        Ok(match self {
+            Form::Principled => Constants::Principled(principled_constants(t)),
+            Form::RoughConductor(dist) => Constants::RoughConductor(roughconductor::LaneConstants {
+                mf: Microfacet::from_alpha(dist, t[3], t[4], false),
+                tint: V3::new(t[0], t[1], t[2]),
+                eta: V3::new(t[5], t[6], t[7]),
+                k: V3::new(t[8], t[9], t[10]),
+            }),
+            Form::RoughPlastic(dist) => {
+                let (a, e) = (roughplastic::GRID_ALPHA, roughplastic::GRID_ETA);
+                let (table, internal) = roughplastic::interpolated_tables(dist, t[6], t[7]).ok_or_else(|| {
+                    let why = format!(
+                        "alpha = {} or the relative IOR {} is outside the interpolated tables (alpha {}-{}, IOR {}-{})",
+                        t[6].value(),
+                        t[7].value(),
+                        a.0,
+                        a.1,
+                        e.0,
+                        e.1
+                    );
+                    Error::value("roughplastic", "alpha", why)
+                })?;
+                Constants::RoughPlastic(Microfacet::from_alpha(dist, t[6], t[6], false), table, internal)
+            }
+            _ => Constants::None,
+        })
+    }
 }
 
-/// roughconductor's f = F(wo·h)·D(h)·G1(wo)·G1(wi)/(4 cos θo cos θi)·tint
-/// (Walter et al. 2007) from the generic building blocks (microfacet, Fresnel)
-/// the model's own kernels are made of; θ = [tint (3), αu, αv, η (3), k (3)].
-#[inline(always)]
-fn rough_conductor<R: Real>(dist: Distribution, t: &[R], wi: Vec3, wo: Vec3) -> [R; 3] {
-    let mf = Microfacet::from_alpha(dist, t[3], t[4], false);
-    let h = (wi + wo).normalize();
-    let hv = V3::<R>::from_vec3(h);
-    let d = mf.d(hv);
-    let g = mf.smith_g1(V3::<R>::from_vec3(wo), hv) * mf.smith_g1(V3::<R>::from_vec3(wi), hv);
-    let s = d * g / (4.0 * wo.z * wi.z);
-    let c = R::c(wo.dot(h));
-    let f = [0, 1, 2].map(|j| fresnel::conductor(c, t[5 + j], t[8 + j]) * t[j] * s);
-    let zero = d.value() == 0.0;
-    f.map(|x| R::select(zero, R::c(0.0), x))
+/// A form's per-batch constants: principled's lobes, roughconductor's lane constants,
+/// roughplastic's microfacet and interpolated tables (T(cos θ), F_int).
+enum Constants<R: Real> {
+    None,
+    Principled(PrincipledLanes<R>),
+    RoughConductor(roughconductor::LaneConstants<R>),
+    RoughPlastic(Microfacet<R>, Vec<R>, R),
 }
 
 /// The constants of principled's f for wi, wo above the surface, for the model's own formula
@@ -168,21 +207,22 @@ fn principled_constants<R: Real>(t: &[R]) -> PrincipledLanes<R> {
     PrincipledLanes::new(&p, &sw, true).fixed::<true, false>()
 }
 
-fn run<const N: usize>(form: Form, theta: &[f32], wi: &[Vec3], wo: &[Vec3], f: &mut [f32], jac: &mut [f32]) {
+fn run<const N: usize>(form: Form, theta: &[f32], wi: &[Vec3], wo: &[Vec3], f: &mut [f32], jac: &mut [f32]) -> Result<()> {
     let p = theta.len();
     let t: Vec<Dual<N>> = theta.iter().enumerate().map(|(j, &v)| Dual::var(v, j)).collect();
-    let principled = (form == Form::Principled).then(|| principled_constants(&t));
+    let k = form.constants(&t)?;
     const CHUNK: usize = 1024;
     f.par_chunks_mut(3 * CHUNK).zip(jac.par_chunks_mut(3 * p * CHUNK)).enumerate().for_each(|(c, (fc, jc))| {
         let base = c * CHUNK;
         for i in 0..fc.len() / 3 {
-            let r = form.f(&t, principled.as_ref(), wi[base + i], wo[base + i]);
+            let r = form.f(&t, &k, wi[base + i], wo[base + i]);
             for ch in 0..3 {
                 fc[3 * i + ch] = r[ch].v;
                 jc[(3 * i + ch) * p..(3 * i + ch + 1) * p].copy_from_slice(&r[ch].d[..p]);
             }
         }
     });
+    Ok(())
 }
 
 /// f (n × 3) and ∂f/∂θ (n × 3 × len) of `form` at θ on the pairs (wi, wo).
@@ -199,11 +239,10 @@ pub fn eval_grad(form: Form, theta: &[f32], wi: &[Vec3], wo: &[Vec3], f: &mut [f
         return Err(Error::value(name, "theta", format!("parameter {j} is not finite ({})", theta[j])));
     }
     if p <= 8 {
-        run::<8>(form, theta, wi, wo, f, jac);
+        run::<8>(form, theta, wi, wo, f, jac)
     } else {
-        run::<16>(form, theta, wi, wo, f, jac);
+        run::<16>(form, theta, wi, wo, f, jac)
     }
-    Ok(())
 }
 
 #[cfg(test)]
@@ -369,9 +408,8 @@ mod tests {
             for i in 0..n {
                 let e = b.bsdf.eval(&Context::default(), wi[i], wo[i]);
                 for ch in 0..3 {
-                    // The same formula (an ulp from glam's vector ops); roughconductor's kernels use their own
-                    // algebra of the same blocks (GGX: fewer roots).
-                    let tol = if matches!(form, Form::RoughConductor(_)) { 1e-5 } else { 1e-6 } * e[ch].abs() + 1e-9;
+                    // The same formula (an ulp from glam's vector ops and the dual division's reciprocal).
+                    let tol = 1e-6 * e[ch].abs() + 1e-9;
                     assert!((f[3 * i + ch] - e[ch]).abs() <= tol, "{form:?} pair {i}: {} vs {}", f[3 * i + ch], e[ch]);
                 }
             }
@@ -422,6 +460,58 @@ mod tests {
             }
         }
         assert!(checked > 6 * n, "too few nonzero derivatives ({checked})");
+    }
+
+    /// roughplastic: values are the model's eval on its interpolated tables; derivatives match central
+    /// differences of that eval (f32, steps of 1e-3 relative: the tables are piecewise cubic in ln α and 1/η²).
+    #[test]
+    fn roughplastic_values_and_derivatives_are_the_models() {
+        let (wi, wo) = dirs();
+        let n = wi.len();
+        for dist in [Distribution::Beckmann, Distribution::Ggx] {
+            let theta = [0.3f32, 0.5, 0.2, 0.9, 0.8, 0.7, 0.18, 1.55];
+            let model = |t: &[f32]| {
+                let rgb = |v: &[f32]| Value::List(v.iter().map(|&x| Value::Float(x as f64)).collect());
+                load(&dict(&[
+                    ("type", Value::Str("roughplastic".into())), ("distribution", Value::Str(dist.name().into())),
+                    ("tables", Value::Str("interpolated".into())), ("diffuse_reflectance", rgb(&t[..3])),
+                    ("specular_reflectance", rgb(&t[3..6])), ("alpha", Value::Float(t[6] as f64)), ("int_ior", Value::Float(t[7] as f64)), ("ext_ior", Value::Float(1.0)),
+                ]))
+                .unwrap()
+            };
+            let form = Form::RoughPlastic(dist);
+            let (mut f, mut jac) = (vec![0.0; 3 * n], vec![0.0; 3 * n * 8]);
+            eval_grad(form, &theta, &wi, &wo, &mut f, &mut jac).unwrap();
+            let b = model(&theta);
+            for i in 0..n {
+                let e = b.bsdf.eval(&Context::default(), wi[i], wo[i]);
+                for ch in 0..3 {
+                    assert!((f[3 * i + ch] - e[ch]).abs() <= 1e-6 * e[ch].abs() + 1e-9, "{dist:?} pair {i} ch {ch}: {} vs {}", f[3 * i + ch], e[ch]);
+                }
+            }
+            let mut checked = 0;
+            for j in 0..8 {
+                let h = 1e-3 * theta[j].abs().max(0.1);
+                let (mut a, mut c) = (theta, theta);
+                a[j] += h;
+                c[j] -= h;
+                let (ba, bc) = (model(&a), model(&c));
+                for i in 0..n {
+                    let (fa, fc) = (ba.bsdf.eval(&Context::default(), wi[i], wo[i]), bc.bsdf.eval(&Context::default(), wi[i], wo[i]));
+                    for ch in 0..3 {
+                        let fd = ((fa[ch] as f64 - fc[ch] as f64) / (2.0 * h as f64)) as f64;
+                        let an = jac[(3 * i + ch) * 8 + j] as f64;
+                        let scale = fd.abs().max(an.abs()).max(1e-2 * f[3 * i + ch].abs() as f64).max(1e-5);
+                        assert!((an - fd).abs() <= 1e-2 * scale, "{dist:?} ∂f/∂θ{j} pair {i} ch {ch}: analytic {an}, FD {fd}");
+                        checked += (fd.abs() > 1e-4) as usize;
+                    }
+                }
+            }
+            assert!(checked > 5 * n, "{dist:?}: too few nonzero derivatives ({checked})");
+        }
+        let e = eval_grad(Form::RoughPlastic(Distribution::Ggx), &[0.5, 0.5, 0.5, 1.0, 1.0, 1.0, 0.1, 3.5], &wi, &wo, &mut vec![0.0; 3 * n], &mut vec![0.0; 3 * n * 8])
+            .unwrap_err();
+        assert!(e.to_string().contains("outside the interpolated tables"), "{e}");
     }
 
     #[test]

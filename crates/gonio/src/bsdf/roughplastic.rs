@@ -45,6 +45,7 @@ use crate::fresnel;
 use crate::geometry::{reflect_about, Vec2, Vec3};
 use crate::microfacet::{quadrature_etas, Distribution, Microfacet};
 use crate::params::{ParamDecl, Params};
+use crate::real::{Real, V3};
 use crate::sampling::{square_to_cosine_hemisphere, square_to_cosine_hemisphere_pdf};
 use crate::texture::Tex;
 use std::f32::consts::FRAC_1_PI;
@@ -213,11 +214,15 @@ pub fn grid_data(distribution: Distribution) -> Vec<f32> {
     v
 }
 
-/// The tables at (α, η) interpolated in the grid (None outside it).
-pub fn interpolated_tables(distribution: Distribution, alpha: f32, eta: f32) -> Option<(Vec<f32>, f32)> {
+/// The tables at (α, η) interpolated in the grid (None outside it), over any
+/// [`Real`]: f32 for the model, dual numbers for the fitter (the cubic Lagrange
+/// weights are polynomials in the grid coordinates, so T and F_int are
+/// differentiable in α and η).
+pub fn interpolated_tables<R: Real>(distribution: Distribution, alpha: R, eta: R) -> Option<(Vec<R>, R)> {
     let (a0, a1, na) = GRID_ALPHA;
     let (e0, e1, ne) = GRID_ETA;
-    if !(alpha >= a0 && alpha <= a1 && eta >= e0 && eta <= e1) {
+    let (a, e) = (alpha.value(), eta.value());
+    if !(a >= a0 && a <= a1 && e >= e0 && e <= e1) {
         return None;
     }
     let block = na * ne * (TABLE_RES + 1);
@@ -226,36 +231,91 @@ pub fn interpolated_tables(distribution: Distribution, alpha: f32, eta: f32) -> 
         let b = &GRID[(at + k) * 4..(at + k) * 4 + 4];
         f32::from_le_bytes([b[0], b[1], b[2], b[3]])
     };
-    let sa = ((alpha / a0) as f64).ln() / ((a1 / a0) as f64).ln() * (na - 1) as f64;
-    let y = |e: f32| 1.0 / (e as f64 * e as f64);
-    let se = (y(eta) - y(e0)) / (y(e1) - y(e0)) * (ne - 1) as f64;
-    let v = interp_rows(get, na, ne, TABLE_RES + 1, sa, se);
-    let internal = 1.0 - v[TABLE_RES] / (eta as f64 * eta as f64);
-    Some((v[..TABLE_RES].iter().map(|&t| t as f32).collect(), internal as f32))
+    let sa = (alpha * (1.0 / a0)).ln() * ((na - 1) as f32 / (a1 / a0).ln());
+    let (y0, y1) = (1.0 / (e0 * e0), 1.0 / (e1 * e1));
+    let inv_eta_2 = (eta * eta).recip();
+    let se = (inv_eta_2 - y0) * ((ne - 1) as f32 / (y1 - y0));
+    let mut v = interp_rows(get, na, ne, TABLE_RES + 1, sa, se);
+    let internal = R::c(1.0) - v[TABLE_RES] * inv_eta_2;
+    v.truncate(TABLE_RES);
+    Some((v, internal))
 }
 
 /// Tensor-product cubic Lagrange interpolation (4 × 4 nodes, error O(h⁴);
 /// Catmull-Rom is only O(h³)) of rows of `row` values on a uniform `n_a` × `n_e`
 /// grid (`get(k)`: the k-th value, rows α-major), at fractional node indices.
-pub fn interp_rows(get: impl Fn(usize) -> f32, n_a: usize, n_e: usize, row: usize, sa: f64, se: f64) -> Vec<f64> {
-    fn stencil(s: f64, n: usize) -> (usize, [f64; 4]) {
-        let i0 = (s.floor() as isize - 1).clamp(0, n as isize - 4) as usize;
-        let t = s - i0 as f64;
+pub fn interp_rows<R: Real>(get: impl Fn(usize) -> f32, n_a: usize, n_e: usize, row: usize, sa: R, se: R) -> Vec<R> {
+    fn stencil<R: Real>(s: R, n: usize) -> (usize, [R; 4]) {
+        let i0 = (s.value().floor() as isize - 1).clamp(0, n as isize - 4) as usize;
+        let t = s - i0 as f32;
         let (a, b, c, d) = (t, t - 1.0, t - 2.0, t - 3.0);
-        (i0, [-b * c * d / 6.0, a * c * d / 2.0, -a * b * d / 2.0, a * b * c / 6.0])
+        (i0, [-(b * c * d) * (1.0 / 6.0), a * c * d * 0.5, -(a * b * d) * 0.5, a * b * c * (1.0 / 6.0)])
     }
     let (ia, wa) = stencil(sa, n_a);
     let (ie, we) = stencil(se, n_e);
-    let mut out = vec![0.0; row];
-    for (p, wp) in wa.iter().enumerate() {
-        for (q, wq) in we.iter().enumerate() {
+    let mut out = vec![R::c(0.0); row];
+    for (p, &wp) in wa.iter().enumerate() {
+        for (q, &wq) in we.iter().enumerate() {
+            let w = wp * wq;
             let base = ((ia + p) * n_e + ie + q) * row;
             for (k, o) in out.iter_mut().enumerate() {
-                *o += wp * wq * get(base + k) as f64;
+                *o += w * get(base + k);
             }
         }
     }
     out
+}
+
+/// roughplastic's f apart from its textures, over any [`Real`]: f32 for the
+/// model's eval, dual numbers for the fitter's derivatives of the same formula.
+#[derive(Debug, Clone, Copy)]
+pub struct Coating<'a, R: Real = f32> {
+    pub mf: Microfacet<R>,
+    pub eta: R,
+    pub inv_eta_2: R,
+    /// T(cos θ) on [`TABLE_RES`] uniform steps of cos θ in [0, 1].
+    pub transmittance: &'a [R],
+    pub internal_reflectance: R,
+    pub nonlinear: bool,
+}
+
+/// f and the terms the pdf reuses: D(h), G1(wo), T(θo).
+pub struct CoatingEval<R> {
+    pub f: [R; 3],
+    pub d: R,
+    pub g1_wo: R,
+    pub t_o: R,
+}
+
+impl<R: Real> Coating<'_, R> {
+    /// Linear interpolation in the transmittance table (Mitsuba's lerp_gather).
+    pub fn transmittance(&self, cos_theta: f32) -> R {
+        let x = cos_theta * (TABLE_RES - 1) as f32;
+        let i = (x as usize).min(TABLE_RES - 2);
+        let (v0, v1) = (self.transmittance[i], self.transmittance[i + 1]);
+        v0 + (v1 - v0) * (x - i as f32)
+    }
+
+    /// f(wi, wo) for both directions above the surface, with diffuse albedo
+    /// `kd` and specular tint `ks`: the module doc's f_s + f_d.
+    #[inline(always)]
+    pub fn eval(&self, kd: [R; 3], ks: [R; 3], wi: Vec3, wo: Vec3) -> CoatingEval<R> {
+        let mf = &self.mf;
+        let hf = (wi + wo).normalize();
+        let (h, vi, vo) = (V3::from_vec3(hf), V3::from_vec3(wi), V3::from_vec3(wo));
+        let d = mf.d(h);
+        let g1_wo = mf.smith_g1(vo, h);
+        let g = if mf.height_correlated { mf.g(vo, vi, h) } else { g1_wo * mf.smith_g1(vi, h) };
+        let f_r = fresnel::dielectric(R::c(wo.dot(hf)), self.eta).0;
+        let spec = f_r * d * g / (4.0 * wo.z * wi.z);
+        let (t_o, t_i) = (self.transmittance(wo.z), self.transmittance(wi.z));
+        let diff = self.inv_eta_2 * FRAC_1_PI * t_o * t_i;
+        let f = [0, 1, 2].map(|j| {
+            let base = if self.nonlinear { kd[j] / (R::c(1.0) - kd[j] * self.internal_reflectance) } else { kd[j] / (R::c(1.0) - self.internal_reflectance) };
+            ks[j] * spec + base * diff
+        });
+        CoatingEval { f, d, g1_wo, t_o }
+    }
 }
 
 #[derive(Debug, Clone)]
@@ -272,12 +332,15 @@ pub struct RoughPlastic {
 }
 
 impl RoughPlastic {
-    /// Linear interpolation in the transmittance table (Mitsuba's lerp_gather).
-    fn transmittance(&self, cos_theta: f32) -> f32 {
-        let x = cos_theta * (TABLE_RES - 1) as f32;
-        let i = (x as usize).min(TABLE_RES - 2);
-        let (v0, v1) = (self.external_transmittance[i], self.external_transmittance[i + 1]);
-        v0 + (v1 - v0) * (x - i as f32)
+    fn coating(&self) -> Coating<'_> {
+        Coating {
+            mf: self.mf,
+            eta: self.eta,
+            inv_eta_2: self.inv_eta_2,
+            transmittance: &self.external_transmittance,
+            internal_reflectance: self.internal_reflectance,
+            nonlinear: self.nonlinear,
+        }
     }
 
     fn prob_specular(&self, t_o: f32) -> f32 {
@@ -312,29 +375,22 @@ impl Bsdf for RoughPlastic {
             return (Rgb::ZERO, 0.0);
         }
         let mf = &self.mf;
-        let h = (wi + wo).normalize();
-        let d = mf.d(h);
-        let g1_wo = mf.smith_g1(wo, h);
-        let g = if mf.height_correlated { mf.g(wo, wi, h) } else { g1_wo * mf.smith_g1(wi, h) };
-        let f_r = fresnel::dielectric(wo.dot(h), self.eta).0;
-        let spec = self.specular_reflectance.eval(ctx.uv) * (f_r * d * g / (4.0 * wo.z * wi.z));
-
-        let (t_o, t_i) = (self.transmittance(wo.z), self.transmittance(wi.z));
-        let r = self.diffuse_reflectance.eval(ctx.uv);
-        let base = if self.nonlinear { r / (Rgb::ONE - r * self.internal_reflectance) } else { r / (1.0 - self.internal_reflectance) };
-        let diff = base * (FRAC_1_PI * self.inv_eta_2 * t_o * t_i);
-
+        let c = self.coating().eval(self.diffuse_reflectance.eval(ctx.uv).to_array(), self.specular_reflectance.eval(ctx.uv).to_array(), wi, wo);
+        let (d, g1_wo, t_o) = (c.d, c.g1_wo, c.t_o);
         let ps = self.prob_specular(t_o);
-        let spec_pdf = if mf.sample_visible { d * g1_wo / (4.0 * wo.z) } else { mf.pdf(wo, h) / (4.0 * wi.dot(h)) };
+        let spec_pdf = if mf.sample_visible { d * g1_wo / (4.0 * wo.z) } else {
+            let h = (wi + wo).normalize();
+            mf.pdf(wo, h) / (4.0 * wi.dot(h))
+        };
         let pdf = spec_pdf * ps + (1.0 - ps) * square_to_cosine_hemisphere_pdf(wi);
-        (spec + diff, pdf)
+        (Rgb::from_array(c.f), pdf)
     }
 
     fn sample(&self, ctx: &Context, wo: Vec3, u: Vec3) -> Option<Sample> {
         if !(wo.z > 0.0) {
             return None;
         }
-        let ps = self.prob_specular(self.transmittance(wo.z));
+        let ps = self.prob_specular(self.coating().transmittance(wo.z));
         let u2 = Vec2::new(u.y, u.z);
         let (wi, lobe) = if u.x < ps {
             let (m, _) = self.mf.sample(wo, u2.x, u2.y);
