@@ -221,3 +221,33 @@ def test_plot_and_check_take_a_saved_fit(fitted, tmp_path, capsys):
     assert main(["plot", "lobe", str(d / "report.json"), "-o", str(out)]) == 0 and out.stat().st_size > 5000
     assert main(["check", str(d / "report.json"), "--only", "finite,reciprocity", "--quick"]) == 0
     assert "roughconductor" in capsys.readouterr().out
+
+
+def test_refit_moves_a_spoiled_export_back_within_its_ranges(fitted):
+    """The re-fit of an export's own parameters: from a glTF / OpenPBR material spoiled away from the
+    mapping (roughness × 1.6, base and coat changed), it returns to at most the mapped export's dense
+    error, on pairs apart from the validation set, within the format's ranges."""
+    import copy
+    r, _, _ = fitted
+    score = X.scorer(r)
+    fs = metric.validation_set(r._target_obj, n=X.REFIT_PAIRS, seed=1)
+    doc = X.gltf_document(r.params)
+    mapped = score(X.GltfBSDF(doc["materials"][0]))["rms"].value
+    bad = copy.deepcopy(doc)
+    pm = bad["materials"][0]["pbrMetallicRoughness"]
+    pm["roughnessFactor"] *= 1.6
+    pm["baseColorFactor"] = [0.3, 0.9, 0.5, 1.0]
+    spoiled = score(X.GltfBSDF(bad["materials"][0]))["rms"].value
+    fixed = X.refit_gltf(bad, fs)
+    m = fixed["materials"][0]
+    got = score(X.GltfBSDF(m))["rms"].value
+    assert spoiled > 2 * mapped and got <= 1.02 * mapped, (spoiled, mapped, got)
+    assert not X.gltf_problems(fixed) and m["pbrMetallicRoughness"]["baseColorFactor"][3] == 1.0
+    assert "re-fitted" in m["extras"]["gonio"]["notes"][-1]
+    op = X.openpbr_parameters(r.params)
+    mapped = score(X.openpbr_bsdf(op))["rms"].value
+    op["specular_roughness"] = min(1.0, 1.6 * op["specular_roughness"])
+    op["base_color"] = [0.3, 0.9, 0.5]
+    got = score(X.openpbr_bsdf(X.refit_openpbr(op, fs)))["rms"].value
+    assert got <= 1.02 * mapped, (mapped, got)
+    assert all(0 <= v <= 1 for k in ("base_color", "specular_color") for v in op[k]) and 1 <= op["specular_ior"] <= 3

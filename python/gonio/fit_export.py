@@ -454,6 +454,105 @@ def openpbr_bsdf(op: dict) -> GltfBSDF:
     return b
 
 
+# ----------------------------------------------------------------------------- re-fitting an export's own parameters
+
+#: The fitter's smallest α (`gonio.fit`'s bound): a sharper lobe is a spike that the fit's pairs cannot see
+#: but the dense validation set can, so the roughness factors (√α) start there.
+_MIN_ROUGHNESS = math.sqrt(1e-3)
+#: The fields a glTF re-fit varies: (where, key, size, lo, hi); `where` is pbrMetallicRoughness or an extension
+#: (the clearcoat only where the mapping made one). Ranges are the format's (glTF 2.0 and its extensions); the
+#: IOR is held to [1, 3] as the fitter's, and a Schlick lobe (ior = 0) keeps ior = 0 (F0 = specularColor).
+_GLTF_FIELDS = (("pbrMetallicRoughness", "baseColorFactor", 3, 0.0, 1.0), ("pbrMetallicRoughness", "metallicFactor", 1, 0.0, 1.0),
+                ("pbrMetallicRoughness", "roughnessFactor", 1, _MIN_ROUGHNESS, 1.0), ("KHR_materials_specular", "specularFactor", 1, 0.0, 1.0),
+                ("KHR_materials_specular", "specularColorFactor", 3, 0.0, 1.0), ("KHR_materials_ior", "ior", 1, 1.0, 3.0),
+                ("KHR_materials_clearcoat", "clearcoatFactor", 1, 0.0, 1.0),
+                ("KHR_materials_clearcoat", "clearcoatRoughnessFactor", 1, _MIN_ROUGHNESS, 1.0))
+#: OpenPBR Surface 1.1's parameters the re-fit varies, within their ranges (specular_ior: [1, 3] as the fitter's;
+#: the coat only where the mapping made one).
+_OPENPBR_FIELDS = (("base_color", 3, 0.0, 1.0), ("base_metalness", 1, 0.0, 1.0), ("specular_weight", 1, 0.0, 1.0),
+                   ("specular_color", 3, 0.0, 1.0), ("specular_roughness", 1, _MIN_ROUGHNESS, 1.0), ("specular_ior", 1, 1.0, 3.0),
+                   ("coat_weight", 1, 0.0, 1.0), ("coat_roughness", 1, _MIN_ROUGHNESS, 1.0))
+#: Pairs of the re-fit's own set (drawn as the fit's, with another seed than the validation set).
+REFIT_PAIRS = 2000
+
+
+class _Slots:
+    """Numbers inside a nested document, read and written as one vector with bounds."""
+
+    def __init__(self, doc, slots):
+        self.doc, self.slots = doc, []     # (container, key, size, lo, hi)
+        for c, k, s, lo, hi in slots:
+            if c is None or k not in c:
+                continue
+            v = np.atleast_1d(np.asarray(c[k], dtype=np.float64))[:s]
+            if k == "ior" and v[0] == 0.0:
+                continue                   # the Schlick form: F0 = specularColor, no IOR
+            self.slots.append((c, k, s, min(lo, float(v.min())), max(hi, float(v.max()))))
+
+    def get(self) -> np.ndarray:
+        return np.concatenate([np.atleast_1d(np.asarray(c[k], dtype=np.float64))[:s] for c, k, s, _, _ in self.slots])
+
+    def bounds(self):
+        lo = np.concatenate([np.full(s, lo) for _, _, s, lo, _ in self.slots])
+        hi = np.concatenate([np.full(s, hi) for _, _, s, _, hi in self.slots])
+        return lo, hi
+
+    def set(self, x):
+        i = 0
+        for c, k, s, _, _ in self.slots:
+            v = [float(t) for t in x[i:i + s]]
+            if isinstance(c[k], list):
+                c[k] = v + list(c[k][s:])        # baseColorFactor keeps its alpha
+            else:
+                c[k] = v[0]
+            i += s
+
+
+def _refit(doc: dict, slots: _Slots, bsdf_of, fs, metric: str, max_nfev: int = 20) -> tuple[dict, float, float]:
+    """Bounded least squares (scipy's trust-region reflective, forward differences) of the export's own
+    parameters against the fit set `fs`, from the mapped values: (doc, error before, error after) on `fs`."""
+    from scipy.optimize import least_squares
+
+    from . import metric as _metric
+    sw = np.sqrt(fs.weight)[:, None] / math.sqrt(fs.target.size)
+    lo, hi = slots.bounds()
+    span = np.where(hi > lo, hi - lo, 1.0)
+    x0 = slots.get()
+
+    def res(u):
+        slots.set(lo + u * span)
+        return (_metric.residual(metric, fs.values(bsdf_of(doc)), fs.target, fs.cos_i) * sw).ravel()
+
+    u0 = np.clip((x0 - lo) / span, 0.0, 1.0)
+    before = float(np.sqrt(np.sum(res(u0) ** 2)))
+    r = least_squares(res, u0, bounds=(0.0, 1.0), method="trf", diff_step=1e-3, max_nfev=max_nfev)
+    after = float(np.sqrt(np.sum(r.fun ** 2)))
+    slots.set(lo + (r.x if after < before else u0) * span)
+    return doc, before, min(before, after)
+
+
+def refit_gltf(doc: dict, fs, metric: str = "rms") -> dict:
+    """`doc` (a `gltf_document`) with its material's factors re-fitted to the fit set `fs`
+    (a `gonio.metric.ValidationSet`), within glTF's ranges; a note records both errors."""
+    m = doc["materials"][0]
+    where = {w: (m["pbrMetallicRoughness"] if w == "pbrMetallicRoughness" else m.get("extensions", {}).get(w)) for w, *_ in _GLTF_FIELDS}
+    slots = _Slots(doc, [(where[w], k, s, lo, hi) for w, k, s, lo, hi in _GLTF_FIELDS])
+    doc, before, after = _refit(doc, slots, lambda d: GltfBSDF(d["materials"][0]), fs, metric)
+    m["extras"]["gonio"]["notes"].append(f"factors re-fitted to the data within glTF's ranges, from the mapped values: "
+                                         f"{metric} {before:.4g} → {after:.4g} on the fit's pairs")
+    return doc
+
+
+def refit_openpbr(op: dict, fs, metric: str = "rms") -> dict:
+    """`op` (`openpbr_parameters`) re-fitted to the fit set `fs` within OpenPBR's ranges; a note records both errors."""
+    coat = op.get("coat_weight", 0.0) > 0
+    slots = _Slots(op, [(op, k, s, lo, hi) for k, s, lo, hi in _OPENPBR_FIELDS if coat or not k.startswith("coat")])
+    op, before, after = _refit(op, slots, openpbr_bsdf, fs, metric)
+    op["gonio"]["notes"].append(f"parameters re-fitted to the data within OpenPBR's ranges, from the mapped values: "
+                                f"{metric} {before:.4g} → {after:.4g} on the fit's pairs")
+    return op
+
+
 # ----------------------------------------------------------------------------- writing and reading back
 
 def read_back(fmt: str, path) -> Any:
@@ -470,16 +569,21 @@ def read_back(fmt: str, path) -> Any:
     raise ValueError(f"unknown export format '{fmt}' (one of {', '.join(FORMATS)})")
 
 
-def _texts(params: dict, stem: str) -> dict:
-    """{format: (text, notes)} of every format the model maps to."""
+def _texts(params: dict, stem: str, fs=None, metric: str = "rms") -> dict:
+    """{format: (text, notes)} of every format the model maps to; with a fit set `fs`, the glTF and
+    OpenPBR parameters are re-fitted to it (`refit_gltf`, `refit_openpbr`)."""
     out = {"json": (json.dumps(mitsuba_dict(params), indent=2) + "\n", []),
            "xml": (mitsuba_xml(params, comment=f"gonio fit: {stem}"), [])}
     if not _all_mitsuba(params):
         out["xml"] = (out["xml"][0], ["a gonio model: Mitsuba 3 cannot load this snippet, gonio's scene reader can"])
     doc = gltf_document(params, name=stem)
+    if doc is not None and fs is not None:
+        doc = refit_gltf(doc, fs, metric)
     if doc is not None:
         out["gltf"] = (json.dumps(doc, indent=2) + "\n", doc["materials"][0]["extras"]["gonio"]["notes"])
     op = openpbr_parameters(params)
+    if op is not None and fs is not None:
+        op = refit_openpbr(op, fs, metric)
     if op is not None:
         out["openpbr"] = (json.dumps(op, indent=2) + "\n", op["gonio"]["notes"])
     return out
@@ -493,16 +597,22 @@ def _all_mitsuba(d: dict) -> bool:
     return d.get("type") in _MITSUBA_TYPES and all(_all_mitsuba(v) for v in d.values() if isinstance(v, dict))
 
 
-def export(result, out_dir, stem: str | None = None, error=None) -> list[dict]:
+def export(result, out_dir, stem: str | None = None, error=None, refit: bool = True) -> list[dict]:
     """Write every form of `result`'s material into `out_dir`; return one entry per file with its
     error and standard error, re-evaluated from the file by `error(bsdf) -> {metric: Estimate}`
-    (default: `scorer(result)`, the dense error of `gonio.metric`)."""
+    (default: `scorer(result)`, the dense error of `gonio.metric`). refit: the glTF and OpenPBR
+    parameters are re-fitted to the target (on `REFIT_PAIRS` pairs drawn apart from the validation
+    set), from the mapped values, so each states the best error its format reaches, not the mapping's."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     stem = stem or f"{Path(result.target).stem}__{result.model}"
     score = error or scorer(result)
+    fs = None
+    if refit:
+        from . import metric
+        fs = metric.validation_set(_target_of(result), n=REFIT_PAIRS, seed=1)
     entries = []
-    for fmt, (text, notes) in _texts(result.params, stem).items():
+    for fmt, (text, notes) in _texts(result.params, stem, fs, result.metric).items():
         path = out / (stem + _SUFFIX[fmt])
         write_text(path, text)
         e = score(read_back(fmt, path))
@@ -511,12 +621,16 @@ def export(result, out_dir, stem: str | None = None, error=None) -> list[dict]:
     return entries
 
 
+def _target_of(result):
+    return result._target_obj if result._target_obj is not None else result.target
+
+
 def scorer(result):
     """A function bsdf -> {metric: Estimate}: the dense error of `gonio.metric` against `result`'s
     target (60,000 importance-sampled pairs, the set `gonio.fit` validates on), drawn once."""
     from . import metric
 
-    vs = metric.validation_set(result._target_obj if result._target_obj is not None else result.target)
+    vs = metric.validation_set(_target_of(result))
 
     def score(bsdf):
         f = vs.values(bsdf)
