@@ -416,14 +416,47 @@ mod tests {
         }
     }
 
-    /// principled: values are the model's eval; derivatives match central differences of the model's own
-    /// eval (f32, so a looser tolerance than the closed forms above; steps of 1e-2 on the unit parameters).
+    /// The form against the model it runs: f equals `model(θ)`'s eval within `vtol` (relative), and
+    /// ∂f/∂θⱼ its central differences at steps `step(θⱼ)` within `dtol` (relative; f32 evals, so looser
+    /// than the closed forms above), with at least `min_nonzero` derivatives away from 0.
+    fn check_against_model(form: Form, theta: &[f32], model: impl Fn(&[f32]) -> crate::catalogue::Loaded, vtol: f32,
+                           step: impl Fn(f32) -> f32, dtol: f64, min_nonzero: usize) {
+        let (wi, wo) = dirs();
+        let (n, p) = (wi.len(), theta.len());
+        let (mut f, mut jac) = (vec![0.0; 3 * n], vec![0.0; 3 * n * p]);
+        eval_grad(form, theta, &wi, &wo, &mut f, &mut jac).unwrap();
+        let b = model(theta);
+        for i in 0..n {
+            let e = b.bsdf.eval(&Context::default(), wi[i], wo[i]);
+            for ch in 0..3 {
+                assert!((f[3 * i + ch] - e[ch]).abs() <= vtol * e[ch].abs() + 1e-9, "{form:?} pair {i} ch {ch}: {} vs {}", f[3 * i + ch], e[ch]);
+            }
+        }
+        let mut checked = 0;
+        for j in 0..p {
+            let h = step(theta[j]);
+            let (mut a, mut c) = (theta.to_vec(), theta.to_vec());
+            a[j] += h;
+            c[j] -= h;
+            let (ba, bc) = (model(&a), model(&c));
+            for i in 0..n {
+                let (fa, fc) = (ba.bsdf.eval(&Context::default(), wi[i], wo[i]), bc.bsdf.eval(&Context::default(), wi[i], wo[i]));
+                for ch in 0..3 {
+                    let fd = (fa[ch] as f64 - fc[ch] as f64) / (2.0 * h as f64);
+                    let an = jac[(3 * i + ch) * p + j] as f64;
+                    let scale = fd.abs().max(an.abs()).max(1e-2 * f[3 * i + ch].abs() as f64).max(1e-5);
+                    assert!((an - fd).abs() <= dtol * scale, "{form:?} ∂f/∂θ{j} pair {i} ch {ch}: analytic {an}, FD {fd}");
+                    checked += (fd.abs() > 1e-4) as usize;
+                }
+            }
+        }
+        assert!(checked > min_nonzero, "{form:?}: too few nonzero derivatives ({checked})");
+    }
+
+    /// principled: the model's own formula (steps of 1e-2 on the unit parameters).
     #[test]
     fn principled_values_and_derivatives_are_the_models() {
-        let (wi, wo) = dirs();
-        let n = wi.len();
         let names = ["roughness", "metallic", "specular", "spec_tint", "sheen", "sheen_tint", "flatness", "clearcoat", "clearcoat_gloss"];
-        let theta = [0.6f32, 0.3, 0.2, 0.45, 0.3, 0.6, 0.2, 0.4, 0.3, 0.5, 0.25, 0.7];
         let model = |t: &[f32]| {
             let mut d = dict(&[("type", Value::Str("principled".into()))]);
             d.0.push(("base_color".into(), Value::List(t[..3].iter().map(|&x| Value::Float(x as f64)).collect())));
@@ -432,83 +465,30 @@ mod tests {
             }
             load(&d).unwrap()
         };
-        let (mut f, mut jac) = (vec![0.0; 3 * n], vec![0.0; 3 * n * 12]);
-        eval_grad(Form::Principled, &theta, &wi, &wo, &mut f, &mut jac).unwrap();
-        let b = model(&theta);
-        for i in 0..n {
-            let e = b.bsdf.eval(&Context::default(), wi[i], wo[i]);
-            for ch in 0..3 {
-                assert!((f[3 * i + ch] - e[ch]).abs() <= 2e-5 * e[ch].abs() + 1e-7, "pair {i} ch {ch}: {} vs {}", f[3 * i + ch], e[ch]);
-            }
-        }
-        let mut checked = 0;
-        for j in 0..12 {
-            let h = 1e-2f32;
-            let (mut a, mut c) = (theta, theta);
-            a[j] += h;
-            c[j] -= h;
-            let (ba, bc) = (model(&a), model(&c));
-            for i in 0..n {
-                let (fa, fc) = (ba.bsdf.eval(&Context::default(), wi[i], wo[i]), bc.bsdf.eval(&Context::default(), wi[i], wo[i]));
-                for ch in 0..3 {
-                    let fd = ((fa[ch] - fc[ch]) / (2.0 * h)) as f64;
-                    let an = jac[(3 * i + ch) * 12 + j] as f64;
-                    let scale = fd.abs().max(an.abs()).max(1e-2 * f[3 * i + ch].abs() as f64).max(1e-5);
-                    assert!((an - fd).abs() <= 2e-2 * scale, "∂f/∂θ{j} pair {i} ch {ch}: analytic {an}, FD {fd}");
-                    checked += (fd.abs() > 1e-4) as usize;
-                }
-            }
-        }
-        assert!(checked > 6 * n, "too few nonzero derivatives ({checked})");
+        let theta = [0.6f32, 0.3, 0.2, 0.45, 0.3, 0.6, 0.2, 0.4, 0.3, 0.5, 0.25, 0.7];
+        check_against_model(Form::Principled, &theta, model, 2e-5, |_| 1e-2, 2e-2, 6 * dirs().0.len());
     }
 
-    /// roughplastic: values are the model's eval on its interpolated tables; derivatives match central
-    /// differences of that eval (f32, steps of 1e-3 relative: the tables are piecewise cubic in ln α and 1/η²).
+    /// roughplastic: the model's eval on its interpolated tables (steps of 1e-3 relative: the tables are
+    /// piecewise cubic in ln α and 1/η²); outside the tables, an error.
     #[test]
     fn roughplastic_values_and_derivatives_are_the_models() {
-        let (wi, wo) = dirs();
-        let n = wi.len();
         for dist in [Distribution::Beckmann, Distribution::Ggx] {
-            let theta = [0.3f32, 0.5, 0.2, 0.9, 0.8, 0.7, 0.18, 1.55];
             let model = |t: &[f32]| {
                 let rgb = |v: &[f32]| Value::List(v.iter().map(|&x| Value::Float(x as f64)).collect());
                 load(&dict(&[
                     ("type", Value::Str("roughplastic".into())), ("distribution", Value::Str(dist.name().into())),
                     ("tables", Value::Str("interpolated".into())), ("diffuse_reflectance", rgb(&t[..3])),
-                    ("specular_reflectance", rgb(&t[3..6])), ("alpha", Value::Float(t[6] as f64)), ("int_ior", Value::Float(t[7] as f64)), ("ext_ior", Value::Float(1.0)),
+                    ("specular_reflectance", rgb(&t[3..6])), ("alpha", Value::Float(t[6] as f64)), ("int_ior", Value::Float(t[7] as f64)),
+                    ("ext_ior", Value::Float(1.0)),
                 ]))
                 .unwrap()
             };
-            let form = Form::RoughPlastic(dist);
-            let (mut f, mut jac) = (vec![0.0; 3 * n], vec![0.0; 3 * n * 8]);
-            eval_grad(form, &theta, &wi, &wo, &mut f, &mut jac).unwrap();
-            let b = model(&theta);
-            for i in 0..n {
-                let e = b.bsdf.eval(&Context::default(), wi[i], wo[i]);
-                for ch in 0..3 {
-                    assert!((f[3 * i + ch] - e[ch]).abs() <= 1e-6 * e[ch].abs() + 1e-9, "{dist:?} pair {i} ch {ch}: {} vs {}", f[3 * i + ch], e[ch]);
-                }
-            }
-            let mut checked = 0;
-            for j in 0..8 {
-                let h = 1e-3 * theta[j].abs().max(0.1);
-                let (mut a, mut c) = (theta, theta);
-                a[j] += h;
-                c[j] -= h;
-                let (ba, bc) = (model(&a), model(&c));
-                for i in 0..n {
-                    let (fa, fc) = (ba.bsdf.eval(&Context::default(), wi[i], wo[i]), bc.bsdf.eval(&Context::default(), wi[i], wo[i]));
-                    for ch in 0..3 {
-                        let fd = ((fa[ch] as f64 - fc[ch] as f64) / (2.0 * h as f64)) as f64;
-                        let an = jac[(3 * i + ch) * 8 + j] as f64;
-                        let scale = fd.abs().max(an.abs()).max(1e-2 * f[3 * i + ch].abs() as f64).max(1e-5);
-                        assert!((an - fd).abs() <= 1e-2 * scale, "{dist:?} ∂f/∂θ{j} pair {i} ch {ch}: analytic {an}, FD {fd}");
-                        checked += (fd.abs() > 1e-4) as usize;
-                    }
-                }
-            }
-            assert!(checked > 5 * n, "{dist:?}: too few nonzero derivatives ({checked})");
+            let theta = [0.3f32, 0.5, 0.2, 0.9, 0.8, 0.7, 0.18, 1.55];
+            check_against_model(Form::RoughPlastic(dist), &theta, model, 1e-6, |v| 1e-3 * v.abs().max(0.1), 1e-2, 5 * dirs().0.len());
         }
+        let (wi, wo) = dirs();
+        let n = wi.len();
         let e = eval_grad(Form::RoughPlastic(Distribution::Ggx), &[0.5, 0.5, 0.5, 1.0, 1.0, 1.0, 0.1, 3.5], &wi, &wo, &mut vec![0.0; 3 * n], &mut vec![0.0; 3 * n * 8])
             .unwrap_err();
         assert!(e.to_string().contains("outside the interpolated tables"), "{e}");
