@@ -315,12 +315,13 @@ def test_near_delta_lobe_is_not_a_false_failure():
 # reciprocity against float32 noise
 
 
-@pytest.mark.parametrize("alpha, seed", [(0.3, 5), (0.5, 4), (0.5, 5)])
+@pytest.mark.parametrize("alpha, seed", [(0.3, 19), (0.5, 5), (0.5, 8)])
 def test_roughdielectric_is_reciprocal_despite_float32_noise(alpha, seed):
     """GGX roughdielectric: f·η² is symmetric (an independent float64 re-derivation finds p99 ≤ 2e-5),
     but in float32 its tail, where h = −(η wi + wo) nearly cancels, differs by up to 0.19 between
-    f(wi, wo) and f(wo, wi). These seeds failed before the noise floor; the raw difference stays in
-    the details."""
+    f(wi, wo) and f(wo, wi). These seeds failed before the noise floor, in the portable kernels and
+    in the fused (FMA) ones, whose rounding differs (raw worst 0.065/0.068, 0.19/0.086, 0.11/0.068);
+    the raw difference stays in the details."""
     if "roughdielectric" not in NAMES:
         pytest.skip("model 'roughdielectric' is not registered on this branch")
     b = gonio.load({"type": "roughdielectric", "distribution": "ggx", "alpha": alpha})
