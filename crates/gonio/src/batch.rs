@@ -354,11 +354,19 @@ fn clamp_uniforms(uu: &mut Dirs, valid: &mut Mask) {
     let one = 1.0 - f32::EPSILON / 2.0;
     for i in 0..LANES {
         let ok = (uu.x[i] + uu.y[i] + uu.z[i]).abs() < f32::INFINITY;
-        valid[i] = if ok { valid[i] } else { 0.0 };
-        uu.x[i] = if ok { uu.x[i].clamp(0.0, one) } else { 0.0 };
-        uu.y[i] = if ok { uu.y[i].clamp(0.0, one) } else { 0.0 };
-        uu.z[i] = if ok { uu.z[i].clamp(0.0, one) } else { 0.0 };
+        valid[i] = keep(valid[i], ok);
+        uu.x[i] = keep(uu.x[i].clamp(0.0, one), ok);
+        uu.y[i] = keep(uu.y[i].clamp(0.0, one), ok);
+        uu.z[i] = keep(uu.z[i].clamp(0.0, one), ok);
     }
+}
+
+/// `x` where `ok`, else +0.0, as a bit mask: written `if ok { x } else { 0.0 }` in place, LLVM
+/// drops the no-op store of `x` and vectorizes the rest as a masked store (`vmaskmovps`), which
+/// AMD's Zen cores run as microcode: it was most of a diffuse sample call there.
+#[inline(always)]
+fn keep(x: f32, ok: bool) -> f32 {
+    f32::from_bits(x.to_bits() & (ok as u32).wrapping_neg())
 }
 
 /// Write a chunk of sample records out; lanes that drew nothing (or
@@ -404,7 +412,7 @@ fn mask_samples(r: &mut SampleLanes, valid: &Mask) {
     for i in 0..LANES {
         let fin = (r.wi.x[i] + r.wi.y[i] + r.wi.z[i] + r.weight.x[i] + r.weight.y[i] + r.weight.z[i] + r.pdf[i]).abs() < f32::INFINITY;
         let ok = valid[i] != 0.0 && fin && r.pdf[i] > 0.0 && r.lobe[i] != 0;
-        let k = |x: f32| if ok { x } else { 0.0 };
+        let k = |x: f32| keep(x, ok);
         r.wi.x[i] = k(r.wi.x[i]);
         r.wi.y[i] = k(r.wi.y[i]);
         r.wi.z[i] = k(r.wi.z[i]);
@@ -412,8 +420,8 @@ fn mask_samples(r: &mut SampleLanes, valid: &Mask) {
         r.weight.y[i] = k(r.weight.y[i]);
         r.weight.z[i] = k(r.weight.z[i]);
         r.pdf[i] = k(r.pdf[i]);
-        r.lobe[i] = if ok { r.lobe[i] } else { 0 };
-        r.eta[i] = if ok { r.eta[i] } else { 1.0 };
+        r.lobe[i] &= (ok as u32).wrapping_neg();
+        r.eta[i] = f32::from_bits(keep(r.eta[i], ok).to_bits() | (1.0f32.to_bits() & !(ok as u32).wrapping_neg()));
     }
 }
 
