@@ -38,6 +38,24 @@ def test_cli_one_file_writes_report(tmp_path, merl_dir, capsys):
     rep = json.loads((out / "report.json").read_text())
     np.testing.assert_allclose(rep["params"]["reflectance"], [0.6, 0.4, 0.2], rtol=1e-3)
     assert (out / "lobes.png").stat().st_size > 10_000 and (out / "report.html").exists()
+    assert "re-fitted" in _gltf_notes(out)[-1]
+
+
+def _gltf_notes(report: Path) -> list:
+    (gltf,) = (report / "exports").glob("*.gltf")
+    return json.loads(gltf.read_text())["materials"][0]["extras"]["gonio"]["notes"]
+
+
+def test_cli_no_refit_keeps_the_mapped_exports(tmp_path, merl_dir):
+    """--no-refit reaches the reports of a folder fit: the glTF export is the mapping's, not re-fitted."""
+    out = tmp_path / "plain"
+    rc = main(["fit", str(merl_dir), "--model", "diffuse", "--samples", "600", "--starts", "1", "--workers", "1",
+               "--no-png", "--no-refit", "-o", str(out)])
+    assert rc == 0
+    reports = [p for p in out.iterdir() if p.is_dir()]
+    assert len(reports) == 2
+    for rep in reports:
+        assert not any("re-fitted" in n for n in _gltf_notes(rep))
 
 
 def test_cli_folder_fits_every_file_and_model(tmp_path, merl_dir, capsys):

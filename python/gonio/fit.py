@@ -496,10 +496,11 @@ class FitResult:
             _atomic_text(path, s)
         return s
 
-    def save(self, report_dir, html: bool = True, png: bool = True) -> dict:
-        """Write report.json, lobes.png and report.html into `report_dir`; returns their paths."""
+    def save(self, report_dir, html: bool = True, png: bool = True, refit: bool = True) -> dict:
+        """Write report.json, lobes.png and report.html into `report_dir`; returns their paths.
+        refit=False: the glTF and OpenPBR exports keep the mapped values (no re-fit to the data, ~2 s less)."""
         from . import fit_report
-        return fit_report.save(self, report_dir, html=html, png=png)
+        return fit_report.save(self, report_dir, html=html, png=png, refit=refit)
 
     def __repr__(self):
         v = self.validation.get(self.metric)
@@ -1292,7 +1293,7 @@ def _job(args: dict) -> dict:
     if args.get("report_dir"):
         # a report that cannot be written (a full disk) stops the batch: no half-written report folder
         d = Path(args["report_dir"]) / f"{Path(args['target']).stem}__{args['model']}"
-        r.save(d, html=args.get("html", True), png=args.get("png", True))
+        r.save(d, html=args.get("html", True), png=args.get("png", True), refit=args.get("refit", True))
         out["report"] = os.fspath(d)
     return out
 
@@ -1321,29 +1322,30 @@ def _stop_workers(ex) -> None:
 
 def fit_many(targets: Sequence, models: Sequence, metric: str = "rms", lobes: int | None = None, starts: int = 4,
              samples: int = 6000, fixed: Mapping | None = None, report_dir=None, workers: int | None = None,
-             scheduler: Any = None, progress: bool = True, png: bool = True) -> list[dict]:
+             scheduler: Any = None, progress: bool = True, png: bool = True, refit: bool = True) -> list[dict]:
     """Fit every target × model on all cores (a process pool), or on a Dask
     cluster when `scheduler` is an address or a `dask.distributed.Client`.
     Returns one dict per fit (as `FitResult.to_dict()`, or with 'failed').
     `report_dir` is written whole or not at all (built aside, moved into place
-    at the end); Ctrl-C stops the workers at once and leaves it as it was."""
+    at the end); Ctrl-C stops the workers at once and leaves it as it was.
+    refit=False: the reports' glTF and OpenPBR exports keep the mapped values (see `FitResult.save`)."""
     if report_dir is None:
-        return _fit_all(targets, models, metric, lobes, starts, samples, fixed, None, workers, scheduler, progress, png)
+        return _fit_all(targets, models, metric, lobes, starts, samples, fixed, None, workers, scheduler, progress, png, refit)
     from ._atomic import building_folder
 
     final = os.fspath(report_dir)
     os.makedirs(os.path.dirname(os.path.abspath(final)), exist_ok=True)
     with building_folder(final) as tmp:
-        results = _fit_all(targets, models, metric, lobes, starts, samples, fixed, tmp, workers, scheduler, progress, png)
+        results = _fit_all(targets, models, metric, lobes, starts, samples, fixed, tmp, workers, scheduler, progress, png, refit)
     for r in results:
         if "report" in r:
             r["report"] = os.path.join(final, os.path.basename(r["report"]))
     return results
 
 
-def _fit_all(targets, models, metric, lobes, starts, samples, fixed, report_dir, workers, scheduler, progress, png) -> list[dict]:
+def _fit_all(targets, models, metric, lobes, starts, samples, fixed, report_dir, workers, scheduler, progress, png, refit) -> list[dict]:
     jobs = [{"target": os.fspath(t), "model": m, "metric": metric, "lobes": lobes, "starts": starts, "samples": samples,
-             "fixed": dict(fixed or {}), "report_dir": report_dir, "png": png, "html": png}
+             "fixed": dict(fixed or {}), "report_dir": report_dir, "png": png, "html": png, "refit": refit}
             for t in targets for m in models]
     bar = None
     if progress:

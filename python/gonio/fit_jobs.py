@@ -51,7 +51,7 @@ def save_report(job: dict, out: dict) -> dict:
     if not job.get("report_dir") or "failed" in out:
         return out
     d = Path(job["report_dir"]) / f"{Path(job['target']).stem}__{job['model']}"
-    result_from_dict(out).save(d, html=job.get("html", True), png=job.get("png", True))
+    result_from_dict(out).save(d, html=job.get("html", True), png=job.get("png", True), refit=job.get("refit", True))
     return {**out, "report": os.fspath(d)}
 
 

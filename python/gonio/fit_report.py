@@ -156,7 +156,7 @@ def _srgb(img: np.ndarray) -> np.ndarray:
 
 # ----------------------------------------------------------------------------- the report
 
-def save(result, report_dir, html: bool = True, png: bool = True, exports: bool = True, envmap=None) -> dict:
+def save(result, report_dir, html: bool = True, png: bool = True, exports: bool = True, envmap=None, refit: bool = True) -> dict:
     """Write report.json, the exports, lobes.png, spheres.png and report.html for a FitResult; returns their paths.
     A model declared in Python (`UserModel`) gets neither exports nor a rendered sphere: gonio cannot load it.
     The folder is written whole or not at all: built aside, then moved into place (a full disk or Ctrl-C
@@ -164,7 +164,7 @@ def save(result, report_dir, html: bool = True, png: bool = True, exports: bool 
     d = Path(report_dir)
     d.parent.mkdir(parents=True, exist_ok=True)
     with building_folder(d) as tmp:
-        out = _write(result, Path(tmp), html, png, exports, envmap)
+        out = _write(result, Path(tmp), html, png, exports, envmap, refit)
 
     def moved(p):  # where each file is now, not where it was built
         return [moved(x) for x in p] if isinstance(p, list) else os.fspath(d / os.path.relpath(p, tmp))
@@ -172,10 +172,10 @@ def save(result, report_dir, html: bool = True, png: bool = True, exports: bool 
     return {k: moved(v) for k, v in out.items()}
 
 
-def _write(result, d: Path, html: bool, png: bool, exports: bool, envmap) -> dict:
+def _write(result, d: Path, html: bool, png: bool, exports: bool, envmap, refit: bool) -> dict:
     loadable = result._build is None
     out = {"json": os.fspath(d / "report.json")}
-    entries = _exports(result, d) if exports and loadable else []
+    entries = _exports(result, d, refit) if exports and loadable else []
     data = result.to_dict()
     data["exports"] = [{**e, "path": os.path.basename(e["path"])} for e in entries]
     write_text(d / "report.json", json.dumps(data, indent=2, default=_json_default))
@@ -196,11 +196,11 @@ def _write(result, d: Path, html: bool, png: bool, exports: bool, envmap) -> dic
     return out
 
 
-def _exports(result, d: Path) -> list:
+def _exports(result, d: Path, refit: bool) -> list:
     import re
     from . import fit_export
     stem = re.sub(r"[^A-Za-z0-9_.-]+", "_", f"{Path(result.target).stem}__{result.model}").strip("_")[:80]
-    return fit_export.export(result, d / "exports", stem=stem)
+    return fit_export.export(result, d / "exports", stem=stem, refit=refit)
 
 
 def _target_bsdf(result):

@@ -24,6 +24,8 @@ def add_parser(sub):
     p.add_argument("-o", "--output", default=None, metavar="REPORT_DIR",
                    help="write reports (JSON, PNG, HTML), the exports (gonio JSON, Mitsuba XML, glTF, OpenPBR) and the table here")
     p.add_argument("--no-png", action="store_true", help="JSON reports only (faster)")
+    p.add_argument("--no-refit", action="store_true",
+                   help="glTF and OpenPBR exports keep the values mapped from the fit, not re-fitted to the data (about 2 s less per fit)")
     p.add_argument("--json", action="store_true", help="print the results as JSON")
     return p
 
@@ -72,11 +74,11 @@ def _fit_all(args, F, files, fixed, out) -> list:
                   starts=args.starts, samples=args.samples, progress=True)
         d = r.to_dict()
         if out:
-            d["exports"] = r.save(out, html=not args.no_png, png=not args.no_png)["exports"]
+            d["exports"] = r.save(out, html=not args.no_png, png=not args.no_png, refit=not args.no_refit)["exports"]
         return [d]
     return F.fit_many(files, args.model, metric=args.metric, lobes=args.lobes, starts=args.starts,
                       samples=args.samples, fixed=fixed, report_dir=out, workers=args.workers,
-                      scheduler=args.scheduler, progress=True, png=not args.no_png)
+                      scheduler=args.scheduler, progress=True, png=not args.no_png, refit=not args.no_refit)
 
 
 def _print(results: list, metric: str, F) -> None:
