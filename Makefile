@@ -8,7 +8,7 @@ MATURIN := $(VENV)/bin/maturin
 export VIRTUAL_ENV := $(abspath $(VENV))
 export PATH := $(abspath $(VENV))/bin:$(PATH)
 
-.PHONY: demo test dev build bench adversarial fuzz clean explore-load explore-schema explore-latency
+.PHONY: demo test test-aarch64 dev build bench adversarial fuzz clean explore-load explore-schema explore-latency
 
 # The virtual environment, in two layers read from pyproject.toml: what building
 # and running gonio needs (make demo), then the [test] extra (make test, make bench:
@@ -54,6 +54,21 @@ test: build $(VENV)/.deps-test
 	@dpkg -s libllvm19 >/dev/null 2>&1 || (apt-get update -qq && apt-get install -y -qq libllvm19)
 	cargo test --release --workspace --exclude gonio-py -q
 	$(PY) -m pytest -q
+
+# The aarch64 (NEON, every variant fused) build of the Rust core's tests, run
+# under QEMU's user-mode emulation: the kernels no x86-64 machine executes.
+# Needs rustup's aarch64-unknown-linux-gnu target (skipped with a message where
+# it cannot be had) and Debian's cross linker and qemu-user (installed when
+# missing). About 10 min of building on 2 idle cores, 6 min of emulated tests.
+A64_TESTS ?= batch_kernels batch_uv robust_inputs smooth_bsdfs rough_bsdfs
+test-aarch64:
+	@rustup target list --installed 2>/dev/null | grep -q aarch64-unknown-linux-gnu || rustup target add aarch64-unknown-linux-gnu \
+	  || { echo "test-aarch64: skipped: the Rust target aarch64-unknown-linux-gnu is not installed and cannot be added here"; exit 0; }
+	@command -v qemu-aarch64 >/dev/null && command -v aarch64-linux-gnu-gcc >/dev/null \
+	  || (apt-get update -qq && apt-get install -y -qq qemu-user gcc-aarch64-linux-gnu libc6-dev-arm64-cross)
+	CARGO_TARGET_AARCH64_UNKNOWN_LINUX_GNU_LINKER=aarch64-linux-gnu-gcc \
+	CARGO_TARGET_AARCH64_UNKNOWN_LINUX_GNU_RUNNER="qemu-aarch64 -L /usr/aarch64-linux-gnu" \
+	  cargo test --release -p gonio --target aarch64-unknown-linux-gnu --lib $(addprefix --test ,$(A64_TESTS)) -q
 
 # Side-by-side benchmarks against Mitsuba 3 (needs Debian's libllvm19 for llvm_ad_rgb).
 bench: build $(VENV)/.deps-test

@@ -441,8 +441,7 @@ mod tests {
         assert_eq!(residual::<f32>(), 0.0);
         // The dispatch arms: fused where the variant has FMA, f32's two roundings in the portable one.
         let got = crate::simd_dispatch!(R => residual::<R>());
-        let fused = cfg!(target_arch = "aarch64") || (cfg!(target_arch = "x86_64") && crate::simd::level() > crate::simd::Level::Portable);
-        assert_eq!(got, if fused { 2f32.powi(-24) } else { 0.0 }, "level {:?}", crate::simd::level());
+        assert_eq!(got, if crate::simd::level().fuses() { 2f32.powi(-24) } else { 0.0 }, "level {:?}", crate::simd::level());
     }
 
     #[test]

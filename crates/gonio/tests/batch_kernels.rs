@@ -206,9 +206,10 @@ fn chunk_kernels_match_the_scalar_path() {
 /// direction, re-derived from its half vector, magnifies a 1e-7 change of wi by
 /// about 1/α) that moves a value past the tolerance, so those variants may
 /// differ in 1 lane in 500 (measured: at most 22 of 20,000, that config; the
-/// others at most 3), the portable one (the scalar path's own arithmetic) in 1 in 2000.
+/// others at most 3; the same on aarch64, whose every variant fuses), the
+/// unfused one (x86-64's portable, the scalar path's own arithmetic) in 1 in 2000.
 fn check_every_config(level: gonio::simd::Level) {
-    let allowed = |n: usize| if level == gonio::simd::Level::Portable { n / 2000 } else { n / 500 };
+    let allowed = |n: usize| if level.fuses() { n / 500 } else { n / 2000 };
     let importance = Context { mode: gonio::TransportMode::Importance, ..Context::default() };
     let runs = configs().into_iter().flat_map(|d| {
         // Refraction scales by η² in radiance mode only: check both modes where it refracts.

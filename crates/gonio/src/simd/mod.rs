@@ -71,6 +71,12 @@ impl Level {
             Level::Avx512 => "avx512",
         }
     }
+
+    /// Whether this variant's kernels fuse multiply-adds (`simd_dispatch!`
+    /// names `Fused` in its arm): every level on aarch64, above Portable on x86-64.
+    pub fn fuses(self) -> bool {
+        cfg!(target_arch = "aarch64") || (cfg!(target_arch = "x86_64") && self > Level::Portable)
+    }
 }
 
 const UNSET: u8 = u8::MAX;
