@@ -45,7 +45,7 @@ fn pdf_area(scene: &Scene, p: Vec3, it: &Interaction) -> f32 {
 /// Light sampling: an emitter chosen uniformly by `u1`, a direction toward it by `u2`.
 /// Returns the light sample (its radiance deferred, see [`LightSample::value`])
 /// and its pdf including the emitter choice; visibility is the caller's test.
-fn sample_light<'s>(scene: &'s Scene, it: &Interaction, u1: f32, u2: Vec2) -> Option<LightSample<'s>> {
+pub(super) fn sample_light<'s>(scene: &'s Scene, it: &Interaction, u1: f32, u2: Vec2) -> Option<LightSample<'s>> {
     let n = scene.emitters.len();
     if n == 0 {
         return None;
@@ -60,8 +60,8 @@ fn sample_light<'s>(scene: &'s Scene, it: &Interaction, u1: f32, u2: Vec2) -> Op
 }
 
 /// A light sample as the integrators use it.
-struct LightSample<'s> {
-    wi: Vec3,
+pub(super) struct LightSample<'s> {
+    pub(super) wi: Vec3,
     /// Solid-angle density, the emitter's choice included.
     pdf: f32,
     delta: bool,
@@ -82,11 +82,27 @@ impl LightSample<'_> {
     fn value(&self) -> Rgb {
         self.emitter.radiance(self.radiance) / self.pdf
     }
+
+    /// Next-event estimation's light from this sample at `it`, its local
+    /// direction `wi` evaluated to `f` with density `bpdf` by the BSDF:
+    /// MIS-weighted, times `throughput`; zero if the BSDF or the scene blocks it.
+    #[inline]
+    pub(super) fn contribution(&self, scene: &Scene, it: &Interaction, wi: Vec3, f: Rgb, bpdf: f32, throughput: Rgb) -> Rgb {
+        if f == Rgb::ZERO || wi.z == 0.0 {
+            return Rgb::ZERO;
+        }
+        self.prefetch();
+        if occluded(scene, it, self.wi, self.dist) {
+            return Rgb::ZERO;
+        }
+        let w = if self.delta { 1.0 } else { mis(self.pdf, bpdf) };
+        throughput * f * wi.z.abs() * self.value() * w
+    }
 }
 
 /// Start loading what `sample_light(.., u1, u2)` will read (overlaps a table miss with the next intersection).
 #[inline]
-fn prefetch_light(scene: &Scene, u1: f32, u2: Vec2) {
+pub(super) fn prefetch_light(scene: &Scene, u1: f32, u2: Vec2) {
     let n = scene.emitters.len();
     if n > 0 {
         scene.emitters[((u1 * n as f32) as usize).min(n - 1)].prefetch_sample(u2);
@@ -112,7 +128,7 @@ pub fn li(scene: &Scene, ray: Ray, rng: &mut Pcg32) -> Rgb {
 
 /// The first hit of a camera ray; with hidden emitters the ray passes through
 /// area lights (as Mitsuba's `hide_emitters` does).
-fn first_hit(scene: &Scene, ray: &Ray, hide: bool) -> Option<Interaction> {
+pub(super) fn first_hit(scene: &Scene, ray: &Ray, hide: bool) -> Option<Interaction> {
     let mut r = *ray;
     for _ in 0..64 {
         let it = scene.intersect(&r)?;
@@ -143,7 +159,7 @@ fn direct(scene: &Scene, ray: Ray, rng: &mut Pcg32, es: u32, bs: u32, hide: bool
     let total = (es + bs) as f32;
     let (frac_lum, frac_bsdf) = (es as f32 / total, bs as f32 / total);
     let n_em = scene.emitters.len() as f32;
-    let smooth = bsdf.flags().intersects(Lobe(Lobe::DIFFUSE.0 | Lobe::GLOSSY.0));
+    let smooth = is_smooth(bsdf.flags());
     for _ in 0..es {
         let u_pick = (rng.next_f32(), rng.next_vec2());
         if !smooth {
@@ -194,12 +210,13 @@ fn direct(scene: &Scene, ray: Ray, rng: &mut Pcg32, es: u32, bs: u32, hide: bool
 pub const MAX_PATH_DEPTH: i64 = 1024;
 
 /// What a path carries from one vertex to the next.
-struct PathState {
-    ray: Ray,
-    throughput: Rgb,
+#[derive(Clone, Copy, Debug)]
+pub(super) struct PathState {
+    pub(super) ray: Ray,
+    pub(super) throughput: Rgb,
     /// Product of the relative IORs crossed (Russian roulette uses throughput·η²).
-    eta: f32,
-    depth: i64,
+    pub(super) eta: f32,
+    pub(super) depth: i64,
     /// The last direction's sampling density and kind, and where it started (for MIS).
     prev_pdf: f32,
     prev_delta: bool,
@@ -207,6 +224,29 @@ struct PathState {
 }
 
 impl PathState {
+    /// A path leaving the camera along `ray`.
+    pub(super) fn new(ray: Ray) -> PathState {
+        PathState { ray, throughput: Rgb::ONE, eta: 1.0, depth: 0, prev_pdf: 1.0, prev_delta: true, prev_p: ray.o }
+    }
+
+    /// The ray found `hit` (the first hit, emitters passed through if
+    /// `hide`, at depth 0): the light it sees there goes to `result`. Returns
+    /// the interaction where the path scatters next, or None where it ends
+    /// (escaped, or at `max_depth`, bounded as [`depth_bound`]).
+    pub(super) fn arrive(&self, scene: &Scene, hit: Option<Interaction>, hide: bool, max_depth: i64, result: &mut Rgb) -> Option<Interaction> {
+        let visible = !(hide && self.depth == 0);
+        let Some(it) = hit else {
+            if visible {
+                *result += self.env_seen(scene);
+            }
+            return None;
+        };
+        if visible {
+            *result += self.emission_seen(scene, &it);
+        }
+        (self.depth + 1 < max_depth).then_some(it)
+    }
+
     /// Light the ray finds in the environment, MIS-weighted against the emitter samples.
     fn env_seen(&self, scene: &Scene) -> Rgb {
         let n_em = scene.emitters.len() as f32;
@@ -233,7 +273,7 @@ impl PathState {
     /// `pdf` (`delta`: from a delta lobe), then Russian roulette from `rr_depth`
     /// on with q = min(max(throughput)·η², 0.95). False: the path ends.
     #[allow(clippy::too_many_arguments)]
-    fn advance(&mut self, p: Vec3, ng: Vec3, d: Vec3, pdf: f32, delta: bool, rr_depth: i64, rng: &mut Pcg32) -> bool {
+    pub(super) fn advance(&mut self, p: Vec3, ng: Vec3, d: Vec3, pdf: f32, delta: bool, rr_depth: i64, rng: &mut Pcg32) -> bool {
         self.prev_pdf = pdf;
         self.prev_delta = delta;
         self.prev_p = p;
@@ -257,15 +297,7 @@ fn next_event(scene: &Scene, it: &Interaction, bsdf: &dyn crate::bsdf::Bsdf, ctx
     let Some(ls) = sample_light(scene, it, u1, u2) else { return Rgb::ZERO };
     let wi = it.frame.to_local(ls.wi);
     let (f, bpdf) = bsdf.eval_pdf(ctx, wi, wo);
-    if f == Rgb::ZERO || wi.z == 0.0 {
-        return Rgb::ZERO;
-    }
-    ls.prefetch();
-    if occluded(scene, it, ls.wi, ls.dist) {
-        return Rgb::ZERO;
-    }
-    let w = if ls.delta { 1.0 } else { mis(ls.pdf, bpdf) };
-    throughput * f * wi.z.abs() * ls.value() * w
+    ls.contribution(scene, it, wi, f, bpdf, throughput)
 }
 
 /// Where a path goes on from a subsurface exit: point, normal, direction, density.
@@ -289,51 +321,58 @@ fn subsurface_step(scene: &Scene, it: &Interaction, dipole: &crate::bssrdf::Dipo
     (light, Some((xo.p, xo.ng, xo.frame.to_world(wl), wl.z * std::f32::consts::FRAC_1_PI)))
 }
 
+/// `max_depth` as `path` follows it: −1 (unbounded) and larger values capped at [`MAX_PATH_DEPTH`].
+pub(super) fn depth_bound(max_depth: i64) -> i64 {
+    if max_depth < 0 { MAX_PATH_DEPTH } else { max_depth.min(MAX_PATH_DEPTH) }
+}
+
 fn path(scene: &Scene, ray: Ray, rng: &mut Pcg32, max_depth: i64, rr_depth: i64, hide: bool) -> Rgb {
-    let max_depth = if max_depth < 0 { MAX_PATH_DEPTH } else { max_depth.min(MAX_PATH_DEPTH) };
-    let mut st = PathState { ray, throughput: Rgb::ONE, eta: 1.0, depth: 0, prev_pdf: 1.0, prev_delta: true, prev_p: ray.o };
+    let max_depth = depth_bound(max_depth);
+    let mut st = PathState::new(ray);
     let mut result = Rgb::ZERO;
     loop {
         // This vertex's light sample numbers, drawn before the intersection that precedes their use.
         let (u1, u2) = (rng.next_f32(), rng.next_vec2());
         prefetch_light(scene, u1, u2);
         let hit = if st.depth == 0 { first_hit(scene, &st.ray, hide) } else { scene.intersect(&st.ray) };
-        let visible = !(hide && st.depth == 0);
-        let Some(it) = hit else {
-            if visible {
-                result += st.env_seen(scene);
-            }
-            break;
-        };
-        if visible {
-            result += st.emission_seen(scene, &it);
-        }
-        if st.depth + 1 >= max_depth {
-            break;
-        }
-        let bsdf = &scene.shapes[it.shape].bsdf;
-        let ctx = Context { uv: it.uv, ..Default::default() };
-        let wo = it.frame.to_local(-st.ray.d);
-        if bsdf.flags().intersects(Lobe(Lobe::DIFFUSE.0 | Lobe::GLOSSY.0)) {
-            result += next_event(scene, &it, bsdf.as_ref(), &ctx, wo, u1, u2, st.throughput);
-        }
-        let Some(s) = bsdf.sample(&ctx, wo, rng.next_vec3()) else { break };
-        st.throughput *= s.weight;
-        st.eta *= s.eta;
-        let (p, ng, d, pdf, delta) = match (s.lobe.has_transmission(), bsdf.bssrdf()) {
-            (true, Some((dipole, scale))) => {
-                let (light, exit) = subsurface_step(scene, &it, dipole, scale, rng, &mut st);
-                result += light;
-                let Some((p, ng, d, pdf)) = exit else { break };
-                (p, ng, d, pdf, false)
-            }
-            _ => (it.p, it.ng, it.frame.to_world(s.wi), s.pdf, s.lobe.is_delta()),
-        };
-        if !st.advance(p, ng, d, pdf, delta, rr_depth, rng) {
+        let Some(it) = st.arrive(scene, hit, hide, max_depth, &mut result) else { break };
+        if !scatter(scene, &mut st, &it, u1, u2, rng, rr_depth, &mut result) {
             break;
         }
     }
     result
+}
+
+/// Whether the BSDF has lobes that emitter sampling serves (Mitsuba samples emitters only at smooth lobes).
+#[inline]
+pub(super) fn is_smooth(flags: Lobe) -> bool {
+    flags.intersects(Lobe(Lobe::DIFFUSE.0 | Lobe::GLOSSY.0))
+}
+
+/// The vertex `it` of a path: next-event estimation with the light numbers
+/// `u1`, `u2`, a BSDF sample (or a subsurface step), then
+/// [`PathState::advance`]. Light found goes to `result`; false: the path ends.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn scatter(scene: &Scene, st: &mut PathState, it: &Interaction, u1: f32, u2: Vec2, rng: &mut Pcg32, rr_depth: i64, result: &mut Rgb) -> bool {
+    let bsdf = &scene.shapes[it.shape].bsdf;
+    let ctx = Context { uv: it.uv, ..Default::default() };
+    let wo = it.frame.to_local(-st.ray.d);
+    if is_smooth(bsdf.flags()) {
+        *result += next_event(scene, it, bsdf.as_ref(), &ctx, wo, u1, u2, st.throughput);
+    }
+    let Some(s) = bsdf.sample(&ctx, wo, rng.next_vec3()) else { return false };
+    st.throughput *= s.weight;
+    st.eta *= s.eta;
+    let (p, ng, d, pdf, delta) = match (s.lobe.has_transmission(), bsdf.bssrdf()) {
+        (true, Some((dipole, scale))) => {
+            let (light, exit) = subsurface_step(scene, it, dipole, scale, rng, st);
+            *result += light;
+            let Some((p, ng, d, pdf)) = exit else { return false };
+            (p, ng, d, pdf, false)
+        }
+        _ => (it.p, it.ng, it.frame.to_world(s.wi), s.pdf, s.lobe.is_delta()),
+    };
+    st.advance(p, ng, d, pdf, delta, rr_depth, rng)
 }
 
 /// Emitter sampling at a subsurface exit point `xo`: light leaving through

@@ -33,6 +33,7 @@ pub mod subsurface;
 pub mod texels;
 pub mod transform;
 pub mod tri4;
+pub mod wavefront;
 pub mod xml;
 
 use crate::error::{Error, Result};
@@ -102,12 +103,20 @@ pub fn render(scene: &Scene, opts: &Options) -> Result<Image> {
     let cancelled = || opts.cancel.as_ref().is_some_and(|c| c.load(Ordering::Relaxed));
     let progress = progress::Progress::start(tx * ty, opts.progress);
     let done = progress.done.clone();
+    let wave = std::env::var_os("GONIO_WAVEFRONT").is_some();
     let tiles: Result<Vec<Block>> = (0..tx * ty)
         .into_par_iter()
         .map(|t| {
             let (x0, y0) = ((t % tx) * TILE, (t / tx) * TILE);
             let (x1, y1) = ((x0 + TILE).min(w), (y0 + TILE).min(h));
             let mut block = Block::try_new(x0 as i64 - margin as i64, y0 as i64 - margin as i64, x1 - x0 + 2 * margin, y1 - y0 + 2 * margin)?;
+            if let (true, scene::Integrator::Path { max_depth, rr_depth, hide_emitters }) = (wave, &scene.integrator) {
+                if !wavefront::tile(scene, x0, y0, x1, y1, *max_depth, *rr_depth, *hide_emitters, &mut block, &cancelled) {
+                    return Err(Error::Cancelled);
+                }
+                done.fetch_add(1, Ordering::Relaxed);
+                return Ok(block);
+            }
             for y in y0..y1 {
                 for x in x0..x1 {
                     if cancelled() {
