@@ -288,8 +288,16 @@ RENDER_NOTES = [
     "environment-map lookups and densities 12% (bilinear lookup 7%, `eval_pdf_env` 5%), light sampling 4%, "
     "the film 4%; on glass the walk is 47%, the surface interaction 15%, the rough dielectric's sample and "
     "eval_pdf 10%, the integrator 7%. Mitsuba's `llvm_ad_rgb` runs the whole path as 8-wide JIT-compiled "
-    "wavefront kernels (every shading step on eight paths at once) and traces with Embree; gonio shades one path "
-    "at a time.",
+    "wavefront kernels (every shading step on eight paths at once) and traces with Embree; gonio shaded one path "
+    "at a time (this profile predates the wavefront below).",
+    "- The `path` integrator as a wavefront (2026-12-22, branch `wavefront2`, `render/wavefront.rs`): per thread "
+    "1,024 paths of a tile in flight, each bounce's rays traced one at a time, the hits queued by shape and shaded "
+    "64 at a time through the BSDFs' chunk kernels (emitter sample: `eval_chunk` + `pdf_chunk`; next direction: "
+    "`sample_chunk`), textured BSDFs and subsurface media per path; one random stream per path. One-thread CPU "
+    "time of the whole process at full size and 8 spp, best of 3 interleaved runs against the per-path loop "
+    "(load average 6–9): glass 5.03 → 4.09 s (−19 %), matpreview 5.05 → 5.16 s (even, within the load's noise); "
+    "images within noise of the 256-spp references at 64 spp (glass z = +0.33, RMSE 0.03849; matpreview "
+    "z = −0.74, RMSE 0.04404).",
     "- Tried and measured (2026-12-21, branch `render-embree`, not merged): triangles traced by Embree 3.13.5 "
     "(Debian's `libembree-dev`, `rtcIntersect1`/`rtcOccluded1`, AVX2 kernels) instead of the home-made 8-wide BVH, "
     "A/B in one binary, images agreeing within noise (mean +0.0001 %, z = 0.15 on matpreview; z = 1.4 on glass). "

@@ -66,6 +66,17 @@ def test_white_furnace_concave_path_tracing():
     assert img_d.mean() < img.mean() - 0.005
 
 
+def test_white_furnace_mixes_chunked_and_per_path_shading():
+    # The path integrator shades uniform BSDFs many paths at a time (chunk kernels) and
+    # textured ones per path: a white sphere of each kind, lighting each other under the
+    # sky, still renders exactly the sky's radiance, through paths that take both routes.
+    d = furnace(32)
+    white = {"type": "checkerboard", "color0": rgb(1.0), "color1": rgb(1.0)}
+    d["ball2"] = {"type": "sphere", "center": [1.6, 0.0, 0.0], "radius": 0.7, "bsdf": {"type": "diffuse", "reflectance": white}}
+    img = gonio.render(d, spp=32)
+    assert abs(img.mean() - 0.7) < 0.005, img.mean()
+
+
 def test_lambert_plane_under_point_light():
     W = H = 32
     I, rho, hgt = 5.0, 0.6, 1.5

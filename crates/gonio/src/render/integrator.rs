@@ -4,7 +4,9 @@
 //! with next-event estimation and MIS, Russian roulette from `rr_depth`
 //! with q = min(max(throughput)·η², 0.95), `max_depth` = −1 unbounded (up to
 //! [`MAX_PATH_DEPTH`], a hard bound); delta
-//! lobes and refraction chains are followed by BSDF sampling). Both carry
+//! lobes and refraction chains are followed by BSDF sampling; its loop over
+//! a tile's paths is [`super::wavefront`], its vertex [`PathState::arrive`]
+//! then [`scatter`] or the wavefront's chunked shading). Both carry
 //! light through `subsurface` media (see [`super::subsurface`]): light that
 //! enters at a point leaves at a probe-sampled exit point through Jensen's
 //! exit lobe F_t(θ)/π. `direct` counts light that reaches the camera after
@@ -14,7 +16,7 @@
 
 use super::emitter::{Emitter, Radiance};
 use super::ray::{offset, Ray};
-use super::scene::{Integrator, Scene};
+use super::scene::Scene;
 use super::shape::Interaction;
 use crate::bsdf::{Context, Lobe};
 use crate::color::Rgb;
@@ -118,14 +120,6 @@ fn occluded(scene: &Scene, it: &Interaction, wi: Vec3, dist: f32) -> bool {
     scene.occluded(&Ray { o, d: wi, tmax })
 }
 
-/// Radiance along a camera ray.
-pub fn li(scene: &Scene, ray: Ray, rng: &mut Pcg32) -> Rgb {
-    match scene.integrator {
-        Integrator::Direct { emitter_samples, bsdf_samples, hide_emitters } => direct(scene, ray, rng, emitter_samples, bsdf_samples, hide_emitters),
-        Integrator::Path { max_depth, rr_depth, hide_emitters } => path(scene, ray, rng, max_depth, rr_depth, hide_emitters),
-    }
-}
-
 /// The first hit of a camera ray; with hidden emitters the ray passes through
 /// area lights (as Mitsuba's `hide_emitters` does).
 pub(super) fn first_hit(scene: &Scene, ray: &Ray, hide: bool) -> Option<Interaction> {
@@ -144,7 +138,9 @@ fn env_radiance(scene: &Scene, d: Vec3) -> Rgb {
     scene.env.iter().map(|&e| scene.emitters[e].eval_env(d)).sum()
 }
 
-fn direct(scene: &Scene, ray: Ray, rng: &mut Pcg32, es: u32, bs: u32, hide: bool) -> Rgb {
+/// Radiance along a camera ray by the `direct` integrator: `es` emitter and
+/// `bs` BSDF samples at the first hit, combined by the power heuristic.
+pub fn direct(scene: &Scene, ray: Ray, rng: &mut Pcg32, es: u32, bs: u32, hide: bool) -> Rgb {
     let Some(it) = first_hit(scene, &ray, hide) else {
         return if hide { Rgb::ZERO } else { env_radiance(scene, ray.d) };
     };
@@ -324,23 +320,6 @@ fn subsurface_step(scene: &Scene, it: &Interaction, dipole: &crate::bssrdf::Dipo
 /// `max_depth` as `path` follows it: −1 (unbounded) and larger values capped at [`MAX_PATH_DEPTH`].
 pub(super) fn depth_bound(max_depth: i64) -> i64 {
     if max_depth < 0 { MAX_PATH_DEPTH } else { max_depth.min(MAX_PATH_DEPTH) }
-}
-
-fn path(scene: &Scene, ray: Ray, rng: &mut Pcg32, max_depth: i64, rr_depth: i64, hide: bool) -> Rgb {
-    let max_depth = depth_bound(max_depth);
-    let mut st = PathState::new(ray);
-    let mut result = Rgb::ZERO;
-    loop {
-        // This vertex's light sample numbers, drawn before the intersection that precedes their use.
-        let (u1, u2) = (rng.next_f32(), rng.next_vec2());
-        prefetch_light(scene, u1, u2);
-        let hit = if st.depth == 0 { first_hit(scene, &st.ray, hide) } else { scene.intersect(&st.ray) };
-        let Some(it) = st.arrive(scene, hit, hide, max_depth, &mut result) else { break };
-        if !scatter(scene, &mut st, &it, u1, u2, rng, rr_depth, &mut result) {
-            break;
-        }
-    }
-    result
 }
 
 /// Whether the BSDF has lobes that emitter sampling serves (Mitsuba samples emitters only at smooth lobes).

@@ -7,7 +7,8 @@
 //! [`emitter`]s (including an importance-sampled [`envmap`], its texels held
 //! as half floats where that is lossless, [`texels`]), textures
 //! ([`bitmap`], and gonio's checkerboard) and the [`integrator`]s `direct`
-//! and `path`. Multi-threaded over 16×16 tiles with rayon; an image depends
+//! and `path` (`path` as a [`wavefront`] over each tile's paths, shaded many
+//! at a time by the BSDFs' chunk kernels). Multi-threaded over 16×16 tiles with rayon; an image depends
 //! only on the scene and the seed (not on the thread count).
 
 pub mod bitmap;
@@ -87,7 +88,8 @@ pub struct Options {
     /// Show a progress bar (only on a terminal).
     pub progress: bool,
     /// Set by another thread to stop the render: it then returns
-    /// [`Error::Cancelled`] within one pixel's samples per thread.
+    /// [`Error::Cancelled`] within one pixel's samples per thread (`direct`)
+    /// or one block of [`wavefront::BLOCK`] paths per thread (`path`).
     pub cancel: Option<Arc<AtomicBool>>,
 }
 
@@ -103,33 +105,18 @@ pub fn render(scene: &Scene, opts: &Options) -> Result<Image> {
     let cancelled = || opts.cancel.as_ref().is_some_and(|c| c.load(Ordering::Relaxed));
     let progress = progress::Progress::start(tx * ty, opts.progress);
     let done = progress.done.clone();
-    let wave = std::env::var_os("GONIO_WAVEFRONT").is_some();
     let tiles: Result<Vec<Block>> = (0..tx * ty)
         .into_par_iter()
         .map(|t| {
             let (x0, y0) = ((t % tx) * TILE, (t / tx) * TILE);
             let (x1, y1) = ((x0 + TILE).min(w), (y0 + TILE).min(h));
             let mut block = Block::try_new(x0 as i64 - margin as i64, y0 as i64 - margin as i64, x1 - x0 + 2 * margin, y1 - y0 + 2 * margin)?;
-            if let (true, scene::Integrator::Path { max_depth, rr_depth, hide_emitters }) = (wave, &scene.integrator) {
-                if !wavefront::tile(scene, x0, y0, x1, y1, *max_depth, *rr_depth, *hide_emitters, &mut block, &cancelled) {
-                    return Err(Error::Cancelled);
+            match scene.integrator {
+                scene::Integrator::Path { max_depth, rr_depth, hide_emitters } => {
+                    wavefront::tile(scene, x0, y0, x1, y1, max_depth, rr_depth, hide_emitters, &mut block, &cancelled)?
                 }
-                done.fetch_add(1, Ordering::Relaxed);
-                return Ok(block);
-            }
-            for y in y0..y1 {
-                for x in x0..x1 {
-                    if cancelled() {
-                        return Err(Error::Cancelled);
-                    }
-                    // One random stream per pixel: deterministic for a seed.
-                    let mut rng = Pcg32::new(scene.seed.wrapping_mul(0x9E3779B97F4A7C15) ^ (y * w + x) as u64, (y * w + x) as u64);
-                    for _ in 0..scene.spp {
-                        let (px, py) = (x as f32 + rng.next_f32(), y as f32 + rng.next_f32());
-                        let ray = scene.camera.ray(Vec2::new(px / w as f32, py / h as f32));
-                        let l = integrator::li(scene, ray, &mut rng);
-                        block.put(&scene.film.filter, px, py, l, &scene.film);
-                    }
+                scene::Integrator::Direct { emitter_samples, bsdf_samples, hide_emitters } => {
+                    direct_tile(scene, x0, y0, x1, y1, emitter_samples, bsdf_samples, hide_emitters, &mut block, &cancelled)?
                 }
             }
             done.fetch_add(1, Ordering::Relaxed);
@@ -144,4 +131,26 @@ pub fn render(scene: &Scene, opts: &Options) -> Result<Image> {
         img.data[k] = full.pixel(k);
     }
     Ok(img)
+}
+
+/// The `direct` integrator over pixels [x0, x1) × [y0, y1), one pixel's samples at a time.
+#[allow(clippy::too_many_arguments)]
+fn direct_tile(scene: &Scene, x0: usize, y0: usize, x1: usize, y1: usize, es: u32, bs: u32, hide: bool, block: &mut Block, cancelled: &dyn Fn() -> bool) -> Result<()> {
+    let (w, h) = (scene.film.width, scene.film.height);
+    for y in y0..y1 {
+        for x in x0..x1 {
+            if cancelled() {
+                return Err(Error::Cancelled);
+            }
+            // One random stream per pixel: deterministic for a seed.
+            let mut rng = Pcg32::new(scene.seed.wrapping_mul(0x9E3779B97F4A7C15) ^ (y * w + x) as u64, (y * w + x) as u64);
+            for _ in 0..scene.spp {
+                let (px, py) = (x as f32 + rng.next_f32(), y as f32 + rng.next_f32());
+                let ray = scene.camera.ray(Vec2::new(px / w as f32, py / h as f32));
+                let l = integrator::direct(scene, ray, &mut rng, es, bs, hide);
+                block.put(&scene.film.filter, px, py, l, &scene.film);
+            }
+        }
+    }
+    Ok(())
 }

@@ -26,6 +26,7 @@ use super::scene::Scene;
 use super::shape::Interaction;
 use crate::bsdf::{Bsdf, Context, Lobe};
 use crate::color::Rgb;
+use crate::error::{Error, Result};
 use crate::geometry::Vec2;
 use crate::sampling::Pcg32;
 use crate::simd::{Dirs, Mask, Rgbs, SampleLanes, LANES};
@@ -53,19 +54,21 @@ struct Paths {
 }
 
 /// Render pixels [x0, x1) × [y0, y1) with the `path` integrator into `block`.
-/// `cancelled` is asked between blocks of paths (false: the render goes on).
+/// `cancelled` is asked between blocks of paths ([`Error::Cancelled`] once it says true).
 #[allow(clippy::too_many_arguments)]
-pub(super) fn tile(scene: &Scene, x0: usize, y0: usize, x1: usize, y1: usize, max_depth: i64, rr_depth: i64, hide: bool, block: &mut Block, cancelled: &dyn Fn() -> bool) -> bool {
+pub(super) fn tile(scene: &Scene, x0: usize, y0: usize, x1: usize, y1: usize, max_depth: i64, rr_depth: i64, hide: bool, block: &mut Block, cancelled: &dyn Fn() -> bool) -> Result<()> {
     let (w, h) = (scene.film.width, scene.film.height);
     let spp = scene.spp as usize;
     let max_depth = depth_bound(max_depth);
     let total = (x1 - x0) * (y1 - y0) * spp;
     let mut paths = Paths { state: Vec::with_capacity(BLOCK), rng: Vec::with_capacity(BLOCK), result: Vec::with_capacity(BLOCK), pos: Vec::with_capacity(BLOCK) };
     let mut queues: Vec<Vec<Staged>> = (0..scene.shapes.len()).map(|_| Vec::new()).collect();
+    // Which shapes' BSDFs the chunk kernels serve (one (u, v) per chunk: uniform ones, and no subsurface step).
+    let chunked: Vec<bool> = scene.shapes.iter().map(|s| !s.bsdf.is_spatially_varying() && s.bsdf.bssrdf().is_none()).collect();
     let (mut live, mut next) = (Vec::with_capacity(BLOCK), Vec::with_capacity(BLOCK));
     for start in (0..total).step_by(BLOCK) {
         if cancelled() {
-            return false;
+            return Err(Error::Cancelled);
         }
         paths.state.clear();
         paths.rng.clear();
@@ -96,13 +99,10 @@ pub(super) fn tile(scene: &Scene, x0: usize, y0: usize, x1: usize, y1: usize, ma
                 prefetch_light(scene, u1, u2);
                 let hit = if st.depth == 0 { first_hit(scene, &st.ray, hide) } else { scene.intersect(&st.ray) };
                 let Some(it) = st.arrive(scene, hit, hide, max_depth, &mut paths.result[k]) else { continue };
-                let bsdf = &scene.shapes[it.shape].bsdf;
-                if bsdf.is_spatially_varying() || bsdf.bssrdf().is_some() {
-                    if integrator::scatter(scene, &mut paths.state[k], &it, u1, u2, rng, rr_depth, &mut paths.result[k]) {
-                        next.push(i);
-                    }
-                } else {
+                if chunked[it.shape] {
                     queues[it.shape].push(Staged { path: i, it, u1, u2 });
+                } else if integrator::scatter(scene, &mut paths.state[k], &it, u1, u2, rng, rr_depth, &mut paths.result[k]) {
+                    next.push(i);
                 }
             }
             for q in queues.iter_mut() {
@@ -117,7 +117,7 @@ pub(super) fn tile(scene: &Scene, x0: usize, y0: usize, x1: usize, y1: usize, ma
             block.put(&scene.film.filter, paths.pos[k].x, paths.pos[k].y, paths.result[k], &scene.film);
         }
     }
-    true
+    Ok(())
 }
 
 /// Shade up to [`LANES`] hits on one shape (one uniform BSDF): next-event
@@ -131,6 +131,13 @@ fn shade(scene: &Scene, chunk: &[Staged], paths: &mut Paths, rr_depth: i64, next
     let (mut wo, mut wi, mut u) = (Dirs::default(), Dirs::default(), Dirs::default());
     let (mut valid, mut lit): (Mask, Mask) = ([0.0; LANES], [0.0; LANES]);
     let mut lights: [Option<LightSample>; LANES] = std::array::from_fn(|_| None);
+    if smooth {
+        // The emitters' tables for the whole chunk first (the prefetch before each path's
+        // intersection is a block of traces away by now).
+        for s in chunk {
+            prefetch_light(scene, s.u1, s.u2);
+        }
+    }
     for (j, s) in chunk.iter().enumerate() {
         let k = s.path as usize;
         wo.set(j, s.it.frame.to_local(-paths.state[k].ray.d));
