@@ -40,6 +40,35 @@ pub fn dielectric<R: Real>(cos_theta_i: R, eta: R) -> (R, R, R, R) {
     (r, R::select(outside, -ct, ct), eta_it, eta_ti)
 }
 
+/// [`dielectric`]'s R as a fraction (num, den) for a cosine given unnormalized,
+/// `c` = cos θi √l (the incident direction's dot product with a normal of
+/// squared length `l`): R is homogeneous of degree 0 in (cos θi, cos θt), and
+/// l cos²θt = l − (l − c²)/η², so the normalization's square root and division
+/// drop out, and a kernel can fold R's division into its own. R = num / den and
+/// 1 − R = (den − num) / den, with den > 0; the special cases of `dielectric`
+/// give (1, 1) (total internal reflection, grazing incidence, an underflowing
+/// denominator) and (0, 1) (η = 1).
+#[inline(always)]
+pub fn dielectric_fraction<R: Real>(c: R, l: R, eta: R) -> (R, R) {
+    let outside = c >= R::c(0.0);
+    let inv_eta = eta.recip();
+    let eta_it = R::select(outside, eta, inv_eta);
+    let eta_ti = R::select(outside, inv_eta, eta);
+    let cos_t2 = ((-c).mul_add(c, l) * eta_ti).mul_add(-eta_ti, l);
+    let ci = c.abs();
+    let ct = cos_t2.safe_sqrt();
+    let (ns, ds) = ((-eta_it).mul_add(ct, ci), eta_it.mul_add(ct, ci));
+    let (np, dp) = ((-eta_it).mul_add(ci, ct), eta_it.mul_add(ci, ct));
+    let (ns_dp, np_ds) = (ns * dp, np * ds);
+    let num = ns_dp.mul_add(ns_dp, np_ds * np_ds) * 0.5;
+    let den = (ds * dp) * (ds * dp);
+    // num ≤ den ⇔ R ≤ 1 for den > 0; both comparisons fail on NaN.
+    let full = ci == R::c(0.0) || cos_t2 <= R::c(0.0) || !(num <= den && den > R::c(0.0));
+    let one = R::c(1.0);
+    let num = R::select(eta == one, R::c(0.0), R::select(full, one, num));
+    (num, R::select(full, one, den))
+}
+
 /// Dielectric reflectances of s- and p-polarized light (Rs, Rp).
 pub fn dielectric_polarized(cos_theta_i: f32, eta: f32) -> (f32, f32) {
     let eta_it = if cos_theta_i >= 0.0 { eta } else { 1.0 / eta };
@@ -189,6 +218,24 @@ pub fn gauss_legendre<const N: usize>() -> ([f64; N], [f64; N]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The unnormalized fraction against `dielectric` of the normalized cosine,
+    /// from both sides, through total internal reflection, for |H|² from 0.01 to 100.
+    #[test]
+    fn dielectric_fraction_is_dielectric_of_the_normalized_cosine() {
+        for eta in [1.0f32, 1.000_1, 1.5046, 1.0 / 1.5046, 2.4, 0.3, 40.0] {
+            for l in [0.01f32, 0.7, 1.0, 3.9, 100.0] {
+                for i in -200..=200 {
+                    let cos = i as f32 / 200.0;
+                    let (num, den) = dielectric_fraction(cos * l.sqrt(), l, eta);
+                    let want = dielectric(cos, eta).0;
+                    assert!(den > 0.0 && num >= 0.0 && num <= den, "η {eta} l {l} cos {cos}: {num} / {den}");
+                    let r = num / den;
+                    assert!((r - want).abs() <= 2e-6 + 2e-5 * want, "η {eta} l {l} cos {cos}: {r} vs {want}");
+                }
+            }
+        }
+    }
 
     #[test]
     fn water_normal_and_grazing() {

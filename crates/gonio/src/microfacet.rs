@@ -347,10 +347,20 @@ impl<R: Real> Microfacet<R> {
     /// the uniforms (u1, u2); returns the normal and its density.
     #[inline(always)]
     pub fn sample(&self, w: impl Into<V3<R>>, u1: R, u2: R) -> (V3<R>, R) {
+        let (m, num, den) = self.sample_fraction(w, u1, u2);
+        (m, num / den)
+    }
+
+    /// [`Microfacet::sample`] with the density as a fraction (num, den), den > 0,
+    /// so that a BSDF can fold its division into its own (GGX visible normals;
+    /// den is 1 otherwise).
+    #[inline(always)]
+    pub fn sample_fraction(&self, w: impl Into<V3<R>>, u1: R, u2: R) -> (V3<R>, R, R) {
         if self.sample_visible {
             self.sample_visible_normal(w.into(), u1, u2)
         } else {
-            self.sample_d_cos(u1, u2)
+            let (m, pdf) = self.sample_d_cos(u1, u2);
+            (m, pdf, R::c(1.0))
         }
     }
 
@@ -386,10 +396,12 @@ impl<R: Real> Microfacet<R> {
     /// Visible-normal sampling (Heitz & d'Eon 2014): stretch, sample the
     /// α = 1 slopes, rotate and unstretch.
     #[inline(always)]
-    fn sample_visible_normal(&self, w: V3<R>, u1: R, u2: R) -> (V3<R>, R) {
+    fn sample_visible_normal(&self, w: V3<R>, u1: R, u2: R) -> (V3<R>, R, R) {
         let (au, av) = (self.alpha_u, self.alpha_v);
         let wp = V3::new(au * w.x, av * w.y, w.z).normalize();
         // Mitsuba's Frame3f::sincos_phi: (0, 1) where sin²θ ≤ 2ε (4 × Dr.Jit's ε = 2⁻²⁴).
+        // Kept in Mitsuba's order of operations: near the pole its sin θ = √(1 − cos²θ)
+        // turns one ulp of cos θ into a visible change of the sampled normal.
         let s2 = wp.x.mul_add(wp.x, wp.y * wp.y);
         let pole = s2 <= R::c(2.0 * f32::EPSILON);
         let inv = s2.sqrt().recip();
@@ -399,17 +411,31 @@ impl<R: Real> Microfacet<R> {
         let sx = cos_phi.mul_add(slope_x, -(sin_phi * slope_y)) * au;
         let sy = sin_phi.mul_add(slope_x, cos_phi * slope_y) * av;
         let m = V3::new(-sx, -sy, R::c(1.0)).normalize();
-        let pdf = if self.is_ggx() {
-            // D(m) G1(w) |w·m| / w.z with D = d_norm / q², G1 = 2 w.z / (w.z + s(w)):
-            // one division instead of three; the checks are those of `d` and `smith_g1`.
-            let q = self.ggx_q(m);
-            let p = self.d_norm * 2.0 * w.dot(m).abs() / (q * q * (w.z + self.ggx_s(w)));
-            let ok = w.z > R::c(0.0) && w.dot(m) > R::c(0.0) && self.d_norm * m.z > q * q * 1e-20 && !self.ggx_tan_overflows(w);
-            R::select(ok, p, R::c(0.0))
+        if self.is_ggx() {
+            let (num, den) = self.ggx_visible_pdf_fraction(w, m);
+            (m, num, den)
         } else {
-            self.d(m) * self.smith_g1(w, m) * w.dot(m).abs() / w.z
-        };
-        (m, pdf)
+            (m, self.d(m) * self.smith_g1(w, m) * w.dot(m).abs() / w.z, R::c(1.0))
+        }
+    }
+
+    /// GGX's visible-normal density D(m) G1(w) |w·m| / w.z.
+    #[inline(always)]
+    pub fn ggx_visible_pdf(&self, w: V3<R>, m: V3<R>) -> R {
+        let (num, den) = self.ggx_visible_pdf_fraction(w, m);
+        num / den
+    }
+
+    /// [`Microfacet::ggx_visible_pdf`] as a fraction (num, den), den > 0: with
+    /// D = d_norm / q² and G1 = 2 w.z / (w.z + s(w)), one division instead of
+    /// three (or none, folded into a caller's); the checks are those of `d` and
+    /// `smith_g1`, and w.z ≤ 0 gives 0.
+    #[inline(always)]
+    pub fn ggx_visible_pdf_fraction(&self, w: V3<R>, m: V3<R>) -> (R, R) {
+        let q = self.ggx_q(m);
+        let ok = w.z > R::c(0.0) && w.dot(m) > R::c(0.0) && self.d_norm * m.z > q * q * 1e-20 && !self.ggx_tan_overflows(w);
+        let num = self.d_norm * 2.0 * w.dot(m).abs();
+        (R::select(ok, num, R::c(0.0)), R::select(ok, q * q * (w.z + self.ggx_s(w)), R::c(1.0)))
     }
 }
 

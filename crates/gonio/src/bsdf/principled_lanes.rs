@@ -299,8 +299,6 @@ impl<R: Real> PrincipledLanes<R> {
         let spec_trans_active = self.has_spec_trans && self.bsdf > zero && h.refract && h.refr_ok && f_d < one;
         let diffuse_active = h.reflect && front;
         let sheen_active = self.sheen_on && diffuse_active;
-        let d = self.spec.d(wh);
-        let g = self.spec.g(mi_wi, mi_wo, wh);
         let (aci, aco) = (ci.abs(), co.abs());
 
         // Schlick weight of calc_schlick for cos = dih (shared by metallic, tint and clearcoat).
@@ -317,18 +315,26 @@ impl<R: Real> PrincipledLanes<R> {
         let fs_tint = if self.has_spec_tint { schlick(f0) * ((one - metallic) * self.spec_tint) } else { none };
         let fp_front = Rgb::splat((one - metallic) * (one - self.spec_tint) * f_d) + fs_metal + fs_tint;
         let fp = Rgb::select(front, fp_front, Rgb::splat(self.bsdf * f_d));
-        // Reflection and refraction exclude each other: one division serves the one active.
-        let scale = R::select(self.radiance, (h.eta_path * h.eta_path).recip(), one);
+        // D G over the cosines and the Jacobian in one division, with D = d_norm / q²
+        // (flushed as `Microfacet::d`) and G a fraction (`Microfacet::ggx_g_fraction`).
+        // Reflection and refraction exclude each other: the division serves the
+        // one active. In radiance mode the 1/η² of the transmitted radiance cancels
+        // the Jacobian's η².
+        let q = self.spec.ggx_q(wh);
+        let (g_num, g_den) = self.spec.ggx_g_fraction(mi_wi, mi_wo, wh);
+        let d_ok = self.spec.d_norm() * wh.z > q * q * 1e-20;
         let den = h.eta_path.mul_add(h.doh, h.dih);
-        let inv = (aco * R::select(h.reflect, aci * 4.0, ci * den * den)).recip();
-        let spec_r = fp * (d * g * inv);
-        let t = (scale * (one - f_d) * d * g * h.eta_path * h.eta_path * h.dih * h.doh * inv).abs();
+        let dg = R::select(d_ok, self.spec.d_norm() * g_num, zero) / (q * q * g_den * aco * R::select(h.reflect, aci * 4.0, ci * den * den));
+        let spec_r = fp * dg;
+        let t = (R::select(self.radiance, one, h.eta_path * h.eta_path) * (one - f_d) * h.dih * h.doh * dg).abs();
         let spec_t = self.sqrt_base * (self.bsdf * t);
 
+        // The clearcoat's GTR1 D times its G over one division (flushed as `gtr1_d`).
         let fcc = w.mul_add(R::c(1.0 - 0.04), R::c(0.04));
         let (gcc_num, gcc_den) = self.cc_masking.ggx_g_fraction(mi_wi, mi_wo, wh);
-        let gcc = gcc_num / gcc_den;
-        let cc = self.clearcoat * 0.25 * fcc * self.gtr1_d(wh) * gcc;
+        let t_cc = ((self.cc_a2 - 1.0) * wh.z).mul_add(wh.z, one);
+        let cc_ok = self.cc_norm * wh.z > t_cc * 1e-20;
+        let cc = self.clearcoat * 0.25 * fcc * (R::select(cc_ok, self.cc_norm * gcc_num, zero) / (t_cc * gcc_den));
 
         let fo = schlick_weight(aco);
         let fi = schlick_weight(aci);
@@ -361,10 +367,10 @@ impl<R: Real> PrincipledLanes<R> {
         let h = self.half(mi_wi, mi_wo);
         let [p_sr, p_st, p_cc, p_di] = self.probabilities(h.front, h.f_d);
         let den = h.eta_path.mul_add(h.doh, h.dih);
-        let refl_dwh = (h.doh * 4.0).recip().abs();
-        let refr_dwh = (h.eta_path * h.eta_path * h.doh / (den * den)).abs();
-        let dwh_dwo = R::select(self.has_spec_trans && !h.reflect, refr_dwh, refl_dwh);
-        let spec_pdf = self.spec.pdf(mi_wi.mulsign(ci), h.wh) * dwh_dwo;
+        // The Jacobian of the lobe that applies, over one division.
+        let refr = self.has_spec_trans && !h.reflect;
+        let dwh_dwo = (R::select(refr, h.eta_path * h.eta_path * h.doh, R::c(1.0)) / R::select(refr, den * den, h.doh * 4.0)).abs();
+        let spec_pdf = self.spec.ggx_visible_pdf(mi_wi.mulsign(ci), h.wh) * dwh_dwo;
         let refl_macmic = h.refl_ok && h.reflect;
         let cc_pdf = R::select(h.wh.z < zero, zero, h.wh.z * self.gtr1_d(h.wh)) * dwh_dwo;
         let pdf = R::select(refl_macmic, p_sr * spec_pdf, zero)

@@ -245,7 +245,7 @@ pub(crate) fn pdf_lane<R: Real>(mf: &Microfacet<R>, wi: V3<R>, wo: V3<R>, valid:
 pub(crate) fn sample_lane<R: Real>(k: &LaneConstants<R>, wo: V3<R>, u1: R, u2: R, valid: f32) -> (V3<R>, RgbR<R>, R, bool) {
     let mf = &k.mf;
     let zero = R::c(0.0);
-    let (m, pdf_m) = mf.sample(wo, u1, u2);
+    let (m, pdf_num, pdf_den) = mf.sample_fraction(wo, u1, u2);
     let dot_o = wo.dot(m);
     let wi = m.mul_add(dot_o * 2.0, -wo);
     let dot_i = wi.dot(m);
@@ -256,10 +256,10 @@ pub(crate) fn sample_lane<R: Real>(k: &LaneConstants<R>, wo: V3<R>, u1: R, u2: R
     } else {
         mf.g(wo, wi, m) * dot_o / (wo.z * m.z)
     };
-    let pdf = pdf_m / (dot_i * 4.0);
+    let pdf = pdf_num / (pdf_den * dot_i * 4.0);
     let weight = conductor_rgb(dot_o, k.eta, k.k) * k.tint * w;
     let inf = R::c(f32::INFINITY);
-    let ok = valid != 0.0 && wo.z > zero && pdf_m > zero && wi.z > zero && w > zero && pdf > zero && pdf < inf && weight.sum().abs() < inf;
+    let ok = valid != 0.0 && wo.z > zero && pdf_num > zero && wi.z > zero && w > zero && pdf > zero && pdf < inf && weight.sum().abs() < inf;
     (V3::select(ok, wi, V3::splat(zero)), RgbR::select(ok, weight, RgbR::splat(zero)), R::select(ok, pdf, zero), ok)
 }
 

@@ -235,10 +235,9 @@ pub(crate) fn eval_lane<R: Real>(k: &LaneConstants<R>, wi: V3<R>, wo: V3<R>, val
     let ok = valid != 0.0 && cos_o != zero && cos_i != zero;
     let reflect = cos_o * cos_i > zero;
     if mf.is_ggx() {
-        let eta = R::select(cos_o > zero, k.eta, k.inv_eta);
-        let inv_eta = R::select(cos_o > zero, k.inv_eta, k.eta);
-        let f = ggx_eval_lane(k, wi, wo, reflect, eta, inv_eta);
-        return RgbR::select(ok, f, RgbR::splat(zero));
+        let (v, d_ok) = ggx_eval_lane(k, wi, wo, reflect);
+        let ok = ok && d_ok && v < R::c(f32::INFINITY);
+        return RgbR::select(ok, RgbR::select(reflect, k.refl, k.trans) * v, RgbR::splat(zero));
     }
     let (m, _, eta, inv_eta) = half_vector(k, wi, wo);
     let d = mf.d(m);
@@ -289,34 +288,34 @@ fn pdf_lanes<R: Real, const GGX: bool, const VIS: bool, const HC: bool>(k: &Lane
     }
 }
 
-/// GGX f(wi, wo) of one lane with one square root and three divisions (against
-/// three and seven term by term): with H the generalized half vector (Walter et
-/// al. 2007, eq. 16) left unnormalized, L = |H|², D = L² / (π αu αv q²) (see
-/// `Microfacet::ggx_q`), G a fraction (`Microfacet::ggx_g_fraction`), and
-/// (wo·m)(wi·m) / (wo·m + η wi·m)² independent of |H|; only Fresnel needs wo·m
-/// itself. The selects and checks are those of the term-by-term path.
+/// GGX f(wi, wo) of one lane before the tint, and whether D is not flushed,
+/// with one division and four square roots (one for the flush test only),
+/// against three and seven term by term: with H the generalized half vector
+/// (Walter et al. 2007, eq. 16) left unnormalized, L = |H|², D = L² / (π αu αv q²)
+/// (see `Microfacet::ggx_q`), G a fraction (`Microfacet::ggx_g_fraction`),
+/// (wo·m)(wi·m) / (wo·m + η wi·m)² independent of |H|, and Fresnel's R a
+/// fraction of the unnormalized wo·H (`fresnel::dielectric_fraction`): every
+/// division folds into one, and no square root waits on another. In radiance
+/// mode the 1/η² of the transmitted radiance cancels the η² of the Jacobian.
+/// The checks are those of the term-by-term path.
 #[inline(always)]
-fn ggx_eval_lane<R: Real>(k: &LaneConstants<R>, wi: V3<R>, wo: V3<R>, reflect: bool, eta: R, inv_eta: R) -> RgbR<R> {
+fn ggx_eval_lane<R: Real>(k: &LaneConstants<R>, wi: V3<R>, wo: V3<R>, reflect: bool) -> (R, bool) {
     let mf = &k.mf;
-    let zero = R::c(0.0);
+    let one = R::c(1.0);
     let (cos_o, cos_i) = (wo.z, wi.z);
-    let h = upper(wi.mul_add(R::select(reflect, R::c(1.0), eta), wo));
+    let eta = R::select(cos_o > R::c(0.0), k.eta, k.inv_eta);
+    let h = upper(wi.mul_add(R::select(reflect, one, eta), wo));
     let l = h.length_squared();
-    let inv_root_l = l.sqrt().recip();
     let (hdo, hdi) = (wo.dot(h), wi.dot(h));
-    let (f_r, _, _, _) = fresnel::dielectric(hdo * inv_root_l, k.eta);
+    let (r_num, r_den) = fresnel::dielectric_fraction(hdo, l, k.eta);
     let q = mf.ggx_q(h);
-    let d_ok = l * l * inv_root_l * mf.d_norm() * h.z > q * q * 1e-20;
+    // As `Microfacet::d`: D·cos θm = L^1.5 d_norm Hz / q² ≤ 1e-20 flushes to 0.
+    let d_ok = l * l * mf.d_norm() * h.z > q * q * 1e-20 * l.sqrt();
     let (g_num, g_den) = mf.ggx_g_fraction(wi, wo, h);
     let denom = eta.mul_add(hdi, hdo);
-    let scale = R::select(k.radiance, inv_eta * inv_eta, R::c(1.0));
-    let dg = l * l * mf.d_norm() * g_num;
-    let inv = (q * q * g_den * cos_i.abs() * R::select(reflect, cos_o.abs() * 4.0, cos_o * denom * denom)).recip();
-    let v_r = f_r * dg * inv;
-    let v_t = (scale * (R::c(1.0) - f_r) * dg * eta * eta * hdo * hdi * inv).abs();
-    let f = RgbR::select(reflect, k.refl * v_r, k.trans * v_t);
-    let ok = d_ok && f.sum().abs() < R::c(f32::INFINITY);
-    RgbR::select(ok, f, RgbR::splat(zero))
+    let num = R::select(reflect, r_num, R::select(k.radiance, one, eta * eta) * (r_den - r_num) * hdo * hdi);
+    let den = r_den * q * q * g_den * cos_i.abs() * R::select(reflect, cos_o.abs() * 4.0, cos_o * denom * denom);
+    ((num * l * l * mf.d_norm() * g_num / den).abs(), d_ok)
 }
 
 /// One sample record; `ok` false means "no sample" (the other fields are then
@@ -340,7 +339,7 @@ pub(crate) fn sample_lane<R: Real>(k: &LaneConstants<R>, wo: V3<R>, u: V3<R>, va
     let cos_o = wo.z;
     let sd = sampling_lane(mf, cos_o);
     let w_up = upper(wo);
-    let (m, pdf_m) = sd.sample(w_up, u.y, u.z);
+    let (m, pdf_num, pdf_den) = sd.sample_fraction(w_up, u.y, u.z);
     let dot_o = wo.dot(m);
     let (f_r, cos_t, eta_it, eta_ti) = fresnel::dielectric(dot_o, k.eta);
     let selected_r = u.x <= f_r;
@@ -352,7 +351,8 @@ pub(crate) fn sample_lane<R: Real>(k: &LaneConstants<R>, wo: V3<R>, u: V3<R>, va
     let wi = V3::select(selected_r, wi_r, wi_t);
     let dot_i = wi.dot(m);
     let denom = eta_it.mul_add(dot_i, dot_o);
-    let dwh_dwi = R::select(selected_r, (dot_i * 4.0).recip(), eta_it * eta_it * dot_i / (denom * denom));
+    // The normal's density times the Jacobian of the lobe drawn, over one division.
+    let dwh_dwi = R::select(selected_r, one, eta_it * eta_it * dot_i) / (pdf_den * R::select(selected_r, dot_i * 4.0, denom * denom));
     let tint = RgbR::select(selected_r, k.refl, k.trans * R::select(k.radiance, eta_ti * eta_ti, one));
     let g = if mf.sample_visible && mf.height_correlated {
         mf.g(wo, wi, m) / mf.smith_g1(w_up, m)
@@ -362,11 +362,11 @@ pub(crate) fn sample_lane<R: Real>(k: &LaneConstants<R>, wo: V3<R>, u: V3<R>, va
         mf.g(wo, wi, m) * dot_o / (cos_o * m.z) * (mf.d(m) / sd.d(m))
     };
     let weight = tint * g;
-    let pdf = pdf_m * R::select(selected_r, f_r, one - f_r) * dwh_dwi.abs();
+    let pdf = pdf_num * R::select(selected_r, f_r, one - f_r) * dwh_dwi.abs();
     let inf = R::c(f32::INFINITY);
     let ok = valid != 0.0
         && cos_o != zero
-        && pdf_m > zero
+        && pdf_num > zero
         && g > zero
         && pdf > zero
         && pdf < inf
