@@ -315,13 +315,14 @@ def test_near_delta_lobe_is_not_a_false_failure():
 # reciprocity against float32 noise
 
 
-@pytest.mark.parametrize("alpha, seed", [(0.3, 19), (0.5, 5), (0.5, 8)])
+@pytest.mark.parametrize("alpha, seed", [(0.3, 19), (0.5, 19), (0.5, 29)])
 def test_roughdielectric_is_reciprocal_despite_float32_noise(alpha, seed):
     """GGX roughdielectric: f·η² is symmetric (an independent float64 re-derivation finds p99 ≤ 2e-5),
-    but in float32 its tail, where h = −(η wi + wo) nearly cancels, differs by up to 0.19 between
-    f(wi, wo) and f(wo, wi). These seeds failed before the noise floor, in the portable kernels and
-    in the fused (FMA) ones, whose rounding differs (raw worst 0.065/0.068, 0.19/0.086, 0.11/0.068);
-    the raw difference stays in the details."""
+    but in float32 its tail, where h = −(η wi + wo) nearly cancels, differs by up to 0.13 between
+    f(wi, wo) and f(wo, wi). These seeds hit that tail in the fused (FMA) kernels and in the portable
+    ones, whose rounding differs (raw worst 0.062/0.062, 0.099/0.099, 0.098/0.085 with the one-division
+    formula; the seeds (0.5, 5) and (0.5, 8) of the three-division one no longer reach 0.05); the raw
+    difference stays in the details."""
     if "roughdielectric" not in NAMES:
         pytest.skip("model 'roughdielectric' is not registered on this branch")
     b = gonio.load({"type": "roughdielectric", "distribution": "ggx", "alpha": alpha})
