@@ -18,26 +18,8 @@ use crate::real::{self, Real};
 /// ½ (a_s² + a_p²) over one division; 1/η is loop-invariant in a lane loop).
 #[inline(always)]
 pub fn dielectric<R: Real>(cos_theta_i: R, eta: R) -> (R, R, R, R) {
-    let outside = cos_theta_i >= R::c(0.0);
-    let inv_eta = eta.recip();
-    let eta_it = R::select(outside, eta, inv_eta);
-    let eta_ti = R::select(outside, inv_eta, eta);
-    let one = R::c(1.0);
-    let cos_t2 = ((-cos_theta_i).mul_add(cos_theta_i, one) * eta_ti).mul_add(-eta_ti, one);
-    let ci = cos_theta_i.abs();
-    let ct = cos_t2.safe_sqrt();
-    // a_s = ns / ds, a_p = np / dp.
-    let (ns, ds) = ((-eta_it).mul_add(ct, ci), eta_it.mul_add(ct, ci));
-    let (np, dp) = ((-eta_it).mul_add(ci, ct), eta_it.mul_add(ci, ct));
-    let (ns_dp, np_ds) = (ns * dp, np * ds);
-    let r = ns_dp.mul_add(ns_dp, np_ds * np_ds) * 0.5 / ((ds * dp) * (ds * dp));
-    // Total internal reflection, grazing incidence, and a denominator that
-    // underflows (ci² ≈ 0 at TIR: 0/0) all reflect everything. `!(r <= 1)`
-    // also catches NaN.
-    let full = ci == R::c(0.0) || cos_t2 <= R::c(0.0) || !(r <= R::c(1.0));
-    let r = R::select(full, R::c(1.0), r);
-    let r = R::select(eta == R::c(1.0), R::c(0.0), r);
-    (r, R::select(outside, -ct, ct), eta_it, eta_ti)
+    let (num, den, ct, eta_it, eta_ti) = dielectric_terms(cos_theta_i, R::c(1.0), eta);
+    (num / den, R::select(cos_theta_i >= R::c(0.0), -ct, ct), eta_it, eta_ti)
 }
 
 /// [`dielectric`]'s R as a fraction (num, den) for a cosine given unnormalized,
@@ -50,6 +32,15 @@ pub fn dielectric<R: Real>(cos_theta_i: R, eta: R) -> (R, R, R, R) {
 /// denominator) and (0, 1) (η = 1).
 #[inline(always)]
 pub fn dielectric_fraction<R: Real>(c: R, l: R, eta: R) -> (R, R) {
+    let (num, den, _, _, _) = dielectric_terms(c, l, eta);
+    (num, den)
+}
+
+/// R = num / den of the cosine c = cos θi √l, with |cos θt| √l, η_it and η_ti.
+/// ½ (a_s² + a_p²) over one division (1/η is loop-invariant in a lane loop).
+/// With l = 1 these are `dielectric`'s terms (the same operations, the same bits).
+#[inline(always)]
+fn dielectric_terms<R: Real>(c: R, l: R, eta: R) -> (R, R, R, R, R) {
     let outside = c >= R::c(0.0);
     let inv_eta = eta.recip();
     let eta_it = R::select(outside, eta, inv_eta);
@@ -57,16 +48,20 @@ pub fn dielectric_fraction<R: Real>(c: R, l: R, eta: R) -> (R, R) {
     let cos_t2 = ((-c).mul_add(c, l) * eta_ti).mul_add(-eta_ti, l);
     let ci = c.abs();
     let ct = cos_t2.safe_sqrt();
+    // a_s = ns / ds, a_p = np / dp.
     let (ns, ds) = ((-eta_it).mul_add(ct, ci), eta_it.mul_add(ct, ci));
     let (np, dp) = ((-eta_it).mul_add(ci, ct), eta_it.mul_add(ci, ct));
     let (ns_dp, np_ds) = (ns * dp, np * ds);
     let num = ns_dp.mul_add(ns_dp, np_ds * np_ds) * 0.5;
     let den = (ds * dp) * (ds * dp);
-    // num ≤ den ⇔ R ≤ 1 for den > 0; both comparisons fail on NaN.
+    // Total internal reflection, grazing incidence, and a denominator that
+    // underflows (ci² ≈ 0 at TIR: 0/0) all reflect everything. num ≤ den ⇔
+    // R ≤ 1 for den > 0 (R rounds to 1 where num just exceeds den); both
+    // comparisons fail on NaN.
     let full = ci == R::c(0.0) || cos_t2 <= R::c(0.0) || !(num <= den && den > R::c(0.0));
     let one = R::c(1.0);
     let num = R::select(eta == one, R::c(0.0), R::select(full, one, num));
-    (num, R::select(full, one, den))
+    (num, R::select(full, one, den), ct, eta_it, eta_ti)
 }
 
 /// Dielectric reflectances of s- and p-polarized light (Rs, Rp).
@@ -231,7 +226,12 @@ mod tests {
                     let want = dielectric(cos, eta).0;
                     assert!(den > 0.0 && num >= 0.0 && num <= den, "η {eta} l {l} cos {cos}: {num} / {den}");
                     let r = num / den;
-                    assert!((r - want).abs() <= 2e-6 + 2e-5 * want, "η {eta} l {l} cos {cos}: {r} vs {want}");
+                    // Near the critical angle cos²θt = 1 − (1 − cos²θi)/η² cancels: both
+                    // float32 forms lose digits there in proportion to 1/|cos²θt|.
+                    let eta_ti = if cos >= 0.0 { 1.0 / eta as f64 } else { eta as f64 };
+                    let ct2 = (1.0 - (1.0 - (cos as f64).powi(2)) * eta_ti * eta_ti).abs();
+                    let tol = 2e-6 + 2e-5 * want as f64 + 1e-7 / ct2;
+                    assert!(((r - want).abs() as f64) <= tol, "η {eta} l {l} cos {cos}: {r} vs {want}");
                 }
             }
         }
