@@ -5,7 +5,9 @@
 //! throughput per wall-clock second and per CPU second of the process (Linux:
 //! /proc/self/stat), which a machine shared with other work distorts less,
 //! and the pairs it ran; a third argument sets the seconds (two durations under
-//! `perf stat` give instructions and cycles per pair without the set-up).
+//! `perf stat` give instructions and cycles per pair without the set-up), and
+//! a fourth, `cols`, passes inputs and outputs as columns (structure of arrays,
+//! as Fortran-order NumPy arrays reach the core) instead of rows.
 
 use gonio::bsdf::Context;
 use gonio::params::{Dict, Value};
@@ -42,6 +44,7 @@ fn main() {
     let mut rng = Pcg32::new(1, 1);
     let only = std::env::args().nth(2);
     let seconds: f64 = std::env::args().nth(3).map_or(1.0, |s| s.parse().expect("seconds"));
+    let cols = std::env::args().nth(4).as_deref() == Some("cols");
     for n in [1usize << 10, 1 << 16, 1 << 20] {
         let dir = |rng: &mut Pcg32| gonio::sampling::square_to_cosine_hemisphere(rng.next_vec2()).to_array();
         let wi: Vec<[f32; 3]> = (0..n).map(|_| dir(&mut rng)).collect();
@@ -54,13 +57,26 @@ fn main() {
             if n != 1 << 20 {
                 continue;
             }
+            let split = |v: &[[f32; 3]]| -> [Vec<f32>; 3] { std::array::from_fn(|k| v.iter().map(|r| r[k]).collect()) };
+            let (ci, co, cu) = (split(&wi), split(&wo), split(&u));
+            let (mut cf, mut ca, mut cg) = (split(&f), split(&a), split(&g));
             let t = Instant::now();
             let cpu0 = cpu_seconds();
             let mut calls = 0;
             while t.elapsed().as_secs_f64() < seconds {
-                match op {
-                    "eval" => gonio::batch::eval(&*b, &ctx, &wi, &wo, &mut f),
-                    _ => gonio::batch::sample(&*b, &ctx, &wo, &u, gonio::batch::SampleOut { wi: (&mut a).into(), weight: (&mut g).into(), pdf: &mut p, lobe: &mut l, eta: &mut e }),
+                use gonio::batch::{Vecs, VecsMut};
+                fn vs(c: &[Vec<f32>; 3]) -> Vecs<'_> {
+                    Vecs::cols(&c[0], &c[1], &c[2])
+                }
+                fn vm(c: &mut [Vec<f32>; 3]) -> VecsMut<'_> {
+                    let [x, y, z] = c;
+                    VecsMut::cols(x, y, z)
+                }
+                match (op, cols) {
+                    ("eval", false) => gonio::batch::eval(&*b, &ctx, &wi, &wo, &mut f),
+                    ("eval", true) => gonio::batch::eval_vecs(&*b, &ctx, vs(&ci), vs(&co), vm(&mut cf)),
+                    (_, false) => gonio::batch::sample(&*b, &ctx, &wo, &u, gonio::batch::SampleOut { wi: (&mut a).into(), weight: (&mut g).into(), pdf: &mut p, lobe: &mut l, eta: &mut e }),
+                    (_, true) => gonio::batch::sample_vecs(&*b, &ctx, vs(&co), vs(&cu), gonio::batch::SampleOut { wi: vm(&mut ca), weight: vm(&mut cg), pdf: &mut p, lobe: &mut l, eta: &mut e }),
                 }
                 calls += 1;
             }

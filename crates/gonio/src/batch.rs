@@ -133,9 +133,9 @@ impl<'a> VecsMut<'a> {
     }
 }
 
-/// [`VecsMut`] as raw output pointers.
+/// [`VecsMut`] as raw output pointers (opaque: what a [`Task`] writes to).
 #[derive(Clone, Copy)]
-enum OutVecs {
+pub enum OutVecs {
     Rows(Out<[f32; 3]>),
     Cols([Out<f32>; 3]),
 }
@@ -164,51 +164,162 @@ impl OutVecs {
     }
 }
 
-/// Load items s..s+n of `src` into SoA form, normalizing them; `valid` marks usable lanes.
-#[inline(always)]
-fn load_dirs(src: Vecs<'_>, s: usize, n: usize, d: &mut Dirs, valid: &mut Mask) {
-    src.load(s, n, d);
-    crate::simd_dispatch!(normalize_lanes(d, valid, n));
+/// Where a [`Task`]'s lanes go: masked (a lane with an unusable input or a
+/// non-finite result gives the zero record, never NaN) and stored.
+trait Dst: Copy {
+    /// One run's results, in lanes.
+    type Lanes;
+    fn lanes() -> Self::Lanes;
+    /// Mask lanes 0..n of `l` by `valid` and write them as items s..s+n.
+    /// SAFETY: as [`Out::range`].
+    unsafe fn finish(self, l: &mut Self::Lanes, valid: &Mask, s: usize, n: usize, stream: bool);
 }
 
-#[inline(always)]
-fn normalize_lanes(d: &mut Dirs, valid: &mut Mask, n: usize) {
-    // Most callers pass unit vectors: then the chunk needs no square root or
-    // division at all (both are slow in every vector width).
-    let mut off_unit = 0u32;
-    for i in 0..LANES {
-        let l2 = d.x[i] * d.x[i] + d.y[i] * d.y[i] + d.z[i] * d.z[i];
-        off_unit |= (!((l2 - 1.0).abs() < 1e-6)) as u32; // NaN counts as off
+impl Dst for OutVecs {
+    type Lanes = Rgbs;
+    fn lanes() -> Rgbs {
+        Rgbs::default()
     }
-    if off_unit == 0 && n == LANES {
-        return;
-    }
-    for i in 0..LANES {
-        let (x, y, z) = (d.x[i], d.y[i], d.z[i]);
-        let l2 = x * x + y * y + z * z;
-        let ok = l2 > 1e-20 && l2 < f32::INFINITY && i < n;
-        let inv = if (l2 - 1.0).abs() < 1e-6 { 1.0 } else { 1.0 / l2.sqrt() };
-        let s = if ok { inv } else { 0.0 };
-        d.x[i] = x * s;
-        d.y[i] = y * s;
-        d.z[i] = z * s;
-        valid[i] = if ok { valid[i] } else { 0.0 };
+    #[inline(always)]
+    unsafe fn finish(self, f: &mut Rgbs, valid: &Mask, s: usize, n: usize, stream: bool) {
+        self.prefetch_ahead(s, stream);
+        mask_rgb(f, valid);
+        self.store(f, s, n, stream);
     }
 }
 
-/// Split `n` items into chunks of CHUNK (in parallel above the threshold) and
-/// each chunk into runs of LANES: `f(scratch, start, len)` handles items
-/// start..start+len. The scratch (lane arrays) is made once per chunk, not
-/// once per run: zeroing a few KiB for every 64 items showed in profiles.
-fn for_lane_runs<S: Default>(n: usize, stream: bool, f: impl Fn(&mut S, usize, usize) + Sync + Send) {
-    let run = |c0: usize, c1: usize| {
-        let mut scratch = S::default();
-        let mut s = c0;
-        while s < c1 {
-            let len = LANES.min(c1 - s);
-            f(&mut scratch, s, len);
-            s += len;
+impl Dst for Out<f32> {
+    type Lanes = [f32; LANES];
+    fn lanes() -> [f32; LANES] {
+        [0.0; LANES]
+    }
+    #[inline(always)]
+    unsafe fn finish(self, p: &mut [f32; LANES], valid: &Mask, s: usize, n: usize, stream: bool) {
+        self.prefetch_ahead(s, stream);
+        mask_pdf(p, valid);
+        transpose::store1(p, self.range(s, n), stream);
+    }
+}
+
+impl Dst for SampleDst {
+    type Lanes = SampleLanes;
+    fn lanes() -> SampleLanes {
+        SampleLanes::default()
+    }
+    #[inline(always)]
+    unsafe fn finish(self, r: &mut SampleLanes, valid: &Mask, s: usize, n: usize, stream: bool) {
+        self.prefetch_ahead(s, stream);
+        mask_samples(r, valid);
+        self.wi.store(&r.wi, s, n, stream);
+        self.weight.store(&r.weight, s, n, stream);
+        transpose::store1(&r.pdf, self.pdf.range(s, n), stream);
+        transpose::store1(&r.lobe, self.lobe.range(s, n), stream);
+        transpose::store1(&r.eta, self.eta.range(s, n), stream);
+    }
+}
+
+/// Items `c0..c1` of one batch call (a rayon task's share, at most [`CHUNK`]
+/// items): its two inputs (`wi, wo` for eval and pdf, `wo, u` for sample)
+/// and where the results go. A model runs it with [`EvalTask::run`] (and
+/// the others') inside ONE `simd_dispatch!` arm: loads (columns as they are,
+/// rows through the in-register transpose), the unit check and normalize,
+/// the model's lane formula, the output masking and the stores are then
+/// one function per (model, operation, feature level), with no dispatch or
+/// dynamic call between them (they were six separate passes per 64 lanes,
+/// a third of a call: BENCHMARKS.md).
+pub struct Task<'a, D> {
+    a: Vecs<'a>,
+    b: Vecs<'a>,
+    dst: D,
+    c0: usize,
+    c1: usize,
+    stream: bool,
+}
+
+/// One task of an `eval` batch.
+pub type EvalTask<'a> = Task<'a, OutVecs>;
+/// One task of a `pdf` batch.
+pub type PdfTask<'a> = Task<'a, Out<f32>>;
+/// One task of a `sample` batch (`wo`, then the uniforms `u`).
+pub type SampleTask<'a> = Task<'a, SampleDst>;
+
+/// A lane formula for one run of a [`Task`]: `lanes(a, b, valid, start, n,
+/// out)` for items start..start+n (lanes with `valid[i] == 0` must give the
+/// zero record; every lane below n is written). A model implements it for a
+/// small struct with an `#[inline(always)]` method: a closure is not always
+/// inlined into the dispatch arm, and then runs as baseline code (seen with
+/// roughdielectric: 10× slower).
+pub trait Lanes<O> {
+    fn lanes(&self, a: &Dirs, b: &Dirs, valid: &Mask, start: usize, n: usize, out: &mut O);
+}
+
+/// Closures, for lane formulas that call out anyway (the scalar per-pair paths).
+impl<O, F: Fn(&Dirs, &Dirs, &Mask, usize, usize, &mut O)> Lanes<O> for F {
+    #[inline(always)]
+    fn lanes(&self, a: &Dirs, b: &Dirs, valid: &Mask, start: usize, n: usize, out: &mut O) {
+        self(a, b, valid, start, n, out)
+    }
+}
+
+/// The runs of LANES items: load and sanitize both inputs (the second as
+/// uniforms with `UNIFORMS`), the lane formula, mask
+/// and store. Lane arrays are reused from run to run: a kernel writes
+/// every lane below n.
+#[inline(always)]
+fn drive<D: Dst, const UNIFORMS: bool>(t: &Task<'_, D>, kernel: &impl Lanes<D::Lanes>) {
+    let (mut a, mut b, mut out) = (Dirs::default(), Dirs::default(), D::lanes());
+    let (mut valid_a, mut valid) = ([0.0; LANES], [0.0; LANES]);
+    let mut s = t.c0;
+    while s < t.c1 {
+        let n = LANES.min(t.c1 - s);
+        t.a.prefetch(s);
+        t.b.prefetch(s);
+        t.a.load(s, n, &mut a);
+        normalize_lanes(&mut a, &[1.0; LANES], &mut valid_a, n);
+        t.b.load(s, n, &mut b);
+        if UNIFORMS {
+            clamp_uniforms(&mut b, &valid_a, &mut valid);
+        } else {
+            normalize_lanes(&mut b, &valid_a, &mut valid, n);
         }
+        kernel.lanes(&a, &b, &valid, s, n, &mut out);
+        // SAFETY: tasks cover disjoint ranges of the outputs, each run its own items s..s+n.
+        unsafe { t.dst.finish(&mut out, &valid, s, n, t.stream) };
+        s += n;
+    }
+}
+
+impl EvalTask<'_> {
+    /// Run `kernel` (on wi, wo) over each run of LANES pairs, loading,
+    /// sanitizing, masking and storing around it. Call it inside one
+    /// `simd_dispatch!` arm.
+    #[inline(always)]
+    pub fn run(&self, kernel: &impl Lanes<Rgbs>) {
+        drive::<_, false>(self, kernel)
+    }
+}
+
+impl PdfTask<'_> {
+    /// As [`EvalTask::run`], one density per lane.
+    #[inline(always)]
+    pub fn run(&self, kernel: &impl Lanes<[f32; LANES]>) {
+        drive::<_, false>(self, kernel)
+    }
+}
+
+impl SampleTask<'_> {
+    /// As [`EvalTask::run`], the kernel on (wo, u); `u` is clamped into [0, 1).
+    #[inline(always)]
+    pub fn run(&self, kernel: &impl Lanes<SampleLanes>) {
+        drive::<_, true>(self, kernel)
+    }
+}
+
+/// Split `n` items into tasks of CHUNK (in parallel above the threshold) and
+/// run `task(c0, c1)` on each.
+fn for_tasks(n: usize, stream: bool, task: impl Fn(usize, usize) + Sync + Send) {
+    let run = |c0: usize, c1: usize| {
+        task(c0, c1);
         // Streaming stores land before the task reports done. Only after them:
         // an sfence also waits for the task's ordinary stores to drain (what
         // that cost: BENCHMARKS.md, "Notes from the code").
@@ -223,9 +334,40 @@ fn for_lane_runs<S: Default>(n: usize, stream: bool, f: impl Fn(&mut S, usize, u
     }
 }
 
+/// Normalize the directions of `d` (zero where unusable); `valid` becomes
+/// `prior` with the unusable lanes and those at or past `n` cleared. `valid`
+/// is written whole, never in place: LLVM turns a conditional update in place
+/// into a masked store (`vmaskmovps`, microcode on AMD Zen), even through
+/// [`keep`] where it knows the old value (a run's validity starts as 1.0).
+#[inline(always)]
+fn normalize_lanes(d: &mut Dirs, prior: &Mask, valid: &mut Mask, n: usize) {
+    // Most callers pass unit vectors: then the chunk needs no square root or
+    // division at all (both are slow in every vector width).
+    let mut off_unit = 0u32;
+    for i in 0..LANES {
+        let l2 = d.x[i] * d.x[i] + d.y[i] * d.y[i] + d.z[i] * d.z[i];
+        off_unit |= (!((l2 - 1.0).abs() < 1e-6)) as u32; // NaN counts as off
+    }
+    if off_unit == 0 && n == LANES {
+        *valid = *prior;
+        return;
+    }
+    for i in 0..LANES {
+        let (x, y, z) = (d.x[i], d.y[i], d.z[i]);
+        let l2 = x * x + y * y + z * z;
+        let ok = l2 > 1e-20 && l2 < f32::INFINITY && i < n;
+        let inv = if (l2 - 1.0).abs() < 1e-6 { 1.0 } else { 1.0 / l2.sqrt() };
+        let s = if ok { inv } else { 0.0 };
+        d.x[i] = x * s;
+        d.y[i] = y * s;
+        d.z[i] = z * s;
+        valid[i] = keep(prior[i], ok);
+    }
+}
+
 /// A raw output pointer (and the slice's length) that rayon tasks write disjoint ranges of.
 #[derive(Clone, Copy)]
-struct Out<T>(*mut T, usize);
+pub struct Out<T>(*mut T, usize);
 unsafe impl<T> Send for Out<T> {}
 unsafe impl<T> Sync for Out<T> {}
 impl<T> Out<T> {
@@ -245,30 +387,6 @@ impl<T> Out<T> {
     unsafe fn range(self, s: usize, n: usize) -> &'static mut [T] {
         std::slice::from_raw_parts_mut(self.0.add(s), n)
     }
-}
-
-/// One f32 per lane (a named type so that it has a `Default`).
-struct LaneArray([f32; LANES]);
-impl Default for LaneArray {
-    fn default() -> LaneArray {
-        LaneArray([0.0; LANES])
-    }
-}
-
-/// Drive a per-pair batch in SoA chunks: load and sanitize both directions,
-/// then let `kernel(wi, wo, valid, n, start, out)` handle items start..start+n.
-/// Lane arrays are reused from run to run: a kernel writes every lane below n.
-fn pair_chunks<O: Default>(wi: Vecs<'_>, wo: Vecs<'_>, stream: bool, kernel: impl Fn(&Dirs, &Dirs, &Mask, usize, usize, &mut O) + Sync + Send) {
-    assert!(wi.len() == wo.len());
-    for_lane_runs(wi.len(), stream, |(a, c, valid, o): &mut (Dirs, Dirs, LaneArray, O), s, n| {
-        let valid = &mut valid.0;
-        *valid = [1.0; LANES];
-        wi.prefetch(s);
-        wo.prefetch(s);
-        load_dirs(wi, s, n, a, valid);
-        load_dirs(wo, s, n, c, valid);
-        kernel(a, c, valid, n, s, o);
-    });
 }
 
 /// Ask for the rows a few chunks ahead of `s`: streaming from L3 or memory
@@ -315,15 +433,6 @@ fn finite_or_zero(x: f32) -> f32 {
     if x.abs() < f32::INFINITY { x } else { 0.0 }
 }
 
-/// Write a chunk of f out as items s..s+n (rows or columns); a lane with any
-/// non-finite channel gives 0 (never NaN).
-/// SAFETY: as [`Out::range`].
-#[inline(always)]
-unsafe fn store_rgb(f: &mut Rgbs, valid: &Mask, o: OutVecs, s: usize, n: usize, stream: bool) {
-    crate::simd_dispatch!(mask_rgb(f, valid));
-    o.store(f, s, n, stream);
-}
-
 #[inline(always)]
 fn mask_rgb(f: &mut Rgbs, valid: &Mask) {
     for i in 0..LANES {
@@ -338,23 +447,18 @@ fn mask_rgb(f: &mut Rgbs, valid: &Mask) {
 #[inline(always)]
 fn mask_pdf(p: &mut [f32; LANES], valid: &Mask) {
     for i in 0..LANES {
-        p[i] = if valid[i] != 0.0 && p[i] > 0.0 && p[i] < f32::INFINITY { p[i] } else { 0.0 };
+        p[i] = keep(p[i], valid[i] != 0.0 && p[i] > 0.0 && p[i] < f32::INFINITY);
     }
 }
 
-/// Load items s..s+n of the uniforms, clamped into [0, 1); non-finite ones invalidate the lane.
+/// Clamp the uniforms into [0, 1); `valid` becomes `prior` with the
+/// non-finite lanes cleared (written whole, as in [`normalize_lanes`]).
 #[inline(always)]
-fn load_uniforms(src: Vecs<'_>, s: usize, n: usize, uu: &mut Dirs, valid: &mut Mask) {
-    src.load(s, n, uu);
-    crate::simd_dispatch!(clamp_uniforms(uu, valid));
-}
-
-#[inline(always)]
-fn clamp_uniforms(uu: &mut Dirs, valid: &mut Mask) {
+fn clamp_uniforms(uu: &mut Dirs, prior: &Mask, valid: &mut Mask) {
     let one = 1.0 - f32::EPSILON / 2.0;
     for i in 0..LANES {
         let ok = (uu.x[i] + uu.y[i] + uu.z[i]).abs() < f32::INFINITY;
-        valid[i] = keep(valid[i], ok);
+        valid[i] = keep(prior[i], ok);
         uu.x[i] = keep(uu.x[i].clamp(0.0, one), ok);
         uu.y[i] = keep(uu.y[i].clamp(0.0, one), ok);
         uu.z[i] = keep(uu.z[i].clamp(0.0, one), ok);
@@ -369,22 +473,9 @@ fn keep(x: f32, ok: bool) -> f32 {
     f32::from_bits(x.to_bits() & (ok as u32).wrapping_neg())
 }
 
-/// Write a chunk of sample records out; lanes that drew nothing (or
-/// something non-finite) become the zero record.
-#[inline(always)]
-/// SAFETY: as [`Out::range`].
-unsafe fn store_samples(r: &mut SampleLanes, valid: &Mask, o: &SampleDst, s: usize, n: usize, stream: bool) {
-    crate::simd_dispatch!(mask_samples(r, valid));
-    o.wi.store(&r.wi, s, n, stream);
-    o.weight.store(&r.weight, s, n, stream);
-    transpose::store1(&r.pdf, o.pdf.range(s, n), stream);
-    transpose::store1(&r.lobe, o.lobe.range(s, n), stream);
-    transpose::store1(&r.eta, o.eta.range(s, n), stream);
-}
-
-/// [`SampleOut`] as raw output pointers.
+/// [`SampleOut`] as raw output pointers (opaque: what a [`SampleTask`] writes to).
 #[derive(Clone, Copy)]
-struct SampleDst {
+pub struct SampleDst {
     wi: OutVecs,
     weight: OutVecs,
     pdf: Out<f32>,
@@ -523,15 +614,10 @@ pub fn eval(b: &dyn Bsdf, ctx: &Context, wi: &[[f32; 3]], wo: &[[f32; 3]], out: 
 /// [`eval`] for inputs and output in either layout (columns in and out: no transpose at all).
 pub fn eval_vecs<'a>(b: &dyn Bsdf, ctx: &Context, wi: Vecs<'_>, wo: Vecs<'_>, out: impl Into<VecsMut<'a>>) {
     let mut out = out.into();
-    assert!(out.len() == wi.len());
+    assert!(out.len() == wi.len() && wo.len() == wi.len());
     let stream = streams(36 * out.len());
     let dst = out.raw();
-    pair_chunks(wi, wo, stream, |a, c, valid, n, s, f: &mut Rgbs| {
-        b.eval_chunk(ctx, a, c, valid, n, f);
-        dst.prefetch_ahead(s, stream);
-        // SAFETY: each run covers its own items s..s+n.
-        unsafe { store_rgb(f, valid, dst, s, n, stream) };
-    });
+    for_tasks(wi.len(), stream, |c0, c1| b.eval_task(ctx, &Task { a: wi, b: wo, dst, c0, c1, stream }));
 }
 
 /// pdf(wi, wo) for each pair.
@@ -541,17 +627,10 @@ pub fn pdf(b: &dyn Bsdf, ctx: &Context, wi: &[[f32; 3]], wo: &[[f32; 3]], out: &
 
 /// [`pdf`] for inputs in either layout.
 pub fn pdf_vecs(b: &dyn Bsdf, ctx: &Context, wi: Vecs<'_>, wo: Vecs<'_>, out: &mut [f32]) {
-    assert!(out.len() == wi.len());
+    assert!(out.len() == wi.len() && wo.len() == wi.len());
     let stream = streams(28 * out.len());
     let dst = Out::new(out);
-    pair_chunks(wi, wo, stream, |a, c, valid, n, s, p: &mut LaneArray| {
-        b.pdf_chunk(ctx, a, c, valid, n, &mut p.0);
-        crate::simd_dispatch!(mask_pdf(&mut p.0, valid));
-        dst.prefetch_ahead(s, stream);
-        // SAFETY: each run covers its own items s..s+n.
-        let o = unsafe { dst.range(s, n) };
-        transpose::store1(&p.0, o, stream);
-    });
+    for_tasks(wi.len(), stream, |c0, c1| b.pdf_task(ctx, &Task { a: wi, b: wo, dst, c0, c1, stream }));
 }
 
 /// Outputs of a batch `sample`, one entry per input (structure of arrays;
@@ -575,18 +654,7 @@ pub fn sample_vecs(b: &dyn Bsdf, ctx: &Context, wo: Vecs<'_>, u: Vecs<'_>, out: 
     assert!(u.len() == n && out.wi.len() == n && out.weight.len() == n && out.pdf.len() == n && out.lobe.len() == n && out.eta.len() == n);
     let stream = streams(60 * n);
     let dst = SampleDst::new(out);
-    for_lane_runs(n, stream, |(w, uu, valid, r): &mut (Dirs, Dirs, LaneArray, SampleLanes), s, len| {
-        let valid = &mut valid.0;
-        *valid = [1.0; LANES];
-        wo.prefetch(s);
-        u.prefetch(s);
-        load_dirs(wo, s, len, w, valid);
-        load_uniforms(u, s, len, uu, valid);
-        b.sample_chunk(ctx, w, uu, valid, len, r);
-        dst.prefetch_ahead(s, stream);
-        // SAFETY: each run covers its own items s..s+len.
-        unsafe { store_samples(r, valid, &dst, s, len, stream) };
-    });
+    for_tasks(n, stream, |c0, c1| b.sample_task(ctx, &Task { a: wo, b: u, dst, c0, c1, stream }));
 }
 
 /// Per-pair surface coordinates (u, v): the rows of an (N, 2) array or its two
@@ -641,39 +709,39 @@ impl<'a> Uvs<'a> {
 /// f(wi, wo) for each pair at its own (u, v) (`Context.uv` of each scalar call).
 pub fn eval_uv<'a>(b: &dyn Bsdf, ctx: &Context, wi: Vecs<'_>, wo: Vecs<'_>, uv: Uvs<'_>, out: impl Into<VecsMut<'a>>) {
     let mut out = out.into();
-    assert!(uv.len() == wi.len() && out.len() == wi.len());
+    assert!(uv.len() == wi.len() && out.len() == wi.len() && wo.len() == wi.len());
     if !b.is_spatially_varying() {
         return eval_vecs(b, ctx, wi, wo, out);
     }
     let stream = streams(44 * out.len());
     let dst = out.raw();
-    pair_chunks(wi, wo, stream, |a, c, valid, n, s, f: &mut Rgbs| {
-        for i in 0..n {
-            let at = if valid[i] != 0.0 { uv.context(ctx, s + i) } else { None };
-            f.set(i, at.map_or(Rgb::ZERO, |at| b.eval(&at, a.get(i), c.get(i))));
-        }
-        // SAFETY: each run covers its own items s..s+n.
-        unsafe { store_rgb(f, valid, dst, s, n, stream) };
+    for_tasks(wi.len(), stream, |c0, c1| {
+        let t = Task { a: wi, b: wo, dst, c0, c1, stream };
+        crate::simd_dispatch!(t.run(&|a: &Dirs, c: &Dirs, valid: &Mask, s: usize, n: usize, f: &mut Rgbs| {
+            for i in 0..n {
+                let at = if valid[i] != 0.0 { uv.context(ctx, s + i) } else { None };
+                f.set(i, at.map_or(Rgb::ZERO, |at| b.eval(&at, a.get(i), c.get(i))));
+            }
+        }))
     });
 }
 
 /// pdf(wi, wo) for each pair at its own (u, v).
 pub fn pdf_uv(b: &dyn Bsdf, ctx: &Context, wi: Vecs<'_>, wo: Vecs<'_>, uv: Uvs<'_>, out: &mut [f32]) {
-    assert!(uv.len() == wi.len() && out.len() == wi.len());
+    assert!(uv.len() == wi.len() && out.len() == wi.len() && wo.len() == wi.len());
     if !b.is_spatially_varying() {
         return pdf_vecs(b, ctx, wi, wo, out);
     }
     let stream = streams(36 * out.len());
     let dst = Out::new(out);
-    pair_chunks(wi, wo, stream, |a, c, valid, n, s, p: &mut LaneArray| {
-        for i in 0..n {
-            let at = if valid[i] != 0.0 { uv.context(ctx, s + i) } else { None };
-            p.0[i] = at.map_or(0.0, |at| b.pdf(&at, a.get(i), c.get(i)));
-        }
-        crate::simd_dispatch!(mask_pdf(&mut p.0, valid));
-        // SAFETY: each run covers its own items s..s+n.
-        let o = unsafe { dst.range(s, n) };
-        transpose::store1(&p.0, o, stream);
+    for_tasks(wi.len(), stream, |c0, c1| {
+        let t = Task { a: wi, b: wo, dst, c0, c1, stream };
+        crate::simd_dispatch!(t.run(&|a: &Dirs, c: &Dirs, valid: &Mask, s: usize, n: usize, p: &mut [f32; LANES]| {
+            for i in 0..n {
+                let at = if valid[i] != 0.0 { uv.context(ctx, s + i) } else { None };
+                p[i] = at.map_or(0.0, |at| b.pdf(&at, a.get(i), c.get(i)));
+            }
+        }))
     });
 }
 
@@ -687,17 +755,14 @@ pub fn sample_uv(b: &dyn Bsdf, ctx: &Context, wo: Vecs<'_>, u: Vecs<'_>, uv: Uvs
     assert!(u.len() == n && out.wi.len() == n && out.weight.len() == n && out.pdf.len() == n && out.lobe.len() == n && out.eta.len() == n);
     let stream = streams(68 * n);
     let dst = SampleDst::new(out);
-    for_lane_runs(n, stream, |(w, uu, valid, r): &mut (Dirs, Dirs, LaneArray, SampleLanes), s, len| {
-        let valid = &mut valid.0;
-        *valid = [1.0; LANES];
-        load_dirs(wo, s, len, w, valid);
-        load_uniforms(u, s, len, uu, valid);
-        for i in 0..len {
-            let at = if valid[i] != 0.0 { uv.context(ctx, s + i) } else { None };
-            crate::bsdf::store_sample(r, i, at.and_then(|at| b.sample(&at, w.get(i), uu.get(i))));
-        }
-        // SAFETY: each run covers its own items s..s+len.
-        unsafe { store_samples(r, valid, &dst, s, len, stream) };
+    for_tasks(n, stream, |c0, c1| {
+        let t = Task { a: wo, b: u, dst, c0, c1, stream };
+        crate::simd_dispatch!(t.run(&|w: &Dirs, uu: &Dirs, valid: &Mask, s: usize, len: usize, r: &mut SampleLanes| {
+            for i in 0..len {
+                let at = if valid[i] != 0.0 { uv.context(ctx, s + i) } else { None };
+                crate::bsdf::store_sample(r, i, at.and_then(|at| b.sample(&at, w.get(i), uu.get(i))));
+            }
+        }))
     });
 }
 

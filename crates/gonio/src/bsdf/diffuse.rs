@@ -12,6 +12,7 @@
 
 use super::{Bsdf, Build, Context, Lobe, Model, Sample};
 use crate::color::Rgb;
+use crate::batch::{EvalTask, Lanes, PdfTask, SampleTask};
 use crate::error::Result;
 use crate::geometry::Vec3;
 use crate::params::{ParamDecl, Params};
@@ -71,6 +72,20 @@ impl Bsdf for Diffuse {
 
     fn is_spatially_varying(&self) -> bool {
         !self.reflectance.is_const()
+    }
+
+    fn eval_task(&self, ctx: &Context, t: &EvalTask<'_>) {
+        let f = self.reflectance.eval(ctx.uv) * FRAC_1_PI;
+        crate::simd_dispatch!(t.run(&Kernels(f)))
+    }
+
+    fn pdf_task(&self, _ctx: &Context, t: &PdfTask<'_>) {
+        crate::simd_dispatch!(t.run(&Kernels(Rgb::ZERO)))
+    }
+
+    fn sample_task(&self, ctx: &Context, t: &SampleTask<'_>) {
+        let f = self.reflectance.eval(ctx.uv) * FRAC_1_PI;
+        crate::simd_dispatch!(t.run(&Kernels(f)))
     }
 
     fn eval_chunk(&self, ctx: &Context, wi: &Dirs, wo: &Dirs, valid: &Mask, _n: usize, out: &mut Rgbs) {
@@ -135,5 +150,30 @@ fn sample_lanes(f: Rgb, wo: &Dirs, u: &Dirs, valid: &Mask, out: &mut SampleLanes
         out.pdf[i] = pdf;
         out.lobe[i] = if ok { Lobe::DIFFUSE_REFLECTION.0 } else { 0 };
         out.eta[i] = 1.0;
+    }
+}
+
+/// The lane kernels with f = ρ/π, as a `batch::Task` runs them (a struct with
+/// `#[inline(always)]` methods, not a closure: see `batch::Lanes`).
+struct Kernels(Rgb);
+
+impl Lanes<Rgbs> for Kernels {
+    #[inline(always)]
+    fn lanes(&self, wi: &Dirs, wo: &Dirs, valid: &Mask, _s: usize, _n: usize, out: &mut Rgbs) {
+        eval_lanes(self.0, wi, wo, valid, out)
+    }
+}
+
+impl Lanes<[f32; LANES]> for Kernels {
+    #[inline(always)]
+    fn lanes(&self, wi: &Dirs, wo: &Dirs, valid: &Mask, _s: usize, _n: usize, out: &mut [f32; LANES]) {
+        pdf_lanes(wi, wo, valid, out)
+    }
+}
+
+impl Lanes<SampleLanes> for Kernels {
+    #[inline(always)]
+    fn lanes(&self, wo: &Dirs, u: &Dirs, valid: &Mask, _s: usize, _n: usize, out: &mut SampleLanes) {
+        sample_lanes(self.0, wo, u, valid, out)
     }
 }

@@ -8,6 +8,7 @@
 //! only reached through `sample`, whose `pdf` is then the discrete
 //! probability of the chosen lobe.
 
+use crate::batch::{EvalTask, PdfTask, SampleTask};
 use crate::color::Rgb;
 use crate::error::Result;
 use crate::geometry::{Vec2, Vec3};
@@ -210,6 +211,25 @@ pub trait Bsdf: Send + Sync + Debug {
     /// a renderer's subsurface step (the `subsurface` model).
     fn bssrdf(&self) -> Option<(&crate::bssrdf::Dipole, f32)> {
         None
+    }
+
+    /// `eval` over one task of a batch call (a few thousand pairs, in runs of
+    /// LANES): `t.run(kernel)` inside one `simd_dispatch!` arm, so that the
+    /// loads, the input checks, the model's lane formula, the masking and the
+    /// stores are one function per feature level. Hot models override this
+    /// with their lane kernel; the default runs `eval_chunk` per run.
+    fn eval_task(&self, ctx: &Context, t: &EvalTask<'_>) {
+        crate::simd_dispatch!(t.run(&|wi: &Dirs, wo: &Dirs, valid: &Mask, _s: usize, n: usize, out: &mut Rgbs| self.eval_chunk(ctx, wi, wo, valid, n, out)))
+    }
+
+    /// `pdf` over one task of a batch call, as `eval_task`.
+    fn pdf_task(&self, ctx: &Context, t: &PdfTask<'_>) {
+        crate::simd_dispatch!(t.run(&|wi: &Dirs, wo: &Dirs, valid: &Mask, _s: usize, n: usize, out: &mut [f32; LANES]| self.pdf_chunk(ctx, wi, wo, valid, n, out)))
+    }
+
+    /// `sample` over one task of a batch call, as `eval_task`.
+    fn sample_task(&self, ctx: &Context, t: &SampleTask<'_>) {
+        crate::simd_dispatch!(t.run(&|wo: &Dirs, u: &Dirs, valid: &Mask, _s: usize, n: usize, out: &mut SampleLanes| self.sample_chunk(ctx, wo, u, valid, n, out)))
     }
 
     /// `eval` for `n ≤ LANES` pairs in structure-of-arrays form; lanes with

@@ -56,12 +56,15 @@
 use super::chunk_constants::ChunkConstants;
 use super::principled_lanes::{self as lanes, eta_from_specular, eval_lanes, pdf_lanes, sample_lanes, PointValues, PrincipledLanes, Switches};
 use super::{Bsdf, Build, Context, Lobe, Model, Sample, TransportMode};
+use crate::batch::{EvalTask, Lanes, PdfTask, SampleTask};
 use crate::color::Rgb;
 use crate::error::{Error, Result};
 use crate::geometry::Vec3;
 use crate::params::{ParamDecl, Params, Parsed};
+use crate::real::Real;
 use crate::simd::{Dirs, Mask, Rgbs, SampleLanes, LANES};
 use crate::texture::Tex;
+use std::marker::PhantomData;
 use std::sync::Arc;
 
 pub static PARAMS: &[ParamDecl] = &[
@@ -227,6 +230,24 @@ impl Bsdf for Principled {
         s.ok.then_some(Sample { wi: s.wi.into(), weight: s.weight.into(), pdf: s.pdf, lobe: Lobe(s.lobe), eta: s.eta })
     }
 
+    fn eval_task(&self, ctx: &Context, t: &EvalTask<'_>) {
+        let mut made = None;
+        let k = self.chunk_constants(ctx, &mut made);
+        lanes::with_switches!(k, eval_task_lanes(k, t))
+    }
+
+    fn pdf_task(&self, ctx: &Context, t: &PdfTask<'_>) {
+        let mut made = None;
+        let k = self.chunk_constants(ctx, &mut made);
+        lanes::with_switches!(k, pdf_task_lanes(k, t))
+    }
+
+    fn sample_task(&self, ctx: &Context, t: &SampleTask<'_>) {
+        let mut made = None;
+        let k = self.chunk_constants(ctx, &mut made);
+        lanes::with_switches!(k, sample_task_lanes(k, t))
+    }
+
     fn eval_chunk(&self, ctx: &Context, wi: &Dirs, wo: &Dirs, valid: &Mask, _n: usize, out: &mut Rgbs) {
         let mut made = None;
         let k = self.chunk_constants(ctx, &mut made);
@@ -262,6 +283,47 @@ impl Bsdf for Principled {
         .iter()
         .any(|t| !t.is_const())
     }
+}
+
+/// The lane kernels of one instance, as a `batch::Task` runs them (a struct
+/// with `#[inline(always)]` methods, not a closure: see `batch::Lanes`).
+struct Kernels<'k, R, const CC: bool, const ST: bool>(&'k PrincipledLanes, PhantomData<R>);
+
+impl<R: Real, const CC: bool, const ST: bool> Lanes<Rgbs> for Kernels<'_, R, CC, ST> {
+    #[inline(always)]
+    fn lanes(&self, wi: &Dirs, wo: &Dirs, valid: &Mask, _s: usize, _n: usize, out: &mut Rgbs) {
+        eval_lanes::<R, CC, ST>(self.0, wi, wo, valid, out)
+    }
+}
+
+impl<R: Real, const CC: bool, const ST: bool> Lanes<[f32; LANES]> for Kernels<'_, R, CC, ST> {
+    #[inline(always)]
+    fn lanes(&self, wi: &Dirs, wo: &Dirs, valid: &Mask, _s: usize, _n: usize, out: &mut [f32; LANES]) {
+        pdf_lanes::<R, CC, ST>(self.0, wi, wo, valid, out)
+    }
+}
+
+impl<R: Real, const CC: bool, const ST: bool> Lanes<SampleLanes> for Kernels<'_, R, CC, ST> {
+    #[inline(always)]
+    fn lanes(&self, wo: &Dirs, u: &Dirs, valid: &Mask, _s: usize, _n: usize, out: &mut SampleLanes) {
+        sample_lanes::<R, CC, ST>(self.0, wo, u, valid, out)
+    }
+}
+
+/// A batch task's runs through the lane kernels, in one dispatch arm (see `batch::Task`).
+#[inline(always)]
+fn eval_task_lanes<R: Real, const CC: bool, const ST: bool>(k: &PrincipledLanes, t: &EvalTask<'_>) {
+    t.run(&Kernels::<R, CC, ST>(k, PhantomData))
+}
+
+#[inline(always)]
+fn pdf_task_lanes<R: Real, const CC: bool, const ST: bool>(k: &PrincipledLanes, t: &PdfTask<'_>) {
+    t.run(&Kernels::<R, CC, ST>(k, PhantomData))
+}
+
+#[inline(always)]
+fn sample_task_lanes<R: Real, const CC: bool, const ST: bool>(k: &PrincipledLanes, t: &SampleTask<'_>) {
+    t.run(&Kernels::<R, CC, ST>(k, PhantomData))
 }
 
 #[cfg(test)]
