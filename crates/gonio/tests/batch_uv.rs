@@ -142,9 +142,6 @@ fn run_scalar(b: &dyn Bsdf, c: &Case) -> Outputs {
 fn bits3(v: &[[f32; 3]]) -> Vec<u32> {
     v.as_flattened().iter().map(|x| x.to_bits()).collect()
 }
-fn bits(v: &[f32]) -> Vec<u32> {
-    v.iter().map(|x| x.to_bits()).collect()
-}
 
 /// Where two runs differ, by output (eval, pdf, sample wi, weight, pdf, lobe, eta).
 fn differences(a: &Outputs, b: &Outputs) -> [usize; 7] {

@@ -74,3 +74,53 @@ impl Roughness {
         !(self.alpha_u.is_const() && self.alpha_v.is_const())
     }
 }
+
+/// The `batch::Lanes` glue of a rough microfacet model's lane kernels, for the
+/// instance chosen by the distribution switches (GGX, visible normals,
+/// height-correlated G): expanded in the model's module, it calls that module's
+/// `LaneConstants`, `eval_lanes`, `pdf_lanes` and `sample_lanes`.
+macro_rules! microfacet_task_lanes {
+    () => {
+        /// The lane kernels of one instance, as a `batch::Task` runs them (a struct
+        /// with `#[inline(always)]` methods, not a closure: see `batch::Lanes`).
+        struct Kernels<'k, R, const GGX: bool, const VIS: bool, const HC: bool>(&'k LaneConstants, ::std::marker::PhantomData<R>);
+
+        impl<R: $crate::real::Real, const GGX: bool, const VIS: bool, const HC: bool> $crate::batch::Lanes<$crate::simd::Rgbs> for Kernels<'_, R, GGX, VIS, HC> {
+            #[inline(always)]
+            fn lanes(&self, wi: &$crate::simd::Dirs, wo: &$crate::simd::Dirs, valid: &$crate::simd::Mask, _s: usize, _n: usize, out: &mut $crate::simd::Rgbs) {
+                eval_lanes::<R, GGX, VIS, HC>(self.0, wi, wo, valid, out)
+            }
+        }
+
+        impl<R: $crate::real::Real, const GGX: bool, const VIS: bool, const HC: bool> $crate::batch::Lanes<[f32; $crate::simd::LANES]> for Kernels<'_, R, GGX, VIS, HC> {
+            #[inline(always)]
+            fn lanes(&self, wi: &$crate::simd::Dirs, wo: &$crate::simd::Dirs, valid: &$crate::simd::Mask, _s: usize, _n: usize, out: &mut [f32; $crate::simd::LANES]) {
+                pdf_lanes::<R, GGX, VIS, HC>(self.0, wi, wo, valid, out)
+            }
+        }
+
+        impl<R: $crate::real::Real, const GGX: bool, const VIS: bool, const HC: bool> $crate::batch::Lanes<$crate::simd::SampleLanes> for Kernels<'_, R, GGX, VIS, HC> {
+            #[inline(always)]
+            fn lanes(&self, wo: &$crate::simd::Dirs, u: &$crate::simd::Dirs, valid: &$crate::simd::Mask, _s: usize, _n: usize, out: &mut $crate::simd::SampleLanes) {
+                sample_lanes::<R, GGX, VIS, HC>(self.0, wo, u, valid, out)
+            }
+        }
+
+        /// A batch task's runs through the lane kernels, in one dispatch arm (see `batch::Task`).
+        #[inline(always)]
+        fn eval_task_lanes<R: $crate::real::Real, const GGX: bool, const VIS: bool, const HC: bool>(k: &LaneConstants, t: &$crate::batch::EvalTask<'_>) {
+            t.run(&Kernels::<R, GGX, VIS, HC>(k, ::std::marker::PhantomData))
+        }
+
+        #[inline(always)]
+        fn pdf_task_lanes<R: $crate::real::Real, const GGX: bool, const VIS: bool, const HC: bool>(k: &LaneConstants, t: &$crate::batch::PdfTask<'_>) {
+            t.run(&Kernels::<R, GGX, VIS, HC>(k, ::std::marker::PhantomData))
+        }
+
+        #[inline(always)]
+        fn sample_task_lanes<R: $crate::real::Real, const GGX: bool, const VIS: bool, const HC: bool>(k: &LaneConstants, t: &$crate::batch::SampleTask<'_>) {
+            t.run(&Kernels::<R, GGX, VIS, HC>(k, ::std::marker::PhantomData))
+        }
+    };
+}
+pub(crate) use microfacet_task_lanes;

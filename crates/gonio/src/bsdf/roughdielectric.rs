@@ -37,7 +37,7 @@
 use super::chunk_constants::ChunkConstants;
 use super::rough::{Roughness, ALPHA, ALPHA_U, ALPHA_V, DISTRIBUTION, HEIGHT_CORRELATED, SAMPLE_VISIBLE};
 use super::{Bsdf, Build, Context, Lobe, Model, Sample, TransportMode};
-use crate::batch::{EvalTask, Lanes, PdfTask, SampleTask};
+use crate::batch::{EvalTask, PdfTask, SampleTask};
 use crate::color::Rgb;
 use crate::error::Result;
 use crate::fresnel;
@@ -47,7 +47,6 @@ use crate::params::{ParamDecl, Params};
 use crate::real::{Real, Rgb as RgbR, V3};
 use crate::simd::{Dirs, Mask, Rgbs, SampleLanes, LANES};
 use crate::texture::Tex;
-use std::marker::PhantomData;
 use std::sync::Arc;
 
 pub static PARAMS: &[ParamDecl] = &[
@@ -417,43 +416,5 @@ fn sample_lanes<R: Real, const GGX: bool, const VIS: bool, const HC: bool>(k: &L
     }
 }
 
-/// The lane kernels of one instance, as a `batch::Task` runs them (a struct
-/// with `#[inline(always)]` methods, not a closure: see `batch::Lanes`).
-struct Kernels<'k, R, const GGX: bool, const VIS: bool, const HC: bool>(&'k LaneConstants, PhantomData<R>);
-
-impl<R: Real, const GGX: bool, const VIS: bool, const HC: bool> Lanes<Rgbs> for Kernels<'_, R, GGX, VIS, HC> {
-    #[inline(always)]
-    fn lanes(&self, wi: &Dirs, wo: &Dirs, valid: &Mask, _s: usize, _n: usize, out: &mut Rgbs) {
-        eval_lanes::<R, GGX, VIS, HC>(self.0, wi, wo, valid, out)
-    }
-}
-
-impl<R: Real, const GGX: bool, const VIS: bool, const HC: bool> Lanes<[f32; LANES]> for Kernels<'_, R, GGX, VIS, HC> {
-    #[inline(always)]
-    fn lanes(&self, wi: &Dirs, wo: &Dirs, valid: &Mask, _s: usize, _n: usize, out: &mut [f32; LANES]) {
-        pdf_lanes::<R, GGX, VIS, HC>(self.0, wi, wo, valid, out)
-    }
-}
-
-impl<R: Real, const GGX: bool, const VIS: bool, const HC: bool> Lanes<SampleLanes> for Kernels<'_, R, GGX, VIS, HC> {
-    #[inline(always)]
-    fn lanes(&self, wo: &Dirs, u: &Dirs, valid: &Mask, _s: usize, _n: usize, out: &mut SampleLanes) {
-        sample_lanes::<R, GGX, VIS, HC>(self.0, wo, u, valid, out)
-    }
-}
-
-/// A batch task's runs through the lane kernels, in one dispatch arm (see `batch::Task`).
-#[inline(always)]
-fn eval_task_lanes<R: Real, const GGX: bool, const VIS: bool, const HC: bool>(k: &LaneConstants, t: &EvalTask<'_>) {
-    t.run(&Kernels::<R, GGX, VIS, HC>(k, PhantomData))
-}
-
-#[inline(always)]
-fn pdf_task_lanes<R: Real, const GGX: bool, const VIS: bool, const HC: bool>(k: &LaneConstants, t: &PdfTask<'_>) {
-    t.run(&Kernels::<R, GGX, VIS, HC>(k, PhantomData))
-}
-
-#[inline(always)]
-fn sample_task_lanes<R: Real, const GGX: bool, const VIS: bool, const HC: bool>(k: &LaneConstants, t: &SampleTask<'_>) {
-    t.run(&Kernels::<R, GGX, VIS, HC>(k, PhantomData))
-}
+// The `batch::Lanes` glue of this model's lane kernels (shared with the other rough microfacet model).
+super::rough::microfacet_task_lanes!();
